@@ -39,7 +39,6 @@ from navpdr.walk import Positions, Stream, Walk
 ROOT = Path(__file__).resolve().parents[1]
 OUTDOOR = WALKS  # the six real outdoor walks, as in bench.pdr_real
 CAL_FRACTION = 0.4
-TRUTH_DEBOUNCE_S = 0.3
 METHODS = ("paper", "fusion")
 
 
@@ -58,57 +57,74 @@ def _paper_steps(walk: Walk) -> str:
         return f"refused: {exc}"
 
 
+def foot_bounces(folder: Path) -> int:
+    """Re-contacts in an optimisation recording's foot-contact log after a single-row dropout (1, 0, 1 on one
+    foot: contact lost for less than two rows, ~0.1-0.2 s, in mid-stance): switch bounces, not steps."""
+    s = np.loadtxt(folder / "stepcounter.csv", delimiter=",", ndmin=2)
+    s = s[np.isfinite(s).all(axis=1)]
+    s = s[np.argsort(s[:, 0], kind="stable")]
+    n = 0
+    for f in (s[:, 1] > 0.5, s[:, 2] > 0.5):
+        up = np.flatnonzero(f[1:] & ~f[:-1]) + 1  # rows where the foot touches down
+        n += int(np.sum((up >= 2) & f[np.maximum(up - 2, 0)]))
+    return n
+
+
 def oxford(data: Path) -> None:
-    print("== Oxford step counter: study detector vs robust detector (|error| %) ==")
+    print("== Oxford step counter: study detector vs robust detector (|error| % against the reference as given) ==")
+    print("lead/tail: robust steps more than 0.3 s before the first / after the last reference step;")
+    print("bounce: reference re-contacts after a one-row dropout (optimisation logs); err-b%: vs reference − bounces")
     base = data / "walks" / "oxford"
     paths = sorted(p for p in (base / "optimisation").iterdir() if p.is_dir())
     paths += sorted((base / "validation").glob("*.csv"))
-    print(f"{'recording':<40} {'truth':>5} {'paper':>6} {'err%':>6} {'robust':>6} {'err%':>6} {'still0':>6}")
-    err: dict[str, dict[str, list[float]]] = {m: {"opt": [], "val": []} for m in ("paper", "robust")}
+    print(f"{'recording':<38} {'place':<11} {'truth':>5} {'paper':>5} {'err%':>6} {'robust':>6} {'err%':>6} "
+          f"{'lead':>4} {'tail':>4} {'bounce':>6} {'err-b%':>6} {'still0':>6}")  # fmt: skip
+    err: dict[str, dict[str, list[float]]] = {m: {"opt": [], "val": []} for m in ("paper", "robust", "bounce-free")}
     still_counts: list[int] = []
     for p in paths:
         kind = "opt" if p.is_dir() else "val"
         walk, _ = read_any(p, "oxford")
-        truth = 0 if walk.ref_steps_t_s is None else int(walk.ref_steps_t_s.size)
+        ref = walk.ref_steps_t_s if walk.ref_steps_t_s is not None else np.zeros(0)
+        truth = int(ref.size)
         try:
             paper = count_steps(walk).steps
         except NavpdrError:
             paper = 0
         robust = detect_steps_robust(walk.acc)
+        place = (p.name.split("_")[3] if kind == "opt" else p.name.split("_")[1]).lower()
+        lead = int((robust.t_s < ref[0] - 0.3).sum()) if truth else robust.count
+        tail = int((robust.t_s > ref[-1] + 0.3).sum()) if truth else 0
         still = "-"
-        if kind == "opt" and walk.ref_steps_t_s is not None and walk.ref_steps_t_s.size:
+        if kind == "opt" and truth:
             # the lead-in before the first true step (phone being put in place): must count 0 when still
-            lead = walk.acc.window(walk.acc.t_s[0], float(walk.ref_steps_t_s[0]) - 0.5)
-            if len(lead) > 50:
-                n0 = int((robust.t_s < float(walk.ref_steps_t_s[0]) - 0.5).sum())
+            lead_in = walk.acc.window(walk.acc.t_s[0], float(ref[0]) - 0.5)
+            if len(lead_in) > 50:
+                n0 = int((robust.t_s < float(ref[0]) - 0.5).sum())
                 still_counts.append(n0)
                 still = str(n0)
+        bounce = foot_bounces(p) if kind == "opt" else 0
         ep = 100.0 * (paper - truth) / truth
         er = 100.0 * (robust.count - truth) / truth
+        eb = 100.0 * (robust.count - (truth - bounce)) / (truth - bounce)
         err["paper"][kind].append(ep)
         err["robust"][kind].append(er)
-        print(f"{p.name[:40]:<40} {truth:>5} {paper:>6} {ep:>+6.1f} {robust.count:>6} {er:>+6.1f} {still:>6}")
+        err["bounce-free"][kind].append(eb)
+        print(f"{p.name[:38]:<38} {place:<11} {truth:>5} {paper:>5} {ep:>+6.1f} {robust.count:>6} {er:>+6.1f} "
+              f"{lead:>4} {tail:>4} {bounce:>6} {eb:>+6.1f} {still:>6}")  # fmt: skip
     for m in ("paper", "robust"):
         e = err[m]
         both = e["opt"] + e["val"]
         print(f"{m:<7} optimisation {_stats(e['opt'])} | validation {_stats(e['val'])} | all {_stats(both)}")
-    # supplementary: the foot-contact logs hold bounces (a step split in two, intervals < 0.3 s; walking never
-    # steps that fast); merging truth steps closer than TRUTH_DEBOUNCE_S shows how much of the error is the log's
-    deb: list[float] = []
-    for p in paths:
-        walk, _ = read_any(p, "oxford")
-        if walk.ref_steps_t_s is None or not walk.ref_steps_t_s.size:
-            continue
-        keep = [float(walk.ref_steps_t_s[0])]
-        for x in walk.ref_steps_t_s[1:]:
-            if x - keep[-1] >= TRUTH_DEBOUNCE_S:
-                keep.append(float(x))
-        deb.append(100.0 * (detect_steps_robust(walk.acc).count - len(keep)) / len(keep))
-    print(f"robust vs truth with bounces < {TRUTH_DEBOUNCE_S} s merged (supplementary): all {_stats(deb)}")
+    worst = sorted(zip(err["robust"]["opt"] + err["robust"]["val"], [p.name for p in paths], strict=True),
+                   key=lambda x: -abs(x[0]))[:6]  # fmt: skip
+    print("robust worst files: " + ", ".join(f"{n[:30]} {e:+.1f}" for e, n in worst))
+    # supplementary: switch bounces (a contact split in two by a one-row dropout in mid-stance) are not steps
+    e = err["bounce-free"]
+    print(f"robust vs reference without bounces (supplementary): all {_stats(e['opt'] + e['val'])}")
     ethz, _ = read_any(data / "walks" / "ethz")
-    still = ethz.window(0.0, 190.0)
+    at_rest = ethz.window(0.0, 190.0)
     print(f"standing still: ethz 0-190 s (phone at rest before the walk) -> "
-          f"{detect_steps_robust(still.acc).count} steps (study detector: {_paper_steps(still)})")  # fmt: skip
+          f"{detect_steps_robust(at_rest.acc).count} steps (study detector: {_paper_steps(at_rest)})")  # fmt: skip
     t = np.arange(0.0, 120.0, 0.01)
     rng = np.random.default_rng(0)
     acc = np.column_stack(

@@ -9,10 +9,16 @@ box-averaged onto a uniform time base (``rate_hz``, which also anti-aliases high
    (adaptive threshold: follows a soft carpet walk as well as a hard-floor one);
 3. double peaks: a peak closer than ``double_peak_frac`` × the local median step interval to the previous
    kept peak replaces it only when stronger (one peak per step);
-4. walk/no-walk gating: a step counts only inside a run of at least ``min_run_steps`` peaks whose
+4. period constraint (gap rule): in a gap of ``gap_fill_ratio`` … 2.5 × the local median interval (one step
+   missed: a soft footfall under the adaptive threshold), the rejected candidate nearest the gap's midpoint
+   is restored when it lies within ``gap_fill_tol`` × the interval of it;
+5. walk/no-walk gating: a step counts only inside a run of at least ``min_run_steps`` peaks whose
    intervals are below ``max_interval_s`` and change by less than a factor ``max_interval_ratio`` from one
    to the next (a pocket's alternating long/short intervals pass; isolated bumps, standing still and
-   fidgeting do not).
+   fidgeting do not; a bout's first interval after a pause is not compared with the pause);
+6. edge trimming: each run's first/last steps are dropped while their interval exceeds ``edge_trim_ratio``
+   × the run's median interval (putting the phone in place and taking it out: slower, irregular bumps that
+   chain onto the gait), then the run length is checked.
 
 Standing still gives no peak above ``min_prominence_ms2`` and no run, hence 0 steps.
 """
@@ -47,7 +53,10 @@ class RobustStepConfig:
     double_peak_frac: float = 0.6
     max_interval_s: float = 2.0
     max_interval_ratio: float = 2.5
-    min_run_steps: int = 4
+    min_run_steps: int = 5
+    gap_fill_ratio: float = 1.6
+    gap_fill_tol: float = 0.25
+    edge_trim_ratio: float = 1.5
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and 0 < self.highpass_hz < self.lowpass_hz < self.rate_hz / 2):
@@ -58,6 +67,10 @@ class RobustStepConfig:
             raise ConfigError("robust steps: prominence thresholds must be >= 0 and rel_prominence < 1")
         if not (0 < self.double_peak_frac < 1) or self.max_interval_ratio <= 1 or self.min_run_steps < 1:
             raise ConfigError("robust steps: need 0 < double_peak_frac < 1, max_interval_ratio > 1, min_run_steps >= 1")
+        if not (1 < self.gap_fill_ratio < 2 and 0 <= self.gap_fill_tol < 0.5 and self.edge_trim_ratio > 1):
+            raise ConfigError(
+                "robust steps: need 1 < gap_fill_ratio < 2, 0 <= gap_fill_tol < 0.5 (0: off), edge_trim_ratio > 1"
+            )
 
 
 @dataclass
@@ -142,24 +155,68 @@ def _remove_double_peaks(
     return np.asarray(keep, dtype=np.intp)
 
 
-def _regular_runs(t_s: FloatArray, cfg: RobustStepConfig) -> tuple[npt.NDArray[np.bool_], int]:
-    """Mask of steps inside regular runs of >= min_run_steps, and the number of runs."""
+def _local_median_interval(p: npt.NDArray[np.intp], rate_hz: float) -> FloatArray:
+    """Median step interval (s) around each gap between consecutive peaks p (grid indices): (K - 1,)."""
+    return np.asarray(ndimage.median_filter(np.diff(p) / rate_hz, size=9, mode="nearest"), dtype=np.float64)
+
+
+def _fill_gaps(
+    p: npt.NDArray[np.intp], cand: npt.NDArray[np.intp], rate_hz: float, cfg: RobustStepConfig
+) -> npt.NDArray[np.intp]:
+    """Peaks p plus, in each gap of gap_fill_ratio … 2.5 × the local median interval (one step missed), the
+    rejected candidate nearest the gap's midpoint if it lies within gap_fill_tol × that interval of it."""
+    if p.size < 4 or not cand.size:
+        return p
+    med = _local_median_interval(p, rate_hz)
+    gap = np.diff(p) / rate_hz
+    g = np.flatnonzero((gap > cfg.gap_fill_ratio * med) & (gap < 2.5 * med))
+    if not g.size:
+        return p
+    mid = 0.5 * (p[g] + p[g + 1])
+    j = np.clip(np.searchsorted(cand, mid), 1, cand.size - 1)
+    nearest = np.where(np.abs(cand[j] - mid) < np.abs(cand[j - 1] - mid), cand[j], cand[j - 1])
+    ok = np.abs(nearest - mid) / rate_hz < cfg.gap_fill_tol * med[g]
+    return np.union1d(p, nearest[ok])
+
+
+def _run_labels(t_s: FloatArray, cfg: RobustStepConfig) -> npt.NDArray[np.intp]:
+    """Per step the id (1, 2, …) of the regular run it belongs to, 0 outside runs (before length checks).
+
+    A link between consecutive steps holds when their interval is below max_interval_s and differs from the
+    previous interval by less than a factor max_interval_ratio; a run is a chain of links.
+    """
     k = t_s.size
-    if k < max(2, cfg.min_run_steps):
-        return np.zeros(k, dtype=bool), 0
+    labels = np.zeros(k, dtype=np.intp)
+    if k < 2:
+        return labels
     iv = np.diff(t_s)
     ratio = iv[1:] / iv[:-1]
-    steady = np.concatenate([[True], (ratio < cfg.max_interval_ratio) & (ratio > 1 / cfg.max_interval_ratio)])
-    link = (iv < cfg.max_interval_s) & steady  # link i joins step i and step i+1
-    labels, n = ndimage.label(link)
-    sizes = np.bincount(labels, minlength=n + 1)  # links per run; a run of L links spans L + 1 steps
-    good = np.flatnonzero(sizes + 1 >= cfg.min_run_steps)
-    good = good[good > 0]
-    in_run = np.isin(labels, good)
-    mask = np.zeros(k, dtype=bool)
-    mask[:-1] |= in_run
-    mask[1:] |= in_run
-    return mask, int(good.size)
+    steady = (ratio < cfg.max_interval_ratio) & (ratio > 1 / cfg.max_interval_ratio)
+    # after a pause (previous interval too long to be a step) the new bout's first interval is not compared
+    steady = np.concatenate([[True], steady | (iv[:-1] >= cfg.max_interval_s)])
+    link_labels, _ = ndimage.label((iv < cfg.max_interval_s) & steady)  # link i joins step i and step i+1
+    labels[:-1] = link_labels
+    labels[1:] = np.maximum(labels[1:], link_labels)  # a step belongs to the run of either of its links
+    return labels
+
+
+def _trim_edges(t_s: FloatArray, labels: npt.NDArray[np.intp], ratio: float) -> npt.NDArray[np.intp]:
+    """Run labels with each run's leading/trailing steps dropped (label 0) while their interval to the rest of
+    the run exceeds ratio × the run's median interval: phone handling before and after a walk is slower and
+    less regular than the gait it joins."""
+    out = labels.copy()
+    for r in np.unique(labels[labels > 0]):  # per walking bout: its ends move inward while irregular
+        idx = np.flatnonzero(labels == r)
+        iv = np.diff(t_s[idx])
+        lim = ratio * float(np.median(iv))
+        a, b = 0, iv.size  # steps idx[a] … idx[b] stay
+        while a < b and iv[a] > lim:
+            a += 1
+        while b > a and iv[b - 1] > lim:
+            b -= 1
+        out[idx[:a]] = 0
+        out[idx[b + 1 :]] = 0
+    return out
 
 
 def detect_steps_robust(acc: Stream, config: RobustStepConfig | None = None) -> RobustSteps:
@@ -176,11 +233,17 @@ def detect_steps_robust(acc: Stream, config: RobustStepConfig | None = None) -> 
         env[p] = prom
         local_max = ndimage.maximum_filter1d(env, size=max(1, round(cfg.rel_window_s * cfg.rate_hz)))
         strong = prom >= cfg.rel_prominence * local_max[p]
+        p_all, prom_all = p, prom
         p, prom = p[strong], prom[strong]
         kept = _remove_double_peaks(p, prom, cfg.rate_hz, cfg.double_peak_frac)
-        p, prom = p[kept], prom[kept]
+        p = _fill_gaps(p[kept], np.setdiff1d(p_all, p[kept]), cfg.rate_hz, cfg)
+        prom = prom_all[np.searchsorted(p_all, p)]
     t_steps = tg[p]
-    mask, bouts = _regular_runs(t_steps, cfg)
+    labels = _trim_edges(t_steps, _run_labels(t_steps, cfg), cfg.edge_trim_ratio)
+    good = np.flatnonzero(np.bincount(labels) >= cfg.min_run_steps)
+    good = good[good > 0]
+    mask = np.isin(labels, good)
+    bouts = int(good.size)
     t_steps, prom = t_steps[mask], prom[mask]
     walking_s = 0.0
     if t_steps.size > 1:

@@ -71,3 +71,71 @@ def test_uniform_magnitude_box_averages() -> None:
 def test_config_validated() -> None:
     with pytest.raises(ConfigError):
         RobustStepConfig(lowpass_hz=30.0)
+
+
+def _impacts(t_steps: np.ndarray, duration_s: float, rate_hz: float, amp: np.ndarray, seed: int = 0) -> Stream:
+    """|a| = g + an impact bump (60 ms wide, ``amp`` m/s² each) at every time in ``t_steps``, plus noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+    mag = G + rng.normal(0, 0.03, t.size)
+    for ts, a in zip(t_steps, amp, strict=True):  # a test fixture: a few hundred bumps
+        mag += a * np.exp(-(((t - ts) / 0.06) ** 2))
+    return Stream(t, np.column_stack([np.zeros(t.size), np.zeros(t.size), mag]), "acc")
+
+
+def test_bouncy_armband_counts_one_per_step() -> None:
+    # armband / swinging arm: each step's impact is followed 0.18 s later by a weaker rebound of the arm, and
+    # the arm swings at the stride rate (half the step rate); neither may add steps
+    n, step_s = 150, 0.54
+    t_steps = 5.0 + step_s * np.arange(n)
+    rebound = t_steps + 0.18
+    times = np.concatenate([t_steps, rebound])
+    amp = np.concatenate([np.full(n, 3.0), np.full(n, 1.6)])
+    order = np.argsort(times)
+    s = _impacts(times[order], 5.0 + n * step_s + 5.0, 100.0, amp[order])
+    t = s.t_s
+    on = (t > 5.0) & (t < 5.0 + n * step_s)
+    swing = np.where(on, 1.0 * np.sin(np.pi * (t - 5.0) / step_s), 0.0)  # stride-rate arm swing
+    s = Stream(t, s.xyz + np.column_stack([swing, np.zeros(t.size), np.zeros(t.size)]), "acc")
+    res = detect_steps_robust(s)
+    assert res.count == n
+    assert np.abs(res.t_s - t_steps).max() < 0.1  # each detection is on its step's impact, not the rebound
+
+
+def test_weak_steps_restored_by_the_gap_rule() -> None:
+    # every 6th step is a weak footfall (under the adaptive threshold): the period constraint puts it back
+    n, step_s = 120, 0.5
+    t_steps = 5.0 + step_s * np.arange(n)
+    amp = np.where(np.arange(n) % 6 == 3, 0.6, 3.0)
+    s = _impacts(t_steps, 5.0 + n * step_s + 5.0, 100.0, amp)
+    assert detect_steps_robust(s).count == n
+    # without the gap rule (tolerance 0: off) the weak ones are lost
+    no_fill = detect_steps_robust(s, RobustStepConfig(gap_fill_tol=0.0))
+    assert no_fill.count == n - n // 6
+
+
+def test_handling_before_and_after_the_walk_is_trimmed() -> None:
+    # the phone is put in place (bumps 1.1-1.3 s apart) before, and taken out after, a steady walk
+    handling_before = np.array([1.0, 2.2, 3.3, 4.6])
+    n, step_s = 100, 0.55
+    t_walk = 5.5 + step_s * np.arange(n)
+    handling_after = t_walk[-1] + np.array([1.2, 2.4, 3.5])
+    times = np.concatenate([handling_before, t_walk, handling_after])
+    s = _impacts(times, times[-1] + 3.0, 100.0, np.full(times.size, 3.0))
+    res = detect_steps_robust(s)
+    assert res.count == n
+    assert res.t_s[0] == pytest.approx(t_walk[0], abs=0.05)
+    assert res.t_s[-1] == pytest.approx(t_walk[-1], abs=0.05)
+
+
+def test_cadence_change_and_a_stop_in_the_middle() -> None:
+    # 60 steps at 1.6 Hz, 60 at 2.2 Hz, standing 20 s, 50 at 1.8 Hz: every step counted, two bouts
+    a = 3.0 + np.arange(60) / 1.6
+    b = a[-1] + 1 / 1.9 + np.arange(60) / 2.2
+    c = b[-1] + 20.0 + np.arange(50) / 1.8
+    times = np.concatenate([a, b, c])
+    res = detect_steps_robust(_impacts(times, times[-1] + 4.0, 50.0, np.full(times.size, 2.5)))
+    assert res.count == 170
+    assert res.bouts == 2
+    standing = (res.t_s > b[-1] + 0.3) & (res.t_s < c[0] - 0.3)
+    assert not standing.any()
