@@ -3,16 +3,20 @@
 Same defaults for every file (PdrConfig defaults; calibrate_fraction 0.4 for both methods where GNSS calibrates):
 
 1. Oxford step counter (all placements): the study's detector (``count_steps``) vs ``detect_steps_robust``;
-   median and 90th percentile |step error| %, plus standing-still counts (the still lead-in before the first
-   ground-truth step of each optimisation recording, and a synthetic still phone);
+   median and 90th percentile |step error| % against the reference as given, plus standing-still counts (the
+   still lead-in before the first ground-truth step of each optimisation recording, and a synthetic still
+   phone); per file the placement, the robust steps before the first / after the last reference step, and
+   (supplementary) the error against the reference less its foot-switch bounces (re-contacts after a one-row
+   dropout, see :func:`foot_bounces`);
 2. outdoor walks (bjtu ×2, ethz, shanghai ×3): p95 error after the calibration window (first 40 % of the
    walking time) vs GNSS, as % of the GNSS path walked after it;
 3. IPIN 2023 (indoor, POSI truth): origin = the first POSI (as a fix with 0 m accuracy at its time, ending the
    calibration window, which otherwise uses the phone's own indoor GNSS); 75th-percentile error at the later
    POSI points;
-4. simulated walks (navpdr.sim, bare 4-leg polyline route, seeds 0-2) per attitude: heading error (per step,
-   |track heading − true walking heading|, median) and position p95 error after calibration; also fusion with
-   ``gyro_bias="gnss"`` (the simulator's gyro is uncalibrated).
+4. simulated walks (navpdr.sim, bare 4-leg polyline route, seeds 0-2 pooled) per attitude, after the
+   calibration window: heading error (per PDR step, |track heading − the simulator's true walking heading at
+   the nearest true step|, median and 95th percentile in degrees) and position p95 error (m and % of the
+   path); also fusion with ``gyro_bias="gnss"`` (the simulator's gyro is uncalibrated).
 
 Run: ``python -m bench.pdr_compare [--data ../shared/data] [--only oxford,outdoor,ipin,sim]``.
 """
@@ -34,7 +38,8 @@ from navpdr.pdr.magcal import MagFit
 from navpdr.pdr.robust_steps import detect_steps_robust
 from navpdr.pdr.run import PdrConfig, count_steps, position_errors, run
 from navpdr.readers import read_any
-from navpdr.walk import Positions, Stream, Walk
+from navpdr.sim.truth import Truth
+from navpdr.walk import FloatArray, Positions, Stream, Walk
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTDOOR = WALKS  # the six real outdoor walks, as in bench.pdr_real
@@ -292,16 +297,33 @@ def ipin(data: Path) -> None:
     print()
 
 
+def heading_errors_deg(
+    track_t_s: FloatArray, track_heading_deg: FloatArray, truth: Truth, after_s: float
+) -> FloatArray:
+    """|track heading − true walking heading| (degrees) for each track step after ``after_s`` (the end of the
+    calibration window): the truth is the simulator's route bearing at the true step nearest in time."""
+    t_true = np.array([x.t for x in truth.steps])
+    h_true = np.array([x.heading_deg for x in truth.steps])
+    keep = track_t_s > after_s
+    t, h = track_t_s[keep], track_heading_deg[keep]
+    j = np.clip(np.searchsorted(t_true, t), 1, t_true.size - 1)
+    j = np.where(np.abs(t_true[j - 1] - t) < np.abs(t_true[j] - t), j - 1, j)
+    return np.asarray(np.abs(angle_diff_deg(h, h_true[j])), dtype=np.float64)
+
+
 def sim(_: Path) -> None:
     from navpdr.sim import ATTITUDES, SimConfig
     from navpdr.sim.route import Route
     from navpdr.sim.simulate import simulate
 
-    print("== Simulated walks per attitude (4-leg route, 3 seeds): heading error and p95 position error ==")
+    print("== Simulated walks per attitude (4-leg route, 3 seeds pooled): heading and position error after the "
+          "calibration window ==")  # fmt: skip
+    print("heading: per PDR step, |track heading − simulator's true walking heading| (degrees, turns included)")
     lat0, lon0 = 35.0, 135.96
     frame = LocalFrame(lat0, lon0)
     route = Route.from_polyline([[0, 0], [0, 150], [120, 150], [120, 40], [240, 40]], frame)
-    print(f"{'attitude':<8} {'method':<9} {'median |heading err| deg':>24} {'p95 err m':>10} {'p95 % path':>10}")
+    print(f"{'attitude':<8} {'method':<9} {'steps':>5} {'hdg med deg':>11} {'hdg p95 deg':>11} "
+          f"{'p95 err m':>10} {'p95 % path':>10}")  # fmt: skip
     variants: list[tuple[str, str, dict[str, object]]] = [
         ("paper", "paper", {}),
         ("fusion", "fusion", {}),
@@ -309,7 +331,7 @@ def sim(_: Path) -> None:
     ]
     for att in ATTITUDES:
         for label, m, opts in variants:
-            herr: list[float] = []
+            herr: list[FloatArray] = []
             perr: list[float] = []
             pct: list[float] = []
             for seed in range(3):
@@ -319,19 +341,16 @@ def sim(_: Path) -> None:
                     r = run(s.walk, PdrConfig(method=m, calibrate_fraction=CAL_FRACTION, options=opts))
                 except NavpdrError:
                     continue
-                st = s.truth.steps
-                t_true = np.array([x.t for x in st])
-                h_true = np.array([x.heading_deg for x in st])
-                idx = np.clip(np.searchsorted(t_true, r.track.t_s), 0, t_true.size - 1)
-                herr.append(float(np.median(np.abs(angle_diff_deg(r.track.heading_deg, h_true[idx])))))
+                herr.append(heading_errors_deg(r.track.t_s, r.track.heading_deg, s.truth, r.calibration_window_s[1]))
                 if r.error_m is not None:
                     perr.append(r.error_m["p95"])
                     if r.reference_path_m:
                         pct.append(100 * r.error_m["p95"] / r.reference_path_m)
-            h = np.mean(herr) if herr else math.nan
+            h = np.concatenate(herr) if herr else np.zeros(0)
+            hm, hp = (float(np.median(h)), float(np.percentile(h, 95))) if h.size else (math.nan, math.nan)
             pe = np.mean(perr) if perr else math.nan
             pp = np.mean(pct) if pct else math.nan
-            print(f"{att:<8} {label:<9} {h:>24.1f} {pe:>10.1f} {pp:>10.1f}")
+            print(f"{att:<8} {label:<9} {h.size:>5} {hm:>11.1f} {hp:>11.1f} {pe:>10.1f} {pp:>10.1f}")
     print()
 
 

@@ -17,8 +17,9 @@ box-averaged onto a uniform time base (``rate_hz``, which also anti-aliases high
    to the next (a pocket's alternating long/short intervals pass; isolated bumps, standing still and
    fidgeting do not; a bout's first interval after a pause is not compared with the pause);
 6. edge trimming: each run's first/last steps are dropped while their interval exceeds ``edge_trim_ratio``
-   × the run's median interval (putting the phone in place and taking it out: slower, irregular bumps that
-   chain onto the gait), then the run length is checked.
+   × the run's median interval or their prominence is below ``edge_prom_frac`` × the run's median
+   prominence (putting the phone in place and taking it out, a bag swinging on after the walker stops:
+   slower, weaker bumps that chain onto the gait), then the run length is checked.
 
 Standing still gives no peak above ``min_prominence_ms2`` and no run, hence 0 steps.
 """
@@ -57,6 +58,7 @@ class RobustStepConfig:
     gap_fill_ratio: float = 1.6
     gap_fill_tol: float = 0.25
     edge_trim_ratio: float = 1.5
+    edge_prom_frac: float = 0.25
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and 0 < self.highpass_hz < self.lowpass_hz < self.rate_hz / 2):
@@ -200,19 +202,24 @@ def _run_labels(t_s: FloatArray, cfg: RobustStepConfig) -> npt.NDArray[np.intp]:
     return labels
 
 
-def _trim_edges(t_s: FloatArray, labels: npt.NDArray[np.intp], ratio: float) -> npt.NDArray[np.intp]:
+def _trim_edges(
+    t_s: FloatArray, prom: FloatArray, labels: npt.NDArray[np.intp], cfg: RobustStepConfig
+) -> npt.NDArray[np.intp]:
     """Run labels with each run's leading/trailing steps dropped (label 0) while their interval to the rest of
-    the run exceeds ratio × the run's median interval: phone handling before and after a walk is slower and
-    less regular than the gait it joins."""
+    the run exceeds edge_trim_ratio × the run's median interval or their prominence is below edge_prom_frac ×
+    the run's median prominence: putting the phone in place, taking it out, or a bag still swinging after the
+    walker stops are slower, weaker or less regular than the gait they join."""
     out = labels.copy()
-    for r in np.unique(labels[labels > 0]):  # per walking bout: its ends move inward while irregular
+    for r in np.unique(labels[labels > 0]):  # per walking bout: its ends move inward while not gait-like
         idx = np.flatnonzero(labels == r)
         iv = np.diff(t_s[idx])
-        lim = ratio * float(np.median(iv))
+        pr = prom[idx]
+        lim = cfg.edge_trim_ratio * float(np.median(iv))
+        weak = pr < cfg.edge_prom_frac * float(np.median(pr))
         a, b = 0, iv.size  # steps idx[a] … idx[b] stay
-        while a < b and iv[a] > lim:
+        while a < b and (iv[a] > lim or weak[a]):
             a += 1
-        while b > a and iv[b - 1] > lim:
+        while b > a and (iv[b - 1] > lim or weak[b]):
             b -= 1
         out[idx[:a]] = 0
         out[idx[b + 1 :]] = 0
@@ -239,7 +246,7 @@ def detect_steps_robust(acc: Stream, config: RobustStepConfig | None = None) -> 
         p = _fill_gaps(p[kept], np.setdiff1d(p_all, p[kept]), cfg.rate_hz, cfg)
         prom = prom_all[np.searchsorted(p_all, p)]
     t_steps = tg[p]
-    labels = _trim_edges(t_steps, _run_labels(t_steps, cfg), cfg.edge_trim_ratio)
+    labels = _trim_edges(t_steps, prom, _run_labels(t_steps, cfg), cfg)
     good = np.flatnonzero(np.bincount(labels) >= cfg.min_run_steps)
     good = good[good > 0]
     mask = np.isin(labels, good)

@@ -139,3 +139,20 @@ def test_cadence_change_and_a_stop_in_the_middle() -> None:
     assert res.bouts == 2
     standing = (res.t_s > b[-1] + 0.3) & (res.t_s < c[0] - 0.3)
     assert not standing.any()
+
+
+def test_bag_swinging_on_after_the_stop_is_not_counted() -> None:
+    # a steady walk whose last steps soften as the walker stops, then the bag swings on at 0.6 s with a
+    # decaying amplitude: strong enough for the adaptive threshold, too weak for the walk's own steps
+    n, step_s = 100, 0.55
+    t_walk = 3.0 + step_s * np.arange(n)
+    t_swing = t_walk[-1] + 0.6 * np.arange(1, 7)
+    walk_amp = np.concatenate([np.full(n - 3, 3.0), [2.0, 1.5, 1.2]])
+    amp = np.concatenate([walk_amp, 0.6 * 0.9 ** np.arange(6)])
+    times = np.concatenate([t_walk, t_swing])
+    acc = _impacts(times, times[-1] + 3.0, 100.0, amp)
+    res = detect_steps_robust(acc)
+    assert res.count == n
+    assert res.t_s[-1] == pytest.approx(t_walk[-1], abs=0.05)
+    kept = detect_steps_robust(acc, RobustStepConfig(edge_prom_frac=0.0))
+    assert kept.count > n  # without the prominence trim the swing chains onto the walk
