@@ -1,4 +1,4 @@
-"""The graph-constrained particle filter: one vectorised update per PDR step.
+"""The graph-constrained particle filter: one compiled update per PDR step.
 
 Why a particle filter (and not an HMM over edges, as GNSS matchers use): a dead-reckoned track is not a
 noisy absolute position but a chain of relative steps whose errors are *systematic* — a heading bias that
@@ -28,6 +28,9 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
 
 Each step's states, weights, the node last crossed and the resampling parents are kept, so the caller can
 back-track the lineage of the best final particle — a smoothed, graph-consistent path.
+
+The update itself is a numba kernel (:mod:`navpdr.matching._kernels`): with a few hundred particles a numpy
+form is bound by per-call dispatch (~80 small array operations per step), a loop over particles is not.
 """
 
 from __future__ import annotations
@@ -39,38 +42,12 @@ import numpy as np
 import numpy.typing as npt
 
 from navpdr.errors import MatchError
+from navpdr.matching import _kernels as _k
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.graph import MatchGraph
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-
-_MAX_HOPS = 64
-
-
-def _wrap_deg(a: FloatArray) -> FloatArray:
-    return np.asarray((a + 180.0) % 360.0 - 180.0, dtype=np.float64)
-
-
-def _agreement(diff_deg: FloatArray, kappa: float) -> FloatArray:
-    """von Mises agreement exp(κ(cos Δ − 1)) of angle differences Δ (degrees, any range; wrapped to
-    −180..180 first, as :func:`_wrap_deg`), computed in place: ``diff_deg`` must be a fresh array."""
-    x = diff_deg
-    x += 180.0
-    np.remainder(x, 360.0, out=x)
-    x -= 180.0
-    np.radians(x, out=x)
-    np.cos(x, out=x)
-    x -= 1.0
-    x *= kappa
-    return np.exp(x, out=x)
-
-
-def _clip(a: FloatArray, lo: float | FloatArray, hi: float | FloatArray) -> FloatArray:
-    """``np.clip(a, lo, hi)`` (the same values: clip is min(max(a, lo), hi)) without its Python wrapper's
-    overhead, which dominates for a few hundred particles; ``a`` must be a fresh array (it is overwritten)."""
-    np.maximum(a, lo, out=a)
-    return np.minimum(a, hi, out=a)
 
 
 @dataclass(eq=False)
@@ -125,7 +102,12 @@ class History:
 
 
 class ParticleFilter:
-    """Vectorised particle filter on a :class:`MatchGraph`; call :meth:`step` once per PDR step."""
+    """Particle filter on a :class:`MatchGraph`; call :meth:`step` once per PDR step.
+
+    The update runs in a compiled kernel (:func:`navpdr.matching._kernels.step`, one loop over particles)
+    with the filter's own random generator (seeded from ``config.seed``): two filters with the same seed
+    and inputs give bit-identical histories, whatever other filters run beside them.
+    """
 
     def __init__(
         self,
@@ -149,30 +131,91 @@ class ParticleFilter:
             )
         prior = np.exp(-0.5 * (dist / sigma) ** 2) + 1e-12
         pick = self._systematic(prior / prior.sum(), n)
-        self.edge = e[pick].astype(np.int64)
+        edge = e[pick].astype(np.int64)
         jitter = self.rng.uniform(-0.5, 0.5, n)
-        self.off = np.clip(off[pick] + jitter, 0.0, graph.edge_length_m[self.edge])
-        self.dir = np.where(self.rng.random(n) < 0.5, 1, -1).astype(np.int64)
-        self.bias = np.clip(
-            self.rng.normal(0.0, config.bias_init_sigma_deg, n), -config.bias_max_deg, config.bias_max_deg
-        )
         self.scale_lo = config.scale_min * scale_centre
         self.scale_hi = config.scale_max * scale_centre
+        #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight), (5, P)
+        self._fs: FloatArray = np.zeros((5, n))
+        #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P)
+        self._st: IntArray = np.zeros((4, n), dtype=np.int64)
+        fs, st = self._fs, self._st
+        st[_k.EDGE] = edge
+        fs[_k.OFF] = np.clip(off[pick] + jitter, 0.0, graph.edge_length_m[edge])
+        st[_k.DIR] = np.where(self.rng.random(n) < 0.5, 1, -1)
+        fs[_k.BIAS] = np.clip(
+            self.rng.normal(0.0, config.bias_init_sigma_deg, n), -config.bias_max_deg, config.bias_max_deg
+        )
         if config.scale_prior == "uniform":
-            self.scale = self.rng.uniform(self.scale_lo, self.scale_hi, n)
+            fs[_k.SCALE] = self.rng.uniform(self.scale_lo, self.scale_hi, n)
         else:
-            self.scale = np.clip(
+            fs[_k.SCALE] = np.clip(
                 scale_centre * (1.0 + self.rng.normal(0.0, config.scale_init_sigma, n)), self.scale_lo, self.scale_hi
             )
-        self.logw = np.zeros(n)
-        self.dist = np.zeros(n)
-        self.via = np.full(n, -1, dtype=np.int64)
-        self._no_via = np.full(n, -1, dtype=np.int64)
-        self._w_of: FloatArray | None = None  # the log-weights ``_w`` was computed from (arrays are never
-        self._w = np.zeros(0)  # modified in place, only re-bound, so identity says whether it is current)
-        self._poor_steps = 0
-        self._kappa = 1.0 / math.radians(config.heading_sigma_deg) ** 2
-        self._kappa_turn = 1.0 / math.radians(config.turn_sigma_deg) ** 2
+        fs[_k.W] = 1.0 / n
+        st[_k.VIA] = -1
+        st[_k.PARENT] = np.arange(n)
+        self._ctr = np.zeros(1, dtype=np.int64)  # consecutive poorly explained steps (re-lock)
+        self._rs = _k.seed_state(int(self.rng.integers(0, 2**63 - 1)))  # the kernel's own generator
+        self._spare = np.zeros(2)
+        self._gf, self._gi, self._dims = _k.pack_graph(graph)
+        self._par = _k.params(config, n, self.scale_lo, self.scale_hi)
+
+    # ----------------------------------------------------------------------------- state
+    @property
+    def edge(self) -> IntArray:
+        """(P,) undirected edge index of every particle (a view of the state: do not modify)."""
+        row: IntArray = self._st[_k.EDGE]
+        return row
+
+    @property
+    def dir(self) -> IntArray:
+        """(P,) +1 walking u -> v, −1 v -> u."""
+        row: IntArray = self._st[_k.DIR]
+        return row
+
+    @property
+    def via(self) -> IntArray:
+        """(P,) node index crossed during the last step, −1 if none."""
+        row: IntArray = self._st[_k.VIA]
+        return row
+
+    @property
+    def off(self) -> FloatArray:
+        """(P,) offset from the edge's u end, metres."""
+        row: FloatArray = self._fs[_k.OFF]
+        return row
+
+    @property
+    def bias(self) -> FloatArray:
+        """(P,) heading bias (PDR − true), degrees."""
+        row: FloatArray = self._fs[_k.BIAS]
+        return row
+
+    @property
+    def scale(self) -> FloatArray:
+        """(P,) step-length scale (true / PDR length)."""
+        row: FloatArray = self._fs[_k.SCALE]
+        return row
+
+    @property
+    def dist(self) -> FloatArray:
+        """(P,) distance walked since the start, metres."""
+        row: FloatArray = self._fs[_k.DIST]
+        return row
+
+    @property
+    def logw(self) -> FloatArray:
+        """(P,) log of the normalised weights (a new array)."""
+        with np.errstate(divide="ignore"):
+            out: FloatArray = np.log(self._fs[_k.W])
+        return out
+
+    @property
+    def weights(self) -> FloatArray:
+        """(P,) normalised particle weights (a view of the state: do not modify)."""
+        row: FloatArray = self._fs[_k.W]
+        return row
 
     # ----------------------------------------------------------------------------- helpers
     def _systematic(self, w: FloatArray, n: int) -> IntArray:
@@ -181,38 +224,32 @@ class ParticleFilter:
         u = (self.rng.random() + np.arange(n)) / n
         return np.minimum(np.searchsorted(c, u, side="left"), w.size - 1).astype(np.int64)
 
-    @property
-    def weights(self) -> FloatArray:
-        """Normalised particle weights (cached until the log-weights change; do not modify the array)."""
-        if self._w_of is not self.logw:
-            w = np.exp(self.logw - np.maximum.reduce(self.logw))
-            w /= np.add.reduce(w)
-            self._w = w
-            self._w_of = self.logw
-        return self._w
-
     def position(self) -> FloatArray:
         """(P, 2) east/north metres of every particle."""
         return self.g.point(self.edge, self.off)
 
     def travel_bearing(self) -> FloatArray:
         """(P,) bearing (degrees) each particle is walking along."""
-        off = self.off
-        if not ((off >= 0.0) & (off <= self.g.edge_length_m.take(self.edge))).all():  # never after a step
-            off = np.clip(off, 0.0, self.g.edge_length_m[self.edge])
+        off = np.clip(self.off, 0.0, self.g.edge_length_m[self.edge])
         return self.g.travel_bearing(self.edge, off, self.dir)
 
     def record(self, hist: History, row: int, parent: IntArray, loglik: float) -> None:
         """Store the current state as ``row`` of ``hist``."""
-        hist.edge[row] = self.edge
-        hist.off_m[row] = self.off
-        hist.dir[row] = self.dir
-        hist.via[row] = self.via
-        hist.bias_deg[row] = self.bias
-        hist.scale[row] = self.scale
-        hist.dist_m[row] = self.dist
-        hist.weight[row] = self.weights
-        hist.parent[row] = parent
+        _k.record(
+            self._fs,
+            self._st,
+            row,
+            hist.edge,
+            hist.off_m,
+            hist.dir,
+            hist.via,
+            hist.bias_deg,
+            hist.scale,
+            hist.dist_m,
+            hist.weight,
+            hist.parent,
+            np.asarray(parent, dtype=np.int64),
+        )
         hist.loglik[row] = loglik
 
     # ------------------------------------------------------------------------------ update
@@ -230,109 +267,29 @@ class ParticleFilter:
         ``heading_deg`` is the step's PDR heading, ``ahead_deg`` the mean PDR heading of the next few steps
         (used to choose exits at nodes), ``fix_xy`` an optional GNSS fix (east/north metres) with standard
         deviation ``fix_sigma_m``; ``turn_deg`` the PDR heading change at this step beyond the noise deadband
-        (widens the bias random walk).
+        (widens the bias random walk). The parent array is the filter's own (valid until the next step).
         """
-        cfg, rng = self.cfg, self.rng
-        n = self.edge.size
-        w = self.weights
-        ess = 1.0 / float(np.add.reduce(w * w))
-        resampled = ess < cfg.resample_ess * n
-        if resampled:
-            parent = self._systematic(w, n)
-            self.edge, self.off, self.dir = self.edge[parent], self.off[parent], self.dir[parent]
-            self.bias, self.scale, self.dist = self.bias[parent], self.scale[parent], self.dist[parent]
-            self.logw = np.zeros(n)
-            # roughening: copies of one particle spread a little in every continuous state
-            self.scale += rng.normal(0.0, cfg.rough_scale, n)  # (fresh copies: in place is safe)
-            self.bias += rng.normal(0.0, cfg.rough_bias_deg, n)
-            self.off += rng.normal(0.0, cfg.rough_offset_m, n)
-            _clip(self.off, 0.0, self.g.edge_length_m.take(self.edge))
-        else:
-            parent = np.arange(n, dtype=np.int64)
-        # drift the systematic errors
-        sb = cfg.bias_walk_deg + cfg.bias_turn_gain * turn_deg
-        self.bias = _clip(self.bias + rng.normal(0.0, sb, n), -cfg.bias_max_deg, cfg.bias_max_deg)
-        self.scale = _clip(self.scale + rng.normal(0.0, cfg.scale_walk, n), self.scale_lo, self.scale_hi)
-        # move
-        d = rng.standard_normal(n)
-        d *= cfg.step_noise
-        d += 1.0
-        d *= length_m * self.scale  # = length_m * scale * (1 + step_noise * N(0, 1))
-        if cfg.uturn_mid_prob > 0:
-            np.negative(self.dir, out=self.dir, where=rng.random(n) < cfg.uturn_mid_prob)  # own array
-        np.maximum(d, 0.0, out=d)
-        self.off = self.off + self.dir * d
-        self.dist += d  # (self.dist is never shared: record copies it)
-        self.via = self._no_via.copy()
-        self._cross_nodes(ahead_deg)
-        # weight (_cross_nodes left every offset within its edge)
-        travel = self.g.travel_bearing(self.edge, self.off, self.dir)
-        vm = _agreement(heading_deg - self.bias - travel, self._kappa)
-        w_now = np.full(n, 1.0 / n) if resampled else w  # the weights before this step's update
-        self._poor_steps = self._poor_steps + 1 if float(np.dot(w_now, vm)) < cfg.relock_lik else 0
-        if self._poor_steps >= cfg.relock_steps and cfg.relock_share > 0:
-            # nothing explains the heading: re-draw some biases to align particles with their own edges
-            pick = rng.random(n) < cfg.relock_share
-            self.bias = np.where(
-                pick, _wrap_deg(heading_deg - travel + rng.normal(0.0, 3.0 * cfg.bias_walk_deg + 2.0, n)), self.bias
-            )
-            self.bias = _clip(self.bias, -cfg.bias_max_deg, cfg.bias_max_deg)
-            vm = _agreement(heading_deg - self.bias - travel, self._kappa)
-            self._poor_steps = 0
-        lik = vm  # = offgraph_floor + (1 - offgraph_floor) * vm, in place (vm is not used after)
-        lik *= 1.0 - cfg.offgraph_floor
-        lik += cfg.offgraph_floor
         if fix_xy is not None and math.isfinite(fix_sigma_m):
-            p = self.position()
-            d2 = (p[:, 0] - fix_xy[0]) ** 2 + (p[:, 1] - fix_xy[1]) ** 2
-            lik = lik * (cfg.gnss_floor + np.exp(-0.5 * d2 / fix_sigma_m**2))
-        loglik = float(np.log(lik.mean() if resampled else np.add.reduce(w * lik)))
-        self.logw = self.logw + np.log(lik, out=lik)
-        return parent, loglik
-
-    def _cross_nodes(self, ahead_deg: float) -> None:
-        """Carry particles that ran past an edge end onto a next edge (vectorised, repeated for short edges)."""
-        cfg, g, rng = self.cfg, self.g, self.rng
-        length_of = g.edge_length_m
-        over = self.off > length_of.take(self.edge)
-        over |= self.off < 0.0
-        i = over.nonzero()[0]
-        if not i.size:
-            return
-        # only the particles just carried can still be past an end: later hops check those alone
-        e, dr, off = self.edge[i], self.dir[i], self.off[i]
-        length = length_of.take(e)
-        d_max = g.adj_edge.shape[1]
-        for _ in range(_MAX_HOPS):
-            node = np.where(dr > 0, g.edge_v[e], g.edge_u[e])
-            rem = np.where(dr > 0, off - length, -off)
-            cand = g.adj_edge[node]  # (m, D)
-            cdir = g.adj_dir[node]
-            valid = cand >= 0
-            h = ahead_deg - self.bias[i]
-            agree = cfg.turn_floor + _agreement(g.adj_bearing_deg[node] - h[:, None], self._kappa_turn)
-            back = (cand == e[:, None]) & (cdir == -dr[:, None])
-            prior = np.where(back, cfg.uturn_prob, 1.0)
-            wt = np.where(valid, prior * agree, 0.0)
-            cum = np.cumsum(wt, axis=1)
-            u = rng.random(i.size) * cum[:, -1]
-            slot = np.minimum((cum < u[:, None]).sum(axis=1), d_max - 1)
-            flat = node * d_max
-            flat += slot
-            e = g.adj_edge.take(flat)  # = cand[arange, slot] (take indexes the flattened table)
-            dr = g.adj_dir.take(flat)
-            # an isolated node (degree 0) cannot happen: the particle arrived along an edge
-            length = length_of.take(e)
-            off = np.where(dr > 0, rem, length - rem)
-            self.edge[i] = e
-            self.dir[i] = dr
-            self.off[i] = off
-            self.via[i] = node
-            still = off > length
-            still |= off < 0.0
-            k = still.nonzero()[0]
-            if not k.size:
-                return
-            i, e, dr, off, length = i[k], e[k], dr[k], off[k], length[k]
-        # pathological: still past an end after many hops (zero-length loops); clamp onto the edge
-        self.off = _clip(self.off, 0.0, g.edge_length_m[self.edge])  # self.off is this step's own array
+            fx, fy, fsig = float(fix_xy[0]), float(fix_xy[1]), float(fix_sigma_m)
+        else:
+            fx = fy = fsig = math.nan
+        loglik = _k.step(
+            self._fs,
+            self._st,
+            self._ctr,
+            self._gf,
+            self._gi,
+            self._dims,
+            self._par,
+            self._rs,
+            self._spare,
+            float(length_m),
+            float(heading_deg),
+            float(ahead_deg),
+            fx,
+            fy,
+            fsig,
+            float(turn_deg),
+        )
+        row: IntArray = self._st[_k.PARENT]
+        return row, float(loglik)

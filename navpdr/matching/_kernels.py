@@ -1,0 +1,625 @@
+"""Compiled (numba) per-step kernels of the particle filter: one loop over particles per step.
+
+Why: with a few hundred particles the numpy form of :meth:`ParticleFilter.step` spends nearly all its time
+in the per-call dispatch of ~80 small array operations, not in arithmetic. These kernels fuse the whole
+update (resampling, drift, move, node exits, heading and GNSS likelihood) into one loop over particles,
+the same probabilistic model as the numpy form described in :mod:`navpdr.matching.filter`.
+
+Randomness: every filter owns a xoshiro256+ generator (four uint64 words) and a cached spare normal
+(Marsaglia's polar method), both in small arrays the filter holds; nothing is shared between filters, so
+two filters with the same seed and inputs are bit-identical whatever runs beside them.
+
+Flat inputs (built once per :class:`MatchGraph` by :func:`pack_graph`):
+
+* ``gf`` float64: edge length (E), edge base distance (E), vertex cumulative distance (V), vertex east
+  (V), north (V) metres, travel bearing table (3V + 2, degrees), departure bearings (N·D, degrees);
+* ``gi`` int64: edge u (E), v (E), first vertex + 1 (E), last segment's first vertex + 1 (E), incident
+  edge (N·D, −1 padding), leaving direction (N·D);
+* ``dims`` int64: E, V, N, D.
+
+State ``fs`` (5, P) float64 rows: offset m, bias deg, scale, distance walked m, normalised weight;
+``st`` (4, P) int64 rows: edge, direction (±1), node crossed this step (−1), resampling parent.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from typing import Any
+
+import numba as nb
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+MAX_HOPS = 64
+
+# rows of the state arrays
+OFF, BIAS, SCALE, DIST, W = range(5)
+EDGE, DIR, VIA, PARENT = range(4)
+
+# slots of the parameter vector (see :func:`params`)
+(
+    K_HEAD,
+    K_TURN,
+    ESS_MIN,
+    ROUGH_SCALE,
+    ROUGH_BIAS,
+    ROUGH_OFF,
+    BIAS_WALK,
+    BIAS_GAIN,
+    BIAS_MAX,
+    SCALE_WALK,
+    SCALE_LO,
+    SCALE_HI,
+    STEP_NOISE,
+    UTURN_MID,
+    UTURN,
+    TURN_FLOOR,
+    RELOCK_LIK,
+    RELOCK_STEPS,
+    RELOCK_SHARE,
+    OFF_FLOOR,
+    GNSS_FLOOR,
+) = range(21)
+N_PARAMS = 21
+
+
+def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> FloatArray:
+    """The kernel's parameter vector from a :class:`MatchConfig` (κ in 1/rad², the rest as configured)."""
+    p = np.zeros(N_PARAMS)
+    p[K_HEAD] = 1.0 / math.radians(cfg.heading_sigma_deg) ** 2
+    p[K_TURN] = 1.0 / math.radians(cfg.turn_sigma_deg) ** 2
+    p[ESS_MIN] = cfg.resample_ess * n_particles
+    p[ROUGH_SCALE] = cfg.rough_scale
+    p[ROUGH_BIAS] = cfg.rough_bias_deg
+    p[ROUGH_OFF] = cfg.rough_offset_m
+    p[BIAS_WALK] = cfg.bias_walk_deg
+    p[BIAS_GAIN] = cfg.bias_turn_gain
+    p[BIAS_MAX] = cfg.bias_max_deg
+    p[SCALE_WALK] = cfg.scale_walk
+    p[SCALE_LO] = scale_lo
+    p[SCALE_HI] = scale_hi
+    p[STEP_NOISE] = cfg.step_noise
+    p[UTURN_MID] = cfg.uturn_mid_prob
+    p[UTURN] = cfg.uturn_prob
+    p[TURN_FLOOR] = cfg.turn_floor
+    p[RELOCK_LIK] = cfg.relock_lik
+    p[RELOCK_STEPS] = cfg.relock_steps
+    p[RELOCK_SHARE] = cfg.relock_share
+    p[OFF_FLOOR] = cfg.offgraph_floor
+    p[GNSS_FLOOR] = cfg.gnss_floor
+    return p
+
+
+_PACKS: weakref.WeakKeyDictionary[Any, tuple[FloatArray, IntArray, IntArray]] = weakref.WeakKeyDictionary()
+
+
+def pack_graph(g: Any) -> tuple[FloatArray, IntArray, IntArray]:
+    """(gf, gi, dims) flat arrays of a :class:`MatchGraph` for the kernels (cached per graph object)."""
+    got = _PACKS.get(g)
+    if got is not None:
+        return got
+    n_e, n_v = int(g.edge_u.size), int(g.cum_m.size)
+    n_n, d = (int(x) for x in g.adj_edge.shape)
+    gf = np.concatenate(
+        [g.edge_length_m, g.edge_base_m, g.cum_m, g.vx_m, g.vy_m, g.travel_deg, g.adj_bearing_deg.ravel()]
+    ).astype(np.float64)
+    gi = np.concatenate(
+        [g.edge_u, g.edge_v, g.edge_first_v + 1, g.edge_last_seg + 1, g.adj_edge.ravel(), g.adj_dir.ravel()]
+    ).astype(np.int64)
+    out = (gf, gi, np.array([n_e, n_v, n_n, d], dtype=np.int64))
+    _PACKS[g] = out
+    return out
+
+
+def seed_state(seed: int) -> npt.NDArray[np.uint64]:
+    """Initial xoshiro256+ state (4 uint64, never all zero) for ``seed``."""
+    s = np.asarray(np.random.SeedSequence(int(seed)).generate_state(4, np.uint64), dtype=np.uint64)
+    if not s.any():
+        s[0] = 1
+    return s
+
+
+# --------------------------------------------------------------------------------------------- random
+@nb.njit(cache=True)
+def _next(s: Any) -> Any:  # xoshiro256+ (Blackman & Vigna 2018); the top 53 bits are used
+    s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
+    result = s0 + s3
+    t = s1 << np.uint64(17)
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+    return result
+
+
+@nb.njit(cache=True)
+def _uniform(s: Any) -> float:
+    """Uniform on [0, 1)."""
+    return float(np.int64(_next(s) >> np.uint64(11))) * (1.0 / 9007199254740992.0)
+
+
+@nb.njit(cache=True)
+def _normal(s: Any, spare: Any) -> float:
+    """Standard normal (Marsaglia polar method; the second value of a pair is kept in ``spare``)."""
+    if spare[0] != 0.0:
+        spare[0] = 0.0
+        return float(spare[1])
+    while True:
+        x = 2.0 * _uniform(s) - 1.0
+        y = 2.0 * _uniform(s) - 1.0
+        r2 = x * x + y * y
+        if 0.0 < r2 < 1.0:
+            break
+    f = math.sqrt(-2.0 * math.log(r2) / r2)
+    spare[0] = 1.0
+    spare[1] = y * f
+    return x * f
+
+
+@nb.njit(cache=True)
+def draw(s: Any, spare: Any, n: int, normal: bool) -> Any:
+    """``n`` single draws (uniform [0, 1) or standard normal) from a generator state (for tests)."""
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _normal(s, spare) if normal else _uniform(s)
+    return out
+
+
+@nb.njit(cache=True)
+def fill_uniform(s: Any, out: Any) -> None:
+    """Fill ``out`` with uniforms on [0, 1) (the same stream as repeated :func:`_uniform`; the generator
+    state is kept in registers for the loop)."""
+    s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
+    for i in range(out.size):
+        r = s0 + s3
+        t = s1 << np.uint64(17)
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
+        out[i] = float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+
+
+@nb.njit(cache=True)
+def fill_normal(s: Any, spare: Any, out: Any) -> None:
+    """Fill ``out`` with standard normals (the same stream as repeated :func:`_normal`)."""
+    n = out.size
+    i = 0
+    if n == 0:
+        return
+    if spare[0] != 0.0:
+        spare[0] = 0.0
+        out[0] = spare[1]
+        i = 1
+    s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
+    while i < n:
+        r = s0 + s3
+        t = s1 << np.uint64(17)
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
+        x = 2.0 * (float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)) - 1.0
+        r = s0 + s3
+        t = s1 << np.uint64(17)
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
+        y = 2.0 * (float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)) - 1.0
+        r2 = x * x + y * y
+        if r2 >= 1.0 or r2 == 0.0:
+            continue
+        f = math.sqrt(-2.0 * math.log(r2) / r2)
+        out[i] = x * f
+        i += 1
+        if i < n:
+            out[i] = y * f
+            i += 1
+        else:
+            spare[0] = 1.0
+            spare[1] = y * f
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+
+
+# ------------------------------------------------------------------------------------------- geometry
+@nb.njit(cache=True)
+def _agree(diff_deg: float, kappa: float) -> float:
+    """von Mises agreement exp(κ(cos Δ − 1)), Δ in degrees (any range: cos is periodic)."""
+    return math.exp(kappa * (math.cos(diff_deg * (math.pi / 180.0)) - 1.0))
+
+
+@nb.njit(cache=True)
+def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[int, float]:
+    """(j, g): g = global distance of offset ``off`` on edge ``e``; j = 1 + the segment start vertex, i.e.
+    ``clip(searchsorted(cum, g, 'right'), first_v + 1, last_seg + 1)`` (cum is non-decreasing)."""
+    g = base[e] + off
+    lo, hi = fv1[e], ls1[e]
+    if g != g:  # NaN sorts last
+        return hi, g
+    j = lo
+    while j < hi and cum[j] <= g:
+        j += 1
+    return j, g
+
+
+@nb.njit(cache=True)
+def _xy(cum: Any, vx: Any, vy: Any, j: int, g: float) -> tuple[float, float]:
+    """Point at global distance ``g`` on the segment starting at vertex ``j - 1`` (as MatchGraph.point)."""
+    i = j - 1
+    nxt = min(i + 1, cum.size - 1)
+    span = cum[nxt] - cum[i]
+    f = (g - cum[i]) / span if span > 0 else 0.0
+    f = min(max(f, 0.0), 1.0)
+    return vx[i] + f * (vx[nxt] - vx[i]), vy[i] + f * (vy[nxt] - vy[i])
+
+
+@nb.njit(cache=True)
+def _views(gf: Any, gi: Any, dims: Any) -> Any:
+    n_e, n_v, n_n, d = dims[0], dims[1], dims[2], dims[3]
+    a = 0
+    length = gf[a : a + n_e]
+    a += n_e
+    base = gf[a : a + n_e]
+    a += n_e
+    cum = gf[a : a + n_v]
+    a += n_v
+    vx = gf[a : a + n_v]
+    a += n_v
+    vy = gf[a : a + n_v]
+    a += n_v
+    travel = gf[a : a + 3 * n_v + 2]
+    a += 3 * n_v + 2
+    adj_brg = gf[a : a + n_n * d]
+    b = 0
+    eu = gi[b : b + n_e]
+    b += n_e
+    ev = gi[b : b + n_e]
+    b += n_e
+    fv1 = gi[b : b + n_e]
+    b += n_e
+    ls1 = gi[b : b + n_e]
+    b += n_e
+    adj_e = gi[b : b + n_n * d]
+    b += n_n * d
+    adj_d = gi[b : b + n_n * d]
+    return length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d
+
+
+@nb.njit(cache=True)
+def travel_bearing(gf: Any, gi: Any, dims: Any, edge: Any, off: Any, direction: Any) -> Any:
+    """(m,) travel bearing, degrees, as :meth:`MatchGraph.travel_bearing` (offsets within their edge)."""
+    v = _views(gf, gi, dims)
+    base, cum, travel, fv1, ls1 = v[1], v[2], v[5], v[9], v[10]
+    out = np.empty(edge.size)
+    for i in range(edge.size):
+        j, _g = _seg1(cum, base, fv1, ls1, edge[i], off[i])
+        out[i] = travel[3 * j + direction[i]]
+    return out
+
+
+@nb.njit(cache=True)
+def point(gf: Any, gi: Any, dims: Any, edge: Any, off: Any) -> Any:
+    """(m, 2) east/north metres, as :meth:`MatchGraph.point` (offsets clipped to their edge first)."""
+    v = _views(gf, gi, dims)
+    length, base, cum, vx, vy, fv1, ls1 = v[0], v[1], v[2], v[3], v[4], v[9], v[10]
+    out = np.empty((edge.size, 2))
+    for i in range(edge.size):
+        e = edge[i]
+        o = min(max(off[i], 0.0), length[e])
+        j, g = _seg1(cum, base, fv1, ls1, e, o)
+        out[i, 0], out[i, 1] = _xy(cum, vx, vy, j, g)
+    return out
+
+
+@nb.njit(cache=True)
+def _exit_slot(
+    adj_e: Any, adj_d: Any, adj_brg: Any, cum: Any, node: int, d: int, e: int, de: int, h: float, u01: float, par: Any
+) -> int:
+    """Slot of the exit taken at ``node`` by a particle arriving along ``e`` in direction ``de``: ∝ prior ·
+    (floor + von Mises agreement of the exit bearing with the corrected look-ahead heading ``h``), the
+    prior of turning back ``uturn_prob``; ``u01`` the uniform draw; ``cum`` scratch of length d."""
+    base = node * d
+    tot = 0.0
+    for s in range(d):
+        ce = adj_e[base + s]
+        wt = 0.0
+        if ce >= 0:
+            prior = par[UTURN] if (ce == e and adj_d[base + s] == -de) else 1.0
+            wt = prior * (par[TURN_FLOOR] + _agree(adj_brg[base + s] - h, par[K_TURN]))
+        tot += wt
+        cum[s] = tot
+    u = u01 * tot
+    slot = 0
+    for s in range(d):
+        if cum[s] < u:
+            slot += 1
+    return min(slot, d - 1)
+
+
+@nb.njit(cache=True)
+def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direction: Any, h: Any, u01: Any) -> Any:
+    """Node crossings of particles (edge, off past an end or not, direction) with look-ahead headings
+    ``h`` (ahead − bias, degrees) and given uniforms ``u01`` (P, MAX_HOPS): (edge, off, dir, via) — the
+    filter's crossing rule with its draws supplied (for tests against a reference)."""
+    v = _views(gf, gi, dims)
+    length, adj_brg, eu, ev, adj_e, adj_d = v[0], v[6], v[7], v[8], v[11], v[12]
+    n, d = edge.size, dims[3]
+    scratch = np.empty(d)
+    e_out, o_out, d_out, v_out = edge.copy(), off.copy(), direction.copy(), np.full(n, -1, np.int64)
+    for i in range(n):
+        e, o, de, via = e_out[i], o_out[i], d_out[i], -1
+        ln = length[e]
+        hops = 0
+        while (o > ln or o < 0.0) and hops < MAX_HOPS:
+            if de > 0:
+                node, rem = ev[e], o - ln
+            else:
+                node, rem = eu[e], -o
+            slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h[i], u01[i, hops], par)
+            e, de = adj_e[node * d + slot], adj_d[node * d + slot]
+            ln = length[e]
+            o = rem if de > 0 else ln - rem
+            via = node
+            hops += 1
+        if o > ln or o < 0.0:
+            o = min(max(o, 0.0), ln)
+        e_out[i], o_out[i], d_out[i], v_out[i] = e, o, de, via
+    return e_out, o_out, d_out, v_out
+
+
+# ---------------------------------------------------------------------------------------------- step
+@nb.njit(cache=True)
+def step(
+    fs: Any,
+    st: Any,
+    ctr: Any,
+    gf: Any,
+    gi: Any,
+    dims: Any,
+    par: Any,
+    rs: Any,
+    spare: Any,
+    length_m: float,
+    heading_deg: float,
+    ahead_deg: float,
+    fix_x: float,
+    fix_y: float,
+    fix_sigma_m: float,
+    turn_deg: float,
+) -> float:
+    """One filter update in place (see :mod:`navpdr.matching.filter`); returns the step's log mean
+    likelihood. ``ctr[0]`` counts consecutive poorly explained steps; a fix is used when ``fix_sigma_m``
+    is finite. Weights are updated multiplicatively (w ← w·lik / Σ w·lik, = exp(log w + log lik)
+    normalised)."""
+    length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
+    n, d = fs.shape[1], dims[3]
+    off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
+    edge, dr, via, parent = st[EDGE], st[DIR], st[VIA], st[PARENT]
+    # 1. resample (systematic) when the effective sample size is low; roughen the copies
+    s2 = 0.0
+    for i in range(n):
+        s2 += w[i] * w[i]
+    resampled = 1.0 / s2 < par[ESS_MIN]
+    if resampled:
+        c = np.empty(n)
+        acc = 0.0
+        for i in range(n):
+            acc += w[i]
+            c[i] = acc
+        c[n - 1] = 1.0
+        r = _uniform(rs)
+        j = 0
+        for i in range(n):
+            u = (r + i) / n
+            while j < n - 1 and c[j] < u:
+                j += 1
+            parent[i] = j
+        f_old = fs[: DIST + 1].copy()
+        i_old = st[: DIR + 1].copy()
+        rsc, rb, ro = par[ROUGH_SCALE], par[ROUGH_BIAS], par[ROUGH_OFF]
+        rough = np.empty(3 * n if ro > 0.0 else 2 * n)
+        fill_normal(rs, spare, rough)
+        for i in range(n):
+            p = parent[i]
+            e = i_old[EDGE, p]
+            edge[i] = e
+            dr[i] = i_old[DIR, p]
+            dist[i] = f_old[DIST, p]
+            scale[i] = f_old[SCALE, p] + rsc * rough[i]
+            bias[i] = f_old[BIAS, p] + rb * rough[n + i]
+            o = f_old[OFF, p]
+            if ro > 0.0:
+                o += ro * rough[2 * n + i]
+            off[i] = min(max(o, 0.0), length[e])
+            w[i] = 1.0 / n
+    else:
+        for i in range(n):
+            parent[i] = i
+    # 2. drift, move, cross nodes; 3. heading agreement
+    sb = par[BIAS_WALK] + par[BIAS_GAIN] * turn_deg
+    bmax, slo, shi = par[BIAS_MAX], par[SCALE_LO], par[SCALE_HI]
+    s_walk, s_noise = par[SCALE_WALK], par[STEP_NOISE]
+    p_mid = par[UTURN_MID]
+    k_head = par[K_HEAD]
+    nrm = np.empty(3 * n)
+    fill_normal(rs, spare, nrm)
+    uni = np.empty(2 * n if p_mid > 0.0 else n)
+    fill_uniform(rs, uni)
+    scratch = np.empty(d)
+    trav = np.empty(n)
+    vm = np.empty(n)
+    poor = 0.0
+    for i in range(n):
+        b = min(max(bias[i] + sb * nrm[i], -bmax), bmax)
+        bias[i] = b
+        sc = min(max(scale[i] + s_walk * nrm[n + i], slo), shi)
+        scale[i] = sc
+        dd = (1.0 + s_noise * nrm[2 * n + i]) * (length_m * sc)
+        de = dr[i]
+        if p_mid > 0.0 and uni[n + i] < p_mid:
+            de = -de
+        if dd < 0.0:
+            dd = 0.0
+        e = edge[i]
+        o = off[i] + de * dd
+        dist[i] += dd
+        v = -1
+        ln = length[e]
+        if o > ln or o < 0.0:
+            h = ahead_deg - b
+            hops = 0
+            while (o > ln or o < 0.0) and hops < MAX_HOPS:
+                if de > 0:
+                    node, rem = ev[e], o - ln
+                else:
+                    node, rem = eu[e], -o
+                u01 = uni[i] if hops == 0 else _uniform(rs)
+                slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h, u01, par)
+                e, de = adj_e[node * d + slot], adj_d[node * d + slot]
+                ln = length[e]
+                o = rem if de > 0 else ln - rem
+                v = node
+                hops += 1
+            if o > ln or o < 0.0:  # pathological (zero-length loops): clamp onto the edge
+                o = min(max(o, 0.0), ln)
+        edge[i], dr[i], off[i], via[i] = e, de, o, v
+        jj, _g = _seg1(cum, base, fv1, ls1, e, o)
+        t = travel[3 * jj + de]
+        trav[i] = t
+        a = _agree(heading_deg - b - t, k_head)
+        vm[i] = a
+        poor += a * w[i]
+    ctr[0] = ctr[0] + 1 if poor < par[RELOCK_LIK] else 0
+    if ctr[0] >= par[RELOCK_STEPS] and par[RELOCK_SHARE] > 0.0:
+        # nothing explains the heading: re-draw some biases to align particles with their own edges
+        sr = 3.0 * par[BIAS_WALK] + 2.0
+        pick = np.empty(n)
+        fill_uniform(rs, pick)
+        for i in range(n):
+            if pick[i] < par[RELOCK_SHARE]:
+                x = heading_deg - trav[i] + sr * _normal(rs, spare)
+                x = (x + 180.0) % 360.0 - 180.0
+                b = min(max(x, -bmax), bmax)
+                bias[i] = b
+                vm[i] = _agree(heading_deg - b - trav[i], k_head)
+        ctr[0] = 0
+    # likelihood, GNSS, evidence, weights
+    floor = par[OFF_FLOOR]
+    use_fix = math.isfinite(fix_sigma_m)
+    inv2s2 = 0.5 / (fix_sigma_m * fix_sigma_m) if use_fix else 0.0
+    tot = 0.0
+    for i in range(n):
+        lik = vm[i] * (1.0 - floor) + floor
+        if use_fix:
+            jj, g = _seg1(cum, base, fv1, ls1, edge[i], off[i])
+            px, py = _xy(cum, vx, vy, jj, g)
+            d2 = (px - fix_x) ** 2 + (py - fix_y) ** 2
+            lik *= par[GNSS_FLOOR] + math.exp(-d2 * inv2s2)
+        x = w[i] * lik
+        w[i] = x
+        tot += x
+    inv = 1.0 / tot
+    for i in range(n):
+        w[i] *= inv
+    return math.log(tot)
+
+
+@nb.njit(cache=True)
+def record(
+    fs: Any,
+    st: Any,
+    row: int,
+    h_edge: Any,
+    h_off: Any,
+    h_dir: Any,
+    h_via: Any,
+    h_bias: Any,
+    h_scale: Any,
+    h_dist: Any,
+    h_weight: Any,
+    h_parent: Any,
+    parent: Any,
+) -> None:
+    """Copy the state into row ``row`` of the history arrays (float32/int32/int8 where they are)."""
+    n = fs.shape[1]
+    for i in range(n):
+        h_edge[row, i] = st[EDGE, i]
+        h_off[row, i] = fs[OFF, i]
+        h_dir[row, i] = st[DIR, i]
+        h_via[row, i] = st[VIA, i]
+        h_bias[row, i] = fs[BIAS, i]
+        h_scale[row, i] = fs[SCALE, i]
+        h_dist[row, i] = fs[DIST, i]
+        h_weight[row, i] = fs[W, i]
+        h_parent[row, i] = parent[i]
+
+
+# ------------------------------------------------------------------------------------ ancestry (extract)
+@nb.njit(cache=True)
+def ancestry(parent: Any) -> Any:
+    """(K+1, P) index at every row of the ancestor of each final particle (row K = arange(P))."""
+    n_rows, n_p = parent.shape
+    anc = np.empty((n_rows, n_p), np.int64)
+    for i in range(n_p):
+        anc[n_rows - 1, i] = i
+    for k in range(n_rows - 2, -1, -1):
+        for i in range(n_p):
+            anc[k, i] = parent[k + 1, anc[k + 1, i]]
+    return anc
+
+
+@nb.njit(cache=True)
+def support(parent: Any, edge: Any, direction: Any, weight: Any, lin: Any, lag: int) -> Any:
+    """Per row k: weight share (float64 sum of the float32 weights), ``lag`` rows later, of the particles
+    whose ancestor at k shares the edge and direction of particle ``lin[k]`` (``match._support``)."""
+    n_rows, n_p = edge.shape
+    out = np.zeros(n_rows)
+    a = np.empty(n_p, np.int64)
+    for k in range(n_rows):
+        r = min(k + lag, n_rows - 1)
+        for i in range(n_p):
+            a[i] = i
+        for q in range(r, k, -1):
+            for i in range(n_p):
+                a[i] = parent[q, a[i]]
+        e0, d0 = edge[k, lin[k]], direction[k, lin[k]]
+        s = 0.0
+        for i in range(n_p):
+            if edge[k, a[i]] == e0 and direction[k, a[i]] == d0:
+                s += weight[r, i]
+        out[k] = s
+    return out
+
+
+@nb.njit(cache=True)
+def ancestry_means(anc: Any, ws: Any, dist_m: Any, bias_deg: Any, scale: Any, start: Any) -> Any:
+    """Per row k: Σ_i ws_i·(dist_m[k, anc[k, i]] + start_i), Σ ws_i·bias_deg[k, anc[k, i]] and
+    Σ ws_i·scale[k, anc[k, i]] (float64; the weighted means of ``match._smooth``), three (K+1,) arrays."""
+    n_rows, n_p = anc.shape
+    arc, bias, sc = np.zeros(n_rows), np.zeros(n_rows), np.zeros(n_rows)
+    for k in range(n_rows):
+        a = b = c = 0.0
+        for i in range(n_p):
+            wi = ws[i]
+            if wi != 0.0:
+                j = anc[k, i]
+                a += wi * (dist_m[k, j] + start[i])
+                b += wi * np.float64(bias_deg[k, j])
+                c += wi * np.float64(scale[k, j])
+        arc[k], bias[k], sc[k] = a, b, c
+    return arc, bias, sc

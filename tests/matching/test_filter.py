@@ -1,0 +1,205 @@
+"""The compiled particle filter: per-seed determinism, exact geometry vs MatchGraph, node crossings vs a numpy
+reference of the same rule, particles on their edges, weights, GNSS pull; the kernel's random generator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from navpdr.matching import MatchConfig
+from navpdr.matching import _kernels as K
+from navpdr.matching.filter import History, ParticleFilter
+from navpdr.matching.graph import MatchGraph
+from tests.matching.nets import grid_network, node, walk_path
+from tests.matching.test_graph import curved_network
+
+
+@pytest.fixture(scope="module")
+def net():  # type: ignore[no-untyped-def]
+    return grid_network()
+
+
+@pytest.fixture(scope="module")
+def g(net) -> MatchGraph:  # type: ignore[no-untyped-def]
+    return MatchGraph.from_network(net)
+
+
+def run(g: MatchGraph, cfg: MatchConfig, track, start_xy, fixes=None) -> History:  # type: ignore[no-untyped-def]
+    pf = ParticleFilter(g, cfg, start_xy, 5.0)
+    hist = History.empty(len(track) + 1, cfg.n_particles)
+    pf.record(hist, 0, np.arange(cfg.n_particles), 0.0)
+    for k in range(len(track)):
+        fix = (fixes or {}).get(k)
+        if fix is not None:
+            parent, ll = pf.step(float(track.step_length_m[k]), float(track.heading_deg[k]), 0.0, fix, 4.0)
+        else:
+            parent, ll = pf.step(float(track.step_length_m[k]), float(track.heading_deg[k]), 0.0)
+        pf.record(hist, k + 1, parent, ll)
+    return hist
+
+
+def start_of(net, track) -> np.ndarray:  # type: ignore[no-untyped-def]
+    return np.asarray(net.from_latlon([track.frame.lat0_deg], [track.frame.lon0_deg])[0])
+
+
+# ------------------------------------------------------------------------------------------ random stream
+def test_bulk_draws_continue_the_single_draw_stream() -> None:
+    s1, s2 = K.seed_state(7), K.seed_state(7)
+    sp1, sp2 = np.zeros(2), np.zeros(2)
+    one = K.draw(s1, sp1, 101, False)
+    bulk = np.empty(101)
+    K.fill_uniform(s2, bulk)
+    assert np.array_equal(one, bulk) and np.array_equal(s1, s2)
+    one = K.draw(s1, sp1, 333, True)  # odd count: the spare normal carries over
+    bulk = np.empty(333)
+    K.fill_normal(s2, sp2, bulk)
+    assert np.array_equal(one, bulk) and np.array_equal(s1, s2) and np.array_equal(sp1, sp2)
+
+
+def test_uniforms_and_normals_have_their_moments() -> None:
+    s, sp = K.seed_state(1), np.zeros(2)
+    u = K.draw(s, sp, 200_000, False)
+    z = K.draw(s, sp, 200_000, True)
+    assert u.min() >= 0.0 and u.max() < 1.0
+    assert abs(u.mean() - 0.5) < 0.003 and abs(u.var() - 1 / 12) < 0.001
+    assert abs(z.mean()) < 0.01 and abs(z.std() - 1.0) < 0.01
+    assert abs(np.mean(np.abs(z) < 1.0) - 0.6827) < 0.005  # the normal's shape, not only its moments
+    assert not np.array_equal(K.draw(K.seed_state(1), np.zeros(2), 10, False), K.draw(K.seed_state(2), sp, 10, False))
+
+
+# -------------------------------------------------------------------------------------- exact geometry
+@pytest.mark.parametrize("which", ["grid", "curved"])
+def test_kernel_geometry_equals_the_match_graph(which: str, net) -> None:  # type: ignore[no-untyped-def]
+    mg = MatchGraph.from_network(net if which == "grid" else curved_network())
+    gf, gi, dims = K.pack_graph(mg)
+    rng = np.random.default_rng(3)
+    m = 3000
+    e = rng.integers(0, mg.n_edges, m)
+    off = rng.uniform(0.0, 1.0, m) * mg.edge_length_m[e]
+    off[:200] = 0.0  # edge ends and exact vertex distances are where an off-by-one would show
+    off[200:400] = mg.edge_length_m[e[200:400]]
+    v = mg.edge_first_v[e[400:800]] + rng.integers(0, 1_000_000, 400) % mg.edge_nv[e[400:800]]
+    off[400:800] = mg.cum_m[v] - mg.edge_base_m[e[400:800]]
+    off = np.clip(off, 0.0, mg.edge_length_m[e])
+    d = np.where(rng.random(m) < 0.5, 1, -1).astype(np.int64)
+    assert np.array_equal(K.travel_bearing(gf, gi, dims, e, off, d), mg.travel_bearing(e, off, d))
+    wild = off + rng.normal(0.0, 30.0, m)  # point() clips offsets first, as MatchGraph.point does
+    assert np.array_equal(K.point(gf, gi, dims, e, wild), mg.point(e, wild))
+
+
+def reference_crossings(mg: MatchGraph, cfg: MatchConfig, e, off, d, h, u01):  # type: ignore[no-untyped-def]
+    """The node-exit rule written with numpy (the pre-kernel vectorised form), with the draws supplied."""
+    e, off, d = e.copy(), off.copy(), d.copy()
+    via = np.full(e.size, -1, dtype=np.int64)
+    kt = 1.0 / math.radians(cfg.turn_sigma_deg) ** 2
+    length = mg.edge_length_m
+    i = np.flatnonzero((off > length[e]) | (off < 0.0))
+    hop = 0
+    while i.size and hop < K.MAX_HOPS:
+        node = np.where(d[i] > 0, mg.edge_v[e[i]], mg.edge_u[e[i]])
+        rem = np.where(d[i] > 0, off[i] - length[e[i]], -off[i])
+        cand, cdir = mg.adj_edge[node], mg.adj_dir[node]
+        diff = mg.adj_bearing_deg[node] - h[i][:, None]
+        agree = cfg.turn_floor + np.exp(kt * (np.cos(np.radians(diff)) - 1.0))
+        back = (cand == e[i][:, None]) & (cdir == -d[i][:, None])
+        wt = np.where(cand >= 0, np.where(back, cfg.uturn_prob, 1.0) * agree, 0.0)
+        cum = np.cumsum(wt, axis=1)
+        u = u01[i, hop] * cum[:, -1]
+        slot = np.minimum((cum < u[:, None]).sum(axis=1), mg.adj_edge.shape[1] - 1)
+        e[i], d[i] = cand[np.arange(i.size), slot], cdir[np.arange(i.size), slot]
+        off[i] = np.where(d[i] > 0, rem, length[e[i]] - rem)
+        via[i] = node
+        i = i[(off[i] > length[e[i]]) | (off[i] < 0.0)]
+        hop += 1
+    return e, np.clip(off, 0.0, length[e]), d, via
+
+
+def test_node_crossings_follow_the_numpy_rule(g: MatchGraph) -> None:
+    cfg = MatchConfig()
+    gf, gi, dims = K.pack_graph(g)
+    par = K.params(cfg, 100, 0.75, 1.35)
+    rng = np.random.default_rng(5)
+    m = 4000
+    e = rng.integers(0, g.n_edges, m)
+    d = np.where(rng.random(m) < 0.5, 1, -1).astype(np.int64)
+    off = rng.uniform(-200.0, 280.0, m)  # up to several edges past either end (80 m blocks)
+    h = rng.uniform(0.0, 360.0, m)
+    u01 = rng.random((m, K.MAX_HOPS))
+    got = K.cross_with(gf, gi, dims, par, e, off, d, h, u01)
+    ref = reference_crossings(g, cfg, e, off, d, h, u01)
+    for a, b in zip(got, ref, strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    moved = (off < 0) | (off > g.edge_length_m[e])
+    assert moved.sum() > 1000 and np.all(got[3][moved] >= 0) and np.all(got[3][~moved] == -1)
+
+
+# ------------------------------------------------------------------------------------------ the filter
+def test_same_seed_same_history_and_filters_do_not_share_a_stream(net, g) -> None:  # type: ignore[no-untyped-def]
+    tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=5.0, scale_err=0.05).track
+    xy = start_of(net, tr)
+    cfg = MatchConfig(n_particles=200)
+    a = run(g, cfg, tr, xy)
+    b = run(g, cfg, tr, xy)
+    for name in ("edge", "off_m", "dir", "via", "bias_deg", "scale", "dist_m", "weight", "parent", "loglik"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    # interleaved with a filter of another seed, step for step: still the same history
+    p1 = ParticleFilter(g, cfg, xy, 5.0)
+    p2 = ParticleFilter(g, MatchConfig(n_particles=200, seed=1), xy, 5.0)
+    for k in range(len(tr)):
+        p1.step(float(tr.step_length_m[k]), float(tr.heading_deg[k]), 0.0)
+        p2.step(float(tr.step_length_m[k]), float(tr.heading_deg[k]), 0.0)
+    assert np.array_equal(p1.off.astype(np.float32), a.off_m[-1]) and np.array_equal(p1.edge, a.edge[-1])
+    assert not np.array_equal(p2.off, p1.off)
+
+
+def test_particles_stay_on_their_edges_and_weights_stay_normalised(net, g) -> None:  # type: ignore[no-untyped-def]
+    tr = walk_path(net, [node(0, 0), node(0, 3), node(3, 3), node(3, 1)], bias_deg=12.0, scale_err=-0.1).track
+    cfg = MatchConfig(n_particles=300)
+    pf = ParticleFilter(g, cfg, start_of(net, tr), 5.0)
+    resampled = 0
+    for k in range(len(tr)):
+        parent, ll = pf.step(float(tr.step_length_m[k]), float(tr.heading_deg[k]), float(tr.heading_deg[k]))
+        assert np.all(pf.off >= 0.0) and np.all(pf.off <= g.edge_length_m[pf.edge])
+        assert set(np.unique(pf.dir).tolist()) <= {-1, 1}
+        assert pf.weights.sum() == pytest.approx(1.0, abs=1e-12) and np.all(pf.weights >= 0)
+        assert math.isfinite(ll) and ll <= 0.0
+        if not np.array_equal(parent, np.arange(cfg.n_particles)):
+            resampled += 1
+            assert np.all(np.diff(parent) >= 0)  # systematic resampling keeps the order
+            assert np.all((parent >= 0) & (parent < cfg.n_particles))
+    assert resampled > 10
+
+
+def test_a_straight_walk_along_one_street_keeps_the_particles_on_it(net, g) -> None:  # type: ignore[no-untyped-def]
+    # north along "col 2" from row 0 to row 4 (320 m, 4 edges), a small bias, no turn
+    tr = walk_path(net, [node(2, 0), node(2, 4)], bias_deg=3.0).track
+    pf = ParticleFilter(g, MatchConfig(), start_of(net, tr), 3.0)
+    labels = list(net.edge_label)
+    for k in range(len(tr)):
+        pf.step(float(tr.step_length_m[k]), float(tr.heading_deg[k]), float(tr.heading_deg[k]))
+        if k > 30:
+            w = pf.weights
+            on = np.array([labels[e] == "col 2" for e in pf.edge])
+            north = np.abs(((pf.travel_bearing() + 180.0) % 360.0) - 180.0) < 1.0
+            assert w[on & north].sum() > 0.9, f"step {k + 1}"
+    # nothing on a straight street tells the step scale: its estimate stays within the prior (σ 0.2)
+    assert abs(float(np.dot(pf.weights, pf.scale)) - 1.0) < 0.2
+
+
+def test_a_gnss_fix_pulls_the_particles(net, g) -> None:  # type: ignore[no-untyped-def]
+    tr = walk_path(net, [node(1, 0), node(1, 4)]).track
+    xy = start_of(net, tr)
+    cfg = MatchConfig(start_sigma_m=40.0, init_radius_min_m=60.0)
+    true_xy = net.node_xy[net.node_index(node(1, 0))]
+    spread = []
+    for with_fix in (False, True):
+        pf = ParticleFilter(g, cfg, xy + np.array([30.0, 0.0]), 30.0)  # a poor start 30 m east of the truth
+        for k in range(10):
+            fix = true_xy + np.array([0.0, 0.7 * (k + 1)]) if with_fix else None
+            pf.step(float(tr.step_length_m[k]), float(tr.heading_deg[k]), 0.0, fix, 4.0)
+        p = pf.position()
+        d = np.hypot(*(p - (true_xy + np.array([0.0, 7.0]))).T)
+        spread.append(float(np.dot(pf.weights, d)))
+    assert spread[1] < 8.0 < spread[0]
