@@ -16,9 +16,11 @@ Same defaults for every file (PdrConfig defaults; calibrate_fraction 0.4 for bot
 4. simulated walks (navpdr.sim, bare 4-leg polyline route, seeds 0-2 pooled) per attitude, after the
    calibration window: heading error (per PDR step, |track heading − the simulator's true walking heading at
    the nearest true step|, median and 95th percentile in degrees) and position p95 error (m and % of the
-   path); also fusion with ``gyro_bias="gnss"`` (the simulator's gyro is uncalibrated).
+   path); also fusion with ``gyro_bias="gnss"`` (the simulator's gyro is uncalibrated);
+5. the simulator's evaluation set (bench/out/evalset-flat, first 10 walks per map): robust step count vs the
+   true steps, and steps counted while the phone is waved in the calibration figure-eight.
 
-Run: ``python -m bench.pdr_compare [--data ../shared/data] [--only oxford,outdoor,ipin,sim]``.
+Run: ``python -m bench.pdr_compare [--data ../shared/data] [--only oxford,outdoor,magcal,ipin,sim,evalsteps]``.
 """
 
 from __future__ import annotations
@@ -354,12 +356,47 @@ def sim(_: Path) -> None:
     print()
 
 
+def evalsteps(_: Path, walks_per_map: int = 10) -> None:
+    """Robust step count on the simulator's evaluation set (bench/out/evalset-flat, ``python -m bench.evalset``):
+    |count − true steps| % per walk, and steps counted during the figure-eight calibration (must be 0)."""
+    import json
+
+    from navpdr.sim.truth import read_truth
+
+    base = ROOT / "bench" / "out" / "evalset-flat"
+    manifest = base / "manifest.json"
+    print(f"== Simulated evaluation set: robust step count vs the simulator's steps (first {walks_per_map} per map) ==")
+    if not manifest.is_file():
+        print(f"(no {manifest}: run python -m bench.evalset --flat-only)")
+        print()
+        return
+    taken: dict[str, int] = {}
+    err: list[float] = []
+    waving: list[int] = []
+    for w in json.loads(manifest.read_text())["walks"]:
+        name = w["walk"].split("/")[0]
+        if taken.get(name, 0) >= walks_per_map:
+            continue
+        taken[name] = taken.get(name, 0) + 1
+        walk = read_any(base / w["walk"])[0]
+        truth = read_truth(base / w["truth"])
+        n = len(truth["steps"])
+        res = detect_steps_robust(walk.acc)
+        err.append(100.0 * (res.count - n) / n)
+        waving.append(int((res.t_s < float(truth["steps"][0]["t"]) - 0.3).sum()))
+    e = np.asarray(err)
+    print(f"walks {e.size} ({', '.join(f'{k} {v}' for k, v in taken.items())}): |error| {_stats(err)}, "
+          f"mean signed {e.mean():+.2f} %; steps before the first true step (figure-eight waving) "
+          f"total {sum(waving)}, max {max(waving)} per walk")  # fmt: skip
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
-    ap.add_argument("--only", default="oxford,outdoor,magcal,ipin,sim", help="comma-separated parts to run")
+    ap.add_argument("--only", default="oxford,outdoor,magcal,ipin,sim,evalsteps", help="comma-separated parts")
     args = ap.parse_args()
-    parts = {"oxford": oxford, "outdoor": outdoor, "magcal": magcal, "ipin": ipin, "sim": sim}
+    parts = {"oxford": oxford, "outdoor": outdoor, "magcal": magcal, "ipin": ipin, "sim": sim, "evalsteps": evalsteps}
     for name in args.only.split(","):
         parts[name.strip()](args.data)
 

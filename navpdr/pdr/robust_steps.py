@@ -19,7 +19,9 @@ box-averaged onto a uniform time base (``rate_hz``, which also anti-aliases high
 6. edge trimming: each run's first/last steps are dropped while their interval exceeds ``edge_trim_ratio``
    × the run's median interval or their prominence is below ``edge_prom_frac`` × the run's median
    prominence (putting the phone in place and taking it out, a bag swinging on after the walker stops:
-   slower, weaker bumps that chain onto the gait), then the run length is checked.
+   slower, weaker bumps that chain onto the gait), then the run length is checked; a run whose median
+   interval exceeds ``max_run_interval_s`` (regular but slower than any gait: waving the phone in a
+   figure-eight, rocking it) is dropped whole.
 
 Standing still gives no peak above ``min_prominence_ms2`` and no run, hence 0 steps.
 """
@@ -55,6 +57,7 @@ class RobustStepConfig:
     max_interval_s: float = 2.0
     max_interval_ratio: float = 2.5
     min_run_steps: int = 5
+    max_run_interval_s: float = 1.0
     gap_fill_ratio: float = 1.6
     gap_fill_tol: float = 0.25
     edge_trim_ratio: float = 1.5
@@ -208,7 +211,8 @@ def _trim_edges(
     """Run labels with each run's leading/trailing steps dropped (label 0) while their interval to the rest of
     the run exceeds edge_trim_ratio × the run's median interval or their prominence is below edge_prom_frac ×
     the run's median prominence: putting the phone in place, taking it out, or a bag still swinging after the
-    walker stops are slower, weaker or less regular than the gait they join."""
+    walker stops are slower, weaker or less regular than the gait they join. A run whose remaining median
+    interval exceeds max_run_interval_s is dropped whole."""
     out = labels.copy()
     for r in np.unique(labels[labels > 0]):  # per walking bout: its ends move inward while not gait-like
         idx = np.flatnonzero(labels == r)
@@ -223,6 +227,8 @@ def _trim_edges(
             b -= 1
         out[idx[:a]] = 0
         out[idx[b + 1 :]] = 0
+        if a < b and float(np.median(iv[a:b])) > cfg.max_run_interval_s:
+            out[idx] = 0  # slower than any gait: waving or rocking the phone, not walking
     return out
 
 

@@ -156,3 +156,16 @@ def test_bag_swinging_on_after_the_stop_is_not_counted() -> None:
     assert res.t_s[-1] == pytest.approx(t_walk[-1], abs=0.05)
     kept = detect_steps_robust(acc, RobustStepConfig(edge_prom_frac=0.0))
     assert kept.count > n  # without the prominence trim the swing chains onto the walk
+
+
+def test_figure_eight_waving_is_not_walking() -> None:
+    # 10 s of waving the phone (regular bumps 1.1 s apart, as in a magnetometer figure-eight), then a walk
+    waving = 1.0 + 1.1 * np.arange(8)
+    n, step_s = 80, 0.52
+    t_walk = 12.0 + step_s * np.arange(n)
+    times = np.concatenate([waving, t_walk])
+    acc = _impacts(times, times[-1] + 3.0, 50.0, np.full(times.size, 3.0))
+    res = detect_steps_robust(acc)
+    assert res.count == n
+    assert res.bouts == 1
+    assert detect_steps_robust(acc, RobustStepConfig(max_run_interval_s=2.0)).count == n + waving.size
