@@ -70,11 +70,38 @@ def replay_online(track: Any, net: Any, gnss: Any, cfg: Any) -> tuple[Any, np.nd
     return s.result(track), wall, cpu
 
 
+def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
+    """The offline rule the online session mirrors: always run ``cfg.max_runs`` filters (seeds seed ..
+    seed + max_runs − 1) and keep the one with the highest evidence (mean log-likelihood per step; the
+    later of equal ones), then extract — ``match_track`` with its re-runs made unconditional."""
+    from dataclasses import replace
+
+    from navpdr.matching.match import check_coverage, extract, run_filter
+
+    check_coverage(track, gnss, net, cfg)
+    best = None
+    best_run = 0
+    evidence = []
+    for r in range(cfg.max_runs):
+        hist, g = run_filter(track, net, gnss, replace(cfg, seed=cfg.seed + r))
+        evidence.append(float(np.mean(hist.loglik[1:])))
+        if evidence[-1] == max(evidence):
+            best = (hist, g)
+            best_run = r
+    assert best is not None
+    res = extract(track, net, best[0], best[1], cfg)
+    res.info["runs"] = len(evidence)
+    res.info["best_run"] = best_run
+    return res
+
+
 def _pct(x: np.ndarray, q: float) -> float:
     return round(float(np.percentile(x, q)) * 1e3, 4) if x.size else float("nan")
 
 
-def measure_map(name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSET) -> dict[str, Any]:
+def measure_map(
+    name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSET, all_runs: bool = False
+) -> dict[str, Any]:
     """Everything for one map of the evaluation set; a JSON-ready dict."""
     from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.graph import MatchGraph
@@ -96,13 +123,13 @@ def measure_map(name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSE
     rss_map = peak_rss_mib() - rss0
     cfg = MatchConfig()
     res: dict[str, dict[str, Any]] = {
-        k: {"wall_s": 0.0, "cpu_s": 0.0, "pairs": []} for k in ("offline", "gnss_free", "online")
+        k: {"wall_s": 0.0, "cpu_s": 0.0, "pairs": []} for k in ("offline", "offline_all_runs", "gnss_free", "online")
     }
     sub = {"wall_s": 0.0, "cpu_s": 0.0, "steps": 0, "pairs": []}
     pdr = {"wall_s": 0.0, "cpu_s": 0.0}
     lat_wall: list[np.ndarray] = []
     lat_cpu: list[np.ndarray] = []
-    agree = steps = agree_sure = n_sure = agree_1 = steps_1 = 0
+    agree = steps = agree_sure = n_sure = agree_1 = steps_1 = agree_all = 0
     failures: list[dict[str, str]] = []
     tracks_out = []
     for i, r in enumerate(rows):
@@ -129,6 +156,12 @@ def measure_map(name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSE
             res["offline"]["wall_s"] += t["wall_s"]
             res["offline"]["cpu_s"] += t["cpu_s"]
             res["offline"]["pairs"].append((stem, off.to_json(), truth))
+            if all_runs:
+                with timed() as t:
+                    off_all = match_all_runs(track, net, walk.gnss, cfg)
+                res["offline_all_runs"]["wall_s"] += t["wall_s"]
+                res["offline_all_runs"]["cpu_s"] += t["cpu_s"]
+                res["offline_all_runs"]["pairs"].append((stem, off_all.to_json(), truth))
             with timed() as t:
                 free = match_track(track, net, None, cfg)
             res["gnss_free"]["wall_s"] += t["wall_s"]
@@ -147,6 +180,8 @@ def measure_map(name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSE
             lat_wall.append(lw)
             lat_cpu.append(lc)
             agree += int(np.sum(onl.edge == off.edge))
+            if all_runs:
+                agree_all += int(np.sum(onl.edge == off_all.edge))
             if off.info.get("runs", 1) == 1:  # offline kept its first filter run: the online one's
                 agree_1 += int(np.sum(onl.edge == off.edge))
                 steps_1 += len(track)
@@ -174,6 +209,8 @@ def measure_map(name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSE
         "pdr_wall_s": round(pdr["wall_s"], 3),
     }
     for key, v in res.items():
+        if key == "offline_all_runs" and not all_runs:
+            continue
         rep = score_many(v["pairs"]) if v["pairs"] else None
         out[key] = {
             "wall_s": round(v["wall_s"], 3),
@@ -192,6 +229,7 @@ def measure_map(name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSE
     out["online"].update(
         {
             "agreement_with_offline": round(agree / steps, 4) if steps else None,
+            "agreement_with_offline_all_runs": round(agree_all / steps, 4) if steps and all_runs else None,
             "offline_sure_share": round(n_sure / steps, 4) if steps else None,
             "agreement_same_run": round(agree_1 / steps_1, 4) if steps_1 else None,
             "same_run_share": round(steps_1 / steps, 4) if steps else None,
@@ -320,6 +358,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true", help="print a cProfile of offline matching")
     ap.add_argument("--evalset", type=Path, default=EVALSET, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument(
+        "--all-runs",
+        action="store_true",
+        help="also time offline matching that always runs max_runs filters and keeps the best evidence "
+        "(the rule the online session mirrors) and the online agreement with it",
+    )
     a = ap.parse_args(argv)
     if a.profile:
         print(profile_map(a.map or "kusatsu", a.walks, a.evalset))
@@ -333,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(
                 f"match_speed: {a.evalset}/manifest.json is missing; run `python -m bench.evalset --flat-only`"
             )
-        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset)
+        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset, a.all_runs)
     if a.json:
         emit(r)
     else:

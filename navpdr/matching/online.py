@@ -11,10 +11,14 @@ and reports each step once it is ``lag_steps`` steps old:
   share its edge and direction (the offline genealogical smoother, with ``s`` rows of hindsight instead of
   the whole walk).
 
-With the same configuration and seed the filter's particles are identical, row for row, to the offline
-matcher's (:func:`~navpdr.matching.match.run_filter`); only the hindsight differs. Only a ring of the last
-``s + CONFIDENCE_WINDOW_STEPS + 2`` rows is kept, so memory does not grow with the walk (besides a few
-floats per step for :meth:`MatchSession.result`).
+Several filter runs (``runs``, default ``MatchConfig.max_runs``; seeds ``seed`` .. ``seed + runs − 1``)
+run side by side from the start, and every answer comes from the run with the highest evidence so far (the
+sum of its per-step log mean likelihoods): the online form of offline matching's choice among re-runs,
+which keeps the run with the highest evidence over the whole walk. With the same configuration and seed
+run r's particles are identical, row for row, to the offline matcher's
+(:func:`~navpdr.matching.match.run_filter` with seed ``seed + r``); only the hindsight differs. Only a
+ring of the last ``s + CONFIDENCE_WINDOW_STEPS + 2`` rows is kept per run, so memory does not grow with
+the walk (besides a few floats per step for :meth:`MatchSession.result`).
 
 Units: seconds (walk time base), metres, degrees clockwise from true north; positions WGS-84 degrees.
 """
@@ -115,6 +119,7 @@ class _Emitted:
     lat: list[float] = field(default_factory=list)
     lon: list[float] = field(default_factory=list)
     loglik: list[float] = field(default_factory=list)
+    run: list[int] = field(default_factory=list)  # the filter run each row was reported from
     crossings: list[Crossing] = field(default_factory=list)
     decisions: list[TurnDecision] = field(default_factory=list)
 
@@ -126,7 +131,8 @@ class MatchSession:
     ``t0_s`` seconds, with accuracy ``start_acc_m`` (nan: unknown, ``config.start_sigma_m`` is used);
     ``lag_steps`` 0..3 steps between a step arriving and its answer (below 2 the exit choice sees fewer
     future headings than offline matching does); ``step_scale_centre`` the centre of the step-scale prior
-    (None: from the median PDR step length of the first steps, as the offline matcher does over the walk).
+    (None: from the median PDR step length of the first steps, as the offline matcher does over the walk);
+    ``runs`` filter runs side by side (None: ``config.max_runs``), each answer from the best so far.
 
     Feed steps with :meth:`push` (or :meth:`push_batch`); each call returns the steps that became
     ``lag_steps`` old. :meth:`finish` flushes the last ones; :meth:`result` gives everything reported as a
@@ -144,6 +150,7 @@ class MatchSession:
         config: MatchConfig | None = None,
         lag_steps: int = DEFAULT_LAG_STEPS,
         step_scale_centre: float | None = None,
+        runs: int | None = None,
     ) -> None:
         if not (isinstance(lag_steps, int) and 0 <= lag_steps <= MAX_LAG_STEPS):
             raise ConfigError(f"online lag must be 0..{MAX_LAG_STEPS} steps, got {lag_steps!r}")
@@ -151,6 +158,12 @@ class MatchSession:
             raise ConfigError(f"step_scale_centre must be a positive number, got {step_scale_centre!r}")
         self.network = network
         self.cfg = config or MatchConfig()
+        n_runs = self.cfg.max_runs if runs is None else runs
+        if not (isinstance(n_runs, int) and n_runs >= 1):
+            raise ConfigError(f"online runs must be a whole number >= 1, got {runs!r}")
+        #: filter runs side by side (seeds ``seed`` .. ``seed + runs - 1``); each step is reported from the
+        #: run with the highest evidence so far (the run offline matching keeps at the end of the walk)
+        self.runs = n_runs
         self.g: MatchGraph = graph_of(network)
         self.frame = LocalFrame(float(start_lat_deg), float(start_lon_deg))
         self.start_xy = network.from_latlon([float(start_lat_deg)], [float(start_lon_deg)])[0]
@@ -165,8 +178,10 @@ class MatchSession:
         self._ids = np.asarray(network.node_ids, dtype=np.int64)
         n_p = self.cfg.n_particles
         self._ring_rows = self.smooth_lag + CONFIDENCE_WINDOW_STEPS + 2
-        self._ring = History.empty(self._ring_rows, n_p)
-        self._pf: ParticleFilter | None = None
+        self._rings = [History.empty(self._ring_rows, n_p) for _ in range(n_runs)]
+        self._pfs: list[ParticleFilter] = []
+        self._evidence = np.zeros(n_runs)  # sum over the filter rows so far of each run's log mean likelihood
+        self._run = 0  # the run reported from (highest evidence at the last answer)
         # every step pushed: time, length, heading, and the running sums of sin/cos of the heading
         self._t: list[float] = []
         self._len: list[float] = []
@@ -254,14 +269,23 @@ class MatchSession:
         xy = np.asarray(self.network.from_latlon([float(lat)], [float(lon)])[0], dtype=np.float64)
         return xy, max(a, self.cfg.gnss_min_sigma_m)
 
-    def _start_filter(self) -> ParticleFilter:
+    @property
+    def _ring(self) -> History:
+        """The ring of recent rows of the run being reported from."""
+        return self._rings[self._run]
+
+    def _start_filters(self) -> list[ParticleFilter]:
         centre = self._scale_centre
         if centre is None:  # as the offline matcher, over the steps known when the filter starts
             centre = step_scale_centre(self._len, self.cfg)
-        pf = ParticleFilter(self.g, self.cfg, self.start_xy, self.start_acc_m, centre)
-        pf.record(self._ring, 0, np.arange(self.cfg.n_particles), 0.0)
+        pfs = []
+        for r, ring in enumerate(self._rings):
+            cfg = self.cfg if r == 0 else replace(self.cfg, seed=self.cfg.seed + r)
+            pf = ParticleFilter(self.g, cfg, self.start_xy, self.start_acc_m, centre)
+            pf.record(ring, 0, np.arange(self.cfg.n_particles), 0.0)
+            pfs.append(pf)
         self._rows = 1
-        return pf
+        return pfs
 
     def _ahead(self, k: int) -> float:
         """Circular mean heading of steps k .. k+n_ahead−1 that have arrived (as ``match._lookahead``)."""
@@ -272,21 +296,24 @@ class MatchSession:
 
     def _advance(self, final: bool) -> list[OnlineStep]:
         n_known = len(self._t)
-        if self._pf is None:
+        if not self._pfs:
             if not final and n_known < self.n_ahead:
                 return []
-            self._pf = self._start_filter()
-        pf = self._pf
+            self._pfs = self._start_filters()
         out: list[OnlineStep] = []
         # filter updates whose look-ahead is complete (all of them at the end of the walk)
         while self._rows - 1 < n_known and (final or self._rows - 1 + self.n_ahead <= n_known):
             k = self._rows - 1
             fix = self._fix[k]
-            if fix is not None:
-                parent, ll = pf.step(self._len[k], self._head[k], self._ahead(k), fix[0], fix[1])
-            else:
-                parent, ll = pf.step(self._len[k], self._head[k], self._ahead(k))
-            pf.record(self._ring, self._rows % self._ring_rows, parent, ll)
+            ahead = self._ahead(k)
+            row = self._rows % self._ring_rows
+            for r, (pf, ring) in enumerate(zip(self._pfs, self._rings, strict=True)):
+                if fix is not None:
+                    parent, ll = pf.step(self._len[k], self._head[k], ahead, fix[0], fix[1])
+                else:
+                    parent, ll = pf.step(self._len[k], self._head[k], ahead)
+                pf.record(ring, row, parent, ll)
+                self._evidence[r] += ll
             self._rows += 1
             # report the rows that now have their smoothing lag behind them
             while len(self._out.edge) + self.smooth_lag < self._rows:
@@ -306,7 +333,10 @@ class MatchSession:
         return p
 
     def _emit(self, j: int, top: int) -> list[OnlineStep]:
-        """Report row ``j`` from the particles at row ``top`` (>= j)."""
+        """Report row ``j`` from the particles at row ``top`` (>= j) of the run with the best evidence."""
+        # the last of equal maxima, as offline matching keeps a later run that is as good as the best
+        ev = self._evidence
+        self._run = int(np.flatnonzero(ev == ev.max())[-1])
         h, g, out = self._ring, self.g, self._out
         rj, rt = self._row(j), self._row(top)
         w = h.weight[rt].astype(np.float64)
@@ -339,6 +369,7 @@ class MatchSession:
         out.lat.append(float(lat[0]))
         out.lon.append(float(lon[0]))
         out.loglik.append(float(h.loglik[rj]))
+        out.run.append(self._run)
         if j == 0:
             return []
         travel = float(g.bearing(np.array([e]), np.array([off]))[0]) + (180.0 if d < 0 else 0.0)
@@ -514,7 +545,9 @@ class MatchSession:
                 "distance_m": round(float(walked[-1]), 1),
                 "unexplained_steps": int(lost.sum()),
                 "start_cardinal": cardinal(travel),
-                "online": {"lag_steps": self.lag_steps, "smoothing_lag_steps": self.smooth_lag},
+                "online": {"lag_steps": self.lag_steps, "smoothing_lag_steps": self.smooth_lag, "runs": self.runs},
+                "run_reported_last": self._run,
+                "evidence_per_step": [round(float(e) / max(self._rows - 1, 1), 4) for e in self._evidence],
             },
             distance_m=walked[1:],
         )
@@ -526,9 +559,11 @@ def match_track_online(
     gnss: Positions | None = None,
     config: MatchConfig | None = None,
     lag_steps: int = DEFAULT_LAG_STEPS,
+    runs: int | None = None,
 ) -> tuple[MatchResult, FloatArray]:
     """Replay ``track`` (and the GNSS fixes the offline matcher would use) through a :class:`MatchSession`
-    one step at a time, as a live walker would feed it.
+    one step at a time, as a live walker would feed it (``runs`` filter runs side by side, default
+    ``config.max_runs``).
 
     Returns the online result and the wall-clock latency of every :meth:`MatchSession.push` (seconds, (K,));
     the result's ``info["online"]`` also holds its p50/p99/max in milliseconds.
@@ -545,6 +580,7 @@ def match_track_online(
         start_acc_m=track.start_acc_m,
         config=cfg,
         lag_steps=lag_steps,
+        runs=runs,
     )
     latency = np.zeros(len(track))
     clock = time.perf_counter

@@ -59,13 +59,40 @@ def test_the_particles_are_those_of_the_offline_filter(net) -> None:  # type: ig
         row = s._rows - 1
         if row >= 1:
             r = row % s._ring_rows
-            assert np.array_equal(s._ring.edge[r], hist.edge[row])
-            assert np.array_equal(s._ring.off_m[r], hist.off_m[row])
-            assert np.array_equal(s._ring.weight[r], hist.weight[row])
+            ring = s._rings[0]  # run 0: the session's own seed
+            assert np.array_equal(ring.edge[r], hist.edge[row])
+            assert np.array_equal(ring.off_m[r], hist.off_m[row])
+            assert np.array_equal(ring.weight[r], hist.weight[row])
             checked += 1
     s.finish()
     assert checked == len(tr) - 2  # the last two rows wait for their look-ahead until finish()
     assert s._rows - 1 == len(tr)
+
+
+def test_runs_side_by_side_are_the_offline_reruns_and_the_best_evidence_reports(net) -> None:  # type: ignore[no-untyped-def]
+    """Run r of a session is offline ``run_filter`` with seed + r, row for row; its evidence is the offline
+    evidence (mean log-likelihood per step), and the answers come from the run with the best evidence."""
+    from dataclasses import replace
+
+    tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
+    cfg = MatchConfig(n_particles=200, max_runs=3)
+    s = session_for(net, tr, config=cfg)
+    for k in range(len(tr)):
+        s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
+    s.finish()
+    evidence = []
+    for r in range(3):
+        hist, _g = run_filter(tr, net, None, replace(cfg, seed=r))
+        row = len(tr) % s._ring_rows
+        assert np.array_equal(s._rings[r].edge[row], hist.edge[-1])
+        assert np.array_equal(s._rings[r].weight[row], hist.weight[-1])
+        evidence.append(float(np.mean(hist.loglik[1:])))
+    res = s.result(tr)
+    assert res.info["evidence_per_step"] == [round(e, 4) for e in evidence]
+    assert res.info["run_reported_last"] == int(np.argmax(evidence))
+    assert res.info["online"]["runs"] == 3
+    with pytest.raises(ConfigError):
+        session_for(net, tr, runs=0)
 
 
 def test_each_step_is_answered_three_steps_later(net) -> None:  # type: ignore[no-untyped-def]
@@ -92,15 +119,17 @@ def test_a_shorter_lag_answers_sooner(net, lag: int) -> None:  # type: ignore[no
 
 
 def test_l_turn_online_agrees_with_offline(net) -> None:  # type: ignore[no-untyped-def]
-    """No GNSS, a 10 % step-length error: before the turn nothing tells the scale, so online (no hindsight)
+    """No GNSS, PDR steps 10 % short: before the turn nothing tells the scale, so online (no hindsight)
     may pass the nodes on the first street early or late by up to the scale prior's spread (σ of the scale
     prior × the distance walked, + 2 m); offline re-times them from the turn. Everywhere else they agree.
-    Compared with the
-    offline extraction of the same filter run (``match_track`` may re-run the filter with other seeds)."""
-    tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=10.0, scale_err=0.1).track
+    (Steps 10 % *long* make the turn one block later reachable at the top of the scale prior, a genuinely
+    ambiguous walk that one run in ~3 matches onto the wrong block — a matching accuracy question, not
+    online vs offline.) Compared with the offline extraction of the same filter run: one run online, the
+    first offline (``match_track`` may re-run the filter with other seeds)."""
+    tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=10.0, scale_err=-0.1).track
     hist, g = run_filter(tr, net)
     off = extract(tr, net, hist, g)
-    on, latency = match_track_online(tr, net)
+    on, latency = match_track_online(tr, net, runs=1)
     assert len(on) == len(off) == len(tr)
     assert latency.shape == (len(tr),) and np.all(latency > 0)
     assert streets(on) == streets(off) == ["col 1", "row 2"]
