@@ -5,9 +5,9 @@ in the per-call dispatch of ~80 small array operations, not in arithmetic. These
 update (resampling, drift, move, node exits, heading and GNSS likelihood) into one loop over particles,
 the same probabilistic model as the numpy form described in :mod:`navpdr.matching.filter`.
 
-Randomness: every filter owns a xoshiro256+ generator (four uint64 words) and a cached spare normal
-(Marsaglia's polar method), both in small arrays the filter holds; nothing is shared between filters, so
-two filters with the same seed and inputs are bit-identical whatever runs beside them.
+Randomness: every filter owns a xoshiro256++ generator (four uint64 words in a small array it holds;
+normals by the ziggurat method); nothing is shared between filters, so two filters with the same seed
+and inputs are bit-identical whatever runs beside them.
 
 Flat inputs (built once per :class:`MatchGraph` by :func:`pack_graph`):
 
@@ -116,7 +116,7 @@ def pack_graph(g: Any) -> tuple[FloatArray, IntArray, IntArray]:
 
 
 def seed_state(seed: int) -> npt.NDArray[np.uint64]:
-    """Initial xoshiro256+ state (4 uint64, never all zero) for ``seed``."""
+    """Initial xoshiro256++ state (4 uint64, never all zero) for ``seed``."""
     s = np.asarray(np.random.SeedSequence(int(seed)).generate_state(4, np.uint64), dtype=np.uint64)
     if not s.any():
         s[0] = 1
@@ -124,10 +124,33 @@ def seed_state(seed: int) -> npt.NDArray[np.uint64]:
 
 
 # --------------------------------------------------------------------------------------------- random
+# Ziggurat tables for the standard normal (Marsaglia & Tsang 2000, 128 layers, in Doornik's 2005 "ZIGNOR"
+# form: a uniform on (−1, 1) and a 7-bit layer index per try, exact by rejection)
+_ZIG_C = 128
+_ZIG_R = 3.442619855899
+_ZIG_V = 9.91256303526217e-3
+
+
+def _zig_tables() -> tuple[FloatArray, FloatArray]:
+    x = np.zeros(_ZIG_C + 1)
+    f = math.exp(-0.5 * _ZIG_R * _ZIG_R)
+    x[0] = _ZIG_V / f
+    x[1] = _ZIG_R
+    for i in range(2, _ZIG_C):
+        x[i] = math.sqrt(-2.0 * math.log(_ZIG_V / x[i - 1] + f))
+        f = math.exp(-0.5 * x[i] * x[i])
+    x[_ZIG_C] = 0.0
+    return x, x[1:] / x[:-1]
+
+
+_ZIG_X, _ZIG_RATIO = _zig_tables()
+
+
 @nb.njit(cache=True)
-def _next(s: Any) -> Any:  # xoshiro256+ (Blackman & Vigna 2018); the top 53 bits are used
-    s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
-    result = s0 + s3
+def _nx(s0: Any, s1: Any, s2: Any, s3: Any) -> Any:
+    """One xoshiro256++ output (Blackman & Vigna 2018) and the next state (kept in registers by callers)."""
+    r = ((s0 + s3) << np.uint64(23)) | ((s0 + s3) >> np.uint64(41))
+    r += s0
     t = s1 << np.uint64(17)
     s2 ^= s0
     s3 ^= s1
@@ -135,105 +158,82 @@ def _next(s: Any) -> Any:  # xoshiro256+ (Blackman & Vigna 2018); the top 53 bit
     s0 ^= s3
     s2 ^= t
     s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
-    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
-    return result
+    return r, s0, s1, s2, s3
 
 
 @nb.njit(cache=True)
-def _uniform(s: Any) -> float:
-    """Uniform on [0, 1)."""
-    return float(np.int64(_next(s) >> np.uint64(11))) * (1.0 / 9007199254740992.0)
-
-
-@nb.njit(cache=True)
-def _normal(s: Any, spare: Any) -> float:
-    """Standard normal (Marsaglia polar method; the second value of a pair is kept in ``spare``)."""
-    if spare[0] != 0.0:
-        spare[0] = 0.0
-        return float(spare[1])
-    while True:
-        x = 2.0 * _uniform(s) - 1.0
-        y = 2.0 * _uniform(s) - 1.0
-        r2 = x * x + y * y
-        if 0.0 < r2 < 1.0:
-            break
-    f = math.sqrt(-2.0 * math.log(r2) / r2)
-    spare[0] = 1.0
-    spare[1] = y * f
-    return x * f
-
-
-@nb.njit(cache=True)
-def draw(s: Any, spare: Any, n: int, normal: bool) -> Any:
-    """``n`` single draws (uniform [0, 1) or standard normal) from a generator state (for tests)."""
-    out = np.empty(n)
-    for i in range(n):
-        out[i] = _normal(s, spare) if normal else _uniform(s)
-    return out
+def _u53(r: Any) -> float:
+    """Uniform on [0, 1) from the top 53 bits of a 64-bit output."""
+    return float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)
 
 
 @nb.njit(cache=True)
 def fill_uniform(s: Any, out: Any) -> None:
-    """Fill ``out`` with uniforms on [0, 1) (the same stream as repeated :func:`_uniform`; the generator
-    state is kept in registers for the loop)."""
+    """Fill ``out`` with uniforms on [0, 1) from generator state ``s`` (4 uint64, updated)."""
     s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
     for i in range(out.size):
-        r = s0 + s3
-        t = s1 << np.uint64(17)
-        s2 ^= s0
-        s3 ^= s1
-        s1 ^= s2
-        s0 ^= s3
-        s2 ^= t
-        s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
-        out[i] = float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)
+        r, s0, s1, s2, s3 = _nx(s0, s1, s2, s3)
+        out[i] = _u53(r)
     s[0], s[1], s[2], s[3] = s0, s1, s2, s3
 
 
 @nb.njit(cache=True)
-def fill_normal(s: Any, spare: Any, out: Any) -> None:
-    """Fill ``out`` with standard normals (the same stream as repeated :func:`_normal`)."""
-    n = out.size
-    i = 0
-    if n == 0:
-        return
-    if spare[0] != 0.0:
-        spare[0] = 0.0
-        out[0] = spare[1]
-        i = 1
+def fill_normal(s: Any, out: Any) -> None:
+    """Fill ``out`` with standard normals (ziggurat) from generator state ``s`` (updated)."""
+    zx, zr = _ZIG_X, _ZIG_RATIO
     s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
-    while i < n:
-        r = s0 + s3
-        t = s1 << np.uint64(17)
-        s2 ^= s0
-        s3 ^= s1
-        s1 ^= s2
-        s0 ^= s3
-        s2 ^= t
-        s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
-        x = 2.0 * (float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)) - 1.0
-        r = s0 + s3
-        t = s1 << np.uint64(17)
-        s2 ^= s0
-        s3 ^= s1
-        s1 ^= s2
-        s0 ^= s3
-        s2 ^= t
-        s3 = (s3 << np.uint64(45)) | (s3 >> np.uint64(19))
-        y = 2.0 * (float(np.int64(r >> np.uint64(11))) * (1.0 / 9007199254740992.0)) - 1.0
-        r2 = x * x + y * y
-        if r2 >= 1.0 or r2 == 0.0:
-            continue
-        f = math.sqrt(-2.0 * math.log(r2) / r2)
-        out[i] = x * f
-        i += 1
-        if i < n:
-            out[i] = y * f
-            i += 1
-        else:
-            spare[0] = 1.0
-            spare[1] = y * f
+    for k in range(out.size):
+        while True:
+            r, s0, s1, s2, s3 = _nx(s0, s1, s2, s3)
+            u = 2.0 * _u53(r) - 1.0
+            i = np.int64(r & np.uint64(127))
+            if abs(u) < zr[i]:
+                z = u * zx[i]
+                break
+            if i == 0:  # the tail beyond R (Marsaglia 1964)
+                while True:
+                    r, s0, s1, s2, s3 = _nx(s0, s1, s2, s3)
+                    a = math.log(1.0 - _u53(r)) / _ZIG_R
+                    r, s0, s1, s2, s3 = _nx(s0, s1, s2, s3)
+                    b = math.log(1.0 - _u53(r))
+                    if -2.0 * b >= a * a:
+                        break
+                z = a - _ZIG_R if u < 0 else _ZIG_R - a
+                break
+            x = u * zx[i]
+            f0 = math.exp(-0.5 * (zx[i] * zx[i] - x * x))
+            f1 = math.exp(-0.5 * (zx[i + 1] * zx[i + 1] - x * x))
+            r, s0, s1, s2, s3 = _nx(s0, s1, s2, s3)
+            if f1 + _u53(r) * (f0 - f1) < 1.0:
+                z = x
+                break
+        out[k] = z
     s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+
+
+@nb.njit(cache=True)
+def _uniform(s: Any) -> float:
+    """One uniform on [0, 1) (the same stream as :func:`fill_uniform`)."""
+    out = np.empty(1)
+    fill_uniform(s, out)
+    return float(out[0])
+
+
+@nb.njit(cache=True)
+def _normal(s: Any) -> float:
+    """One standard normal (the same stream as :func:`fill_normal`)."""
+    out = np.empty(1)
+    fill_normal(s, out)
+    return float(out[0])
+
+
+@nb.njit(cache=True)
+def draw(s: Any, n: int, normal: bool) -> Any:
+    """``n`` single draws (uniform [0, 1) or standard normal) from a generator state (for tests)."""
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = _normal(s) if normal else _uniform(s)
+    return out
 
 
 # ------------------------------------------------------------------------------------------- geometry
@@ -393,7 +393,6 @@ def step(
     dims: Any,
     par: Any,
     rs: Any,
-    spare: Any,
     length_m: float,
     heading_deg: float,
     ahead_deg: float,
@@ -433,7 +432,7 @@ def step(
         i_old = st[: DIR + 1].copy()
         rsc, rb, ro = par[ROUGH_SCALE], par[ROUGH_BIAS], par[ROUGH_OFF]
         rough = np.empty(3 * n if ro > 0.0 else 2 * n)
-        fill_normal(rs, spare, rough)
+        fill_normal(rs, rough)
         for i in range(n):
             p = parent[i]
             e = i_old[EDGE, p]
@@ -457,7 +456,7 @@ def step(
     p_mid = par[UTURN_MID]
     k_head = par[K_HEAD]
     nrm = np.empty(3 * n)
-    fill_normal(rs, spare, nrm)
+    fill_normal(rs, nrm)
     uni = np.empty(2 * n if p_mid > 0.0 else n)
     fill_uniform(rs, uni)
     scratch = np.empty(d)
@@ -512,7 +511,7 @@ def step(
         fill_uniform(rs, pick)
         for i in range(n):
             if pick[i] < par[RELOCK_SHARE]:
-                x = heading_deg - trav[i] + sr * _normal(rs, spare)
+                x = heading_deg - trav[i] + sr * _normal(rs)
                 x = (x + 180.0) % 360.0 - 180.0
                 b = min(max(x, -bmax), bmax)
                 bias[i] = b

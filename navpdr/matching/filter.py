@@ -157,7 +157,6 @@ class ParticleFilter:
         st[_k.PARENT] = np.arange(n)
         self._ctr = np.zeros(1, dtype=np.int64)  # consecutive poorly explained steps (re-lock)
         self._rs = _k.seed_state(int(self.rng.integers(0, 2**63 - 1)))  # the kernel's own generator
-        self._spare = np.zeros(2)
         self._gf, self._gi, self._dims = _k.pack_graph(graph)
         self._par = _k.params(config, n, self.scale_lo, self.scale_hi)
 
@@ -282,7 +281,6 @@ class ParticleFilter:
             self._dims,
             self._par,
             self._rs,
-            self._spare,
             float(length_m),
             float(heading_deg),
             float(ahead_deg),

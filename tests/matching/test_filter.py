@@ -47,26 +47,30 @@ def start_of(net, track) -> np.ndarray:  # type: ignore[no-untyped-def]
 # ------------------------------------------------------------------------------------------ random stream
 def test_bulk_draws_continue_the_single_draw_stream() -> None:
     s1, s2 = K.seed_state(7), K.seed_state(7)
-    sp1, sp2 = np.zeros(2), np.zeros(2)
-    one = K.draw(s1, sp1, 101, False)
+    one = K.draw(s1, 101, False)
     bulk = np.empty(101)
     K.fill_uniform(s2, bulk)
     assert np.array_equal(one, bulk) and np.array_equal(s1, s2)
-    one = K.draw(s1, sp1, 333, True)  # odd count: the spare normal carries over
+    one = K.draw(s1, 333, True)
     bulk = np.empty(333)
-    K.fill_normal(s2, sp2, bulk)
-    assert np.array_equal(one, bulk) and np.array_equal(s1, s2) and np.array_equal(sp1, sp2)
+    K.fill_normal(s2, bulk)
+    assert np.array_equal(one, bulk) and np.array_equal(s1, s2)
 
 
-def test_uniforms_and_normals_have_their_moments() -> None:
-    s, sp = K.seed_state(1), np.zeros(2)
-    u = K.draw(s, sp, 200_000, False)
-    z = K.draw(s, sp, 200_000, True)
+def test_uniforms_and_normals_have_their_distributions() -> None:
+    s = K.seed_state(1)
+    u = K.draw(s, 200_000, False)
+    z = np.empty(400_000)
+    K.fill_normal(s, z)
     assert u.min() >= 0.0 and u.max() < 1.0
     assert abs(u.mean() - 0.5) < 0.003 and abs(u.var() - 1 / 12) < 0.001
-    assert abs(z.mean()) < 0.01 and abs(z.std() - 1.0) < 0.01
-    assert abs(np.mean(np.abs(z) < 1.0) - 0.6827) < 0.005  # the normal's shape, not only its moments
-    assert not np.array_equal(K.draw(K.seed_state(1), np.zeros(2), 10, False), K.draw(K.seed_state(2), sp, 10, False))
+    assert abs(z.mean()) < 0.005 and abs(z.std() - 1.0) < 0.005
+    # the normal's shape, not only its moments: central share, a ziggurat layer edge, and the tail beyond
+    # the base layer (|z| > 3.44 is drawn by the tail method)
+    assert abs(np.mean(np.abs(z) < 1.0) - 0.682689) < 0.003
+    assert abs(np.mean(z > 2.0) - 0.0227501) < 0.001
+    assert abs(np.mean(np.abs(z) > 3.442619855899) - 5.76e-4) < 1.5e-4
+    assert not np.array_equal(K.draw(K.seed_state(1), 10, False), K.draw(K.seed_state(2), 10, False))
 
 
 # -------------------------------------------------------------------------------------- exact geometry
