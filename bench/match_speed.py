@@ -3,6 +3,7 @@
     python -m bench.match_speed --map kusatsu [--walks N] [--peer-walks M] [--json]
     python -m bench.match_speed --hour [--json]       # the 1-hour walk file: read, PDR, match; peak memory
     python -m bench.match_speed --map kusatsu --walks 5 --profile   # cProfile of offline matching
+    python -m bench.match_speed --cold-start [--map kusatsu]        # JIT compile cost of a first `navpdr match`
 
 Data: the Simulator's fixed evaluation set with the phone flat (``python -m bench.evalset --flat-only``,
 ``bench/out/evalset-flat/``; ~1 km walks, GNSS lost after 60 s), the first ``--walks`` walks of the map.
@@ -129,7 +130,7 @@ def measure_map(
     pdr = {"wall_s": 0.0, "cpu_s": 0.0}
     lat_wall: list[np.ndarray] = []
     lat_cpu: list[np.ndarray] = []
-    agree = steps = agree_sure = n_sure = agree_1 = steps_1 = agree_all = 0
+    agree = steps = agree_sure = n_sure = agree_1 = steps_1 = agree_all = agree_street = agree_street_all = 0
     failures: list[dict[str, str]] = []
     tracks_out = []
     for i, r in enumerate(rows):
@@ -180,8 +181,10 @@ def measure_map(
             lat_wall.append(lw)
             lat_cpu.append(lc)
             agree += int(np.sum(onl.edge == off.edge))
+            agree_street += int(np.sum(np.asarray(onl.street) == np.asarray(off.street)))
             if all_runs:
                 agree_all += int(np.sum(onl.edge == off_all.edge))
+                agree_street_all += int(np.sum(np.asarray(onl.street) == np.asarray(off_all.street)))
             if off.info.get("runs", 1) == 1:  # offline kept its first filter run: the online one's
                 agree_1 += int(np.sum(onl.edge == off.edge))
                 steps_1 += len(track)
@@ -230,6 +233,10 @@ def measure_map(
         {
             "agreement_with_offline": round(agree / steps, 4) if steps else None,
             "agreement_with_offline_all_runs": round(agree_all / steps, 4) if steps and all_runs else None,
+            "street_agreement_with_offline": round(agree_street / steps, 4) if steps else None,
+            "street_agreement_with_offline_all_runs": round(agree_street_all / steps, 4)
+            if steps and all_runs
+            else None,
             "offline_sure_share": round(n_sure / steps, 4) if steps else None,
             "agreement_same_run": round(agree_1 / steps_1, 4) if steps_1 else None,
             "same_run_share": round(steps_1 / steps, 4) if steps else None,
@@ -247,6 +254,41 @@ def measure_map(
         "edge_correct": round(srep.edge_correct, 4) if srep else None,
         "street_correct": round(srep.street_correct, 4) if srep else None,
     }
+    return out
+
+
+def measure_cold_start(name: str, evalset: Path = EVALSET) -> dict[str, Any]:
+    """The matcher's JIT compile cost: ``navpdr match WALK --map MAP`` (the map's first evaluation walk)
+    as a fresh process, first with an empty numba cache (``NUMBA_CACHE_DIR`` a new temporary folder:
+    every kernel is compiled), then again with that cache filled (kernels loaded from it), then with
+    ``--online``; wall and CPU (the child's user + system) of each whole run, one core."""
+    import os
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+
+    from bench._measure import ONE_CORE_ENV
+
+    cpu_no = pin_one_core()
+    manifest = json.loads((evalset / "manifest.json").read_text())
+    row = next(r for r in manifest["walks"] if r["map"] == MAPS[name])
+    cmd = [sys.executable, "-c", "from navpdr.cli import main; main()", "match", str(evalset / row["walk"])]
+    cmd += ["--map", str(ROOT / MAPS[name])]
+    out: dict[str, Any] = {"measure": "cold_start", "map": MAPS[name], "walk": row["walk"], "cpu_pinned": cpu_no}
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
+        env = {**os.environ, **ONE_CORE_ENV, "NUMBA_CACHE_DIR": cache}
+        for label, extra in (("cold_cache", []), ("warm_cache", []), ("warm_cache_online", ["--online"])):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            w0 = time.perf_counter()
+            p = subprocess.run(cmd + extra, cwd=ROOT, env=env, capture_output=True, text=True)
+            wall = time.perf_counter() - w0
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            if p.returncode != 0:
+                raise SystemExit(f"match_speed: {' '.join(cmd + extra)} failed: {p.stderr.strip()[-300:]}")
+            cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+            out[label] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2)}
+    out["compile_cpu_s"] = round(out["cold_cache"]["cpu_s"] - out["warm_cache"]["cpu_s"], 2)
     return out
 
 
@@ -355,6 +397,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--walks", type=int, default=100, help="first N walks of the map (default 100)")
     ap.add_argument("--peer-walks", type=int, default=10, help="walks also scored GNSS-free for the peer table")
     ap.add_argument("--hour", action="store_true", help="match the 1-hour 100 Hz walk instead")
+    ap.add_argument(
+        "--cold-start", action="store_true", help="time `navpdr match` with an empty, then a filled numba cache"
+    )
     ap.add_argument("--profile", action="store_true", help="print a cProfile of offline matching")
     ap.add_argument("--evalset", type=Path, default=EVALSET, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -368,7 +413,9 @@ def main(argv: list[str] | None = None) -> int:
     if a.profile:
         print(profile_map(a.map or "kusatsu", a.walks, a.evalset))
         return 0
-    if a.hour:
+    if a.cold_start:
+        r = measure_cold_start(a.map or "kusatsu", a.evalset)
+    elif a.hour:
         r = measure_hour()
     elif a.map is None:
         ap.error("give --map NAME or --hour")

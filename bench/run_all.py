@@ -128,12 +128,39 @@ def report(r: dict[str, Any]) -> str:
             )
     elif h:
         lines.append(f"\n1-hour walk: failed: {h['error']}\n")
+    if any("offline_all_runs" in x for x in r["match"].values() if "error" not in x):
+        lines.append(
+            "\nOffline matching that always runs `max_runs` filters and keeps the best evidence (the rule the "
+            "online session mirrors; `bench.match_speed --all-runs`):\n"
+        )
+        lines.append("| map | steps/s wall | steps/s CPU | correct edge | decisions P / R | p95 m |")
+        lines.append("|---|---|---|---|---|---|")
+        for name in MAPS:
+            x = r["match"].get(name, {})
+            o = x.get("offline_all_runs") if "error" not in x else None
+            if o:
+                lines.append(
+                    f"| {name} | {_f(o['steps_per_s_wall'])} | {_f(o['steps_per_s_cpu'])} "
+                    f"| {_f(o['edge_correct'], 1, 100)} % | {_f(o['precision'], 1, 100)} / "
+                    f"{_f(o['recall'], 1, 100)} % | {_f(o['error_p95_m'], 1)} |"
+                )
+    c = r.get("cold_start", {})
+    if c and "error" not in c:
+        lines.append(
+            f"\nJIT compile (first `navpdr match` on {c['walk']} with an empty numba cache): "
+            f"{c['cold_cache']['cpu_s']:.1f} s CPU ({c['cold_cache']['wall_s']:.1f} s wall) vs "
+            f"{c['warm_cache']['cpu_s']:.1f} s with the cache filled: **{c['compile_cpu_s']:.1f} s of compiling**, "
+            f"once per machine and code version (`--online`, cache filled: {c['warm_cache_online']['cpu_s']:.1f} s).\n"
+        )
+    elif c:
+        lines.append(f"\nJIT cold start: failed: {c['error']}\n")
     lines.append("## Online matcher (MatchSession, lag 3 steps, fed one step at a time)\n")
     lines.append(
-        "| map | steps | agreement with offline | where offline sure (share) | offline kept run 1 (share) "
+        "| map | steps | agreement with offline | … always all runs | street agreement (all runs) "
+        "| where offline sure (share) | offline kept run 1 (share) "
         "| correct edge | P / R | latency p50 / p99 / max ms wall | CPU |"
     )
-    lines.append("|---|---|---|---|---|---|---|---|---|")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for name in MAPS:
         x = r["match"].get(name, {})
         if "error" in x or not x:
@@ -142,6 +169,9 @@ def report(r: dict[str, Any]) -> str:
         lw, lc = o["latency_wall_ms"], o["latency_cpu_ms"]
         lines.append(
             f"| {name} | {x['steps']:,} | {_f(o['agreement_with_offline'], 2, 100)} % "
+            f"| {_f(o.get('agreement_with_offline_all_runs'), 2, 100)} % "
+            f"| {_f(o.get('street_agreement_with_offline'), 2, 100)} % "
+            f"({_f(o.get('street_agreement_with_offline_all_runs'), 2, 100)} %) "
             f"| {_f(o.get('agreement_where_offline_sure'), 2, 100)} % ({_f(o.get('offline_sure_share'), 1, 100)} %) "
             f"| {_f(o.get('agreement_same_run'), 2, 100)} % ({_f(o.get('same_run_share'), 1, 100)} %) "
             f"| {_f(o['edge_correct'], 1, 100)} % "
@@ -202,7 +232,12 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
         add("offline matching >= 5 k steps/s on one core", steps / cpu >= 5000,
             f"{steps / wall:,.0f} steps/s wall, {steps / cpu:,.0f} steps/s CPU over {steps:,} steps")  # fmt: skip
         agree = sum(x["online"]["agreement_with_offline"] * x["steps"] for x in ms) / steps
-        add("online result agrees with offline on >= 98 % of steps", agree >= 0.98, f"{100 * agree:.2f} % of {steps:,}")
+        value = f"{100 * agree:.2f} % of {steps:,} (edge, vs match_track)"
+        if all(x["online"].get("agreement_with_offline_all_runs") is not None for x in ms):
+            a_all = sum(x["online"]["agreement_with_offline_all_runs"] * x["steps"] for x in ms) / steps
+            st = sum(x["online"]["street_agreement_with_offline_all_runs"] * x["steps"] for x in ms) / steps
+            value += f"; {100 * a_all:.2f} % vs offline always running all runs (street: {100 * st:.2f} %)"
+        add("online result agrees with offline on >= 98 % of steps", agree >= 0.98, value)
         p99c = max(x["online"]["latency_cpu_ms"]["p99"] for x in ms)
         p99w = max(x["online"]["latency_wall_ms"]["p99"] for x in ms)
         add("online update p99 <= 2 ms per step", p99c <= 2.0, f"worst map p99 {p99c:.2f} ms CPU, {p99w:.2f} ms wall")
@@ -265,6 +300,8 @@ def main(argv: list[str] | None = None) -> int:
     }
     print("PDR throughput …", file=sys.stderr)
     r["pdr"] = run_child("bench.pdr_speed", ["--json"])
+    print("JIT cold start …", file=sys.stderr)
+    r["cold_start"] = run_child("bench.match_speed", ["--cold-start", "--evalset", str(folder), "--json"])
     print("1-hour walk matching …", file=sys.stderr)
     r["match_hour"] = run_child("bench.match_speed", ["--hour", "--json"])
     for name in MAPS:
@@ -278,6 +315,7 @@ def main(argv: list[str] | None = None) -> int:
             str(peer_walks),
             "--evalset",
             str(folder),
+            "--all-runs",
             "--json",
         ]
         r["match"][name] = run_child("bench.match_speed", args)
