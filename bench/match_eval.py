@@ -59,6 +59,13 @@ def synthetic_track(truth: dict[str, Any], gnss_until_s: float, seed: int) -> An
     return Track.from_steps(t[k0 + 1 :], pdr_len, pdr_head, frame, float(t[k0]), 5.0)
 
 
+def _typed(default: Any, text: str) -> Any:
+    """``text`` as the type of ``default`` (a bool from true/false/1/0)."""
+    if isinstance(default, bool):
+        return text.strip().lower() in ("1", "true", "yes")
+    return type(default)(text)
+
+
 def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
@@ -71,7 +78,7 @@ def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
     from navpdr.matching import MatchConfig
 
     cfg = MatchConfig(
-        **{k: type(getattr(MatchConfig(), k))(v) for k, v in (kv.split("=") for kv in overrides.split(",") if kv)}
+        **{k: _typed(getattr(MatchConfig(), k), v) for k, v in (kv.split("=") for kv in overrides.split(",") if kv)}
     )
     if map_path not in _NET:
         _NET[map_path] = WalkNetwork.load(ROOT / map_path)

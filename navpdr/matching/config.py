@@ -45,7 +45,16 @@ class MatchConfig:
       ``rerun_below_loglik`` the filter is run again with the next seed, up to ``max_runs`` runs, and the run
       with the highest evidence is kept (offline only);
     * ``confidence_lag_steps`` how many steps after a decision its confidence (the weight of particles that
-      took the same branch within that many steps of it) is read.
+      took the same branch within that many steps of it) is read;
+    * ``align`` place the steps along the chosen path by the path-constrained alignment of
+      :mod:`navpdr.matching.align` (else at the filter's smoothed distance walked): grid spacing
+      ``align_grid_m``, relative step-length noise ``align_step_noise`` and absolute ``align_step_sigma_m``
+      (metres) per step, heading likelihood spread ``align_heading_sigma_deg``; ``align_rescale_span_m``
+      > 0: a second pass with the step scale re-measured by the first between pinned steps at least that
+      far apart (metres; 0 = one pass with the filter's smoothed scale), within ±``align_rescale_max``
+      (relative; 0 = unbounded) of the filter's scale there; ``align_slip`` the probability per step of
+      not moving along the path, and the same of any move up to three step lengths (see the module);
+      ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement.
     """
 
     n_particles: int = 600
@@ -86,6 +95,15 @@ class MatchConfig:
     confidence_lag_steps: int = 5
     max_runs: int = 4
     rerun_below_loglik: float = -0.2
+    align: bool = True
+    align_grid_m: float = 0.25
+    align_step_noise: float = 0.05
+    align_step_sigma_m: float = 0.05
+    align_heading_sigma_deg: float = 14.0
+    align_rescale_span_m: float = 0.0
+    align_rescale_max: float = 0.0
+    align_slip: float = 0.02
+    align_guide_sigma_m: float = 10.0
 
     def __post_init__(self) -> None:
         def need(ok: bool, msg: str) -> None:
@@ -118,4 +136,11 @@ class MatchConfig:
         need(min(self.rough_scale, self.rough_bias_deg, self.rough_offset_m) >= 0, "roughening must be >= 0")
         need(self.confidence_lag_steps >= 0, "confidence_lag_steps must be >= 0")
         need(self.max_runs >= 1, "max_runs must be >= 1")
+        need(0 < self.align_grid_m <= 5.0, "align_grid_m must be in (0, 5] metres")
+        need(self.align_step_noise >= 0 and self.align_step_sigma_m >= 0, "align step noises must be >= 0")
+        need(self.align_rescale_span_m >= 0, "align_rescale_span_m must be >= 0")
+        need(self.align_guide_sigma_m >= 0, "align_guide_sigma_m must be >= 0")
+        need(0 <= self.align_slip < 0.5, "align_slip must be in [0, 0.5)")
+        need(0 <= self.align_rescale_max < 1, "align_rescale_max must be in [0, 1)")
+        need(self.align_heading_sigma_deg > 0, "align_heading_sigma_deg must be positive")
         need(self.rerun_below_loglik <= 0, "rerun_below_loglik must be <= 0 (a log-likelihood per step)")

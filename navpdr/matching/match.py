@@ -21,6 +21,7 @@ from navpdr.matching._path import (
     bridge_crossings,
     circular_mean_deg,
     edge_head,
+    edge_tail,
     exit_share,
     fixes_per_step,
     graph_of,
@@ -29,6 +30,7 @@ from navpdr.matching._path import (
     step_scale_centre,
     turn_angle_deg,
 )
+from navpdr.matching.align import PathLine, align
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.filter import History, ParticleFilter
 from navpdr.matching.graph import MatchGraph
@@ -50,6 +52,8 @@ CONFIDENCE_WINDOW_STEPS = 40
 #: Distance (metres) after which the start's street and heading are read; a node passed before it is no
 #: decision (the start is uncertain by more than that, and the walker made no choice there).
 START_SETTLE_M = 5.0
+#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut.
+SPUR_M = 15.0
 #: A walk is refused as "leaving the map" when more than this share of its PDR steps or good fixes is off.
 OFF_MAP_SHARE = 0.2
 
@@ -140,13 +144,9 @@ def run_filter(
 def _support(hist: History, lin: IntArray, lag: int) -> FloatArray:
     """Per row k: weight share, ``lag`` rows later, of particles whose ancestor at k shares the lineage's
     edge and direction (a fixed-lag smoothed probability of the matched edge)."""
-    n_rows, n_p = hist.edge.shape
-    out = np.zeros(n_rows)
-    for k in range(n_rows):
-        r = min(k + lag, n_rows - 1)
-        a = hist.ancestors(np.arange(n_p), r, k)
-        same = (hist.edge[k, a] == hist.edge[k, lin[k]]) & (hist.dir[k, a] == hist.dir[k, lin[k]])
-        out[k] = float(hist.weight[r][same].sum())
+    from navpdr.matching import _kernels  # compiled ancestry walk (same values, float64 sums)
+
+    out: FloatArray = _kernels.support(hist.parent, hist.edge, hist.dir, hist.weight, np.asarray(lin, np.int64), lag)
     return out
 
 
@@ -170,10 +170,9 @@ def _smooth(hist: History, lin: IntArray) -> tuple[FloatArray, FloatArray, Float
     """
     n_rows, n_p = hist.edge.shape
     w = hist.weight[-1].astype(np.float64)
-    anc = np.zeros((n_rows, n_p), dtype=np.int64)
-    anc[-1] = np.arange(n_p)
-    for k in range(n_rows - 2, -1, -1):
-        anc[k] = hist.parent[k + 1, anc[k + 1]]
+    from navpdr.matching import _kernels
+
+    anc = _kernels.ancestry(hist.parent)  # (rows, P): ancestor at each row of every final particle
     a0 = anc[0]
     # the final particles that walked the lineage's path: on its edge and direction at the start and in the
     # middle of its every stay on an edge (so hypotheses along other routes do not mix into the average)
@@ -193,15 +192,122 @@ def _smooth(hist: History, lin: IntArray) -> tuple[FloatArray, FloatArray, Float
         ws = (np.arange(n_p) == int(np.flatnonzero(anc[-1] == lin[-1])[0])).astype(np.float64)
     ws = ws / ws.sum()
     start = (hist.off_m[0, a0].astype(np.float64) - float(hist.off_m[0, lin[0]])) * float(hist.dir[0, lin[0]])
-    rows = np.arange(n_rows)[:, None]
-    arc = (hist.dist_m[rows, anc] + start[None, :]) @ ws
-    bias = hist.bias_deg[rows, anc].astype(np.float64) @ ws
-    scale = hist.scale[rows, anc].astype(np.float64) @ ws
+    arc, bias, scale = _kernels.ancestry_means(anc, ws, hist.dist_m, hist.bias_deg, hist.scale, start)
     return np.maximum.accumulate(arc), bias, scale
 
 
-def extract(track: Track, network: Any, hist: History, g: MatchGraph, config: MatchConfig | None = None) -> MatchResult:
-    """Back-track the best final particle into path, positions and turn decisions."""
+def lineage_path(
+    network: Any, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
+) -> tuple[PathLine, list[Crossing], FloatArray]:
+    """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
+    :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
+    crossings between consecutive stays (crossing j starts stay j + 1; its first field is the lineage row)
+    and each row's arc position along the path (metres, non-decreasing).
+
+    A step that turned back mid-edge and then crossed the node behind is a turn-back then a crossing (not a
+    detour round the network). Out-and-back excursions shorter than ``SPUR_M`` that turn at no dead end — a
+    hypothesis wiggling at a node or mid-edge, which no walker does — are cut from the path."""
+    n_rows = e_l.size
+    length = g.edge_length_m
+
+    def tail_off(e: int, d: int) -> float:
+        return 0.0 if d > 0 else float(length[e])
+
+    def head_off(e: int, d: int) -> float:
+        return float(length[e]) if d > 0 else 0.0
+
+    # stays: [edge, dir, offset from, offset to, id]; crossing j starts stay j + 1
+    stays: list[list[Any]] = [[int(e_l[0]), int(d_l[0]), tail_off(int(e_l[0]), int(d_l[0])), 0.0, 0]]
+    crossings: list[Crossing] = []
+    stay_of_row = np.zeros(n_rows, dtype=np.int64)
+
+    def start_stay(c: Crossing, off_from: float) -> None:
+        crossings.append(c)
+        stays.append([c[4], c[5], off_from, 0.0, len(stays)])
+
+    changed = np.flatnonzero((via[1:] >= 0) | (e_l[1:] != e_l[:-1]) | (d_l[1:] != d_l[:-1])) + 1
+    for row in changed.tolist():
+        pe, pd, ne, nd, v = int(e_l[row - 1]), int(d_l[row - 1]), int(e_l[row]), int(d_l[row]), int(via[row])
+        if v >= 0 and edge_head(g, pe, pd) != v and edge_tail(g, pe, pd) == v:
+            # turned back mid-edge (the filter flips before moving), then crossed the node behind
+            stays[-1][3] = float(off_l[row - 1])
+            start_stay((row, -1, pe, pd, pe, -pd), float(off_l[row - 1]))
+            pd = -pd
+        if v < 0:  # turned back mid-edge: a new stay from where it stood
+            p = float(off_l[row - 1])
+            stays[-1][3] = p
+            start_stay((row, -1, pe, pd, ne, nd), p if ne == pe else tail_off(ne, nd))
+        else:
+            exit_node = edge_head(g, pe, pd)
+            cs = (
+                [(row, v, pe, pd, ne, nd)]
+                if exit_node == v
+                else bridge_crossings(network, g, row, exit_node, v, pe, pd, ne, nd)
+            )
+            for c in cs:
+                stays[-1][3] = head_off(c[2], c[3])
+                start_stay(c, tail_off(c[4], c[5]))
+        stay_of_row[row:] = len(stays) - 1
+    stays[-1][3] = head_off(stays[-1][0], stays[-1][1])
+    # cut short out-and-back excursions; alias: removed stay id -> (stay id, True: at that stay's start |
+    # False: at the row's own offset on it)
+    alias: dict[int, tuple[int, bool]] = {}
+    i = 1
+    while i + 2 < len(stays):
+        s0, s1 = stays[i], stays[i + 1]
+        out_m, back_m = s0[1] * (s0[3] - s0[2]), s1[1] * (s1[3] - s1[2])
+        turn_node = edge_head(g, s0[0], s0[1]) if abs(s0[3] - head_off(s0[0], s0[1])) < 1e-6 else -1
+        short = s1[0] == s0[0] and s1[1] == -s0[1] and max(out_m, back_m) < SPUR_M
+        if not short or (turn_node >= 0 and g.degree[turn_node] <= 1):
+            i += 1
+            continue
+        c_in, c_back = crossings[i - 1], crossings[i + 1]
+        if c_in[1] >= 0 and c_back[1] == c_in[1]:  # node A -> out -> back to A: join at A
+            prev, nxt = stays[i - 1], stays[i + 2]
+            crossings[i - 1 : i + 2] = [(c_in[0], c_in[1], prev[0], prev[1], nxt[0], nxt[1])]
+            alias[s0[4]] = alias[s1[4]] = (nxt[4], True)
+            del stays[i : i + 2]
+        elif c_in[1] < 0 and c_back[1] < 0 and stays[i + 2][0] == s0[0]:  # flip, flip back: one stay
+            prev = stays[i - 1]
+            if prev[0] != s0[0] or prev[1] != stays[i + 2][1]:
+                i += 1
+                continue
+            prev[3] = stays[i + 2][3]
+            for st in (s0, s1, stays[i + 2]):
+                alias[st[4]] = (prev[4], False)
+            del crossings[i - 1 : i + 2]
+            del stays[i : i + 3]
+        else:
+            i += 1
+            continue
+        i = max(i - 1, 1)
+    path = PathLine.from_stays(
+        [t[0] for t in stays], [t[1] for t in stays], [t[2] for t in stays], [t[3] for t in stays]
+    )
+    index = {t[4]: j for j, t in enumerate(stays)}
+    arc = np.zeros(n_rows)
+    for sid in np.unique(stay_of_row).tolist():
+        rows = np.flatnonzero(stay_of_row == sid)
+        tgt, at_start = sid, False
+        while tgt in alias:
+            tgt, flag = alias[tgt]
+            at_start = at_start or flag
+        j = index[tgt]
+        rel = np.zeros(rows.size) if at_start else path.dir[j] * (off_l[rows] - path.off0_m[j])
+        arc[rows] = path.arc0_m[j] + np.clip(rel, 0.0, path.length_m[j])
+    return path, crossings, np.maximum.accumulate(arc)
+
+
+def extract(
+    track: Track,
+    network: Any,
+    hist: History,
+    g: MatchGraph,
+    config: MatchConfig | None = None,
+    gnss: Positions | None = None,
+) -> MatchResult:
+    """Back-track the best final particle into the path walked; place every step along it (the alignment of
+    :mod:`navpdr.matching.align`, or the smoothed distance walked); positions and turn decisions."""
     cfg = config or MatchConfig()
     k_steps = len(track)
     best = int(np.argmax(hist.weight[-1]))
@@ -212,61 +318,75 @@ def extract(track: Track, network: Any, hist: History, g: MatchGraph, config: Ma
     off_l = hist.off_m[rows, lin].astype(np.float64)
     via = hist.via[rows, lin].astype(np.int64)
     dist_l = hist.dist_m[rows, lin].astype(np.float64)
-    # the path is the lineage's; where along it the walker is at each step comes from the smoother: step k
-    # is placed at the smoothed distance walked, on the lineage row nearest to it (a re-timing of the path)
+    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via)
+    # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
+    # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     dist_s, bias, scale = _smooth(hist, lin)
-    r = np.clip(np.searchsorted(dist_l, dist_s, side="right") - 1, 0, k_steps)
+    arc = np.interp(dist_s, dist_l, arc_l)
+    if cfg.align:
+        fixes = fixes_per_step(track, gnss, network, cfg) if gnss is not None else None
+        arc = align(
+            g,
+            pline,
+            track.step_length_m,
+            track.heading_deg,
+            bias[1:],
+            scale[1:],
+            float(arc[0]),
+            max(track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.start_sigma_m, 3.0),
+            grid_m=cfg.align_grid_m,
+            step_noise=cfg.align_step_noise,
+            step_sigma_m=cfg.align_step_sigma_m,
+            heading_sigma_deg=cfg.align_heading_sigma_deg,
+            floor=cfg.offgraph_floor,
+            fix_step=None if fixes is None else fixes.step,
+            fix_xy=None if fixes is None else fixes.xy,
+            fix_sigma_m=None if fixes is None else fixes.sigma_m,
+            gnss_floor=cfg.gnss_floor,
+            rescale_span_m=cfg.align_rescale_span_m,
+            rescale_max=cfg.align_rescale_max,
+            slip=cfg.align_slip,
+            guide_arc_m=arc,
+            guide_sigma_m=cfg.align_guide_sigma_m,
+        )
+    _, e, d, off = pline.locate(g, arc)
+    # the lineage row nearest along the path to each step (for the support of its edge)
+    r = np.clip(np.searchsorted(arc_l, arc, side="right") - 1, 0, k_steps)
     r1 = np.minimum(r + 1, k_steps)
-    rstar = np.where(np.abs(dist_l[r1] - dist_s) < np.abs(dist_s - dist_l[r]), r1, r)
-    rstar = np.maximum.accumulate(rstar)
-    e = e_l[rstar]
-    d = d_l[rstar]
-    off = np.clip(off_l[rstar] + d * (dist_s - dist_l[rstar]), 0.0, g.edge_length_m[e])
+    rstar = np.maximum.accumulate(np.where(np.abs(arc_l[r1] - arc) < np.abs(arc - arc_l[r]), r1, r))
     support = _support(hist, lin, cfg.confidence_lag_steps)[rstar]
     xy = g.point(e, off)
     lat, lon = network.to_latlon(xy)
-
-    def retime(row: int) -> int:
-        """The step at which the smoothed walker reaches lineage row ``row``."""
-        return min(int(np.searchsorted(rstar, row, side="left")), k_steps)
-
     t_rows = np.concatenate([[track.t0_s], track.t_s])
     labels: list[str] = list(network.edge_label)
     ids = np.asarray(network.node_ids, dtype=np.int64)
-
-    crossings: list[Crossing] = []
-    changed = np.flatnonzero((via[1:] >= 0) | (e_l[1:] != e_l[:-1]) | (d_l[1:] != d_l[:-1])) + 1
-    for row in changed.tolist():
-        k = retime(row)
-        pe, pd, ne, nd, v = int(e_l[row - 1]), int(d_l[row - 1]), int(e_l[row]), int(d_l[row]), int(via[row])
-        if v < 0:  # turned back mid-edge: a new segment, no node
-            crossings.append((int(k), -1, pe, pd, ne, nd))
-            continue
-        exit_node = edge_head(g, pe, pd)
-        if exit_node == v:
-            crossings.append((int(k), v, pe, pd, ne, nd))
-            continue
-        crossings.extend(bridge_crossings(network, g, int(k), exit_node, v, pe, pd, ne, nd))
+    # each crossing happens at the first step placed at or past its point of the path
+    at_step = np.minimum(np.searchsorted(arc, pline.arc0_m[1:], side="left"), k_steps)
+    crossing_row = [c[0] for c in crossings]
+    crossings = [(int(k), *c[1:]) for k, c in zip(at_step.tolist(), crossings, strict=True)]
 
     # path segments (a turn-back mid-edge ends one and starts the next at no node, -1)
     path = path_segments(g, labels, ids, t_rows, int(e_l[0]), int(d_l[0]), crossings, k_steps)
+    walked = arc - arc[0]
     # decisions: nodes of degree >= 3 passed once the start has settled (not an artefact of the start)
     decisions_raw = [
-        c for c in crossings if c[1] >= 0 and g.degree[c[1]] >= 3 and dist_s[c[0]] - dist_s[0] >= START_SETTLE_M
+        (c, row)
+        for c, row in zip(crossings, crossing_row, strict=True)
+        if c[1] >= 0 and g.degree[c[1]] >= 3 and walked[c[0]] >= START_SETTLE_M
     ]
     # edges left within the first metres are artefacts of the start's uncertainty, not walked
-    while len(path) > 1 and dist_s[path[0].step_to] - dist_s[0] < START_SETTLE_M and path[0].step_to < k_steps:
+    while len(path) > 1 and walked[path[0].step_to] < START_SETTLE_M and path[0].step_to < k_steps:
         nxt = path.pop(1)
         path[0] = replace(nxt, step_from=0, t_from_s=float(t_rows[0]))
 
     decisions: list[TurnDecision] = []
     if decisions_raw:
-        ang = []
-        for _k, node, fe, fd, ne, nd in decisions_raw:
-            ang.append(turn_angle_deg(g, node, fe, fd, ne, nd))
+        ang = [turn_angle_deg(g, c[1], c[2], c[3], c[4], c[5]) for c, _ in decisions_raw]
         classes = classify_turns(ang)
-        nlat, nlon = network.to_latlon(g.node_xy[[r[1] for r in decisions_raw]])
-        for (k, node, fe, _fd, ne, _nd), a, c, la, lo in zip(decisions_raw, ang, classes, nlat, nlon, strict=True):
+        nlat, nlon = network.to_latlon(g.node_xy[[c[1] for c, _ in decisions_raw]])
+        for ((k, node, fe, _fd, ne, _nd), row), a, cl, la, lo in zip(
+            decisions_raw, ang, classes, nlat, nlon, strict=True
+        ):
             decisions.append(
                 TurnDecision(
                     t=float(t_rows[k]),
@@ -274,16 +394,15 @@ def extract(track: Track, network: Any, hist: History, g: MatchGraph, config: Ma
                     node=int(ids[node]),
                     lat=float(la),
                     lon=float(lo),
-                    turn=c,
+                    turn=cl,
                     angle_deg=round(float(a), 1),
                     from_street=labels[fe],
                     onto_street=labels[ne],
-                    confidence=round(_decision_confidence(hist, int(rstar[k]), node, ne, cfg.confidence_lag_steps), 3),
+                    confidence=round(_decision_confidence(hist, row, node, ne, cfg.confidence_lag_steps), 3),
                 )
             )
 
     raw_lat, raw_lon = track.latlon()
-    walked = dist_s - dist_s[0]
     # the start's street and heading: where the walk is after START_SETTLE_M (a start next to a node is
     # otherwise often credited to the cross street)
     r0, travel = start_heading(g, e, d, off, walked, START_SETTLE_M)
@@ -340,7 +459,7 @@ def match_track(
         evidence.append(float(np.mean(h2.loglik[1:])))
         if evidence[-1] == max(evidence):
             hist = h2
-    res = extract(track, network, hist, g, cfg)
+    res = extract(track, network, hist, g, cfg, gnss)
     res.info["runs"] = len(evidence)
     res.info["evidence_per_step"] = [round(e, 4) for e in evidence]
     return res

@@ -1,0 +1,314 @@
+"""Path-constrained along-track alignment: where along the chosen path each PDR step lies.
+
+The particle filter chooses the path (the edge sequence walked); where along it a step is placed is then a
+one-dimensional problem. The path is unrolled into arc length s (metres from its start) and a hidden Markov
+model over a grid of s (spacing ``MatchConfig.align_grid_m``) is solved by forward–backward:
+
+* transition s_k = s_{k−1} + c_k·L_k·(1 + ε), c_k the filter's smoothed step scale, L_k the PDR step
+  length (metres), ε ~ N(0, ``align_step_noise``) plus ``align_step_sigma_m`` of absolute noise (never
+  backwards); each Gaussian move is split linearly between the two neighbouring grid cells, so the grid
+  does not bias the mean move; mixed with a small probability ``align_slip`` of not moving along the path
+  and the same of any move up to three steps' length, so that a stretch walked off the path (a spur the
+  filter did not take, a square) or a path longer than the walk does not shift every other step;
+* emission floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b_k) − the travel bearing of the path at s,
+  ψ_k the PDR heading and b_k the smoothed heading bias (degrees), κ = 1/σ² for
+  ``align_heading_sigma_deg``; times floor + exp(−d²/2σ²) for a GNSS fix at d metres from the path
+  point (σ its accuracy);
+* optionally (``align_guide_sigma_m`` > 0) times floor + exp(−(s − g_k)²/2σ²), g_k the filter's own
+  smoothed arc position of step k: a loose leash that keeps the alignment near the filter where the
+  headings say nothing (a path that misses a stretch the walker did, a long straight);
+* prior on s_0 a Gaussian around the filter's smoothed start.
+
+The posterior mean of s_k is the step's arc position. The turns of the PDR heading pin it at every node
+where the path bends (and the start's uncertainty and a step-scale error no longer shift whole stretches),
+while the Gaussian moves spread a scale error evenly over the steps between two pins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from navpdr.matching.graph import MatchGraph
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+#: Gauss–Hermite (probabilists') nodes and weights used to discretise each step's Gaussian move.
+_GH_Z, _GH_W = np.polynomial.hermite_e.hermegauss(9)
+_GH_W = _GH_W / _GH_W.sum()
+
+
+@dataclass(frozen=True)
+class PathLine:
+    """A walked path as a chain of stays on edges, parameterised by arc length s (metres from its start).
+
+    Stay i lies on ``edge[i]`` walked in ``dir[i]`` (+1 u → v, −1 v → u) from offset ``off0_m[i]`` (metres
+    from u) for ``length_m[i]`` metres, and spans s in [``arc0_m[i]``, ``arc0_m[i] + length_m[i]``]."""
+
+    edge: IntArray
+    dir: IntArray
+    off0_m: FloatArray
+    length_m: FloatArray
+    arc0_m: FloatArray
+
+    @classmethod
+    def from_stays(
+        cls, edge: npt.ArrayLike, direction: npt.ArrayLike, off_from_m: npt.ArrayLike, off_to_m: npt.ArrayLike
+    ) -> PathLine:
+        """Stays given by edge, direction and the offsets (metres from u) they start and end at."""
+        e = np.asarray(edge, dtype=np.int64)
+        d = np.asarray(direction, dtype=np.int64)
+        a = np.asarray(off_from_m, dtype=np.float64)
+        b = np.asarray(off_to_m, dtype=np.float64)
+        length = np.maximum(d * (b - a), 0.0)
+        arc0 = np.concatenate([[0.0], np.cumsum(length)[:-1]]) if e.size else np.zeros(0)
+        return cls(e, d, a, length, arc0)
+
+    @property
+    def total_m(self) -> float:
+        """Arc length of the whole path (metres)."""
+        return float(self.arc0_m[-1] + self.length_m[-1]) if self.edge.size else 0.0
+
+    def stay_of(self, arc_m: npt.ArrayLike) -> IntArray:
+        """Index of the stay holding each arc position (at a boundary: the later stay)."""
+        s = np.asarray(arc_m, dtype=np.float64)
+        i = np.searchsorted(self.arc0_m, s, side="right") - 1
+        return np.clip(i, 0, self.edge.size - 1).astype(np.int64)
+
+    def locate(self, g: MatchGraph, arc_m: npt.ArrayLike) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
+        """(stay, edge, dir, offset from u in metres) of arc positions ``arc_m`` (clipped to the path)."""
+        s = np.clip(np.asarray(arc_m, dtype=np.float64), 0.0, self.total_m)
+        i = self.stay_of(s)
+        e = self.edge[i]
+        d = self.dir[i]
+        off = np.clip(self.off0_m[i] + d * (s - self.arc0_m[i]), 0.0, g.edge_length_m[e])
+        return i, e, d, off
+
+
+def align(
+    g: MatchGraph,
+    path: PathLine,
+    length_m: FloatArray,
+    heading_deg: FloatArray,
+    bias_deg: FloatArray,
+    scale: FloatArray,
+    start_arc_m: float,
+    start_sigma_m: float,
+    *,
+    grid_m: float = 0.25,
+    step_noise: float = 0.05,
+    step_sigma_m: float = 0.05,
+    heading_sigma_deg: float = 14.0,
+    floor: float = 0.02,
+    fix_step: IntArray | None = None,
+    fix_xy: FloatArray | None = None,
+    fix_sigma_m: FloatArray | None = None,
+    gnss_floor: float = 1e-3,
+    rescale_span_m: float = 0.0,
+    pin_sigma_m: float = 1.0,
+    rescale_max: float = 0.0,
+    slip: float = 0.0,
+    guide_arc_m: FloatArray | None = None,
+    guide_sigma_m: float = 0.0,
+) -> FloatArray:
+    """Posterior mean arc position (metres along ``path``) of rows 0..K: the start and every step.
+
+    ``length_m``, ``heading_deg`` (degrees from north), ``bias_deg`` and ``scale`` are per step (K,);
+    ``start_arc_m`` ± ``start_sigma_m`` the prior of the start's arc position. GNSS (optional):
+    ``fix_step`` (K,) index into ``fix_xy`` (F, 2, network frame metres) / ``fix_sigma_m`` (F,) of the fix
+    at each step, −1 none. Non-decreasing by construction (no step moves backwards along the path).
+
+    ``rescale_span_m`` > 0: a second pass whose step scale is re-estimated from the first: between "pins"
+    (steps whose posterior standard deviation is below ``pin_sigma_m``, at least ``rescale_span_m`` apart
+    along the path) the scale is the aligned distance over the PDR distance; before the first pin and after
+    the last the nearest interval's, within ±``rescale_max`` (relative) of the first pass's mean scale
+    over the interval (0: unbounded). Fewer than two pins: the first pass stands."""
+    mean, std, _ = _posterior(
+        g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
+        step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
+        guide_sigma_m,
+    )  # fmt: skip
+    if rescale_span_m <= 0:
+        return mean
+    new_scale = _rescaled(
+        mean, std, np.asarray(length_m, dtype=np.float64), np.asarray(scale, dtype=np.float64), rescale_span_m,
+        pin_sigma_m, rescale_max,
+    )  # fmt: skip
+    if new_scale is None:
+        return mean
+    mean2, _, _ = _posterior(
+        g, path, length_m, heading_deg, bias_deg, new_scale, start_arc_m, start_sigma_m, grid_m, step_noise,
+        step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
+        guide_sigma_m,
+    )  # fmt: skip
+    return mean2
+
+
+def _rescaled(
+    mean: FloatArray,
+    std: FloatArray,
+    length_m: FloatArray,
+    scale: FloatArray,
+    span_m: float,
+    pin_sigma_m: float,
+    rescale_max: float,
+) -> FloatArray | None:
+    """Per-step scale (K,) from pinned rows of a first alignment (see :func:`align`), or None."""
+    tight = np.flatnonzero(std <= pin_sigma_m)
+    pins: list[int] = []
+    for r in tight.tolist():
+        if not pins or mean[r] - mean[pins[-1]] >= span_m:
+            pins.append(r)
+    if tight.size and pins[-1] != int(tight[-1]):  # the last pinned row ends the last interval
+        if len(pins) > 1 and mean[tight[-1]] - mean[pins[-1]] < span_m / 2:
+            pins[-1] = int(tight[-1])
+        else:
+            pins.append(int(tight[-1]))
+    if len(pins) < 2:
+        return None
+    cum = np.concatenate([[0.0], np.cumsum(length_m)])  # PDR distance at each row
+    pr = np.asarray(pins)
+    pdr_m = np.maximum(np.diff(cum[pr]), 1e-9)
+    ratio = np.diff(mean[pr]) / pdr_m
+    if rescale_max > 0:
+        cs = np.concatenate([[0.0], np.cumsum(scale * length_m)])
+        ref = np.diff(cs[pr]) / pdr_m  # the first pass's mean scale over each interval
+        ratio = np.clip(ratio, ref * (1.0 - rescale_max), ref * (1.0 + rescale_max))
+    # step k (row k) belongs to the interval whose end pin is the first at or after row k
+    j = np.clip(np.searchsorted(pr, np.arange(1, length_m.size + 1), side="left") - 1, 0, ratio.size - 1)
+    return np.asarray(ratio[j], dtype=np.float64)
+
+
+def _posterior(
+    g: MatchGraph,
+    path: PathLine,
+    length_m: FloatArray,
+    heading_deg: FloatArray,
+    bias_deg: FloatArray,
+    scale: FloatArray,
+    start_arc_m: float,
+    start_sigma_m: float,
+    grid_m: float,
+    step_noise: float,
+    step_sigma_m: float,
+    heading_sigma_deg: float,
+    floor: float,
+    fix_step: IntArray | None,
+    fix_xy: FloatArray | None,
+    fix_sigma_m: FloatArray | None,
+    gnss_floor: float,
+    slip: float,
+    guide_arc_m: FloatArray | None,
+    guide_sigma_m: float,
+) -> tuple[FloatArray, FloatArray, float]:
+    """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
+    the evidence (log-likelihood of all emissions)."""
+    k_steps = int(np.asarray(length_m).size)
+    total = path.total_m
+    n = max(math.ceil(total / grid_m) + 1, 1)
+    s = np.minimum(np.arange(n) * grid_m, total)
+    if n == 1 or k_steps == 0:
+        return np.full(k_steps + 1, float(s[0])), np.zeros(k_steps + 1), 0.0
+    _, e, d, off = path.locate(g, s)
+    travel = np.radians(g.travel_bearing(e, off, d))
+    cos_b, sin_b = np.cos(travel), np.sin(travel)
+    xy = g.point(e, off) if fix_step is not None and fix_xy is not None and fix_xy.shape[0] else None
+    kappa = 1.0 / math.radians(heading_sigma_deg) ** 2
+    want = np.radians(np.asarray(heading_deg, dtype=np.float64) - np.asarray(bias_deg, dtype=np.float64))
+    mu_m = np.maximum(np.asarray(scale, dtype=np.float64) * np.asarray(length_m, dtype=np.float64), 0.0)
+    sig_m = np.hypot(step_noise * mu_m, step_sigma_m)
+
+    def emission(k: int) -> FloatArray:
+        """Likelihood over the grid of step k (1-based row)."""
+        c = cos_b * math.cos(want[k - 1])
+        c += sin_b * math.sin(want[k - 1])
+        c -= 1.0
+        c *= kappa
+        np.exp(c, out=c)
+        c *= 1.0 - floor
+        c += floor
+        if guide_arc_m is not None and guide_sigma_m > 0:
+            z = (s - float(guide_arc_m[k])) / guide_sigma_m
+            c *= floor + np.exp(-0.5 * z * z)
+        if xy is not None and fix_step is not None and fix_xy is not None and fix_sigma_m is not None:
+            f = int(fix_step[k - 1])
+            if f >= 0:
+                d2 = (xy[:, 0] - fix_xy[f, 0]) ** 2 + (xy[:, 1] - fix_xy[f, 1]) ** 2
+                c *= gnss_floor + np.exp(-0.5 * d2 / float(fix_sigma_m[f]) ** 2)
+        return c
+
+    def kernel(k: int) -> tuple[int, FloatArray]:
+        """(first cell offset, weights) of step k's move: a Gaussian split linearly between cells, mixed
+        with ``slip`` of standing still and ``slip`` spread evenly over 0..3 moves."""
+        x = np.maximum(mu_m[k - 1] + sig_m[k - 1] * _GH_Z, 0.0) / grid_m
+        lo = np.floor(x)
+        frac = x - lo
+        hi_free = math.ceil(3.0 * mu_m[k - 1] / grid_m) if slip > 0 else 0
+        w = np.zeros(max(int(lo.max()) + 2, hi_free + 1))
+        main = 1.0 - 2.0 * slip
+        np.add.at(w, lo.astype(np.int64), main * _GH_W * (1.0 - frac))
+        np.add.at(w, lo.astype(np.int64) + 1, main * _GH_W * frac)
+        if slip > 0:
+            w[0] += slip
+            w[: hi_free + 1] += slip / (hi_free + 1)
+        return 0, w
+
+    sig0 = max(float(start_sigma_m), grid_m)
+    alpha = np.exp(-0.5 * ((s - float(start_arc_m)) / sig0) ** 2) + 1e-300
+    alpha /= alpha.sum()
+    fwd = np.empty((k_steps + 1, n), dtype=np.float32)
+    fwd[0] = alpha
+    kernels: list[tuple[int, FloatArray]] = []
+    evidence = 0.0
+    for k in range(1, k_steps + 1):
+        m0, w = kernel(k)
+        kernels.append((m0, w))
+        pred = np.zeros(n)
+        tail = np.cumsum(alpha[::-1])[::-1]  # tail[i] = sum of alpha[i:]
+        for j, wj in enumerate(w):
+            if wj <= 0:
+                continue
+            m = m0 + j
+            if m < n - 1:
+                pred[m : n - 1] += wj * alpha[: n - 1 - m]
+            pred[n - 1] += wj * tail[max(n - 1 - m, 0)]  # moves past the end stay at the end
+        pred *= emission(k)
+        tot = pred.sum()
+        if tot > 0 and math.isfinite(tot):
+            alpha = pred / tot
+            evidence += math.log(tot)
+        else:
+            alpha = np.full(n, 1.0 / n)
+            evidence += math.log(1e-300)
+        fwd[k] = alpha
+    # backward pass: beta_{k-1}(i) = sum_m w_m e_k(i + m) beta_k(i + m) (absorbing end)
+    arc = np.zeros(k_steps + 1)
+    sq = np.zeros(k_steps + 1)
+    s2 = s * s
+    beta = np.ones(n)
+    post = fwd[k_steps].astype(np.float64)
+    arc[k_steps] = float(post @ s) / float(post.sum())
+    sq[k_steps] = float(post @ s2) / float(post.sum())
+    for k in range(k_steps, 0, -1):
+        m0, w = kernels[k - 1]
+        eb = emission(k) * beta
+        pad = np.concatenate([eb, np.full(m0 + w.size, eb[-1])])
+        nb = np.zeros(n)
+        for j, wj in enumerate(w):
+            if wj > 0:
+                nb += wj * pad[m0 + j : m0 + j + n]
+        mx = nb.max()
+        beta = nb / mx if mx > 0 and math.isfinite(mx) else np.ones(n)
+        post = fwd[k - 1] * beta
+        tot = float(post.sum())
+        if not tot > 0:
+            post, tot = fwd[k - 1].astype(np.float64), float(fwd[k - 1].sum())
+        arc[k - 1] = float(post @ s) / tot
+        sq[k - 1] = float(post @ s2) / tot
+    std = np.sqrt(np.maximum(sq - arc * arc, 0.0))
+    # the mean is non-decreasing in exact arithmetic; remove float noise
+    return np.minimum.accumulate(arc[::-1])[::-1], std, evidence
