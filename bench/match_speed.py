@@ -96,14 +96,26 @@ def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
     return res
 
 
+def _rel(path: Path) -> str:
+    """``path`` relative to the project root when it lies inside it (else absolute), for bench.peers."""
+    p = path.resolve()
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p)
+
+
 def _pct(x: np.ndarray, q: float) -> float:
     return round(float(np.percentile(x, q)) * 1e3, 4) if x.size else float("nan")
 
 
 def measure_map(
-    name: str, n_walks: int, peer_walks: int, evalset: Path = EVALSET, all_runs: bool = False
+    name: str,
+    n_walks: int,
+    peer_walks: int,
+    evalset: Path = EVALSET,
+    all_runs: bool = False,
+    particles: int | None = None,
 ) -> dict[str, Any]:
-    """Everything for one map of the evaluation set; a JSON-ready dict."""
+    """Everything for one map of the evaluation set; a JSON-ready dict (``particles``: a non-default
+    particle count, for speed/accuracy trade-off studies)."""
     from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.graph import MatchGraph
     from navpdr.matching.score import score_many
@@ -122,7 +134,7 @@ def measure_map(
     with timed() as t_index:
         net._match_graph = MatchGraph.from_network(net)
     rss_map = peak_rss_mib() - rss0
-    cfg = MatchConfig()
+    cfg = MatchConfig() if particles is None else MatchConfig(n_particles=particles)
     res: dict[str, dict[str, Any]] = {
         k: {"wall_s": 0.0, "cpu_s": 0.0, "pairs": []} for k in ("offline", "offline_all_runs", "gnss_free", "online")
     }
@@ -145,7 +157,7 @@ def measure_map(
         tracks_out.append(
             {
                 "name": stem,
-                "truth": str((evalset / r["truth"]).resolve().relative_to(ROOT)),
+                "truth": _rel(evalset / r["truth"]),
                 "t": track.t_s.tolist(),
                 "lat": lat.tolist(),
                 "lon": lon.tolist(),
@@ -204,6 +216,7 @@ def measure_map(
         "walks": len(rows),
         "steps": steps,
         "failures": failures,
+        "particles": cfg.n_particles,
         "map_load_s": round(t_load["wall_s"], 3),
         "map_index_s": round(t_index["wall_s"], 3),
         "map_load_rss_mib": round(rss_map, 1),
@@ -403,6 +416,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true", help="print a cProfile of offline matching")
     ap.add_argument("--evalset", type=Path, default=EVALSET, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--particles", type=int, default=None, help="particles (default: MatchConfig's 600)")
     ap.add_argument(
         "--all-runs",
         action="store_true",
@@ -424,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(
                 f"match_speed: {a.evalset}/manifest.json is missing; run `python -m bench.evalset --flat-only`"
             )
-        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset, a.all_runs)
+        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset, a.all_runs, a.particles)
     if a.json:
         emit(r)
     else:
