@@ -39,6 +39,14 @@ FUSION_TIME_CONSTANT_S = 60.0
 MIN_YAW_BIAS_DEG_S = 0.05
 #: Shortest span of reference headings a yaw bias is estimated from, seconds (5° of error / 100 s = 0.05 deg/s).
 MIN_BIAS_SPAN_S = 100.0
+#: A yaw-bias slope is kept only if each part of the reference gives the same slope within this fraction of it.
+BIAS_PART_TOLERANCE = 0.5
+#: Parts a whole walk's magnetometer reference is cut into for that check.
+BIAS_PARTS = 3
+#: Shortest still spell (after trimming) whose gyro rate is used for the bias, seconds.
+MIN_STILL_SPELL_S = 2.0
+#: Trimmed off both ends of a still spell, seconds.
+STILL_TRIM_S = 0.5
 
 
 def uniform_grid(t0_s: float, t1_s: float, rate_hz: float) -> FloatArray:
@@ -103,11 +111,17 @@ def yaw_rate_rad_s(gyro_rad_s: FloatArray, up: FloatArray) -> FloatArray:
     return np.asarray(-(gyro_rad_s * up).sum(axis=1), dtype=np.float64)
 
 
-def gyro_bias_rad_s(
+def _skew(v: FloatArray) -> FloatArray:
+    """(3, 3) matrix S with S @ w = v × w."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def still_spells(
     t_s: FloatArray, gyro_rad_s: FloatArray, acc_ms2: FloatArray, still_std_ms2: float = 0.15
-) -> FloatArray:
-    """Gyro bias (3,) rad/s: the median rate over still spells (1-s σ of |a| below ``still_std_ms2`` and
-    |ω| < 0.1 rad/s); zeros when the phone is never still (most phones deliver a calibrated gyro anyway)."""
+) -> list[tuple[int, int]]:
+    """Index ranges [i0, i1) of still spells on a uniform grid: 1-s σ of |a| below ``still_std_ms2`` (m/s²) and
+    |ω| < 0.1 rad/s, each at least :data:`MIN_STILL_SPELL_S` long after trimming ``STILL_TRIM_S`` at both ends
+    (the 1-s window smears the walking into a spell's edges)."""
     rate = (t_s.size - 1) / (t_s[-1] - t_s[0]) if t_s.size > 1 else 1.0
     w = max(1, round(rate))
     a = np.linalg.norm(acc_ms2, axis=1)
@@ -115,9 +129,60 @@ def gyro_bias_rad_s(
     mean = np.convolve(a, kern, mode="same")
     var = np.convolve(a**2, kern, mode="same") - mean**2
     still = (np.sqrt(np.clip(var, 0, None)) < still_std_ms2) & (np.linalg.norm(gyro_rad_s, axis=1) < 0.1)
-    if still.sum() < 2 * w:
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
+    trim = round(STILL_TRIM_S * rate)
+    spans = [(int(i0) + trim, int(i1) - trim) for i0, i1 in zip(edges[::2], edges[1::2], strict=True)]
+    return [(i0, i1) for i0, i1 in spans if (i1 - i0) >= MIN_STILL_SPELL_S * rate]
+
+
+def reference_rate_rad_s(t_s: FloatArray, up: FloatArray, mag_ut: FloatArray) -> FloatArray:
+    """Device rotation rate (3,) rad/s over a short span from two world-fixed directions seen in device axes:
+    gravity ``up`` (unit) and the field ``mag_ut`` (calibrated, µT). A fixed world vector v read in device axes
+    changes as dv/dt = v × ω; the least-squares linear trend of each unit vector over the span gives dv/dt, and
+    the stacked equations [up]× ω = d(up)/dt, [m̂]× ω = d(m̂)/dt give ω (the field resolves the yaw that gravity
+    cannot)."""
+    m_hat = mag_ut / np.maximum(np.linalg.norm(mag_ut, axis=1, keepdims=True), 1e-9)
+    tc = t_s - t_s.mean()
+    den = float(np.sum(tc * tc))
+    rows, rhs = [], []
+    for v in (up, m_hat):
+        slope = (tc @ (v - v.mean(axis=0))) / den if den > 0 else np.zeros(3)
+        rows.append(_skew(v.mean(axis=0)))
+        rhs.append(slope)
+    omega = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
+    return np.asarray(omega, dtype=np.float64)
+
+
+def gyro_bias_rad_s(
+    t_s: FloatArray,
+    gyro_rad_s: FloatArray,
+    acc_ms2: FloatArray,
+    still_std_ms2: float = 0.15,
+    up: FloatArray | None = None,
+    mag_ut: FloatArray | None = None,
+) -> FloatArray:
+    """Gyro bias (3,) rad/s from still spells (:func:`still_spells`, uniform grid ``t_s``); zeros when the phone
+    is never still (most phones deliver a calibrated gyro anyway).
+
+    A "still" phone in a standing walker's hand still turns slowly (a hand drifting by a few degrees over a pause
+    reads like a bias of 0.5°/s, which a 60-s fusion turns into a 30° heading error), so with ``up`` (unit, device
+    axes) and the calibrated field ``mag_ut`` on the same grid each spell's true rotation
+    (:func:`reference_rate_rad_s`) is subtracted from its mean gyro rate; the spells are combined weighted by
+    their length. Without them: the median rate over the spells (the phone assumed not to turn)."""
+    spells = still_spells(t_s, gyro_rad_s, acc_ms2, still_std_ms2)
+    if not spells:
         return np.zeros(3)
-    return np.asarray(np.median(gyro_rad_s[still], axis=0), dtype=np.float64)
+    if up is None or mag_ut is None:
+        idx = np.concatenate([np.arange(i0, i1) for i0, i1 in spells])
+        return np.asarray(np.median(gyro_rad_s[idx], axis=0), dtype=np.float64)
+    est = np.array(
+        [
+            gyro_rad_s[i0:i1].mean(axis=0) - reference_rate_rad_s(t_s[i0:i1], up[i0:i1], mag_ut[i0:i1])
+            for i0, i1 in spells
+        ]
+    )
+    n = np.array([i1 - i0 for i0, i1 in spells], dtype=np.float64)
+    return np.asarray((n[:, None] * est).sum(axis=0) / n.sum(), dtype=np.float64)
 
 
 def fuse_heading_deg(
@@ -226,19 +291,32 @@ def yaw_bias_from_reference(
     ref_heading_deg: FloatArray,
     min_bias_deg_s: float = MIN_YAW_BIAS_DEG_S,
     min_span_s: float = MIN_BIAS_SPAN_S,
+    parts: int = 1,
 ) -> float:
     """Yaw-rate bias (rad/s, clockwise positive) of the gyro against reference headings (degrees) at ``t_ref_s``:
     the least-squares slope of unwrap(reference − integrated gyro heading). Any constant offset of the
     reference (declination, phone mounting) drops out. Returned only when larger than ``min_bias_deg_s``
     (smaller slopes are indistinguishable from reference errors) and when the references span at least
-    ``min_span_s`` (a few degrees of reference error over a short span would look like a bias), else 0."""
-    if t_ref_s.size < 10 or np.ptp(t_ref_s) < min_span_s:
+    ``min_span_s`` (a few degrees of reference error over a short span would look like a bias), else 0.
+
+    With ``parts`` > 1 the references are also cut into that many consecutive equal shares and the slope is
+    kept only if every share's own slope is within :data:`BIAS_PART_TOLERANCE` × |slope| of it: a constant
+    gyro bias drifts alike all walk long, while a slope made by a heading-dependent calibration error or by
+    disturbances along the way (a half-circle walk, a few disturbed stretches) differs from part to part."""
+    if t_ref_s.size < 10 * parts or np.ptp(t_ref_s) < min_span_s:
         return 0.0
     dt = np.diff(t_s, prepend=t_s[0])
     gyro_deg = np.interp(t_ref_s, t_s, np.cumsum(np.degrees(yaw_rate) * dt))
     d = np.degrees(np.unwrap(np.radians(ref_heading_deg - gyro_deg)))
     slope = float(np.polyfit(t_ref_s, d, 1)[0])  # deg/s; d drifts at −bias
-    return -math.radians(slope) if abs(slope) > min_bias_deg_s else 0.0
+    if abs(slope) <= min_bias_deg_s:
+        return 0.0
+    if parts > 1:
+        shares = np.array_split(np.arange(t_ref_s.size), parts)
+        part_slopes = np.array([np.polyfit(t_ref_s[i], d[i], 1)[0] for i in shares])
+        if np.max(np.abs(part_slopes - slope)) > BIAS_PART_TOLERANCE * abs(slope):
+            return 0.0
+    return -math.radians(slope)
 
 
 def attitude_track(
@@ -254,6 +332,8 @@ def attitude_track(
     bias_reference: tuple[FloatArray, FloatArray] | None = None,
     start_s: float | None = None,
     bias_time_constant_s: float | None = None,
+    bias_trusted_fn: Any = None,
+    bias_parts: int = 1,
 ) -> AttitudeTrack:
     """Heading of a device axis over the walk from accelerometer (m/s²), calibrated magnetometer (µT) and gyro.
 
@@ -261,7 +341,10 @@ def attitude_track(
     everywhere). Without a gyro the heading is the tilt-compensated magnetic azimuth alone. The gyro's bias is
     removed from still spells (:func:`gyro_bias_rad_s`), then its remaining yaw bias against reference headings
     (:func:`yaw_bias_from_reference`): ``bias_reference`` = (times s, headings deg), e.g. the GNSS course, or with
-    ``bias_window_s`` the trusted magnetic azimuth over that window; ``track_bias`` also tracks it
+    ``bias_window_s`` the trusted magnetic azimuth over that window (``bias_trusted_fn``, same signature as
+    ``trusted_fn``, marks the samples trusted for that instead, e.g. the disturbance gate even where the fusion
+    itself does not gate; ``bias_parts`` > 1 demands the same slope in that many parts of the window, see
+    :func:`yaw_bias_from_reference`); ``track_bias`` also tracks it
     inside the filter (see :func:`fuse_heading_deg`; ``bias_time_constant_s`` its drift-rate time constant).
     With ``start_s`` (e.g. the start of walking) the filter starts there — before it the heading is the
     magnetic azimuth — so phone waving before a walk (a figure-eight) cannot seed it.
@@ -279,14 +362,15 @@ def attitude_track(
     if gyro is None or len(gyro) < 2:
         return AttitudeTrack(t, z, z, up, trusted, ax, False)
     w = gyro.interp(t)
-    w = w - gyro_bias_rad_s(t, w, acc.interp(t))
+    w = w - gyro_bias_rad_s(t, w, acc.interp(t), up=up, mag_ut=m)
     rate = yaw_rate_rad_s(w, up)
     yaw_bias = 0.0
     if bias_reference is not None:
         yaw_bias = yaw_bias_from_reference(t, rate, bias_reference[0], bias_reference[1])
     elif bias_window_s is not None:
-        k = (t >= bias_window_s[0]) & (t < bias_window_s[1]) & trusted
-        yaw_bias = yaw_bias_from_reference(t, rate, t[k], z[k])
+        ok = trusted if bias_trusted_fn is None else np.asarray(bias_trusted_fn(t, up, m), dtype=bool)
+        k = (t >= bias_window_s[0]) & (t < bias_window_s[1]) & ok
+        yaw_bias = yaw_bias_from_reference(t, rate, t[k], z[k], parts=bias_parts)
     rate = rate - yaw_bias
     psi = z.copy()
     i0 = 0 if start_s is None else int(np.searchsorted(t, start_s))

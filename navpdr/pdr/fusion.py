@@ -48,7 +48,7 @@ import numpy as np
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
-from navpdr.pdr.attitude import attitude_track, forward_axis, gravity_up, uniform_grid
+from navpdr.pdr.attitude import BIAS_PARTS, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.calibration import SphereFit
 from navpdr.pdr.declination import Declination, wmm_field
 from navpdr.pdr.gating import MagGate, magnetic_gate
@@ -75,6 +75,7 @@ from navpdr.walk import Positions, Stream, Walk
 
 METHOD = "fusion"
 ATT_RATE_HZ = 50.0
+GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
     "mag_fit": "auto_gnss",
@@ -83,7 +84,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "walking_offset": True,
     "step_model": "auto",
     "time_constant_s": 60.0,
-    "gyro_bias": "none",
+    "gyro_bias": "walk",
     "bias_time_constant_s": 0.0,
 }
 
@@ -97,8 +98,8 @@ def _options(config: PdrConfig) -> dict[str, Any]:
         raise ConfigError(f"fusion option mag_fit must be one of {', '.join(MAG_FIT_MODES)}")
     if opts["step_model"] != "auto" and opts["step_model"] not in MODELS:
         raise ConfigError(f"fusion option step_model must be auto or one of {', '.join(MODELS)}")
-    if opts["gyro_bias"] not in ("gnss", "window", "track", "none"):  # see the module docstring
-        raise ConfigError("fusion option gyro_bias must be gnss, window, track or none")
+    if opts["gyro_bias"] not in GYRO_BIAS_MODES:  # see the module docstring
+        raise ConfigError(f"fusion option gyro_bias must be one of {', '.join(GYRO_BIAS_MODES)}")
     if not float(opts["bias_time_constant_s"]) >= 0:
         raise ConfigError("fusion option bias_time_constant_s must be ≥ 0 (0: critically damped at time_constant_s)")
     if not float(opts["time_constant_s"]) > 0:
@@ -273,6 +274,12 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         gate = magnetic_gate(t_s, m, up, field_ut, incl_deg)  # always measured and reported
         return gate.trusted if opts["gating"] else np.ones(t_s.size, dtype=bool)
 
+    def gated(t_s: np.ndarray, up: np.ndarray, m: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+        # the yaw-bias slope against the magnetometer uses only undisturbed samples, whatever opts["gating"] says
+        if not use_mag:
+            return np.zeros(t_s.size, dtype=bool)
+        return magnetic_gate(t_s, m, up, field_ut, incl_deg).trusted
+
     bias_ref = None
     if opts["gyro_bias"] == "gnss":
         t_ref, course, steady = straight_course(walk.gnss, window, frame)
@@ -285,10 +292,12 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         ATT_RATE_HZ,
         float(opts["time_constant_s"]),
         track_bias=opts["gyro_bias"] == "track",
-        bias_window_s=window if opts["gyro_bias"] == "window" else None,
+        bias_window_s={"window": window, "walk": (t_c0, walk.t_end_s + 1.0)}.get(str(opts["gyro_bias"])),
         bias_reference=bias_ref,
         start_s=t_c0,
         bias_time_constant_s=float(opts["bias_time_constant_s"]) or None,
+        bias_trusted_fn=gated,
+        bias_parts=BIAS_PARTS if opts["gyro_bias"] == "walk" else 1,
     )
     true_heading = (att.heading_deg + decl_east) % 360.0
 
@@ -390,7 +399,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     # the paper's result type holds a hard-iron sphere: give it the WMM-constrained offset (radius = WMM F);
     # an ellipsoid (soft iron) has no sphere form and is reported in collection["magnetometer"] only
     sphere = None
-    if fit is not None and fit.kind in ("wmm_hard_iron", "heading_hard_iron"):
+    if fit is not None and fit.kind in ("wmm_hard_iron", "intensity_hard_iron", "heading_hard_iron"):
         o = fit.offset_ut
         sphere = SphereFit((float(o[0]), float(o[1]), float(o[2])), fit.field_ut, fit.residual_ut, fit.condition,
                            fit.samples, f"{fit.kind.replace('_', ' ')}, {fit.source}")  # fmt: skip

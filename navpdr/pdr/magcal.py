@@ -40,6 +40,9 @@ MAX_RESIDUAL_UT = 8.0
 #: Smallest direction spread accepted for an ellipsoid fit (eigenvalue of the direction covariance): the
 #: simulator's 10-s figure-eights give 0.044–0.09, flat real walks at most 0.012.
 MIN_SPREAD = 0.03
+#: Largest accepted soft-iron gain (singular value of W, or its inverse): a phone's soft iron distorts the field
+#: by a few per cent; a fitted ellipsoid several times too small or too large is an extrapolated arc.
+MAX_SOFT_IRON_GAIN = 1.5
 #: Rate the samples are decimated to before fitting (neighbouring samples are not independent), Hz.
 FIT_RATE_HZ = 5.0
 
@@ -48,10 +51,11 @@ FIT_RATE_HZ = 5.0
 class MagFit:
     """A magnetometer calibration: h = soft_iron · (m − offset_ut), µT, device axes.
 
-    ``kind`` "wmm_hard_iron" or "ellipsoid"; ``field_ut``/``inclination_deg`` the WMM values it was constrained
-    to; ``residual_ut`` RMS of |h| − F; ``dip_residual_deg`` RMS dip-angle error (nan without gravity);
-    ``condition`` of the normal matrix; ``sigma_ut`` 1-σ offset uncertainty per axis; ``spread`` the direction
-    spread of the readings; ``samples`` used.
+    ``kind`` "wmm_hard_iron", "intensity_hard_iron", "heading_hard_iron" or "ellipsoid"; ``field_ut`` /
+    ``inclination_deg`` the WMM values it was constrained to; ``residual_ut`` RMS of |h| − F;
+    ``dip_residual_deg`` RMS dip-angle error (nan without gravity); ``condition`` of the normal matrix;
+    ``sigma_ut`` 1-σ offset uncertainty per axis; ``spread`` the direction spread of the readings; ``samples``
+    used.
     """
 
     kind: str
@@ -135,12 +139,16 @@ def fit_hard_iron_wmm(
     max_sigma_ut: float = MAX_SIGMA_UT,
     max_residual_ut: float = MAX_RESIDUAL_UT,
     source: str = "",
+    use_dip: bool = True,
 ) -> MagFit:
     """Hard-iron offset b (µT) constrained by the WMM intensity ``field_ut`` and inclination (see module doc).
 
     ``mag_ut`` raw readings (n, 3) µT and ``up`` unit up (n, 3), both device axes, already decimated.
     Raises :class:`CalibrationError` when b is not determined (σ of a component > ``max_sigma_ut``) or the
-    readings do not fit the WMM field (RMS > ``max_residual_ut``).
+    readings do not fit the WMM field (RMS > ``max_residual_ut``). ``use_dip=False`` drops the vertical
+    residual (kind "intensity_hard_iron": a sphere of the WMM radius): for a phone waved in a figure-eight, whose
+    low-passed gravity is off by tens of degrees, so the vertical residual would only add error; the dip is
+    still reported.
     """
     m, u = _check_inputs(mag_ut, up)
     assert u is not None
@@ -152,13 +160,16 @@ def fit_hard_iron_wmm(
 
     def residuals(b: FloatArray) -> FloatArray:
         h = m - b
-        return np.concatenate([np.linalg.norm(h, axis=1) - field_ut, (h * u).sum(axis=1) + z_ut])
+        r = np.linalg.norm(h, axis=1) - field_ut
+        return np.concatenate([r, (h * u).sum(axis=1) + z_ut]) if use_dip else r
 
     def jac(b: FloatArray) -> FloatArray:
         h = m - b
-        return np.vstack([-h / np.linalg.norm(h, axis=1, keepdims=True), -u])
+        j = -h / np.linalg.norm(h, axis=1, keepdims=True)
+        return np.vstack([j, -u]) if use_dip else j
 
-    b0 = m.mean(axis=0) + z_ut * u.mean(axis=0)  # a yaw-only walk averages the field to −Z·up
+    # a yaw-only walk averages the field to −Z·up; waved readings centre on the offset
+    b0 = m.mean(axis=0) + (z_ut * u.mean(axis=0) if use_dip else 0.0)
     sol = optimize.least_squares(residuals, b0, jac=jac, loss="soft_l1", f_scale=2.0, x_scale=10.0)
     b = np.asarray(sol.x, dtype=np.float64)
     r = residuals(b)
@@ -174,8 +185,9 @@ def fit_hard_iron_wmm(
     sigma = np.sqrt(np.diag(cov))
     dip = _dip_deg(m - b, u)
     dip_rms = float(np.sqrt(np.mean((dip - inclination_deg) ** 2)))
+    kind = "wmm_hard_iron" if use_dip else "intensity_hard_iron"
     fit = MagFit(
-        "wmm_hard_iron", b, np.eye(3), float(field_ut), float(inclination_deg), rms, dip_rms, cond, sigma,
+        kind, b, np.eye(3), float(field_ut), float(inclination_deg), rms, dip_rms, cond, sigma,
         direction_spread(m - b), n, source,
     )  # fmt: skip
     worst = float(sigma.max())
@@ -282,6 +294,12 @@ def fit_ellipsoid(
         raise CalibrationError(
             f"ellipsoid fit leaves {rms:.1f} µT RMS off the {field_ut:.1f} µT field; the readings are disturbed"
         )
+    gains = np.linalg.svd(soft, compute_uv=False)
+    if gains.max() > MAX_SOFT_IRON_GAIN or gains.min() < 1.0 / MAX_SOFT_IRON_GAIN:
+        raise CalibrationError(
+            f"ellipsoid fit refused: its soft-iron gains {gains.min():.2f}–{gains.max():.2f} are not physical (a "
+            f"phone's are within ×{MAX_SOFT_IRON_GAIN:g}); the readings cover too small an arc"
+        )
     spread = direction_spread(hcal)
     if spread < min_spread:
         raise CalibrationError(
@@ -308,7 +326,9 @@ def fit_magnetometer(
     fit_rate_hz: float = FIT_RATE_HZ,
 ) -> MagFit:
     """The best determined calibration of a magnetometer record: the ellipsoid when the readings cover enough
-    directions, else the WMM-constrained hard iron; :class:`CalibrationError` when neither is determined.
+    directions, else the WMM-constrained hard iron, and for waved readings (direction spread ≥ MIN_SPREAD) whose
+    WMM fit is refused the intensity-only hard iron (gravity is unreliable while waving);
+    :class:`CalibrationError` when none is determined.
 
     ``t_s`` seconds, ``mag_ut`` (n, 3) raw µT and ``up`` (n, 3) unit up, device axes; decimated to ``fit_rate_hz``.
     """
@@ -316,12 +336,19 @@ def fit_magnetometer(
     m, u = _check_inputs(np.asarray(mag_ut, dtype=np.float64)[idx], np.asarray(up, dtype=np.float64)[idx])
     assert u is not None
     notes: list[str] = []
-    if direction_spread(m - m.mean(axis=0)) >= MIN_SPREAD:
+    waved = direction_spread(m - m.mean(axis=0)) >= MIN_SPREAD
+    if waved:
         try:
             return fit_ellipsoid(m, field_ut, u, inclination_deg, source=source)
         except CalibrationError as exc:
             notes.append(f"ellipsoid refused: {exc}")
-    fit = fit_hard_iron_wmm(m, u, field_ut, inclination_deg, source=source)
+    try:
+        fit = fit_hard_iron_wmm(m, u, field_ut, inclination_deg, source=source)
+    except CalibrationError as exc:
+        if not waved:
+            raise
+        notes.append(f"WMM hard iron refused: {exc}")
+        fit = fit_hard_iron_wmm(m, u, field_ut, inclination_deg, source=source, use_dip=False)
     fit.notes.extend(notes)
     return fit
 

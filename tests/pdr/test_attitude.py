@@ -160,3 +160,71 @@ def test_fusion_start_ignores_waving_before_the_walk() -> None:
     seeded = attitude_track(acc, mag, bad, trusted_fn=lambda t, up, m: t < 9.0)
     err0 = (seeded.at(acc.t_s) - psi + 180) % 360 - 180
     assert np.abs(err0[acc.t_s >= 12.0]).max() > 5.0  # without a start the waving leaks into the heading
+
+
+def _slowly_turning_still_phone(
+    bias_rad_s: np.ndarray, turn_deg_s: float, pitch_deg: float = 0.0, seconds: float = 8.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A phone held still (no walking bounce) whose heading drifts at ``turn_deg_s`` — a hand turning during a
+    pause — read by a gyro with a constant ``bias_rad_s``: (t, gyro, acc, up, mag) on a 50 Hz grid."""
+    t = np.arange(0.0, seconds, 0.02)
+    psi = 30.0 + turn_deg_s * t
+    acc = np.zeros((t.size, 3))
+    mag = np.zeros((t.size, 3))
+    for i, h in enumerate(psi):
+        acc[i], mag[i] = readings(attitude(float(h), pitch_deg))
+    up = acc / np.linalg.norm(acc, axis=1, keepdims=True)
+    # the heading changes at +turn (clockwise): body rate −turn about up (dψ/dt = −ω·up)
+    omega = -np.radians(turn_deg_s) * up
+    return t, omega + bias_rad_s, acc, up, mag
+
+
+def test_still_spell_bias_subtracts_the_rotation_the_magnetometer_sees() -> None:
+    from navpdr.pdr.attitude import gyro_bias_rad_s, reference_rate_rad_s, still_spells
+
+    bias = np.array([0.001, -0.002, 0.0012])
+    t, w, acc, up, mag = _slowly_turning_still_phone(bias, turn_deg_s=-0.7)  # a simulated pause: 0.7°/s drift
+    # the 1-s σ window is not still within 0.5 s of the record's ends; then 0.5 s more is trimmed at both ends
+    assert still_spells(t, w, acc) == [(50, 351)]
+    # the rotation from gravity and field: −0.7°/s of heading = +0.7°/s counter-clockwise about up (= z, flat)
+    np.testing.assert_allclose(np.degrees(reference_rate_rad_s(t, up, mag)), [0.0, 0.0, 0.7], atol=1e-3)
+    np.testing.assert_allclose(gyro_bias_rad_s(t, w, acc, up=up, mag_ut=mag), bias, atol=2e-5)
+    # without the reference the turning hand is taken for bias (0.7°/s = 0.0122 rad/s on z)
+    naive = gyro_bias_rad_s(t, w, acc)
+    assert naive[2] == pytest.approx(bias[2] + np.radians(0.7), abs=1e-5)
+
+
+def test_still_spell_reference_rate_of_a_tilted_phone_is_about_up() -> None:
+    from navpdr.pdr.attitude import gyro_bias_rad_s, reference_rate_rad_s
+
+    bias = np.array([-0.003, 0.0005, 0.002])
+    t, w, acc, up, mag = _slowly_turning_still_phone(bias, turn_deg_s=0.5, pitch_deg=40.0)
+    ref = reference_rate_rad_s(t, up, mag)
+    np.testing.assert_allclose(ref, np.radians(-0.5) * up.mean(axis=0), atol=2e-5)
+    np.testing.assert_allclose(gyro_bias_rad_s(t, w, acc, up=up, mag_ut=mag), bias, atol=3e-5)
+
+
+def test_short_or_moving_spells_give_no_bias() -> None:
+    from navpdr.pdr.attitude import gyro_bias_rad_s
+
+    t, w, acc, up, mag = _slowly_turning_still_phone(np.array([0.0, 0.0, 0.01]), 0.0, seconds=2.5)
+    assert np.all(gyro_bias_rad_s(t, w, acc, up=up, mag_ut=mag) == 0.0)  # 1.5 s after trimming: under 2 s
+    t, w, acc, up, mag = _slowly_turning_still_phone(np.array([0.0, 0.0, 0.01]), 0.0)
+    walking = acc + np.column_stack([np.zeros((t.size, 2)), 2.0 * np.sin(2 * np.pi * 1.9 * t)])
+    assert np.all(gyro_bias_rad_s(t, w, walking, up=up, mag_ut=mag) == 0.0)
+
+
+def test_yaw_bias_parts_must_agree() -> None:
+    from navpdr.pdr.attitude import yaw_bias_from_reference
+
+    t = np.arange(0.0, 600.0, 0.02)
+    rate = np.full(t.size, np.radians(0.1))  # 0.1 deg/s gyro bias, walker straight
+    t_ref = np.arange(5.0, 595.0, 0.5)
+    ref = np.full(t_ref.size, 200.0) + np.random.default_rng(0).normal(0, 3.0, t_ref.size)
+    assert yaw_bias_from_reference(t, rate, t_ref, ref, parts=3) == pytest.approx(np.radians(0.1), rel=0.03)
+    # a reference whose error grows in the first third only (a half-circle through a badly calibrated field):
+    # the same overall slope, but the parts disagree, so no bias
+    no_bias = np.zeros(t.size)
+    bent = ref - np.clip(t_ref, 0, 200.0) * 0.3
+    assert yaw_bias_from_reference(t, no_bias, t_ref, bent) > np.radians(0.05)  # one slope alone: a "bias"
+    assert yaw_bias_from_reference(t, no_bias, t_ref, bent, parts=3) == 0.0

@@ -86,3 +86,27 @@ def test_fusion_bias_time_constant_option_is_validated_and_used(
     run(walk, PdrConfig(method="fusion", options={"gyro_bias": "track"}))
     assert seen == [300.0, None]
     assert r.collection["attitude"]["fused_gyro"] is True
+
+
+def test_fusion_removes_a_gyro_yaw_bias_against_the_magnetometer(synth_walk: Walk) -> None:
+    import dataclasses
+
+    from navpdr.walk import Stream
+
+    t = synth_walk.acc.t_s
+    psi = np.where(t < 2.0 + 228 / 1.9 / 2, 0.0, 90.0)  # the synthetic walk's heading (its magnetometer)
+    rate = np.gradient(np.radians(psi), t)
+    bias = np.radians(0.3)  # an uncalibrated gyro: 0.3°/s on the (vertical) z axis
+    gyro = np.column_stack([np.zeros(t.size), np.zeros(t.size), -rate + bias])
+    walk = dataclasses.replace(synth_walk, gyro=Stream(t, gyro, "gyro"))
+    with pytest.raises(ConfigError, match="gyro_bias"):
+        run(walk, PdrConfig(method="fusion", options={"gyro_bias": "bogus"}))
+    r = run(walk, PdrConfig(method="fusion"))  # default gyro_bias "walk"
+    # heading rate = −ω·up: a +z bias reads as −0.3°/s of heading
+    assert r.collection["attitude"]["yaw_bias_deg_s"] == pytest.approx(-0.3, abs=0.02)
+    assert np.median(r.track.heading_deg[-50:]) == pytest.approx(90.0, abs=2.0)
+    lagging = run(walk, PdrConfig(method="fusion", options={"gyro_bias": "none"}))
+    assert lagging.collection["attitude"]["yaw_bias_deg_s"] == 0.0
+    # the first-order fusion lags by bias × τ (0.3°/s × 60 s = 18° once settled), partly absorbed by the offset
+    err = np.abs(np.median(lagging.track.heading_deg[-50:]) - 90.0)
+    assert err > 5.0

@@ -122,3 +122,41 @@ def test_heading_referenced_fit_refuses_a_single_heading() -> None:
     mag, up = _walk(course)
     with pytest.raises(CalibrationError, match="not determined"):
         fit_hard_iron_heading(mag, up, (0, 1, 0), course, F_UT, INCL_DEG, 0.0)
+
+
+def _waved(n: int = 60, seed: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 12-s figure-eight: headings 0–360° and pitch ±35°, with the low-passed gravity of a waved phone — off by
+    tens of degrees (here: the mean attitude's). (t, mag, up)."""
+    rng = np.random.default_rng(seed)
+    s = np.linspace(0.0, 1.0, n)
+    mag, up = [], []
+    for h, p in zip(360.0 * s, 35.0 * np.sin(4 * np.pi * s), strict=True):
+        _, m = readings(attitude(float(h), float(p)), OFFSET)
+        mag.append(m)
+        up.append([0.0, 0.3, 0.95])  # what a 0.3-Hz low-pass leaves while the phone is waved
+    u = np.array(up)
+    return s * 12.0, np.array(mag) + rng.normal(0, 0.4, (n, 3)), u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def test_waved_phone_with_wrong_gravity_falls_back_on_the_intensity_only_hard_iron() -> None:
+    t, mag, up = _waved()
+    with pytest.raises(CalibrationError, match=r"not determined|WMM"):
+        fit_hard_iron_wmm(mag, up, F_UT, INCL_DEG)  # the vertical residual contradicts the wrong gravity
+    fit = fit_magnetometer(t, mag, up, F_UT, INCL_DEG)
+    assert fit.kind == "intensity_hard_iron"
+    np.testing.assert_allclose(fit.offset_ut, OFFSET, atol=1.0)
+    assert any("WMM hard iron refused" in n for n in fit.notes)
+
+
+def test_flat_walk_never_uses_the_intensity_only_fit() -> None:
+    mag, up = _walk(np.full(300, 40.0) + np.random.default_rng(1).normal(0, 0.3, 300))
+    with pytest.raises(CalibrationError, match="not determined"):
+        fit_magnetometer(np.arange(300) * 0.2, mag, up, F_UT, INCL_DEG)  # not waved: refused as before
+
+
+def test_ellipsoid_with_unphysical_soft_iron_gain_is_refused() -> None:
+    rng = np.random.default_rng(4)
+    h = F_UT * _sphere(2000)
+    mag = 0.3 * h + OFFSET + rng.normal(0, 0.1, h.shape)  # a sensor reading 30 % of the field: gain 3.3
+    with pytest.raises(CalibrationError, match="soft-iron gains"):
+        fit_ellipsoid(mag, F_UT)
