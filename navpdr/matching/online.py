@@ -12,9 +12,11 @@ and reports each step once it is ``lag_steps`` steps old:
   the whole walk).
 
 Several filter runs (``runs``, default ``MatchConfig.max_runs``; seeds ``seed`` .. ``seed + runs − 1``)
-run side by side from the start, and every answer comes from the run with the highest evidence so far (the
-sum of its per-step log mean likelihoods): the online form of offline matching's choice among re-runs,
-which keeps the run with the highest evidence over the whole walk. With the same configuration and seed
+run side by side from the start, and every answer comes from the run offline matching would keep, judged
+on the evidence so far (mean log-likelihood per step): run 0 while it explains the walk
+(>= ``rerun_below_loglik``), else the best of the runs offline matching would have made — so at the end
+of the walk the session reports from exactly the run ``match_track`` keeps (``choose="best"``: always
+the highest evidence so far). With the same configuration and seed
 run r's particles are identical, row for row, to the offline matcher's
 (:func:`~navpdr.matching.match.run_filter` with seed ``seed + r``); only the hindsight differs. Only a
 ring of the last ``s + CONFIDENCE_WINDOW_STEPS + 2`` rows is kept per run, so memory does not grow with
@@ -132,7 +134,8 @@ class MatchSession:
     ``lag_steps`` 0..3 steps between a step arriving and its answer (below 2 the exit choice sees fewer
     future headings than offline matching does); ``step_scale_centre`` the centre of the step-scale prior
     (None: from the median PDR step length of the first steps, as the offline matcher does over the walk);
-    ``runs`` filter runs side by side (None: ``config.max_runs``), each answer from the best so far.
+    ``runs`` filter runs side by side (None: ``config.max_runs``); ``choose`` which answers: "rerun"
+    (offline matching's re-run rule on the evidence so far) or "best" (the highest evidence so far).
 
     Feed steps with :meth:`push` (or :meth:`push_batch`); each call returns the steps that became
     ``lag_steps`` old. :meth:`finish` flushes the last ones; :meth:`result` gives everything reported as a
@@ -151,7 +154,10 @@ class MatchSession:
         lag_steps: int = DEFAULT_LAG_STEPS,
         step_scale_centre: float | None = None,
         runs: int | None = None,
+        choose: str = "rerun",
     ) -> None:
+        if choose not in ("rerun", "best"):
+            raise ConfigError(f"online choose must be 'rerun' or 'best', got {choose!r}")
         if not (isinstance(lag_steps, int) and 0 <= lag_steps <= MAX_LAG_STEPS):
             raise ConfigError(f"online lag must be 0..{MAX_LAG_STEPS} steps, got {lag_steps!r}")
         if step_scale_centre is not None and not (math.isfinite(step_scale_centre) and step_scale_centre > 0):
@@ -164,6 +170,10 @@ class MatchSession:
         #: filter runs side by side (seeds ``seed`` .. ``seed + runs - 1``); each step is reported from the
         #: run with the highest evidence so far (the run offline matching keeps at the end of the walk)
         self.runs = n_runs
+        #: which run answers: "rerun" applies offline matching's re-run rule to the evidence so far (run 0
+        #: while its mean log-likelihood per step is >= ``rerun_below_loglik``, else the best of the runs
+        #: offline would have made); "best" the highest evidence so far among all runs
+        self.choose = choose
         self.g: MatchGraph = graph_of(network)
         self.frame = LocalFrame(float(start_lat_deg), float(start_lon_deg))
         self.start_xy = network.from_latlon([float(start_lat_deg)], [float(start_lon_deg)])[0]
@@ -334,9 +344,7 @@ class MatchSession:
 
     def _emit(self, j: int, top: int) -> list[OnlineStep]:
         """Report row ``j`` from the particles at row ``top`` (>= j) of the run with the best evidence."""
-        # the last of equal maxima, as offline matching keeps a later run that is as good as the best
-        ev = self._evidence
-        self._run = int(np.flatnonzero(ev == ev.max())[-1])
+        self._run = self._choose_run()
         h, g, out = self._ring, self.g, self._out
         rj, rt = self._row(j), self._row(top)
         w = h.weight[rt].astype(np.float64)
@@ -391,6 +399,19 @@ class MatchSession:
                 decisions=tuple(decisions),
             )
         ]
+
+    def _choose_run(self) -> int:
+        """The run to answer from: offline matching's choice made on the evidence so far."""
+        ev = self._evidence / max(self._rows - 1, 1)  # mean log-likelihood per step of each run
+        if self.choose == "best":
+            return int(np.flatnonzero(ev == ev.max())[-1])  # the last of equal maxima, as offline
+        best, top = 0, float(ev[0])
+        for r in range(1, self.runs):  # as match_track: another run only while the best so far looks lost
+            if top >= self.cfg.rerun_below_loglik:
+                break
+            if float(ev[r]) >= top:
+                best, top = r, float(ev[r])
+        return best
 
     def _choose(self, key: IntArray, w: FloatArray) -> int:
         """The (edge, direction) key (edge·2 + [dir > 0]) to report: the posterior mode at the row, unless
@@ -560,6 +581,7 @@ def match_track_online(
     config: MatchConfig | None = None,
     lag_steps: int = DEFAULT_LAG_STEPS,
     runs: int | None = None,
+    choose: str = "rerun",
 ) -> tuple[MatchResult, FloatArray]:
     """Replay ``track`` (and the GNSS fixes the offline matcher would use) through a :class:`MatchSession`
     one step at a time, as a live walker would feed it (``runs`` filter runs side by side, default
@@ -581,6 +603,7 @@ def match_track_online(
         config=cfg,
         lag_steps=lag_steps,
         runs=runs,
+        choose=choose,
     )
     latency = np.zeros(len(track))
     clock = time.perf_counter

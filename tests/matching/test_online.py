@@ -69,30 +69,41 @@ def test_the_particles_are_those_of_the_offline_filter(net) -> None:  # type: ig
     assert s._rows - 1 == len(tr)
 
 
-def test_runs_side_by_side_are_the_offline_reruns_and_the_best_evidence_reports(net) -> None:  # type: ignore[no-untyped-def]
+def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(net) -> None:  # type: ignore[no-untyped-def]
     """Run r of a session is offline ``run_filter`` with seed + r, row for row; its evidence is the offline
-    evidence (mean log-likelihood per step), and the answers come from the run with the best evidence."""
+    evidence (mean log-likelihood per step); at the end the reporting run is the one ``match_track`` keeps
+    (its re-run rule applied to the evidence), or with ``choose="best"`` the highest evidence."""
     from dataclasses import replace
 
     tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
-    cfg = MatchConfig(n_particles=200, max_runs=3)
-    s = session_for(net, tr, config=cfg)
-    for k in range(len(tr)):
-        s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
-    s.finish()
-    evidence = []
-    for r in range(3):
-        hist, _g = run_filter(tr, net, None, replace(cfg, seed=r))
-        row = len(tr) % s._ring_rows
-        assert np.array_equal(s._rings[r].edge[row], hist.edge[-1])
-        assert np.array_equal(s._rings[r].weight[row], hist.weight[-1])
-        evidence.append(float(np.mean(hist.loglik[1:])))
-    res = s.result(tr)
-    assert res.info["evidence_per_step"] == [round(e, 4) for e in evidence]
-    assert res.info["run_reported_last"] == int(np.argmax(evidence))
-    assert res.info["online"]["runs"] == 3
+    # rerun_below_loglik 0: every run looks lost, so offline runs all three and keeps the best; -5: none does
+    for threshold in (0.0, -5.0):
+        cfg = MatchConfig(n_particles=200, max_runs=3, rerun_below_loglik=threshold)
+        sessions = {c: session_for(net, tr, config=cfg, choose=c) for c in ("rerun", "best")}
+        for s in sessions.values():
+            for k in range(len(tr)):
+                s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
+            s.finish()
+        s = sessions["rerun"]
+        evidence = []
+        for r in range(3):
+            hist, _g = run_filter(tr, net, None, replace(cfg, seed=r))
+            row = len(tr) % s._ring_rows
+            assert np.array_equal(s._rings[r].edge[row], hist.edge[-1])
+            assert np.array_equal(s._rings[r].weight[row], hist.weight[-1])
+            evidence.append(float(np.mean(hist.loglik[1:])))
+        off = match_track(tr, net, None, cfg)
+        kept = max(i for i, e in enumerate(off.info["evidence_per_step"]) if e == max(off.info["evidence_per_step"]))
+        res = s.result(tr)
+        assert res.info["evidence_per_step"] == [round(e, 4) for e in evidence]
+        assert off.info["runs"] == (3 if threshold == 0.0 else 1)
+        assert res.info["run_reported_last"] == kept
+        assert sessions["best"].result(tr).info["run_reported_last"] == int(np.argmax(evidence))
+        assert res.info["online"]["runs"] == 3
     with pytest.raises(ConfigError):
         session_for(net, tr, runs=0)
+    with pytest.raises(ConfigError):
+        session_for(net, tr, choose="worst")
 
 
 def test_each_step_is_answered_three_steps_later(net) -> None:  # type: ignore[no-untyped-def]
