@@ -5,8 +5,9 @@ every PDR step after the calibration window is compared with the simulator's tru
 time; the truth's ``heading_deg`` is the walking direction):
 
 * ``hdg`` signed mean / median |error| of the track heading (degrees);
-* ``dev`` signed mean of the fusion device heading (track heading − learned offset) against the truth — the
-  offset an oracle would have learned; ``off`` the offset fusion learned (``-`` none) and its consistency R;
+* ``dev`` signed mean of the fusion device heading (track heading − applied offset) against the truth — minus
+  the offset an oracle would have learned; ``off`` the offset fusion applied (``-`` none or not applied) and its
+  consistency R;
 * ``scale`` PDR distance / true distance over the same time span (after the calibration window);
 * ``steps`` PDR steps / true steps over that span;
 * ``model`` the step-length model fusion picked, ``len`` the 5–95 % range of its step lengths after calibration
@@ -76,10 +77,10 @@ def _one(job: tuple[str, str, str]) -> dict[str, Any]:
         if method == "fusion":
             c = r.collection
             off = c.get("walking_offset")
-            delta = 0.0 if off is None else float(off["offset_deg"])
+            delta = 0.0 if off is None or not off.get("applied", True) else float(off["offset_deg"])
             dd = angle_diff_deg(d, delta)
             res["dev_mean"] = float(np.degrees(np.angle(np.mean(np.exp(1j * np.radians(dd))))))
-            res["off"] = None if off is None else (delta, float(off["consistency"]))
+            res["off"] = None if off is None or not off.get("applied", True) else (delta, float(off["consistency"]))
             slm = c["step_length_model"]
             lens = tr.step_length_m
             res["model"] = slm["model"]

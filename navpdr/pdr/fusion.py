@@ -69,12 +69,26 @@ from navpdr.pdr.run import (
 from navpdr.pdr.step_length import StepLength, path_length_m
 from navpdr.pdr.step_models import MODELS, fit_step_length, step_features
 from navpdr.pdr.steps import StepDetection, StepModel, learn_model, magnitude
-from navpdr.pdr.walking_direction import HeadingOffset, gnss_course_deg, learn_heading_offset
+from navpdr.pdr.walking_direction import (
+    HeadingOffset,
+    WalkingAxis,
+    gnss_course_deg,
+    learn_heading_offset,
+    walking_axis,
+)
 from navpdr.track import Track
 from navpdr.walk import Positions, Stream, Walk
 
 METHOD = "fusion"
 ATT_RATE_HZ = 50.0
+#: A learned walking offset up to this size (degrees) resting on less than MIN_OFFSET_EVIDENCE_S of GNSS course is
+#: not applied when the magnetometer was calibrated on a rotation and the step acceleration says the phone points
+#: forward: it is then the GNSS and disturbance error of a short calibration window (GNSS errors are correlated
+#: over tens of seconds; on the simulator's 48-s windows the learned offsets were 6° RMS off against 4° for none),
+#: not attitude. With longer windows the offset agrees with the acceleration axis and is kept.
+MAX_DROPPED_OFFSET_DEG = 20.0
+#: Seconds of GNSS course (samples every 0.5 s) below which a walking offset counts as weak evidence.
+MIN_OFFSET_EVIDENCE_S = 60.0
 GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -239,12 +253,14 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     mag_notes: list[str] = []
     mode = str(opts["mag_fit"])
     explicit = _explicit_mag_source(walk, config)
+    rotation_calibrated = False  # fitted on a dedicated rotation (a figure-eight window or a calibration walk)
     if explicit is not None:
         what, mag_src, acc_src = explicit
         try:
             up = _up_at(acc_src, mag_src.t_s)
             fit = fit_magnetometer(mag_src.t_s, mag_src.xyz, up, field_ut, incl_deg, source=what)
             mode = "none"
+            rotation_calibrated = True
         except CalibrationError as exc:  # fall back on the mag_fit chain rather than an uncalibrated field
             mag_notes.append(f"{what} refused, falling back on mag_fit={mode}: {exc}")
     elif config.mag_calibration == "none":
@@ -311,6 +327,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
 
     offset: HeadingOffset | None = None
     offset_note = ""
+    axis: WalkingAxis | None = None
     gnss_cal = walk.gnss.window(t_c0, t_c1 + 1e-9)
     if opts["walking_offset"]:
         t_cal = np.arange(t_c0, t_c1, 0.5)
@@ -318,7 +335,22 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
             offset = learn_heading_offset(t_cal, heading_at(t_cal), gnss_cal, frame)
         except CalibrationError as exc:
             offset_note = str(exc)
-    delta = 0.0 if offset is None else offset.offset_deg
+        k = (att.t_s >= t_c0) & (att.t_s < t_c1)
+        try:
+            axis = walking_axis(walk.acc.interp(att.t_s[k]), att.up[k], att.axis, ATT_RATE_HZ)
+        except CalibrationError as exc:
+            offset_note = (offset_note + "; " if offset_note else "") + str(exc)
+        if (
+            offset is not None and rotation_calibrated and axis is not None and axis.pointing_forward
+            and abs(offset.offset_deg) <= MAX_DROPPED_OFFSET_DEG and offset.samples * 0.5 < MIN_OFFSET_EVIDENCE_S
+        ):  # fmt: skip
+            offset.applied = False
+            offset_note = (
+                f"offset {offset.offset_deg:+.1f}° not applied: it rests on {offset.samples * 0.5:.0f} s of GNSS "
+                f"course (< {MIN_OFFSET_EVIDENCE_S:g} s), the magnetometer was calibrated on a rotation and the phone "
+                f"points along the walking axis ({axis.angle_deg:+.1f}°)"
+            )
+    delta = 0.0 if offset is None or not offset.applied else offset.offset_deg
 
     # step lengths
     t_sig, x_sig = step_signal(walk.acc, steps.config)
@@ -377,6 +409,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         "attitude": att.to_json(),
         "walking_offset": None if offset is None else offset.to_json(),
         "walking_offset_note": offset_note,
+        "walking_axis": None if axis is None else axis.to_json(),
         "wmm": {"field_ut": round(field_ut, 3), "inclination_deg": round(incl_deg, 3), "declination_east_deg":
                 round(decl_east, 3)},
         "robust_steps": steps.to_json(),

@@ -10,13 +10,15 @@ Per step k (the interval from the previous step to step k; the first step uses t
 Fitting: the calibration window is cut into segments of about ``segment_s`` seconds; each segment's GNSS
 distance D_s (path length of the GNSS track smoothed over 3 s and sampled at 1 Hz, metres) must equal the
 sum of its predicted step lengths. The free parameters come from linear least squares over segments. The
-model used is the one with the smallest leave-one-segment-out RMS error (metres per segment).
+model used is the one with the smallest leave-one-segment-out RMS error (metres per segment). A linear fit
+whose slope |β| exceeds :data:`MAX_LINEAR_SLOPE_M_PER_HZ` is not a candidate: it is fitted to GNSS noise over a
+narrow cadence range (a 48-s window gave β = −12 m/Hz, steps swinging over 0.2–1.5 m), not to a gait.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -31,6 +33,9 @@ FloatArray = npt.NDArray[np.float64]
 MODELS: tuple[str, ...] = ("constant", "weinberg", "kim", "linear")
 #: Calibration segment length, seconds.
 SEGMENT_S = 10.0
+#: Largest accepted slope of the linear model, m per Hz: published fits are 0.2–0.5 m/Hz and walking at a
+#: constant speed gives −v/f² ≈ −0.45 m/Hz; 1.5 leaves room for a detector's miscounts.
+MAX_LINEAR_SLOPE_M_PER_HZ = 1.5
 #: Predicted step lengths are clipped to this physical range, metres.
 STEP_RANGE_M = (0.2, 1.5)
 
@@ -89,7 +94,9 @@ def _design(name: str, f: StepFeatures) -> FloatArray:
 @dataclass
 class StepLengthModel:
     """A fitted step-length model: ``name``, ``params``, ``cv_rmse_m`` its leave-one-out error per segment,
-    ``all_cv_rmse_m`` every candidate's, ``segments`` used, ``fit_rmse_m`` in-sample."""
+    ``all_cv_rmse_m`` every candidate's, ``segments`` used, ``fit_rmse_m`` in-sample, ``fitted_range_m`` the
+    (lowest, highest) step length it gave on the calibration steps (metres; predictions are held inside it),
+    ``rejected`` the candidates fitted but refused (name → reason)."""
 
     name: str
     params: FloatArray
@@ -97,10 +104,15 @@ class StepLengthModel:
     all_cv_rmse_m: dict[str, float]
     segments: int
     fit_rmse_m: float
+    fitted_range_m: tuple[float, float] = STEP_RANGE_M
+    rejected: dict[str, str] = field(default_factory=dict)
 
     def predict(self, f: StepFeatures) -> FloatArray:
-        """Step length of each step, metres (clipped to a physical range)."""
-        return np.asarray(np.clip(_design(self.name, f) @ self.params, *STEP_RANGE_M), dtype=np.float64)
+        """Step length of each step, metres: clipped to the physical range and to the range the model gave on the
+        calibration steps — a model fitted on a few segments of nearly constant cadence or intensity must not
+        extrapolate (a linear step-frequency fit of 48 s gave 1.24-m steps for 0.8-m ones at a slower cadence)."""
+        lo, hi = max(self.fitted_range_m[0], STEP_RANGE_M[0]), min(self.fitted_range_m[1], STEP_RANGE_M[1])
+        return np.asarray(np.clip(_design(self.name, f) @ self.params, lo, hi), dtype=np.float64)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary."""
@@ -111,6 +123,8 @@ class StepLengthModel:
             "all_cv_rmse_m": {k: (round(v, 3) if math.isfinite(v) else None) for k, v in self.all_cv_rmse_m.items()},
             "segments": self.segments,
             "fit_rmse_m": round(self.fit_rmse_m, 3),
+            "fitted_range_m": [round(v, 3) for v in self.fitted_range_m],
+            "rejected": dict(self.rejected),
         }
 
 
@@ -153,6 +167,7 @@ def fit_step_length(
         *(getattr(features, n)[sel] for n in ("t_s", "interval_s", "freq_hz", "range_ms2", "mean_abs_ms2"))
     )
     results: dict[str, tuple[FloatArray, float, float]] = {}
+    rejected: dict[str, str] = {}
     for name in models:
         x = _design(name, fsel)
         xs = np.zeros((nseg, x.shape[1]))
@@ -162,6 +177,9 @@ def fit_step_length(
         if xs_k.shape[0] < x.shape[1]:
             continue
         params = np.linalg.lstsq(xs_k, d_k, rcond=None)[0]
+        if name == "linear" and abs(float(params[1])) > MAX_LINEAR_SLOPE_M_PER_HZ:
+            rejected[name] = f"slope {float(params[1]):+.2f} m/Hz beyond ±{MAX_LINEAR_SLOPE_M_PER_HZ:g}"
+            continue
         fit_rmse = float(np.sqrt(np.mean((xs_k @ params - d_k) ** 2)))
         if xs_k.shape[0] <= x.shape[1]:
             cv = math.inf
@@ -177,4 +195,8 @@ def fit_step_length(
         raise CalibrationError("the calibration window has too few segments with steps to fit a step-length model")
     best = min(results, key=lambda k: results[k][1] if math.isfinite(results[k][1]) else results[k][2] + 1e9)
     params, cv, fit_rmse = results[best]
-    return StepLengthModel(best, params, cv, {k: v[1] for k, v in results.items()}, nseg, fit_rmse)
+    fitted = np.clip(_design(best, fsel) @ params, *STEP_RANGE_M)
+    return StepLengthModel(
+        best, params, cv, {k: v[1] for k, v in results.items()}, nseg, fit_rmse,
+        (float(fitted.min()), float(fitted.max())), rejected,
+    )  # fmt: skip

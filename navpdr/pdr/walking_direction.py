@@ -8,6 +8,11 @@ walking direction is then ψ_dev + δ. The GNSS course at time t is the bearing 
 GNSS track (3-s moving average in ENU) at t − ``half_span_s`` and t + ``half_span_s``, used only where that
 displacement exceeds ``min_disp_m``. A fit whose mean resultant length is below ``min_consistency`` (the
 offset wanders: the phone moved in the pocket, or GNSS is poor) is refused with :class:`CalibrationError`.
+
+δ stands for two things: where the phone points (attitude) and any constant heading error of the calibration
+(on real walks calibrated while walking it is mostly the latter). :func:`walking_axis` gives independent
+evidence on the first: the principal axis of the horizontal acceleration at the step frequencies (braking and
+push-off act along the walking direction; 180° ambiguous) relative to the device's forward axis.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy import signal
 
 from navpdr.errors import CalibrationError
 from navpdr.geo import LocalFrame, bearing_deg
@@ -26,6 +32,12 @@ from navpdr.walk import Positions
 FloatArray = npt.NDArray[np.float64]
 
 MIN_CONSISTENCY = 0.5
+#: Band of the horizontal acceleration whose principal axis is the walking axis, Hz (steps and harmonics).
+AXIS_BAND_HZ = (0.6, 4.0)
+#: A phone "points forward" when the walking axis is within this angle of its forward axis (mod 180°), degrees.
+FORWARD_AXIS_TOL_DEG = 20.0
+#: Smallest ratio of the principal variances for the axis to count (a round cloud has no direction).
+MIN_AXIS_RATIO = 1.5
 
 
 @dataclass
@@ -37,15 +49,62 @@ class HeadingOffset:
     spread_deg: float
     consistency: float
     samples: int
+    applied: bool = True
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready summary."""
+        """JSON-ready summary (``applied``: whether the walking direction used it)."""
         return {
             "offset_deg": round(self.offset_deg, 2),
             "spread_deg": round(self.spread_deg, 2),
             "consistency": round(self.consistency, 3),
             "samples": self.samples,
+            "applied": self.applied,
         }
+
+
+@dataclass
+class WalkingAxis:
+    """Principal axis of the horizontal step acceleration: ``angle_deg`` from the device forward axis projected
+    on the horizontal (clockwise positive, in (−90, 90]: the axis has no sign), ``ratio`` of the principal
+    variances, from ``samples`` samples."""
+
+    angle_deg: float
+    ratio: float
+    samples: int
+
+    @property
+    def pointing_forward(self) -> bool:
+        """The walking axis is determined and within :data:`FORWARD_AXIS_TOL_DEG` of the forward axis."""
+        return self.ratio >= MIN_AXIS_RATIO and abs(self.angle_deg) <= FORWARD_AXIS_TOL_DEG
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        return {"angle_deg": round(self.angle_deg, 2), "ratio": round(self.ratio, 2), "samples": self.samples,
+                "pointing_forward": self.pointing_forward}  # fmt: skip
+
+
+def walking_axis(acc_ms2: npt.ArrayLike, up: npt.ArrayLike, forward: npt.ArrayLike, rate_hz: float) -> WalkingAxis:
+    """The walking axis relative to the device axis ``forward`` (3,) from uniformly sampled accelerometer
+    readings ``acc_ms2`` (n, 3, m/s²) and unit gravity-up ``up`` (n, 3), both device axes, at ``rate_hz``:
+    the horizontal acceleration expressed along (forward, right) — the forward axis projected on the
+    horizontal, and right = forward × up — band-passed to :data:`AXIS_BAND_HZ`, and its principal axis."""
+    a = np.asarray(acc_ms2, dtype=np.float64)
+    u = np.asarray(up, dtype=np.float64)
+    n = a.shape[0]
+    if n < 4 * rate_hz:
+        raise CalibrationError("fewer than 4 s of accelerometer samples; cannot find the walking axis")
+    f = np.asarray(forward, dtype=np.float64)
+    fh = f[None, :] - (u @ f)[:, None] * u
+    fh /= np.maximum(np.linalg.norm(fh, axis=1, keepdims=True), 1e-9)
+    right = np.cross(fh, u)
+    x = np.stack([(a * fh).sum(axis=1), (a * right).sum(axis=1)])
+    lo, hi = AXIS_BAND_HZ
+    sos = signal.butter(2, [lo, min(hi, 0.45 * rate_hz)], btype="band", fs=rate_hz, output="sos")
+    x = signal.sosfiltfilt(sos, x, axis=1)
+    ev, vec = np.linalg.eigh(np.cov(x))
+    v = vec[:, -1]
+    angle = (math.degrees(math.atan2(v[1], v[0])) + 90.0) % 180.0 - 90.0
+    return WalkingAxis(angle, float(ev[-1] / max(ev[0], 1e-12)), n)
 
 
 def gnss_course_deg(

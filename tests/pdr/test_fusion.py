@@ -110,3 +110,29 @@ def test_fusion_removes_a_gyro_yaw_bias_against_the_magnetometer(synth_walk: Wal
     # the first-order fusion lags by bias × τ (0.3°/s × 60 s = 18° once settled), partly absorbed by the offset
     err = np.abs(np.median(lagging.track.heading_deg[-50:]) - 90.0)
     assert err > 5.0
+
+
+def test_weak_walking_offset_of_a_forward_phone_calibrated_on_a_figure_eight_is_not_applied() -> None:
+    from navpdr.geo import LocalFrame
+    from navpdr.sim import SimConfig
+    from navpdr.sim.route import Route
+    from navpdr.sim.simulate import simulate
+
+    lat0, lon0 = 35.0, 135.96
+    route = Route.from_polyline([[0, 0], [0, 150], [120, 150], [120, 40]], LocalFrame(lat0, lon0))
+    cfg = SimConfig(seed=1, attitude="flat", start_latlon=(lat0, lon0), gnss_until_s=60.0)
+    short = run(simulate(None, cfg, route=route).walk, PdrConfig(method="fusion"))
+    c = short.collection
+    assert c["walking_axis"]["pointing_forward"] is True
+    assert c["walking_offset"]["applied"] is False
+    assert "not applied" in c["walking_offset_note"] and "calibrated on a rotation" in c["walking_offset_note"]
+    # the track's heading is then the device heading itself
+    raw = run(simulate(None, cfg, route=route).walk, PdrConfig(method="fusion", options={"walking_offset": False}))
+    np.testing.assert_allclose(short.track.heading_deg, raw.track.heading_deg)
+    # with GNSS all along, the 40 % calibration window holds minutes of course: the offset is evidence, applied
+    long = run(
+        simulate(None, SimConfig(seed=1, attitude="flat", start_latlon=(lat0, lon0)), route=route).walk,
+        PdrConfig(method="fusion", calibrate_fraction=0.4),
+    )
+    assert long.collection["walking_offset"]["applied"] is True
+    assert long.collection["walking_offset"]["samples"] * 0.5 >= 60.0

@@ -64,3 +64,28 @@ def test_too_few_steps_is_a_calibration_error() -> None:
     gnss = _gnss_along(np.array([0.0, 5.0, 10.0]), np.array([0.7, 0.7, 0.7]))
     with pytest.raises(CalibrationError):
         fit_step_length(feats, gnss, (0.0, 10.0), LocalFrame(LAT0, LON0))
+
+
+def test_steep_linear_fit_is_rejected_and_predictions_stay_in_the_fitted_range() -> None:
+    from navpdr.pdr.step_models import MAX_LINEAR_SLOPE_M_PER_HZ
+
+    # cadence alternating 1.75 / 1.85 Hz every 20 s while GNSS says 0.9 / 0.6 m steps: β = −3 m/Hz
+    f = np.concatenate([np.full(36, 1.75), np.full(37, 1.85)] * 3)
+    feats = _features(f)
+    lengths = np.where(f < 1.8, 0.9, 0.6)
+    gnss = _gnss_along(feats.t_s, lengths)
+    window = (0.0, float(feats.t_s[-1]))
+    m = fit_step_length(feats, gnss, window, LocalFrame(LAT0, LON0), ("constant", "linear"))
+    assert m.name == "constant"
+    assert "linear" in m.rejected and "linear" not in m.all_cv_rmse_m
+    assert m.to_json()["rejected"]["linear"].startswith("slope -3.0")
+    assert MAX_LINEAR_SLOPE_M_PER_HZ == 1.5
+    # a plausible linear model fitted on 1.6–2.0 Hz does not extrapolate to a cadence of 1.2 Hz
+    f2 = np.concatenate([np.full(80, 1.6), np.full(80, 2.0), np.full(80, 1.8)])
+    feats2 = _features(f2)
+    m2 = fit_step_length(feats2, _gnss_along(feats2.t_s, 0.1 + 0.35 * f2), (0.0, float(feats2.t_s[-1])),
+                         LocalFrame(LAT0, LON0), ("linear",))  # fmt: skip
+    lo, hi = m2.fitted_range_m
+    assert lo == pytest.approx(0.1 + 0.35 * 1.6, abs=0.02) and hi == pytest.approx(0.1 + 0.35 * 2.0, abs=0.02)
+    slow = _features(np.full(20, 1.2))
+    np.testing.assert_allclose(m2.predict(slow), lo)
