@@ -8,14 +8,20 @@ Same calibration window, origin fix, error measure and result type as the paper 
    (:func:`navpdr.pdr.magcal.fit_hard_iron_heading`: while GNSS is good its course is the walking direction, so
    with the WMM field and gravity each reading's expected field is known — no phone rotation needed); if that
    is not determined, :func:`navpdr.pdr.magcal.fit_magnetometer` (ellipsoid if the readings cover enough
-   directions, else WMM-constrained hard iron) on the calibration window, then on the whole magnetometer record
-   (no GNSS involved), else none (gyro only). A refused fit is never used; the result says which happened;
+   directions, else WMM-constrained hard iron, for waved readings then intensity-only hard iron) on the
+   calibration window, then on the whole magnetometer record (no GNSS involved), else none (gyro only). A refused
+   fit is never used; the result says which happened;
 3. disturbance gating vs WMM magnitude and dip (:mod:`navpdr.pdr.gating`);
-4. heading: tilt-compensated azimuth fused with the gyro (:mod:`navpdr.pdr.attitude`), true north with the
-   WMM declination (east-positive: ψ_true = ψ_mag + D_east);
+4. heading: tilt-compensated azimuth fused with the gyro (:mod:`navpdr.pdr.attitude`; gyro bias from still
+   spells less the rotation gravity and field show, and a yaw-bias slope against the gated magnetometer over the
+   walk, kept only when three parts of the walk agree), true north with the WMM declination (east-positive:
+   ψ_true = ψ_mag + D_east);
 5. walking direction = device heading + an offset learned against GNSS in the calibration window
-   (:mod:`navpdr.pdr.walking_direction`);
-6. step length per step from the model with the best cross-validated error (:mod:`navpdr.pdr.step_models`).
+   (:mod:`navpdr.pdr.walking_direction`), not applied when it is weak evidence (< MIN_OFFSET_EVIDENCE_S of
+   course, ≤ MAX_DROPPED_OFFSET_DEG) for a phone calibrated on a rotation whose step-acceleration axis
+   (:func:`navpdr.pdr.walking_direction.walking_axis`) says it points forward;
+6. step length per step from the model with the best cross-validated error (:mod:`navpdr.pdr.step_models`;
+   implausibly steep linear fits refused, predictions held in the range fitted on the calibration steps).
 
 The paper's settings keep their meaning: ``declination`` fixed/gsi replaces the WMM declination (the WMM field
 magnitude and inclination are still used for calibration and gating); ``mag_calibration_walk`` or
@@ -29,11 +35,14 @@ see ``bench/pdr_compare.py``): ``mag_fit`` one of :data:`MAG_FIT_MODES` ("gnss" 
 "window"/"before"/"walk" the WMM/ellipsoid fit on the calibration window / everything before its end / the
 whole record, "auto" window then walk, "auto_gnss" gnss then auto, "none"); ``gyro`` True/False; ``gating``
 True/False (the gate is always measured and its share reported; by default it does not switch the
-magnetometer off: on the outdoor walks that helped one and hurt two); ``gyro_bias`` "none" | "gnss" (yaw bias
-against the GNSS course of the calibration window) | "window" (against the magnetometer) | "track" (inside the
-filter; ``bias_time_constant_s`` > 0 learns the drift over that slower time constant instead of critically
-damped at ``time_constant_s``) — all help the simulator's uncalibrated gyro and hurt at least one real walk
-(``python -m bench.gyro_bias_eval``), so "none";
+magnetometer off: on the outdoor walks that helped one and hurt two); ``gyro_bias`` "walk" (default: yaw-bias
+slope against the undisturbed magnetometer from the start of walking to the end, used only if each third of the
+walk gives the same slope within 50 % — a constant bias drifts alike all along, a calibration error along a
+half-circle does not; on the six real walks it never passes, on the simulator's uncalibrated gyros it does)
+| "none" | "gnss" (against the GNSS course of the calibration window) | "window" (against the magnetometer of
+the calibration window) | "track" (inside the filter; ``bias_time_constant_s`` > 0 learns the drift over that
+slower time constant instead of critically damped at ``time_constant_s``) — "gnss", "window" and "track" hurt
+at least one real walk (``python -m bench.gyro_bias_eval --real``);
 ``walking_offset`` True/False; ``step_model`` one of :data:`navpdr.pdr.step_models.MODELS` or "auto";
 ``time_constant_s`` of the fusion (60 s: the gyro carries the heading through turns, the magnetometer removes
 drift).

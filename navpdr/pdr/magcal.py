@@ -40,9 +40,11 @@ MAX_RESIDUAL_UT = 8.0
 #: Smallest direction spread accepted for an ellipsoid fit (eigenvalue of the direction covariance): the
 #: simulator's 10-s figure-eights give 0.044–0.09, flat real walks at most 0.012.
 MIN_SPREAD = 0.03
-#: Largest accepted soft-iron gain (singular value of W, or its inverse): a phone's soft iron distorts the field
-#: by a few per cent; a fitted ellipsoid several times too small or too large is an extrapolated arc.
-MAX_SOFT_IRON_GAIN = 1.5
+#: Largest accepted soft-iron anisotropy (largest / smallest singular value of W): a phone's soft iron distorts
+#: the field by a few per cent (the simulator's ≤ 1.1); an ellipsoid fitted to a short arc of readings can come out
+#: twice as long one way as another. A common scale (some phones read the field ×0.5) leaves headings unchanged
+#: and is not refused.
+MAX_SOFT_IRON_ANISOTROPY = 1.5
 #: Rate the samples are decimated to before fitting (neighbouring samples are not independent), Hz.
 FIT_RATE_HZ = 5.0
 
@@ -295,10 +297,10 @@ def fit_ellipsoid(
             f"ellipsoid fit leaves {rms:.1f} µT RMS off the {field_ut:.1f} µT field; the readings are disturbed"
         )
     gains = np.linalg.svd(soft, compute_uv=False)
-    if gains.max() > MAX_SOFT_IRON_GAIN or gains.min() < 1.0 / MAX_SOFT_IRON_GAIN:
+    if gains.max() > MAX_SOFT_IRON_ANISOTROPY * gains.min():
         raise CalibrationError(
-            f"ellipsoid fit refused: its soft-iron gains {gains.min():.2f}–{gains.max():.2f} are not physical (a "
-            f"phone's are within ×{MAX_SOFT_IRON_GAIN:g}); the readings cover too small an arc"
+            f"ellipsoid fit refused: its soft-iron gains {gains.min():.2f}–{gains.max():.2f} differ by more than "
+            f"×{MAX_SOFT_IRON_ANISOTROPY:g} (a phone's by a few per cent); the readings cover too small an arc"
         )
     spread = direction_spread(hcal)
     if spread < min_spread:

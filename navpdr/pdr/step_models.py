@@ -34,8 +34,10 @@ MODELS: tuple[str, ...] = ("constant", "weinberg", "kim", "linear")
 #: Calibration segment length, seconds.
 SEGMENT_S = 10.0
 #: Largest accepted slope of the linear model, m per Hz: published fits are 0.2–0.5 m/Hz and walking at a
-#: constant speed gives −v/f² ≈ −0.45 m/Hz; 1.5 leaves room for a detector's miscounts.
-MAX_LINEAR_SLOPE_M_PER_HZ = 1.5
+#: constant speed gives −v/f² ≈ −0.45 m/Hz; real walks fitted up to −1.9 m/Hz and gained from it (their
+#: detectors' missed and extra steps make interval a proxy for distance), so 2.5: a 0.1-Hz cadence change may
+#: move a step by 25 cm, not by a metre.
+MAX_LINEAR_SLOPE_M_PER_HZ = 2.5
 #: Predicted step lengths are clipped to this physical range, metres.
 STEP_RANGE_M = (0.2, 1.5)
 

@@ -154,9 +154,13 @@ def test_flat_walk_never_uses_the_intensity_only_fit() -> None:
         fit_magnetometer(np.arange(300) * 0.2, mag, up, F_UT, INCL_DEG)  # not waved: refused as before
 
 
-def test_ellipsoid_with_unphysical_soft_iron_gain_is_refused() -> None:
+def test_ellipsoid_with_unphysical_soft_iron_anisotropy_is_refused_but_a_common_scale_is_not() -> None:
     rng = np.random.default_rng(4)
     h = F_UT * _sphere(2000)
-    mag = 0.3 * h + OFFSET + rng.normal(0, 0.1, h.shape)  # a sensor reading 30 % of the field: gain 3.3
+    squashed = h * np.array([1.0, 1.0, 0.4]) + OFFSET + rng.normal(0, 0.1, h.shape)  # z reads 40 %: ×2.5 anisotropy
     with pytest.raises(CalibrationError, match="soft-iron gains"):
-        fit_ellipsoid(mag, F_UT)
+        fit_ellipsoid(squashed, F_UT)
+    scaled = 0.5 * h + OFFSET + rng.normal(0, 0.1, h.shape)  # a sensor reading half the field in every direction
+    fit = fit_ellipsoid(scaled, F_UT)
+    np.testing.assert_allclose(np.linalg.svd(fit.soft_iron, compute_uv=False), 2.0, rtol=0.02)
+    np.testing.assert_allclose(fit.offset_ut, OFFSET, atol=0.2)

@@ -79,7 +79,7 @@ def test_steep_linear_fit_is_rejected_and_predictions_stay_in_the_fitted_range()
     assert m.name == "constant"
     assert "linear" in m.rejected and "linear" not in m.all_cv_rmse_m
     assert m.to_json()["rejected"]["linear"].startswith("slope -3.0")
-    assert MAX_LINEAR_SLOPE_M_PER_HZ == 1.5
+    assert MAX_LINEAR_SLOPE_M_PER_HZ == 2.5
     # a plausible linear model fitted on 1.6–2.0 Hz does not extrapolate to a cadence of 1.2 Hz
     f2 = np.concatenate([np.full(80, 1.6), np.full(80, 2.0), np.full(80, 1.8)])
     feats2 = _features(f2)
