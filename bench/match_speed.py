@@ -45,15 +45,22 @@ MAPS = {
 }
 
 
-def replay_online(track: Any, net: Any, gnss: Any, cfg: Any) -> tuple[Any, np.ndarray, np.ndarray]:
-    """Push ``track`` step by step into a MatchSession; (result, wall latency s, CPU latency s) per push."""
+def replay_online(track: Any, net: Any, gnss: Any, cfg: Any, **session: Any) -> tuple[Any, np.ndarray, np.ndarray]:
+    """Push ``track`` step by step into a MatchSession (``session``: its keyword options, e.g. ``runs``,
+    ``choose``); (result, wall latency s, CPU latency s) per push."""
     from navpdr.matching._path import fixes_per_step
     from navpdr.matching.online import MatchSession
 
     fixes = fixes_per_step(track, gnss, net, cfg)
     lat_f, lon_f, acc_f = fixes.lat_deg, fixes.lon_deg, fixes.acc_m
     s = MatchSession(
-        net, track.frame.lat0_deg, track.frame.lon0_deg, t0_s=track.t0_s, start_acc_m=track.start_acc_m, config=cfg
+        net,
+        track.frame.lat0_deg,
+        track.frame.lon0_deg,
+        t0_s=track.t0_s,
+        start_acc_m=track.start_acc_m,
+        config=cfg,
+        **session,
     )
     k_steps = len(track)
     wall, cpu = np.zeros(k_steps), np.zeros(k_steps)
@@ -96,6 +103,22 @@ def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
     return res
 
 
+#: A disagreeing step this close (steps) to a change of the offline edge counts as "near a change".
+NEAR_CHANGE_STEPS = 10
+
+
+def _near_change(online_edge: np.ndarray, offline_edge: np.ndarray) -> int:
+    """How many steps where the two edges differ lie within ``NEAR_CHANGE_STEPS`` of an offline edge change
+    (a node passed a few steps early or late, as opposed to another branch for a stretch)."""
+    bad = np.flatnonzero(online_edge != offline_edge)
+    change = np.flatnonzero(offline_edge[1:] != offline_edge[:-1]) + 1
+    if not bad.size or not change.size:
+        return 0
+    j = np.clip(np.searchsorted(change, bad), 1, change.size) - 1
+    d = np.minimum(np.abs(bad - change[j]), np.abs(bad - change[np.minimum(j + 1, change.size - 1)]))
+    return int(np.sum(d <= NEAR_CHANGE_STEPS))
+
+
 def _rel(path: Path) -> str:
     """``path`` relative to the project root when it lies inside it (else absolute), for bench.peers."""
     p = path.resolve()
@@ -113,9 +136,10 @@ def measure_map(
     evalset: Path = EVALSET,
     all_runs: bool = False,
     particles: int | None = None,
+    online: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Everything for one map of the evaluation set; a JSON-ready dict (``particles``: a non-default
-    particle count, for speed/accuracy trade-off studies)."""
+    particle count, for speed/accuracy trade-off studies; ``online``: MatchSession options)."""
     from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.graph import MatchGraph
     from navpdr.matching.score import score_many
@@ -143,6 +167,7 @@ def measure_map(
     lat_wall: list[np.ndarray] = []
     lat_cpu: list[np.ndarray] = []
     agree = steps = agree_sure = n_sure = agree_1 = steps_1 = agree_all = agree_street = agree_street_all = 0
+    off_near = 0  # disagreeing steps within NEAR_CHANGE_STEPS of an offline edge change
     failures: list[dict[str, str]] = []
     tracks_out = []
     for i, r in enumerate(rows):
@@ -186,13 +211,14 @@ def measure_map(
                 sub["steps"] += len(track)
                 sub["pairs"].append((stem, free.to_json(), truth))
             with timed() as t:
-                onl, lw, lc = replay_online(track, net, walk.gnss, cfg)
+                onl, lw, lc = replay_online(track, net, walk.gnss, cfg, **(online or {}))
             res["online"]["wall_s"] += t["wall_s"]
             res["online"]["cpu_s"] += t["cpu_s"]
             res["online"]["pairs"].append((stem, onl.to_json(), truth))
             lat_wall.append(lw)
             lat_cpu.append(lc)
             agree += int(np.sum(onl.edge == off.edge))
+            off_near += _near_change(onl.edge, off.edge)
             agree_street += int(np.sum(np.asarray(onl.street) == np.asarray(off.street)))
             if all_runs:
                 agree_all += int(np.sum(onl.edge == off_all.edge))
@@ -245,6 +271,8 @@ def measure_map(
     out["online"].update(
         {
             "agreement_with_offline": round(agree / steps, 4) if steps else None,
+            "disagreement_near_edge_change": round(off_near / (steps - agree), 4) if steps > agree else None,
+            "session": {k: v for k, v in (online or {}).items()},
             "agreement_with_offline_all_runs": round(agree_all / steps, 4) if steps and all_runs else None,
             "street_agreement_with_offline": round(agree_street / steps, 4) if steps else None,
             "street_agreement_with_offline_all_runs": round(agree_street_all / steps, 4)
@@ -417,6 +445,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evalset", type=Path, default=EVALSET, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--particles", type=int, default=None, help="particles (default: MatchConfig's 600)")
+    ap.add_argument("--online-runs", type=int, default=None, help="filter runs of the online session (default 4)")
+    ap.add_argument("--online-choose", choices=("rerun", "best"), default=None, help="the session's run choice")
     ap.add_argument(
         "--all-runs",
         action="store_true",
@@ -438,7 +468,12 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(
                 f"match_speed: {a.evalset}/manifest.json is missing; run `python -m bench.evalset --flat-only`"
             )
-        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset, a.all_runs, a.particles)
+        session: dict[str, Any] = {}
+        if a.online_runs is not None:
+            session["runs"] = a.online_runs
+        if a.online_choose is not None:
+            session["choose"] = a.online_choose
+        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset, a.all_runs, a.particles, session)
     if a.json:
         emit(r)
     else:
