@@ -103,6 +103,23 @@ def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
     return res
 
 
+def warm_kernels(net: Any) -> None:
+    """Load (or, after a code change, compile) the matcher's numba kernels before anything is timed: a
+    20-step walk from the map's first node, offline and online, with 10 particles."""
+    from navpdr.geo import LocalFrame
+    from navpdr.matching import MatchConfig, match_track
+    from navpdr.matching.online import match_track_online
+    from navpdr.track import Track
+
+    lat, lon = net.to_latlon(np.asarray(net.node_xy)[:1])
+    frame = LocalFrame(float(lat[0]), float(lon[0]))
+    t = np.arange(1, 21) * 0.5
+    track = Track.from_steps(t, np.full(20, 0.7), np.zeros(20), frame, 0.0, 5.0)
+    cfg = MatchConfig(n_particles=10, max_runs=1)
+    match_track(track, net, None, cfg)
+    match_track_online(track, net, None, cfg)
+
+
 #: A disagreeing step this close (steps) to a change of the offline edge counts as "near a change".
 NEAR_CHANGE_STEPS = 10
 
@@ -158,6 +175,7 @@ def measure_map(
     with timed() as t_index:
         net._match_graph = MatchGraph.from_network(net)
     rss_map = peak_rss_mib() - rss0
+    warm_kernels(net)
     cfg = MatchConfig() if particles is None else MatchConfig(n_particles=particles)
     res: dict[str, dict[str, Any]] = {
         k: {"wall_s": 0.0, "cpu_s": 0.0, "pairs": []} for k in ("offline", "offline_all_runs", "gnss_free", "online")
@@ -354,6 +372,7 @@ def measure_hour() -> dict[str, Any]:
     cpu_no = pin_one_core()
     walk = read_walk(HOUR_WALK)
     net = WalkNetwork.load(ROOT / "maps" / "kusatsu.graphml")
+    warm_kernels(net)
     track = run(walk, PdrConfig()).track
     rss_before = peak_rss_mib()
     with timed() as t:
