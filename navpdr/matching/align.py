@@ -40,6 +40,8 @@ IntArray = npt.NDArray[np.int64]
 #: Gauss–Hermite (probabilists') nodes and weights used to discretise each step's Gaussian move.
 _GH_Z, _GH_W = np.polynomial.hermite_e.hermegauss(9)
 _GH_W = _GH_W / _GH_W.sum()
+#: Rows placed within this many metres of either end of the path are no pins for the second pass.
+_END_MARGIN_M = 5.0
 
 
 @dataclass(frozen=True)
@@ -122,11 +124,10 @@ def align(
     ``fix_step`` (K,) index into ``fix_xy`` (F, 2, network frame metres) / ``fix_sigma_m`` (F,) of the fix
     at each step, −1 none. Non-decreasing by construction (no step moves backwards along the path).
 
-    ``rescale_span_m`` > 0: a second pass whose step scale is re-estimated from the first: between "pins"
-    (steps whose posterior standard deviation is below ``pin_sigma_m``, at least ``rescale_span_m`` apart
-    along the path) the scale is the aligned distance over the PDR distance; before the first pin and after
-    the last the nearest interval's, within ±``rescale_max`` (relative) of the first pass's mean scale
-    over the interval (0: unbounded). Fewer than two pins: the first pass stands."""
+    ``rescale_span_m`` > 0: a second pass whose step scale before the first and after the last "pin" (a
+    step whose posterior standard deviation is below ``pin_sigma_m``) is re-measured by the first pass over
+    the nearest ``rescale_span_m`` of pinned path (see :func:`_rescaled`). Fewer than two pins: the first
+    pass stands."""
     mean, std, _ = _posterior(
         g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
@@ -136,7 +137,7 @@ def align(
         return mean
     new_scale = _rescaled(
         mean, std, np.asarray(length_m, dtype=np.float64), np.asarray(scale, dtype=np.float64), rescale_span_m,
-        pin_sigma_m, rescale_max,
+        pin_sigma_m, rescale_max, path.total_m, grid_m,
     )  # fmt: skip
     if new_scale is None:
         return mean
@@ -156,31 +157,42 @@ def _rescaled(
     span_m: float,
     pin_sigma_m: float,
     rescale_max: float,
+    total_m: float,
+    grid_m: float,
 ) -> FloatArray | None:
-    """Per-step scale (K,) from pinned rows of a first alignment (see :func:`align`), or None."""
-    tight = np.flatnonzero(std <= pin_sigma_m)
-    pins: list[int] = []
-    for r in tight.tolist():
-        if not pins or mean[r] - mean[pins[-1]] >= span_m:
-            pins.append(r)
-    if tight.size and pins[-1] != int(tight[-1]):  # the last pinned row ends the last interval
-        if len(pins) > 1 and mean[tight[-1]] - mean[pins[-1]] < span_m / 2:
-            pins[-1] = int(tight[-1])
-        else:
-            pins.append(int(tight[-1]))
-    if len(pins) < 2:
+    """Per-step scale (K,) for the second pass of :func:`align`, or None (fewer than two pinned rows).
+
+    Between the first and the last pinned row (posterior sd <= ``pin_sigma_m``) the scale stays the first
+    pass's (the pins there already place the steps); before the first and after the last pin — where
+    nothing but the scale places them — it is the aligned distance over the PDR distance of the nearest
+    ``span_m`` (at least) of pinned path, within ±``rescale_max`` of the first pass's there (0: unbounded)."""
+    # (a row near either end of the path may be certain only because the path ends there)
+    margin = max(grid_m, _END_MARGIN_M)
+    tight = np.flatnonzero((std <= pin_sigma_m) & (mean > margin) & (mean < total_m - margin))
+    if tight.size < 2 or mean[tight[-1]] - mean[tight[0]] < min(span_m, 50.0):
         return None
     cum = np.concatenate([[0.0], np.cumsum(length_m)])  # PDR distance at each row
-    pr = np.asarray(pins)
-    pdr_m = np.maximum(np.diff(cum[pr]), 1e-9)
-    ratio = np.diff(mean[pr]) / pdr_m
-    if rescale_max > 0:
-        cs = np.concatenate([[0.0], np.cumsum(scale * length_m)])
-        ref = np.diff(cs[pr]) / pdr_m  # the first pass's mean scale over each interval
-        ratio = np.clip(ratio, ref * (1.0 - rescale_max), ref * (1.0 + rescale_max))
-    # step k (row k) belongs to the interval whose end pin is the first at or after row k
-    j = np.clip(np.searchsorted(pr, np.arange(1, length_m.size + 1), side="left") - 1, 0, ratio.size - 1)
-    return np.asarray(ratio[j], dtype=np.float64)
+    cs = np.concatenate([[0.0], np.cumsum(scale * length_m)])
+    first, last = int(tight[0]), int(tight[-1])
+
+    def window_ratio(a: int, b: int) -> float:
+        pdr = max(float(cum[b] - cum[a]), 1e-9)
+        r = float(mean[b] - mean[a]) / pdr
+        if rescale_max > 0:
+            ref = float(cs[b] - cs[a]) / pdr
+            r = min(max(r, ref * (1.0 - rescale_max)), ref * (1.0 + rescale_max))
+        return r
+
+    # the pinned row at least span_m along the path from each end pin (or the other end pin)
+    j_end = tight[mean[tight] <= mean[last] - span_m]
+    j_start = tight[mean[tight] >= mean[first] + span_m]
+    r_end = window_ratio(int(j_end[-1]) if j_end.size else first, last)
+    r_start = window_ratio(first, int(j_start[0]) if j_start.size else last)
+    out = np.asarray(scale, dtype=np.float64).copy()
+    rows = np.arange(1, length_m.size + 1)  # row of each step
+    out[rows <= first] = r_start
+    out[rows > last] = r_end
+    return out
 
 
 def _posterior(

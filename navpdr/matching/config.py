@@ -57,7 +57,7 @@ class MatchConfig:
       ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement.
     """
 
-    n_particles: int = 600
+    n_particles: int = 2000
     seed: int = 0
     heading_sigma_deg: float = 14.0
     offgraph_floor: float = 0.02

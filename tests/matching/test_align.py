@@ -70,11 +70,13 @@ def test_the_second_pass_rescales_a_wrong_step_scale() -> None:
     arc_true, heading = steps_along([(200.0, 90.0), (200.0, 0.0), (200.0, 90.0)], 0.7)
     k = arc_true.size
     pdr_len = np.full(k, 0.7 / 0.9)
-    args = (g, path, pdr_len, heading, np.zeros(k), np.ones(k), 0.0, 3.0)  # true scale 0.9, given 1
+    args = (g, path, pdr_len, heading, np.zeros(k), np.full(k, 0.9 * 1.03), 0.0, 3.0)  # true 0.9, given 3 % off
     one = align(*args)
     two = align(*args, rescale_span_m=150.0)
     err1, err2 = np.abs(one[1:] - arc_true), np.abs(two[1:] - arc_true)
-    assert err2.max() < 1.5 < err1.max()  # after the last turn a wrong scale drifts; the re-measured not
+    end = arc_true > 420.0  # after the last turn a wrong scale drifts (3 % of up to 180 m); the re-measured
+    assert err1[end].max() > 4.0 and err2[end].max() < 0.5 * err1[end].max()  # one (from the pins) far less
+    assert err2[~end].max() < 1.5
 
 
 def test_a_u_turn_mid_edge_is_placed_at_the_turn() -> None:
