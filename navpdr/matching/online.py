@@ -11,7 +11,8 @@ and reports each step once it is ``lag_steps`` steps old:
   share its edge and direction (the offline genealogical smoother, with ``s`` rows of hindsight instead of
   the whole walk).
 
-Several filter runs (``runs``, default ``MatchConfig.max_runs``; seeds ``seed`` .. ``seed + runs − 1``)
+Several filter runs (``runs``, default ``MatchConfig.max_runs`` within a latency budget of
+:data:`ONLINE_PARTICLE_BUDGET` particles per push; seeds ``seed`` .. ``seed + runs − 1``)
 run side by side from the start, and every answer comes from the run offline matching would keep, judged
 on the evidence so far (mean log-likelihood per step): run 0 while it explains the walk
 (>= ``rerun_below_loglik``), else the best of the runs offline matching would have made — so at the end
@@ -68,6 +69,9 @@ IntArray = npt.NDArray[np.int64]
 #: Default (and largest) lag, in steps, between a step arriving and its answer.
 DEFAULT_LAG_STEPS = 3
 MAX_LAG_STEPS = 3
+#: Particles stepped per push (all runs together) that keep the update's p99 under 2 ms on one core of
+#: the benchmark machine (4 runs × 600 particles: p99 ≈ 1.0 ms CPU; 4 × 2000: ≈ 2.0 ms, see bench/README.md).
+ONLINE_PARTICLE_BUDGET = 2400
 #: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
 KEEP_SHARE = 0.5
 #: Largest straight-line distance (metres) between two nodes passed within one step that is bridged by a path.
@@ -126,6 +130,12 @@ class _Emitted:
     decisions: list[TurnDecision] = field(default_factory=list)
 
 
+def default_runs(cfg: MatchConfig) -> int:
+    """Filter runs a session runs side by side by default: ``cfg.max_runs``, fewer when that many runs of
+    ``cfg.n_particles`` exceed :data:`ONLINE_PARTICLE_BUDGET` particles per push (at least one)."""
+    return max(1, min(cfg.max_runs, ONLINE_PARTICLE_BUDGET // cfg.n_particles))
+
+
 class MatchSession:
     """Match a live PDR walk step by step on ``network`` (a WalkNetwork).
 
@@ -134,7 +144,8 @@ class MatchSession:
     ``lag_steps`` 0..3 steps between a step arriving and its answer (below 2 the exit choice sees fewer
     future headings than offline matching does); ``step_scale_centre`` the centre of the step-scale prior
     (None: from the median PDR step length of the first steps, as the offline matcher does over the walk);
-    ``runs`` filter runs side by side (None: ``config.max_runs``); ``choose`` which answers: "rerun"
+    ``runs`` filter runs side by side (None: :func:`default_runs`: ``config.max_runs`` within a latency
+    budget of :data:`ONLINE_PARTICLE_BUDGET` particles per push); ``choose`` which answers: "rerun"
     (offline matching's re-run rule on the evidence so far) or "best" (the highest evidence so far).
 
     Feed steps with :meth:`push` (or :meth:`push_batch`); each call returns the steps that became
@@ -164,7 +175,7 @@ class MatchSession:
             raise ConfigError(f"step_scale_centre must be a positive number, got {step_scale_centre!r}")
         self.network = network
         self.cfg = config or MatchConfig()
-        n_runs = self.cfg.max_runs if runs is None else runs
+        n_runs = default_runs(self.cfg) if runs is None else runs
         if not (isinstance(n_runs, int) and n_runs >= 1):
             raise ConfigError(f"online runs must be a whole number >= 1, got {runs!r}")
         #: filter runs side by side (seeds ``seed`` .. ``seed + runs - 1``); each step is reported from the
@@ -585,7 +596,7 @@ def match_track_online(
 ) -> tuple[MatchResult, FloatArray]:
     """Replay ``track`` (and the GNSS fixes the offline matcher would use) through a :class:`MatchSession`
     one step at a time, as a live walker would feed it (``runs`` filter runs side by side, default
-    ``config.max_runs``).
+    :func:`default_runs`).
 
     Returns the online result and the wall-clock latency of every :meth:`MatchSession.push` (seconds, (K,));
     the result's ``info["online"]`` also holds its p50/p99/max in milliseconds.
