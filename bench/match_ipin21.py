@@ -1,7 +1,7 @@
 """Real data: the IPIN21 figure-eight walk (HafenCity University Hamburg, 4th floor) matched on the walk graph
 built from ``MapMaterial/Route4OG.geojson``, scored against its per-step ground truth.
 
-    python -m bench.match_ipin21 [--data ../shared/data] [--gnss-s 30] [--acc-m 3]
+    python -m bench.match_ipin21 [--data ../shared/data] [--gnss-s 30] [--acc-m 3] [--config key=value,...]
 
 The recording is indoors and has no GNSS, but the paper PDR learns its step length from GNSS and starts from
 the last good fix. As in the study's scenario (GNSS while it is good, then lost), the first ``--gnss-s``
@@ -31,9 +31,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--method", default="paper", help="PDR method (paper, fusion)")
     ap.add_argument("--plot", type=Path, default=None, help="also draw the match (FILE.png or FILE.html)")
     ap.add_argument("--seeds", type=int, default=5, help="also report the matched error for seeds 0..N-1")
+    ap.add_argument("--config", default="", help="MatchConfig overrides for experiments: key=value,key=value")
     a = ap.parse_args(argv)
 
-    from navpdr.matching import error_vs_ref, match_track
+    from bench.match_eval import _typed
+    from navpdr.matching import MatchConfig, error_vs_ref, match_track
     from navpdr.matching.text import turn_by_turn
     from navpdr.network.build import build_graph
     from navpdr.network.walknetwork import WalkNetwork
@@ -56,7 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     pdr = run(walk, PdrConfig(method=a.method))
     track = pdr.track
     t0 = time.perf_counter()
-    res = match_track(track, net, walk.gnss)
+    over = {k: _typed(getattr(MatchConfig(), k), v) for k, v in (kv.split("=") for kv in a.config.split(",") if kv)}
+    cfg = MatchConfig(**over)
+    res = match_track(track, net, walk.gnss, cfg)
     dt = time.perf_counter() - t0
     err = error_vs_ref(res, ref)
     print(f"walk        {ipin} ({walk.duration_s:.0f} s), ground truth {len(ref)} steps")
@@ -76,11 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  matched   p50 {m['p50']:6.2f}  p95 {m['p95']:6.2f}  max {m['max']:6.2f}")
         print(f"  raw PDR   p50 {r['p50']:6.2f}  p95 {r['p95']:6.2f}  max {r['max']:6.2f}")
     if a.seeds > 1:
-        from navpdr.matching import MatchConfig
-
         rows = []
         for seed in range(a.seeds):
-            e = error_vs_ref(match_track(track, net, walk.gnss, MatchConfig(seed=seed)), ref)
+            e = error_vs_ref(match_track(track, net, walk.gnss, replace(cfg, seed=seed)), ref)
             assert e is not None
             rows.append((e["matched"]["p50"], e["matched"]["p95"]))
         p50s = ", ".join(f"{r[0]:.1f}" for r in rows)
