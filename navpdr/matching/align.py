@@ -40,6 +40,9 @@ IntArray = npt.NDArray[np.int64]
 #: Gauss–Hermite (probabilists') nodes and weights used to discretise each step's Gaussian move.
 _GH_Z, _GH_W = np.polynomial.hermite_e.hermegauss(9)
 _GH_W = _GH_W / _GH_W.sum()
+#: Largest forward table (rows × grid cells, float32) of one pass; beyond it the grid is coarsened (a long
+#: walk on a long path: 6 000 steps over 5 km would otherwise need 0.5 GB at 0.25 m).
+MAX_CELLS = 20_000_000
 #: Rows placed within this many metres of either end of the path are no pins for the second pass.
 _END_MARGIN_M = 5.0
 
@@ -218,9 +221,11 @@ def _posterior(
     guide_sigma_m: float,
 ) -> tuple[FloatArray, FloatArray, float]:
     """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
-    the evidence (log-likelihood of all emissions)."""
+    the evidence (log-likelihood of all emissions). The grid is coarsened to keep the forward table within
+    :data:`MAX_CELLS`."""
     k_steps = int(np.asarray(length_m).size)
     total = path.total_m
+    grid_m = max(grid_m, total / max(MAX_CELLS // (k_steps + 1) - 1, 1))
     n = max(math.ceil(total / grid_m) + 1, 1)
     s = np.minimum(np.arange(n) * grid_m, total)
     if n == 1 or k_steps == 0:

@@ -106,3 +106,18 @@ def test_lineage_path_joins_a_flip_then_cross_and_cuts_the_wiggle() -> None:
     assert np.all(np.diff(arc) >= 0)
     assert arc[-1] == pytest.approx(100.0 + off[-1])
     assert arc[50] == pytest.approx(50.0)
+
+
+def test_a_long_walk_coarsens_the_grid_and_stays_placed(monkeypatch: pytest.MonkeyPatch) -> None:
+    import navpdr.matching.align as align_mod
+
+    g = l_graph()
+    path = PathLine.from_stays([0, 1], [1, 1], [0.0, 0.0], [100.0, 100.0])
+    arc_true, heading = steps_along([(100.0, 90.0), (100.0, 0.0)], 0.7)
+    k = arc_true.size
+    args = (g, path, np.full(k, 0.7), heading, np.zeros(k), np.ones(k), 0.0, 3.0)
+    monkeypatch.setattr(align_mod, "MAX_CELLS", 100 * (k + 1))  # 100 cells: a 2 m grid instead of 0.25 m
+    arc = align(*args)
+    assert np.all(np.diff(arc) >= 0)
+    assert np.abs(arc[1:] - arc_true).max() < 2 * 2.0 + 0.5  # within two cells of the coarse grid
+    assert abs(int(np.searchsorted(arc, 100.0)) - (int(np.searchsorted(arc_true, 100.0)) + 1)) <= 1
