@@ -43,6 +43,10 @@ _GH_W = _GH_W / _GH_W.sum()
 #: Largest forward table (rows × grid cells, float32) of one pass; beyond it the grid is coarsened (a long
 #: walk on a long path: 6 000 steps over 5 km would otherwise need 0.5 GB at 0.25 m).
 MAX_CELLS = 20_000_000
+#: Forward rows keep the cells above this share of their largest probability: a band around the walk (a
+#: full-grid float32 table, as before, drops everything below ~1e-38 anyway; 1e-12 was too tight: a mode
+#: that far behind can still win after a stretch walked off the path).
+_BAND_CUT = 1e-60
 #: Rows placed within this many metres of either end of the path are no pins for the second pass.
 _END_MARGIN_M = 5.0
 
@@ -239,27 +243,27 @@ def _posterior(
     mu_m = np.maximum(np.asarray(scale, dtype=np.float64) * np.asarray(length_m, dtype=np.float64), 0.0)
     sig_m = np.hypot(step_noise * mu_m, step_sigma_m)
 
-    def emission(k: int) -> FloatArray:
-        """Likelihood over the grid of step k (1-based row)."""
-        c = cos_b * math.cos(want[k - 1])
-        c += sin_b * math.sin(want[k - 1])
+    def emission(k: int, lo: int, hi: int) -> FloatArray:
+        """Likelihood of step k (1-based row) over grid cells lo..hi−1."""
+        c = cos_b[lo:hi] * math.cos(want[k - 1])
+        c += sin_b[lo:hi] * math.sin(want[k - 1])
         c -= 1.0
         c *= kappa
         np.exp(c, out=c)
         c *= 1.0 - floor
         c += floor
         if guide_arc_m is not None and guide_sigma_m > 0:
-            z = (s - float(guide_arc_m[k])) / guide_sigma_m
+            z = (s[lo:hi] - float(guide_arc_m[k])) / guide_sigma_m
             c *= floor + np.exp(-0.5 * z * z)
         if xy is not None and fix_step is not None and fix_xy is not None and fix_sigma_m is not None:
             f = int(fix_step[k - 1])
             if f >= 0:
-                d2 = (xy[:, 0] - fix_xy[f, 0]) ** 2 + (xy[:, 1] - fix_xy[f, 1]) ** 2
+                d2 = (xy[lo:hi, 0] - fix_xy[f, 0]) ** 2 + (xy[lo:hi, 1] - fix_xy[f, 1]) ** 2
                 c *= gnss_floor + np.exp(-0.5 * d2 / float(fix_sigma_m[f]) ** 2)
         return c
 
-    def kernel(k: int) -> tuple[int, FloatArray]:
-        """(first cell offset, weights) of step k's move: a Gaussian split linearly between cells, mixed
+    def kernel(k: int) -> FloatArray:
+        """Weights of step k's move by 0, 1, 2, … cells: a Gaussian split linearly between cells, mixed
         with ``slip`` of standing still and ``slip`` spread evenly over 0..3 moves."""
         x = np.maximum(mu_m[k - 1] + sig_m[k - 1] * _GH_Z, 0.0) / grid_m
         lo = np.floor(x)
@@ -272,60 +276,84 @@ def _posterior(
         if slip > 0:
             w[0] += slip
             w[: hi_free + 1] += slip / (hi_free + 1)
-        return 0, w
+        return w
 
+    # forward pass over a band per row: the cells holding all but _BAND_CUT of the row's largest mass
+    # (the rest, further than the walk can be, are dropped; rows keep (first cell, values))
     sig0 = max(float(start_sigma_m), grid_m)
     alpha = np.exp(-0.5 * ((s - float(start_arc_m)) / sig0) ** 2) + 1e-300
     alpha /= alpha.sum()
-    fwd = np.empty((k_steps + 1, n), dtype=np.float32)
-    fwd[0] = alpha
-    kernels: list[tuple[int, FloatArray]] = []
+    lo = 0
+    fwd: list[tuple[int, FloatArray]] = []
+    kernels: list[FloatArray] = []
     evidence = 0.0
+
+    def trim(lo: int, a: FloatArray) -> tuple[int, FloatArray]:
+        keep = np.flatnonzero(a > _BAND_CUT * float(a.max()))
+        return lo + int(keep[0]), a[keep[0] : keep[-1] + 1]
+
+    lo, alpha = trim(lo, alpha)
+    fwd.append((lo, alpha))
     for k in range(1, k_steps + 1):
-        m0, w = kernel(k)
-        kernels.append((m0, w))
-        pred = np.zeros(n)
-        tail = np.cumsum(alpha[::-1])[::-1]  # tail[i] = sum of alpha[i:]
-        for j, wj in enumerate(w):
-            if wj <= 0:
+        w = kernel(k)
+        kernels.append(w)
+        hi = min(lo + alpha.size + w.size - 1, n)
+        pred = np.zeros(hi - lo)
+        m_a = alpha.size
+        last = n - 1 - lo  # index of the path's last cell in ``pred`` (when hi == n)
+        for j in np.flatnonzero(w > 0).tolist():
+            wj = float(w[j])
+            if hi < n:
+                pred[j : j + m_a] += wj * alpha
                 continue
-            m = m0 + j
-            if m < n - 1:
-                pred[m : n - 1] += wj * alpha[: n - 1 - m]
-            pred[n - 1] += wj * tail[max(n - 1 - m, 0)]  # moves past the end stay at the end
-        pred *= emission(k)
-        tot = pred.sum()
+            fit = min(m_a, last - j)  # cells landing before the last one; the others stay at the end
+            if fit > 0:
+                pred[j : j + fit] += wj * alpha[:fit]
+            pred[last] += wj * float(alpha[max(fit, 0) :].sum())
+        pred *= emission(k, lo, hi)
+        tot = float(pred.sum())
         if tot > 0 and math.isfinite(tot):
-            alpha = pred / tot
             evidence += math.log(tot)
+            lo, alpha = trim(lo, pred / tot)
         else:
-            alpha = np.full(n, 1.0 / n)
             evidence += math.log(1e-300)
-        fwd[k] = alpha
-    # backward pass: beta_{k-1}(i) = sum_m w_m e_k(i + m) beta_k(i + m) (absorbing end)
+            lo, alpha = 0, np.full(n, 1.0 / n)
+        fwd.append((lo, alpha))
+    # backward pass within the bands: beta_{k-1}(i) = sum_m w_m e_k(i + m) beta_k(i + m) (absorbing end)
     arc = np.zeros(k_steps + 1)
     sq = np.zeros(k_steps + 1)
-    s2 = s * s
-    beta = np.ones(n)
-    post = fwd[k_steps].astype(np.float64)
-    arc[k_steps] = float(post @ s) / float(post.sum())
-    sq[k_steps] = float(post @ s2) / float(post.sum())
+    lo_k, a_k = fwd[k_steps]
+    beta = np.ones(a_k.size)
+    arc[k_steps] = float(a_k @ s[lo_k : lo_k + a_k.size]) / float(a_k.sum())
+    sq[k_steps] = float(a_k @ s[lo_k : lo_k + a_k.size] ** 2) / float(a_k.sum())
     for k in range(k_steps, 0, -1):
-        m0, w = kernels[k - 1]
-        eb = emission(k) * beta
-        pad = np.concatenate([eb, np.full(m0 + w.size, eb[-1])])
-        nb = np.zeros(n)
-        for j, wj in enumerate(w):
-            if wj > 0:
-                nb += wj * pad[m0 + j : m0 + j + n]
-        mx = nb.max()
-        beta = nb / mx if mx > 0 and math.isfinite(mx) else np.ones(n)
-        post = fwd[k - 1] * beta
+        w = kernels[k - 1]
+        lo_k, a_k = fwd[k]
+        eb = emission(k, lo_k, lo_k + a_k.size) * beta
+        lo_p, a_p = fwd[k - 1]
+        # eb over cells lo_p .. lo_p + size_p + |w| − 1 (zero outside row k's band; the end absorbs)
+        span = a_p.size + w.size
+        full = np.zeros(span)
+        a0 = max(lo_k - lo_p, 0)
+        b0 = max(lo_p - lo_k, 0)
+        m = min(span - a0, eb.size - b0)
+        if m > 0:
+            full[a0 : a0 + m] = eb[b0 : b0 + m]
+        last = n - 1 - lo_p  # index of the path's last cell in ``full``
+        if last < span - 1:
+            full[last + 1 :] = full[last] if last >= 0 else 0.0
+        nb = np.zeros(a_p.size)
+        for j in np.flatnonzero(w > 0).tolist():
+            nb += float(w[j]) * full[j : j + a_p.size]
+        mx = float(nb.max()) if nb.size else 0.0
+        beta = nb / mx if mx > 0 and math.isfinite(mx) else np.ones(a_p.size)
+        post = a_p * beta
         tot = float(post.sum())
         if not tot > 0:
-            post, tot = fwd[k - 1].astype(np.float64), float(fwd[k - 1].sum())
-        arc[k - 1] = float(post @ s) / tot
-        sq[k - 1] = float(post @ s2) / tot
+            post, tot = a_p, float(a_p.sum())
+        sp = s[lo_p : lo_p + a_p.size]
+        arc[k - 1] = float(post @ sp) / tot
+        sq[k - 1] = float(post @ (sp * sp)) / tot
     std = np.sqrt(np.maximum(sq - arc * arc, 0.0))
     # the mean is non-decreasing in exact arithmetic; remove float noise
     return np.minimum.accumulate(arc[::-1])[::-1], std, evidence
