@@ -40,8 +40,8 @@ IntArray = npt.NDArray[np.int64]
 #: Gauss–Hermite (probabilists') nodes and weights used to discretise each step's Gaussian move.
 _GH_Z, _GH_W = np.polynomial.hermite_e.hermegauss(9)
 _GH_W = _GH_W / _GH_W.sum()
-#: Largest forward table (rows × grid cells, float32) of one pass; beyond it the grid is coarsened (a long
-#: walk on a long path: 6 000 steps over 5 km would otherwise need 0.5 GB at 0.25 m).
+#: Largest full grid (rows × grid cells: the bound of the forward bands) of one pass; beyond it the grid is
+#: coarsened (a long walk on a long path: 6 000 steps over 5 km would otherwise be 120 M cells at 0.25 m).
 MAX_CELLS = 20_000_000
 #: Forward rows keep the cells above this share of their largest probability: a band around the walk (a
 #: full-grid float32 table, as before, drops everything below ~1e-38 anyway; 1e-12 was too tight: a mode
