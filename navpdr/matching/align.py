@@ -225,6 +225,69 @@ def _posterior(
     guide_sigma_m: float,
 ) -> tuple[FloatArray, FloatArray, float]:
     """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
+    the evidence (log-likelihood of all emissions). The compiled banded kernel
+    (:mod:`navpdr.matching._align_kernel`) when its band is at least as wide as :data:`_BAND_CUT` (a
+    narrower beam drops hypotheses that later win), else the numpy version below (same model)."""
+    from navpdr.matching import _align_kernel
+
+    k_steps = int(np.asarray(length_m).size)
+    total = path.total_m
+    if _align_kernel.BAND_EPS > _BAND_CUT or k_steps == 0 or total / grid_m < 1.0:
+        return _posterior_numpy(
+            g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
+            step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
+            guide_sigma_m,
+        )  # fmt: skip
+    grid_m = max(grid_m, total / max(MAX_CELLS // (k_steps + 1) - 1, 1))
+    n = max(math.ceil(total / grid_m) + 1, 1)
+    s = np.minimum(np.arange(n) * grid_m, total)
+    _, e, d, off = path.locate(g, s)
+    travel = np.radians(g.travel_bearing(e, off, d))
+    kappa = 1.0 / math.radians(heading_sigma_deg) ** 2
+    want = np.radians(np.asarray(heading_deg, dtype=np.float64) - np.asarray(bias_deg, dtype=np.float64))
+    mu_m = np.maximum(np.asarray(scale, dtype=np.float64) * np.asarray(length_m, dtype=np.float64), 0.0)
+    sig_m = np.hypot(step_noise * mu_m, step_sigma_m)
+    kern = _align_kernel.move_kernels(mu_m, sig_m, grid_m, slip, _GH_Z, _GH_W)
+    sig0 = max(float(start_sigma_m), grid_m)
+    alpha0 = np.exp(-0.5 * ((s - float(start_arc_m)) / sig0) ** 2) + 1e-300
+    alpha0 /= alpha0.sum()
+    fx, fy, fs = np.full(k_steps, np.nan), np.full(k_steps, np.nan), np.full(k_steps, np.nan)
+    if fix_step is not None and fix_xy is not None and fix_sigma_m is not None and fix_xy.shape[0]:
+        has = fix_step >= 0
+        fx[has], fy[has], fs[has] = fix_xy[fix_step[has], 0], fix_xy[fix_step[has], 1], fix_sigma_m[fix_step[has]]
+    use_guide = guide_arc_m is not None and guide_sigma_m > 0
+    guide = np.asarray(guide_arc_m[1:], dtype=np.float64) if guide_arc_m is not None else np.zeros(k_steps)
+    arc, sq, evidence = _align_kernel.forward_backward(
+        s, np.cos(travel), np.sin(travel), g.point(e, off), want, kern, alpha0, kappa, floor, fx, fy, fs,
+        gnss_floor, guide, guide_sigma_m if use_guide else 0.0,
+    )  # fmt: skip
+    std = np.sqrt(np.maximum(sq - arc * arc, 0.0))
+    return np.minimum.accumulate(arc[::-1])[::-1], std, float(evidence)
+
+
+def _posterior_numpy(
+    g: MatchGraph,
+    path: PathLine,
+    length_m: FloatArray,
+    heading_deg: FloatArray,
+    bias_deg: FloatArray,
+    scale: FloatArray,
+    start_arc_m: float,
+    start_sigma_m: float,
+    grid_m: float,
+    step_noise: float,
+    step_sigma_m: float,
+    heading_sigma_deg: float,
+    floor: float,
+    fix_step: IntArray | None,
+    fix_xy: FloatArray | None,
+    fix_sigma_m: FloatArray | None,
+    gnss_floor: float,
+    slip: float,
+    guide_arc_m: FloatArray | None,
+    guide_sigma_m: float,
+) -> tuple[FloatArray, FloatArray, float]:
+    """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
     the evidence (log-likelihood of all emissions). The grid is coarsened to keep the forward table within
     :data:`MAX_CELLS`."""
     k_steps = int(np.asarray(length_m).size)
