@@ -20,7 +20,10 @@ def match_cmd(
         Path | None, typer.Option("--geojson", help="Write raw PDR track, matched path and decisions here.")
     ] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="Draw them on the map: FILE.png or FILE.html.")] = None,
-    particles: Annotated[int, typer.Option("--particles", help="Number of particles.")] = 600,
+    particles: Annotated[
+        int | None,
+        typer.Option("--particles", help="Number of particles (default: the library's MatchConfig.n_particles)."),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the matcher's random generator.")] = 0,
     online: Annotated[
         bool, typer.Option("--online", help="Feed the steps one at a time to the online matcher (lag 3 steps).")
@@ -40,7 +43,7 @@ def match_cmd(
     from navpdr.pdr import PdrConfig
     from navpdr.walk import read_walk
 
-    cfg = MatchConfig(n_particles=particles, seed=seed)
+    cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(n_particles=particles, seed=seed)
     pdr_cfg = PdrConfig(method=method, calibrate_until_s=calibrate_until)
     if plot is not None:
         check_plot_path(plot)

@@ -24,8 +24,9 @@ import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Cells below this share of a row's largest forward probability leave its band.
-BAND_EPS = 1e-14
+#: Cells below this share of a row's largest forward probability leave its band (1e-14 was too tight: a mode
+#: that far behind can still win after a stretch walked off the path; a float32 table drops below ~1e-38).
+BAND_EPS = 1e-60
 
 
 @nb.njit(cache=True)

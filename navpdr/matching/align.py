@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from navpdr.matching import _align_kernel
 from navpdr.matching.graph import MatchGraph
 
 FloatArray = npt.NDArray[np.float64]
@@ -43,10 +44,6 @@ _GH_W = _GH_W / _GH_W.sum()
 #: Largest full grid (rows × grid cells: the bound of the forward bands) of one pass; beyond it the grid is
 #: coarsened (a long walk on a long path: 6 000 steps over 5 km would otherwise be 120 M cells at 0.25 m).
 MAX_CELLS = 20_000_000
-#: Forward rows keep the cells above this share of their largest probability: a band around the walk (a
-#: full-grid float32 table, as before, drops everything below ~1e-38 anyway; 1e-12 was too tight: a mode
-#: that far behind can still win after a stretch walked off the path).
-_BAND_CUT = 1e-60
 #: Rows placed within this many metres of either end of the path are no pins for the second pass.
 _END_MARGIN_M = 5.0
 
@@ -225,22 +222,15 @@ def _posterior(
     guide_sigma_m: float,
 ) -> tuple[FloatArray, FloatArray, float]:
     """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
-    the evidence (log-likelihood of all emissions). The compiled banded kernel
-    (:mod:`navpdr.matching._align_kernel`) when its band is at least as wide as :data:`_BAND_CUT` (a
-    narrower beam drops hypotheses that later win), else the numpy version below (same model)."""
-    from navpdr.matching import _align_kernel
-
+    the evidence (log-likelihood of all emissions), by the compiled banded kernel
+    (:mod:`navpdr.matching._align_kernel`). The grid is coarsened to keep the full grid within :data:`MAX_CELLS`."""
     k_steps = int(np.asarray(length_m).size)
     total = path.total_m
-    if _align_kernel.BAND_EPS > _BAND_CUT or k_steps == 0 or total / grid_m < 1.0:
-        return _posterior_numpy(
-            g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
-            step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
-            guide_sigma_m,
-        )  # fmt: skip
     grid_m = max(grid_m, total / max(MAX_CELLS // (k_steps + 1) - 1, 1))
     n = max(math.ceil(total / grid_m) + 1, 1)
     s = np.minimum(np.arange(n) * grid_m, total)
+    if n == 1 or k_steps == 0:
+        return np.full(k_steps + 1, float(s[0])), np.zeros(k_steps + 1), 0.0
     _, e, d, off = path.locate(g, s)
     travel = np.radians(g.travel_bearing(e, off, d))
     kappa = 1.0 / math.radians(heading_sigma_deg) ** 2
@@ -263,160 +253,3 @@ def _posterior(
     )  # fmt: skip
     std = np.sqrt(np.maximum(sq - arc * arc, 0.0))
     return np.minimum.accumulate(arc[::-1])[::-1], std, float(evidence)
-
-
-def _posterior_numpy(
-    g: MatchGraph,
-    path: PathLine,
-    length_m: FloatArray,
-    heading_deg: FloatArray,
-    bias_deg: FloatArray,
-    scale: FloatArray,
-    start_arc_m: float,
-    start_sigma_m: float,
-    grid_m: float,
-    step_noise: float,
-    step_sigma_m: float,
-    heading_sigma_deg: float,
-    floor: float,
-    fix_step: IntArray | None,
-    fix_xy: FloatArray | None,
-    fix_sigma_m: FloatArray | None,
-    gnss_floor: float,
-    slip: float,
-    guide_arc_m: FloatArray | None,
-    guide_sigma_m: float,
-) -> tuple[FloatArray, FloatArray, float]:
-    """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
-    the evidence (log-likelihood of all emissions). The grid is coarsened to keep the forward table within
-    :data:`MAX_CELLS`."""
-    k_steps = int(np.asarray(length_m).size)
-    total = path.total_m
-    grid_m = max(grid_m, total / max(MAX_CELLS // (k_steps + 1) - 1, 1))
-    n = max(math.ceil(total / grid_m) + 1, 1)
-    s = np.minimum(np.arange(n) * grid_m, total)
-    if n == 1 or k_steps == 0:
-        return np.full(k_steps + 1, float(s[0])), np.zeros(k_steps + 1), 0.0
-    _, e, d, off = path.locate(g, s)
-    travel = np.radians(g.travel_bearing(e, off, d))
-    cos_b, sin_b = np.cos(travel), np.sin(travel)
-    xy = g.point(e, off) if fix_step is not None and fix_xy is not None and fix_xy.shape[0] else None
-    kappa = 1.0 / math.radians(heading_sigma_deg) ** 2
-    want = np.radians(np.asarray(heading_deg, dtype=np.float64) - np.asarray(bias_deg, dtype=np.float64))
-    mu_m = np.maximum(np.asarray(scale, dtype=np.float64) * np.asarray(length_m, dtype=np.float64), 0.0)
-    sig_m = np.hypot(step_noise * mu_m, step_sigma_m)
-
-    def emission(k: int, lo: int, hi: int) -> FloatArray:
-        """Likelihood of step k (1-based row) over grid cells lo..hi−1."""
-        c = cos_b[lo:hi] * math.cos(want[k - 1])
-        c += sin_b[lo:hi] * math.sin(want[k - 1])
-        c -= 1.0
-        c *= kappa
-        np.exp(c, out=c)
-        c *= 1.0 - floor
-        c += floor
-        if guide_arc_m is not None and guide_sigma_m > 0:
-            z = (s[lo:hi] - float(guide_arc_m[k])) / guide_sigma_m
-            c *= floor + np.exp(-0.5 * z * z)
-        if xy is not None and fix_step is not None and fix_xy is not None and fix_sigma_m is not None:
-            f = int(fix_step[k - 1])
-            if f >= 0:
-                d2 = (xy[lo:hi, 0] - fix_xy[f, 0]) ** 2 + (xy[lo:hi, 1] - fix_xy[f, 1]) ** 2
-                c *= gnss_floor + np.exp(-0.5 * d2 / float(fix_sigma_m[f]) ** 2)
-        return c
-
-    def kernel(k: int) -> FloatArray:
-        """Weights of step k's move by 0, 1, 2, … cells: a Gaussian split linearly between cells, mixed
-        with ``slip`` of standing still and ``slip`` spread evenly over 0..3 moves."""
-        x = np.maximum(mu_m[k - 1] + sig_m[k - 1] * _GH_Z, 0.0) / grid_m
-        lo = np.floor(x)
-        frac = x - lo
-        hi_free = math.ceil(3.0 * mu_m[k - 1] / grid_m) if slip > 0 else 0
-        w = np.zeros(max(int(lo.max()) + 2, hi_free + 1))
-        main = 1.0 - 2.0 * slip
-        np.add.at(w, lo.astype(np.int64), main * _GH_W * (1.0 - frac))
-        np.add.at(w, lo.astype(np.int64) + 1, main * _GH_W * frac)
-        if slip > 0:
-            w[0] += slip
-            w[: hi_free + 1] += slip / (hi_free + 1)
-        return w
-
-    # forward pass over a band per row: the cells holding all but _BAND_CUT of the row's largest mass
-    # (the rest, further than the walk can be, are dropped; rows keep (first cell, values))
-    sig0 = max(float(start_sigma_m), grid_m)
-    alpha = np.exp(-0.5 * ((s - float(start_arc_m)) / sig0) ** 2) + 1e-300
-    alpha /= alpha.sum()
-    lo = 0
-    fwd: list[tuple[int, FloatArray]] = []
-    kernels: list[FloatArray] = []
-    evidence = 0.0
-
-    def trim(lo: int, a: FloatArray) -> tuple[int, FloatArray]:
-        keep = np.flatnonzero(a > _BAND_CUT * float(a.max()))
-        return lo + int(keep[0]), a[keep[0] : keep[-1] + 1]
-
-    lo, alpha = trim(lo, alpha)
-    fwd.append((lo, alpha))
-    for k in range(1, k_steps + 1):
-        w = kernel(k)
-        kernels.append(w)
-        hi = min(lo + alpha.size + w.size - 1, n)
-        pred = np.zeros(hi - lo)
-        m_a = alpha.size
-        last = n - 1 - lo  # index of the path's last cell in ``pred`` (when hi == n)
-        for j in np.flatnonzero(w > 0).tolist():
-            wj = float(w[j])
-            if hi < n:
-                pred[j : j + m_a] += wj * alpha
-                continue
-            fit = min(m_a, last - j)  # cells landing before the last one; the others stay at the end
-            if fit > 0:
-                pred[j : j + fit] += wj * alpha[:fit]
-            pred[last] += wj * float(alpha[max(fit, 0) :].sum())
-        pred *= emission(k, lo, hi)
-        tot = float(pred.sum())
-        if tot > 0 and math.isfinite(tot):
-            evidence += math.log(tot)
-            lo, alpha = trim(lo, pred / tot)
-        else:
-            evidence += math.log(1e-300)
-            lo, alpha = 0, np.full(n, 1.0 / n)
-        fwd.append((lo, alpha))
-    # backward pass within the bands: beta_{k-1}(i) = sum_m w_m e_k(i + m) beta_k(i + m) (absorbing end)
-    arc = np.zeros(k_steps + 1)
-    sq = np.zeros(k_steps + 1)
-    lo_k, a_k = fwd[k_steps]
-    beta = np.ones(a_k.size)
-    arc[k_steps] = float(a_k @ s[lo_k : lo_k + a_k.size]) / float(a_k.sum())
-    sq[k_steps] = float(a_k @ s[lo_k : lo_k + a_k.size] ** 2) / float(a_k.sum())
-    for k in range(k_steps, 0, -1):
-        w = kernels[k - 1]
-        lo_k, a_k = fwd[k]
-        eb = emission(k, lo_k, lo_k + a_k.size) * beta
-        lo_p, a_p = fwd[k - 1]
-        # eb over cells lo_p .. lo_p + size_p + |w| − 1 (zero outside row k's band; the end absorbs)
-        span = a_p.size + w.size
-        full = np.zeros(span)
-        a0 = max(lo_k - lo_p, 0)
-        b0 = max(lo_p - lo_k, 0)
-        m = min(span - a0, eb.size - b0)
-        if m > 0:
-            full[a0 : a0 + m] = eb[b0 : b0 + m]
-        last = n - 1 - lo_p  # index of the path's last cell in ``full``
-        if last < span - 1:
-            full[last + 1 :] = full[last] if last >= 0 else 0.0
-        nb = np.zeros(a_p.size)
-        for j in np.flatnonzero(w > 0).tolist():
-            nb += float(w[j]) * full[j : j + a_p.size]
-        mx = float(nb.max()) if nb.size else 0.0
-        beta = nb / mx if mx > 0 and math.isfinite(mx) else np.ones(a_p.size)
-        post = a_p * beta
-        tot = float(post.sum())
-        if not tot > 0:
-            post, tot = a_p, float(a_p.sum())
-        sp = s[lo_p : lo_p + a_p.size]
-        arc[k - 1] = float(post @ sp) / tot
-        sq[k - 1] = float(post @ (sp * sp)) / tot
-    std = np.sqrt(np.maximum(sq - arc * arc, 0.0))
-    # the mean is non-decreasing in exact arithmetic; remove float noise
-    return np.minimum.accumulate(arc[::-1])[::-1], std, evidence

@@ -121,26 +121,3 @@ def test_a_long_walk_coarsens_the_grid_and_stays_placed(monkeypatch: pytest.Monk
     assert np.all(np.diff(arc) >= 0)
     assert np.abs(arc[1:] - arc_true).max() < 2 * 2.0 + 0.5  # within two cells of the coarse grid
     assert abs(int(np.searchsorted(arc, 100.0)) - (int(np.searchsorted(arc_true, 100.0)) + 1)) <= 1
-
-
-def test_the_compiled_kernel_and_numpy_agree(monkeypatch: pytest.MonkeyPatch) -> None:
-    import navpdr.matching.align as align_mod
-    from navpdr.matching import _align_kernel
-
-    g = l_graph()
-    path = PathLine.from_stays([0, 1], [1, 1], [0.0, 0.0], [100.0, 100.0])
-    arc_true, heading = steps_along([(100.0, 90.0), (100.0, 0.0)], 0.7)
-    k = arc_true.size
-    heading = heading + np.random.default_rng(5).normal(0.0, 4.0, k)
-    fix_step = np.full(k, -1)
-    fix_step[10] = 0  # one GNSS fix at step 11, 2 m north of the true position
-    fix_xy = np.array([[arc_true[10], 2.0]])
-    guide = np.concatenate([[0.0], arc_true * 1.02])
-    kw = dict(fix_step=fix_step, fix_xy=fix_xy, fix_sigma_m=np.array([4.0]), slip=0.02, guide_arc_m=guide,
-              guide_sigma_m=10.0)  # fmt: skip
-    args = (g, path, np.full(k, 0.7 * 1.1), heading, np.zeros(k), np.full(k, 1 / 1.1), 3.0, 5.0)
-    monkeypatch.setattr(align_mod, "_BAND_CUT", _align_kernel.BAND_EPS)  # the kernel's beam: it is used
-    compiled = align(*args, **kw)  # type: ignore[arg-type]
-    monkeypatch.setattr(align_mod, "_BAND_CUT", _align_kernel.BAND_EPS / 10.0)  # narrower: numpy
-    plain = align(*args, **kw)  # type: ignore[arg-type]
-    np.testing.assert_allclose(compiled, plain, atol=1e-6)
