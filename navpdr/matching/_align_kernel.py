@@ -62,6 +62,19 @@ def _emission(
 
 
 @nb.njit(cache=True)
+def _moments(buf: Any, o: int, lo: int, hi: int, s_m: Any, beta: Any, use_beta: bool) -> tuple[float, float, float]:
+    """Sum, first and second arc moments of row cells ``lo..hi-1`` stored at ``buf[o:]``, times ``beta``
+    where ``use_beta``."""
+    tot, m1, m2 = 0.0, 0.0, 0.0
+    for i in range(lo, hi):
+        p = buf[o + i - lo] * beta[i] if use_beta else buf[o + i - lo]
+        tot += p
+        m1 += p * s_m[i]
+        m2 += p * s_m[i] * s_m[i]
+    return tot, m1, m2
+
+
+@nb.njit(cache=True)
 def forward_backward(
     s_m: Any,
     cos_b: Any,
@@ -164,12 +177,7 @@ def forward_backward(
     beta = np.ones(n)
     eb = np.zeros(n)
     a, b, o = lo[k_steps], hi[k_steps], start[k_steps]
-    tot, m1, m2 = 0.0, 0.0, 0.0
-    for i in range(a, b):
-        p = buf[o + i - a]
-        tot += p
-        m1 += p * s_m[i]
-        m2 += p * s_m[i] * s_m[i]
+    tot, m1, m2 = _moments(buf, o, a, b, s_m, beta, False)
     arc[k_steps], sq[k_steps] = m1 / tot, m2 / tot
     for k in range(k_steps, 0, -1):
         a, b = lo[k], hi[k]
@@ -197,20 +205,11 @@ def forward_backward(
             if v > mx:
                 mx = v
         ok = mx > 0.0 and math.isfinite(mx)
-        tot, m1, m2 = 0.0, 0.0, 0.0
         for i in range(pa, pb):
             beta[i] = beta[i] / mx if ok else 1.0
-            p = buf[po + i - pa] * beta[i]
-            tot += p
-            m1 += p * s_m[i]
-            m2 += p * s_m[i] * s_m[i]
+        tot, m1, m2 = _moments(buf, po, pa, pb, s_m, beta, True)
         if not tot > 0.0:  # the beam lost the backward evidence: the forward row alone
-            tot, m1, m2 = 0.0, 0.0, 0.0
-            for i in range(pa, pb):
-                p = buf[po + i - pa]
-                tot += p
-                m1 += p * s_m[i]
-                m2 += p * s_m[i] * s_m[i]
+            tot, m1, m2 = _moments(buf, po, pa, pb, s_m, beta, False)
         arc[k - 1], sq[k - 1] = m1 / tot, m2 / tot
     return arc, sq, evidence
 
