@@ -60,9 +60,9 @@ class History:
     via: npt.NDArray[np.int32]  # node index last crossed during the step, -1 if none
     bias_deg: npt.NDArray[np.float32]
     scale: npt.NDArray[np.float32]
-    dist_m: FloatArray  # distance each particle has walked since the start, metres
+    dist_m: npt.NDArray[np.float32]  # distance each particle has walked since the start, metres (0.5 mm at 5 km)
     weight: npt.NDArray[np.float32]  # normalised weights after the step's update
-    parent: IntArray  # index at row k-1 of each particle's ancestor (int64: gathers along it need no index cast)
+    parent: npt.NDArray[np.int32]  # index at row k-1 of each particle's ancestor
     loglik: FloatArray  # (K+1,) log mean likelihood of each step (how well the best hypotheses explain it)
 
     @classmethod
@@ -76,9 +76,9 @@ class History:
             via=np.full(shape, -1, np.int32),
             bias_deg=np.zeros(shape, np.float32),
             scale=np.zeros(shape, np.float32),
-            dist_m=np.zeros(shape),
+            dist_m=np.zeros(shape, np.float32),
             weight=np.zeros(shape, np.float32),
-            parent=np.zeros(shape, np.int64),
+            parent=np.zeros(shape, np.int32),
             loglik=np.zeros(n_rows),
         )
 
