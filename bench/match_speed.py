@@ -45,39 +45,6 @@ MAPS = {
 }
 
 
-def replay_online(track: Any, net: Any, gnss: Any, cfg: Any, **session: Any) -> tuple[Any, np.ndarray, np.ndarray]:
-    """Push ``track`` step by step into a MatchSession (``session``: its keyword options, e.g. ``runs``,
-    ``choose``); (result, wall latency s, CPU latency s) per push."""
-    from navpdr.matching._path import fixes_per_step
-    from navpdr.matching.online import MatchSession
-
-    fixes = fixes_per_step(track, gnss, net, cfg)
-    lat_f, lon_f, acc_f = fixes.lat_deg, fixes.lon_deg, fixes.acc_m
-    s = MatchSession(
-        net,
-        track.frame.lat0_deg,
-        track.frame.lon0_deg,
-        t0_s=track.t0_s,
-        start_acc_m=track.start_acc_m,
-        config=cfg,
-        **session,
-    )
-    k_steps = len(track)
-    wall, cpu = np.zeros(k_steps), np.zeros(k_steps)
-    t_s, length, head = track.t_s.tolist(), track.step_length_m.tolist(), track.heading_deg.tolist()
-    pc, tt = time.perf_counter, time.thread_time
-    for k in range(k_steps):
-        f = int(fixes.step[k])
-        w0, c0 = pc(), tt()
-        if f >= 0:
-            s.push(t_s[k], length[k], head[k], float(lat_f[f]), float(lon_f[f]), float(acc_f[f]))
-        else:
-            s.push(t_s[k], length[k], head[k])
-        cpu[k], wall[k] = tt() - c0, pc() - w0
-    s.finish()
-    return s.result(track), wall, cpu
-
-
 def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
     """The offline rule the online session mirrors: always run ``cfg.max_runs`` filters (seeds seed ..
     seed + max_runs − 1) and keep the one with the highest evidence (mean log-likelihood per step; the
@@ -159,6 +126,7 @@ def measure_map(
     particle count, for speed/accuracy trade-off studies; ``online``: MatchSession options)."""
     from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.graph import MatchGraph
+    from navpdr.matching.online import match_track_online
     from navpdr.matching.score import score_many
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import PdrConfig, run
@@ -229,7 +197,7 @@ def measure_map(
                 sub["steps"] += len(track)
                 sub["pairs"].append((stem, free.to_json(), truth))
             with timed() as t:
-                onl, lw, lc = replay_online(track, net, walk.gnss, cfg, **(online or {}))
+                onl, lw, lc = match_track_online(track, net, walk.gnss, cfg, **(online or {}))
             res["online"]["wall_s"] += t["wall_s"]
             res["online"]["cpu_s"] += t["cpu_s"]
             res["online"]["pairs"].append((stem, onl.to_json(), truth))

@@ -593,13 +593,13 @@ def match_track_online(
     lag_steps: int = DEFAULT_LAG_STEPS,
     runs: int | None = None,
     choose: str = "rerun",
-) -> tuple[MatchResult, FloatArray]:
+) -> tuple[MatchResult, FloatArray, FloatArray]:
     """Replay ``track`` (and the GNSS fixes the offline matcher would use) through a :class:`MatchSession`
     one step at a time, as a live walker would feed it (``runs`` filter runs side by side, default
     :func:`default_runs`).
 
-    Returns the online result and the wall-clock latency of every :meth:`MatchSession.push` (seconds, (K,));
-    the result's ``info["online"]`` also holds its p50/p99/max in milliseconds.
+    Returns the online result and the wall-clock and thread-CPU latency of every :meth:`MatchSession.push`
+    (seconds, (K,) each); the result's ``info["online"]`` also holds the wall p50/p99/max in milliseconds.
     """
     cfg = config or MatchConfig()
     check_coverage(track, gnss, network, cfg)
@@ -616,23 +616,18 @@ def match_track_online(
         runs=runs,
         choose=choose,
     )
-    latency = np.zeros(len(track))
-    clock = time.perf_counter
-    for k in range(len(track)):
+    k_steps = len(track)
+    latency, cpu = np.zeros(k_steps), np.zeros(k_steps)
+    t_s, length, head = track.t_s.tolist(), track.step_length_m.tolist(), track.heading_deg.tolist()
+    clock, cpu_clock = time.perf_counter, time.thread_time
+    for k in range(k_steps):
         f = int(fixes.step[k])
-        t0 = clock()
+        t0, c0 = clock(), cpu_clock()
         if f >= 0:
-            session.push(
-                float(track.t_s[k]),
-                float(track.step_length_m[k]),
-                float(track.heading_deg[k]),
-                float(lat_fix[f]),
-                float(lon_fix[f]),
-                float(acc_fix[f]),
-            )
+            session.push(t_s[k], length[k], head[k], float(lat_fix[f]), float(lon_fix[f]), float(acc_fix[f]))
         else:
-            session.push(float(track.t_s[k]), float(track.step_length_m[k]), float(track.heading_deg[k]))
-        latency[k] = clock() - t0
+            session.push(t_s[k], length[k], head[k])
+        cpu[k], latency[k] = cpu_clock() - c0, clock() - t0
     session.finish()
     res = session.result(track)
     ms = 1e3 * latency
@@ -645,7 +640,7 @@ def match_track_online(
             "max": round(float(ms.max()), 4),
         },
     }
-    return replace(res, info=info), latency
+    return replace(res, info=info), latency, cpu
 
 
 def match_walk_online(
@@ -660,7 +655,7 @@ def match_walk_online(
     from navpdr.pdr import PdrConfig, run
 
     track = run(walk, pdr_config if pdr_config is not None else PdrConfig()).track
-    res, _lat = match_track_online(track, network, walk.gnss, config, lag_steps)
+    res, _wall, _cpu = match_track_online(track, network, walk.gnss, config, lag_steps)
     if walk.ref is not None:
         res = replace(res, error_m=error_vs_ref(res, walk.ref))
     return res, track

@@ -144,9 +144,9 @@ def test_l_turn_online_agrees_with_offline(net) -> None:  # type: ignore[no-unty
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=10.0, scale_err=-0.1).track
     hist, g = run_filter(tr, net)
     off = extract(tr, net, hist, g)
-    on, latency = match_track_online(tr, net, runs=1)
+    on, latency, cpu = match_track_online(tr, net, runs=1)
     assert len(on) == len(off) == len(tr)
-    assert latency.shape == (len(tr),) and np.all(latency > 0)
+    assert latency.shape == cpu.shape == (len(tr),) and np.all(latency > 0) and np.all(cpu >= 0)
     assert streets(on) == streets(off) == ["col 1", "row 2"]
     bounds = np.array([p.step_from for p in off.path[1:]])  # steps where offline enters a new edge
     walked = np.cumsum(tr.step_length_m)
@@ -206,7 +206,7 @@ def test_simulated_walk_online_agrees_with_offline(hieizan_sim) -> None:  # type
     tr = run(sim.walk, PdrConfig()).track
     cfg = MatchConfig()
     off = match_track(tr, hz, sim.walk.gnss, cfg)
-    on, _lat = match_track_online(tr, hz, sim.walk.gnss, cfg)
+    on, _wall, _cpu = match_track_online(tr, hz, sim.walk.gnss, cfg)
     assert np.mean(on.edge == off.edge) >= 0.98
     assert [(d.node, d.turn) for d in on.decisions] == [(d.node, d.turn) for d in off.decisions]
 
