@@ -330,9 +330,9 @@ class MatchSession:
             row = self._rows % self._ring_rows
             for r, (pf, ring) in enumerate(zip(self._pfs, self._rings, strict=True)):
                 if fix is not None:
-                    parent, ll = pf.step(self._len[k], self._head[k], ahead, fix[0], fix[1])
+                    parent, ll = pf.step(self._len[k], self._head[k], ahead, fix[0], fix[1], t_s=self._t[k])
                 else:
-                    parent, ll = pf.step(self._len[k], self._head[k], ahead)
+                    parent, ll = pf.step(self._len[k], self._head[k], ahead, t_s=self._t[k])
                 pf.record(ring, row, parent, ll)
                 self._evidence[r] += ll
             self._rows += 1
