@@ -5,6 +5,7 @@ from __future__ import annotations
 import bz2
 import gzip
 import json
+import re
 from pathlib import Path
 
 import networkx as nx
@@ -292,7 +293,24 @@ def test_shipped_maps_rebuild_reproducibly(
     build_map(shared_data / src, out, build_command=g.graph["build_command"], **extra)  # type: ignore[arg-type]
     assert _counts(out) == _counts(committed)
     if g.graph.get("created_with") in (None, f"OSMnx {ox.__version__}"):
-        assert out.read_bytes() == committed.read_bytes()  # byte for byte with the osmnx that built it
+        # line for line with the osmnx that built it; floats may differ in the last digit with another
+        # numpy/shapely (1e-12 relative), nothing else may
+        _assert_same_text(out.read_text(encoding="utf-8"), committed.read_text(encoding="utf-8"))
+
+
+_NUMBER = re.compile(r"-?\d+\.\d+(?:[eE][-+]?\d+)?")
+
+
+def _assert_same_text(got: str, want: str) -> None:
+    """``got`` equals ``want`` line for line, except decimal numbers, which must agree to 1e-12 relative."""
+    a, b = got.splitlines(), want.splitlines()
+    assert len(a) == len(b)
+    for i, (x, y) in enumerate(zip(a, b, strict=True)):
+        if x == y:
+            continue
+        assert _NUMBER.sub("#", x) == _NUMBER.sub("#", y), f"line {i + 1}: {x!r} != {y!r}"
+        for u, v in zip(_NUMBER.findall(x), _NUMBER.findall(y), strict=True):
+            assert float(u) == pytest.approx(float(v), rel=1e-12), f"line {i + 1}: {u} != {v}"
 
 
 def test_shipped_maps_load_with_osmnx() -> None:
