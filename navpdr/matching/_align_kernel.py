@@ -7,6 +7,13 @@ placed it, so a 1 km path (4 000 cells at 0.25 m) typically needs a few hundred 
 runs over the same bands (the posterior is the forward beam's), so time and memory grow with the band
 width, not with the path length: a one-hour walk is as cheap per step as a ten-minute one.
 
+The loops are arranged for speed without changing a single sum (the result is bit-identical to the plain
+cell-by-cell banded recursion; tests/matching/test_align.py pins it and a dense textbook reference): the
+move is applied one kernel offset at a time over the whole band, in 0-based loops over array views (no
+negative-index wraparound, so they vectorise); each row's emissions are computed once, in the forward
+pass, and kept beside the forward band for the backward pass; the heading term, which depends on a cell
+only through its path bearing, once per run of cells of equal bearing.
+
 Inputs per step k = 1..K (0-based arrays of length K): ``want_rad`` PDR heading minus bias (radians from
 north), the move's discretised kernel ``kern[k, :]`` (probability of moving j cells, j = 0..W−1); optional
 GNSS fix position/σ per step (NaN σ: none) and guide arc/σ. Per cell: arc ``s_m``, path bearing cosine and
@@ -66,12 +73,76 @@ def _moments(buf: Any, o: int, lo: int, hi: int, s_m: Any, beta: Any, use_beta: 
     """Sum, first and second arc moments of row cells ``lo..hi-1`` stored at ``buf[o:]``, times ``beta``
     where ``use_beta``."""
     tot, m1, m2 = 0.0, 0.0, 0.0
-    for i in range(lo, hi):
-        p = buf[o + i - lo] * beta[i] if use_beta else buf[o + i - lo]
+    bv, btv, sv = buf[o:], beta[lo:], s_m[lo:]  # views and 0-based loops: no negative-index wraparound
+    for i in range(hi - lo):
+        p = bv[i] * btv[i] if use_beta else bv[i]
         tot += p
-        m1 += p * s_m[i]
-        m2 += p * s_m[i] * s_m[i]
+        m1 += p * sv[i]
+        m2 += p * sv[i] * sv[i]
     return tot, m1, m2
+
+
+@nb.njit(cache=True)
+def _grow(buf: Any, used: int, need: int) -> Any:
+    """``buf`` (its first ``used`` values kept) with room for at least ``need`` values (doubling)."""
+    cap = buf.size
+    if need <= cap:
+        return buf
+    while cap < need:
+        cap *= 2
+    grown = np.empty(cap, np.float64)
+    grown[:used] = buf[:used]
+    return grown
+
+
+@nb.njit(cache=True)
+def _step_emissions(
+    lo_c: int,
+    hi_c: int,
+    k: int,
+    out: Any,
+    run_of: Any,
+    s_m: Any,
+    cos_b: Any,
+    sin_b: Any,
+    xy: Any,
+    cw: Any,
+    sw: Any,
+    kappa: float,
+    floor: float,
+    fix_x: Any,
+    fix_y: Any,
+    fix_sig: Any,
+    gnss_floor: float,
+    guide: Any,
+    guide_sig: float,
+) -> None:
+    """``out[i]`` = :func:`_emission` ``(i, k, …)`` for cells ``lo_c..hi_c-1``, bit for bit: the heading term
+    depends on the cell only through its path bearing, so it is computed once per run of equal bearings
+    (``run_of[i]``: the run of cell i); the leash and GNSS terms per cell as in :func:`_emission`."""
+    m = hi_c - lo_c
+    ov, rv, cv, snv, sv = out[lo_c:], run_of[lo_c:], cos_b[lo_c:], sin_b[lo_c:], s_m[lo_c:]
+    run = -1
+    h = 0.0
+    ck, sk = cw[k], sw[k]
+    for i in range(m):
+        if rv[i] != run:
+            run = rv[i]
+            h = math.exp(kappa * (cv[i] * ck + snv[i] * sk - 1.0)) * (1.0 - floor) + floor
+        ov[i] = h
+    if guide_sig > 0.0:
+        gk = guide[k]
+        for i in range(m):
+            z = (sv[i] - gk) / guide_sig
+            ov[i] *= floor + math.exp(-0.5 * z * z)
+    sg = fix_sig[k]
+    if sg == sg:  # a fix at this step (NaN: none)
+        fx, fy = fix_x[k], fix_y[k]
+        xv = xy[lo_c:]
+        for i in range(m):
+            dx = xv[i, 0] - fx
+            dy = xv[i, 1] - fy
+            ov[i] *= gnss_floor + math.exp(-0.5 * (dx * dx + dy * dy) / (sg * sg))
 
 
 @nb.njit(cache=True)
@@ -92,17 +163,28 @@ def forward_backward(
     guide: Any,
     guide_sig: float,
 ) -> tuple[Any, Any, float]:
-    """Posterior mean and second moment of the arc (metres) of rows 0..K, and the evidence (log)."""
+    """Posterior mean and second moment of the arc (metres) of rows 0..K, and the evidence (log).
+
+    The same arithmetic, operation for operation, as the textbook banded recursion (each cell's sums taken
+    in the same order, so the result is bit-identical to it), arranged for speed: the move is applied one
+    kernel offset at a time over the whole band (contiguous, vectorisable loops; the cell at the end of the
+    path, where moves past it are absorbed, in the textbook order), each row's emissions are computed once
+    per step (the heading term once per run of equal path bearing) and kept with the forward band for the
+    backward pass."""
     n = s_m.size
     k_steps = want_rad.size
     w_len = kern.shape[1]
     cw = np.cos(want_rad)
     sw = np.sin(want_rad)
+    run_of = np.zeros(n, np.int64)  # runs of cells with the same path bearing (the heading term's input)
+    for i in range(1, n):
+        same = cos_b[i] == cos_b[i - 1] and sin_b[i] == sin_b[i - 1]
+        run_of[i] = run_of[i - 1] if same else run_of[i - 1] + 1
     lo = np.zeros(k_steps + 1, np.int64)
     hi = np.zeros(k_steps + 1, np.int64)  # band of row k: cells lo[k] .. hi[k] - 1
-    start = np.zeros(k_steps + 2, np.int64)  # row k's band at buf[start[k] : start[k + 1]]
-    cap = max(4 * n, 1024)
-    buf = np.empty(cap, np.float64)
+    start = np.zeros(k_steps + 2, np.int64)  # row k's band at buf[start[k] : start[k + 1]] (and its emissions)
+    buf = np.empty(max(4 * n, 1024), np.float64)  # forward probabilities, row by row over the bands
+    ebuf = np.empty(buf.size, np.float64)  # emissions, same layout (row 0: unused)
     # row 0: the start prior, trimmed to its band
     mx = alpha0.max()
     a, b = 0, n
@@ -117,32 +199,45 @@ def forward_backward(
         buf[i - a] = alpha0[i] / tot
     lo[0], hi[0], start[1] = a, b, b - a
     pred = np.zeros(n)
+    em = np.zeros(n)
     evidence = 0.0
+    last = n - 1
     for k in range(1, k_steps + 1):
         a, b = lo[k - 1], hi[k - 1]
         o = start[k - 1]
         c_hi = min(b + w_len - 1, n)
         for i in range(a, c_hi):
             pred[i] = 0.0
-        for i in range(a, b):
-            p = buf[o + i - a]
-            if p == 0.0:
-                continue
-            for j in range(w_len):
-                wj = kern[k - 1, j]
-                if wj > 0.0:
-                    t = i + j
-                    if t > n - 1:
-                        t = n - 1  # moves past the end stay at the end
-                    pred[t] += wj * p
+        # pred[t] = sum over i ascending of w_(t-i) p_i: offsets in descending order keep that order per cell
+        for j in range(w_len - 1, -1, -1):
+            wj = kern[k - 1, j]
+            if wj > 0.0:
+                pv = pred[a + j :]  # views and 0-based loops: no negative-index wraparound, vectorised
+                bv = buf[o:]
+                for i in range(min(b, last - j) - a):  # targets before the last cell
+                    pv[i] += wj * bv[i]
+        if b + w_len - 2 >= last:  # the last cell: moves onto and past it, (i, j) in the textbook order
+            v = 0.0
+            for i in range(max(a, last - w_len + 1), b):
+                p = buf[o + i - a]
+                if p == 0.0:
+                    continue
+                for j in range(last - i, w_len):
+                    wj = kern[k - 1, j]
+                    if wj > 0.0:
+                        v += wj * p
+            pred[last] = v
+        _step_emissions(
+            a, c_hi, k - 1, em, run_of, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig,
+            gnss_floor, guide, guide_sig,
+        )  # fmt: skip
         tot = 0.0
         mx = 0.0
-        for i in range(a, c_hi):
-            v = pred[i] * _emission(
-                i, k - 1, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig, gnss_floor, guide,
-                guide_sig,
-            )  # fmt: skip
-            pred[i] = v
+        pv = pred[a:]
+        ev = em[a:]
+        for i in range(c_hi - a):
+            v = pv[i] * ev[i]
+            pv[i] = v
             tot += v
             if v > mx:
                 mx = v
@@ -160,53 +255,62 @@ def forward_backward(
             for i in range(n):
                 pred[i] = 1.0
             scale = 1.0 / n
+            _step_emissions(
+                0, n, k - 1, em, run_of, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig,
+                gnss_floor, guide, guide_sig,
+            )  # fmt: skip
         o = start[k]
         need = o + (nb_ - na)
-        if need > cap:
-            while cap < need:
-                cap *= 2
-            grown = np.empty(cap, np.float64)
-            grown[:o] = buf[:o]
-            buf = grown
-        for i in range(na, nb_):
-            buf[o + i - na] = pred[i] * scale
+        buf = _grow(buf, o, need)
+        ebuf = _grow(ebuf, o, need)
+        bv, ebv, pv, ev = buf[o:], ebuf[o:], pred[na:], em[na:]
+        for i in range(nb_ - na):
+            bv[i] = pv[i] * scale
+            ebv[i] = ev[i]
         lo[k], hi[k], start[k + 1] = na, nb_, need
     # backward pass over the bands: beta_{k-1}(i) = sum_j w_j e_k(i + j) beta_k(i + j) (absorbing end)
     arc = np.zeros(k_steps + 1)
     sq = np.zeros(k_steps + 1)
     beta = np.ones(n)
-    eb = np.zeros(n)
+    eb = np.zeros(n)  # e_k * beta_k over row k's band, zero elsewhere where the next row reads it
     a, b, o = lo[k_steps], hi[k_steps], start[k_steps]
     tot, m1, m2 = _moments(buf, o, a, b, s_m, beta, False)
     arc[k_steps], sq[k_steps] = m1 / tot, m2 / tot
     for k in range(k_steps, 0, -1):
-        a, b = lo[k], hi[k]
-        for i in range(a, b):
-            eb[i] = (
-                _emission(
-                    i, k - 1, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig, gnss_floor, guide,
-                    guide_sig,
-                )
-                * beta[i]
-            )  # fmt: skip
+        a, b, o = lo[k], hi[k], start[k]
         pa, pb, po = lo[k - 1], hi[k - 1], start[k - 1]
-        mx = 0.0
-        for i in range(pa, pb):
+        r_hi = min(pb + w_len - 1, n)  # cells row k - 1's sums read
+        eb[min(pa, a) : max(r_hi, b)] = 0.0
+        ev, ebv, btv = eb[a:], ebuf[o:], beta[a:]
+        for i in range(b - a):
+            ev[i] = ebv[i] * btv[i]
+        beta[pa:pb] = 0.0
+        # per cell the offsets in ascending order, as the textbook sum; the cells whose moves reach the last
+        # cell (clipped onto it) apart
+        i_mid = max(min(pb, last - w_len + 1), pa)
+        for j in range(w_len):
+            wj = kern[k - 1, j]
+            if wj > 0.0:
+                btv, ev = beta[pa:], eb[pa + j :]
+                for i in range(i_mid - pa):
+                    btv[i] += wj * ev[i]
+        for i in range(i_mid, pb):
             v = 0.0
             for j in range(w_len):
                 wj = kern[k - 1, j]
                 if wj > 0.0:
-                    t = i + j
-                    if t > n - 1:
-                        t = n - 1
-                    if a <= t < b:
-                        v += wj * eb[t]
+                    v += wj * eb[min(i + j, last)]
             beta[i] = v
-            if v > mx:
-                mx = v
-        ok = mx > 0.0 and math.isfinite(mx)
-        for i in range(pa, pb):
-            beta[i] = beta[i] / mx if ok else 1.0
+        btv = beta[pa:]
+        mx = 0.0
+        for i in range(pb - pa):
+            if btv[i] > mx:
+                mx = btv[i]
+        if mx > 0.0 and math.isfinite(mx):
+            for i in range(pb - pa):
+                btv[i] = btv[i] / mx
+        else:
+            btv[: pb - pa] = 1.0
         tot, m1, m2 = _moments(buf, po, pa, pb, s_m, beta, True)
         if not tot > 0.0:  # the beam lost the backward evidence: the forward row alone
             tot, m1, m2 = _moments(buf, po, pa, pb, s_m, beta, False)
@@ -226,11 +330,12 @@ def move_kernels(
     hi_free = np.ceil(3.0 * mu_m / grid_m).astype(np.int64) if slip > 0 else np.zeros(mu_m.size, np.int64)
     width = int(max(int(low.max(initial=0)) + 2, int(hi_free.max(initial=0)) + 1))
     k = mu_m.size
-    out = np.zeros((k, width))
-    rows = np.broadcast_to(np.arange(k)[:, None], low.shape)
+    flat = np.arange(k)[:, None] * width + low  # (K, H) flat index of each node's lower cell
     main = 1.0 - 2.0 * slip
-    np.add.at(out, (rows, low), main * gh_w[None, :] * (1.0 - frac))
-    np.add.at(out, (rows, low + 1), main * gh_w[None, :] * frac)
+    # one bincount over the lower then the upper shares sums each cell in the order np.add.at would
+    weights = np.concatenate([(main * gh_w[None, :] * (1.0 - frac)).ravel(), (main * gh_w[None, :] * frac).ravel()])
+    sums = np.bincount(np.concatenate([flat.ravel(), flat.ravel() + 1]), weights, k * width)
+    out = np.asarray(sums, dtype=np.float64).reshape(k, width)
     if slip > 0:
         out[:, 0] += slip
         cols = np.arange(width)[None, :]

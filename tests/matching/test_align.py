@@ -6,6 +6,8 @@ node is the true one; along straights the placement is within a few grid cells (
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -121,3 +123,162 @@ def test_a_long_walk_coarsens_the_grid_and_stays_placed(monkeypatch: pytest.Monk
     assert np.all(np.diff(arc) >= 0)
     assert np.abs(arc[1:] - arc_true).max() < 2 * 2.0 + 0.5  # within two cells of the coarse grid
     assert abs(int(np.searchsorted(arc, 100.0)) - (int(np.searchsorted(arc_true, 100.0)) + 1)) <= 1
+
+
+# --- the compiled forward–backward against references of the same model (every emission term) ---
+
+
+def _emissions(
+    s: np.ndarray, bearing: np.ndarray, xy: np.ndarray, want: np.ndarray, kappa: float, floor: float,
+    fix: tuple[np.ndarray, np.ndarray, np.ndarray], gnss_floor: float, guide: np.ndarray, guide_sig: float,
+) -> np.ndarray:  # fmt: skip
+    """(K, n) likelihood of each cell at each step: heading, leash, GNSS (as align's docstring states)."""
+    e = floor + (1 - floor) * np.exp(kappa * (np.cos(bearing[None, :] - want[:, None]) - 1.0))
+    if guide_sig > 0:
+        e *= floor + np.exp(-0.5 * ((s[None, :] - guide[:, None]) / guide_sig) ** 2)
+    fx, fy, fs = fix
+    for k in np.flatnonzero(np.isfinite(fs)):
+        d2 = (xy[:, 0] - fx[k]) ** 2 + (xy[:, 1] - fy[k]) ** 2
+        e[k] *= gnss_floor + np.exp(-0.5 * d2 / fs[k] ** 2)
+    return e
+
+
+def _dense_fb(
+    s: np.ndarray, emis: np.ndarray, kern: np.ndarray, alpha0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Textbook forward–backward over every cell (moves past the last cell stay there): posterior mean and
+    second moment of the arc (metres) per row, and the evidence (log)."""
+    n, k_steps = s.size, emis.shape[0]
+    trans = np.zeros((k_steps, n, n))
+    for k in range(k_steps):
+        for j, w in enumerate(kern[k]):
+            np.add.at(trans[k], (np.arange(n), np.minimum(np.arange(n) + j, n - 1)), w)
+    fwd = np.zeros((k_steps + 1, n))
+    fwd[0] = alpha0 / alpha0.sum()
+    evidence = 0.0
+    for k in range(k_steps):
+        p = (fwd[k] @ trans[k]) * emis[k]
+        evidence += math.log(p.sum())
+        fwd[k + 1] = p / p.sum()
+    beta = np.ones(n)
+    mean, sq = np.zeros(k_steps + 1), np.zeros(k_steps + 1)
+    for k in range(k_steps, -1, -1):
+        post = fwd[k] * beta / (fwd[k] * beta).sum()
+        mean[k], sq[k] = post @ s, post @ (s * s)
+        if k:
+            beta = trans[k - 1] @ (emis[k - 1] * beta)
+            beta /= beta.max()
+    return mean, sq, evidence
+
+
+def _banded_scalar_fb(
+    s: np.ndarray, emis: np.ndarray, kern: np.ndarray, alpha0: np.ndarray, eps: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The banded recursion cell by cell, as written before the compiled kernel was rearranged for speed
+    (scatter each band cell's moves in turn; bands cut at ``eps`` of a row's peak): mean and second moment."""
+    n, k_steps, w_len = s.size, emis.shape[0], kern.shape[1]
+    a, b = 0, n
+    mx = alpha0.max()
+    while a < n - 1 and alpha0[a] < eps * mx:
+        a += 1
+    while b > a + 1 and alpha0[b - 1] < eps * mx:
+        b -= 1
+    rows = [(a, b, [float(x) / float(sum(alpha0[a:b])) for x in alpha0[a:b]])]
+    for k in range(1, k_steps + 1):
+        a, b, p = rows[-1]
+        c_hi = min(b + w_len - 1, n)
+        pred = [0.0] * n
+        for i in range(a, b):
+            for j in range(w_len):
+                if kern[k - 1, j] > 0.0 and p[i - a] != 0.0:
+                    pred[min(i + j, n - 1)] += float(kern[k - 1, j]) * p[i - a]
+        for i in range(a, c_hi):
+            pred[i] *= float(emis[k - 1, i])
+        tot, mx = sum(pred[a:c_hi]), max(pred[a:c_hi])
+        na, nb = a, c_hi
+        while na < nb - 1 and pred[na] < eps * mx:
+            na += 1
+        while nb > na + 1 and pred[nb - 1] < eps * mx:
+            nb -= 1
+        rows.append((na, nb, [x * (1.0 / tot) for x in pred[na:nb]]))
+    mean, sq = np.zeros(k_steps + 1), np.zeros(k_steps + 1)
+    beta = [1.0] * n
+    for k in range(k_steps, -1, -1):
+        a, b, p = rows[k]
+        post = [p[i - a] * beta[i] for i in range(a, b)]
+        mean[k] = sum(q * float(s[i]) for q, i in zip(post, range(a, b), strict=True)) / sum(post)
+        sq[k] = sum(q * float(s[i]) ** 2 for q, i in zip(post, range(a, b), strict=True)) / sum(post)
+        if k:
+            pa, pb, _ = rows[k - 1]
+            nxt = [0.0] * n
+            for i in range(pa, pb):
+                for j in range(w_len):
+                    t = min(i + j, n - 1)
+                    if kern[k - 1, j] > 0.0 and a <= t < b:
+                        nxt[i] += float(kern[k - 1, j]) * float(emis[k - 1, t]) * beta[t]
+            top = max(nxt[pa:pb])
+            beta = [x / top for x in nxt]
+    return mean, sq
+
+
+def _curved_l(n: int, grid_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cells of a path north, then a quarter circle (a new bearing every cell), then east: arc (m), bearing
+    (radians from north), east/north (m)."""
+    s = np.arange(n) * grid_m
+    bend0, bend1 = s[-1] * 0.4, s[-1] * 0.55
+    bearing = np.clip((s - bend0) / (bend1 - bend0), 0.0, 1.0) * (math.pi / 2)
+    step = np.diff(s, prepend=0.0)
+    return s, bearing, np.column_stack([np.cumsum(step * np.sin(bearing)), np.cumsum(step * np.cos(bearing))])
+
+
+@pytest.mark.parametrize("case", ["guide_gnss_to_the_end", "a_far_mode_that_wins_later"])
+def test_the_compiled_forward_backward_equals_dense_and_banded_references(case: str) -> None:
+    from navpdr.matching._align_kernel import BAND_EPS, forward_backward, move_kernels
+
+    grid, n = 0.5, 160
+    s, bearing, xy = _curved_l(n, grid)
+    gh_z, gh_w = np.polynomial.hermite_e.hermegauss(9)
+    gh_w = gh_w / gh_w.sum()
+    kappa = 1.0 / math.radians(14.0) ** 2
+    if case == "guide_gnss_to_the_end":
+        # 10 % short steps walked past the end of the path: moves are absorbed in its last cell
+        k_steps = 130
+        true_arc = np.minimum(np.cumsum(np.full(k_steps, 0.7 * 0.9)), s[-1])
+        alpha0 = np.exp(-0.5 * (s / 3.0) ** 2) + 1e-300
+        fix_steps = [5, 40]
+        guide = true_arc + 4.0
+        guide_sig = 10.0
+    else:
+        # a start mode 1e-20 as likely as the main one (far beyond a 1e-14 beam) that a GNSS fix later proves
+        k_steps = 50
+        true_arc = 30.0 + np.cumsum(np.full(k_steps, 0.7))
+        alpha0 = np.exp(-0.5 * ((s - 5.0) / 1.0) ** 2) + 1e-20 * np.exp(-0.5 * ((s - 30.0) / 1.0) ** 2) + 1e-300
+        fix_steps = [45]
+        guide = np.zeros(k_steps)
+        guide_sig = 0.0
+    idx = np.minimum(np.searchsorted(s, true_arc), n - 1)
+    want = bearing[idx] + np.random.default_rng(1).normal(0.0, math.radians(3.0), k_steps)
+    mu = np.full(k_steps, 0.7)
+    kern = move_kernels(mu, np.hypot(0.05 * mu, 0.05), grid, 0.02, gh_z, gh_w)
+    fx, fy, fs = np.zeros(k_steps), np.zeros(k_steps), np.full(k_steps, np.nan)
+    for k in fix_steps:
+        fx[k], fy[k], fs[k] = xy[idx[k], 0], xy[idx[k], 1], 1.5
+    alpha0 = alpha0 / alpha0.sum()
+    mean, sq, evidence = forward_backward(
+        s, np.cos(bearing), np.sin(bearing), xy, want, kern, alpha0, kappa, 0.02, fx, fy, fs, 1e-3, guide, guide_sig
+    )  # fmt: skip
+    emis = _emissions(s, bearing, xy, want, kappa, 0.02, (fx, fy, fs), 1e-3, guide, guide_sig)
+    ref_mean, ref_sq, ref_ev = _dense_fb(s, emis, kern, alpha0)
+    np.testing.assert_allclose(mean, ref_mean, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sq, ref_sq, rtol=1e-12, atol=1e-9)
+    assert evidence == pytest.approx(ref_ev, rel=1e-12)
+    band_mean, band_sq = _banded_scalar_fb(s, emis, kern, alpha0, BAND_EPS)
+    np.testing.assert_allclose(mean, band_mean, rtol=0, atol=1e-12)  # the same sums, reordered only for speed
+    np.testing.assert_allclose(sq, band_sq, rtol=1e-14, atol=1e-12)
+    # what each case is about: the walk's end is placed at the path's end, the far mode wins
+    if case == "guide_gnss_to_the_end":
+        assert mean[-1] > s[-1] - 1.0
+    else:
+        assert abs(mean[-1] - true_arc[-1]) < 1.0 and abs(mean[0] - 30.0) < 1.0
+        narrow, _ = _banded_scalar_fb(s, emis, kern, alpha0, 1e-14)  # a 1e-14 beam loses it: starts 25 m off
+        assert abs(narrow[0] - 30.0) > 15.0
