@@ -17,7 +17,9 @@ Flat inputs (built once per :class:`MatchGraph` by :func:`pack_graph`):
   edge (N·D, −1 padding), leaving direction (N·D);
 * ``dims`` int64: E, V, N, D.
 
-State ``fs`` (5, P) float64 rows: offset m, bias deg, scale, distance walked m, normalised weight;
+State ``fs`` (7, P) float64 rows: offset m, bias deg, step-length scale, distance walked m, normalised
+weight, gait slope (relative change of step length per Hz of cadence), and the step's effective scale
+(scale × (1 + slope × cadence deviation), what the history records as the particle's scale);
 ``st`` (4, P) int64 rows: edge, direction (±1), node crossed this step (−1), resampling parent.
 """
 
@@ -37,7 +39,7 @@ IntArray = npt.NDArray[np.int64]
 MAX_HOPS = 64
 
 # rows of the state arrays
-OFF, BIAS, SCALE, DIST, W = range(5)
+OFF, BIAS, SCALE, DIST, W, GAIT, EFF = range(7)
 EDGE, DIR, VIA, PARENT = range(4)
 
 # slots of the parameter vector (see :func:`params`)
@@ -63,8 +65,10 @@ EDGE, DIR, VIA, PARENT = range(4)
     RELOCK_SHARE,
     OFF_FLOOR,
     GNSS_FLOOR,
-) = range(21)
-N_PARAMS = 21
+    ROUGH_GAIT,
+    GAIT_MAX,
+) = range(23)
+N_PARAMS = 23
 
 
 def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> FloatArray:
@@ -91,6 +95,8 @@ def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> Floa
     p[RELOCK_SHARE] = cfg.relock_share
     p[OFF_FLOOR] = cfg.offgraph_floor
     p[GNSS_FLOOR] = cfg.gnss_floor
+    p[ROUGH_GAIT] = cfg.rough_gait
+    p[GAIT_MAX] = cfg.gait_max
     return p
 
 
@@ -400,14 +406,17 @@ def step(
     fix_y: float,
     fix_sigma_m: float,
     turn_deg: float,
+    cadence_dev_hz: float,
 ) -> float:
     """One filter update in place (see :mod:`navpdr.matching.filter`); returns the step's log mean
-    likelihood. ``ctr[0]`` counts consecutive poorly explained steps; a fix is used when ``fix_sigma_m``
-    is finite. Weights are updated multiplicatively (w ← w·lik / Σ w·lik, = exp(log w + log lik)
-    normalised)."""
+    likelihood. ``cadence_dev_hz`` is the step's cadence minus the reference cadence (Hz): each particle's
+    step length is ``length_m`` × scale × (1 + gait slope × it). ``ctr[0]`` counts consecutive poorly
+    explained steps; a fix is used when ``fix_sigma_m`` is finite. Weights are updated multiplicatively
+    (w ← w·lik / Σ w·lik, = exp(log w + log lik) normalised)."""
     length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
     n, d = fs.shape[1], dims[3]
     off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
+    gait, eff = fs[GAIT], fs[EFF]
     edge, dr, via, parent = st[EDGE], st[DIR], st[VIA], st[PARENT]
     # 1. resample (systematic) when the effective sample size is low; roughen the copies
     s2 = 0.0
@@ -429,10 +438,14 @@ def step(
                 j += 1
             parent[i] = j
         f_old = fs[: DIST + 1].copy()
+        g_old = gait.copy()
         i_old = st[: DIR + 1].copy()
-        rsc, rb, ro = par[ROUGH_SCALE], par[ROUGH_BIAS], par[ROUGH_OFF]
+        rsc, rb, ro, rg = par[ROUGH_SCALE], par[ROUGH_BIAS], par[ROUGH_OFF], par[ROUGH_GAIT]
+        gmax = par[GAIT_MAX]
         rough = np.empty(3 * n if ro > 0.0 else 2 * n)
         fill_normal(rs, rough)
+        rough_g = np.empty(n if rg > 0.0 else 0)
+        fill_normal(rs, rough_g)
         for i in range(n):
             p = parent[i]
             e = i_old[EDGE, p]
@@ -441,6 +454,8 @@ def step(
             dist[i] = f_old[DIST, p]
             scale[i] = f_old[SCALE, p] + rsc * rough[i]
             bias[i] = f_old[BIAS, p] + rb * rough[n + i]
+            gi_ = g_old[p] + rg * rough_g[i] if rg > 0.0 else g_old[p]
+            gait[i] = min(max(gi_, -gmax), gmax)
             o = f_old[OFF, p]
             if ro > 0.0:
                 o += ro * rough[2 * n + i]
@@ -468,6 +483,8 @@ def step(
         bias[i] = b
         sc = min(max(scale[i] + s_walk * nrm[n + i], slo), shi)
         scale[i] = sc
+        sc *= min(max(1.0 + gait[i] * cadence_dev_hz, 0.5), 1.5)
+        eff[i] = sc
         dd = (1.0 + s_noise * nrm[2 * n + i]) * (length_m * sc)
         de = dr[i]
         if p_mid > 0.0 and uni[n + i] < p_mid:
@@ -562,7 +579,7 @@ def record(
         h_dir[row, i] = st[DIR, i]
         h_via[row, i] = st[VIA, i]
         h_bias[row, i] = fs[BIAS, i]
-        h_scale[row, i] = fs[SCALE, i]
+        h_scale[row, i] = fs[EFF, i]
         h_dist[row, i] = fs[DIST, i]
         h_weight[row, i] = fs[W, i]
         h_parent[row, i] = parent[i]

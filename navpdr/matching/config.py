@@ -26,6 +26,11 @@ class MatchConfig:
       outside the human range [``gait_step_min_m``, ``gait_step_max_m``] (then it is moved to the nearest
       end of that range); ``scale_walk`` its random walk per step; ``step_noise`` independent relative noise
       of every step length;
+    * gait slope γ (per Hz): a step's length is PDR length × s × (1 + γ (f − ``cadence_ref_hz``)), f the
+      cadence of the last ``cadence_window_steps`` steps (Hz), so a PDR with one fixed step length (the
+      paper method) is corrected where the walker speeds up or slows down (people take longer steps at
+      higher cadence); prior N(0, ``gait_init_sigma``) within ±``gait_max``, roughened by ``rough_gait`` at
+      resampling; ``gait_init_sigma`` = 0 turns the model off;
     * ``turn_sigma_deg`` spread of the heading agreement used to choose the next edge at a node,
       ``turn_floor`` the minimum share any exit gets, ``uturn_prob`` the prior of turning back at a node
       (and ``uturn_mid_prob`` per step anywhere on an edge); ``lookahead_steps`` how many of the next steps'
@@ -70,11 +75,16 @@ class MatchConfig:
     relock_steps: int = 3
     relock_share: float = 0.3
     scale_prior: str = "normal"
-    scale_init_sigma: float = 0.2
+    scale_init_sigma: float = 0.1
     scale_min: float = 0.75
     scale_max: float = 1.35
     scale_walk: float = 0.002
     step_noise: float = 0.04
+    gait_init_sigma: float = 0.3
+    gait_max: float = 0.8
+    rough_gait: float = 0.01
+    cadence_ref_hz: float = 1.8
+    cadence_window_steps: int = 4
     gait_step_min_m: float = 0.5
     gait_step_max_m: float = 0.9
     turn_sigma_deg: float = 35.0
@@ -122,6 +132,10 @@ class MatchConfig:
         need(self.scale_init_sigma >= 0 and self.scale_walk >= 0 and self.step_noise >= 0, "scale sigmas must be >= 0")
         need(self.bias_turn_gain >= 0 and self.bias_turn_deadband_deg >= 0, "bias turn gain/deadband must be >= 0")
         need(0 < self.relock_lik < 1 and self.relock_steps >= 1 and 0 <= self.relock_share <= 1, "bad re-lock values")
+        need(self.gait_init_sigma >= 0 and self.rough_gait >= 0, "gait sigmas must be >= 0")
+        need(0 < self.gait_max <= 2.0, "gait_max must be in (0, 2] per Hz")
+        need(0.5 <= self.cadence_ref_hz <= 3.5, "cadence_ref_hz must be a walking cadence, 0.5..3.5 Hz")
+        need(self.cadence_window_steps >= 1, "cadence_window_steps must be >= 1")
         need(0 < self.gait_step_min_m < self.gait_step_max_m, "need 0 < gait_step_min_m < gait_step_max_m")
         need(self.turn_sigma_deg > 0, "turn_sigma_deg must be positive")
         need(0.0 <= self.turn_floor < 1.0, "turn_floor must be in [0, 1)")

@@ -36,6 +36,7 @@ form is bound by per-call dispatch (~80 small array operations per step), a loop
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,6 +102,36 @@ class History:
         return p.astype(np.int64)
 
 
+class CadenceTracker:
+    """Causal cadence of the steps pushed so far, as a deviation from a reference (Hz).
+
+    The cadence is the inverse of the mean of the last ``window`` step periods (seconds between
+    consecutive step times) that look like walking (0.25–1.2 s; a pause or a missed step is skipped). It
+    depends only on past steps, so the offline and online matchers see the same values.
+    """
+
+    MIN_PERIOD_S = 0.25
+    MAX_PERIOD_S = 1.2
+
+    def __init__(self, ref_hz: float, window: int) -> None:
+        self.ref_hz = float(ref_hz)
+        self.periods: deque[float] = deque(maxlen=max(int(window), 1))
+        self.last_t: float | None = None
+
+    def push(self, t_s: float | None) -> float:
+        """Take the next step's time; return its cadence minus ``ref_hz`` (0 until a period is known)."""
+        if t_s is None or not math.isfinite(t_s):
+            return 0.0
+        if self.last_t is not None:
+            period = float(t_s) - self.last_t
+            if self.MIN_PERIOD_S <= period <= self.MAX_PERIOD_S:
+                self.periods.append(period)
+        self.last_t = float(t_s)
+        if not self.periods:
+            return 0.0
+        return len(self.periods) / sum(self.periods) - self.ref_hz
+
+
 class ParticleFilter:
     """Particle filter on a :class:`MatchGraph`; call :meth:`step` once per PDR step.
 
@@ -135,8 +166,9 @@ class ParticleFilter:
         jitter = self.rng.uniform(-0.5, 0.5, n)
         self.scale_lo = config.scale_min * scale_centre
         self.scale_hi = config.scale_max * scale_centre
-        #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight), (5, P)
-        self._fs: FloatArray = np.zeros((5, n))
+        #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight, gait slope
+        #: per Hz, effective scale of the last step), (7, P)
+        self._fs: FloatArray = np.zeros((7, n))
         #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P)
         self._st: IntArray = np.zeros((4, n), dtype=np.int64)
         fs, st = self._fs, self._st
@@ -152,6 +184,11 @@ class ParticleFilter:
             fs[_k.SCALE] = np.clip(
                 scale_centre * (1.0 + self.rng.normal(0.0, config.scale_init_sigma, n)), self.scale_lo, self.scale_hi
             )
+        if config.gait_init_sigma > 0:
+            fs[_k.GAIT] = np.clip(
+                self.rng.normal(0.0, config.gait_init_sigma, n), -config.gait_max, config.gait_max
+            )
+        fs[_k.EFF] = fs[_k.SCALE]
         fs[_k.W] = 1.0 / n
         st[_k.VIA] = -1
         st[_k.PARENT] = np.arange(n)
@@ -159,6 +196,7 @@ class ParticleFilter:
         self._rs = _k.seed_state(int(self.rng.integers(0, 2**63 - 1)))  # the kernel's own generator
         self._gf, self._gi, self._dims = _k.pack_graph(graph)
         self._par = _k.params(config, n, self.scale_lo, self.scale_hi)
+        self._cadence = CadenceTracker(config.cadence_ref_hz, config.cadence_window_steps)
 
     # ----------------------------------------------------------------------------- state
     @property
@@ -260,13 +298,16 @@ class ParticleFilter:
         fix_xy: FloatArray | None = None,
         fix_sigma_m: float = float("nan"),
         turn_deg: float = 0.0,
+        t_s: float | None = None,
     ) -> tuple[IntArray, float]:
         """Advance every particle by one PDR step; return (parent indices, log mean likelihood).
 
         ``heading_deg`` is the step's PDR heading, ``ahead_deg`` the mean PDR heading of the next few steps
         (used to choose exits at nodes), ``fix_xy`` an optional GNSS fix (east/north metres) with standard
         deviation ``fix_sigma_m``; ``turn_deg`` the PDR heading change at this step beyond the noise deadband
-        (widens the bias random walk). The parent array is the filter's own (valid until the next step).
+        (widens the bias random walk); ``t_s`` the step's time (seconds), from which the filter follows the
+        cadence for its gait-slope step-length model (without it the model is off for this step). The parent
+        array is the filter's own (valid until the next step).
         """
         if fix_xy is not None and math.isfinite(fix_sigma_m):
             fx, fy, fsig = float(fix_xy[0]), float(fix_xy[1]), float(fix_sigma_m)
@@ -288,6 +329,7 @@ class ParticleFilter:
             fy,
             fsig,
             float(turn_deg),
+            self._cadence.push(t_s),
         )
         row: IntArray = self._st[_k.PARENT]
         return row, float(loglik)

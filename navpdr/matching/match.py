@@ -32,7 +32,7 @@ from navpdr.matching._path import (
 )
 from navpdr.matching.align import PathLine, align
 from navpdr.matching.config import MatchConfig
-from navpdr.matching.filter import History, ParticleFilter
+from navpdr.matching.filter import CadenceTracker, History, ParticleFilter
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.matching.text import cardinal
@@ -129,14 +129,20 @@ def run_filter(
     fixes = fixes_per_step(track, gnss, network, cfg)
     length = track.step_length_m
     heading = track.heading_deg
+    t_s = track.t_s
     for k in range(k_steps):
         f = int(fixes.step[k])
         if f >= 0:
             parent, ll = pf.step(
-                float(length[k]), float(heading[k]), float(ahead[k]), fixes.xy[f], float(fixes.sigma_m[f])
+                float(length[k]),
+                float(heading[k]),
+                float(ahead[k]),
+                fixes.xy[f],
+                float(fixes.sigma_m[f]),
+                t_s=float(t_s[k]),
             )
         else:
-            parent, ll = pf.step(float(length[k]), float(heading[k]), float(ahead[k]))
+            parent, ll = pf.step(float(length[k]), float(heading[k]), float(ahead[k]), t_s=float(t_s[k]))
         pf.record(hist, k + 1, parent, ll)
     return hist, g
 
@@ -194,6 +200,20 @@ def _smooth(hist: History, lin: IntArray) -> tuple[FloatArray, FloatArray, Float
     start = (hist.off_m[0, a0].astype(np.float64) - float(hist.off_m[0, lin[0]])) * float(hist.dir[0, lin[0]])
     arc, bias, scale = _kernels.ancestry_means(anc, ws, hist.dist_m, hist.bias_deg, hist.scale, start)
     return np.maximum.accumulate(arc), bias, scale
+
+
+def gait_slope(track: Track, step_scale: FloatArray, cfg: MatchConfig) -> float | None:
+    """The gait slope (relative step-length change per Hz of cadence) the per-step scales imply: the fit
+    scale_k = s (1 + γ (f_k − ``cadence_ref_hz``)) over the steps, f_k the filter's causal cadence; None
+    when the cadence hardly varied (standard deviation under 0.02 Hz) or the model is off."""
+    if cfg.gait_init_sigma <= 0 or len(track) < 10:
+        return None
+    tracker = CadenceTracker(cfg.cadence_ref_hz, cfg.cadence_window_steps)
+    x = np.array([tracker.push(float(t)) for t in track.t_s])
+    if float(np.std(x)) < 0.02:
+        return None
+    slope, intercept = np.polyfit(x, np.asarray(step_scale, dtype=np.float64), 1)
+    return float(slope / intercept)
 
 
 def lineage_path(
@@ -436,6 +456,7 @@ def extract(
             "distance_m": round(float(walked[-1]), 1),
             "unexplained_steps": int(lost.sum()),
             "start_cardinal": cardinal(float(travel)),
+            "gait_slope_per_hz": None if (gs := gait_slope(track, scale[1:], cfg)) is None else round(gs, 3),
         },
         distance_m=walked[1:],
     )

@@ -78,12 +78,16 @@ def walk_path(
     pause_s: float = 0.0,
     seed: int = 1,
     back_at: float | None = None,
+    cadence_hz: tuple[float, float, int] | None = None,
 ) -> Truth:
     """Walk along the straight segments between grid ``nodes`` (OSM ids), one step every ``step_m``.
 
     The PDR track's heading is the true one + ``bias_deg`` + Gaussian noise, its step length the true one
     × (1 + ``scale_err``); its start is ``start_offset_m`` (east, north) metres off the true start.
     ``back_at`` (0..1): turn around at that share of the first segment and walk back to ``nodes[0]``.
+    ``cadence_hz`` (low, high, block steps): the walker alternates between the two cadences every block of
+    steps, taking longer steps when faster (true length ∝ 0.33 + 0.26 f, scaled to a mean of ``step_m``)
+    while the PDR reports every step as ``step_m`` long (a PDR with one fixed step length).
     """
     rng = np.random.default_rng(seed)
     pts = np.array([net.node_xy[net.node_index(n)] for n in nodes])
@@ -94,6 +98,14 @@ def walk_path(
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
     cum = np.concatenate([[0.0], np.cumsum(seg_len)])
     s = np.arange(1, int(cum[-1] / step_m) + 1) * step_m
+    period = np.full(s.size, dt_s)
+    if cadence_hz is not None:
+        lo, hi, block = cadence_hz
+        f = np.where((np.arange(4 * s.size) // block) % 2 == 0, lo, hi)
+        lengths = (0.33 + 0.26 * f) * step_m / float(np.mean(0.33 + 0.26 * f))
+        s = np.cumsum(lengths)
+        keep = s <= cum[-1]
+        s, period = s[keep], 1.0 / f[keep]
     idx = np.minimum(np.searchsorted(cum, s, side="right") - 1, seg.shape[0] - 1)
     f = (s - cum[idx]) / seg_len[idx]
     xy = pts[idx] + f[:, None] * seg[idx]
@@ -102,7 +114,9 @@ def walk_path(
     true_heading = np.degrees(np.arctan2(d[:, 0], d[:, 1]))
     heading = true_heading + bias_deg + rng.normal(0.0, heading_noise_deg, s.size)
     length = np.hypot(d[:, 0], d[:, 1]) * (1.0 + scale_err)
-    t = (np.arange(s.size) + 1) * dt_s
+    if cadence_hz is not None:
+        length = np.full(s.size, step_m * (1.0 + scale_err))
+    t = np.cumsum(period) if cadence_hz is not None else (np.arange(s.size) + 1) * dt_s
     if pause_at_step is not None:
         t[pause_at_step:] += pause_s
     start = pts[0] + np.asarray(start_offset_m)

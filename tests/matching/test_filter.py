@@ -10,7 +10,7 @@ import pytest
 
 from navpdr.matching import MatchConfig
 from navpdr.matching import _kernels as K
-from navpdr.matching.filter import History, ParticleFilter
+from navpdr.matching.filter import CadenceTracker, History, ParticleFilter
 from navpdr.matching.graph import MatchGraph
 from tests.matching.nets import grid_network, node, walk_path
 from tests.matching.test_graph import curved_network
@@ -45,6 +45,19 @@ def start_of(net, track) -> np.ndarray:  # type: ignore[no-untyped-def]
 
 
 # ------------------------------------------------------------------------------------------ random stream
+def test_cadence_is_the_mean_of_the_last_walking_periods() -> None:
+    c = CadenceTracker(ref_hz=1.8, window=4)
+    assert c.push(10.0) == 0.0  # no period yet
+    assert c.push(10.5) == pytest.approx(2.0 - 1.8)
+    assert c.push(None) == 0.0  # no time: the model is off for that step, the state is kept
+    assert c.push(11.0) == pytest.approx(0.2)
+    assert c.push(30.0) == pytest.approx(0.2)  # a 19 s pause is no period
+    for t in (30.625, 31.25, 31.875, 32.5):  # four periods of 0.625 s replace the 0.5 s ones
+        got = c.push(t)
+    assert got == pytest.approx(1.6 - 1.8)
+    assert c.push(32.6) == pytest.approx(-0.2)  # a 0.1 s double detection is no period either
+
+
 def test_bulk_draws_continue_the_single_draw_stream() -> None:
     s1, s2 = K.seed_state(7), K.seed_state(7)
     one = K.draw(s1, 101, False)

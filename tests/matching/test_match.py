@@ -117,6 +117,22 @@ def test_heading_bias_and_scale_are_recovered(net) -> None:  # type: ignore[no-u
     assert raw[-1] > 100.0
 
 
+def test_a_cadence_dependent_step_length_is_learned(net) -> None:  # type: ignore[no-untyped-def]
+    # the walker alternates 1.5 and 2.1 Hz every 230 steps with ±10 % longer steps when faster, the PDR
+    # reports one fixed length (the paper method); turns every 80 m pin the walk
+    path = [node(0, 0), node(1, 0), node(1, 1), node(2, 1), node(2, 2), node(3, 2), node(3, 3), node(4, 3), node(4, 4)]
+    tr = walk_path(net, path, cadence_hz=(1.5, 2.1, 230))
+    res = match_track(tr.track, net)
+    off = match_track(tr.track, net, config=MatchConfig(gait_init_sigma=0.0, rough_gait=0.0))
+    # true slope: 0.26 / (0.33 + 0.26 × 1.8) = 0.326 per Hz
+    assert res.info["gait_slope_per_hz"] == pytest.approx(0.326, abs=0.05)
+    assert off.info["gait_slope_per_hz"] is None
+    err = position_error_m(net, res.lat_deg, res.lon_deg, tr)
+    err_off = position_error_m(net, off.lat_deg, off.lon_deg, tr)
+    assert np.percentile(err, 95) < 2.5 < 4.0 < np.percentile(err_off, 95)
+    assert [d.turn for d in res.decisions if d.turn != "straight"] == ["left", "right"] * 3 + ["left"]
+
+
 def test_a_start_20_m_off_the_truth(net) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], start_offset_m=(12.0, 16.0), start_acc_m=15.0)
     res = match_track(tr.track, net)
