@@ -2,11 +2,14 @@
 precision/recall, matched vs raw PDR position error, matcher throughput.
 
     python -m bench.evalset --flat-only          # once: writes bench/out/evalset-flat/ (100 walks x 3 maps)
-    python -m bench.match_eval                   # PDR (paper) + matcher on every walk, report on stdout
-    python -m bench.match_eval --pdr synthetic        # the matcher alone: truth steps + injected PDR errors
-    python -m bench.match_eval --walks 10 --maps kusatsu --jobs 2
+    python -m bench.match_eval                   # PDR + matcher as `navpdr match` runs them, every walk
+    python -m bench.match_eval --pdr paper       # the study's PDR behind the matcher
+    python -m bench.match_eval --pdr fusion:step_model=auto   # a PDR method with options
+    python -m bench.match_eval --pdr synthetic   # the matcher alone: truth steps + injected PDR errors
+    python -m bench.match_eval --walks 10 --maps kusatsu --jobs 2 --config n_particles=1000
 
-Each walk: ``navpdr.pdr.run`` (paper method, default config) -> ``match_track`` with the walk's GNSS (good
+Each walk: ``navpdr.pdr.run`` (default: :func:`navpdr.matching.match.matching_pdr_config`, the fusion
+method with one step length per walk) -> ``match_track`` with the walk's GNSS (good
 only for the first 60 s) -> scored against its truth JSON with :func:`navpdr.matching.score.score_many`.
 Walks where the PDR or the matcher fails count as failures (listed, and excluded from the pooled figures).
 ``--pdr synthetic`` replaces the PDR by the truth's steps with injected errors (see :func:`synthetic_track`):
@@ -66,9 +69,23 @@ def _typed(default: Any, text: str) -> Any:
     return type(default)(text)
 
 
+def _option(text: str) -> Any:
+    """A PDR option value from the command line: bool, int, float or the string itself."""
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
 def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
+    from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.score import score_detail
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import PdrConfig, run
@@ -89,8 +106,12 @@ def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
         if pdr_mode == "synthetic":
             seed = int(Path(walk_rel).stem.rsplit("-", 1)[-1])
             track = synthetic_track(truth, float(truth.get("gnss_until_s") or 60.0), seed)
+        elif pdr_mode == "default":
+            track = run(walk, matching_pdr_config()).track
         else:
-            track = run(walk, PdrConfig(method=pdr_mode)).track
+            method, _, opts = pdr_mode.partition(":")
+            options = {k: _option(v) for k, v in (kv.split("=") for kv in opts.split(",") if kv)}
+            track = run(walk, PdrConfig(method=method, options=options)).track
     except NavpdrError as exc:
         return {"walk": walk_rel, "failed": f"pdr: {exc}"}
     t0 = time.perf_counter()
@@ -126,7 +147,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default="", help="MatchConfig overrides for experiments: key=value,key=value")
     ap.add_argument("--scan", action="store_true", help="use every walk in the folder, not the manifest's list")
     ap.add_argument(
-        "--pdr", default="paper", help="PDR method (paper, fusion) or 'synthetic': truth steps with injected errors"
+        "--pdr",
+        default="default",
+        help="PDR: 'default' (what navpdr match runs), METHOD[:option=value,...] (paper, fusion) or 'synthetic' "
+        "(truth steps with injected errors)",
     )
     a = ap.parse_args(argv)
     man_path = a.set / "manifest.json"
@@ -214,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     out = ROOT / "bench" / "out"
     out.mkdir(parents=True, exist_ok=True)
     report["pdr"] = a.pdr
-    (out / f"match_eval-{a.pdr}.json").write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
+    tag = a.pdr.replace(":", "-").replace("=", "-").replace(",", "-")
+    (out / f"match_eval-{tag}.json").write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
     return 0
 
 

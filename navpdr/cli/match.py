@@ -28,23 +28,29 @@ def match_cmd(
     online: Annotated[
         bool, typer.Option("--online", help="Feed the steps one at a time to the online matcher (lag 3 steps).")
     ] = False,
-    method: Annotated[str, typer.Option("--method", help="PDR method: paper (the study) or fusion.")] = "paper",
+    method: Annotated[
+        str,
+        typer.Option(
+            "--method",
+            help="PDR method: fusion (default; one step length per walk, the matcher learns the rest) or paper.",
+        ),
+    ] = "fusion",
     calibrate_until: Annotated[
         float | None,
         typer.Option("--calibrate-until", help="PDR uses GNSS until this time (s); as for `navpdr track`."),
     ] = None,
 ) -> None:
-    """Dead-reckon WALK (paper PDR; --method fusion) and match it onto MAP: streets walked and every turn decision."""
+    """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.export import check_plot_path, write_geojson
     from navpdr.matching.export import plot as plot_match
+    from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.text import turn_by_turn
     from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.pdr import PdrConfig
     from navpdr.walk import read_walk
 
     cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(n_particles=particles, seed=seed)
-    pdr_cfg = PdrConfig(method=method, calibrate_until_s=calibrate_until)
+    pdr_cfg = matching_pdr_config(method, calibrate_until)
     if plot is not None:
         check_plot_path(plot)
     w = read_walk(walk)

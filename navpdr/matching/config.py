@@ -78,11 +78,11 @@ class MatchConfig:
     scale_init_sigma: float = 0.1
     scale_min: float = 0.75
     scale_max: float = 1.35
-    scale_walk: float = 0.002
+    scale_walk: float = 0.0005
     step_noise: float = 0.04
     gait_init_sigma: float = 0.3
     gait_max: float = 0.8
-    rough_gait: float = 0.01
+    rough_gait: float = 0.02
     cadence_ref_hz: float = 1.8
     cadence_window_steps: int = 4
     gait_step_min_m: float = 0.5
@@ -99,7 +99,7 @@ class MatchConfig:
     start_sigma_m: float = 10.0
     init_radius_min_m: float = 20.0
     resample_ess: float = 0.5
-    rough_scale: float = 0.01
+    rough_scale: float = 0.003
     rough_bias_deg: float = 1.0
     rough_offset_m: float = 0.0
     confidence_lag_steps: int = 5

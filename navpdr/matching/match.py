@@ -509,13 +509,27 @@ def error_vs_ref(result: MatchResult, ref: Positions) -> dict[str, Any] | None:
     return {"steps": int(ok.sum()), "matched": stats(m), "raw_pdr": stats(r)}
 
 
+def matching_pdr_config(method: str = "fusion", calibrate_until_s: float | None = None) -> Any:
+    """The PDR configuration (:class:`navpdr.pdr.PdrConfig`) the matcher runs on a walk by default.
+
+    ``fusion`` (the default) with one fixed step length per walk (fusion option ``step_model="constant"``):
+    the matcher learns how step length follows cadence from the turns (its gait slope, see
+    :class:`MatchConfig`), which on the simulator's evaluation set beats a cadence model fitted on the
+    calibration window's GNSS; ``paper`` is the study's method as it stands."""
+    from navpdr.pdr import PdrConfig  # the PDR stage; imported late so the matcher works without it
+
+    options = {"step_model": "constant"} if method == "fusion" else {}
+    return PdrConfig(method=method, calibrate_until_s=calibrate_until_s, options=options)
+
+
 def match_walk(
     walk: Walk, network: Any, config: MatchConfig | None = None, pdr_config: Any = None
 ) -> tuple[MatchResult, Track]:
-    """Run the paper PDR (``navpdr.pdr.run``) on ``walk`` and match its track; error vs ``ref_*`` if present."""
-    from navpdr.pdr import PdrConfig, run  # the PDR stage; imported late so the matcher works without it
+    """Run the PDR (``navpdr.pdr.run``; default :func:`matching_pdr_config`) on ``walk`` and match its track;
+    error vs ``ref_*`` if present."""
+    from navpdr.pdr import run  # the PDR stage; imported late so the matcher works without it
 
-    track = run(walk, pdr_config if pdr_config is not None else PdrConfig()).track
+    track = run(walk, pdr_config if pdr_config is not None else matching_pdr_config()).track
     res = match_track(track, network, walk.gnss, config)
     if walk.ref is not None:
         res = replace(res, error_m=error_vs_ref(res, walk.ref))

@@ -56,7 +56,13 @@ from navpdr.matching._path import (
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.filter import History, ParticleFilter
 from navpdr.matching.graph import MatchGraph
-from navpdr.matching.match import CONFIDENCE_WINDOW_STEPS, START_SETTLE_M, check_coverage, error_vs_ref
+from navpdr.matching.match import (
+    CONFIDENCE_WINDOW_STEPS,
+    START_SETTLE_M,
+    check_coverage,
+    error_vs_ref,
+    matching_pdr_config,
+)
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.matching.text import cardinal
 from navpdr.navigation.turns import classify_turn
@@ -650,11 +656,12 @@ def match_walk_online(
     pdr_config: Any = None,
     lag_steps: int = DEFAULT_LAG_STEPS,
 ) -> tuple[MatchResult, Track]:
-    """:func:`~navpdr.matching.match.match_walk` with the online matcher: paper PDR, then the steps fed one
-    at a time to a :class:`MatchSession`; error vs ``ref_*`` rows when present."""
-    from navpdr.pdr import PdrConfig, run
+    """:func:`~navpdr.matching.match.match_walk` with the online matcher: the PDR
+    (:func:`~navpdr.matching.match.matching_pdr_config`), then the steps fed one at a time to a
+    :class:`MatchSession`; error vs ``ref_*`` rows when present."""
+    from navpdr.pdr import run
 
-    track = run(walk, pdr_config if pdr_config is not None else PdrConfig()).track
+    track = run(walk, pdr_config if pdr_config is not None else matching_pdr_config()).track
     res, _wall, _cpu = match_track_online(track, network, walk.gnss, config, lag_steps)
     if walk.ref is not None:
         res = replace(res, error_m=error_vs_ref(res, walk.ref))
