@@ -28,7 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     ap.add_argument("--gnss-s", type=float, default=30.0, help="seconds of ground truth used as GNSS")
     ap.add_argument("--acc-m", type=float, default=3.0, help="accuracy given to those pseudo fixes, metres")
-    ap.add_argument("--method", default="paper", help="PDR method (paper, fusion)")
+    ap.add_argument(
+        "--method", default="fusion", help="PDR method as navpdr match runs it (fusion: one step length a walk; paper)"
+    )
     ap.add_argument("--plot", type=Path, default=None, help="also draw the match (FILE.png or FILE.html)")
     ap.add_argument("--seeds", type=int, default=5, help="also report the matched error for seeds 0..N-1")
     ap.add_argument("--config", default="", help="MatchConfig overrides for experiments: key=value,key=value")
@@ -36,10 +38,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from bench.match_eval import _typed
     from navpdr.matching import MatchConfig, error_vs_ref, match_track
+    from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.text import turn_by_turn
     from navpdr.network.build import build_graph
     from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.pdr import PdrConfig, run
+    from navpdr.pdr import run
     from navpdr.readers import read_any
     from navpdr.walk import Positions
 
@@ -55,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
 
     g, _rep = build_graph(ipin / "MapMaterial" / "Route4OG.geojson", snap_m=0.5)
     net = WalkNetwork.from_graph(g)
-    pdr = run(walk, PdrConfig(method=a.method))
+    pdr = run(walk, matching_pdr_config(a.method))
     track = pdr.track
     t0 = time.perf_counter()
     over = {k: _typed(getattr(MatchConfig(), k), v) for k, v in (kv.split("=") for kv in a.config.split(",") if kv)}
