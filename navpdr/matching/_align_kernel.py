@@ -37,38 +37,6 @@ BAND_EPS = 1e-60
 
 
 @nb.njit(cache=True)
-def _emission(
-    i: int,
-    k: int,
-    s_m: Any,
-    cos_b: Any,
-    sin_b: Any,
-    xy: Any,
-    cw: Any,
-    sw: Any,
-    kappa: float,
-    floor: float,
-    fix_x: Any,
-    fix_y: Any,
-    fix_sig: Any,
-    gnss_floor: float,
-    guide: Any,
-    guide_sig: float,
-) -> float:
-    """Likelihood of cell ``i`` at step ``k`` (0-based): heading agreement, leash, GNSS fix."""
-    c = math.exp(kappa * (cos_b[i] * cw[k] + sin_b[i] * sw[k] - 1.0)) * (1.0 - floor) + floor
-    if guide_sig > 0.0:
-        z = (s_m[i] - guide[k]) / guide_sig
-        c *= floor + math.exp(-0.5 * z * z)
-    sg = fix_sig[k]
-    if sg == sg:  # a fix at this step (NaN: none)
-        dx = xy[i, 0] - fix_x[k]
-        dy = xy[i, 1] - fix_y[k]
-        c *= gnss_floor + math.exp(-0.5 * (dx * dx + dy * dy) / (sg * sg))
-    return c
-
-
-@nb.njit(cache=True)
 def _moments(buf: Any, o: int, lo: int, hi: int, s_m: Any, beta: Any, use_beta: bool) -> tuple[float, float, float]:
     """Sum, first and second arc moments of row cells ``lo..hi-1`` stored at ``buf[o:]``, times ``beta``
     where ``use_beta``."""
@@ -117,9 +85,11 @@ def _step_emissions(
     guide: Any,
     guide_sig: float,
 ) -> None:
-    """``out[i]`` = :func:`_emission` ``(i, k, …)`` for cells ``lo_c..hi_c-1``, bit for bit: the heading term
-    depends on the cell only through its path bearing, so it is computed once per run of equal bearings
-    (``run_of[i]``: the run of cell i); the leash and GNSS terms per cell as in :func:`_emission`."""
+    """``out[i]`` = likelihood of cell i at step ``k`` (0-based) for cells ``lo_c..hi_c-1``: heading agreement
+    floor + (1 − floor)·exp(κ(cos Δ − 1)), times the leash floor + exp(−z²/2) (z = (s − guide)/σ, if σ > 0),
+    times gnss_floor + exp(−d²/2σ²) for a fix at this step (NaN σ: none). The heading term depends on the cell
+    only through its path bearing, so it is computed once per run of equal bearings (``run_of[i]``: the run
+    of cell i) — the same value as per cell."""
     m = hi_c - lo_c
     ov, rv, cv, snv, sv = out[lo_c:], run_of[lo_c:], cos_b[lo_c:], sin_b[lo_c:], s_m[lo_c:]
     run = -1
