@@ -36,8 +36,10 @@ form is bound by per-call dispatch (~80 small array operations per step), a loop
 from __future__ import annotations
 
 import math
+import threading
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -49,6 +51,51 @@ from navpdr.matching.graph import MatchGraph
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+
+
+#: Largest total size (bytes) of released history arrays a thread keeps for reuse.
+POOL_MAX_BYTES = 256 * 2**20
+#: The per-particle arrays of a :class:`History` and their dtypes.
+_FIELDS: tuple[tuple[str, type], ...] = (
+    ("edge", np.int32),
+    ("off_m", np.float32),
+    ("dir", np.int8),
+    ("via", np.int32),
+    ("bias_deg", np.float32),
+    ("scale", np.float32),
+    ("dist_m", np.float32),
+    ("weight", np.float32),
+    ("parent", np.int32),
+)
+_LOCAL = threading.local()
+
+
+def _pool() -> dict[str, list[npt.NDArray[Any]]]:
+    """This thread's released history arrays (flat), by field name."""
+    pool: dict[str, list[npt.NDArray[Any]]] | None = getattr(_LOCAL, "pool", None)
+    if pool is None:
+        pool = {}
+        _LOCAL.pool = pool
+    return pool
+
+
+def clear_history_pool() -> None:
+    """Free the history arrays this thread keeps for reuse."""
+    _pool().clear()
+
+
+def _take(name: str, dtype: type, shape: tuple[int, int], pooled: bool) -> npt.NDArray[Any]:
+    """A (rows, P) array of ``dtype``: a view of the smallest large-enough pooled buffer, or a new one
+    (zeros; ``via`` −1)."""
+    need = shape[0] * shape[1]
+    if pooled:
+        bufs = _pool().get(name, [])
+        fits = [i for i, b in enumerate(bufs) if b.size >= need]
+        if fits:
+            buf = bufs.pop(min(fits, key=lambda i: bufs[i].size))
+            return buf[:need].reshape(shape)
+    buf = np.full(need, -1, dtype) if name == "via" else np.zeros(need, dtype)
+    return buf.reshape(shape)
 
 
 @dataclass(eq=False)
@@ -67,21 +114,32 @@ class History:
     loglik: FloatArray  # (K+1,) log mean likelihood of each step (how well the best hypotheses explain it)
 
     @classmethod
-    def empty(cls, n_rows: int, n_particles: int) -> History:
-        """Allocate a history for ``n_rows`` rows of ``n_particles`` particles."""
+    def empty(cls, n_rows: int, n_particles: int, pooled: bool = False) -> History:
+        """Allocate a history for ``n_rows`` rows of ``n_particles`` particles.
+
+        ``pooled``: take the arrays from this thread's pool of released histories when it holds large enough
+        ones (see :meth:`release`); their contents are then stale, so every row must be recorded before it is
+        read (as :func:`navpdr.matching.match.run_filter` does). Reusing memory that is already mapped saves
+        the page faults of first touching ~80 MB per 1 km walk at 2000 particles (≈ 15 % of matching time)."""
         shape = (n_rows, n_particles)
-        return cls(
-            edge=np.zeros(shape, np.int32),
-            off_m=np.zeros(shape, np.float32),
-            dir=np.zeros(shape, np.int8),
-            via=np.full(shape, -1, np.int32),
-            bias_deg=np.zeros(shape, np.float32),
-            scale=np.zeros(shape, np.float32),
-            dist_m=np.zeros(shape, np.float32),
-            weight=np.zeros(shape, np.float32),
-            parent=np.zeros(shape, np.int32),
-            loglik=np.zeros(n_rows),
-        )
+        arrays = {name: _take(name, dtype, shape, pooled) for name, dtype in _FIELDS}
+        return cls(**arrays, loglik=np.zeros(n_rows))
+
+    def release(self) -> None:
+        """Give the arrays to this thread's pool for the next pooled :meth:`empty` (keeps at most
+        :data:`POOL_MAX_BYTES`); the history must not be used afterwards."""
+        pool = _pool()
+        for name, _dtype in _FIELDS:
+            a = getattr(self, name)
+            owner = a.base if isinstance(a.base, np.ndarray) and a.base.ndim == 1 else a.reshape(-1)
+            pool.setdefault(name, []).append(owner)
+        sizes = sorted(((b.nbytes, n, id(b)) for n, bufs in pool.items() for b in bufs), reverse=True)
+        total = sum(t[0] for t in sizes)
+        for nbytes, name, ident in sizes:  # drop the largest buffers first
+            if total <= POOL_MAX_BYTES:
+                break
+            pool[name] = [b for b in pool[name] if id(b) != ident]
+            total -= nbytes
 
     def lineage(self, final: int, upto: int | None = None) -> IntArray:
         """Particle index at each row 0..upto (default: last row) of the ancestry of particle ``final``."""

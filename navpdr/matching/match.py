@@ -123,7 +123,7 @@ def run_filter(
     start_xy = network.from_latlon([track.frame.lat0_deg], [track.frame.lon0_deg])[0]
     pf = ParticleFilter(g, cfg, start_xy, track.start_acc_m, scale_centre(track, cfg))
     k_steps = len(track)
-    hist = History.empty(k_steps + 1, cfg.n_particles)
+    hist = History.empty(k_steps + 1, cfg.n_particles, pooled=True)
     pf.record(hist, 0, np.arange(cfg.n_particles), 0.0)
     ahead = _lookahead(track.heading_deg, cfg.lookahead_steps)
     fixes = fixes_per_step(track, gnss, network, cfg)
@@ -479,8 +479,10 @@ def match_track(
         h2, _ = run_filter(track, network, gnss, replace(cfg, seed=cfg.seed + r))
         evidence.append(float(np.mean(h2.loglik[1:])))
         if evidence[-1] == max(evidence):
-            hist = h2
+            hist, h2 = h2, hist
+        h2.release()  # the run not kept: its arrays serve the next run
     res = extract(track, network, hist, g, cfg, gnss)
+    hist.release()
     res.info["runs"] = len(evidence)
     res.info["evidence_per_step"] = [round(e, 4) for e in evidence]
     return res

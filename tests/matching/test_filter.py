@@ -220,3 +220,23 @@ def test_a_gnss_fix_pulls_the_particles(net, g) -> None:  # type: ignore[no-unty
         d = np.hypot(*(p - (true_xy + np.array([0.0, 7.0]))).T)
         spread.append(float(np.dot(pf.weights, d)))
     assert spread[1] < 8.0 < spread[0]
+
+
+def test_pooled_histories_give_the_same_match(net) -> None:  # type: ignore[no-untyped-def]
+    from navpdr.matching import match_track
+    from navpdr.matching.filter import _pool, clear_history_pool
+
+    clear_history_pool()
+    short = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)]).track
+    long = walk_path(net, [node(0, 0), node(2, 0), node(2, 2), node(4, 2)], bias_deg=10.0).track
+    fresh = match_track(long, net)  # buffers new, then released to the pool
+    assert _pool()["edge"] and all(len(b) <= 2 for b in _pool().values())
+    match_track(short, net)  # reuses them: stale rows beyond the short walk's
+    again = match_track(long, net)
+    np.testing.assert_array_equal(again.lat_deg, fresh.lat_deg)
+    np.testing.assert_array_equal(again.edge, fresh.edge)
+    assert again.decisions == fresh.decisions
+    hist = History.empty(3, 4, pooled=True)
+    assert hist.edge.shape == (3, 4) and hist.via.dtype == np.int32
+    clear_history_pool()
+    assert History.empty(2, 3, pooled=True).via.tolist() == [[-1, -1, -1], [-1, -1, -1]]
