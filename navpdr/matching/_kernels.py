@@ -639,3 +639,33 @@ def ancestry_means(anc: Any, ws: Any, dist_m: Any, bias_deg: Any, scale: Any, st
                 c += wi * np.float64(scale[k, j])
         arc[k], bias[k], sc[k] = a, b, c
     return arc, bias, sc
+
+
+@nb.njit(cache=True)
+def exit_share(
+    via: Any, edge: Any, parent: Any, weight: Any, rows_down: Any, weight_row: int, node: int, onto_edge: int
+) -> float:
+    """Of the weight at ``weight_row`` of particles whose ancestry passed ``node`` in history rows
+    ``rows_down`` (int64, going back from ``weight_row``), the share whose latest pass left along
+    ``onto_edge`` (``match._decision_confidence``; float64 sums)."""
+    n_p = edge.shape[1]
+    p = np.arange(n_p)
+    passed = np.zeros(n_p, np.bool_)
+    took = np.zeros(n_p, np.bool_)
+    for rk in rows_down:
+        for i in range(n_p):
+            j = p[i]
+            if via[rk, j] == node:
+                if not passed[i] and edge[rk, j] == onto_edge:
+                    took[i] = True
+                passed[i] = True
+            p[i] = parent[rk, j]
+    tot = 0.0
+    got = 0.0
+    for i in range(n_p):
+        if passed[i]:
+            w = np.float64(weight[weight_row, i])
+            tot += w
+            if took[i]:
+                got += w
+    return got / tot if tot > 0 else 0.0

@@ -197,18 +197,13 @@ def exit_share(hist: History, rows_down: Iterable[int], weight_row: int, node: i
     """Decision confidence: of the particle weight at ``weight_row`` whose ancestry passed ``node`` in the
     history rows ``rows_down`` (from ``weight_row`` going back, in that order), the share whose latest pass
     left it along ``onto_edge``."""
-    n_p = hist.edge.shape[1]
-    p = np.arange(n_p)
-    passed = np.zeros(n_p, dtype=bool)
-    took = np.zeros(n_p, dtype=bool)
-    for rk in rows_down:
-        at = hist.via[rk, p] == node
-        took |= at & ~passed & (hist.edge[rk, p] == onto_edge)  # the latest pass (first seen going back)
-        passed |= at
-        p = hist.parent[rk, p].astype(np.int64)
-    w = hist.weight[weight_row].astype(np.float64)
-    tot = float(w[passed].sum())
-    return float(w[took].sum()) / tot if tot > 0 else 0.0
+    from navpdr.matching import _kernels  # compiled: the same loop over particles per row
+
+    rows = np.fromiter(rows_down, dtype=np.int64)
+    share: float = _kernels.exit_share(
+        hist.via, hist.edge, hist.parent, hist.weight, rows, int(weight_row), int(node), int(onto_edge)
+    )
+    return share
 
 
 def start_heading(

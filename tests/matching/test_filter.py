@@ -240,3 +240,32 @@ def test_pooled_histories_give_the_same_match(net) -> None:  # type: ignore[no-u
     assert hist.edge.shape == (3, 4) and hist.via.dtype == np.int32
     clear_history_pool()
     assert History.empty(2, 3, pooled=True).via.tolist() == [[-1, -1, -1], [-1, -1, -1]]
+
+
+def test_exit_share_kernel_equals_the_numpy_loop() -> None:
+    from navpdr.matching._path import exit_share
+
+    rng = np.random.default_rng(3)
+    rows, n_p = 30, 50
+    hist = History.empty(rows, n_p)
+    hist.via[:] = rng.choice([-1, -1, -1, 4, 7], size=(rows, n_p))
+    hist.edge[:] = rng.integers(0, 5, size=(rows, n_p))
+    hist.parent[:] = rng.integers(0, n_p, size=(rows, n_p))
+    hist.weight[:] = rng.random((rows, n_p)).astype(np.float32)
+
+    def reference(rows_down: list[int], weight_row: int, node: int, onto: int) -> float:
+        p = np.arange(n_p)
+        passed = np.zeros(n_p, dtype=bool)
+        took = np.zeros(n_p, dtype=bool)
+        for rk in rows_down:
+            at = hist.via[rk, p] == node
+            took |= at & ~passed & (hist.edge[rk, p] == onto)
+            passed |= at
+            p = hist.parent[rk, p].astype(np.int64)
+        w = hist.weight[weight_row].astype(np.float64)
+        return float(w[took].sum() / w[passed].sum())
+
+    for top, node_, onto in ((29, 4, 2), (20, 7, 0), (10, 4, 4)):
+        down = list(range(top, top - 10, -1))
+        assert exit_share(hist, down, top, node_, onto) == pytest.approx(reference(down, top, node_, onto), rel=1e-12)
+    assert exit_share(hist, [5], 5, 99, 0) == 0.0  # nobody passed node 99
