@@ -94,8 +94,12 @@ def _take(name: str, dtype: type, shape: tuple[int, int], pooled: bool) -> npt.N
         if fits:
             buf = bufs.pop(min(fits, key=lambda i: bufs[i].size))
             return buf[:need].reshape(shape)
-    buf = np.full(need, -1, dtype) if name == "via" else np.zeros(need, dtype)
-    return buf.reshape(shape)
+    # a pooled buffer gets room for a walk half as long again (untouched pages cost no memory)
+    cap = need + need // 2 if pooled else need
+    buf = np.zeros(cap, dtype)
+    if name == "via":
+        buf[:need] = -1
+    return buf[:need].reshape(shape)
 
 
 @dataclass(eq=False)
