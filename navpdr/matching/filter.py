@@ -70,11 +70,11 @@ _FIELDS: tuple[tuple[str, type], ...] = (
 _LOCAL = threading.local()
 
 
-def _pool() -> dict[str, list[npt.NDArray[Any]]]:
-    """This thread's released history arrays (flat), by field name."""
-    pool: dict[str, list[npt.NDArray[Any]]] | None = getattr(_LOCAL, "pool", None)
+def _pool() -> list[dict[str, npt.NDArray[Any]]]:
+    """This thread's released histories: per history its flat buffers by field name, oldest first."""
+    pool: list[dict[str, npt.NDArray[Any]]] | None = getattr(_LOCAL, "pool", None)
     if pool is None:
-        pool = {}
+        pool = []
         _LOCAL.pool = pool
     return pool
 
@@ -84,22 +84,31 @@ def clear_history_pool() -> None:
     _pool().clear()
 
 
-def _take(name: str, dtype: type, shape: tuple[int, int], pooled: bool) -> npt.NDArray[Any]:
-    """A (rows, P) array of ``dtype``: a view of the smallest large-enough pooled buffer, or a new one
-    (zeros; ``via`` −1)."""
+def _nbytes(buffers: dict[str, npt.NDArray[Any]]) -> int:
+    return sum(b.nbytes for b in buffers.values())
+
+
+def _buffers(shape: tuple[int, int], pooled: bool) -> dict[str, npt.NDArray[Any]]:
+    """(rows, P) arrays of every history field: views of the smallest large-enough released history when
+    ``pooled`` (stale contents), else new zeros (``via`` −1). When no released history is large enough the
+    pool is emptied first, so the smaller ones are not kept alive beside the new arrays."""
     need = shape[0] * shape[1]
+    pool = _pool()
     if pooled:
-        bufs = _pool().get(name, [])
-        fits = [i for i, b in enumerate(bufs) if b.size >= need]
+        fits = [i for i, bufs in enumerate(pool) if bufs["edge"].size >= need]
         if fits:
-            buf = bufs.pop(min(fits, key=lambda i: bufs[i].size))
-            return buf[:need].reshape(shape)
+            bufs = pool.pop(min(fits, key=lambda i: pool[i]["edge"].size))
+            return {name: b[:need].reshape(shape) for name, b in bufs.items()}
+        pool.clear()
     # a pooled buffer gets room for a walk half as long again (untouched pages cost no memory)
     cap = need + need // 2 if pooled else need
-    buf = np.zeros(cap, dtype)
-    if name == "via":
-        buf[:need] = -1
-    return buf[:need].reshape(shape)
+    out: dict[str, npt.NDArray[Any]] = {}
+    for name, dtype in _FIELDS:
+        buf: npt.NDArray[Any] = np.zeros(cap, dtype)
+        if name == "via":
+            buf[:need] = -1
+        out[name] = buf[:need].reshape(shape)
+    return out
 
 
 @dataclass(eq=False)
@@ -125,25 +134,21 @@ class History:
         ones (see :meth:`release`); their contents are then stale, so every row must be recorded before it is
         read (as :func:`navpdr.matching.match.run_filter` does). Reusing memory that is already mapped saves
         the page faults of first touching ~80 MB per 1 km walk at 2000 particles (≈ 15 % of matching time)."""
-        shape = (n_rows, n_particles)
-        arrays = {name: _take(name, dtype, shape, pooled) for name, dtype in _FIELDS}
-        return cls(**arrays, loglik=np.zeros(n_rows))
+        return cls(**_buffers((n_rows, n_particles), pooled), loglik=np.zeros(n_rows))
 
     def release(self) -> None:
         """Give the arrays to this thread's pool for the next pooled :meth:`empty` (keeps at most
         :data:`POOL_MAX_BYTES`); the history must not be used afterwards."""
-        pool = _pool()
+        owners = {}
         for name, _dtype in _FIELDS:
             a = getattr(self, name)
-            owner = a.base if isinstance(a.base, np.ndarray) and a.base.ndim == 1 else a.reshape(-1)
-            pool.setdefault(name, []).append(owner)
-        sizes = sorted(((b.nbytes, n, id(b)) for n, bufs in pool.items() for b in bufs), reverse=True)
-        total = sum(t[0] for t in sizes)
-        for nbytes, name, ident in sizes:  # drop the largest buffers first
-            if total <= POOL_MAX_BYTES:
-                break
-            pool[name] = [b for b in pool[name] if id(b) != ident]
-            total -= nbytes
+            owners[name] = a.base if isinstance(a.base, np.ndarray) and a.base.ndim == 1 else a.reshape(-1)
+        if _nbytes(owners) > POOL_MAX_BYTES:
+            return  # too large to keep: freed with the history
+        pool = _pool()
+        pool.append(owners)
+        while sum(_nbytes(bufs) for bufs in pool) > POOL_MAX_BYTES:
+            pool.pop(0)  # the oldest first
 
     def lineage(self, final: int, upto: int | None = None) -> IntArray:
         """Particle index at each row 0..upto (default: last row) of the ancestry of particle ``final``."""

@@ -481,6 +481,7 @@ def match_track(
         if evidence[-1] == max(evidence):
             hist, h2 = h2, hist
         h2.release()  # the run not kept: its arrays serve the next run
+        del h2  # (or are freed now when the pool is full: at most two histories alive at once)
     res = extract(track, network, hist, g, cfg, gnss)
     hist.release()
     res.info["runs"] = len(evidence)

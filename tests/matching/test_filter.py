@@ -230,7 +230,7 @@ def test_pooled_histories_give_the_same_match(net) -> None:  # type: ignore[no-u
     short = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)]).track
     long = walk_path(net, [node(0, 0), node(2, 0), node(2, 2), node(4, 2)], bias_deg=10.0).track
     fresh = match_track(long, net)  # buffers new, then released to the pool
-    assert _pool()["edge"] and all(len(b) <= 2 for b in _pool().values())
+    assert 1 <= len(_pool()) <= 2
     match_track(short, net)  # reuses them: stale rows beyond the short walk's
     again = match_track(long, net)
     np.testing.assert_array_equal(again.lat_deg, fresh.lat_deg)
