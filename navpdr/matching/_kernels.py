@@ -257,6 +257,13 @@ def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[
     lo, hi = fv1[e], ls1[e]
     if g != g:  # NaN sorts last
         return hi, g
+    # the first j in [lo, hi) with cum[j] > g, else hi: bisection, then a short linear finish
+    while hi - lo > 8:
+        mid = (lo + hi) // 2
+        if cum[mid] <= g:
+            lo = mid + 1
+        else:
+            hi = mid
     j = lo
     while j < hi and cum[j] <= g:
         j += 1

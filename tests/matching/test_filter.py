@@ -269,3 +269,16 @@ def test_exit_share_kernel_equals_the_numpy_loop() -> None:
         down = list(range(top, top - 10, -1))
         assert exit_share(hist, down, top, node_, onto) == pytest.approx(reference(down, top, node_, onto), rel=1e-12)
     assert exit_share(hist, [5], 5, 99, 0) == 0.0  # nobody passed node 99
+
+
+def test_segment_search_equals_searchsorted_on_long_edges() -> None:
+    rng = np.random.default_rng(5)
+    cum = np.concatenate([[0.0], np.cumsum(rng.choice([0.0, 0.5, 2.0], size=300))])  # repeats: zero-length segments
+    base = np.array([0.0, 100.0])
+    fv1 = np.array([1, 150], dtype=np.int64)  # first vertex + 1
+    ls1 = np.array([120, 300], dtype=np.int64)  # last segment's first vertex + 1
+    for e in (0, 1):
+        for off in np.concatenate([rng.uniform(-5.0, 400.0, 300), cum[:60] - base[e]]):
+            j, g = K._seg1(cum, base, fv1, ls1, e, float(off))
+            want = int(np.clip(np.searchsorted(cum, base[e] + off, side="right"), fv1[e], ls1[e]))
+            assert (j, g) == (want, base[e] + off)
