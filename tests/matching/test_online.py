@@ -184,6 +184,56 @@ def test_answers_carry_street_position_and_turns(net) -> None:  # type: ignore[n
     assert turn[0].to_json()["decisions"][0]["turn"] == "right"
 
 
+def _choose_reference(session: MatchSession, key: np.ndarray, w: np.ndarray) -> int:
+    """The reporting rule as documented, over the keys present (np.unique), for :meth:`MatchSession._choose`."""
+    from navpdr.matching._path import edge_head
+    from navpdr.matching.online import KEEP_SHARE
+
+    uniq, inv = np.unique(key, return_inverse=True)
+    mass = np.bincount(inv, weights=w)
+    mode = int(uniq[int(np.argmax(mass))])
+    g, pe, pd = session.g, session._out.edge[-1], session._out.dir[-1]
+    head = edge_head(g, pe, pd)
+    ok = g.adj_edge[head] >= 0
+    allowed = {pe * 2, pe * 2 + 1} | set((g.adj_edge[head][ok] * 2 + (g.adj_dir[head][ok] > 0)).tolist())
+    if mode in allowed:
+        return mode
+    cont = [i for i, u in enumerate(uniq.tolist()) if u in allowed]
+    if cont:
+        i = max(cont, key=lambda i: (mass[i], -uniq[i]))
+        if mass[i] >= KEEP_SHARE * mass.max():
+            return int(uniq[i])
+    return mode
+
+
+def test_the_reported_hypothesis_is_the_weight_mode_or_a_close_continuation(net) -> None:  # type: ignore[no-untyped-def]
+    """The branch reported: the (edge, direction) holding the most weight, unless one continuing the last
+    answer along the graph holds at least half as much; ties to the smaller key — on random weights over
+    the reported edge, the edges at the node ahead and edges elsewhere, equal to a plain reference."""
+    from navpdr.matching._path import edge_head
+
+    tr = walk_path(net, [node(1, 0), node(1, 3)]).track
+    s = session_for(net, tr, config=MatchConfig(n_particles=200))
+    for k in range(20):
+        s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
+    g, pe, pd = s.g, s._out.edge[-1], s._out.dir[-1]
+    head = edge_head(g, pe, pd)
+    ahead = g.adj_edge[head][g.adj_edge[head] >= 0]
+    far = np.setdiff1d(np.arange(g.n_edges), np.concatenate([ahead, [pe]]))[:4]
+    pool = np.concatenate([[pe * 2, pe * 2 + 1], ahead * 2, ahead * 2 + 1, far * 2, far * 2 + 1])
+    rng = np.random.default_rng(3)
+    kinds = set()
+    for trial in range(300):
+        key = rng.choice(pool[rng.permutation(pool.size)[: rng.integers(1, 6)]], 200)
+        w = rng.integers(1, 4, 200).astype(np.float64) if trial % 3 == 0 else rng.random(200)  # ties, or not
+        w /= w.sum()
+        got = s._choose(key.astype(np.int64), w)
+        assert got == _choose_reference(s, key, w), trial
+        mode_key = int(np.argmax(np.bincount(key, weights=w)))
+        kinds.add("mode" if got == mode_key else "continuation")
+    assert kinds == {"mode", "continuation"}  # both branches of the rule were exercised
+
+
 HIEIZAN = ROOT / "maps" / "hieizan.graphml"
 
 
