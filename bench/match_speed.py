@@ -4,6 +4,7 @@
     python -m bench.match_speed --hour [--json]       # the 1-hour walk file: read, PDR, match; peak memory
     python -m bench.match_speed --map kusatsu --walks 5 --profile   # cProfile of offline matching
     python -m bench.match_speed --cold-start [--map kusatsu]        # JIT compile cost of a first `navpdr match`
+    python -m bench.match_speed --map kyoto-station --walks 5 --peer-walks 0 --causal-limit [--causal-lags 10,30]
 
 Data: the Simulator's fixed evaluation set with the phone flat (``python -m bench.evalset --flat-only``,
 ``bench/out/evalset-flat/``; ~1 km walks, GNSS lost after 60 s), the first ``--walks`` walks of the map.
@@ -13,7 +14,13 @@ Per walk the paper PDR (``navpdr.pdr.run``) makes the track (timed apart), then,
 * ``gnss_free``: ``match_track(track, net)`` — the input the peers get (the PDR track alone);
 * ``online``: the same steps pushed one at a time into a ``MatchSession`` (lag 3) with the fixes the
   offline matcher uses; each push's latency is measured (wall and thread CPU time), and its per-step
-  edges are compared with ``offline``'s (agreement).
+  edges are compared with ``offline``'s (agreement; the disagreeing steps split by where the two edges
+  meet: at a node passed nearly straight on, < 30° — timing along the street —, at a turn, or nowhere);
+* ``--causal-limit``: what any matcher answering with the same lag could reach with offline matching's
+  own machinery: ``match_track`` on the walk's first k + lag steps (the same particles up to row k + lag,
+  the alignment over that prefix), its edge at step k compared with the whole walk's, at every
+  ``--causal-every``-th step (also at the longer lags of ``--causal-lags``: how much hindsight offline's
+  answer needs); beside it the online session's agreement on the same steps.
 
 Scores: ``navpdr.matching.score`` against the truth files (correct edge share, decision precision/recall).
 The PDR tracks are written to ``bench/out/tracks/<map>.json`` for ``bench.peers``. Map load = the
@@ -103,6 +110,41 @@ def _near_change(online_edge: np.ndarray, offline_edge: np.ndarray) -> int:
     return int(np.sum(d <= NEAR_CHANGE_STEPS))
 
 
+#: A disagreement at a node where one edge continues the other within this angle (degrees) is "straight on".
+STRAIGHT_DEG = 30.0
+
+
+def _disagreement_kinds(g: Any, online_edge: np.ndarray, offline_edge: np.ndarray) -> dict[str, int]:
+    """Disagreeing steps by where the two edges meet: ``straight_node`` (a shared node passed within
+    ``STRAIGHT_DEG`` of straight on: a node passed earlier or later than offline), ``turn_node`` (a shared
+    node with a sharper turn) or ``not_adjacent`` (no shared node: another branch, or several edges apart)."""
+    from navpdr.matching._path import turn_angle_deg
+
+    out = {"straight_node": 0, "turn_node": 0, "not_adjacent": 0}
+    for k in np.flatnonzero(online_edge != offline_edge).tolist():
+        a, b = int(online_edge[k]), int(offline_edge[k])
+        common = {int(g.edge_u[a]), int(g.edge_v[a])} & {int(g.edge_u[b]), int(g.edge_v[b])}
+        if not common:
+            out["not_adjacent"] += 1
+            continue
+        node = min(common)
+        leave_a = 1 if int(g.edge_u[a]) == node else -1  # direction leaving the node along a (and b)
+        leave_b = 1 if int(g.edge_u[b]) == node else -1
+        angle = turn_angle_deg(g, node, b, -leave_b, a, leave_a)  # walking in along b, out along a
+        out["straight_node" if abs(angle) < STRAIGHT_DEG else "turn_node"] += 1
+    return out
+
+
+def _prefix(track: Any, n: int) -> Any:
+    """The track's first ``n`` steps (same frame, start and accuracy)."""
+    from navpdr.track import Track
+
+    return Track(
+        track.t_s[:n], track.step_length_m[:n], track.heading_deg[:n], track.e_m[:n], track.n_m[:n],
+        track.frame, track.t0_s, track.start_acc_m,
+    )  # fmt: skip
+
+
 def _rel(path: Path) -> str:
     """``path`` relative to the project root when it lies inside it (else absolute), for bench.peers."""
     p = path.resolve()
@@ -121,9 +163,13 @@ def measure_map(
     all_runs: bool = False,
     particles: int | None = None,
     online: dict[str, Any] | None = None,
+    causal_every: int = 0,
+    causal_lags: tuple[int, ...] = (),
 ) -> dict[str, Any]:
     """Everything for one map of the evaluation set; a JSON-ready dict (``particles``: a non-default
-    particle count, for speed/accuracy trade-off studies; ``online``: MatchSession options)."""
+    particle count, for speed/accuracy trade-off studies; ``online``: MatchSession options;
+    ``causal_every`` > 0: also the lag-limited offline reference at every so many steps, at the session's
+    lag and at ``causal_lags``, see the module docstring)."""
     from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.graph import MatchGraph
     from navpdr.matching.online import match_track_online
@@ -154,6 +200,11 @@ def measure_map(
     lat_cpu: list[np.ndarray] = []
     agree = steps = agree_sure = n_sure = agree_1 = steps_1 = agree_all = agree_street = agree_street_all = 0
     off_near = 0  # disagreeing steps within NEAR_CHANGE_STEPS of an offline edge change
+    kinds = {"straight_node": 0, "turn_node": 0, "not_adjacent": 0}
+    lag = int((online or {}).get("lag_steps", 3))
+    lags = sorted({lag, *causal_lags})
+    causal = {"samples": 0, "online_agree": 0, "online_street_agree": 0}
+    prefix_agree = {n: [0, 0] for n in lags}  # per lag: edge, street agreement of the prefix match
     failures: list[dict[str, str]] = []
     tracks_out = []
     for i, r in enumerate(rows):
@@ -205,6 +256,17 @@ def measure_map(
             lat_cpu.append(lc)
             agree += int(np.sum(onl.edge == off.edge))
             off_near += _near_change(onl.edge, off.edge)
+            for kind, n_kind in _disagreement_kinds(net._match_graph, onl.edge, off.edge).items():
+                kinds[kind] += n_kind
+            if causal_every > 0:  # untimed: offline on the first k + lag steps, its step k vs the whole walk's
+                for k in range(causal_every, len(track) + 1, causal_every):
+                    for n in lags:
+                        pre = match_track(_prefix(track, min(k + n, len(track))), net, walk.gnss, cfg)
+                        prefix_agree[n][0] += int(pre.edge[k - 1] == off.edge[k - 1])
+                        prefix_agree[n][1] += int(pre.street[k - 1] == off.street[k - 1])
+                    causal["samples"] += 1
+                    causal["online_agree"] += int(onl.edge[k - 1] == off.edge[k - 1])
+                    causal["online_street_agree"] += int(onl.street[k - 1] == off.street[k - 1])
             agree_street += int(np.sum(np.asarray(onl.street) == np.asarray(off.street)))
             if all_runs:
                 agree_all += int(np.sum(onl.edge == off_all.edge))
@@ -258,6 +320,7 @@ def measure_map(
         {
             "agreement_with_offline": round(agree / steps, 4) if steps else None,
             "disagreement_near_edge_change": round(off_near / (steps - agree), 4) if steps > agree else None,
+            "disagreement_kinds": {k: round(v / steps, 4) for k, v in kinds.items()} if steps else None,
             "session": {k: v for k, v in (online or {}).items()},
             "agreement_with_offline_all_runs": round(agree_all / steps, 4) if steps and all_runs else None,
             "street_agreement_with_offline": round(agree_street / steps, 4) if steps else None,
@@ -272,6 +335,22 @@ def measure_map(
             "latency_cpu_ms": {"p50": _pct(lc_all, 50), "p99": _pct(lc_all, 99), "max": _pct(lc_all, 100)},
         }
     )
+    if causal_every > 0:
+        n_c = causal["samples"]
+        out["online"]["causal_limit"] = {
+            "session_lag_steps": lag,
+            "every_steps": causal_every,
+            "samples": n_c,
+            "online_agreement_same_steps": round(causal["online_agree"] / n_c, 4) if n_c else None,
+            "online_street_agreement_same_steps": round(causal["online_street_agree"] / n_c, 4) if n_c else None,
+            "prefix_offline_by_lag": {
+                str(n): {
+                    "agreement": round(a[0] / n_c, 4) if n_c else None,
+                    "street_agreement": round(a[1] / n_c, 4) if n_c else None,
+                }
+                for n, a in prefix_agree.items()
+            },
+        }
     srep = score_many(sub["pairs"]) if sub["pairs"] else None
     out["peer_subset"] = {
         "walks": len(sub["pairs"]),
@@ -435,6 +514,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--online-runs", type=int, default=None, help="filter runs of the online session (default 4)")
     ap.add_argument("--online-choose", choices=("rerun", "best"), default=None, help="the session's run choice")
     ap.add_argument(
+        "--causal-limit",
+        action="store_true",
+        help="also match each walk's first k + lag steps offline at every --causal-every-th step k: the "
+        "agreement with the whole walk's offline match that the offline machinery itself reaches at that lag",
+    )
+    ap.add_argument("--causal-every", type=int, default=25, help="sample spacing (steps) of --causal-limit")
+    ap.add_argument(
+        "--causal-lags", default="", help="more lags (steps, comma-separated) for --causal-limit, e.g. 10,30"
+    )
+    ap.add_argument(
         "--all-runs",
         action="store_true",
         help="also time offline matching that always runs max_runs filters and keeps the best evidence "
@@ -460,7 +549,9 @@ def main(argv: list[str] | None = None) -> int:
             session["runs"] = a.online_runs
         if a.online_choose is not None:
             session["choose"] = a.online_choose
-        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset, a.all_runs, a.particles, session)
+        every = max(a.causal_every, 1) if a.causal_limit else 0
+        more = tuple(int(x) for x in a.causal_lags.split(",") if x.strip())
+        r = measure_map(a.map, a.walks, a.peer_walks, a.evalset, a.all_runs, a.particles, session, every, more)
     if a.json:
         emit(r)
     else:
