@@ -8,7 +8,8 @@
 
 Data: the Simulator's fixed evaluation set with the phone flat (``python -m bench.evalset --flat-only``,
 ``bench/out/evalset-flat/``; ~1 km walks, GNSS lost after 60 s), the first ``--walks`` walks of the map.
-Per walk the paper PDR (``navpdr.pdr.run``) makes the track (timed apart), then, each timed (wall and CPU):
+Per walk the PDR ``navpdr match`` runs (``navpdr.pdr.run`` with ``matching_pdr_config()``) makes the track
+(timed apart), then, each timed (wall and CPU):
 
 * ``offline``: ``match_track(track, net, walk.gnss)`` — what ``navpdr match`` does (GNSS while it lasts);
 * ``gnss_free``: ``match_track(track, net)`` — the input the peers get (the PDR track alone);
@@ -172,10 +173,11 @@ def measure_map(
     lag and at ``causal_lags``, see the module docstring)."""
     from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.graph import MatchGraph
+    from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.online import match_track_online
     from navpdr.matching.score import score_many
     from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.pdr import PdrConfig, run
+    from navpdr.pdr import run
     from navpdr.walk import read_walk
 
     cpu_no = pin_one_core()
@@ -212,7 +214,7 @@ def measure_map(
         truth = json.loads((evalset / r["truth"]).read_text())
         stem = Path(r["walk"]).stem
         with timed() as t:
-            track = run(walk, PdrConfig()).track
+            track = run(walk, matching_pdr_config()).track
         pdr["wall_s"] += t["wall_s"]
         pdr["cpu_s"] += t["cpu_s"]
         lat, lon = track.latlon()
@@ -403,14 +405,15 @@ HOUR_WALK = OUT / "walk-1h-100hz.csv"
 
 def measure_hour() -> dict[str, Any]:
     """Match the 1-hour 100 Hz walk of ``bench.pdr_speed`` (GNSS all along) as ``navpdr match`` would:
-    read the walk file, paper PDR, match; time and peak memory of this process (the walk file is written
-    once, by another process, to bench/out/walk-1h-100hz.csv)."""
+    read the walk file, the PDR navpdr match runs, match; time and peak memory of this process (the walk file
+    is written once, by another process, to bench/out/walk-1h-100hz.csv)."""
     import subprocess
     import sys
 
     from navpdr.matching import MatchConfig, match_track
+    from navpdr.matching.match import matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.pdr import PdrConfig, run
+    from navpdr.pdr import run
     from navpdr.walk import read_walk
 
     if not HOUR_WALK.exists():
@@ -420,7 +423,7 @@ def measure_hour() -> dict[str, Any]:
     walk = read_walk(HOUR_WALK)
     net = WalkNetwork.load(ROOT / "maps" / "kusatsu.graphml")
     warm_kernels(net)
-    track = run(walk, PdrConfig()).track
+    track = run(walk, matching_pdr_config()).track
     rss_before = peak_rss_mib()
     with timed() as t:
         match_track(track, net, walk.gnss, MatchConfig())
@@ -429,7 +432,7 @@ def measure_hour() -> dict[str, Any]:
     match_track(track, net, walk.gnss, MatchConfig())
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    # the paper PDR finds about half the true steps of this walk; a track of every true step (from the
+    # the PDR track holds about half the true steps of this walk; a track of every true step (from the
     # walk's ref_* rows: one per true step) shows the memory of a full hour of steps
     from navpdr.geo import LocalFrame
     from navpdr.track import Track
@@ -473,8 +476,9 @@ def measure_hour() -> dict[str, Any]:
 def profile_map(name: str, n_walks: int, evalset: Path = EVALSET) -> str:
     """cProfile of offline matching (``match_track`` with GNSS) over the first walks; the top entries."""
     from navpdr.matching import match_track
+    from navpdr.matching.match import matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.pdr import PdrConfig, run
+    from navpdr.pdr import run
     from navpdr.walk import read_walk
 
     pin_one_core()
@@ -484,7 +488,7 @@ def profile_map(name: str, n_walks: int, evalset: Path = EVALSET) -> str:
     work = []
     for r in rows:
         walk = read_walk(evalset / r["walk"])
-        work.append((run(walk, PdrConfig()).track, walk.gnss))
+        work.append((run(walk, matching_pdr_config()).track, walk.gnss))
     match_track(work[0][0], net, work[0][1])  # warm caches (MatchGraph, nx graph)
     prof = cProfile.Profile()
     prof.enable()
