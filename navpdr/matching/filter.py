@@ -199,6 +199,21 @@ class CadenceTracker:
         return len(self.periods) / sum(self.periods) - self.ref_hz
 
 
+def cadence_deviation_hz(t_s: npt.ArrayLike, ref_hz: float, window: int) -> FloatArray:
+    """What :class:`CadenceTracker` returns for each of the step times ``t_s`` (seconds, increasing), at once:
+    per step the inverse mean of the last ``window`` walking periods so far minus ``ref_hz`` (Hz; 0 until one
+    is known)."""
+    t = np.asarray(t_s, dtype=np.float64)
+    p = np.diff(t)
+    ok = (p >= CadenceTracker.MIN_PERIOD_S) & (p <= CadenceTracker.MAX_PERIOD_S)
+    csum = np.concatenate([[0.0], np.cumsum(p[ok])])
+    count = np.concatenate([[0], np.cumsum(ok)])  # walking periods known at each step
+    n = np.minimum(count, max(int(window), 1))
+    span = csum[count] - csum[count - n]
+    out: FloatArray = np.where(n > 0, n / np.where(span > 0, span, 1.0) - ref_hz, 0.0)
+    return out
+
+
 class ParticleFilter:
     """Particle filter on a :class:`MatchGraph`; call :meth:`step` once per PDR step.
 

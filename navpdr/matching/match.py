@@ -32,7 +32,7 @@ from navpdr.matching._path import (
 )
 from navpdr.matching.align import PathLine, align
 from navpdr.matching.config import MatchConfig
-from navpdr.matching.filter import CadenceTracker, History, ParticleFilter
+from navpdr.matching.filter import History, ParticleFilter, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.matching.text import cardinal
@@ -208,8 +208,7 @@ def gait_slope(track: Track, step_scale: FloatArray, cfg: MatchConfig) -> float 
     when the cadence hardly varied (standard deviation under 0.02 Hz) or the model is off."""
     if cfg.gait_init_sigma <= 0 or len(track) < 10:
         return None
-    tracker = CadenceTracker(cfg.cadence_ref_hz, cfg.cadence_window_steps)
-    x = np.array([tracker.push(float(t)) for t in track.t_s])
+    x = cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
     if float(np.std(x)) < 0.02:
         return None
     slope, intercept = np.polyfit(x, np.asarray(step_scale, dtype=np.float64), 1)

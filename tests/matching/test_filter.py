@@ -10,7 +10,7 @@ import pytest
 
 from navpdr.matching import MatchConfig
 from navpdr.matching import _kernels as K
-from navpdr.matching.filter import CadenceTracker, History, ParticleFilter
+from navpdr.matching.filter import CadenceTracker, History, ParticleFilter, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
 from tests.matching.nets import grid_network, node, walk_path
 from tests.matching.test_graph import curved_network
@@ -56,6 +56,15 @@ def test_cadence_is_the_mean_of_the_last_walking_periods() -> None:
         got = c.push(t)
     assert got == pytest.approx(1.6 - 1.8)
     assert c.push(32.6) == pytest.approx(-0.2)  # a 0.1 s double detection is no period either
+
+
+def test_the_cadence_series_is_the_tracker_s() -> None:
+    rng = np.random.default_rng(2)
+    periods = np.concatenate([rng.uniform(0.4, 0.7, 200), [5.0, 0.1], rng.uniform(0.45, 0.6, 50)])
+    rng.shuffle(periods)
+    t = np.cumsum(np.concatenate([[3.0], periods]))
+    c = CadenceTracker(ref_hz=1.8, window=4)
+    np.testing.assert_allclose(cadence_deviation_hz(t, 1.8, 4), [c.push(float(v)) for v in t], rtol=0, atol=1e-12)
 
 
 def test_bulk_draws_continue_the_single_draw_stream() -> None:
