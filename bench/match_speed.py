@@ -57,7 +57,6 @@ def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
     """The offline rule the online session mirrors: always run ``cfg.max_runs`` filters (seeds seed ..
     seed + max_runs − 1) and keep the one with the highest evidence (mean log-likelihood per step; the
     later of equal ones), then extract — ``match_track`` with its re-runs made unconditional."""
-    from dataclasses import replace
 
     from navpdr.matching.match import check_coverage, extract, run_filter
 
@@ -66,7 +65,7 @@ def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
     best_run = 0
     evidence = []
     for r in range(cfg.max_runs):
-        hist, g = run_filter(track, net, gnss, replace(cfg, seed=cfg.seed + r))
+        hist, g = run_filter(track, net, gnss, cfg.for_run(r))
         evidence.append(float(np.mean(hist.loglik[1:])))
         if evidence[-1] == max(evidence):
             best = (hist, g)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from navpdr.errors import ConfigError
 
@@ -48,7 +48,10 @@ class MatchConfig:
       a wrong street) explains the PDR headings badly from then on, so its evidence — the mean over steps of
       the log of the weighted mean likelihood — drops far below a good run's (≈ −0.1). When it is below
       ``rerun_below_loglik`` the filter is run again with the next seed, up to ``max_runs`` runs, and the run
-      with the highest evidence is kept (offline only);
+      with the highest evidence is kept (offline; the online session runs them side by side); the odd
+      re-runs (1, 3, …) widen the step-scale prior to N(1, ``rerun_scale_sigma``) within
+      [``rerun_scale_min``, ``rerun_scale_max``], for a PDR whose step length is off by more than the
+      default prior allows (see :meth:`for_run`);
     * ``confidence_lag_steps`` how many steps after a decision its confidence (the weight of particles that
       took the same branch within that many steps of it) is read;
     * ``align`` place the steps along the chosen path by the path-constrained alignment of
@@ -105,6 +108,9 @@ class MatchConfig:
     confidence_lag_steps: int = 5
     max_runs: int = 4
     rerun_below_loglik: float = -0.2
+    rerun_scale_sigma: float = 0.25
+    rerun_scale_min: float = 0.6
+    rerun_scale_max: float = 1.7
     align: bool = True
     align_grid_m: float = 0.25
     align_step_noise: float = 0.05
@@ -157,4 +163,24 @@ class MatchConfig:
         need(0 <= self.align_slip < 0.5, "align_slip must be in [0, 0.5)")
         need(0 <= self.align_rescale_max < 1, "align_rescale_max must be in [0, 1)")
         need(self.align_heading_sigma_deg > 0, "align_heading_sigma_deg must be positive")
+        need(
+            self.rerun_scale_sigma >= 0 and 0 < self.rerun_scale_min < 1.0 < self.rerun_scale_max,
+            "need rerun_scale_sigma >= 0 and 0 < rerun_scale_min < 1 < rerun_scale_max",
+        )
         need(self.rerun_below_loglik <= 0, "rerun_below_loglik must be <= 0 (a log-likelihood per step)")
+
+    def for_run(self, run: int) -> MatchConfig:
+        """The configuration of filter run ``run`` (0 = this one): seed ``seed + run``; odd runs with the
+        wider step-scale prior ``rerun_scale_*`` (a walk the first run could not explain may be one whose
+        PDR step length is off by 30 % or more)."""
+        if run == 0:
+            return self
+        if run % 2 == 1:
+            return replace(
+                self,
+                seed=self.seed + run,
+                scale_init_sigma=self.rerun_scale_sigma,
+                scale_min=self.rerun_scale_min,
+                scale_max=self.rerun_scale_max,
+            )
+        return replace(self, seed=self.seed + run)

@@ -475,7 +475,7 @@ def match_track(
     for r in range(1, cfg.max_runs):
         if max(evidence) >= cfg.rerun_below_loglik:
             break
-        h2, _ = run_filter(track, network, gnss, replace(cfg, seed=cfg.seed + r))
+        h2, _ = run_filter(track, network, gnss, cfg.for_run(r))
         evidence.append(float(np.mean(h2.loglik[1:])))
         if evidence[-1] == max(evidence):
             hist, h2 = h2, hist

@@ -307,7 +307,7 @@ class MatchSession:
             centre = step_scale_centre(self._len, self.cfg)
         pfs = []
         for r, ring in enumerate(self._rings):
-            cfg = self.cfg if r == 0 else replace(self.cfg, seed=self.cfg.seed + r)
+            cfg = self.cfg.for_run(r)
             pf = ParticleFilter(self.g, cfg, self.start_xy, self.start_acc_m, centre)
             pf.record(ring, 0, np.arange(self.cfg.n_particles), 0.0)
             pfs.append(pf)

@@ -133,6 +133,24 @@ def test_a_cadence_dependent_step_length_is_learned(net) -> None:  # type: ignor
     assert [d.turn for d in res.decisions if d.turn != "straight"] == ["left", "right"] * 3 + ["left"]
 
 
+def test_a_step_length_far_off_is_found_by_the_wide_rerun(net) -> None:  # type: ignore[no-untyped-def]
+    # the PDR's steps are 30 % short (true / PDR = 1.43, beyond the default prior's 1.35): the first run cannot
+    # explain the turns, an odd re-run (a wider scale prior, MatchConfig.for_run) can, and its evidence wins;
+    # legs of 3, 1, 1, 3 blocks, so no half-size copy of the path exists on the grid (a wide prior finds those)
+    path = [node(0, 0), node(3, 0), node(3, 1), node(4, 1), node(4, 4)]
+    tr = walk_path(net, path, scale_err=-0.3)
+    res = match_track(tr.track, net)
+    assert res.info["runs"] >= 2
+    assert max(res.info["evidence_per_step"]) > res.info["evidence_per_step"][0] + 0.1
+    assert res.scale == pytest.approx(1 / 0.7, abs=0.04)
+    assert [d.turn for d in res.decisions if d.turn != "straight"] == ["left", "right", "left"]
+    err = position_error_m(net, res.lat_deg, res.lon_deg, tr)
+    assert np.percentile(err, 95) < 5.0
+    wide, second = MatchConfig().for_run(1), MatchConfig().for_run(2)
+    assert (wide.seed, wide.scale_min, wide.scale_max, wide.scale_init_sigma) == (1, 0.6, 1.7, 0.25)
+    assert (second.seed, second.scale_max) == (2, 1.35) and MatchConfig().for_run(0) == MatchConfig()
+
+
 def test_a_start_20_m_off_the_truth(net) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], start_offset_m=(12.0, 16.0), start_acc_m=15.0)
     res = match_track(tr.track, net)

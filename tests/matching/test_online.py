@@ -70,11 +70,9 @@ def test_the_particles_are_those_of_the_offline_filter(net) -> None:  # type: ig
 
 
 def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(net) -> None:  # type: ignore[no-untyped-def]
-    """Run r of a session is offline ``run_filter`` with seed + r, row for row; its evidence is the offline
+    """Run r of a session is offline ``run_filter`` with ``config.for_run(r)``, row for row; its evidence is the offline
     evidence (mean log-likelihood per step); at the end the reporting run is the one ``match_track`` keeps
     (its re-run rule applied to the evidence), or with ``choose="best"`` the highest evidence."""
-    from dataclasses import replace
-
     tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
     # rerun_below_loglik 0: every run looks lost, so offline runs all three and keeps the best; -5: none does
     for threshold in (0.0, -5.0):
@@ -87,7 +85,7 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
         s = sessions["rerun"]
         evidence = []
         for r in range(3):
-            hist, _g = run_filter(tr, net, None, replace(cfg, seed=r))
+            hist, _g = run_filter(tr, net, None, cfg.for_run(r))
             row = len(tr) % s._ring_rows
             assert np.array_equal(s._rings[r].edge[row], hist.edge[-1])
             assert np.array_equal(s._rings[r].weight[row], hist.weight[-1])
