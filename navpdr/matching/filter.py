@@ -120,7 +120,7 @@ class History:
     dir: npt.NDArray[np.int8]
     via: npt.NDArray[np.int32]  # node index last crossed during the step, -1 if none
     bias_deg: npt.NDArray[np.float32]
-    scale: npt.NDArray[np.float32]
+    scale: npt.NDArray[np.float32]  # effective step scale of the step: s × (1 + γ (cadence − reference))
     dist_m: npt.NDArray[np.float32]  # distance each particle has walked since the start, metres (0.5 mm at 5 km)
     weight: npt.NDArray[np.float32]  # normalised weights after the step's update
     parent: npt.NDArray[np.int32]  # index at row k-1 of each particle's ancestor
