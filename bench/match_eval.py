@@ -24,6 +24,7 @@ import json
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -82,13 +83,27 @@ def _option(text: str) -> Any:
     return text
 
 
+def _scored(res_json: dict[str, Any], truth: dict[str, Any], name: str, since_s: float | None) -> dict[str, Any]:
+    """Score arrays of one walk (from ``since_s`` seconds on when given) in a picklable dict."""
+    from navpdr.matching.score import score_detail
+
+    ws, err, raw, edge_ok, street_ok, counts = score_detail(res_json, truth, name, since_s)
+    return {
+        "score": ws.to_json(),
+        "err": err.tolist(),
+        "raw": raw.tolist(),
+        "edge_ok": edge_ok.tolist(),
+        "street_ok": street_ok.tolist(),
+        "counts": counts,
+    }
+
+
 def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
     from navpdr.matching.match import matching_pdr_config
-    from navpdr.matching.score import score_detail
     from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.pdr import PdrConfig, run
+    from navpdr.pdr import run
     from navpdr.walk import read_walk
 
     set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides = job
@@ -111,7 +126,7 @@ def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
         else:
             method, _, opts = pdr_mode.partition(":")
             options = {k: _option(v) for k, v in (kv.split("=") for kv in opts.split(",") if kv)}
-            track = run(walk, PdrConfig(method=method, options=options)).track
+            track = run(walk, replace(matching_pdr_config(method), options=options)).track
     except NavpdrError as exc:
         return {"walk": walk_rel, "failed": f"pdr: {exc}"}
     t0 = time.perf_counter()
@@ -120,21 +135,50 @@ def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
     except NavpdrError as exc:
         return {"walk": walk_rel, "failed": f"match: {exc}"}
     dt = time.perf_counter() - t0
-    ws, err, raw, edge_ok, street_ok, counts = score_detail(res.to_json(), truth, walk_rel)
+    res_json = res.to_json()
     true_scale = float(np.mean([s["length_m"] for s in truth["steps"]])) / float(np.median(track.step_length_m))
+    lost_s = float(truth.get("gnss_until_s") or 60.0)
     return {
         "walk": walk_rel,
-        "score": ws.to_json(),
-        "err": err.tolist(),
-        "raw": raw.tolist(),
-        "edge_ok": edge_ok.tolist(),
-        "street_ok": street_ok.tolist(),
-        "counts": counts,
+        **{part: _scored(res_json, truth, walk_rel, since) for part, since in (("whole", None), ("lost", lost_s))},
         "match_s": dt,
         "steps": len(track),
         "bias_deg": res.heading_bias_deg,
         "scale": res.scale,
         "true_scale": true_scale,
+    }
+
+
+def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
+    """Print and return the pooled figures of one map's results for score ``part`` ("whole" or "lost")."""
+    from navpdr.matching.score import WalkScore, pooled
+
+    ok = [r for r in res if part in r]
+    parts = [r[part] for r in ok]
+    rep = pooled(
+        [WalkScore(**p["score"]) for p in parts],
+        [np.asarray(p["err"]) for p in parts],
+        [np.asarray(p["raw"]) for p in parts],
+        [np.asarray(p["edge_ok"], bool) for p in parts],
+        [np.asarray(p["street_ok"], bool) for p in parts],
+        tuple(int(sum(p["counts"][i] for p in parts)) for i in range(3)),  # type: ignore[arg-type]
+    )
+    sps = sum(r["steps"] for r in ok) / max(sum(r["match_s"] for r in ok), 1e-9)
+    print(
+        f"{m:<14} {len(res):>5} {len(res) - len(ok):>4} {rep.steps:>7} {100 * rep.edge_correct:>6.2f} "
+        f"{100 * rep.street_correct:>7.2f} {100 * rep.precision:>6.2f} {100 * rep.recall:>6.2f} "
+        f"{rep.error_p50_m:>6.2f} {rep.error_p95_m:>6.2f} {rep.error_max_m:>6.1f} {rep.raw_error_p50_m:>7.1f} "
+        f"{rep.raw_error_p95_m:>7.1f} {sps:>8.0f}"
+    )
+    return {
+        **{k: v for k, v in rep.to_json().items() if k != "walks"},
+        "walks": len(res),
+        "failed": {r["walk"]: r["failed"] for r in res if "failed" in r},
+        "steps_per_s": sps,
+        "per_walk": [
+            {**r[part]["score"], "bias_deg": r["bias_deg"], "scale": r["scale"], "true_scale": r["true_scale"]}
+            for r in ok
+        ],
     }
 
 
@@ -166,8 +210,6 @@ def main(argv: list[str] | None = None) -> int:
             print(f"match_eval: no walks in {a.set}; run `python -m bench.evalset --flat-only` first", file=sys.stderr)
             return 2
         manifest = {"generator": "partial set (no manifest yet)", "walks": rows}
-    from navpdr.matching.score import WalkScore, pooled
-
     by_map: dict[str, list[dict[str, Any]]] = {}
     for row in manifest["walks"]:
         name = Path(row["map"]).stem
@@ -192,42 +234,20 @@ def main(argv: list[str] | None = None) -> int:
         f"{'map':<14} {'walks':>5} {'fail':>4} {'steps':>7} {'edge%':>6} {'street%':>7} {'P%':>6} {'R%':>6} "
         f"{'p50 m':>6} {'p95 m':>6} {'max m':>6} {'raw p50':>7} {'raw p95':>7} {'steps/s':>8}"
     )
-    print(head)
-    report: dict[str, Any] = {"set": str(a.set), "maps": {}}
-    all_parts: list[dict[str, Any]] = []
-    for m in names:
-        res = [r for r in results if r["walk"].startswith(f"{m}/")]
-        ok = [r for r in res if "score" in r]
-        all_parts += ok
-        rep = pooled(
-            [WalkScore(**r["score"]) for r in ok],
-            [np.asarray(r["err"]) for r in ok],
-            [np.asarray(r["raw"]) for r in ok],
-            [np.asarray(r["edge_ok"], bool) for r in ok],
-            [np.asarray(r["street_ok"], bool) for r in ok],
-            tuple(int(sum(r["counts"][i] for r in ok)) for i in range(3)),  # type: ignore[arg-type]
-        )
-        sps = sum(r["steps"] for r in ok) / max(sum(r["match_s"] for r in ok), 1e-9)
-        print(
-            f"{m:<14} {len(res):>5} {len(res) - len(ok):>4} {rep.steps:>7} {100 * rep.edge_correct:>6.2f} "
-            f"{100 * rep.street_correct:>7.2f} {100 * rep.precision:>6.2f} {100 * rep.recall:>6.2f} "
-            f"{rep.error_p50_m:>6.2f} {rep.error_p95_m:>6.2f} {rep.error_max_m:>6.1f} {rep.raw_error_p50_m:>7.1f} "
-            f"{rep.raw_error_p95_m:>7.1f} {sps:>8.0f}"
-        )
-        report["maps"][m] = {
-            **{k: v for k, v in rep.to_json().items() if k != "walks"},
-            "walks": len(res),
-            "failed": {r["walk"]: r["failed"] for r in res if "failed" in r},
-            "steps_per_s": sps,
-            "per_walk": [
-                {**r["score"], "bias_deg": r["bias_deg"], "scale": r["scale"], "true_scale": r["true_scale"]}
-                for r in ok
-            ],
-        }
-    worst = sorted(all_parts, key=lambda r: r["score"]["edge_correct"])[:5]
+    report: dict[str, Any] = {"set": str(a.set), "maps": {}, "maps_after_gnss_loss": {}}
+    for part, title, key in (
+        ("whole", "whole walk (every matched step; GNSS good for the first 60 s)", "maps"),
+        ("lost", "after GNSS loss (steps and decisions at t >= the truth's gnss_until_s)", "maps_after_gnss_loss"),
+    ):
+        print(title)
+        print(head)
+        for m in names:
+            res = [r for r in results if r["walk"].startswith(f"{m}/")]
+            report[key][m] = _map_row(m, res, part)
+    worst = sorted((r for r in results if "whole" in r), key=lambda r: r["whole"]["score"]["edge_correct"])[:5]
     print("worst walks (edge%, P/R%, p95 m, est. scale vs true/PDR length):")
     for r in worst:
-        s = r["score"]
+        s = r["whole"]["score"]
         print(
             f"  {r['walk']:<28} {100 * s['edge_correct']:6.1f}  {100 * s['precision']:5.1f}/{100 * s['recall']:5.1f}  "
             f"{s['error_p95_m']:7.1f}  scale {r['scale']:.3f} vs {r['true_scale']:.3f}, bias {r['bias_deg']:+.1f}°"

@@ -12,7 +12,8 @@ Inputs are the JSON objects ``navpdr match --json`` prints and ``navpdr simulate
 Each matched step is compared with the truth at the same time (the true step nearest in time; the position
 linearly interpolated in time). Only truth within the matched time span counts (before the PDR start there
 is nothing to match). A decision is correct when a true decision at the same node with the same turn class
-lies within ``DECISION_WINDOW_S`` seconds; each true decision is used once.
+lies within ``DECISION_WINDOW_S`` seconds; each true decision is used once. With ``since_s`` only steps and
+decisions (matched and true) at or after that time count, e.g. the part of a walk after GNSS is lost.
 """
 
 from __future__ import annotations
@@ -160,10 +161,11 @@ class ScoreReport:
 
 
 def score_detail(
-    match: Mapping[str, Any], truth: Mapping[str, Any], name: str
+    match: Mapping[str, Any], truth: Mapping[str, Any], name: str, since_s: float | None = None
 ) -> tuple[WalkScore, FloatArray, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], tuple[int, int, int]]:
     """Score one walk with the arrays behind it, for pooling: (score, matched errors m, raw PDR errors m,
-    edge correct per step, street correct per step, (correct, matched, true) decision counts)."""
+    edge correct per step, street correct per step, (correct, matched, true) decision counts); only what lies
+    at or after ``since_s`` seconds when given."""
     m = _steps(match, f"match {name}")
     tr = _steps(truth, f"truth {name}")
     lo_t = m.t[0] - 2.0 * float(np.median(np.diff(m.t))) if m.t.size > 1 else m.t[0] - 1.0
@@ -177,6 +179,9 @@ def score_detail(
     )
     j = np.clip(j, 0, tr.t.size - 1)
     within = (m.t >= tr.t[0]) & (m.t <= tr.t[-1])
+    if since_s is not None:
+        within &= m.t >= since_s
+        lo_t = max(lo_t, since_s)
     edge_ok = np.array([_same_edge(m.edge_key[i], tr.edge_key[j[i]]) for i in range(m.t.size)])
     street_ok = np.array(
         [m.street[i] is not None and m.street[i] == tr.street[j[i]] for i in range(m.t.size)], dtype=bool
@@ -193,7 +198,7 @@ def score_detail(
         rn = np.array([float(mrows[i]["raw_lon"]) for i in order])
         raw = haversine_m(rl[within], rn[within], tl, tn)
     # decisions
-    pred = _decisions(match, f"match {name}")
+    pred = [d for d in _decisions(match, f"match {name}") if since_s is None or d[0] >= since_s]
     true = [d for d in _decisions(truth, f"truth {name}") if lo_t <= d[0] <= hi_t]
     used = [False] * len(true)
     correct = 0
@@ -229,13 +234,19 @@ def score_detail(
     return ws, err, raw, edge_ok, street_ok, (correct, len(pred), len(true))
 
 
-def score_walk(match: Mapping[str, Any], truth: Mapping[str, Any], name: str = "walk") -> WalkScore:
-    """Score one walk: ``match`` as printed by ``navpdr match --json``, ``truth`` the simulator's truth."""
-    return score_detail(match, truth, name)[0]
+def score_walk(
+    match: Mapping[str, Any], truth: Mapping[str, Any], name: str = "walk", since_s: float | None = None
+) -> WalkScore:
+    """Score one walk: ``match`` as printed by ``navpdr match --json``, ``truth`` the simulator's truth
+    (from ``since_s`` seconds on when given)."""
+    return score_detail(match, truth, name, since_s)[0]
 
 
-def score_many(pairs: Iterable[tuple[str, Mapping[str, Any], Mapping[str, Any]]]) -> ScoreReport:
-    """Score (name, match, truth) triples; pooled shares, precision/recall and error percentiles."""
+def score_many(
+    pairs: Iterable[tuple[str, Mapping[str, Any], Mapping[str, Any]]], since_s: float | None = None
+) -> ScoreReport:
+    """Score (name, match, truth) triples; pooled shares, precision/recall and error percentiles (from
+    ``since_s`` seconds on when given)."""
     walks: list[WalkScore] = []
     errs: list[FloatArray] = []
     raws: list[FloatArray] = []
@@ -243,7 +254,7 @@ def score_many(pairs: Iterable[tuple[str, Mapping[str, Any], Mapping[str, Any]]]
     street: list[npt.NDArray[np.bool_]] = []
     c = p = t = 0
     for name, match, truth in pairs:
-        ws, err, raw, eo, so, (cc, pp, tt) = score_detail(match, truth, name)
+        ws, err, raw, eo, so, (cc, pp, tt) = score_detail(match, truth, name, since_s)
         walks.append(ws)
         errs.append(err)
         raws.append(raw)

@@ -63,3 +63,26 @@ def test_a_match_scores_against_its_truth() -> None:
 def test_inputs_without_rows_are_refused() -> None:
     with pytest.raises(InputError, match="per-step rows"):
         score_walk({"decisions": []}, {"steps": []})
+
+
+def test_since_scores_only_what_comes_after() -> None:
+    net = grid_network()
+    tr = walk_path(net, [node(0, 0), node(2, 0), node(2, 2), node(4, 2)], bias_deg=10.0)
+    res = match_track(tr.track, net)
+    m = res.to_json()
+    truth = truth_of(net, tr, res)
+    t = [float(r["t"]) for r in m["positions"]]
+    since = t[len(t) // 2]
+    whole = score_walk(m, truth)
+    after = score_walk(m, truth, since_s=since)
+    assert after.steps == sum(x >= since for x in t) < whole.steps
+    assert after.decisions_true == sum(d["t"] >= since for d in truth["decisions"]) < whole.decisions_true
+    assert after.decisions_matched == sum(d["t"] >= since for d in m["decisions"])
+    # a wrong decision before `since` no longer counts
+    bad = copy.deepcopy(m)
+    first = min(range(len(bad["decisions"])), key=lambda i: bad["decisions"][i]["t"])
+    assert bad["decisions"][first]["t"] < since
+    bad["decisions"][first]["turn"] = "u-turn"
+    assert score_walk(bad, truth).precision < 1.0
+    assert score_walk(bad, truth, since_s=since).precision == after.precision
+    assert score_many([("a", m, truth)], since_s=since).steps == after.steps
