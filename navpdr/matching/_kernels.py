@@ -17,9 +17,11 @@ Flat inputs (built once per :class:`MatchGraph` by :func:`pack_graph`):
   edge (N·D, −1 padding), leaving direction (N·D);
 * ``dims`` int64: E, V, N, D.
 
-State ``fs`` (7, P) float64 rows: offset m, bias deg, step-length scale, distance walked m, normalised
-weight, gait slope (relative change of step length per Hz of cadence), and the step's effective scale
-(scale × (1 + slope × cadence deviation), what the history records as the particle's scale);
+State ``fs`` (9, P) float64 rows: offset m, bias deg, step-length scale, distance walked m, normalised
+weight, gait slope (relative change of step length per Hz of cadence), the step's effective scale
+(scale × (1 + slope × cadence deviation), what the history records as the particle's scale), and the mean
+of the particle's GNSS error estimate east, north (metres; Rao-Blackwellised, see
+:meth:`navpdr.matching.filter.ParticleFilter.step`);
 ``st`` (4, P) int64 rows: edge, direction (±1), node crossed this step (−1), resampling parent.
 """
 
@@ -39,7 +41,8 @@ IntArray = npt.NDArray[np.int64]
 MAX_HOPS = 64
 
 # rows of the state arrays
-OFF, BIAS, SCALE, DIST, W, GAIT, EFF = range(7)
+OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY = range(9)
+N_FLOAT_ROWS = 9
 EDGE, DIR, VIA, PARENT = range(4)
 
 # slots of the parameter vector (see :func:`params`)
@@ -411,19 +414,24 @@ def step(
     ahead_deg: float,
     fix_x: float,
     fix_y: float,
-    fix_sigma_m: float,
+    fix_var_m2: float,
+    fix_gain: float,
+    fix_decay: float,
     turn_deg: float,
     cadence_dev_hz: float,
 ) -> float:
     """One filter update in place (see :mod:`navpdr.matching.filter`); returns the step's log mean
     likelihood. ``cadence_dev_hz`` is the step's cadence minus the reference cadence (Hz): each particle's
     step length is ``length_m`` × scale × (1 + gait slope × it). ``ctr[0]`` counts consecutive poorly
-    explained steps; a fix is used when ``fix_sigma_m`` is finite. Weights are updated multiplicatively
-    (w ← w·lik / Σ w·lik, = exp(log w + log lik) normalised)."""
+    explained steps. A GNSS fix (x, y) is used when ``fix_var_m2`` is finite: each particle's GNSS error
+    mean b is first decayed (b ← ``fix_decay``·b), the innovation ν = fix − position − b weighs it by
+    floor + exp(−|ν|²/2·``fix_var_m2``) (the per-axis innovation variance) and b ← b + ``fix_gain``·ν (the
+    Kalman gain, the same for every particle). Weights are updated multiplicatively (w ← w·lik / Σ w·lik,
+    = exp(log w + log lik) normalised)."""
     length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
     n, d = fs.shape[1], dims[3]
     off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
-    gait, eff = fs[GAIT], fs[EFF]
+    gait, eff, gbx, gby = fs[GAIT], fs[EFF], fs[GBX], fs[GBY]
     edge, dr, via, parent = st[EDGE], st[DIR], st[VIA], st[PARENT]
     # 1. resample (systematic) when the effective sample size is low; roughen the copies
     s2 = 0.0
@@ -446,6 +454,7 @@ def step(
             parent[i] = j
         f_old = fs[: DIST + 1].copy()
         g_old = gait.copy()
+        bx_old, by_old = gbx.copy(), gby.copy()
         i_old = st[: DIR + 1].copy()
         rsc, rb, ro, rg = par[ROUGH_SCALE], par[ROUGH_BIAS], par[ROUGH_OFF], par[ROUGH_GAIT]
         gmax = par[GAIT_MAX]
@@ -463,6 +472,7 @@ def step(
             bias[i] = f_old[BIAS, p] + rb * rough[n + i]
             gi_ = g_old[p] + rg * rough_g[i] if rg > 0.0 else g_old[p]
             gait[i] = min(max(gi_, -gmax), gmax)
+            gbx[i], gby[i] = bx_old[p], by_old[p]
             o = f_old[OFF, p]
             if ro > 0.0:
                 o += ro * rough[2 * n + i]
@@ -543,16 +553,19 @@ def step(
         ctr[0] = 0
     # likelihood, GNSS, evidence, weights
     floor = par[OFF_FLOOR]
-    use_fix = math.isfinite(fix_sigma_m)
-    inv2s2 = 0.5 / (fix_sigma_m * fix_sigma_m) if use_fix else 0.0
+    use_fix = math.isfinite(fix_var_m2)
+    inv2s2 = 0.5 / fix_var_m2 if use_fix else 0.0
     tot = 0.0
     for i in range(n):
         lik = vm[i] * (1.0 - floor) + floor
         if use_fix:
             jj, g = _seg1(cum, base, fv1, ls1, edge[i], off[i])
             px, py = _xy(cum, vx, vy, jj, g)
-            d2 = (px - fix_x) ** 2 + (py - fix_y) ** 2
-            lik *= par[GNSS_FLOOR] + math.exp(-d2 * inv2s2)
+            nx = fix_x - px - fix_decay * gbx[i]
+            ny = fix_y - py - fix_decay * gby[i]
+            lik *= par[GNSS_FLOOR] + math.exp(-(nx * nx + ny * ny) * inv2s2)
+            gbx[i] = fix_decay * gbx[i] + fix_gain * nx
+            gby[i] = fix_decay * gby[i] + fix_gain * ny
         x = w[i] * lik
         w[i] = x
         tot += x

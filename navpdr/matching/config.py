@@ -38,6 +38,13 @@ class MatchConfig:
     * ``gnss_max_acc_m`` fixes with a larger reported accuracy are ignored; ``gnss_min_sigma_m`` floor of the
       fix standard deviation; ``gnss_default_acc_m`` accuracy assumed when a fix has none; ``gnss_floor``
       likelihood floor of a fix (an outlier fix cannot wipe out the right particles);
+    * ``gnss_bias_share``, ``gnss_bias_tau_s``: GNSS error is mostly slow (multipath, atmosphere: tens of
+      seconds to minutes), not white. This share of each fix's variance σ² is modelled as a first-order
+      Gauss-Markov error with correlation time ``gnss_bias_tau_s`` seconds, which every particle estimates
+      with its own Kalman mean (Rao-Blackwellised; the variance is common to all particles), the rest as
+      white noise. Sixty fixes 10 m off by the same error then pin the walk no more than one or two
+      independent fixes would, and the turns the walk makes decide where it is. 0 treats every fix as
+      independent;
     * ``start_sigma_m`` start uncertainty when the track does not give one; ``init_radius_min_m`` the least
       radius around the start searched for edges (the search radius is max(this, 3 σ_start));
     * ``resample_ess`` resample (systematic) when the effective sample size drops below this share of
@@ -99,6 +106,8 @@ class MatchConfig:
     gnss_min_sigma_m: float = 3.0
     gnss_default_acc_m: float = 15.0
     gnss_floor: float = 1e-3
+    gnss_bias_share: float = 0.8
+    gnss_bias_tau_s: float = 60.0
     start_sigma_m: float = 10.0
     init_radius_min_m: float = 20.0
     resample_ess: float = 0.5
@@ -151,6 +160,8 @@ class MatchConfig:
         need(self.gnss_max_acc_m > 0 and self.gnss_min_sigma_m > 0, "GNSS accuracies must be positive")
         need(self.gnss_default_acc_m > 0, "gnss_default_acc_m must be positive")
         need(0.0 < self.gnss_floor < 1.0, "gnss_floor must be in (0, 1)")
+        need(0.0 <= self.gnss_bias_share < 1.0, "gnss_bias_share must be in [0, 1)")
+        need(self.gnss_bias_tau_s > 0, "gnss_bias_tau_s must be positive seconds")
         need(self.start_sigma_m > 0 and self.init_radius_min_m > 0, "start sigma and radius must be positive")
         need(0.0 < self.resample_ess <= 1.0, "resample_ess must be in (0, 1]")
         need(min(self.rough_scale, self.rough_bias_deg, self.rough_offset_m) >= 0, "roughening must be >= 0")

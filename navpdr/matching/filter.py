@@ -24,7 +24,10 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
    the corrected look-ahead heading ψ̄_k − b), the prior of turning back being small (but 1 at a dead end);
    repeat for short edges; rarely turn back mid-edge;
 3. weight by floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b) − bearing of the particle's travel
-   direction, and, with a good GNSS fix, by floor + exp(−d²/2σ²), d the particle–fix distance.
+   direction, and, with a good GNSS fix z, by floor + exp(−|ν|²/2S), ν = z − position − b_gnss the
+   innovation against the particle's estimate b_gnss of the slow GNSS error (a Kalman mean per particle,
+   Rao-Blackwellised: the variance P and so S = P + σ_white² and the gain P/S are common to all particles;
+   ``MatchConfig.gnss_bias_share`` = 0 gives the independent-fix weight floor + exp(−d²/2σ²)).
 
 Each step's states, weights, the node last crossed and the resampling parents are kept, so the caller can
 back-track the lineage of the best final particle — a smoothed, graph-consistent path.
@@ -249,8 +252,8 @@ class ParticleFilter:
         self.scale_lo = config.scale_min * scale_centre
         self.scale_hi = config.scale_max * scale_centre
         #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight, gait slope
-        #: per Hz, effective scale of the last step), (7, P)
-        self._fs: FloatArray = np.zeros((7, n))
+        #: per Hz, effective scale of the last step, GNSS error mean east/north m), (9, P)
+        self._fs: FloatArray = np.zeros((_k.N_FLOAT_ROWS, n))
         #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P)
         self._st: IntArray = np.zeros((4, n), dtype=np.int64)
         fs, st = self._fs, self._st
@@ -267,9 +270,7 @@ class ParticleFilter:
                 scale_centre * (1.0 + self.rng.normal(0.0, config.scale_init_sigma, n)), self.scale_lo, self.scale_hi
             )
         if config.gait_init_sigma > 0:
-            fs[_k.GAIT] = np.clip(
-                self.rng.normal(0.0, config.gait_init_sigma, n), -config.gait_max, config.gait_max
-            )
+            fs[_k.GAIT] = np.clip(self.rng.normal(0.0, config.gait_init_sigma, n), -config.gait_max, config.gait_max)
         fs[_k.EFF] = fs[_k.SCALE]
         fs[_k.W] = 1.0 / n
         st[_k.VIA] = -1
@@ -279,6 +280,8 @@ class ParticleFilter:
         self._gf, self._gi, self._dims = _k.pack_graph(graph)
         self._par = _k.params(config, n, self.scale_lo, self.scale_hi)
         self._cadence = CadenceTracker(config.cadence_ref_hz, config.cadence_window_steps)
+        self._gnss_var_m2 = math.nan  # per-axis variance of the slow GNSS error estimate (nan: no fix yet)
+        self._gnss_t_s = math.nan  # time of the last fix used
 
     # ----------------------------------------------------------------------------- state
     @property
@@ -388,13 +391,15 @@ class ParticleFilter:
         (used to choose exits at nodes), ``fix_xy`` an optional GNSS fix (east/north metres) with standard
         deviation ``fix_sigma_m``; ``turn_deg`` the PDR heading change at this step beyond the noise deadband
         (widens the bias random walk); ``t_s`` the step's time (seconds), from which the filter follows the
-        cadence for its gait-slope step-length model (without it the model is off for this step). The parent
+        cadence for its gait-slope step-length model (without it the model is off for this step) and the
+        decay of the slow GNSS error between fixes (without it a fix counts as independent). The parent
         array is the filter's own (valid until the next step).
         """
+        fx = fy = var = math.nan
+        gain = decay = 0.0
         if fix_xy is not None and math.isfinite(fix_sigma_m):
-            fx, fy, fsig = float(fix_xy[0]), float(fix_xy[1]), float(fix_sigma_m)
-        else:
-            fx = fy = fsig = math.nan
+            fx, fy = float(fix_xy[0]), float(fix_xy[1])
+            var, gain, decay = self._gnss_update(float(fix_sigma_m), t_s)
         loglik = _k.step(
             self._fs,
             self._st,
@@ -409,9 +414,34 @@ class ParticleFilter:
             float(ahead_deg),
             fx,
             fy,
-            fsig,
+            var,
+            gain,
+            decay,
             float(turn_deg),
             self._cadence.push(t_s),
         )
         row: IntArray = self._st[_k.PARENT]
         return row, float(loglik)
+
+    def _gnss_update(self, sigma_m: float, t_s: float | None) -> tuple[float, float, float]:
+        """(innovation variance m², Kalman gain, decay of the error means) of a fix with standard deviation
+        ``sigma_m`` at ``t_s``, and the common variance of the slow GNSS error after it (per axis).
+
+        The slow part (share ``gnss_bias_share`` of σ²) is a first-order Gauss-Markov process with time
+        constant ``gnss_bias_tau_s``: between fixes Δt apart the means decay by φ = exp(−Δt/τ) and the
+        variance becomes φ²P + (1 − φ²)σ_b²; a first fix (or one without a time) starts from P = σ_b², b = 0."""
+        share = self.cfg.gnss_bias_share
+        var_slow = share * sigma_m * sigma_m
+        var_white = (1.0 - share) * sigma_m * sigma_m
+        if t_s is None or not math.isfinite(t_s):
+            return sigma_m * sigma_m, 0.0, 0.0  # no time: an independent fix
+        if math.isfinite(self._gnss_var_m2) and math.isfinite(self._gnss_t_s):
+            phi = math.exp(-max(float(t_s) - self._gnss_t_s, 0.0) / self.cfg.gnss_bias_tau_s)
+            prior = phi * phi * self._gnss_var_m2 + (1.0 - phi * phi) * var_slow
+        else:
+            phi, prior = 0.0, var_slow
+        s = prior + var_white
+        gain = prior / s
+        self._gnss_var_m2 = (1.0 - gain) * prior
+        self._gnss_t_s = float(t_s)
+        return s, gain, phi

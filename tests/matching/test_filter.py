@@ -231,6 +231,45 @@ def test_a_gnss_fix_pulls_the_particles(net, g) -> None:  # type: ignore[no-unty
     assert spread[1] < 8.0 < spread[0]
 
 
+def test_the_slow_gnss_error_follows_a_gauss_markov_model(net, g) -> None:  # type: ignore[no-untyped-def]
+    cfg = MatchConfig(gnss_bias_share=0.8, gnss_bias_tau_s=50.0)
+    pf = ParticleFilter(g, cfg, start_of(net, walk_path(net, [node(1, 0), node(1, 4)]).track), 5.0)
+    # first fix (σ 4 m): prior P = 0.8·16, S = P + 0.2·16 = σ², gain 0.8, nothing to decay
+    s1, k1, phi1 = pf._gnss_update(4.0, 10.0)
+    assert (s1, k1, phi1) == pytest.approx((16.0, 0.8, 0.0))
+    p1 = 0.2 * 12.8
+    # 5 s later: P decays towards the stationary 12.8 m²
+    phi = math.exp(-5.0 / 50.0)
+    prior = phi**2 * p1 + (1 - phi**2) * 12.8
+    s2, k2, phi2 = pf._gnss_update(4.0, 15.0)
+    assert (s2, k2, phi2) == pytest.approx((prior + 3.2, prior / (prior + 3.2), phi))
+    # without a time a fix is independent; with share 0 every fix is
+    assert pf._gnss_update(4.0, None) == (16.0, 0.0, 0.0)
+    pf0 = ParticleFilter(g, MatchConfig(gnss_bias_share=0.0), start_of(net, walk_path(net, [node(1, 0)]).track), 5.0)
+    assert pf0._gnss_update(4.0, 1.0) == pytest.approx((16.0, 0.0, 0.0))
+    assert pf0._gnss_update(4.0, 2.0) == pytest.approx((16.0, 0.0, math.exp(-1.0 / 60.0)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_steady_gnss_error_is_not_followed_fix_after_fix(net, g, seed: int) -> None:  # type: ignore[no-untyped-def]
+    # north along col 1; every fix is 8 m ahead of the truth (one slow error, as a multipath offset is)
+    tr = walk_path(net, [node(1, 0), node(1, 4)])
+    xy0 = start_of(net, tr.track)
+    err = []
+    for share in (0.0, 0.8):
+        pf = ParticleFilter(g, MatchConfig(seed=seed, gnss_bias_share=share), xy0, 5.0)
+        for k in range(60):
+            fix = tr.xy[k] + np.array([0.0, 8.0])
+            pf.step(float(tr.track.step_length_m[k]), float(tr.track.heading_deg[k]), 0.0, fix, 4.0,
+                    t_s=float(tr.track.t_s[k]))  # fmt: skip
+        along = pf.position()[:, 1] - tr.xy[59, 1]
+        err.append(float(np.dot(pf.weights, along)))
+    assert err[0] > 7.0  # independent fixes: the particles sit on the fixes (8 m)
+    # the slow error is learned: after the first fix (which alone pulls 8·5²/(5² + 4²) ≈ 4.9 m) the fixes'
+    # agreement adds little (5.3-6.5 m over seeds 0-7, 7.5-9.1 m with independent fixes)
+    assert err[1] < min(6.8, err[0] - 1.0)
+
+
 def test_pooled_histories_give_the_same_match(net) -> None:  # type: ignore[no-untyped-def]
     from navpdr.matching import match_track
     from navpdr.matching.filter import _pool, clear_history_pool
