@@ -39,6 +39,14 @@ def match_cmd(
         float | None,
         typer.Option("--calibrate-until", help="PDR uses GNSS until this time (s); as for `navpdr track`."),
     ] = None,
+    track_start: Annotated[
+        str,
+        typer.Option(
+            "--track-start",
+            help="Where the PDR track starts: walk_start (default; the matcher uses the calibration window's "
+            "GNSS and turns) or calibration_end (the study's start, the last fix of the window).",
+        ),
+    ] = "walk_start",
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk
@@ -50,7 +58,7 @@ def match_cmd(
     from navpdr.walk import read_walk
 
     cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(n_particles=particles, seed=seed)
-    pdr_cfg = matching_pdr_config(method, calibrate_until)
+    pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)
     w = read_walk(walk)
@@ -89,11 +97,18 @@ def score_cmd(
     match: Annotated[Path, typer.Argument(help="Output of `navpdr match --json`.")],
     truth: Annotated[Path, typer.Argument(help="The simulator's truth JSON for the same walk.")],
     json_out: Annotated[bool, typer.Option("--json", help="Print the scores as JSON.")] = False,
+    since: Annotated[
+        float | None,
+        typer.Option("--since", help="Score only steps and decisions at or after this time (s), e.g. GNSS loss."),
+    ] = None,
 ) -> None:
     """Correct edge and street share, turn-decision precision/recall, matched position error."""
+    from navpdr.errors import ConfigError
     from navpdr.matching.score import load_json, score_many
 
-    rep = score_many([(match.stem, load_json(match, "match file"), load_json(truth, "truth file"))])
+    if since is not None and not since >= 0:
+        raise ConfigError(f"--since must be a time in seconds >= 0, got {since}")
+    rep = score_many([(match.stem, load_json(match, "match file"), load_json(truth, "truth file"))], since)
     if json_out:
         print_json(rep.to_json())
         return

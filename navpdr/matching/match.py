@@ -511,17 +511,21 @@ def error_vs_ref(result: MatchResult, ref: Positions) -> dict[str, Any] | None:
     return {"steps": int(ok.sum()), "matched": stats(m), "raw_pdr": stats(r)}
 
 
-def matching_pdr_config(method: str = "fusion", calibrate_until_s: float | None = None) -> Any:
+def matching_pdr_config(
+    method: str = "fusion", calibrate_until_s: float | None = None, track_start: str = "walk_start"
+) -> Any:
     """The PDR configuration (:class:`navpdr.pdr.PdrConfig`) the matcher runs on a walk by default.
 
     ``fusion`` (the default) with one fixed step length per walk (fusion option ``step_model="constant"``):
     the matcher learns how step length follows cadence from the turns (its gait slope, see
     :class:`MatchConfig`), which on the simulator's evaluation set beats a cadence model fitted on the
-    calibration window's GNSS; ``paper`` is the study's method as it stands."""
+    calibration window's GNSS; ``paper`` is the study's method as it stands. The track starts at the start of
+    walking (``track_start="walk_start"``), so the matcher places the walk on the map with the calibration
+    window's GNSS fixes and turns before GNSS is lost."""
     from navpdr.pdr import PdrConfig  # the PDR stage; imported late so the matcher works without it
 
     options = {"step_model": "constant"} if method == "fusion" else {}
-    return PdrConfig(method=method, calibrate_until_s=calibrate_until_s, options=options)
+    return PdrConfig(method=method, calibrate_until_s=calibrate_until_s, track_start=track_start, options=options)
 
 
 def match_walk(

@@ -70,10 +70,10 @@ from navpdr.pdr.run import (
     _r,
     _rate,
     calibration_window,
-    origin_fix,
     register_method,
     resolve_declination,
     track_error,
+    track_origin,
 )
 from navpdr.pdr.step_length import StepLength, path_length_m
 from navpdr.pdr.step_models import MODELS, fit_step_length, step_features
@@ -243,7 +243,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     if steps.count < 2:
         raise CalibrationError("fewer than two steps detected; is this a walk?")
 
-    i0 = origin_fix(walk.gnss, t_c1, config.origin_max_acc_m)
+    i0 = track_origin(walk.gnss, window, config)
     lat0, lon0, t0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0]), float(walk.gnss.t_s[i0])
     frame = LocalFrame(lat0, lon0)
     when = walk.start_time

@@ -11,7 +11,10 @@ The study's method (``method="paper"``), step by step:
 4. mean step length Ŵ = GNSS speed over the window × mean step interval (:mod:`navpdr.pdr.step_length`);
 5. heading of step k = ψ' − D just before its detection sample (:mod:`navpdr.pdr.heading`), D from WMM,
    a GSI grid or a fixed value (:mod:`navpdr.pdr.declination`);
-6. ENU step recursion (:meth:`navpdr.track.Track.from_steps`) from the last good GNSS fix at or before t_c1.
+6. ENU step recursion (:meth:`navpdr.track.Track.from_steps`) from the last good GNSS fix at or before t_c1
+   (``track_start="calibration_end"``, the study's model). ``track_start="walk_start"`` starts it at the start
+   of walking instead, so the steps of the calibration window are in the track too (the map matcher uses their
+   GNSS fixes and turns to place the walk before GNSS is lost; see :func:`track_origin`).
 
 Other methods (issue 7) register with :func:`register_method` and are chosen by ``PdrConfig.method``; a method
 named ``X`` that lives in module ``navpdr.pdr.X`` is imported (and so registered) on first use.
@@ -60,6 +63,7 @@ MIN_CALIBRATION_S = 5.0
 
 MAG_MODES = ("window", "none")
 DECLINATION_SOURCES = ("wmm", "gsi", "fixed")
+TRACK_STARTS = ("calibration_end", "walk_start")
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,8 @@ class PdrConfig:
     * ``reject_sigma``: half-width of the learned extrema ranges in σ (the study: 3);
     * ``walk_std_ms2``: moving σ of |A| that counts as walking (places the default window);
     * ``origin_max_acc_m``: the worst GNSS accuracy accepted for the start fix, metres;
+    * ``track_start``: where the dead-reckoned track starts, ``"calibration_end"`` (the study: the last good fix
+      of the calibration window) or ``"walk_start"`` (the start of walking; see :func:`track_origin`);
     * ``options``: free method-specific settings for registered methods (the paper method takes none).
     """
 
@@ -95,6 +101,7 @@ class PdrConfig:
     reject_sigma: float = REJECT_SIGMA
     walk_std_ms2: float = WALK_STD_MS2
     origin_max_acc_m: float = ORIGIN_MAX_ACC_M
+    track_start: str = "calibration_end"
     options: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -130,6 +137,8 @@ class PdrConfig:
             raise ConfigError(f"walk_std_ms2 must be positive, got {self.walk_std_ms2}")
         if not self.origin_max_acc_m > 0:
             raise ConfigError(f"origin_max_acc_m must be positive, got {self.origin_max_acc_m}")
+        if self.track_start not in TRACK_STARTS:
+            raise ConfigError(f"track_start must be one of {', '.join(TRACK_STARTS)}, got {self.track_start!r}")
         object.__setattr__(self, "options", dict(self.options))
 
     def to_json(self) -> dict[str, Any]:
@@ -149,6 +158,7 @@ class PdrConfig:
             "reject_sigma": self.reject_sigma,
             "walk_std_ms2": self.walk_std_ms2,
             "origin_max_acc_m": self.origin_max_acc_m,
+            "track_start": self.track_start,
             "options": dict(self.options),
         }
 
@@ -317,6 +327,25 @@ def origin_fix(gnss: Positions, t_until_s: float, max_acc_m: float) -> int:
     return int(idx[-1])
 
 
+def track_origin(gnss: Positions, window_s: tuple[float, float], config: PdrConfig) -> int:
+    """Index of the GNSS fix the track starts from, per ``config.track_start``.
+
+    ``"calibration_end"``: :func:`origin_fix` at t_c1. ``"walk_start"``: the last fix at or before the start of
+    walking t_c0 with accuracy <= ``origin_max_acc_m`` (unknown = good), else the first such fix before t_c1,
+    else :func:`origin_fix` at t_c1."""
+    t_c0, t_c1 = window_s
+    if config.track_start == "walk_start":
+        assert gnss.acc_m is not None
+        good = ~(gnss.acc_m > config.origin_max_acc_m)
+        before = np.flatnonzero(good & (gnss.t_s <= t_c0))
+        if before.size:
+            return int(before[-1])
+        inside = np.flatnonzero(good & (gnss.t_s <= t_c1))
+        if inside.size:
+            return int(inside[0])
+    return origin_fix(gnss, t_c1, config.origin_max_acc_m)
+
+
 def magnetometer_fit(walk: Walk, config: PdrConfig, window_s: tuple[float, float]) -> SphereFit | None:
     """The hard-iron sphere per the config: calibration walk, explicit window, calibration window, or none."""
     assert walk.mag is not None
@@ -393,7 +422,7 @@ def run_paper(walk: Walk, config: PdrConfig) -> PdrResult:
     wlen = mean_step_length(gnss_cal, cal.mean_interval_s, f"calibration window {t_c0:.1f}-{t_c1:.1f} s")
     fit = magnetometer_fit(walk, config, window)
 
-    i0 = origin_fix(walk.gnss, t_c1, config.origin_max_acc_m)
+    i0 = track_origin(walk.gnss, window, config)
     lat0, lon0, t0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0]), float(walk.gnss.t_s[i0])
     assert walk.gnss.acc_m is not None
     frame = LocalFrame(lat0, lon0)

@@ -61,6 +61,11 @@ def test_match_json_then_score(cli, sim_walk, tmp_path) -> None:  # type: ignore
     assert s["error_p95_m"] < s["raw_error_p95_m"]
     code, out, _ = cli("score", tmp_path / "m.json", truth)
     assert code == 0 and "correct edge" in out and "precision" in out
+    code, out, err = cli("score", tmp_path / "m.json", truth, "--json", "--since", "60")
+    assert code == 0, err
+    assert 0 < json.loads(out)["steps"] < s["steps"]  # only the steps after GNSS is lost
+    code, _, err = cli("score", tmp_path / "m.json", truth, "--since", "-1")
+    assert code == 2 and "--since" in err
 
 
 def test_match_takes_the_pdr_options(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
@@ -68,7 +73,14 @@ def test_match_takes_the_pdr_options(cli, sim_walk) -> None:  # type: ignore[no-
     code, out, err = cli("match", walk, "--map", MAP, "--json", "--method", "fusion", "--calibrate-until", "50")
     assert code == 0, err
     m = json.loads(out)
-    assert 48.0 < m["positions"][0]["t"] <= 50.0  # the PDR took over at the last fix before 50 s
+    assert m["positions"][0]["t"] < 15.0  # the track starts where walking starts
+    code, out, err = cli(
+        "match", walk, "--map", MAP, "--json", "--calibrate-until", "50", "--track-start", "calibration_end"
+    )
+    assert code == 0, err
+    assert 48.0 < json.loads(out)["positions"][0]["t"] <= 50.0  # the PDR took over at the last fix before 50 s
+    code, _, err = cli("match", walk, "--map", MAP, "--track-start", "later")
+    assert code == 2 and "track_start must be one of" in err
     code, _, err = cli("match", walk, "--map", MAP, "--method", "nope")
     assert code == 2 and "unknown PDR method 'nope'" in err
 

@@ -27,6 +27,7 @@ def test_config_validation() -> None:
         {"declination": "fixed", "declination_west_deg": 120.0},
         {"acc_rate_hz": 0.0},
         {"mag_calibration": "magic"},
+        {"track_start": "somewhere"},
     ):
         with pytest.raises(ConfigError):
             PdrConfig(**bad)  # type: ignore[arg-type]
@@ -150,6 +151,24 @@ def test_window_declared_by_the_walk_calibrates_the_magnetometer() -> None:
     assert run(shifted, replace(FIXED0, mag_calibration="none")).config.mag_window_s is None
     with pytest.raises(ConfigError, match="mag_calibration_s"):
         run(replace(shifted, meta={"mag_calibration_s": "ten"}), FIXED0)
+
+
+def test_the_track_can_start_where_walking_starts(synth_walk: Walk) -> None:
+    r = run(synth_walk, replace(FIXED0, track_start="walk_start"))
+    t_c0 = r.calibration_window_s[0]
+    assert synth_walk.gnss is not None
+    assert r.track.t0_s == float(synth_walk.gnss.t_s[synth_walk.gnss.t_s <= t_c0][-1])  # last fix before walking
+    assert len(r.track) == len(r.steps)  # every detected step, the calibration window's too
+    np.testing.assert_allclose(r.track.heading_deg, np.where(r.track.t_s < 62.0, 0.0, 90.0))
+    assert r.step_length.step_length_m == pytest.approx(0.75, abs=0.01)
+    assert r.error_m is not None and r.error_m["p95"] < 1.5
+    assert r.config.to_json()["track_start"] == "walk_start"
+    # without a good fix before walking starts: the first good one inside the window
+    g = synth_walk.gnss
+    assert g.acc_m is not None
+    worse = replace(g, acc_m=np.where(g.t_s <= t_c0 + 3.0, 50.0, g.acc_m))
+    r2 = run(replace(synth_walk, gnss=worse), replace(FIXED0, track_start="walk_start"))
+    assert r2.track.t0_s == float(g.t_s[g.t_s > t_c0 + 3.0][0])
 
 
 def test_default_window_ends_where_gnss_is_lost(synth_walk: Walk) -> None:
