@@ -98,7 +98,7 @@ def _scored(res_json: dict[str, Any], truth: dict[str, Any], name: str, since_s:
     }
 
 
-def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
+def _one(job: tuple[str, str, str, str, str, str, str | None]) -> dict[str, Any]:
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
     from navpdr.matching.match import matching_pdr_config
@@ -106,7 +106,7 @@ def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
     from navpdr.pdr import run
     from navpdr.walk import read_walk
 
-    set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides = job
+    set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start = job
     from navpdr.matching import MatchConfig
 
     cfg = MatchConfig(
@@ -122,11 +122,11 @@ def _one(job: tuple[str, str, str, str, str, str]) -> dict[str, Any]:
             seed = int(Path(walk_rel).stem.rsplit("-", 1)[-1])
             track = synthetic_track(truth, float(truth.get("gnss_until_s") or 60.0), seed)
         elif pdr_mode == "default":
-            track = run(walk, matching_pdr_config()).track
+            track = run(walk, matching_pdr_config(track_start=track_start)).track
         else:
             method, _, opts = pdr_mode.partition(":")
             options = {k: _option(v) for k, v in (kv.split("=") for kv in opts.split(",") if kv)}
-            track = run(walk, replace(matching_pdr_config(method), options=options)).track
+            track = run(walk, replace(matching_pdr_config(method, track_start=track_start), options=options)).track
     except NavpdrError as exc:
         return {"walk": walk_rel, "failed": f"pdr: {exc}"}
     t0 = time.perf_counter()
@@ -189,6 +189,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--maps", default=None, help="comma-separated map names (default: all in the set)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (throughput is per process)")
     ap.add_argument("--config", default="", help="MatchConfig overrides for experiments: key=value,key=value")
+    ap.add_argument(
+        "--track-start",
+        default=None,
+        choices=("walk_start", "calibration_end"),
+        help="where the PDR track starts (default: as navpdr match, by PDR method)",
+    )
     ap.add_argument("--scan", action="store_true", help="use every walk in the folder, not the manifest's list")
     ap.add_argument(
         "--pdr",
@@ -218,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     jobs = []
     for m in names:
         rows = by_map.get(m, [])[: a.walks] if a.walks else by_map.get(m, [])
-        jobs += [(str(a.set), r["map"], r["walk"], r["truth"], a.pdr, a.config) for r in rows]
+        jobs += [(str(a.set), r["map"], r["walk"], r["truth"], a.pdr, a.config, a.track_start) for r in rows]
     t0 = time.perf_counter()
     if a.jobs > 1:
         with ProcessPoolExecutor(a.jobs) as ex:

@@ -7,7 +7,8 @@ The recording is indoors and has no GNSS, but the paper PDR learns its step leng
 the last good fix. As in the study's scenario (GNSS while it is good, then lost), the first ``--gnss-s``
 seconds of the ground truth stand in for GNSS (1 Hz, accuracy ``--acc-m``); after that nothing but the
 phone's sensors and the map. Reported: matched vs raw PDR position error (p50/p95/max, metres) over the
-ground-truth steps after the PDR start, the heading bias and step scale the matcher found, and the
+ground-truth steps after the PDR start (the track starts where walking starts, as ``navpdr match`` runs it) and
+over those after the pseudo-GNSS ends, the heading bias and step scale the matcher found, and the
 turn-by-turn text.
 """
 
@@ -66,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     res = match_track(track, net, walk.gnss, cfg)
     dt = time.perf_counter() - t0
     err = error_vs_ref(res, ref)
+    err_lost = error_vs_ref(res, ref, since_s=t1)
     print(f"walk        {ipin} ({walk.duration_s:.0f} s), ground truth {len(ref)} steps")
     print(f"map         Route4OG.geojson -> {net}")
     print(f"pseudo-GNSS first {a.gnss_s:g} s of the ground truth at 1 Hz, accuracy {a.acc_m:g} m")
@@ -82,15 +84,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error       over {err['steps']} steps after the PDR start (metres)")
         print(f"  matched   p50 {m['p50']:6.2f}  p95 {m['p95']:6.2f}  max {m['max']:6.2f}")
         print(f"  raw PDR   p50 {r['p50']:6.2f}  p95 {r['p95']:6.2f}  max {r['max']:6.2f}")
+    if err_lost is not None:
+        m, r = err_lost["matched"], err_lost["raw_pdr"]
+        print(f"error       over {err_lost['steps']} steps after the pseudo-GNSS ends at {t1:.1f} s (metres)")
+        print(f"  matched   p50 {m['p50']:6.2f}  p95 {m['p95']:6.2f}  max {m['max']:6.2f}")
+        print(f"  raw PDR   p50 {r['p50']:6.2f}  p95 {r['p95']:6.2f}  max {r['max']:6.2f}")
     if a.seeds > 1:
         rows = []
         for seed in range(a.seeds):
-            e = error_vs_ref(match_track(track, net, walk.gnss, replace(cfg, seed=seed)), ref)
-            assert e is not None
-            rows.append((e["matched"]["p50"], e["matched"]["p95"]))
-        p50s = ", ".join(f"{r[0]:.1f}" for r in rows)
-        p95s = ", ".join(f"{r[1]:.1f}" for r in rows)
-        print(f"  by seed   0..{a.seeds - 1}: matched p50 {p50s}; p95 {p95s}")
+            res_s = match_track(track, net, walk.gnss, replace(cfg, seed=seed))
+            e, el = error_vs_ref(res_s, ref), error_vs_ref(res_s, ref, since_s=t1)
+            assert e is not None and el is not None
+            rows.append((e["matched"]["p50"], e["matched"]["p95"], el["matched"]["p50"], el["matched"]["p95"]))
+        for name, i in (("whole", 0), ("after GNSS", 2)):
+            p50s = ", ".join(f"{r[i]:.1f}" for r in rows)
+            p95s = ", ".join(f"{r[i + 1]:.1f}" for r in rows)
+            print(f"  by seed   0..{a.seeds - 1} ({name}): matched p50 {p50s}; p95 {p95s}")
     print("turn-by-turn: " + " · ".join(turn_by_turn(res)))
     if a.plot is not None:
         from navpdr.matching.export import plot

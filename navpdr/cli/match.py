@@ -40,13 +40,13 @@ def match_cmd(
         typer.Option("--calibrate-until", help="PDR uses GNSS until this time (s); as for `navpdr track`."),
     ] = None,
     track_start: Annotated[
-        str,
+        str | None,
         typer.Option(
             "--track-start",
-            help="Where the PDR track starts: walk_start (default; the matcher uses the calibration window's "
-            "GNSS and turns) or calibration_end (the study's start, the last fix of the window).",
+            help="Where the PDR track starts: walk_start (fusion's default; the matcher uses the calibration "
+            "window's GNSS and turns) or calibration_end (paper's default: the study's last fix of the window).",
         ),
-    ] = "walk_start",
+    ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk

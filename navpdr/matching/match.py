@@ -488,12 +488,15 @@ def match_track(
     return res
 
 
-def error_vs_ref(result: MatchResult, ref: Positions) -> dict[str, Any] | None:
-    """Matched and raw PDR position error (metres) against reference positions interpolated at step times."""
+def error_vs_ref(result: MatchResult, ref: Positions, since_s: float | None = None) -> dict[str, Any] | None:
+    """Matched and raw PDR position error (metres) against reference positions interpolated at step times
+    (only steps at or after ``since_s`` seconds when given)."""
     if ref is None or len(ref) < 2:
         return None
     t = result.t_s
     ok = (t >= ref.t_s[0]) & (t <= ref.t_s[-1])
+    if since_s is not None:
+        ok &= t >= since_s
     if not ok.any():
         return None
     rl = np.interp(t[ok], ref.t_s, ref.lat_deg)
@@ -512,20 +515,25 @@ def error_vs_ref(result: MatchResult, ref: Positions) -> dict[str, Any] | None:
 
 
 def matching_pdr_config(
-    method: str = "fusion", calibrate_until_s: float | None = None, track_start: str = "walk_start"
+    method: str = "fusion", calibrate_until_s: float | None = None, track_start: str | None = None
 ) -> Any:
     """The PDR configuration (:class:`navpdr.pdr.PdrConfig`) the matcher runs on a walk by default.
 
     ``fusion`` (the default) with one fixed step length per walk (fusion option ``step_model="constant"``):
     the matcher learns how step length follows cadence from the turns (its gait slope, see
     :class:`MatchConfig`), which on the simulator's evaluation set beats a cadence model fitted on the
-    calibration window's GNSS; ``paper`` is the study's method as it stands. The track starts at the start of
-    walking (``track_start="walk_start"``), so the matcher places the walk on the map with the calibration
-    window's GNSS fixes and turns before GNSS is lost."""
+    calibration window's GNSS; ``paper`` is the study's method as it stands.
+
+    ``track_start`` None: fusion's track starts where walking starts (``"walk_start"``), so the matcher
+    places the walk with the calibration window's GNSS fixes and turns before GNSS is lost; the paper
+    method's at the end of its calibration window (``"calibration_end"``, the study's model: its step
+    detector's misses and doubles in the window cost the matcher more than the window's fixes give, see
+    bench/README.md)."""
     from navpdr.pdr import PdrConfig  # the PDR stage; imported late so the matcher works without it
 
     options = {"step_model": "constant"} if method == "fusion" else {}
-    return PdrConfig(method=method, calibrate_until_s=calibrate_until_s, track_start=track_start, options=options)
+    start = track_start or ("walk_start" if method == "fusion" else "calibration_end")
+    return PdrConfig(method=method, calibrate_until_s=calibrate_until_s, track_start=start, options=options)
 
 
 def match_walk(

@@ -70,6 +70,7 @@ from navpdr.pdr.run import (
     _r,
     _rate,
     calibration_window,
+    first_step_after_s,
     register_method,
     resolve_declination,
     track_error,
@@ -368,7 +369,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     slm = fit_step_length(feats, walk.gnss, window, frame, models)
     lengths = slm.predict(feats)
 
-    after = steps.t_s > t0
+    after = steps.t_s > first_step_after_s(t0, window)
     if not after.any():
         raise CalibrationError(f"no steps detected after the start fix at {t0:.1f} s; nothing to dead-reckon")
     assert walk.gnss.acc_m is not None

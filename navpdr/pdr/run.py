@@ -58,6 +58,8 @@ FloatArray = npt.NDArray[np.float64]
 DEFAULT_CALIBRATE_FRACTION = 0.5
 #: The origin is the last fix at or before t_c1 whose accuracy is at most this (metres; unknown counts as good).
 ORIGIN_MAX_ACC_M = 20.0
+#: Steps detected this long before the start of walking still count (the walking test lags the first step), s.
+WALK_START_SLACK_S = 0.5
 #: Shortest calibration window accepted, seconds.
 MIN_CALIBRATION_S = 5.0
 
@@ -346,6 +348,12 @@ def track_origin(gnss: Positions, window_s: tuple[float, float], config: PdrConf
     return origin_fix(gnss, t_c1, config.origin_max_acc_m)
 
 
+def first_step_after_s(t0_s: float, window_s: tuple[float, float]) -> float:
+    """Steps after this time (seconds) are dead-reckoned from the start fix at ``t0_s``: after the fix, and not
+    while standing before walking starts (a step detector fires on fidgeting too)."""
+    return max(t0_s, window_s[0] - WALK_START_SLACK_S)
+
+
 def magnetometer_fit(walk: Walk, config: PdrConfig, window_s: tuple[float, float]) -> SphereFit | None:
     """The hard-iron sphere per the config: calibration walk, explicit window, calibration window, or none."""
     assert walk.mag is not None
@@ -428,7 +436,7 @@ def run_paper(walk: Walk, config: PdrConfig) -> PdrResult:
     frame = LocalFrame(lat0, lon0)
     decl = resolve_declination(config, lat0, lon0, walk)
 
-    pdr = det.window(t0 + 1e-9, math.inf)
+    pdr = det.window(first_step_after_s(t0, window) + 1e-9, math.inf)
     if len(pdr) == 0:
         raise CalibrationError(f"no steps detected after the start fix at {t0:.1f} s; nothing to dead-reckon")
     heading, _ = step_headings(walk.mag, fit, decl.west_deg, pdr.t_s)
