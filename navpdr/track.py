@@ -26,8 +26,8 @@ class Track:
     * ``t_s`` (K,) seconds, the walk's time base: when step k was detected;
     * ``step_length_m`` (K,) metres; ``heading_deg`` (K,) walking direction, degrees clockwise from true north;
     * ``e_m``, ``n_m`` (K,) east/north metres in ``frame`` of the position reached by step k;
-    * ``frame`` the local frame whose origin (0, 0) is the start position (the last good GNSS fix), reached at
-      ``t0_s``;
+    * ``frame`` the local frame whose origin (0, 0) is the start position (the start fix, see
+      ``PdrConfig.track_start``), reached at ``t0_s``;
     * ``start_acc_m`` horizontal accuracy of that start position (metres; nan when unknown);
     * ``info`` free-form numbers and labels about how the track was made (calibration, method).
     """
