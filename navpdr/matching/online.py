@@ -146,7 +146,8 @@ class MatchSession:
     """Match a live PDR walk step by step on ``network`` (a WalkNetwork).
 
     ``start_lat_deg``/``start_lon_deg`` where the PDR track starts (its start fix, see
-    ``PdrConfig.track_start``), reached at ``t0_s`` seconds, with accuracy ``start_acc_m`` (nan: unknown, ``config.start_sigma_m`` is used);
+    ``PdrConfig.track_start``), reached at ``t0_s`` seconds, with accuracy ``start_acc_m`` (nan: unknown,
+    ``config.start_sigma_m`` is used);
     ``lag_steps`` 0..3 steps between a step arriving and its answer (below 2 the exit choice sees fewer
     future headings than offline matching does); ``step_scale_centre`` the centre of the step-scale prior
     (None: from the median PDR step length of the first steps, as the offline matcher does over the walk);
