@@ -7,11 +7,14 @@ precision/recall, matched vs raw PDR position error, matcher throughput.
     python -m bench.match_eval --pdr fusion:step_model=auto   # a PDR method with options
     python -m bench.match_eval --pdr synthetic   # the matcher alone: truth steps + injected PDR errors
     python -m bench.match_eval --walks 10 --maps kusatsu --jobs 2 --config n_particles=1000
+    python -m bench.match_eval --track-start calibration_end   # the PDR track from the calibration end
 
 Each walk: ``navpdr.pdr.run`` (default: :func:`navpdr.matching.match.matching_pdr_config`, the fusion
 method with one step length per walk) -> ``match_track`` with the walk's GNSS (good
 only for the first 60 s) -> scored against its truth JSON with :func:`navpdr.matching.score.score_many`.
-Walks where the PDR or the matcher fails count as failures (listed, and excluded from the pooled figures).
+Two tables: the whole walk (every matched step) and the part after GNSS is lost (steps and decisions at
+t >= the truth's ``gnss_until_s``, as ``navpdr score --since``). Walks where the PDR or the matcher fails
+count as failures (listed, and excluded from the pooled figures).
 ``--pdr synthetic`` replaces the PDR by the truth's steps with injected errors (see :func:`synthetic_track`):
 the matcher's own figures, independent of the PDR's quality. The JSON report goes to
 bench/out/match_eval-<pdr>.json.
