@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -86,13 +87,40 @@ def _option(text: str) -> Any:
     return text
 
 
+#: Stretches of a walk a scored step can lie on (see :func:`_stretches`).
+STRETCHES = ("before the first turn", "between turns", "after the last turn", "walk without a turn")
+#: Steps with a larger matched error count as "far" in the split by stretch, metres (the issue's p95 target).
+FAR_M = 2.5
+
+
+def _stretches(res_json: dict[str, Any], truth: dict[str, Any], since_s: float | None) -> np.ndarray:  # type: ignore[type-arg]
+    """Per scored step (the steps :func:`navpdr.matching.score.score_detail` scores, in time order) the index
+    into :data:`STRETCHES` of where it lies relative to the true turns (decisions other than "straight") at or
+    after ``since_s``: where they pin the walk along the way, and where nothing does."""
+    t = np.sort([float(r["t"] if "t" in r else r["t_s"]) for r in res_json["positions"]])
+    t_true = [float(r["t"] if "t" in r else r["t_s"]) for r in truth["steps"]]
+    keep = (t >= min(t_true)) & (t <= max(t_true))
+    if since_s is not None:
+        keep &= t >= since_s
+    t = t[keep]
+    turns = np.array([float(d["t"]) for d in truth.get("decisions", []) if d["turn"] != "straight"])
+    if since_s is not None:
+        turns = turns[turns >= since_s]
+    if turns.size == 0:
+        return np.full(t.size, 3, dtype=np.int64)
+    return np.where(t < turns.min(), 0, np.where(t > turns.max(), 2, 1)).astype(np.int64)
+
+
 def _scored(res_json: dict[str, Any], truth: dict[str, Any], name: str, since_s: float | None) -> dict[str, Any]:
     """Score arrays of one walk (from ``since_s`` seconds on when given) in a picklable dict."""
     from navpdr.matching.score import score_detail
 
     ws, err, raw, edge_ok, street_ok, counts = score_detail(res_json, truth, name, since_s)
+    stretch = _stretches(res_json, truth, since_s)
+    assert stretch.size == err.size, "the stretch of every scored step"
     return {
         "score": ws.to_json(),
+        "stretch": stretch.tolist(),
         "err": err.tolist(),
         "raw": raw.tolist(),
         "edge_ok": edge_ok.tolist(),
@@ -173,8 +201,24 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
         f"{rep.error_p50_m:>6.2f} {rep.error_p95_m:>6.2f} {rep.error_max_m:>6.1f} {rep.raw_error_p50_m:>7.1f} "
         f"{rep.raw_error_p95_m:>7.1f} {sps:>8.0f}"
     )
+    stretch = np.concatenate([np.asarray(p["stretch"], dtype=np.int64) for p in parts]) if parts else np.zeros(0)
+    err = rep.errors_m
+    by_stretch = {
+        name: {
+            "steps_share": float(np.mean(stretch == i)) if stretch.size else math.nan,
+            "far_share_of_all": float(np.mean((stretch == i) & (err > FAR_M))) if err.size else math.nan,
+        }
+        for i, name in enumerate(STRETCHES)
+    }
+    print(
+        f"{'':<14} steps over {FAR_M:g} m, % of all steps [% of steps on the stretch]: "
+        + "; ".join(
+            f"{name} {100 * v['far_share_of_all']:.2f} [{100 * v['steps_share']:.1f}]" for name, v in by_stretch.items()
+        )
+    )
     return {
         **{k: v for k, v in rep.to_json().items() if k != "walks"},
+        "by_stretch": by_stretch,
         "walks": len(res),
         "failed": {r["walk"]: r["failed"] for r in res if "failed" in r},
         "steps_per_s": sps,
