@@ -31,12 +31,17 @@ def truth_of(net, tr, res):  # type: ignore[no-untyped-def]
     return {"schema": "navpdr-truth/1", "steps": steps, "decisions": [d.to_json() for d in res.decisions]}
 
 
-def test_a_match_scores_against_its_truth() -> None:
+@pytest.fixture(scope="module")
+def matched_walk() -> tuple[dict, dict]:  # type: ignore[type-arg]
+    """(match JSON, truth) of an L-shaped walk with 10° of heading bias on the grid."""
     net = grid_network()
     tr = walk_path(net, [node(0, 0), node(2, 0), node(2, 2), node(4, 2)], bias_deg=10.0)
     res = match_track(tr.track, net)
-    m = res.to_json()
-    truth = truth_of(net, tr, res)
+    return res.to_json(), truth_of(net, tr, res)
+
+
+def test_a_match_scores_against_its_truth(matched_walk) -> None:  # type: ignore[no-untyped-def]
+    m, truth = matched_walk
     s = score_walk(m, truth)
     assert s.precision == 1.0 and s.recall == 1.0
     assert s.edge_correct > 0.95 and s.street_correct > 0.95
@@ -65,12 +70,8 @@ def test_inputs_without_rows_are_refused() -> None:
         score_walk({"decisions": []}, {"steps": []})
 
 
-def test_since_scores_only_what_comes_after() -> None:
-    net = grid_network()
-    tr = walk_path(net, [node(0, 0), node(2, 0), node(2, 2), node(4, 2)], bias_deg=10.0)
-    res = match_track(tr.track, net)
-    m = res.to_json()
-    truth = truth_of(net, tr, res)
+def test_since_scores_only_what_comes_after(matched_walk) -> None:  # type: ignore[no-untyped-def]
+    m, truth = matched_walk
     t = [float(r["t"]) for r in m["positions"]]
     since = t[len(t) // 2]
     whole = score_walk(m, truth)
