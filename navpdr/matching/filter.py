@@ -429,7 +429,8 @@ class ParticleFilter:
 
         The slow part (share ``gnss_bias_share`` of σ²) is a first-order Gauss-Markov process with time
         constant ``gnss_bias_tau_s``: between fixes Δt apart the means decay by φ = exp(−Δt/τ) and the
-        variance becomes φ²P + (1 − φ²)σ_b²; a first fix (or one without a time) starts from P = σ_b², b = 0."""
+        variance becomes φ²P + (1 − φ²)σ_b²; the first fix starts from P = σ_b², b = 0. A fix without a time
+        counts as independent (variance σ², no gain) and leaves the state as it was."""
         share = self.cfg.gnss_bias_share
         var_slow = share * sigma_m * sigma_m
         var_white = (1.0 - share) * sigma_m * sigma_m

@@ -527,8 +527,8 @@ def matching_pdr_config(
     ``track_start`` None: fusion's track starts where walking starts (``"walk_start"``), so the matcher
     places the walk with the calibration window's GNSS fixes and turns before GNSS is lost; the paper
     method's at the end of its calibration window (``"calibration_end"``, the study's model: its step
-    detector's misses and doubles in the window cost the matcher more than the window's fixes give, see
-    bench/README.md)."""
+    detector's misses and doubles in the window cost the matcher more than the window's fixes give, as
+    measured in README.md, "navpdr match")."""
     from navpdr.pdr import PdrConfig  # the PDR stage; imported late so the matcher works without it
 
     options = {"step_model": "constant"} if method == "fusion" else {}
