@@ -93,31 +93,24 @@ STRETCHES = ("before the first turn", "between turns", "after the last turn", "w
 FAR_M = 2.5
 
 
-def _stretches(res_json: dict[str, Any], truth: dict[str, Any], since_s: float | None) -> np.ndarray:  # type: ignore[type-arg]
-    """Per scored step (the steps :func:`navpdr.matching.score.score_detail` scores, in time order) the index
-    into :data:`STRETCHES` of where it lies relative to the true turns (decisions other than "straight") at or
-    after ``since_s``: where they pin the walk along the way, and where nothing does."""
-    t = np.sort([float(r["t"] if "t" in r else r["t_s"]) for r in res_json["positions"]])
-    t_true = [float(r["t"] if "t" in r else r["t_s"]) for r in truth["steps"]]
-    keep = (t >= min(t_true)) & (t <= max(t_true))
-    if since_s is not None:
-        keep &= t >= since_s
-    t = t[keep]
+def _stretches(t_s: np.ndarray, truth: dict[str, Any], since_s: float | None) -> np.ndarray:  # type: ignore[type-arg]
+    """For each scored step time ``t_s`` (seconds) the index into :data:`STRETCHES` of where it lies relative
+    to the true turns (decisions other than "straight") at or after ``since_s``: where they pin the walk
+    along the way, and where nothing does."""
     turns = np.array([float(d["t"]) for d in truth.get("decisions", []) if d["turn"] != "straight"])
     if since_s is not None:
         turns = turns[turns >= since_s]
     if turns.size == 0:
-        return np.full(t.size, 3, dtype=np.int64)
-    return np.where(t < turns.min(), 0, np.where(t > turns.max(), 2, 1)).astype(np.int64)
+        return np.full(t_s.size, 3, dtype=np.int64)
+    return np.where(t_s < turns.min(), 0, np.where(t_s > turns.max(), 2, 1)).astype(np.int64)
 
 
 def _scored(res_json: dict[str, Any], truth: dict[str, Any], name: str, since_s: float | None) -> dict[str, Any]:
     """Score arrays of one walk (from ``since_s`` seconds on when given) in a picklable dict."""
     from navpdr.matching.score import score_detail
 
-    ws, err, raw, edge_ok, street_ok, counts = score_detail(res_json, truth, name, since_s)
-    stretch = _stretches(res_json, truth, since_s)
-    assert stretch.size == err.size, "the stretch of every scored step"
+    ws, err, raw, edge_ok, street_ok, counts, t_scored = score_detail(res_json, truth, name, since_s)
+    stretch = _stretches(t_scored, truth, since_s)
     return {
         "score": ws.to_json(),
         "stretch": stretch.tolist(),

@@ -162,10 +162,12 @@ class ScoreReport:
 
 def score_detail(
     match: Mapping[str, Any], truth: Mapping[str, Any], name: str, since_s: float | None = None
-) -> tuple[WalkScore, FloatArray, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], tuple[int, int, int]]:
+) -> tuple[
+    WalkScore, FloatArray, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], tuple[int, int, int], FloatArray
+]:
     """Score one walk with the arrays behind it, for pooling: (score, matched errors m, raw PDR errors m,
-    edge correct per step, street correct per step, (correct, matched, true) decision counts); only what lies
-    at or after ``since_s`` seconds when given."""
+    edge correct per step, street correct per step, (correct, matched, true) decision counts, time s of each
+    scored step); only what lies at or after ``since_s`` seconds when given."""
     m = _steps(match, f"match {name}")
     tr = _steps(truth, f"truth {name}")
     lo_t = m.t[0] - 2.0 * float(np.median(np.diff(m.t))) if m.t.size > 1 else m.t[0] - 1.0
@@ -231,7 +233,7 @@ def score_detail(
         raw_error_p50_m=pct(raw, 50),
         raw_error_p95_m=pct(raw, 95),
     )
-    return ws, err, raw, edge_ok, street_ok, (correct, len(pred), len(true))
+    return ws, err, raw, edge_ok, street_ok, (correct, len(pred), len(true)), m.t[within]
 
 
 def score_walk(
@@ -254,7 +256,7 @@ def score_many(
     street: list[npt.NDArray[np.bool_]] = []
     c = p = t = 0
     for name, match, truth in pairs:
-        ws, err, raw, eo, so, (cc, pp, tt) = score_detail(match, truth, name, since_s)
+        ws, err, raw, eo, so, (cc, pp, tt), _t = score_detail(match, truth, name, since_s)
         walks.append(ws)
         errs.append(err)
         raws.append(raw)

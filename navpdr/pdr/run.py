@@ -204,7 +204,7 @@ class PdrResult:
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict: the headline numbers, both tables, calibration details and per-step data."""
-        pdr_steps = self.steps.window(self.track.t0_s + 1e-9, math.inf)
+        pdr_steps = self.steps.window(first_step_after_s(self.track.t0_s, self.calibration_window_s) + 1e-9, math.inf)
         return {
             "method": self.config.method,
             "steps": len(self.track),

@@ -26,15 +26,15 @@ def test_evalset_regenerates_identically(tmp_path: Path, capsys: pytest.CaptureF
 
 
 def test_match_eval_splits_steps_by_stretch() -> None:
+    import numpy as np
+
     from bench.match_eval import _stretches
 
     truth = {
-        "steps": [{"t": float(t)} for t in range(0, 101, 10)],
         "decisions": [{"t": 25.0, "turn": "left"}, {"t": 45.0, "turn": "straight"}, {"t": 65.0, "turn": "right"}],
     }
-    match = {"positions": [{"t": float(t)} for t in (105.0, 5.0, 30.0, 70.0, 95.0, 60.0)]}  # any order
-    # time order 5, 30, 60, 70, 95 (105 lies after the truth): before, between, between, after, after
-    assert _stretches(match, truth, None).tolist() == [0, 1, 1, 2, 2]
+    t = np.array([5.0, 30.0, 60.0, 70.0, 95.0])
+    assert _stretches(t, truth, None).tolist() == [0, 1, 1, 2, 2]  # before, between, between, after, after
     # from 40 s on only the right turn at 65 s counts
-    assert _stretches(match, truth, 40.0).tolist() == [0, 2, 2]
-    assert _stretches(match, {**truth, "decisions": []}, None).tolist() == [3] * 5
+    assert _stretches(t[2:], truth, 40.0).tolist() == [0, 2, 2]
+    assert _stretches(t, {"decisions": []}, None).tolist() == [3] * 5
