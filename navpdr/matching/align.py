@@ -46,6 +46,8 @@ _GH_W = _GH_W / _GH_W.sum()
 MAX_CELLS = 20_000_000
 #: Rows placed within this many metres of either end of the path are no pins for the second pass.
 _END_MARGIN_M = 5.0
+#: Variance (m²) of a pin beyond the first pass's own: a walker cuts or widens a corner by about a metre.
+_PIN_VAR_M2 = 1.0
 
 
 @dataclass(frozen=True)
@@ -114,12 +116,13 @@ def align(
     fix_xy: FloatArray | None = None,
     fix_sigma_m: FloatArray | None = None,
     gnss_floor: float = 1e-3,
-    rescale_span_m: float = 0.0,
-    pin_sigma_m: float = 1.0,
-    rescale_max: float = 0.0,
     slip: float = 0.0,
     guide_arc_m: FloatArray | None = None,
     guide_sigma_m: float = 0.0,
+    refit: bool = False,
+    cadence_dev_hz: FloatArray | None = None,
+    gait_prior: tuple[float, float] = (0.0, 0.3),
+    pin_sigma_m: float = 0.6,
 ) -> FloatArray:
     """Posterior mean arc position (metres along ``path``) of rows 0..K: the start and every step.
 
@@ -128,74 +131,100 @@ def align(
     ``fix_step`` (K,) index into ``fix_xy`` (F, 2, network frame metres) / ``fix_sigma_m`` (F,) of the fix
     at each step, −1 none. Non-decreasing by construction (no step moves backwards along the path).
 
-    ``rescale_span_m`` > 0: a second pass whose step scale before the first and after the last "pin" (a
-    step whose posterior standard deviation is below ``pin_sigma_m``) is re-measured by the first pass over
-    the nearest ``rescale_span_m`` of pinned path (see :func:`_rescaled`). Fewer than two pins: the first
-    pass stands."""
+    ``refit``: a second pass whose step scale before the first and after the last pin is refitted from all
+    pins (see :func:`_refitted`; ``cadence_dev_hz`` (K,) the cadence deviation of each step, Hz,
+    ``gait_prior`` (mean, sd) of the gait slope per Hz). The leash to ``guide_arc_m`` moves with the new
+    scale there. Fewer than two pins: the first pass stands."""
     mean, std, _ = _posterior(
         g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
         guide_sigma_m,
     )  # fmt: skip
-    if rescale_span_m <= 0:
+    if not refit:
         return mean
-    new_scale = _rescaled(
-        mean, std, np.asarray(length_m, dtype=np.float64), np.asarray(scale, dtype=np.float64), rescale_span_m,
-        pin_sigma_m, rescale_max, path.total_m, grid_m,
-    )  # fmt: skip
-    if new_scale is None:
+    length = np.asarray(length_m, dtype=np.float64)
+    old = np.asarray(scale, dtype=np.float64)
+    x = np.zeros_like(length) if cadence_dev_hz is None else np.asarray(cadence_dev_hz, dtype=np.float64)
+    new = _refitted(mean, std, length, old, x, gait_prior, pin_sigma_m, path.total_m, grid_m, step_noise)
+    if new is None:
         return mean
+    guide = None
+    if guide_arc_m is not None:
+        guide = np.asarray(guide_arc_m, dtype=np.float64) + _extra_distance(new, old, length)
     mean2, _, _ = _posterior(
-        g, path, length_m, heading_deg, bias_deg, new_scale, start_arc_m, start_sigma_m, grid_m, step_noise,
-        step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
+        g, path, length, heading_deg, bias_deg, new, start_arc_m, start_sigma_m, grid_m, step_noise,
+        step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide,
         guide_sigma_m,
     )  # fmt: skip
     return mean2
 
 
-def _rescaled(
+def _pins(mean: FloatArray, std: FloatArray, pin_sigma_m: float, total_m: float, grid_m: float) -> IntArray:
+    """Rows 0..K that the first pass pins: in each run of consecutive rows with posterior sd <=
+    ``pin_sigma_m`` the one with the least sd (a row near either end of the path may be certain only
+    because the path ends there, so those are left out)."""
+    margin = max(grid_m, _END_MARGIN_M)
+    tight = np.flatnonzero((std <= pin_sigma_m) & (mean > margin) & (mean < total_m - margin))
+    if tight.size == 0:
+        return tight
+    runs = np.split(tight, np.flatnonzero(np.diff(tight) > 1) + 1)
+    return np.array([int(r[np.argmin(std[r])]) for r in runs], dtype=np.int64)
+
+
+def _refitted(
     mean: FloatArray,
     std: FloatArray,
     length_m: FloatArray,
     scale: FloatArray,
-    span_m: float,
+    x: FloatArray,
+    gait_prior: tuple[float, float],
     pin_sigma_m: float,
-    rescale_max: float,
     total_m: float,
     grid_m: float,
+    step_noise: float,
 ) -> FloatArray | None:
-    """Per-step scale (K,) for the second pass of :func:`align`, or None (fewer than two pinned rows).
+    """Per-step scale (K,) for the second pass of :func:`align`, or None (fewer than two pins, or a fit
+    outside 0.5–2).
 
-    Between the first and the last pinned row (posterior sd <= ``pin_sigma_m``) the scale stays the first
-    pass's (the pins there already place the steps); before the first and after the last pin — where
-    nothing but the scale places them — it is the aligned distance over the PDR distance of the nearest
-    ``span_m`` (at least) of pinned path, within ±``rescale_max`` of the first pass's there (0: unbounded)."""
-    # (a row near either end of the path may be certain only because the path ends there)
-    margin = max(grid_m, _END_MARGIN_M)
-    tight = np.flatnonzero((std <= pin_sigma_m) & (mean > margin) & (mean < total_m - margin))
-    if tight.size < 2 or mean[tight[-1]] - mean[tight[0]] < min(span_m, 50.0):
+    Between the first and the last pin the scale stays the filter's (the pins there already place the
+    steps). Before the first and after the last — where nothing but the scale places them — it is
+    a + b·x_k, x_k the step's cadence deviation (Hz), fitted by weighted least squares to the aligned
+    distances between consecutive pins, d = a·ΣL + b·Σx·L (each with variance: the pins' own, plus
+    :data:`_PIN_VAR_M2` each, plus the steps' ``step_noise``), with the prior b/a ~ N(``gait_prior``) (a
+    single walk hardly tells the gait slope: its cadence varies too little)."""
+    pins = _pins(mean, std, pin_sigma_m, total_m, grid_m)
+    if pins.size < 2:
         return None
-    cum = np.concatenate([[0.0], np.cumsum(length_m)])  # PDR distance at each row
-    cs = np.concatenate([[0.0], np.cumsum(scale * length_m)])
-    first, last = int(tight[0]), int(tight[-1])
-
-    def window_ratio(a: int, b: int) -> float:
-        pdr = max(float(cum[b] - cum[a]), 1e-9)
-        r = float(mean[b] - mean[a]) / pdr
-        if rescale_max > 0:
-            ref = float(cs[b] - cs[a]) / pdr
-            r = min(max(r, ref * (1.0 - rescale_max)), ref * (1.0 + rescale_max))
-        return r
-
-    # the pinned row at least span_m along the path from each end pin (or the other end pin)
-    j_end = tight[mean[tight] <= mean[last] - span_m]
-    j_start = tight[mean[tight] >= mean[first] + span_m]
-    r_end = window_ratio(int(j_end[-1]) if j_end.size else first, last)
-    r_start = window_ratio(first, int(j_start[0]) if j_start.size else last)
-    out = np.asarray(scale, dtype=np.float64).copy()
+    cum_l = np.concatenate([[0.0], np.cumsum(length_m)])
+    cum_xl = np.concatenate([[0.0], np.cumsum(x * length_m)])
+    cum_l2 = np.concatenate([[0.0], np.cumsum(length_m**2)])
+    i, j = pins[:-1], pins[1:]
+    var = std[i] ** 2 + std[j] ** 2 + 2.0 * _PIN_VAR_M2 + step_noise**2 * (cum_l2[j] - cum_l2[i])
+    w = 1.0 / np.sqrt(var)
+    g_mean, g_sd = gait_prior
+    design = np.vstack([np.c_[cum_l[j] - cum_l[i], cum_xl[j] - cum_xl[i]] * w[:, None], [-g_mean / g_sd, 1.0 / g_sd]])
+    target = np.concatenate([(mean[j] - mean[i]) * w, [0.0]])
+    a, b = np.linalg.lstsq(design, target, rcond=None)[0]
+    if not 0.5 < a < 2.0:
+        return None
+    out = scale.copy()
     rows = np.arange(1, length_m.size + 1)  # row of each step
-    out[rows <= first] = r_start
-    out[rows > last] = r_end
+    outside = (rows <= pins[0]) | (rows > pins[-1])
+    out[outside] = a + b * x[outside]
+    return out
+
+
+def _extra_distance(new: FloatArray, old: FloatArray, length_m: FloatArray) -> FloatArray:
+    """(K + 1,) metres the scale ``new`` adds to ``old`` (per step, times ``length_m``) beyond the steps where
+    they agree: summed forwards after the last such step and backwards before the first, 0 between."""
+    extra: FloatArray = np.concatenate([[0.0], np.cumsum((new - old) * length_m)])
+    same = np.flatnonzero(new == old)
+    out = np.zeros_like(extra)
+    if same.size == 0:
+        return extra
+    first, last = int(same[0]) + 1, int(same[-1]) + 1  # rows of the first and last unchanged steps
+    out[last:] = extra[last:] - extra[last]
+    out[:first] = extra[:first] - extra[first]
     return out
 
 

@@ -29,8 +29,8 @@ class MatchConfig:
     * gait slope γ (per Hz): a step's length is PDR length × s × (1 + γ (f − ``cadence_ref_hz``)), f the
       cadence of the last ``cadence_window_steps`` steps (Hz), so a PDR with one fixed step length (the
       paper method) is corrected where the walker speeds up or slows down (people take longer steps at
-      higher cadence); prior N(0, ``gait_init_sigma``) within ±``gait_max``, roughened by ``rough_gait`` at
-      resampling; ``gait_init_sigma`` = 0 turns the model off;
+      higher cadence); prior N(``gait_init_mean``, ``gait_init_sigma``) within ±``gait_max``, roughened by
+      ``rough_gait`` at resampling; ``gait_init_sigma`` = 0 turns the model off;
     * ``turn_sigma_deg`` spread of the heading agreement used to choose the next edge at a node,
       ``turn_floor`` the minimum share any exit gets, ``uturn_prob`` the prior of turning back at a node
       (and ``uturn_mid_prob`` per step anywhere on an edge); ``lookahead_steps`` how many of the next steps'
@@ -64,11 +64,12 @@ class MatchConfig:
     * ``align`` place the steps along the chosen path by the path-constrained alignment of
       :mod:`navpdr.matching.align` (else at the filter's smoothed distance walked): grid spacing
       ``align_grid_m``, relative step-length noise ``align_step_noise`` and absolute ``align_step_sigma_m``
-      (metres) per step, heading likelihood spread ``align_heading_sigma_deg``; ``align_rescale_span_m``
-      > 0: a second pass with the step scale re-measured by the first between pinned steps at least that
-      far apart (metres; 0 = one pass with the filter's smoothed scale), within ±``align_rescale_max``
-      (relative; 0 = unbounded) of the filter's scale there; ``align_slip`` the probability per step of
-      not moving along the path, and the same of any move up to three step lengths (see the module);
+      (metres) per step, heading likelihood spread ``align_heading_sigma_deg``; ``align_refit`` a second
+      pass whose step scale before the first and after the last pinned step (a turn) is refitted to all the
+      pins as s (1 + γ (f − ``cadence_ref_hz``)), with γ's prior the gait slope's (off by default: one walk
+      hardly tells γ, so the refit is only as good as that prior, see :mod:`navpdr.matching.align`);
+      ``align_slip`` the probability per step of not moving along the path, and the same of any move up
+      to three step lengths (see the module);
       ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement.
     """
 
@@ -90,6 +91,7 @@ class MatchConfig:
     scale_max: float = 1.35
     scale_walk: float = 0.0005
     step_noise: float = 0.04
+    gait_init_mean: float = 0.0
     gait_init_sigma: float = 0.3
     gait_max: float = 0.8
     rough_gait: float = 0.02
@@ -125,8 +127,7 @@ class MatchConfig:
     align_step_noise: float = 0.05
     align_step_sigma_m: float = 0.05
     align_heading_sigma_deg: float = 14.0
-    align_rescale_span_m: float = 0.0
-    align_rescale_max: float = 0.0
+    align_refit: bool = False
     align_slip: float = 0.02
     align_guide_sigma_m: float = 10.0
 
@@ -148,6 +149,7 @@ class MatchConfig:
         need(self.bias_turn_gain >= 0 and self.bias_turn_deadband_deg >= 0, "bias turn gain/deadband must be >= 0")
         need(0 < self.relock_lik < 1 and self.relock_steps >= 1 and 0 <= self.relock_share <= 1, "bad re-lock values")
         need(self.gait_init_sigma >= 0 and self.rough_gait >= 0, "gait sigmas must be >= 0")
+        need(abs(self.gait_init_mean) <= self.gait_max, "gait_init_mean must be within ±gait_max")
         need(0 < self.gait_max <= 2.0, "gait_max must be in (0, 2] per Hz")
         need(0.5 <= self.cadence_ref_hz <= 3.5, "cadence_ref_hz must be a walking cadence, 0.5..3.5 Hz")
         need(self.cadence_window_steps >= 1, "cadence_window_steps must be >= 1")
@@ -169,10 +171,8 @@ class MatchConfig:
         need(self.max_runs >= 1, "max_runs must be >= 1")
         need(0 < self.align_grid_m <= 5.0, "align_grid_m must be in (0, 5] metres")
         need(self.align_step_noise >= 0 and self.align_step_sigma_m >= 0, "align step noises must be >= 0")
-        need(self.align_rescale_span_m >= 0, "align_rescale_span_m must be >= 0")
         need(self.align_guide_sigma_m >= 0, "align_guide_sigma_m must be >= 0")
         need(0 <= self.align_slip < 0.5, "align_slip must be in [0, 0.5)")
-        need(0 <= self.align_rescale_max < 1, "align_rescale_max must be in [0, 1)")
         need(self.align_heading_sigma_deg > 0, "align_heading_sigma_deg must be positive")
         need(
             self.rerun_scale_sigma >= 0 and 0 < self.rerun_scale_min < 1.0 < self.rerun_scale_max,

@@ -270,7 +270,8 @@ class ParticleFilter:
                 scale_centre * (1.0 + self.rng.normal(0.0, config.scale_init_sigma, n)), self.scale_lo, self.scale_hi
             )
         if config.gait_init_sigma > 0:
-            fs[_k.GAIT] = np.clip(self.rng.normal(0.0, config.gait_init_sigma, n), -config.gait_max, config.gait_max)
+            gait = self.rng.normal(config.gait_init_mean, config.gait_init_sigma, n)
+            fs[_k.GAIT] = np.clip(gait, -config.gait_max, config.gait_max)
         fs[_k.EFF] = fs[_k.SCALE]
         fs[_k.W] = 1.0 / n
         st[_k.VIA] = -1

@@ -362,11 +362,12 @@ def extract(
             fix_xy=None if fixes is None else fixes.xy,
             fix_sigma_m=None if fixes is None else fixes.sigma_m,
             gnss_floor=cfg.gnss_floor,
-            rescale_span_m=cfg.align_rescale_span_m,
-            rescale_max=cfg.align_rescale_max,
             slip=cfg.align_slip,
             guide_arc_m=arc,
             guide_sigma_m=cfg.align_guide_sigma_m,
+            refit=cfg.align_refit,
+            cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps),
+            gait_prior=(cfg.gait_init_mean, cfg.gait_init_sigma) if cfg.gait_init_sigma > 0 else (0.0, 1e-3),
         )
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)

@@ -60,7 +60,8 @@ def test_an_l_turn_with_a_scale_error_recovers_the_turn_step() -> None:
     assert abs(arc[turn_true] - arc_true[turn_true - 1]) < 1.0
 
 
-def test_the_second_pass_rescales_a_wrong_step_scale() -> None:
+def three_legs() -> tuple[MatchGraph, PathLine]:
+    """200 m east, 200 m north, 200 m east: two turns that pin the walk."""
     g = MatchGraph.from_polylines(
         np.array([[0.0, 0.0], [200.0, 0.0], [200.0, 200.0], [400.0, 200.0]]),
         np.array([0, 1, 2]),
@@ -68,17 +69,57 @@ def test_the_second_pass_rescales_a_wrong_step_scale() -> None:
         [np.array([[0.0, 0.0], [200.0, 0.0]]), np.array([[200.0, 0.0], [200.0, 200.0]]),
          np.array([[200.0, 200.0], [400.0, 200.0]])],
     )  # fmt: skip
-    path = PathLine.from_stays([0, 1, 2], [1, 1, 1], [0.0, 0.0, 0.0], [200.0, 200.0, 200.0])
-    arc_true, heading = steps_along([(200.0, 90.0), (200.0, 0.0), (200.0, 90.0)], 0.7)
+    return g, PathLine.from_stays([0, 1, 2], [1, 1, 1], [0.0, 0.0, 0.0], [200.0, 200.0, 200.0])
+
+
+def gait_walk(gamma: float, fast_from_m: float) -> tuple[np.ndarray, ...]:
+    """Steps along :func:`three_legs` whose true length is 0.7 (1 + γ x) m, x the cadence deviation: 0 Hz,
+    then +0.2 Hz from ``fast_from_m``; the PDR reads 0.7 / 0.9 m for every step (true scale 0.9 at x = 0).
+    Returns (true arc m, heading deg, PDR length m, x Hz)."""
+    legs = [(200.0, 90.0), (200.0, 0.0), (200.0, 90.0)]
+    arc, x = [0.0], []
+    while arc[-1] < 600.0:
+        x.append(0.2 if arc[-1] >= fast_from_m else 0.0)
+        arc.append(arc[-1] + 0.7 * (1.0 + gamma * x[-1]))
+    arc_true = np.minimum(np.array(arc[1:]), 600.0)
+    ends = np.cumsum([length for length, _ in legs])
+    heading = np.array([legs[i][1] for i in np.minimum(np.searchsorted(ends, arc_true - 1e-9), 2)])
+    return arc_true, heading, np.full(arc_true.size, 0.7 / 0.9), np.array(x)
+
+
+def test_the_refit_pass_learns_the_scale_from_the_pins_and_follows_cadence_past_the_last() -> None:
+    g, path = three_legs()
+    arc_true, heading, pdr_len, x = gait_walk(0.3, 420.0)
     k = arc_true.size
-    pdr_len = np.full(k, 0.7 / 0.9)
-    args = (g, path, pdr_len, heading, np.zeros(k), np.full(k, 0.9 * 1.03), 0.0, 3.0)  # true 0.9, given 3 % off
-    one = align(*args)
-    two = align(*args, rescale_span_m=150.0)
-    err1, err2 = np.abs(one[1:] - arc_true), np.abs(two[1:] - arc_true)
-    end = arc_true > 420.0  # after the last turn a wrong scale drifts (3 % of up to 180 m); the re-measured
-    assert err1[end].max() > 4.0 and err2[end].max() < 0.5 * err1[end].max()  # one (from the pins) far less
-    assert err2[~end].max() < 1.5
+    given = np.full(k, 0.9 * 1.03)  # the filter's scale: 3 % off, blind to cadence
+    # the filter's own placement, the leash: right up to the last turn (the turns pin it), then drifting
+    last = int(np.searchsorted(arc_true, 400.0))
+    guide = np.concatenate([[0.0], arc_true])
+    guide[last + 2 :] = arc_true[last] + np.cumsum(given[last + 1 :] * pdr_len[last + 1 :])
+    args = (g, path, pdr_len, heading, np.zeros(k), given, 0.0, 3.0)
+    kw = {"guide_arc_m": guide, "guide_sigma_m": 10.0, "cadence_dev_hz": x}
+    one = align(*args, **kw)
+    known = align(*args, **kw, refit=True, gait_prior=(0.3, 0.05))
+    blind = align(*args, **kw, refit=True, gait_prior=(0.0, 0.05))
+    err1, err_known, err_blind = (np.abs(a[1:] - arc_true) for a in (one, known, blind))
+    end = arc_true > 420.0  # past the last turn, where only the scale places the steps
+    # first pass: 3 % too long at x = 0, 3 % too short once the cadence rose 0.2 Hz -> 4.4 m at the end. The
+    # pins between the turns give s = 0.9 and the prior γ: the refit with the right gait slope ends within 0.5 m
+    assert err1[end].max() > 3.5
+    assert err_known[end].max() < 0.5
+    # with a wrong gait-slope prior the refit is only as good as it: s = 0.9 without the 6 % rise, ~10 m short
+    assert 8.0 < err_blind[end].max() < 12.0
+    for err in (err_known, err_blind):
+        assert err[~end].max() < 1.5  # between the pins nothing changes
+
+
+def test_the_refit_pass_needs_two_pins() -> None:
+    g = l_graph()
+    path = PathLine.from_stays([0, 1], [1, 1], [0.0, 0.0], [100.0, 100.0])
+    _, heading = steps_along([(80.0, 90.0), (100.0, 0.0)], 0.7)  # from 20 m in: only the turn pins the walk
+    k = heading.size
+    args = (g, path, np.full(k, 0.7), heading, np.zeros(k), np.full(k, 1.05), 20.0, 5.0)
+    np.testing.assert_array_equal(align(*args, refit=True, gait_prior=(0.3, 0.1)), align(*args))
 
 
 def test_a_u_turn_mid_edge_is_placed_at_the_turn() -> None:

@@ -222,3 +222,5 @@ def test_config_is_validated() -> None:
         MatchConfig(scale_min=1.2)
     with pytest.raises(ConfigError):
         MatchConfig(heading_sigma_deg=float("nan"))
+    with pytest.raises(ConfigError, match="gait_init_mean"):
+        MatchConfig(gait_init_mean=1.0)
