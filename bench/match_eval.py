@@ -170,6 +170,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None]) -> dict[str, Any]
         "bias_deg": res.heading_bias_deg,
         "scale": res.scale,
         "true_scale": true_scale,
+        "gait_slope_per_hz": res.info.get("gait_slope_per_hz"),
     }
 
 

@@ -66,8 +66,9 @@ class MatchConfig:
       ``align_grid_m``, relative step-length noise ``align_step_noise`` and absolute ``align_step_sigma_m``
       (metres) per step, heading likelihood spread ``align_heading_sigma_deg``; ``align_refit`` a second
       pass whose step scale before the first and after the last pinned step (a turn) is refitted to all the
-      pins as s (1 + γ (f − ``cadence_ref_hz``)), with γ's prior the gait slope's (off by default: one walk
-      hardly tells γ, so the refit is only as good as that prior, see :mod:`navpdr.matching.align`);
+      pins as s (1 + γ (f − ``cadence_ref_hz``)) with the prior γ ~ N(``align_gait_mean``,
+      ``align_gait_sigma``) per Hz (off by default: one walk hardly tells γ, so the refit is only as good as
+      that prior — one learned from the walker's earlier walks, see ``bench/match_gait_prior.py``);
       ``align_slip`` the probability per step of not moving along the path, and the same of any move up
       to three step lengths (see the module);
       ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement.
@@ -128,6 +129,8 @@ class MatchConfig:
     align_step_sigma_m: float = 0.05
     align_heading_sigma_deg: float = 14.0
     align_refit: bool = False
+    align_gait_mean: float = 0.0
+    align_gait_sigma: float = 0.3
     align_slip: float = 0.02
     align_guide_sigma_m: float = 10.0
 
@@ -150,6 +153,7 @@ class MatchConfig:
         need(0 < self.relock_lik < 1 and self.relock_steps >= 1 and 0 <= self.relock_share <= 1, "bad re-lock values")
         need(self.gait_init_sigma >= 0 and self.rough_gait >= 0, "gait sigmas must be >= 0")
         need(abs(self.gait_init_mean) <= self.gait_max, "gait_init_mean must be within ±gait_max")
+        need(self.align_gait_sigma > 0, "align_gait_sigma must be positive (per Hz)")
         need(0 < self.gait_max <= 2.0, "gait_max must be in (0, 2] per Hz")
         need(0.5 <= self.cadence_ref_hz <= 3.5, "cadence_ref_hz must be a walking cadence, 0.5..3.5 Hz")
         need(self.cadence_window_steps >= 1, "cadence_window_steps must be >= 1")

@@ -367,7 +367,7 @@ def extract(
             guide_sigma_m=cfg.align_guide_sigma_m,
             refit=cfg.align_refit,
             cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps),
-            gait_prior=(cfg.gait_init_mean, cfg.gait_init_sigma) if cfg.gait_init_sigma > 0 else (0.0, 1e-3),
+            gait_prior=(cfg.align_gait_mean, cfg.align_gait_sigma),
         )
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)

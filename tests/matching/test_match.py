@@ -224,3 +224,5 @@ def test_config_is_validated() -> None:
         MatchConfig(heading_sigma_deg=float("nan"))
     with pytest.raises(ConfigError, match="gait_init_mean"):
         MatchConfig(gait_init_mean=1.0)
+    with pytest.raises(ConfigError, match="align_gait_sigma"):
+        MatchConfig(align_gait_sigma=0.0)

@@ -1,0 +1,128 @@
+"""A walker's gait-slope prior learned from their earlier walks, then used on new ones (simulator set).
+
+    python -m bench.match_gait_prior --jobs 2                 # learn on walks 0-49 of every map, test 50-99
+    python -m bench.match_gait_prior --maps kusatsu --train 30 --rounds 2 --jobs 2
+    python -m bench.match_gait_prior --prior 0.3,0.1 --jobs 2   # skip learning: test walks with this prior
+
+Why: after the walk's last turn only the step scale places the walker along the street, and the scale
+follows cadence by the gait slope γ (relative step-length change per Hz, see ``MatchConfig``). One walk's
+cadence varies too little to tell γ (its estimate scatters by ~0.15/Hz), but a person's γ is the same from
+walk to walk, so an app can learn it from the walks it has matched.
+
+Protocol: the first ``--train`` walks of each chosen map are the training walks (pooled over the maps: the
+gait is the walker's, not the map's), the rest of each map are the test walks, never seen while learning.
+
+1. Learning, ``--rounds`` rounds: match every training walk with the gait prior N(μ, ``gait_init_sigma``)
+   (μ = 0 in the first round), then set μ to the mean of the walks' estimates
+   (``info.gait_slope_per_hz``). This is the EM update of a population mean (each walk's posterior mean,
+   averaged); it converges where the walks' own evidence puts it. σ is the spread of the last round's
+   estimates (it includes their estimation noise, so it is wider than the walker's true spread).
+2. Test: the test walks matched twice, with the defaults and with the alignment's scale refit past the
+   last turn (``align_refit``) under the learned prior (``align_gait_mean`` = μ, ``align_gait_sigma`` = σ;
+   the filter keeps its own prior), scored as ``bench.match_eval`` does (whole walk and after GNSS loss).
+   The JSON report goes to bench/out/match_gait_prior.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.match_eval import _map_row, _one
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(jobs: list[tuple[str, str, str, str, str, str, str | None]], n_jobs: int) -> list[dict[str, Any]]:
+    if n_jobs > 1:
+        with ProcessPoolExecutor(n_jobs) as ex:
+            return list(ex.map(_one, jobs, chunksize=2))
+    return [_one(j) for j in jobs]
+
+
+def _jobs(set_dir: Path, rows: list[dict[str, str]], overrides: str) -> list[tuple[str, str, str, str, str, str, None]]:
+    return [(str(set_dir), r["map"], r["walk"], r["truth"], "default", overrides, None) for r in rows]
+
+
+def learn(
+    set_dir: Path, rows: list[dict[str, str]], rounds: int, prior_sd: float, n_jobs: int
+) -> tuple[float, float, list[dict[str, float]]]:
+    """(μ, σ, per-round log) of the gait slope (per Hz) learned on the walks ``rows`` in ``rounds`` rounds."""
+    mu, sd, log = 0.0, prior_sd, []
+    for k in range(rounds):
+        t0 = time.perf_counter()
+        res = _run(_jobs(set_dir, rows, f"gait_init_mean={mu!r}"), n_jobs)
+        est = np.array([r["gait_slope_per_hz"] for r in res if r.get("gait_slope_per_hz") is not None], dtype=float)
+        if est.size < 2:
+            raise SystemExit("match_gait_prior: fewer than two training walks gave a gait slope")
+        mu_next, sd = float(np.mean(est)), float(np.std(est, ddof=1))
+        log.append({"round": k + 1, "prior_mean": mu, "mean": mu_next, "sd": sd, "walks": int(est.size)})
+        print(
+            f"round {k + 1}: prior N({mu:+.3f}, {prior_sd:.2f}) -> {est.size} walks' gait slopes mean {mu_next:+.3f}, "
+            f"sd {sd:.3f} /Hz ({time.perf_counter() - t0:.0f} s)"
+        )
+        mu = mu_next
+    return mu, sd, log
+
+
+def main(argv: list[str] | None = None) -> int:
+    from navpdr.matching import MatchConfig
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--set", type=Path, default=ROOT / "bench" / "out" / "evalset-flat", help="evaluation set folder")
+    ap.add_argument("--maps", default=None, help="comma-separated map names (default: all in the set)")
+    ap.add_argument("--train", type=int, default=50, help="training walks per map (the first N; the rest are tested)")
+    ap.add_argument("--rounds", type=int, default=3, help="learning rounds")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
+    ap.add_argument("--prior", default=None, help="MEAN,SD of the gait slope (per Hz): skip learning, test with it")
+    a = ap.parse_args(argv)
+    man_path = a.set / "manifest.json"
+    if not man_path.exists():
+        print(f"match_gait_prior: no manifest in {a.set}; run `python -m bench.evalset --flat-only`", file=sys.stderr)
+        return 2
+    by_map: dict[str, list[dict[str, str]]] = {}
+    for row in json.loads(man_path.read_text(encoding="utf-8"))["walks"]:
+        by_map.setdefault(Path(row["map"]).stem, []).append(row)
+    names = [m.strip() for m in a.maps.split(",")] if a.maps else list(by_map)
+    train = [r for m in names for r in by_map[m][: a.train]]
+    test = {m: by_map[m][a.train :] for m in names}
+    if not train or not all(test.values()):
+        print("match_gait_prior: need training and test walks on every map; lower --train", file=sys.stderr)
+        return 2
+    prior_sd = MatchConfig().gait_init_sigma
+    print(f"match_gait_prior  set {a.set.name}: {len(train)} training walks, {sum(map(len, test.values()))} test walks")
+    if a.prior:
+        mu, sd = (float(v) for v in a.prior.split(","))
+        log: list[dict[str, float]] = []
+    else:
+        mu, sd, log = learn(a.set, train, a.rounds, prior_sd, a.jobs)
+    learned = f"align_refit=true,align_gait_mean={mu!r},align_gait_sigma={sd!r}"
+    report: dict[str, Any] = {"set": str(a.set), "train_per_map": a.train, "rounds": log, "learned": learned}
+    head = (
+        f"{'map':<14} {'walks':>5} {'fail':>4} {'steps':>7} {'edge%':>6} {'street%':>7} {'P%':>6} {'R%':>6} "
+        f"{'p50 m':>6} {'p95 m':>6} {'max m':>6} {'raw p50':>7} {'raw p95':>7} {'steps/s':>8}"
+    )
+    for label, overrides in (("defaults", ""), (f"align_refit, gait prior N({mu:+.3f}, {sd:.3f})", learned)):
+        results = _run([j for m in names for j in _jobs(a.set, test[m], overrides)], a.jobs)
+        report[label] = {}
+        for part, title in (("whole", "whole walk"), ("lost", "after GNSS loss")):
+            print(f"test walks, {label}, {title}")
+            print(head)
+            report[label][part] = {
+                m: _map_row(m, [r for r in results if r["walk"].startswith(f"{m}/")], part) for m in names
+            }
+    out = ROOT / "bench" / "out"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "match_gait_prior.json").write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
