@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from navpdr.cli._common import fmt, print_json
 from navpdr.cli.app import app
+
+if TYPE_CHECKING:
+    from navpdr.matching import MatchConfig
 
 
 @app.command("match")
@@ -47,6 +50,14 @@ def match_cmd(
             "window's GNSS and turns) or calibration_end (paper's default: the study's last fix of the window).",
         ),
     ] = None,
+    gait_prior: Annotated[
+        str | None,
+        typer.Option(
+            "--gait-prior",
+            help="MEAN,SD of the walker's gait slope (relative step-length change per Hz of cadence), e.g. "
+            "learned from their earlier walks: refit the step scale past the last turn with it (align_refit).",
+        ),
+    ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk
@@ -58,6 +69,8 @@ def match_cmd(
     from navpdr.walk import read_walk
 
     cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(n_particles=particles, seed=seed)
+    if gait_prior is not None:
+        cfg = _with_gait_prior(cfg, gait_prior, online)
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)
@@ -90,6 +103,21 @@ def match_cmd(
             f"error vs reference ({res.error_m['steps']} steps): matched p50 {fmt(m['p50'])} m, "
             f"p95 {fmt(m['p95'])} m; raw PDR p50 {fmt(r['p50'])} m, p95 {fmt(r['p95'])} m"
         )
+
+
+def _with_gait_prior(cfg: MatchConfig, text: str, online: bool) -> MatchConfig:
+    """``cfg`` with the alignment refit under the gait-slope prior ``text`` = "MEAN,SD" (per Hz)."""
+    from dataclasses import replace
+
+    from navpdr.errors import ConfigError
+
+    if online:
+        raise ConfigError("--gait-prior refits the offline alignment; the online matcher (--online) has none")
+    try:
+        mean, sd = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--gait-prior takes MEAN,SD in per Hz, e.g. 0.3,0.1; got {text!r}") from None
+    return replace(cfg, align_refit=True, align_gait_mean=mean, align_gait_sigma=sd)
 
 
 @app.command("score")

@@ -85,6 +85,19 @@ def test_match_takes_the_pdr_options(cli, sim_walk) -> None:  # type: ignore[no-
     assert code == 2 and "unknown PDR method 'nope'" in err
 
 
+def test_match_takes_a_gait_prior(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
+    walk, _ = sim_walk
+    code, out, err = cli("match", walk, "--map", MAP, "--json", "--gait-prior", "0.3,0.1")
+    assert code == 0, err
+    m = json.loads(out)
+    assert m["error_m"]["matched"]["p95"] < m["error_m"]["raw_pdr"]["p95"]
+    for bad, says in (("0.3", "takes MEAN,SD"), ("0.3,x", "takes MEAN,SD"), ("0.3,0", "align_gait_sigma")):
+        code, _, err = cli("match", walk, "--map", MAP, "--gait-prior", bad)
+        assert code == 2 and says in err
+    code, _, err = cli("match", walk, "--map", MAP, "--gait-prior", "0.3,0.1", "--online")
+    assert code == 2 and "--online" in err
+
+
 def test_bad_inputs_give_one_line_errors(cli, sim_walk, tmp_path) -> None:  # type: ignore[no-untyped-def]
     walk, truth = sim_walk
     code, out, err = cli("match", walk, "--map", tmp_path / "missing.graphml")
