@@ -14,9 +14,10 @@ gait is the walker's, not the map's), the rest of each map are the test walks, n
 
 1. Learning, ``--rounds`` rounds: match every training walk with the gait prior N(μ, ``gait_init_sigma``)
    (μ = 0 in the first round), then set μ to the mean of the walks' estimates
-   (``info.gait_slope_per_hz``). This is the EM update of a population mean (each walk's posterior mean,
-   averaged); it converges where the walks' own evidence puts it. σ is the spread of the last round's
-   estimates (it includes their estimation noise, so it is wider than the walker's true spread).
+   (``info.gait_slope_per_hz``), as :func:`navpdr.matching.gait.learn_gait_prior` does (here in parallel).
+   This is the EM update of a population mean (each walk's posterior mean, averaged); it converges where
+   the walks' own evidence puts it. σ is the spread of the last round's estimates (it includes their
+   estimation noise, so it is wider than the walker's true spread).
 2. Test: the test walks matched twice, with the defaults and with the alignment's scale refit past the
    last turn (``align_refit``) under the learned prior (``align_gait_mean`` = μ, ``align_gait_sigma`` = σ;
    the filter keeps its own prior), scored as ``bench.match_eval`` does (whole walk and after GNSS loss).
@@ -33,9 +34,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from bench.match_eval import _map_row, _one
+from navpdr.matching.gait import pool_gait_slopes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -59,13 +59,10 @@ def learn(
     for k in range(rounds):
         t0 = time.perf_counter()
         res = _run(_jobs(set_dir, rows, f"gait_init_mean={mu!r}"), n_jobs)
-        est = np.array([r["gait_slope_per_hz"] for r in res if r.get("gait_slope_per_hz") is not None], dtype=float)
-        if est.size < 2:
-            raise SystemExit("match_gait_prior: fewer than two training walks gave a gait slope")
-        mu_next, sd = float(np.mean(est)), float(np.std(est, ddof=1))
-        log.append({"round": k + 1, "prior_mean": mu, "mean": mu_next, "sd": sd, "walks": int(est.size)})
+        mu_next, sd, count = pool_gait_slopes([r.get("gait_slope_per_hz") for r in res])
+        log.append({"round": k + 1, "prior_mean": mu, "mean": mu_next, "sd": sd, "walks": count})
         print(
-            f"round {k + 1}: prior N({mu:+.3f}, {prior_sd:.2f}) -> {est.size} walks' gait slopes mean {mu_next:+.3f}, "
+            f"round {k + 1}: prior N({mu:+.3f}, {prior_sd:.2f}) -> {count} walks' gait slopes mean {mu_next:+.3f}, "
             f"sd {sd:.3f} /Hz ({time.perf_counter() - t0:.0f} s)"
         )
         mu = mu_next

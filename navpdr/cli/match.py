@@ -120,6 +120,48 @@ def _with_gait_prior(cfg: MatchConfig, text: str, online: bool) -> MatchConfig:
     return replace(cfg, align_refit=True, align_gait_mean=mean, align_gait_sigma=sd)
 
 
+@app.command("gait-prior")
+def gait_prior_cmd(
+    walks: Annotated[list[Path], typer.Argument(help="Two or more walk CSVs of the same walker.")],
+    map_path: Annotated[Path, typer.Option("--map", help="The walk graph they were walked on (.graphml).")],
+    rounds: Annotated[int, typer.Option("--rounds", help="Learning rounds (each matches every walk).")] = 3,
+    method: Annotated[str, typer.Option("--method", help="PDR method, as for `navpdr match`.")] = "fusion",
+    json_out: Annotated[bool, typer.Option("--json", help="Print the prior as JSON.")] = False,
+) -> None:
+    """Learn a walker's gait-slope prior from their walks, for `navpdr match --gait-prior`."""
+    import sys
+
+    from navpdr.matching.gait import learn_gait_prior
+    from navpdr.matching.match import matching_pdr_config
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.pdr import run
+    from navpdr.walk import read_walk
+
+    net = WalkNetwork.load(map_path)
+    pdr_cfg = matching_pdr_config(method)
+    tracks = []
+    for path in walks:
+        w = read_walk(path)
+        tracks.append((run(w, pdr_cfg).track, net, w.gnss))
+
+    def progress(r: int, i: int) -> None:
+        print(f"navpdr: gait prior round {r}/{rounds}, walk {i}/{len(tracks)}", file=sys.stderr)
+
+    prior = learn_gait_prior(tracks, rounds=rounds, progress=progress)
+    if json_out:
+        print_json(
+            {"mean_per_hz": prior.mean_per_hz, "sd_per_hz": prior.sd_per_hz, "walks": prior.walks,
+             "round_means": list(prior.round_means)}
+        )  # fmt: skip
+        return
+    rounds_txt = ", ".join(f"{m:+.3f}" for m in prior.round_means)
+    print(
+        f"gait prior N({prior.mean_per_hz:+.3f}, {prior.sd_per_hz:.3f}) per Hz from {prior.walks} walks "
+        f"(mean after each round: {rounds_txt})"
+    )
+    print(f"use: navpdr match WALK --map {map_path} --gait-prior {prior.mean_per_hz:.3f},{prior.sd_per_hz:.3f}")
+
+
 @app.command("score")
 def score_cmd(
     match: Annotated[Path, typer.Argument(help="Output of `navpdr match --json`.")],

@@ -98,6 +98,26 @@ def test_match_takes_a_gait_prior(cli, sim_walk) -> None:  # type: ignore[no-unt
     assert code == 2 and "--online" in err
 
 
+def test_gait_prior_learns_from_walks(cli, sim_walk, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    walk, _ = sim_walk
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.sim.config import SimConfig
+    from navpdr.sim.simulate import simulate
+    from navpdr.walk import write_walk
+
+    net = WalkNetwork.load(MAP)
+    other = simulate(net, SimConfig(seed=4, length_m=400, gnss_until_s=60.0), map_name="kyoto-station")
+    write_walk(other.walk, tmp_path / "other.csv")
+    code, out, err = cli("gait-prior", walk, tmp_path / "other.csv", "--map", MAP, "--rounds", "2", "--json")
+    assert code == 0, err
+    prior = json.loads(out)
+    assert prior["walks"] == 2 and len(prior["round_means"]) == 2
+    assert prior["mean_per_hz"] == prior["round_means"][-1] and prior["sd_per_hz"] >= 0.05
+    assert "round 2/2, walk 2/2" in err  # progress
+    code, out, err = cli("gait-prior", walk, "--map", MAP)
+    assert code == 2 and "at least two walks" in err and out == ""
+
+
 def test_bad_inputs_give_one_line_errors(cli, sim_walk, tmp_path) -> None:  # type: ignore[no-untyped-def]
     walk, truth = sim_walk
     code, out, err = cli("match", walk, "--map", tmp_path / "missing.graphml")

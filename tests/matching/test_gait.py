@@ -1,0 +1,39 @@
+"""Gait-slope prior learned across walks (navpdr.matching.gait)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from navpdr.errors import MatchError
+from navpdr.matching import MatchConfig
+from navpdr.matching.gait import MIN_SD_PER_HZ, GaitPrior, learn_gait_prior, pool_gait_slopes
+
+
+def test_pool_takes_mean_and_sample_sd_of_the_walks_that_gave_one() -> None:
+    mean, sd, count = pool_gait_slopes([0.1, None, 0.3, float("nan"), 0.2])
+    assert count == 3
+    assert mean == pytest.approx(0.2, abs=1e-12)
+    assert sd == pytest.approx(0.1, abs=1e-12)  # sqrt(((0.1)^2 + 0 + (0.1)^2) / 2)
+    assert pool_gait_slopes([0.25, 0.25])[1] == MIN_SD_PER_HZ  # walks that agree by chance
+
+
+def test_pool_needs_two_estimates() -> None:
+    with pytest.raises(MatchError, match="at least two walks"):
+        pool_gait_slopes([0.3, None])
+
+
+def test_learning_refuses_what_it_cannot_learn_from() -> None:
+    track = object()
+    with pytest.raises(MatchError, match="at least two walks"):
+        learn_gait_prior([(track, None, None)])  # type: ignore[list-item]
+    with pytest.raises(MatchError, match="gait model is off"):
+        learn_gait_prior([(track, None, None)] * 2, MatchConfig(gait_init_sigma=0.0))  # type: ignore[list-item]
+    with pytest.raises(MatchError, match="rounds"):
+        learn_gait_prior([(track, None, None)] * 2, rounds=0)  # type: ignore[list-item]
+
+
+def test_a_prior_configures_the_refit() -> None:
+    cfg = GaitPrior(0.31, 0.12, 40, (0.22, 0.3, 0.31)).config(MatchConfig(seed=4))
+    assert (cfg.align_refit, cfg.align_gait_mean, cfg.align_gait_sigma, cfg.seed) == (True, 0.31, 0.12, 4)
+    assert np.isclose(MatchConfig().gait_init_mean, 0.0)  # the filter's own prior is untouched
