@@ -107,9 +107,8 @@ def match_cmd(
 
 def _with_gait_prior(cfg: MatchConfig, text: str, online: bool) -> MatchConfig:
     """``cfg`` with the alignment refit under the gait-slope prior ``text`` = "MEAN,SD" (per Hz)."""
-    from dataclasses import replace
-
     from navpdr.errors import ConfigError
+    from navpdr.matching.gait import with_gait_prior
 
     if online:
         raise ConfigError("--gait-prior refits the offline alignment; the online matcher (--online) has none")
@@ -117,7 +116,7 @@ def _with_gait_prior(cfg: MatchConfig, text: str, online: bool) -> MatchConfig:
         mean, sd = (float(v) for v in text.split(","))
     except ValueError:
         raise ConfigError(f"--gait-prior takes MEAN,SD in per Hz, e.g. 0.3,0.1; got {text!r}") from None
-    return replace(cfg, align_refit=True, align_gait_mean=mean, align_gait_sigma=sd)
+    return with_gait_prior(cfg, mean, sd)
 
 
 @app.command("gait-prior")

@@ -145,12 +145,13 @@ def align(
     length = np.asarray(length_m, dtype=np.float64)
     old = np.asarray(scale, dtype=np.float64)
     x = np.zeros_like(length) if cadence_dev_hz is None else np.asarray(cadence_dev_hz, dtype=np.float64)
-    new = _refitted(mean, std, length, old, x, gait_prior, pin_sigma_m, path.total_m, grid_m, step_noise)
+    pins = _pins(mean, std, pin_sigma_m, path.total_m, grid_m)
+    new = _refitted(mean, std, length, old, x, gait_prior, pins, step_noise)
     if new is None:
         return mean
     guide = None
     if guide_arc_m is not None:
-        guide = np.asarray(guide_arc_m, dtype=np.float64) + _extra_distance(new, old, length)
+        guide = np.asarray(guide_arc_m, dtype=np.float64) + _extra_distance(new, old, length, pins)
     mean2, _, _ = _posterior(
         g, path, length, heading_deg, bias_deg, new, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide,
@@ -178,13 +179,11 @@ def _refitted(
     scale: FloatArray,
     x: FloatArray,
     gait_prior: tuple[float, float],
-    pin_sigma_m: float,
-    total_m: float,
-    grid_m: float,
+    pins: IntArray,
     step_noise: float,
 ) -> FloatArray | None:
-    """Per-step scale (K,) for the second pass of :func:`align`, or None (fewer than two pins, or a fit
-    outside 0.5–2).
+    """Per-step scale (K,) for the second pass of :func:`align`, or None (fewer than two ``pins``, rows of
+    :func:`_pins`, or a fit outside 0.5–2).
 
     Between the first and the last pin the scale stays the filter's (the pins there already place the
     steps). Before the first and after the last — where nothing but the scale places them — it is
@@ -192,7 +191,6 @@ def _refitted(
     distances between consecutive pins, d = a·ΣL + b·Σx·L (each with variance: the pins' own, plus
     :data:`_PIN_VAR_M2` each, plus the steps' ``step_noise``), with the prior b/a ~ N(``gait_prior``) (a
     single walk hardly tells the gait slope: its cadence varies too little)."""
-    pins = _pins(mean, std, pin_sigma_m, total_m, grid_m)
     if pins.size < 2:
         return None
     cum_l = np.concatenate([[0.0], np.cumsum(length_m)])
@@ -214,15 +212,12 @@ def _refitted(
     return out
 
 
-def _extra_distance(new: FloatArray, old: FloatArray, length_m: FloatArray) -> FloatArray:
-    """(K + 1,) metres the scale ``new`` adds to ``old`` (per step, times ``length_m``) beyond the steps where
-    they agree: summed forwards after the last such step and backwards before the first, 0 between."""
+def _extra_distance(new: FloatArray, old: FloatArray, length_m: FloatArray, pins: IntArray) -> FloatArray:
+    """(K + 1,) metres the per-step scale ``new`` adds to ``old`` (times ``length_m``) per row: summed forwards
+    from the last of ``pins`` (rows) and backwards from the first, 0 between them."""
     extra: FloatArray = np.concatenate([[0.0], np.cumsum((new - old) * length_m)])
-    same = np.flatnonzero(new == old)
+    first, last = int(pins[0]), int(pins[-1])
     out = np.zeros_like(extra)
-    if same.size == 0:
-        return extra
-    first, last = int(same[0]) + 1, int(same[-1]) + 1  # rows of the first and last unchanged steps
     out[last:] = extra[last:] - extra[last]
     out[:first] = extra[:first] - extra[first]
     return out

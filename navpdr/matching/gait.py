@@ -37,8 +37,12 @@ class GaitPrior:
 
     def config(self, base: MatchConfig | None = None) -> MatchConfig:
         """``base`` (default ``MatchConfig()``) with the alignment refit under this prior."""
-        cfg = base if base is not None else MatchConfig()
-        return replace(cfg, align_refit=True, align_gait_mean=self.mean_per_hz, align_gait_sigma=self.sd_per_hz)
+        return with_gait_prior(base if base is not None else MatchConfig(), self.mean_per_hz, self.sd_per_hz)
+
+
+def with_gait_prior(cfg: MatchConfig, mean_per_hz: float, sd_per_hz: float) -> MatchConfig:
+    """``cfg`` with the alignment's scale refit (``align_refit``) under the gait prior N(mean, sd) per Hz."""
+    return replace(cfg, align_refit=True, align_gait_mean=float(mean_per_hz), align_gait_sigma=float(sd_per_hz))
 
 
 def pool_gait_slopes(estimates: Sequence[float | None]) -> tuple[float, float, int]:
