@@ -3,6 +3,7 @@
     python -m bench.match_gait_prior --jobs 2                 # learn on walks 0-49 of every map, test 50-99
     python -m bench.match_gait_prior --maps kusatsu --train 30 --rounds 2 --jobs 2
     python -m bench.match_gait_prior --prior 0.3,0.1 --jobs 2   # skip learning: test walks with this prior
+    python -m bench.match_gait_prior --oracle --jobs 2          # also: each test walk's own true gait slope
 
 Why: after the walk's last turn only the step scale places the walker along the street, and the scale
 follows cadence by the gait slope γ (relative step-length change per Hz, see ``MatchConfig``). One walk's
@@ -21,6 +22,8 @@ gait is the walker's, not the map's), the rest of each map are the test walks, n
 2. Test: the test walks matched twice, with the defaults and with the alignment's scale refit past the
    last turn (``align_refit``) under the learned prior (``align_gait_mean`` = μ, ``align_gait_sigma`` = σ;
    the filter keeps its own prior), scored as ``bench.match_eval`` does (whole walk and after GNSS loss).
+   ``--oracle`` adds a third run with each test walk's true gait slope (from its truth: the fit of true
+   over PDR step length to s (1 + γ x)) as a tight prior N(γ, 0.02): what knowing γ exactly would give.
    The JSON report goes to bench/out/match_gait_prior.json.
 """
 
@@ -33,6 +36,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from bench.match_eval import _map_row, _one
 from navpdr.matching.gait import pool_gait_slopes
@@ -49,6 +54,29 @@ def _run(jobs: list[tuple[str, str, str, str, str, str, str | None]], n_jobs: in
 
 def _jobs(set_dir: Path, rows: list[dict[str, str]], overrides: str) -> list[tuple[str, str, str, str, str, str, None]]:
     return [(str(set_dir), r["map"], r["walk"], r["truth"], "default", overrides, None) for r in rows]
+
+
+def true_gait_slope(row: tuple[str, dict[str, str]]) -> float:
+    """The gait slope (per Hz) of a walk's truth relative to the default PDR's step lengths: the least-squares
+    fit of true / PDR length of each PDR step (the true step nearest in time) to s (1 + γ x), x the
+    matcher's cadence deviation of the step."""
+    from navpdr.matching import MatchConfig
+    from navpdr.matching.filter import cadence_deviation_hz
+    from navpdr.matching.match import matching_pdr_config
+    from navpdr.pdr import run
+    from navpdr.walk import read_walk
+
+    set_dir, r = row
+    track = run(read_walk(Path(set_dir) / r["walk"]), matching_pdr_config()).track
+    truth = json.loads((Path(set_dir) / r["truth"]).read_text(encoding="utf-8"))
+    t_true = np.array([s["t"] for s in truth["steps"]])
+    l_true = np.array([s["length_m"] for s in truth["steps"]])
+    ratio = l_true[np.clip(np.searchsorted(t_true, track.t_s), 0, t_true.size - 1)] / track.step_length_m
+    cfg = MatchConfig()
+    x = cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
+    ok = np.abs(x) < 1.0  # the first step (no period yet) and gaps
+    slope, intercept = np.polyfit(x[ok], ratio[ok], 1)
+    return float(slope / intercept)
 
 
 def learn(
@@ -79,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=3, help="learning rounds")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--prior", default=None, help="MEAN,SD of the gait slope (per Hz): skip learning, test with it")
+    ap.add_argument("--oracle", action="store_true", help="also test with each walk's true gait slope")
     a = ap.parse_args(argv)
     man_path = a.set / "manifest.json"
     if not man_path.exists():
@@ -106,8 +135,21 @@ def main(argv: list[str] | None = None) -> int:
         f"{'map':<14} {'walks':>5} {'fail':>4} {'steps':>7} {'edge%':>6} {'street%':>7} {'P%':>6} {'R%':>6} "
         f"{'p50 m':>6} {'p95 m':>6} {'max m':>6} {'raw p50':>7} {'raw p95':>7} {'steps/s':>8}"
     )
-    for label, overrides in (("defaults", ""), (f"align_refit, gait prior N({mu:+.3f}, {sd:.3f})", learned)):
-        results = _run([j for m in names for j in _jobs(a.set, test[m], overrides)], a.jobs)
+    runs = {
+        "defaults": [j for m in names for j in _jobs(a.set, test[m], "")],
+        f"align_refit, gait prior N({mu:+.3f}, {sd:.3f})": [j for m in names for j in _jobs(a.set, test[m], learned)],
+    }
+    if a.oracle:
+        rows = [(str(a.set), r) for m in names for r in test[m]]
+        with ProcessPoolExecutor(max(a.jobs, 1)) as ex:
+            slopes = list(ex.map(true_gait_slope, rows))
+        print(f"true gait slopes of the test walks: mean {np.mean(slopes):+.3f}, sd {np.std(slopes, ddof=1):.3f} /Hz")
+        runs["align_refit, each walk's true gait slope N(γ, 0.02)"] = [
+            _jobs(a.set, [r], f"align_refit=true,align_gait_mean={g!r},align_gait_sigma=0.02")[0]
+            for (_, r), g in zip(rows, slopes, strict=True)
+        ]
+    for label, jobs in runs.items():
+        results = _run(jobs, a.jobs)
         report[label] = {}
         for part, title in (("whole", "whole walk"), ("lost", "after GNSS loss")):
             print(f"test walks, {label}, {title}")
