@@ -56,13 +56,12 @@ def _jobs(set_dir: Path, rows: list[dict[str, str]], overrides: str) -> list[tup
     return [(str(set_dir), r["map"], r["walk"], r["truth"], "default", overrides, None) for r in rows]
 
 
-def true_gait_slope(row: tuple[str, dict[str, str]]) -> float:
-    """The gait slope (per Hz) of a walk's truth relative to the default PDR's step lengths: the least-squares
-    fit of true / PDR length of each PDR step (the true step nearest in time) to s (1 + γ x), x the
-    matcher's cadence deviation of the step."""
+def true_gait_slope(row: tuple[str, dict[str, str]]) -> float | None:
+    """The gait slope (per Hz) of a walk's truth relative to the default PDR's step lengths: the ratio true /
+    PDR length of each PDR step (the true step nearest in time) fitted as the matcher fits its own per-step
+    scales (:func:`navpdr.matching.match.gait_slope`)."""
     from navpdr.matching import MatchConfig
-    from navpdr.matching.filter import cadence_deviation_hz
-    from navpdr.matching.match import matching_pdr_config
+    from navpdr.matching.match import gait_slope, matching_pdr_config
     from navpdr.pdr import run
     from navpdr.walk import read_walk
 
@@ -72,11 +71,7 @@ def true_gait_slope(row: tuple[str, dict[str, str]]) -> float:
     t_true = np.array([s["t"] for s in truth["steps"]])
     l_true = np.array([s["length_m"] for s in truth["steps"]])
     ratio = l_true[np.clip(np.searchsorted(t_true, track.t_s), 0, t_true.size - 1)] / track.step_length_m
-    cfg = MatchConfig()
-    x = cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
-    ok = np.abs(x) < 1.0  # the first step (no period yet) and gaps
-    slope, intercept = np.polyfit(x[ok], ratio[ok], 1)
-    return float(slope / intercept)
+    return gait_slope(track, ratio, MatchConfig())
 
 
 def learn(
@@ -142,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.oracle:
         rows = [(str(a.set), r) for m in names for r in test[m]]
         with ProcessPoolExecutor(max(a.jobs, 1)) as ex:
-            slopes = list(ex.map(true_gait_slope, rows))
+            slopes = [0.0 if g is None else g for g in ex.map(true_gait_slope, rows)]  # None: cadence constant
         print(f"true gait slopes of the test walks: mean {np.mean(slopes):+.3f}, sd {np.std(slopes, ddof=1):.3f} /Hz")
         runs["align_refit, each walk's true gait slope N(γ, 0.02)"] = [
             _jobs(a.set, [r], f"align_refit=true,align_gait_mean={g!r},align_gait_sigma=0.02")[0]
