@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from navpdr.errors import MatchError
+from navpdr.errors import ConfigError, MatchError
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.match import match_track
 from navpdr.track import Track
@@ -63,14 +63,13 @@ def learn_gait_prior(
     """Learn a gait prior from ``walks`` = (track, WalkNetwork, GNSS fixes or None) by ``rounds`` rounds of
     matching (see the module); ``progress(round, walk)`` (1-based) is called before each match."""
     if rounds < 1:
-        raise MatchError(f"rounds must be at least 1, got {rounds}")
+        raise ConfigError(f"rounds must be at least 1, got {rounds}")
     if len(walks) < 2:
         raise MatchError(f"a gait prior needs at least two walks, got {len(walks)}; give more walks")
     cfg = config if config is not None else MatchConfig()
     if cfg.gait_init_sigma <= 0:
         raise MatchError("the gait model is off (gait_init_sigma = 0): nothing to learn a gait prior from")
     mu, means = cfg.gait_init_mean, []
-    sd, count = cfg.gait_init_sigma, 0
     for r in range(1, rounds + 1):
         est = []
         for i, (track, network, gnss) in enumerate(walks, 1):
@@ -78,7 +77,7 @@ def learn_gait_prior(
                 progress(r, i)
             res = match_track(track, network, gnss, replace(cfg, gait_init_mean=mu))
             est.append(res.info.get("gait_slope_per_hz"))
-        mu, sd, count = pool_gait_slopes(est)
-        mu = float(np.clip(mu, -cfg.gait_max, cfg.gait_max))
+        mean, sd, count = pool_gait_slopes(est)
+        mu = float(np.clip(mean, -cfg.gait_max, cfg.gait_max))
         means.append(mu)
     return GaitPrior(mu, sd, count, tuple(means))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from navpdr.errors import MatchError
+from navpdr.errors import ConfigError, MatchError
 from navpdr.matching import MatchConfig
 from navpdr.matching.gait import MIN_SD_PER_HZ, GaitPrior, learn_gait_prior, pool_gait_slopes
 
@@ -29,7 +29,7 @@ def test_learning_refuses_what_it_cannot_learn_from() -> None:
         learn_gait_prior([(track, None, None)])  # type: ignore[list-item]
     with pytest.raises(MatchError, match="gait model is off"):
         learn_gait_prior([(track, None, None)] * 2, MatchConfig(gait_init_sigma=0.0))  # type: ignore[list-item]
-    with pytest.raises(MatchError, match="rounds"):
+    with pytest.raises(ConfigError, match="rounds"):
         learn_gait_prior([(track, None, None)] * 2, rounds=0)  # type: ignore[list-item]
 
 
