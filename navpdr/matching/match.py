@@ -366,7 +366,9 @@ def extract(
             guide_arc_m=arc,
             guide_sigma_m=cfg.align_guide_sigma_m,
             refit=cfg.align_refit,
-            cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps),
+            cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
+            if cfg.align_refit
+            else None,
             gait_prior=(cfg.align_gait_mean, cfg.align_gait_sigma),
         )
     _, e, d, off = pline.locate(g, arc)
