@@ -178,7 +178,7 @@ def fit_step_length(
         xs_k, d_k = xs[keep], dist[keep]
         if xs_k.shape[0] < x.shape[1]:
             continue
-        params = np.linalg.lstsq(xs_k, d_k, rcond=None)[0]
+        params = np.asarray(np.linalg.lstsq(xs_k, d_k, rcond=None)[0], dtype=np.float64)
         if name == "linear" and abs(float(params[1])) > MAX_LINEAR_SLOPE_M_PER_HZ:
             rejected[name] = f"slope {float(params[1]):+.2f} m/Hz beyond ±{MAX_LINEAR_SLOPE_M_PER_HZ:g}"
             continue

@@ -73,7 +73,7 @@ def simulate_gnss(
     t0 = round(float(rng.uniform(0.05, 0.95)), 3)
     stop = t_end_s if until_s is None else min(t_end_s, until_s)
     n_all = max(0, int(np.floor(t_end_s - t0)) + 1)
-    t = np.round(t0 + np.arange(n_all, dtype=float), 3)
+    t = np.asarray(np.round(t0 + np.arange(n_all, dtype=np.float64), 3), dtype=np.float64)
     # dropouts over the whole recording (drawn before the cut so the schedule does not depend on until_s)
     n_drop = rng.poisson(dropouts_per_min * t_end_s / 60.0)
     d_start = np.sort(rng.uniform(0.0, t_end_s, n_drop))
