@@ -8,6 +8,7 @@ precision/recall, matched vs raw PDR position error, matcher throughput.
     python -m bench.match_eval --pdr synthetic   # the matcher alone: truth steps + injected PDR errors
     python -m bench.match_eval --walks 10 --maps kusatsu --jobs 2 --config n_particles=1000
     python -m bench.match_eval --track-start calibration_end   # the PDR track from the calibration end
+    python -m bench.match_eval --seeds 5 --jobs 2  # every walk with 5 filter seeds: pooled, and each seed's p95
 
 Each walk: ``navpdr.pdr.run`` (default: :func:`navpdr.matching.match.matching_pdr_config`, the fusion
 method with one step length per walk) -> ``match_track`` with the walk's GNSS (good
@@ -16,7 +17,9 @@ Two tables: the whole walk (every matched step) and the part after GNSS is lost 
 t >= the truth's ``gnss_until_s``, as ``navpdr score --since``). Walks where the PDR or the matcher fails
 count as failures (listed, and excluded from the pooled figures).
 ``--pdr synthetic`` replaces the PDR by the truth's steps with injected errors (see :func:`synthetic_track`):
-the matcher's own figures, independent of the PDR's quality. The JSON report goes to
+the matcher's own figures, independent of the PDR's quality. One filter seed's p95 on a map can be luck
+(kusatsu's ranged 3.6–6.0 m over 5 seeds), so ``--seeds N`` matches every walk N times, pools all runs in
+the tables and prints each seed's p95 with their mean, sd and range. The JSON report goes to
 bench/out/match_eval-<pdr>.json.
 """
 
@@ -35,6 +38,8 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: ``--seeds N`` runs filter seeds seed, seed + SEED_STRIDE, …: apart from the re-runs' seeds (seed + run).
+SEED_STRIDE = 1000
 _NET: dict[str, Any] = {}
 
 
@@ -122,7 +127,9 @@ def _scored(res_json: dict[str, Any], truth: dict[str, Any], name: str, since_s:
     }
 
 
-def _one(job: tuple[str, str, str, str, str, str, str | None]) -> dict[str, Any]:
+def _one(job: tuple[str, str, str, str, str, str, str | None, int]) -> list[dict[str, Any]]:
+    """PDR of one walk once, then the matcher with each of ``n_seeds`` filter seeds (the configured seed plus
+    :data:`SEED_STRIDE` × i); one result per seed, or one ``failed`` row when the PDR fails."""
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
     from navpdr.matching.match import matching_pdr_config
@@ -130,7 +137,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None]) -> dict[str, Any]
     from navpdr.pdr import run
     from navpdr.walk import read_walk
 
-    set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start = job
+    set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start, n_seeds = job
     from navpdr.matching import MatchConfig
 
     cfg = MatchConfig(
@@ -152,42 +159,53 @@ def _one(job: tuple[str, str, str, str, str, str, str | None]) -> dict[str, Any]
             options = {k: _option(v) for k, v in (kv.split("=") for kv in opts.split(",") if kv)}
             track = run(walk, replace(matching_pdr_config(method, track_start=track_start), options=options)).track
     except NavpdrError as exc:
-        return {"walk": walk_rel, "failed": f"pdr: {exc}"}
-    t0 = time.perf_counter()
-    try:
-        res = match_track(track, net, walk.gnss, cfg)
-    except NavpdrError as exc:
-        return {"walk": walk_rel, "failed": f"match: {exc}"}
-    dt = time.perf_counter() - t0
-    res_json = res.to_json()
+        return [{"walk": walk_rel, "seed": cfg.seed, "failed": f"pdr: {exc}"}]
     true_scale = float(np.mean([s["length_m"] for s in truth["steps"]])) / float(np.median(track.step_length_m))
     lost_s = float(truth.get("gnss_until_s") or 60.0)
-    return {
-        "walk": walk_rel,
-        **{part: _scored(res_json, truth, walk_rel, since) for part, since in (("whole", None), ("lost", lost_s))},
-        "match_s": dt,
-        "steps": len(track),
-        "bias_deg": res.heading_bias_deg,
-        "scale": res.scale,
-        "true_scale": true_scale,
-        "gait_slope_per_hz": res.info.get("gait_slope_per_hz"),
-    }
+    out = []
+    for i in range(n_seeds):
+        seed = cfg.seed + SEED_STRIDE * i
+        t0 = time.perf_counter()
+        try:
+            res = match_track(track, net, walk.gnss, replace(cfg, seed=seed))
+        except NavpdrError as exc:
+            out.append({"walk": walk_rel, "seed": seed, "failed": f"match: {exc}"})
+            continue
+        dt = time.perf_counter() - t0
+        res_json = res.to_json()
+        out.append({
+            "walk": walk_rel,
+            "seed": seed,
+            **{part: _scored(res_json, truth, walk_rel, since) for part, since in (("whole", None), ("lost", lost_s))},
+            "match_s": dt,
+            "steps": len(track),
+            "bias_deg": res.heading_bias_deg,
+            "scale": res.scale,
+            "true_scale": true_scale,
+            "gait_slope_per_hz": res.info.get("gait_slope_per_hz"),
+        })  # fmt: skip
+    return out
 
 
-def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
-    """Print and return the pooled figures of one map's results for score ``part`` ("whole" or "lost")."""
+def _pool(parts: list[dict[str, Any]]) -> Any:
+    """The :class:`navpdr.matching.score.ScoreReport` pooling the ``_scored`` dicts ``parts``."""
     from navpdr.matching.score import WalkScore, pooled
 
-    ok = [r for r in res if part in r]
-    parts = [r[part] for r in ok]
-    rep = pooled(
+    return pooled(
         [WalkScore(**p["score"]) for p in parts],
         [np.asarray(p["err"]) for p in parts],
         [np.asarray(p["raw"]) for p in parts],
         [np.asarray(p["edge_ok"], bool) for p in parts],
         [np.asarray(p["street_ok"], bool) for p in parts],
-        tuple(int(sum(p["counts"][i] for p in parts)) for i in range(3)),  # type: ignore[arg-type]
+        tuple(int(sum(p["counts"][i] for p in parts)) for i in range(3)),
     )
+
+
+def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
+    """Print and return the pooled figures of one map's results for score ``part`` ("whole" or "lost")."""
+    ok = [r for r in res if part in r]
+    parts = [r[part] for r in ok]
+    rep = _pool(parts)
     sps = sum(r["steps"] for r in ok) / max(sum(r["match_s"] for r in ok), 1e-9)
     print(
         f"{m:<14} {len(res):>5} {len(res) - len(ok):>4} {rep.steps:>7} {100 * rep.edge_correct:>6.2f} "
@@ -210,17 +228,51 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
             f"{name} {100 * v['far_share_of_all']:.2f} [{100 * v['steps_share']:.1f}]" for name, v in by_stretch.items()
         )
     )
+    per_seed = _per_seed(ok, part)
+    if len(per_seed) > 1:
+        p95 = np.array([r["error_p95_m"] for r in per_seed])
+        print(
+            f"{'':<14} p95 m by filter seed: "
+            + ", ".join(f"{r['seed']}: {r['error_p95_m']:.2f}" for r in per_seed)
+            + f"  (mean {p95.mean():.2f}, sd {p95.std(ddof=1):.2f}, range {p95.min():.2f}–{p95.max():.2f})"
+        )
     return {
         **{k: v for k, v in rep.to_json().items() if k != "walks"},
         "by_stretch": by_stretch,
+        "per_seed": per_seed,
         "walks": len(res),
         "failed": {r["walk"]: r["failed"] for r in res if "failed" in r},
         "steps_per_s": sps,
         "per_walk": [
-            {**r[part]["score"], "bias_deg": r["bias_deg"], "scale": r["scale"], "true_scale": r["true_scale"]}
+            {
+                **r[part]["score"],
+                "seed": r["seed"],
+                "bias_deg": r["bias_deg"],
+                "scale": r["scale"],
+                "true_scale": r["true_scale"],
+            }
             for r in ok
         ],
     }
+
+
+def _per_seed(ok: list[dict[str, Any]], part: str) -> list[dict[str, Any]]:
+    """Pooled edge share, decision P/R and matched p50/p95 of each filter seed's runs (the spread a single
+    seed's figure hides)."""
+    rows = []
+    for seed in sorted({r["seed"] for r in ok}):
+        parts = [r[part] for r in ok if r["seed"] == seed]
+        rep = _pool(parts)
+        rows.append({
+            "seed": seed,
+            "walks": len(parts),
+            "edge_correct": rep.edge_correct,
+            "precision": rep.precision,
+            "recall": rep.recall,
+            "error_p50_m": rep.error_p50_m,
+            "error_p95_m": rep.error_p95_m,
+        })  # fmt: skip
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -236,6 +288,12 @@ def main(argv: list[str] | None = None) -> int:
         choices=("walk_start", "calibration_end"),
         help="where the PDR track starts (default: as navpdr match, by PDR method)",
     )
+    ap.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help=f"filter seeds per walk (seed, seed+{SEED_STRIDE}, ...): pooled tables plus each seed's p95 (default 1)",
+    )
     ap.add_argument("--scan", action="store_true", help="use every walk in the folder, not the manifest's list")
     ap.add_argument(
         "--pdr",
@@ -244,6 +302,9 @@ def main(argv: list[str] | None = None) -> int:
         "(truth steps with injected errors)",
     )
     a = ap.parse_args(argv)
+    if a.seeds < 1:
+        print("match_eval: --seeds must be >= 1", file=sys.stderr)
+        return 2
     man_path = a.set / "manifest.json"
     if man_path.exists() and not a.scan:
         manifest = json.loads(man_path.read_text(encoding="utf-8"))
@@ -265,17 +326,18 @@ def main(argv: list[str] | None = None) -> int:
     jobs = []
     for m in names:
         rows = by_map.get(m, [])[: a.walks] if a.walks else by_map.get(m, [])
-        jobs += [(str(a.set), r["map"], r["walk"], r["truth"], a.pdr, a.config, a.track_start) for r in rows]
+        jobs += [(str(a.set), r["map"], r["walk"], r["truth"], a.pdr, a.config, a.track_start, a.seeds) for r in rows]
     t0 = time.perf_counter()
     if a.jobs > 1:
         with ProcessPoolExecutor(a.jobs) as ex:
-            results = list(ex.map(_one, jobs, chunksize=2))
+            results = [r for rs in ex.map(_one, jobs, chunksize=2) for r in rs]
     else:
-        results = [_one(j) for j in jobs]
+        results = [r for j in jobs for r in _one(j)]
     wall = time.perf_counter() - t0
     print(
-        f"match_eval  set {a.set.name} ({manifest.get('generator', '?')}), PDR {a.pdr}, {len(jobs)} walks, "
-        f"{wall:.0f} s wall"
+        f"match_eval  set {a.set.name} ({manifest.get('generator', '?')}), PDR {a.pdr}, {len(jobs)} walks"
+        + (f" x {a.seeds} filter seeds (tables pool every run)" if a.seeds > 1 else "")
+        + f", {wall:.0f} s wall"
     )
     head = (
         f"{'map':<14} {'walks':>5} {'fail':>4} {'steps':>7} {'edge%':>6} {'street%':>7} {'P%':>6} {'R%':>6} "
@@ -295,13 +357,14 @@ def main(argv: list[str] | None = None) -> int:
     print("worst walks (edge%, P/R%, p95 m, est. scale vs true/PDR length):")
     for r in worst:
         s = r["whole"]["score"]
+        label = f"{r['walk']} seed {r['seed']}" if a.seeds > 1 else r["walk"]
         print(
-            f"  {r['walk']:<28} {100 * s['edge_correct']:6.1f}  {100 * s['precision']:5.1f}/{100 * s['recall']:5.1f}  "
+            f"  {label:<28} {100 * s['edge_correct']:6.1f}  {100 * s['precision']:5.1f}/{100 * s['recall']:5.1f}  "
             f"{s['error_p95_m']:7.1f}  scale {r['scale']:.3f} vs {r['true_scale']:.3f}, bias {r['bias_deg']:+.1f}°"
         )
     for r in results:
         if "failed" in r:
-            print(f"  failed {r['walk']}: {r['failed']}")
+            print(f"  failed {r['walk']} (seed {r['seed']}): {r['failed']}")
     out = ROOT / "bench" / "out"
     out.mkdir(parents=True, exist_ok=True)
     report["pdr"] = a.pdr

@@ -38,3 +38,36 @@ def test_match_eval_splits_steps_by_stretch() -> None:
     # from 40 s on only the right turn at 65 s counts
     assert _stretches(t[2:], truth, 40.0).tolist() == [0, 2, 2]
     assert _stretches(t, {"decisions": []}, None).tolist() == [3] * 5
+
+
+def _scored_part(err: list[float], edge_ok: list[bool]) -> dict[str, object]:
+    from navpdr.matching.score import WalkScore
+
+    n = len(err)
+    score = WalkScore("w", n, sum(edge_ok) / n, sum(edge_ok) / n, 2, 2, 1, 0.5, 0.5, 0.0, 0.0, max(err))
+    return {
+        "score": score.to_json(),
+        "err": err,
+        "raw": [10.0] * n,
+        "edge_ok": edge_ok,
+        "street_ok": edge_ok,
+        "counts": [1, 2, 2],
+    }
+
+
+def test_match_eval_reports_each_seed_pooled_over_its_walks() -> None:
+    from bench.match_eval import _per_seed
+
+    # seed 0: two walks, errors 0..9 and 10..19 m -> pooled p95 of 0..19 = 18.05 m; seed 1000: one walk
+    ok = [
+        {"seed": 0, "lost": _scored_part([float(v) for v in range(10)], [True] * 10)},
+        {"seed": 1000, "lost": _scored_part([1.0] * 4, [True, True, False, False])},
+        {"seed": 0, "lost": _scored_part([float(v) for v in range(10, 20)], [True] * 9 + [False])},
+    ]
+    rows = _per_seed(ok, "lost")
+    assert [r["seed"] for r in rows] == [0, 1000]
+    assert [r["walks"] for r in rows] == [2, 1]
+    assert rows[0]["error_p95_m"] == pytest.approx(18.05)
+    assert rows[0]["edge_correct"] == pytest.approx(19 / 20)
+    assert rows[0]["precision"] == pytest.approx(2 / 4) and rows[0]["recall"] == pytest.approx(2 / 4)
+    assert rows[1]["error_p95_m"] == 1.0 and rows[1]["edge_correct"] == 0.5
