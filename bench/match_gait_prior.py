@@ -4,6 +4,7 @@
     python -m bench.match_gait_prior --maps kusatsu --train 30 --rounds 2 --jobs 2
     python -m bench.match_gait_prior --prior 0.3,0.1 --jobs 2   # skip learning: test walks with this prior
     python -m bench.match_gait_prior --oracle --jobs 2          # also: each test walk's own true gait slope
+    python -m bench.match_gait_prior --seeds 5 --jobs 2         # each test walk with 5 filter seeds
 
 Why: after the walk's last turn only the step scale places the walker along the street, and the scale
 follows cadence by the gait slope γ (relative step-length change per Hz, see ``MatchConfig``). One walk's
@@ -19,12 +20,13 @@ gait is the walker's, not the map's), the rest of each map are the test walks, n
    This is the EM update of a population mean (each walk's posterior mean, averaged); it converges where
    the walks' own evidence puts it. σ is the spread of the last round's estimates (it includes their
    estimation noise, so it is wider than the walker's true spread).
-2. Test: the test walks matched twice, with the defaults and with the alignment's scale refit past the
-   last turn (``align_refit``) under the learned prior (``align_gait_mean`` = μ, ``align_gait_sigma`` = σ;
-   the filter keeps its own prior), scored as ``bench.match_eval`` does (whole walk and after GNSS loss).
-   ``--oracle`` adds a third run with each test walk's true gait slope (from its truth: the fit of true
-   over PDR step length to s (1 + γ x)) as a tight prior N(γ, 0.02): what knowing γ exactly would give.
-   The JSON report goes to bench/out/match_gait_prior.json.
+2. Test: the test walks matched twice, with the defaults and under the learned prior N(μ, σ) as
+   :func:`navpdr.matching.gait.with_gait_prior` sets it (``navpdr match --gait-prior μ,σ``: the filter's
+   gait prior and the alignment's scale refit before the first and after the last turn), scored as
+   ``bench.match_eval`` does (whole walk and after GNSS loss; ``--seeds N`` runs each test walk with N filter
+   seeds and prints each seed's p95). ``--oracle`` adds a third run with each test walk's true gait slope
+   (from its truth: the fit of true over PDR step length to s (1 + γ x)) as a tight prior N(γ, 0.02): what
+   knowing γ exactly would give. The JSON report goes to bench/out/match_gait_prior.json.
 """
 
 from __future__ import annotations
@@ -45,15 +47,34 @@ from navpdr.matching.gait import pool_gait_slopes
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _run(jobs: list[tuple[str, str, str, str, str, str, str | None]], n_jobs: int) -> list[dict[str, Any]]:
+Job = tuple[str, str, str, str, str, str, None, int]
+
+
+def _run(jobs: list[Job], n_jobs: int) -> list[dict[str, Any]]:
     if n_jobs > 1:
         with ProcessPoolExecutor(n_jobs) as ex:
-            return list(ex.map(_one, jobs, chunksize=2))
-    return [_one(j) for j in jobs]
+            return [r for rs in ex.map(_one, jobs, chunksize=2) for r in rs]
+    return [r for j in jobs for r in _one(j)]
 
 
-def _jobs(set_dir: Path, rows: list[dict[str, str]], overrides: str) -> list[tuple[str, str, str, str, str, str, None]]:
-    return [(str(set_dir), r["map"], r["walk"], r["truth"], "default", overrides, None) for r in rows]
+def _jobs(set_dir: Path, rows: list[dict[str, str]], overrides: str, seeds: int = 1) -> list[Job]:
+    return [(str(set_dir), r["map"], r["walk"], r["truth"], "default", overrides, None, seeds) for r in rows]
+
+
+def prior_overrides(mean: float, sd: float) -> str:
+    """The ``MatchConfig`` overrides (key=value,…) that :func:`navpdr.matching.gait.with_gait_prior` makes
+    for the prior N(mean, sd) per Hz: the bench tests what the library and ``navpdr match --gait-prior`` run."""
+    from dataclasses import fields
+
+    from navpdr.matching import MatchConfig
+    from navpdr.matching.gait import with_gait_prior
+
+    base, cfg = MatchConfig(), with_gait_prior(MatchConfig(), mean, sd)
+    changed = [f.name for f in fields(cfg) if getattr(cfg, f.name) != getattr(base, f.name)]
+    return ",".join(
+        f"{k}={str(getattr(cfg, k)).lower() if isinstance(getattr(cfg, k), bool) else repr(getattr(cfg, k))}"
+        for k in changed
+    )
 
 
 def true_gait_slope(row: tuple[str, dict[str, str]]) -> float | None:
@@ -71,7 +92,7 @@ def true_gait_slope(row: tuple[str, dict[str, str]]) -> float | None:
     t_true = np.array([s["t"] for s in truth["steps"]])
     l_true = np.array([s["length_m"] for s in truth["steps"]])
     ratio = l_true[np.clip(np.searchsorted(t_true, track.t_s), 0, t_true.size - 1)] / track.step_length_m
-    return gait_slope(track, ratio, MatchConfig())
+    return gait_slope(track.t_s, ratio, MatchConfig())
 
 
 def learn(
@@ -103,7 +124,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--prior", default=None, help="MEAN,SD of the gait slope (per Hz): skip learning, test with it")
     ap.add_argument("--oracle", action="store_true", help="also test with each walk's true gait slope")
+    ap.add_argument("--seeds", type=int, default=1, help="filter seeds per test walk (as bench.match_eval --seeds)")
     a = ap.parse_args(argv)
+    if a.seeds < 1:
+        print("match_gait_prior: --seeds must be >= 1", file=sys.stderr)
+        return 2
     man_path = a.set / "manifest.json"
     if not man_path.exists():
         print(f"match_gait_prior: no manifest in {a.set}; run `python -m bench.evalset --flat-only`", file=sys.stderr)
@@ -124,24 +149,23 @@ def main(argv: list[str] | None = None) -> int:
         log: list[dict[str, float]] = []
     else:
         mu, sd, log = learn(a.set, train, a.rounds, prior_sd, a.jobs)
-    learned = f"align_refit=true,align_gait_mean={mu!r},align_gait_sigma={sd!r}"
+    learned = prior_overrides(mu, sd)
     report: dict[str, Any] = {"set": str(a.set), "train_per_map": a.train, "rounds": log, "learned": learned}
     head = (
         f"{'map':<14} {'walks':>5} {'fail':>4} {'steps':>7} {'edge%':>6} {'street%':>7} {'P%':>6} {'R%':>6} "
         f"{'p50 m':>6} {'p95 m':>6} {'max m':>6} {'raw p50':>7} {'raw p95':>7} {'steps/s':>8}"
     )
     runs = {
-        "defaults": [j for m in names for j in _jobs(a.set, test[m], "")],
-        f"align_refit, gait prior N({mu:+.3f}, {sd:.3f})": [j for m in names for j in _jobs(a.set, test[m], learned)],
+        "defaults": [j for m in names for j in _jobs(a.set, test[m], "", a.seeds)],
+        f"gait prior N({mu:+.3f}, {sd:.3f})": [j for m in names for j in _jobs(a.set, test[m], learned, a.seeds)],
     }
     if a.oracle:
         rows = [(str(a.set), r) for m in names for r in test[m]]
         with ProcessPoolExecutor(max(a.jobs, 1)) as ex:
             slopes = [0.0 if g is None else g for g in ex.map(true_gait_slope, rows)]  # None: cadence constant
         print(f"true gait slopes of the test walks: mean {np.mean(slopes):+.3f}, sd {np.std(slopes, ddof=1):.3f} /Hz")
-        runs["align_refit, each walk's true gait slope N(γ, 0.02)"] = [
-            _jobs(a.set, [r], f"align_refit=true,align_gait_mean={g!r},align_gait_sigma=0.02")[0]
-            for (_, r), g in zip(rows, slopes, strict=True)
+        runs["each walk's true gait slope N(γ, 0.02)"] = [
+            _jobs(a.set, [r], prior_overrides(g, 0.02), a.seeds)[0] for (_, r), g in zip(rows, slopes, strict=True)
         ]
     for label, jobs in runs.items():
         results = _run(jobs, a.jobs)

@@ -55,7 +55,8 @@ def match_cmd(
         typer.Option(
             "--gait-prior",
             help="MEAN,SD of the walker's gait slope (relative step-length change per Hz of cadence), e.g. "
-            "learned from their earlier walks: refit the step scale past the last turn with it (align_refit).",
+            "learned from their earlier walks by `navpdr gait-prior`: the filter's gait prior, and offline the "
+            "step-scale refit before the first and after the last turn (align_refit).",
         ),
     ] = None,
 ) -> None:
@@ -70,7 +71,7 @@ def match_cmd(
 
     cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(n_particles=particles, seed=seed)
     if gait_prior is not None:
-        cfg = _with_gait_prior(cfg, gait_prior, online)
+        cfg = _with_gait_prior(cfg, gait_prior)
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)
@@ -105,13 +106,11 @@ def match_cmd(
         )
 
 
-def _with_gait_prior(cfg: MatchConfig, text: str, online: bool) -> MatchConfig:
-    """``cfg`` with the alignment refit under the gait-slope prior ``text`` = "MEAN,SD" (per Hz)."""
+def _with_gait_prior(cfg: MatchConfig, text: str) -> MatchConfig:
+    """``cfg`` matching under the gait-slope prior ``text`` = "MEAN,SD" (per Hz)."""
     from navpdr.errors import ConfigError
     from navpdr.matching.gait import with_gait_prior
 
-    if online:
-        raise ConfigError("--gait-prior refits the offline alignment; the online matcher (--online) has none")
     try:
         mean, sd = (float(v) for v in text.split(","))
     except ValueError:

@@ -1,11 +1,13 @@
-"""A walker's gait-slope prior learned from their earlier walks (for :attr:`MatchConfig.align_refit`).
+"""A walker's gait-slope prior learned from their earlier walks (the filter's gait prior and the alignment refit).
 
 The gait slope γ is the relative change of step length per Hz of cadence (see :class:`MatchConfig`). One
 walk's cadence varies too little to tell it, but a person's γ is the same from walk to walk. Each walk's
 matched estimate (``MatchResult.info["gait_slope_per_hz"]``) is a posterior mean under the filter's prior
 N(μ, ``gait_init_sigma``), pulled towards μ; matching the walks again with μ set to the mean of their
 estimates is the EM update of the population mean, and a few rounds converge where the walks' own evidence
-puts it (``bench/match_gait_prior.py`` measures it on held-out walks).
+puts it (``bench/match_gait_prior.py`` measures it on held-out walks). A learned prior N(μ, σ) is then used
+twice: as the filter's own gait prior (``gait_init_mean``, ``gait_init_sigma``, which the online matcher uses
+too) and by the offline alignment's scale refit (``align_refit``, ``align_gait_mean``, ``align_gait_sigma``).
 """
 
 from __future__ import annotations
@@ -36,13 +38,22 @@ class GaitPrior:
     round_means: tuple[float, ...]
 
     def config(self, base: MatchConfig | None = None) -> MatchConfig:
-        """``base`` (default ``MatchConfig()``) with the alignment refit under this prior."""
+        """``base`` (default ``MatchConfig()``) matching under this prior (see :func:`with_gait_prior`)."""
         return with_gait_prior(base if base is not None else MatchConfig(), self.mean_per_hz, self.sd_per_hz)
 
 
 def with_gait_prior(cfg: MatchConfig, mean_per_hz: float, sd_per_hz: float) -> MatchConfig:
-    """``cfg`` with the alignment's scale refit (``align_refit``) under the gait prior N(mean, sd) per Hz."""
-    return replace(cfg, align_refit=True, align_gait_mean=float(mean_per_hz), align_gait_sigma=float(sd_per_hz))
+    """``cfg`` with the gait prior N(mean, sd) per Hz as the filter's prior and the alignment refit's
+    (``align_refit`` on). ConfigError (from :class:`MatchConfig`) for sd <= 0 or a mean beyond ±``gait_max``."""
+    mean, sd = float(mean_per_hz), float(sd_per_hz)
+    return replace(
+        cfg,
+        gait_init_mean=mean,
+        gait_init_sigma=sd,
+        align_refit=True,
+        align_gait_mean=mean,
+        align_gait_sigma=sd,
+    )
 
 
 def pool_gait_slopes(estimates: Sequence[float | None]) -> tuple[float, float, int]:

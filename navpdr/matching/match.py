@@ -202,13 +202,15 @@ def _smooth(hist: History, lin: IntArray) -> tuple[FloatArray, FloatArray, Float
     return np.maximum.accumulate(arc), bias, scale
 
 
-def gait_slope(track: Track, step_scale: FloatArray, cfg: MatchConfig) -> float | None:
-    """The gait slope (relative step-length change per Hz of cadence) the per-step scales imply: the fit
-    scale_k = s (1 + γ (f_k − ``cadence_ref_hz``)) over the steps, f_k the filter's causal cadence; None
-    when the cadence hardly varied (standard deviation under 0.02 Hz) or the model is off."""
-    if cfg.gait_init_sigma <= 0 or len(track) < 10:
+def gait_slope(t_s: npt.ArrayLike, step_scale: FloatArray, cfg: MatchConfig) -> float | None:
+    """The gait slope (relative step-length change per Hz of cadence) the per-step scales of the steps at
+    times ``t_s`` (seconds) imply: the fit scale_k = s (1 + γ (f_k − ``cadence_ref_hz``)), f_k the filter's
+    causal cadence; None when the cadence hardly varied (standard deviation under 0.02 Hz), there are fewer
+    than 10 steps or the model is off."""
+    t = np.asarray(t_s, dtype=np.float64)
+    if cfg.gait_init_sigma <= 0 or t.size < 10:
         return None
-    x = cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
+    x = cadence_deviation_hz(t, cfg.cadence_ref_hz, cfg.cadence_window_steps)
     if float(np.std(x)) < 0.02:
         return None
     slope, intercept = np.polyfit(x, np.asarray(step_scale, dtype=np.float64), 1)
@@ -458,7 +460,7 @@ def extract(
             "distance_m": round(float(walked[-1]), 1),
             "unexplained_steps": int(lost.sum()),
             "start_cardinal": cardinal(float(travel)),
-            "gait_slope_per_hz": None if (gs := gait_slope(track, scale[1:], cfg)) is None else round(gs, 3),
+            "gait_slope_per_hz": None if (gs := gait_slope(track.t_s, scale[1:], cfg)) is None else round(gs, 3),
         },
         distance_m=walked[1:],
     )

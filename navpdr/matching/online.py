@@ -61,6 +61,7 @@ from navpdr.matching.match import (
     START_SETTLE_M,
     check_coverage,
     error_vs_ref,
+    gait_slope,
     matching_pdr_config,
 )
 from navpdr.matching.result import MatchResult, TurnDecision
@@ -586,6 +587,9 @@ class MatchSession:
                 "distance_m": round(float(walked[-1]), 1),
                 "unexplained_steps": int(lost.sum()),
                 "start_cardinal": cardinal(travel),
+                "gait_slope_per_hz": None
+                if (gs := gait_slope(self._t[:k], scale[1:], self.cfg)) is None
+                else round(gs, 3),
                 "online": {"lag_steps": self.lag_steps, "smoothing_lag_steps": self.smooth_lag, "runs": self.runs},
                 "run_reported_last": self._run,
                 "evidence_per_step": [round(float(e) / max(self._rows - 1, 1), 4) for e in self._evidence],

@@ -94,8 +94,14 @@ def test_match_takes_a_gait_prior(cli, sim_walk) -> None:  # type: ignore[no-unt
     for bad, says in (("0.3", "takes MEAN,SD"), ("0.3,x", "takes MEAN,SD"), ("0.3,0", "align_gait_sigma")):
         code, _, err = cli("match", walk, "--map", MAP, "--gait-prior", bad)
         assert code == 2 and says in err
-    code, _, err = cli("match", walk, "--map", MAP, "--gait-prior", "0.3,0.1", "--online")
-    assert code == 2 and "--online" in err
+    # online there is no alignment to refit, but the filter's gait prior is the walker's: tight priors of
+    # opposite sign give gait slopes far apart (this walk: +0.18 and -0.35 per Hz)
+    slopes = []
+    for prior in ("0.3,0.03", "-0.3,0.03"):
+        code, out, err = cli("match", walk, "--map", MAP, "--json", "--gait-prior", prior, "--online")
+        assert code == 0, err
+        slopes.append(json.loads(out)["info"]["gait_slope_per_hz"])
+    assert slopes[0] - slopes[1] > 0.3
 
 
 def test_gait_prior_learns_from_walks(cli, sim_walk, tmp_path) -> None:  # type: ignore[no-untyped-def]

@@ -33,7 +33,15 @@ def test_learning_refuses_what_it_cannot_learn_from() -> None:
         learn_gait_prior([(track, None, None)] * 2, rounds=0)  # type: ignore[list-item]
 
 
-def test_a_prior_configures_the_refit() -> None:
+def test_a_prior_configures_the_filter_and_the_refit() -> None:
     cfg = GaitPrior(0.31, 0.12, 40, (0.22, 0.3, 0.31)).config(MatchConfig(seed=4))
+    assert (cfg.gait_init_mean, cfg.gait_init_sigma) == (0.31, 0.12)
     assert (cfg.align_refit, cfg.align_gait_mean, cfg.align_gait_sigma, cfg.seed) == (True, 0.31, 0.12, 4)
-    assert np.isclose(MatchConfig().gait_init_mean, 0.0)  # the filter's own prior is untouched
+    assert np.isclose(MatchConfig().gait_init_mean, 0.0)  # the defaults are untouched
+
+
+def test_a_prior_out_of_range_is_refused() -> None:
+    with pytest.raises(ConfigError, match="align_gait_sigma"):
+        GaitPrior(0.3, 0.0, 2, (0.3,)).config()
+    with pytest.raises(ConfigError, match="gait_init_mean"):
+        GaitPrior(1.5, 0.1, 2, (1.5,)).config()
