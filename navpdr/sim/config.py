@@ -23,7 +23,9 @@ class SimConfig:
     or ``waypoints_latlon`` (shortest path through those (lat, lon) degrees).
     Gait: cadence (Hz) varies per step inside [``cadence_min_hz``, ``cadence_max_hz``] around a per-walk mean;
     ``pause_prob`` is the chance of a pause of ``pause_s`` (min, max) seconds at each intersection passed;
-    ``sidewalk_m`` offsets the walker that many metres to the right of the edge geometry.
+    ``sidewalk_m`` offsets the walker that many metres to the right of the edge geometry. Step length (metres)
+    = height factor (0.9–1.1 per walk) × (``step_l0_m`` + ``step_l1_m_per_hz`` × cadence in Hz), so the gait
+    slope (relative step-length change per Hz) is L1 / (L0 + 1.8 L1): 0.326 per Hz by default, 0 with L1 = 0.
     Sensors: sampled at ``rate_hz`` (acc, gyro and mag share the time base); ``noise_scale`` multiplies every
     sensor noise, bias and iron error (0 = ideal sensors); ``mag_disturbance_scale`` multiplies the spatial
     magnetic disturbances (0 = a clean Earth field); ``calibration_s`` seconds of figure-eight phone waving
@@ -41,6 +43,8 @@ class SimConfig:
     rate_hz: float = 50.0
     cadence_min_hz: float = 1.5
     cadence_max_hz: float = 2.1
+    step_l0_m: float = 0.33
+    step_l1_m_per_hz: float = 0.26
     pause_prob: float = 0.15
     pause_s: tuple[float, float] = (2.0, 8.0)
     sidewalk_m: float = 0.0
@@ -73,6 +77,12 @@ class SimConfig:
         need(
             1.0 <= self.cadence_min_hz < self.cadence_max_hz <= 3.0,
             f"cadence range must satisfy 1 <= min < max <= 3 Hz, got {self.cadence_min_hz}–{self.cadence_max_hz}",
+        )
+        lengths = [self.step_l0_m + self.step_l1_m_per_hz * f for f in (self.cadence_min_hz, self.cadence_max_hz)]
+        need(
+            all(math.isfinite(v) and 0.2 <= v <= 1.5 for v in lengths),
+            f"step length L0 + L1·cadence must be 0.2–1.5 m over the cadence range, got {lengths[0]:.3f}–"
+            f"{lengths[1]:.3f} m (L0 {self.step_l0_m} m, L1 {self.step_l1_m_per_hz} m/Hz)",
         )
         need(0.0 <= self.pause_prob <= 1.0, f"pause probability must be in [0, 1], got {self.pause_prob}")
         need(0.0 < self.pause_s[0] <= self.pause_s[1] <= 600.0, f"pause duration range is invalid: {self.pause_s} s")

@@ -19,9 +19,6 @@ from navpdr.sim.config import SimConfig
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Step length model: L = height_factor * (L0 + L1 * cadence_hz) metres (Weinberg-like linear model).
-STEP_L0_M = 0.33
-STEP_L1_M_PER_HZ = 0.26
 #: Standing time before the first and after the last step, seconds.
 STAND_BEFORE_S = 1.5
 STAND_AFTER_S = 1.5
@@ -116,9 +113,10 @@ def simulate_gait(
     mid = 0.5 * (lo + hi)
     f_mean = rng.uniform(mid - 0.25 * (hi - lo), mid + 0.25 * (hi - lo))
     height = rng.uniform(0.9, 1.1)
-    n_max = int(np.ceil(length_m / (height * (STEP_L0_M + STEP_L1_M_PER_HZ * lo) * 0.85))) + 8
+    l0, l1 = config.step_l0_m, config.step_l1_m_per_hz  # L = height * (l0 + l1 * cadence), Weinberg-like
+    n_max = int(np.ceil(length_m / (height * min(l0 + l1 * lo, l0 + l1 * hi) * 0.85))) + 8
     cadence = np.clip(f_mean + _ar1(rng, n_max, 0.97, 0.07 * (hi - lo) / 0.6), lo, hi)
-    raw = height * (STEP_L0_M + STEP_L1_M_PER_HZ * cadence) * (1.0 + 0.03 * rng.standard_normal(n_max))
+    raw = height * (l0 + l1 * cadence) * (1.0 + 0.03 * rng.standard_normal(n_max))
     cum = np.cumsum(raw)
     k = int(np.searchsorted(cum, length_m))  # cum[k] >= length_m
     k = max(1, k + 1 if k == 0 or (cum[k] - length_m) < (length_m - cum[k - 1]) else k)

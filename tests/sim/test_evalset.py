@@ -71,3 +71,19 @@ def test_match_eval_reports_each_seed_pooled_over_its_walks() -> None:
     assert rows[0]["edge_correct"] == pytest.approx(19 / 20)
     assert rows[0]["precision"] == pytest.approx(2 / 4) and rows[0]["recall"] == pytest.approx(2 / 4)
     assert rows[1]["error_p95_m"] == 1.0 and rows[1]["edge_correct"] == 0.5
+
+
+def test_evalset_step_law_is_recorded_and_checked(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    if not (evalset.ROOT / evalset.MAPS["hieizan"]).exists():
+        pytest.skip("maps/hieizan.graphml is not built")
+    args = ["--walks", "1", "--maps", "hieizan", "--length", "100", "--jobs", "1", "--flat-only"]
+    assert evalset.main([*args, "--out", str(tmp_path / "x"), "--step-law", "0.798"]) == 2
+    assert evalset.main([*args, "--out", str(tmp_path / "x"), "--step-law", "1.2,0.26"]) == 2
+    err = capsys.readouterr().err
+    assert "--step-law wants two numbers L0,L1" in err and "must be 0.2–1.5 m" in err
+    assert not (tmp_path / "x" / "manifest.json").exists()
+    assert evalset.main([*args, "--out", str(tmp_path / "x"), "--step-law", "0.798,0"]) == 0
+    m = json.loads((tmp_path / "x" / "manifest.json").read_text(encoding="utf-8"))
+    assert m["step_law_m"] == [0.798, 0.0] and m["generator"].endswith("--flat-only --step-law 0.798,0")
+    truth = json.loads((tmp_path / "x" / m["walks"][0]["truth"]).read_text(encoding="utf-8"))
+    assert truth["config"]["step_l0_m"] == 0.798 and truth["config"]["step_l1_m_per_hz"] == 0.0

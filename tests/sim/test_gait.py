@@ -45,3 +45,25 @@ def test_same_seed_same_gait() -> None:
     b = simulate_gait(300.0, [50.0, 120.0], cfg, np.random.default_rng(7))
     np.testing.assert_array_equal(a.step_t_s, b.step_t_s)
     np.testing.assert_array_equal(a.step_length_m, b.step_length_m)
+
+
+def test_step_law_sets_the_gait_slope() -> None:
+    """L = height · (L0 + L1 f): the relative slope of step length on cadence is L1 / (L0 + L1 f̄); L1 = 0
+    leaves only the 3 % scatter, uncorrelated with cadence."""
+    rng_seed = 3
+    slopes = {}
+    for l0, l1 in ((0.33, 0.26), (0.798, 0.0)):
+        g = simulate_gait(3000.0, [], SimConfig(pause_prob=0.0, step_l0_m=l0, step_l1_m_per_hz=l1),
+                          np.random.default_rng(rng_seed))  # fmt: skip
+        rel = g.step_length_m / g.step_length_m.mean() - 1.0
+        x = g.cadence_hz - g.cadence_hz.mean()
+        slopes[l1] = float(np.sum(x * rel) / np.sum(x * x))
+    assert slopes[0.26] == pytest.approx(0.26 / (0.33 + 0.26 * 1.8), abs=0.05)
+    assert abs(slopes[0.0]) < 0.05
+
+
+def test_step_law_outside_human_step_lengths_is_refused() -> None:
+    from navpdr.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"step length L0 \+ L1·cadence must be 0\.2–1\.5 m"):
+        SimConfig(step_l0_m=1.2, step_l1_m_per_hz=0.26)
