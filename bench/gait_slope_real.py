@@ -48,7 +48,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @dataclass(frozen=True)
 class Segments:
-    """One trial's landmark-to-landmark segments: step count, cadence (Hz), step length (m), distance (m)."""
+    """One trial's usable landmark-to-landmark segments (``n`` steps, ``cadence_hz``, ``step_m`` metres) and
+    its whole run from the first to the last landmark (straight-line distance sum, steps, cadence)."""
 
     name: str
     total_dist_m: float
@@ -57,7 +58,36 @@ class Segments:
     n: FloatArray
     cadence_hz: FloatArray
     step_m: FloatArray
-    dist_m: FloatArray
+
+
+def landmark_segments(
+    name: str,
+    t_ref_s: FloatArray,
+    e_m: FloatArray,
+    n_m: FloatArray,
+    t_step_s: FloatArray,
+    min_steps: int,
+    min_dist_m: float,
+) -> Segments:
+    """The segments between consecutive landmarks passed at ``t_ref_s`` (seconds) at east/north ``e_m``,
+    ``n_m`` (metres), given the step times ``t_step_s`` (seconds, sorted); see the module."""
+    dist = np.hypot(np.diff(e_m), np.diff(n_m))
+    lo = np.searchsorted(t_step_s, t_ref_s[:-1], side="right")
+    hi = np.searchsorted(t_step_s, t_ref_s[1:], side="right")
+    count = (hi - lo).astype(np.float64)
+    dt = np.diff(t_step_s)
+    cad = np.full(dist.size, np.nan)
+    for k in np.flatnonzero(count >= min_steps):  # one mean per segment (10-26 per trial)
+        d = dt[lo[k] : hi[k] - 1]
+        d = d[d < 1.0]
+        if d.size >= min_steps // 2:
+            cad[k] = 1.0 / float(d.mean())
+    keep = (count >= min_steps) & (dist >= min_dist_m) & np.isfinite(cad)
+    inner = dt[lo[0] : hi[-1] - 1]
+    inner = inner[inner < 1.0]
+    total_cad = 1.0 / float(inner.mean()) if inner.size else float("nan")
+    step = dist / np.maximum(count, 1.0)
+    return Segments(name, float(dist.sum()), int(hi[-1] - lo[0]), total_cad, count[keep], cad[keep], step[keep])
 
 
 def segments(path: Path, min_steps: int, min_dist_m: float) -> Segments | None:
@@ -67,27 +97,8 @@ def segments(path: Path, min_steps: int, min_dist_m: float) -> Segments | None:
     if ref is None or len(ref) < 3:
         return None
     e, n = LocalFrame(float(ref.lat_deg[0]), float(ref.lon_deg[0])).to_enu(ref.lat_deg, ref.lon_deg)
-    dist = np.hypot(np.diff(e), np.diff(n))
     t_step = detect_steps_robust(walk.acc).t_s
-    lo = np.searchsorted(t_step, ref.t_s[:-1], side="right")
-    hi = np.searchsorted(t_step, ref.t_s[1:], side="right")
-    count = (hi - lo).astype(np.float64)
-    dt = np.diff(t_step)
-    cad = np.full(dist.size, np.nan)
-    for k in np.flatnonzero(count >= min_steps):  # one mean per segment (10-26 per trial)
-        d = dt[lo[k] : hi[k] - 1]
-        d = d[d < 1.0]
-        if d.size >= min_steps // 2:
-            cad[k] = 1.0 / float(d.mean())
-    keep = (count >= min_steps) & (dist >= min_dist_m) & np.isfinite(cad)
-    c = np.maximum(count, 1.0)
-    inner = dt[lo[0] : hi[-1] - 1]
-    inner = inner[inner < 1.0]
-    total_cad = 1.0 / float(inner.mean()) if inner.size else float("nan")
-    return Segments(
-        path.stem, float(dist.sum()), int(hi[-1] - lo[0]), total_cad, count[keep], cad[keep], (dist / c)[keep],
-        dist[keep],
-    )  # fmt: skip
+    return landmark_segments(path.stem, ref.t_s, e, n, t_step, min_steps, min_dist_m)
 
 
 def slope(x: FloatArray, y: FloatArray, w: FloatArray) -> float:
@@ -120,9 +131,10 @@ def between_repetitions(trials: list[Segments]) -> list[tuple[FloatArray, FloatA
     out = []
     for reps in routes.values():
         d = np.array([r.total_dist_m for r in reps])
-        if len(reps) < 2 or np.ptp(d) > 0.01 * d.mean():
+        steps = np.array([r.total_steps for r in reps], dtype=np.float64)
+        if len(reps) < 2 or np.ptp(d) > 0.01 * d.mean() or steps.min() < 1:
             continue
-        length = d / np.array([r.total_steps for r in reps], dtype=np.float64)
+        length = d / steps
         f = np.array([r.total_cadence_hz for r in reps])
         out.append((f - f.mean(), length / length.mean() - 1.0))
     return out
