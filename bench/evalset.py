@@ -5,13 +5,17 @@
     python -m bench.evalset --walks 5        # a quick subset (the first 5 of each map: identical files)
     python -m bench.evalset --flat-only --step-law 0.798,0   # same seeds, step length independent of cadence
                                              # -> bench/out/evalset-flat-step0.798_0/
+    python -m bench.evalset --flat-only --pauses-elsewhere 3  # also 3 pauses per km away from intersections
+                                             # -> bench/out/evalset-flat-else3/
 
 Walk i of map m uses seed ``SEED_BASE[m] + i`` and, in the mixed set, attitude ATTITUDES[i % 3] (flat, tilted,
 pocket), so the set is fixed and regenerates byte for byte. Each walk is ``<map>/<map>-NNN.csv`` plus
 ``<map>-NNN.truth.json``; ``manifest.json`` lists every file with its SHA-256, and the printed manifest hash
 (SHA-256 of manifest.json) identifies the whole set. ``--step-law L0,L1`` sets the simulated walkers' step
 length L0 + L1 · cadence (``SimConfig.step_l0_m``, ``step_l1_m_per_hz``; default 0.33, 0.26, a gait slope of
-0.326 per Hz; 0.798, 0 keeps the mean step and removes the slope).
+0.326 per Hz; 0.798, 0 keeps the mean step and removes the slope). ``--pauses-elsewhere R`` adds R pauses per
+km at random points of the route (``SimConfig.pause_elsewhere_per_km``; default 0: the simulated walkers
+stop only just before intersections, which the matcher's pause cue assumes of most pauses).
 """
 
 from __future__ import annotations
@@ -44,19 +48,20 @@ def _sha256(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float]]) -> dict[str, Any]:
+def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float], float]) -> dict[str, Any]:
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.sim import DisturbanceField, SimConfig, simulate
     from navpdr.walk import write_walk
 
-    name, i, flat_only, out_dir, length_m, rate_hz, (l0, l1) = job
+    name, i, flat_only, out_dir, length_m, rate_hz, (l0, l1), elsewhere = job
     if name not in _NET:  # one network and disturbance field per map and worker process
         net = WalkNetwork.load(ROOT / MAPS[name])
         _NET[name] = (net, DisturbanceField.for_network(net))
     net, field = _NET[name]
     attitude = "flat" if flat_only else ATTITUDE_CYCLE[i % len(ATTITUDE_CYCLE)]
     cfg = SimConfig(seed=SEED_BASE[name] + i, length_m=length_m, attitude=attitude,  # type: ignore[arg-type]
-                    gnss_until_s=GNSS_UNTIL_S, rate_hz=rate_hz, step_l0_m=l0, step_l1_m_per_hz=l1)  # fmt: skip
+                    gnss_until_s=GNSS_UNTIL_S, rate_hz=rate_hz, step_l0_m=l0, step_l1_m_per_hz=l1,
+                    pause_elsewhere_per_km=elsewhere)  # fmt: skip
     res = simulate(net, cfg, field=field, map_name=MAPS[name])
     d = Path(out_dir) / name
     stem = f"{name}-{i:03d}"
@@ -89,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=50.0, help="sensor rate, Hz (default 50)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
     ap.add_argument("--step-law", default=None, help="L0,L1: step length L0 + L1 * cadence metres (default 0.33,0.26)")
+    ap.add_argument(
+        "--pauses-elsewhere", type=float, default=0.0, help="pauses per km away from intersections (default 0)"
+    )
     a = ap.parse_args(argv)
     from navpdr.errors import ConfigError
     from navpdr.sim import SimConfig
@@ -105,6 +113,11 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"evalset: --step-law: {exc}", file=sys.stderr)
         return 2
+    try:
+        SimConfig(pause_elsewhere_per_km=a.pauses_elsewhere)
+    except ConfigError as exc:
+        print(f"evalset: --pauses-elsewhere: {exc}", file=sys.stderr)
+        return 2
     names = [m.strip() for m in a.maps.split(",") if m.strip()]
     for m in names:
         if m not in MAPS:
@@ -113,11 +126,15 @@ def main(argv: list[str] | None = None) -> int:
         if not (ROOT / MAPS[m]).exists():
             print(f"evalset: {MAPS[m]} is missing; build it with `navpdr map build`", file=sys.stderr)
             return 2
-    suffix = "" if law == default_law else f"-step{law[0]:g}_{law[1]:g}"
+    suffix = ("" if law == default_law else f"-step{law[0]:g}_{law[1]:g}") + (
+        f"-else{a.pauses_elsewhere:g}" if a.pauses_elsewhere else ""
+    )
     out = a.out or ROOT / "bench" / "out" / (("evalset-flat" if a.flat_only else "evalset") + suffix)
     for m in names:
         (out / m).mkdir(parents=True, exist_ok=True)
-    jobs = [(m, i, a.flat_only, str(out), a.length, a.rate, law) for m in names for i in range(a.walks)]
+    jobs = [
+        (m, i, a.flat_only, str(out), a.length, a.rate, law, a.pauses_elsewhere) for m in names for i in range(a.walks)
+    ]
     t0 = time.perf_counter()
     if a.jobs > 1:
         with ProcessPoolExecutor(a.jobs) as ex:
@@ -129,13 +146,16 @@ def main(argv: list[str] | None = None) -> int:
         "schema": "navpdr-evalset/1",
         "generator": "python -m bench.evalset"
         + (" --flat-only" if a.flat_only else "")
-        + (f" --step-law {law[0]:g},{law[1]:g}" if law != default_law else ""),
+        + (f" --step-law {law[0]:g},{law[1]:g}" if law != default_law else "")
+        + (f" --pauses-elsewhere {a.pauses_elsewhere:g}" if a.pauses_elsewhere else ""),
         "gnss_until_s": GNSS_UNTIL_S,
         "length_m": a.length,
         "rate_hz": a.rate,
         "step_law_m": list(law),
         "walks": rows,
     }
+    if a.pauses_elsewhere:  # only then: the default manifest keeps its keys
+        manifest["pauses_elsewhere_per_km"] = a.pauses_elsewhere
     text = json.dumps(manifest, indent=1, sort_keys=True) + "\n"
     (out / "manifest.json").write_text(text, encoding="utf-8")
     digest = hashlib.sha256(text.encode()).hexdigest()

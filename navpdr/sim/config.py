@@ -22,7 +22,9 @@ class SimConfig:
     Route: ``length_m`` (a random walkable route of about that length, from ``start_latlon`` or a random node)
     or ``waypoints_latlon`` (shortest path through those (lat, lon) degrees).
     Gait: cadence (Hz) varies per step inside [``cadence_min_hz``, ``cadence_max_hz``] around a per-walk mean;
-    ``pause_prob`` is the chance of a pause of ``pause_s`` (min, max) seconds at each intersection passed;
+    ``pause_prob`` is the chance of a pause of ``pause_s`` (min, max) seconds at each intersection passed,
+    ``pause_elsewhere_per_km`` the rate of pauses (per km walked, Poisson) at random points of the route (a
+    look at the phone, a shop window; default 0: walkers stop only at intersections);
     ``sidewalk_m`` offsets the walker that many metres to the right of the edge geometry. Step length (metres)
     = height factor (0.9–1.1 per walk) × (``step_l0_m`` + ``step_l1_m_per_hz`` × cadence in Hz), so the gait
     slope (relative step-length change per Hz) is L1 / (L0 + 1.8 L1): 0.326 per Hz by default, 0 with L1 = 0.
@@ -47,6 +49,7 @@ class SimConfig:
     step_l1_m_per_hz: float = 0.26
     pause_prob: float = 0.15
     pause_s: tuple[float, float] = (2.0, 8.0)
+    pause_elsewhere_per_km: float = 0.0
     sidewalk_m: float = 0.0
     noise_scale: float = 1.0
     mag_disturbance_scale: float = 1.0
@@ -85,6 +88,10 @@ class SimConfig:
             f"{lengths[1]:.3f} m (L0 {self.step_l0_m} m, L1 {self.step_l1_m_per_hz} m/Hz)",
         )
         need(0.0 <= self.pause_prob <= 1.0, f"pause probability must be in [0, 1], got {self.pause_prob}")
+        need(
+            0.0 <= self.pause_elsewhere_per_km <= 100.0,
+            f"pause_elsewhere_per_km must be in [0, 100] pauses per km, got {self.pause_elsewhere_per_km}",
+        )
         need(0.0 < self.pause_s[0] <= self.pause_s[1] <= 600.0, f"pause duration range is invalid: {self.pause_s} s")
         need(abs(self.sidewalk_m) <= 20.0, f"sidewalk offset must be within ±20 m, got {self.sidewalk_m} m")
         need(0.0 <= self.noise_scale <= 10.0, f"noise scale must be 0–10, got {self.noise_scale}")

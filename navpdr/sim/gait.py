@@ -107,7 +107,8 @@ def simulate_gait(
     """Steps covering exactly ``length_m`` metres, starting to walk ``STAND_BEFORE_S`` after ``t_start_s``.
 
     ``pause_candidates_s_m``: arc lengths (metres) of the intersections along the route; the walker stops
-    just before each with probability ``config.pause_prob`` for a duration drawn from ``config.pause_s``.
+    just before each with probability ``config.pause_prob`` for a duration drawn from ``config.pause_s``,
+    and at ``config.pause_elsewhere_per_km`` random points per km (Poisson, uniform along the route).
     """
     lo, hi = config.cadence_min_hz, config.cadence_max_hz
     mid = 0.5 * (lo + hi)
@@ -129,6 +130,9 @@ def simulate_gait(
     # pauses: after the last step before the pause point (at least 2 steps from either end)
     cand = np.asarray(pause_candidates_s_m, dtype=float)
     chosen = cand[rng.random(cand.size) < config.pause_prob] if cand.size else cand
+    if config.pause_elsewhere_per_km > 0:  # drawn only then: walks without them stay byte-identical
+        n_else = rng.poisson(config.pause_elsewhere_per_km * length_m / 1000.0)
+        chosen = np.concatenate([chosen, rng.uniform(0.0, length_m, n_else)])
     pause_after = np.searchsorted(s, chosen - 0.3) - 1  # index of the last step before the point
     pause_after = np.unique(pause_after[(pause_after >= 1) & (pause_after <= k - 3)])
     pause_len = rng.uniform(config.pause_s[0], config.pause_s[1], pause_after.size)

@@ -87,3 +87,19 @@ def test_evalset_step_law_is_recorded_and_checked(tmp_path: Path, capsys: pytest
     assert m["step_law_m"] == [0.798, 0.0] and m["generator"].endswith("--flat-only --step-law 0.798,0")
     truth = json.loads((tmp_path / "x" / m["walks"][0]["truth"]).read_text(encoding="utf-8"))
     assert truth["config"]["step_l0_m"] == 0.798 and truth["config"]["step_l1_m_per_hz"] == 0.0
+
+
+def test_evalset_pauses_elsewhere_are_recorded_and_checked(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    if not (evalset.ROOT / evalset.MAPS["hieizan"]).exists():
+        pytest.skip("maps/hieizan.graphml is not built")
+    args = ["--walks", "1", "--maps", "hieizan", "--length", "300", "--jobs", "1", "--flat-only"]
+    assert evalset.main([*args, "--out", str(tmp_path / "x"), "--pauses-elsewhere", "-2"]) == 2
+    assert "--pauses-elsewhere: " in capsys.readouterr().err and not (tmp_path / "x" / "manifest.json").exists()
+    assert evalset.main([*args, "--out", str(tmp_path / "x"), "--pauses-elsewhere", "20"]) == 0
+    m = json.loads((tmp_path / "x" / "manifest.json").read_text(encoding="utf-8"))
+    assert m["pauses_elsewhere_per_km"] == 20.0 and m["generator"].endswith("--flat-only --pauses-elsewhere 20")
+    truth = json.loads((tmp_path / "x" / m["walks"][0]["truth"]).read_text(encoding="utf-8"))
+    assert truth["config"]["pause_elsewhere_per_km"] == 20.0 and len(truth["pauses_s"]) >= 2
+    # without the option the manifest has no such key
+    assert evalset.main([*args, "--out", str(tmp_path / "y")]) == 0
+    assert "pauses_elsewhere_per_km" not in json.loads((tmp_path / "y" / "manifest.json").read_text(encoding="utf-8"))

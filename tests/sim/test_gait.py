@@ -3,6 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from navpdr.errors import ConfigError
 from navpdr.sim.config import SimConfig
 from navpdr.sim.gait import STAND_AFTER_S, STAND_BEFORE_S, simulate_gait
 
@@ -67,3 +68,22 @@ def test_step_law_outside_human_step_lengths_is_refused() -> None:
 
     with pytest.raises(ConfigError, match=r"step length L0 \+ L1·cadence must be 0\.2–1\.5 m"):
         SimConfig(step_l0_m=1.2, step_l1_m_per_hz=0.26)
+
+
+def test_pauses_elsewhere_stop_the_walker_away_from_intersections_too() -> None:
+    cand = [100.0, 250.0]
+    base = simulate_gait(2000.0, cand, SimConfig(pause_prob=1.0), np.random.default_rng(4))
+    more = simulate_gait(2000.0, cand, SimConfig(pause_prob=1.0, pause_elsewhere_per_km=5.0), np.random.default_rng(4))
+    # the same steps (the extra draws come after the gait's), a Poisson(10) number of extra pauses
+    np.testing.assert_array_equal(base.step_length_m, more.step_length_m)
+    assert base.pauses_s.shape[0] == 2 and 2 + 3 <= more.pauses_s.shape[0] <= 2 + 20
+    where = np.array([float(more.s_at(np.array([a]))[0]) for a, _ in more.pauses_s])
+    far = np.min(np.abs(where[:, None] - np.array(cand)[None, :]), axis=1) > 5.0
+    assert far.sum() >= 3  # most stand nowhere near an intersection
+    # off (the default) draws nothing more: the gait is the one without the option
+    np.testing.assert_array_equal(
+        simulate_gait(300.0, cand, SimConfig(), np.random.default_rng(7)).step_t_s,
+        simulate_gait(300.0, cand, SimConfig(pause_elsewhere_per_km=0.0), np.random.default_rng(7)).step_t_s,
+    )
+    with pytest.raises(ConfigError, match="pause_elsewhere_per_km"):
+        SimConfig(pause_elsewhere_per_km=-1.0)
