@@ -84,10 +84,13 @@ def _step_emissions(
     gnss_floor: float,
     guide: Any,
     guide_sig: float,
+    pause_lik: Any,
+    pause_row: Any,
 ) -> None:
     """``out[i]`` = likelihood of cell i at step ``k`` (0-based) for cells ``lo_c..hi_c-1``: heading agreement
     floor + (1 − floor)·exp(κ(cos Δ − 1)), times the leash floor + exp(−z²/2) (z = (s − guide)/σ, if σ > 0),
-    times gnss_floor + exp(−d²/2σ²) for a fix at this step (NaN σ: none). The heading term depends on the cell
+    times gnss_floor + exp(−d²/2σ²) for a fix at this step (NaN σ: none), times ``pause_lik[i]`` where the
+    walker stood still after this step (``pause_row[k]``). The heading term depends on the cell
     only through its path bearing, so it is computed once per run of equal bearings (``run_of[i]``: the run
     of cell i) — the same value as per cell."""
     m = hi_c - lo_c
@@ -113,6 +116,10 @@ def _step_emissions(
             dx = xv[i, 0] - fx
             dy = xv[i, 1] - fy
             ov[i] *= gnss_floor + math.exp(-0.5 * (dx * dx + dy * dy) / (sg * sg))
+    if pause_row[k]:
+        pv = pause_lik[lo_c:]
+        for i in range(m):
+            ov[i] *= pv[i]
 
 
 @nb.njit(cache=True)
@@ -132,6 +139,8 @@ def forward_backward(
     gnss_floor: float,
     guide: Any,
     guide_sig: float,
+    pause_lik: Any,
+    pause_row: Any,
 ) -> tuple[Any, Any, float]:
     """Posterior mean and second moment of the arc (metres) of rows 0..K, and the evidence (log).
 
@@ -199,7 +208,7 @@ def forward_backward(
             pred[last] = v
         _step_emissions(
             a, c_hi, k - 1, em, run_of, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig,
-            gnss_floor, guide, guide_sig,
+            gnss_floor, guide, guide_sig, pause_lik, pause_row,
         )  # fmt: skip
         tot = 0.0
         mx = 0.0
@@ -227,7 +236,7 @@ def forward_backward(
             scale = 1.0 / n
             _step_emissions(
                 0, n, k - 1, em, run_of, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig,
-                gnss_floor, guide, guide_sig,
+                gnss_floor, guide, guide_sig, pause_lik, pause_row,
             )  # fmt: skip
         o = start[k]
         need = o + (nb_ - na)

@@ -2,7 +2,7 @@
 
 Why: with a few hundred particles the numpy form of :meth:`ParticleFilter.step` spends nearly all its time
 in the per-call dispatch of ~80 small array operations, not in arithmetic. These kernels fuse the whole
-update (resampling, drift, move, node exits, heading and GNSS likelihood) into one loop over particles,
+update (resampling, drift, move, node exits, heading, GNSS and pause likelihood) into one loop over particles,
 the same probabilistic model as the numpy form described in :mod:`navpdr.matching.filter`.
 
 Randomness: every filter owns a xoshiro256++ generator (four uint64 words in a small array it holds;
@@ -34,6 +34,8 @@ from typing import Any
 import numba as nb
 import numpy as np
 import numpy.typing as npt
+
+from navpdr.matching.config import pause_floor
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -70,8 +72,11 @@ EDGE, DIR, VIA, PARENT = range(4)
     GNSS_FLOOR,
     ROUGH_GAIT,
     GAIT_MAX,
-) = range(23)
-N_PARAMS = 23
+    PAUSE_SIGMA,
+    PAUSE_BEFORE,
+    PAUSE_FLOOR,
+) = range(26)
+N_PARAMS = 26
 
 
 def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> FloatArray:
@@ -100,6 +105,9 @@ def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> Floa
     p[GNSS_FLOOR] = cfg.gnss_floor
     p[ROUGH_GAIT] = cfg.rough_gait
     p[GAIT_MAX] = cfg.gait_max
+    p[PAUSE_SIGMA] = cfg.pause_sigma_m
+    p[PAUSE_BEFORE] = cfg.pause_before_m
+    p[PAUSE_FLOOR] = pause_floor(cfg.pause_node_share, cfg.pause_sigma_m)
     return p
 
 
@@ -400,6 +408,37 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
 
 # ---------------------------------------------------------------------------------------------- step
 @nb.njit(cache=True)
+def _degree(adj_e: Any, node: int, d: int) -> int:
+    """Number of edges incident to ``node`` (the adjacency table's row, −1 padding)."""
+    k = 0
+    for j in range(d):
+        if adj_e[node * d + j] >= 0:
+            k += 1
+    return k
+
+
+@nb.njit(cache=True)
+def _pause_lik(ln: float, off: float, direction: int, u: int, v: int, adj_e: Any, d: int, par: Any) -> float:
+    """Relative likelihood that a walker standing at offset ``off`` (metres from u) of an edge of length
+    ``ln``, facing ``direction``, paused there: (floor + exp(−x²/2σ²)) / (1 + floor), x the distance from the
+    point ``PAUSE_BEFORE`` metres before the edge's end node ahead (or past the one behind) when that node
+    is an intersection (degree >= 3); the floor alone when neither is."""
+    sig, before, fl = par[PAUSE_SIGMA], par[PAUSE_BEFORE], par[PAUSE_FLOOR]
+    if direction > 0:
+        ahead, behind, n_ahead, n_behind = ln - off, off, v, u
+    else:
+        ahead, behind, n_ahead, n_behind = off, ln - off, u, v
+    x = math.inf
+    if _degree(adj_e, n_ahead, d) >= 3:
+        x = abs(ahead - before)
+    if _degree(adj_e, n_behind, d) >= 3:
+        x = min(x, behind + before)
+    near = math.exp(-0.5 * (x / sig) ** 2) if x < math.inf else 0.0
+    out: float = (fl + near) / (1.0 + fl)
+    return out
+
+
+@nb.njit(cache=True)
 def step(
     fs: Any,
     st: Any,
@@ -419,6 +458,7 @@ def step(
     fix_decay: float,
     turn_deg: float,
     cadence_dev_hz: float,
+    pause: bool,
 ) -> float:
     """One filter update in place (see :mod:`navpdr.matching.filter`); returns the step's log mean
     likelihood. ``cadence_dev_hz`` is the step's cadence minus the reference cadence (Hz): each particle's
@@ -426,7 +466,8 @@ def step(
     explained steps. A GNSS fix (x, y) is used when ``fix_var_m2`` is finite: each particle's GNSS error
     mean b is first decayed (b ← ``fix_decay``·b), the innovation ν = fix − position − b weighs it by
     floor + exp(−|ν|²/2·``fix_var_m2``) (the per-axis innovation variance) and b ← b + ``fix_gain``·ν (the
-    Kalman gain, the same for every particle). Weights are updated multiplicatively (w ← w·lik / Σ w·lik,
+    Kalman gain, the same for every particle). ``pause``: the walker stood still after this step, which
+    weighs each particle by :func:`_pause_lik`. Weights are updated multiplicatively (w ← w·lik / Σ w·lik,
     = exp(log w + log lik) normalised)."""
     length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
     n, d = fs.shape[1], dims[3]
@@ -555,6 +596,7 @@ def step(
     floor = par[OFF_FLOOR]
     use_fix = math.isfinite(fix_var_m2)
     inv2s2 = 0.5 / fix_var_m2 if use_fix else 0.0
+    use_pause = pause and math.isfinite(par[PAUSE_FLOOR])
     tot = 0.0
     for i in range(n):
         lik = vm[i] * (1.0 - floor) + floor
@@ -566,6 +608,8 @@ def step(
             lik *= par[GNSS_FLOOR] + math.exp(-(nx * nx + ny * ny) * inv2s2)
             gbx[i] = fix_decay * gbx[i] + fix_gain * nx
             gby[i] = fix_decay * gby[i] + fix_gain * ny
+        if use_pause:
+            lik *= _pause_lik(length[edge[i]], off[i], dr[i], eu[edge[i]], ev[edge[i]], adj_e, d, par)
         x = w[i] * lik
         w[i] = x
         tot += x

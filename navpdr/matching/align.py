@@ -17,6 +17,9 @@ model over a grid of s (spacing ``MatchConfig.align_grid_m``) is solved by forwa
 * optionally (``align_guide_sigma_m`` > 0) times floor + exp(−(s − g_k)²/2σ²), g_k the filter's own
   smoothed arc position of step k: a loose leash that keeps the alignment near the filter where the
   headings say nothing (a path that misses a stretch the walker did, a long straight);
+* optionally, where the walker stood still after step k (``pause_row``), times the pause likelihood
+  floor + exp(−d²/2σ²), d the distance from the point ``pause_before_m`` before the nearest intersection
+  along the path (pedestrians mostly stop at crossings; see :func:`pause_likelihood`);
 * prior on s_0 a Gaussian around the filter's smoothed start.
 
 The posterior mean of s_k is the step's arc position. The turns of the PDR heading pin it at every node
@@ -28,11 +31,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from navpdr.matching import _align_kernel
+from navpdr.matching.config import pause_floor
 from navpdr.matching.graph import MatchGraph
 
 FloatArray = npt.NDArray[np.float64]
@@ -123,6 +128,8 @@ def align(
     cadence_dev_hz: FloatArray | None = None,
     gait_prior: tuple[float, float] = (0.0, 0.3),
     pin_sigma_m: float = 0.6,
+    pause_row: npt.ArrayLike | None = None,
+    pause: tuple[float, float, float] = (1.0, 3.0, 0.0),
 ) -> FloatArray:
     """Posterior mean arc position (metres along ``path``) of rows 0..K: the start and every step.
 
@@ -134,11 +141,15 @@ def align(
     ``refit``: a second pass whose step scale before the first and after the last pin is refitted from all
     pins (see :func:`_refitted`; ``cadence_dev_hz`` (K,) the cadence deviation of each step, Hz,
     ``gait_prior`` (mean, sd) of the gait slope per Hz). The leash to ``guide_arc_m`` moves with the new
-    scale there. Fewer than two pins: the first pass stands."""
+    scale there. Fewer than two pins: the first pass stands.
+
+    ``pause_row`` (K,) bool: the walker stood still after that step; ``pause`` (metres before the node,
+    σ in metres, share of pauses at intersections) of :func:`pause_likelihood` (share 0: the cue is off)."""
+    cue = _PauseCue(np.asarray(pause_row, dtype=np.bool_), *pause) if pause_row is not None else None
     mean, std, _ = _posterior(
         g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
-        guide_sigma_m,
+        guide_sigma_m, cue,
     )  # fmt: skip
     if not refit:
         return mean
@@ -155,9 +166,18 @@ def align(
     mean2, _, _ = _posterior(
         g, path, length, heading_deg, bias_deg, new, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide,
-        guide_sigma_m,
+        guide_sigma_m, cue,
     )  # fmt: skip
     return mean2
+
+
+class _PauseCue(NamedTuple):
+    """Where the walker stood still (``row`` (K,) bool, per step) and the pause model of :func:`align`."""
+
+    row: npt.NDArray[np.bool_]
+    before_m: float
+    sigma_m: float
+    share: float
 
 
 def _pins(mean: FloatArray, std: FloatArray, pin_sigma_m: float, total_m: float, grid_m: float) -> IntArray:
@@ -244,6 +264,7 @@ def _posterior(
     slip: float,
     guide_arc_m: FloatArray | None,
     guide_sigma_m: float,
+    cue: _PauseCue | None = None,
 ) -> tuple[FloatArray, FloatArray, float]:
     """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
     the evidence (log-likelihood of all emissions), by the compiled banded kernel
@@ -271,9 +292,65 @@ def _posterior(
         fx[has], fy[has], fs[has] = fix_xy[fix_step[has], 0], fix_xy[fix_step[has], 1], fix_sigma_m[fix_step[has]]
     use_guide = guide_arc_m is not None and guide_sigma_m > 0
     guide = np.asarray(guide_arc_m[1:], dtype=np.float64) if guide_arc_m is not None else np.zeros(k_steps)
+    if cue is not None and cue.share > 0 and cue.row.any():
+        node_arcs = intersection_arcs_m(g, path)
+        p_row, p_lik = cue.row, pause_likelihood(s, node_arcs, cue.before_m, cue.sigma_m, cue.share)
+    else:
+        p_row, p_lik = np.zeros(k_steps, dtype=np.bool_), np.ones(n)
     arc, sq, evidence = _align_kernel.forward_backward(
         s, np.cos(travel), np.sin(travel), g.point(e, off), want, kern, alpha0, kappa, floor, fx, fy, fs,
-        gnss_floor, guide, guide_sigma_m if use_guide else 0.0,
+        gnss_floor, guide, guide_sigma_m if use_guide else 0.0, p_lik, p_row,
     )  # fmt: skip
     std = np.sqrt(np.maximum(sq - arc * arc, 0.0))
     return np.minimum.accumulate(arc[::-1])[::-1], std, float(evidence)
+
+
+def intersection_arcs_m(g: MatchGraph, path: PathLine, min_degree: int = 3) -> FloatArray:
+    """Sorted arc positions (metres along ``path``) where it passes a node of degree >= ``min_degree``.
+
+    A stay that starts (ends) at an end of its edge starts (ends) at that end's node; stays that start or
+    end mid-edge (the walk's start and end, a turn back) add no node there."""
+    if path.edge.size == 0:
+        return np.zeros(0)
+    e, d = path.edge, path.dir
+    length = g.edge_length_m[e]
+    end_off = path.off0_m + d * path.length_m
+    tol = 1e-6 + 1e-9 * length
+    first = np.where(d > 0, g.edge_u[e], g.edge_v[e])  # node a stay walking from its edge's start meets
+    last = np.where(d > 0, g.edge_v[e], g.edge_u[e])
+    starts_at_node = np.where(d > 0, path.off0_m <= tol, path.off0_m >= length - tol)
+    ends_at_node = np.where(d > 0, end_off >= length - tol, end_off <= tol)
+    arcs = np.concatenate(
+        [path.arc0_m[starts_at_node & (g.degree[first] >= min_degree)],
+         (path.arc0_m + path.length_m)[ends_at_node & (g.degree[last] >= min_degree)]]
+    )  # fmt: skip
+    return np.unique(arcs)
+
+
+def pause_likelihood(
+    s_m: FloatArray, node_arcs_m: FloatArray, before_m: float, sigma_m: float, share: float
+) -> FloatArray:
+    """(n,) relative likelihood that a walker standing still is at arc ``s_m`` (metres along the path):
+    (floor + exp(−d²/2σ²)) / (1 + floor), d the distance from the nearest of ``node_arcs_m`` − ``before_m``
+    (the point before an intersection where pedestrians wait to cross), the floor that of
+    :func:`navpdr.matching.config.pause_floor` for ``share`` of pauses made at an intersection. ``share`` 0
+    (or no intersection on the path): all ones."""
+    s = np.asarray(s_m, dtype=np.float64)
+    floor = pause_floor(share, sigma_m)
+    if not math.isfinite(floor) or node_arcs_m.size == 0:
+        return np.ones_like(s)
+    wait = np.sort(np.asarray(node_arcs_m, dtype=np.float64) - before_m)
+    i = np.searchsorted(wait, s)
+    d = np.minimum(np.abs(s - wait[np.maximum(i - 1, 0)]), np.abs(s - wait[np.minimum(i, wait.size - 1)]))
+    out: FloatArray = (floor + np.exp(-0.5 * (d / sigma_m) ** 2)) / (1.0 + floor)
+    return out
+
+
+def pause_rows(t_s: npt.ArrayLike, min_gap_s: float) -> npt.NDArray[np.bool_]:
+    """(K,) per step k: the walker stood still after it (the next step came more than ``min_gap_s`` seconds
+    later); the last step never (a walk's end is no pause)."""
+    t = np.asarray(t_s, dtype=np.float64)
+    out = np.zeros(t.size, dtype=bool)
+    if t.size > 1:
+        out[:-1] = np.diff(t) > min_gap_s
+    return out

@@ -7,6 +7,18 @@ from dataclasses import dataclass, replace
 
 from navpdr.errors import ConfigError
 
+#: Metres of street over which a pause not made at an intersection is spread (the floor of the pause cue).
+PAUSE_SPREAD_M = 100.0
+
+
+def pause_floor(share: float, sigma_m: float) -> float:
+    """Floor of the pause likelihood floor + exp(−d²/2σ²): the mixture weight of a pause anywhere else,
+    spread evenly over :data:`PAUSE_SPREAD_M` of street, against ``share`` of pauses at an intersection
+    with spread σ (metres): (1 − share)·σ√(2π) / (share·spread); infinite (no cue) for ``share`` 0."""
+    if share <= 0.0:
+        return math.inf
+    return (1.0 - share) * sigma_m * math.sqrt(2.0 * math.pi) / (share * PAUSE_SPREAD_M)
+
 
 @dataclass(frozen=True)
 class MatchConfig:
@@ -71,7 +83,13 @@ class MatchConfig:
       that prior — one learned from the walker's earlier walks, see ``bench/match_gait_prior.py``);
       ``align_slip`` the probability per step of not moving along the path, and the same of any move up
       to three step lengths (see the module);
-      ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement.
+      ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement;
+    * pauses: a gap between consecutive steps longer than ``pause_min_s`` seconds is a standing pause, and
+      pedestrians mostly stop at crossings (a traffic light, a kerb, a look before crossing), so the
+      alignment weights where the walker stood by floor + exp(−d²/2σ²), d the distance (metres) from the
+      point ``pause_before_m`` before the nearest intersection (a node of degree ≥ 3) along the path,
+      σ = ``pause_sigma_m``; ``pause_node_share`` is the prior share of pauses made at an intersection
+      (the rest spread evenly over the street), which sets the floor; 0 turns the cue off.
     """
 
     n_particles: int = 2000
@@ -133,6 +151,10 @@ class MatchConfig:
     align_gait_sigma: float = 0.3
     align_slip: float = 0.02
     align_guide_sigma_m: float = 10.0
+    pause_min_s: float = 2.0
+    pause_node_share: float = 0.5
+    pause_sigma_m: float = 3.0
+    pause_before_m: float = 1.0
 
     def __post_init__(self) -> None:
         def need(ok: bool, msg: str) -> None:
@@ -178,6 +200,9 @@ class MatchConfig:
         need(self.align_guide_sigma_m >= 0, "align_guide_sigma_m must be >= 0")
         need(0 <= self.align_slip < 0.5, "align_slip must be in [0, 0.5)")
         need(self.align_heading_sigma_deg > 0, "align_heading_sigma_deg must be positive")
+        need(self.pause_min_s > 0, "pause_min_s must be positive seconds")
+        need(0.0 <= self.pause_node_share < 1.0, "pause_node_share must be in [0, 1)")
+        need(self.pause_sigma_m > 0 and self.pause_before_m >= 0, "need pause_sigma_m > 0 and pause_before_m >= 0")
         need(
             self.rerun_scale_sigma >= 0 and 0 < self.rerun_scale_min < 1.0 < self.rerun_scale_max,
             "need rerun_scale_sigma >= 0 and 0 < rerun_scale_min < 1 < rerun_scale_max",

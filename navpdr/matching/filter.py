@@ -28,6 +28,12 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
    innovation against the particle's estimate b_gnss of the slow GNSS error (a Kalman mean per particle,
    Rao-Blackwellised: the variance P and so S = P + σ_white² and the gain P/S are common to all particles;
    ``MatchConfig.gnss_bias_share`` = 0 gives the independent-fix weight floor + exp(−d²/2σ²)).
+4. where the walker stood still after the step (the next step came more than ``pause_min_s`` later), by
+   the pause likelihood (floor + exp(−x²/2σ²)) / (1 + floor), x the particle's distance from the point
+   ``pause_before_m`` before the intersection (node of degree ≥ 3) at either end of its edge: pedestrians
+   mostly stop at crossings, so a pause tells where along a street the walker is, as a turn does; the
+   floor is the odds (``pause_node_share``) of a pause anywhere else (see
+   :func:`navpdr.matching.config.pause_floor`).
 
 Each step's states, weights, the node last crossed and the resampling parents are kept, so the caller can
 back-track the lineage of the best final particle — a smoothed, graph-consistent path.
@@ -385,6 +391,7 @@ class ParticleFilter:
         fix_sigma_m: float = float("nan"),
         turn_deg: float = 0.0,
         t_s: float | None = None,
+        pause: bool = False,
     ) -> tuple[IntArray, float]:
         """Advance every particle by one PDR step; return (parent indices, log mean likelihood).
 
@@ -393,8 +400,10 @@ class ParticleFilter:
         deviation ``fix_sigma_m``; ``turn_deg`` the PDR heading change at this step beyond the noise deadband
         (widens the bias random walk); ``t_s`` the step's time (seconds), from which the filter follows the
         cadence for its gait-slope step-length model (without it the model is off for this step) and the
-        decay of the slow GNSS error between fixes (without it a fix counts as independent). The parent
-        array is the filter's own (valid until the next step).
+        decay of the slow GNSS error between fixes (without it a fix counts as independent); ``pause`` the
+        walker stood still after this step (the next one came more than ``pause_min_s`` later), which
+        favours particles just before an intersection (``MatchConfig.pause_*``). The parent array is the
+        filter's own (valid until the next step).
         """
         fx = fy = var = math.nan
         gain = decay = 0.0
@@ -420,6 +429,7 @@ class ParticleFilter:
             decay,
             float(turn_deg),
             self._cadence.push(t_s),
+            bool(pause),
         )
         row: IntArray = self._st[_k.PARENT]
         return row, float(loglik)

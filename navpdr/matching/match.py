@@ -30,7 +30,7 @@ from navpdr.matching._path import (
     step_scale_centre,
     turn_angle_deg,
 )
-from navpdr.matching.align import PathLine, align
+from navpdr.matching.align import PathLine, align, pause_rows
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.filter import History, ParticleFilter, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
@@ -130,19 +130,19 @@ def run_filter(
     length = track.step_length_m
     heading = track.heading_deg
     t_s = track.t_s
+    paused = pause_rows(t_s, cfg.pause_min_s)
     for k in range(k_steps):
         f = int(fixes.step[k])
-        if f >= 0:
-            parent, ll = pf.step(
-                float(length[k]),
-                float(heading[k]),
-                float(ahead[k]),
-                fixes.xy[f],
-                float(fixes.sigma_m[f]),
-                t_s=float(t_s[k]),
-            )
-        else:
-            parent, ll = pf.step(float(length[k]), float(heading[k]), float(ahead[k]), t_s=float(t_s[k]))
+        fix_xy, fix_sigma = (fixes.xy[f], float(fixes.sigma_m[f])) if f >= 0 else (None, math.nan)
+        parent, ll = pf.step(
+            float(length[k]),
+            float(heading[k]),
+            float(ahead[k]),
+            fix_xy,
+            fix_sigma,
+            t_s=float(t_s[k]),
+            pause=bool(paused[k]),
+        )
         pf.record(hist, k + 1, parent, ll)
     return hist, g
 
@@ -372,6 +372,8 @@ def extract(
             if cfg.align_refit
             else None,
             gait_prior=(cfg.align_gait_mean, cfg.align_gait_sigma),
+            pause_row=pause_rows(track.t_s, cfg.pause_min_s),
+            pause=(cfg.pause_before_m, cfg.pause_sigma_m, cfg.pause_node_share),
         )
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)

@@ -69,7 +69,7 @@ def test_banded_equals_dense_on_an_l_turn_with_a_scale_error() -> None:
     zeros = np.zeros(k_steps)
     mean, sq, evidence = forward_backward(
         s, np.cos(bearing), np.sin(bearing), np.zeros((1, 2)), want, kern, alpha0 / alpha0.sum(), kappa, 0.02,
-        zeros, zeros, none, 1e-3, zeros, 0.0,
+        zeros, zeros, none, 1e-3, zeros, 0.0, np.ones(n), np.zeros(k_steps, np.bool_),
     )  # fmt: skip
     ref_mean, ref_sq = _dense(s, bearing, want, kern, alpha0, kappa, 0.02)
     np.testing.assert_allclose(mean, ref_mean, atol=1e-9)
@@ -107,7 +107,7 @@ def test_a_gnss_fix_pulls_the_posterior_to_it() -> None:
     fix_y[-1], fix_sig[-1] = 60.0, 2.0  # the last step is seen at 60 m
     mean, _, _ = forward_backward(
         s, np.cos(bearing), np.sin(bearing), xy, want, kern, alpha0 / alpha0.sum(), 1.0 / math.radians(14) ** 2,
-        0.02, np.zeros(k_steps), fix_y, fix_sig, 1e-3, np.zeros(k_steps), 0.0,
+        0.02, np.zeros(k_steps), fix_y, fix_sig, 1e-3, np.zeros(k_steps), 0.0, np.ones(n), np.zeros(k_steps, np.bool_),
     )  # fmt: skip
     assert abs(mean[-1] - 60.0) < 0.5
     assert abs((mean[-1] - mean[0]) - 0.7 * k_steps) < 0.5

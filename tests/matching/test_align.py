@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from navpdr.matching.align import PathLine, align
+from navpdr.matching.align import PathLine, align, intersection_arcs_m, pause_likelihood, pause_rows
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.match import lineage_path
 
@@ -166,14 +166,80 @@ def test_a_long_walk_coarsens_the_grid_and_stays_placed(monkeypatch: pytest.Monk
     assert abs(int(np.searchsorted(arc, 100.0)) - (int(np.searchsorted(arc_true, 100.0)) + 1)) <= 1
 
 
+def t_graph() -> MatchGraph:
+    """Nodes (0, 0), (100, 0), (200, 0), (100, 50), (300, 0) m: a street east with a side street north at
+    100 m (node 1, degree 3) and a bend-free joint at 200 m (node 2, degree 2)."""
+    xy = np.array([[0.0, 0.0], [100.0, 0.0], [200.0, 0.0], [100.0, 50.0], [300.0, 0.0]])
+    u, v = np.array([0, 1, 1, 2]), np.array([1, 2, 3, 4])
+    return MatchGraph.from_polylines(xy, u, v, [xy[[a, b]] for a, b in zip(u, v, strict=True)])
+
+
+def test_pause_rows_flag_the_step_before_a_long_gap() -> None:
+    t = np.array([0.0, 0.5, 1.0, 4.0, 4.5, 5.0, 7.5])
+    np.testing.assert_array_equal(pause_rows(t, 2.0), [False, False, True, False, False, True, False])
+    np.testing.assert_array_equal(pause_rows(t, 3.0), [False] * 7)  # gaps of 3.0 and 2.5 s: not longer
+    assert pause_rows([1.0], 2.0).tolist() == [False] and pause_rows([], 2.0).size == 0
+
+
+def test_intersection_arcs_are_the_nodes_of_degree_three_passed() -> None:
+    g = t_graph()
+    east = PathLine.from_stays([0, 1, 3], [1, 1, 1], [20.0, 0.0, 0.0], [100.0, 100.0, 100.0])
+    np.testing.assert_allclose(intersection_arcs_m(g, east), [80.0])  # node 2 (degree 2) is no intersection
+    # walked back west from 250 m: the same node at 150 m along this path
+    west = PathLine.from_stays([3, 1, 0], [-1, -1, -1], [50.0, 100.0, 100.0], [0.0, 0.0, 10.0])
+    np.testing.assert_allclose(intersection_arcs_m(g, west), [150.0])
+    # a stay that ends mid-edge (a turn back) adds no node
+    back = PathLine.from_stays([0, 0], [1, -1], [10.0, 90.0], [90.0, 10.0])
+    assert intersection_arcs_m(g, back).size == 0
+
+
+def test_pause_likelihood_peaks_before_the_node_over_its_floor() -> None:
+    s = np.array([0.0, 48.0, 49.0, 52.0, 200.0])
+    lik = pause_likelihood(s, np.array([50.0, 400.0]), 1.0, 3.0, 0.5)
+    floor = 0.5 * 3.0 * math.sqrt(2 * math.pi) / (0.5 * 100.0)  # (1 − share) σ √(2π) / (share · 100 m)
+    assert floor == pytest.approx(0.07520, abs=1e-5)
+    expect = (floor + np.exp(-0.5 * (np.array([49.0, 1.0, 0.0, 3.0, 151.0]) / 3.0) ** 2)) / (1.0 + floor)
+    np.testing.assert_allclose(lik, expect, rtol=1e-12)
+    assert lik.argmax() == 2  # 1 m before the node
+    np.testing.assert_array_equal(pause_likelihood(s, np.array([50.0]), 1.0, 3.0, 0.0), np.ones(5))  # cue off
+    np.testing.assert_array_equal(pause_likelihood(s, np.zeros(0), 1.0, 3.0, 0.5), np.ones(5))  # no node
+
+
+def test_a_pause_at_the_side_street_places_a_walk_whose_start_is_uncertain() -> None:
+    # a straight walk east from 30 m: the headings say nothing about where along it. The start's prior is
+    # 12 m off (σ 10 m); the walker stood still after step 99, at 99.3 m, just before the side street
+    g = t_graph()
+    path = PathLine.from_stays([0, 1, 3], [1, 1, 1], [0.0, 0.0, 0.0], [100.0, 100.0, 100.0])
+    arc_true, heading = steps_along([(170.0, 90.0)], 0.7)
+    arc_true += 30.0
+    k = arc_true.size
+    paused = np.zeros(k, dtype=bool)
+    paused[98] = True
+    args = (g, path, np.full(k, 0.7), heading, np.zeros(k), np.ones(k), 42.0, 10.0)
+
+    def worst(share: float, row: np.ndarray = paused) -> float:
+        return float(np.abs(align(*args, pause_row=row, pause=(1.0, 3.0, share))[1:] - arc_true).max())
+
+    assert worst(0.0) == pytest.approx(12.0, abs=0.1)  # cue off: the start's error stays
+    # a walker who stops mostly at crossings is pinned; the default even odds of a pause elsewhere leave
+    # part of the posterior on the start's prior (a mixture): the error still drops by more than half
+    assert worst(0.9) < 2.0
+    assert worst(0.5) < 0.5 * worst(0.0)
+    # a pause mid-block (at 44 m) is far from any node: the cue changes nothing
+    mid = np.zeros(k, dtype=bool)
+    mid[20] = True
+    np.testing.assert_allclose(align(*args, pause_row=mid, pause=(1.0, 3.0, 0.5)), align(*args), atol=0.05)
+
+
 # --- the compiled forward–backward against references of the same model (every emission term) ---
 
 
 def _emissions(
     s: np.ndarray, bearing: np.ndarray, xy: np.ndarray, want: np.ndarray, kappa: float, floor: float,
     fix: tuple[np.ndarray, np.ndarray, np.ndarray], gnss_floor: float, guide: np.ndarray, guide_sig: float,
+    pause_lik: np.ndarray, pause_row: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
-    """(K, n) likelihood of each cell at each step: heading, leash, GNSS (as align's docstring states)."""
+    """(K, n) likelihood of each cell at each step: heading, leash, GNSS, pause (as align's docstring states)."""
     e = floor + (1 - floor) * np.exp(kappa * (np.cos(bearing[None, :] - want[:, None]) - 1.0))
     if guide_sig > 0:
         e *= floor + np.exp(-0.5 * ((s[None, :] - guide[:, None]) / guide_sig) ** 2)
@@ -181,6 +247,7 @@ def _emissions(
     for k in np.flatnonzero(np.isfinite(fs)):
         d2 = (xy[:, 0] - fx[k]) ** 2 + (xy[:, 1] - fy[k]) ** 2
         e[k] *= gnss_floor + np.exp(-0.5 * d2 / fs[k] ** 2)
+    e[pause_row] *= pause_lik
     return e
 
 
@@ -289,6 +356,7 @@ def test_the_compiled_forward_backward_equals_dense_and_banded_references(case: 
         fix_steps = [5, 40]
         guide = true_arc + 4.0
         guide_sig = 10.0
+        pause_at = [60]  # stood still after step 60, near a node 2 m past where the steps put it
     else:
         # a start mode 1e-20 as likely as the main one (far beyond a 1e-14 beam) that a GNSS fix later proves
         k_steps = 50
@@ -297,6 +365,7 @@ def test_the_compiled_forward_backward_equals_dense_and_banded_references(case: 
         fix_steps = [45]
         guide = np.zeros(k_steps)
         guide_sig = 0.0
+        pause_at = []
     idx = np.minimum(np.searchsorted(s, true_arc), n - 1)
     want = bearing[idx] + np.random.default_rng(1).normal(0.0, math.radians(3.0), k_steps)
     mu = np.full(k_steps, 0.7)
@@ -304,11 +373,15 @@ def test_the_compiled_forward_backward_equals_dense_and_banded_references(case: 
     fx, fy, fs = np.zeros(k_steps), np.zeros(k_steps), np.full(k_steps, np.nan)
     for k in fix_steps:
         fx[k], fy[k], fs[k] = xy[idx[k], 0], xy[idx[k], 1], 1.5
+    pause_row = np.zeros(k_steps, np.bool_)
+    pause_row[pause_at] = True
+    pause_lik = pause_likelihood(s, true_arc[pause_at] + 2.0, 0.0, 3.0, 0.5)
     alpha0 = alpha0 / alpha0.sum()
     mean, sq, evidence = forward_backward(
-        s, np.cos(bearing), np.sin(bearing), xy, want, kern, alpha0, kappa, 0.02, fx, fy, fs, 1e-3, guide, guide_sig
+        s, np.cos(bearing), np.sin(bearing), xy, want, kern, alpha0, kappa, 0.02, fx, fy, fs, 1e-3, guide, guide_sig,
+        pause_lik, pause_row,
     )  # fmt: skip
-    emis = _emissions(s, bearing, xy, want, kappa, 0.02, (fx, fy, fs), 1e-3, guide, guide_sig)
+    emis = _emissions(s, bearing, xy, want, kappa, 0.02, (fx, fy, fs), 1e-3, guide, guide_sig, pause_lik, pause_row)
     ref_mean, ref_sq, ref_ev = _dense_fb(s, emis, kern, alpha0)
     np.testing.assert_allclose(mean, ref_mean, rtol=0, atol=1e-9)
     np.testing.assert_allclose(sq, ref_sq, rtol=1e-12, atol=1e-9)

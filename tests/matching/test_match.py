@@ -14,6 +14,7 @@ import pytest
 
 from navpdr.errors import ConfigError, MatchError
 from navpdr.matching import MatchConfig, match_track
+from navpdr.matching.online import match_track_online
 from navpdr.matching.text import turn_by_turn
 from navpdr.track import Track
 from navpdr.walk import Positions
@@ -94,13 +95,41 @@ def test_u_turn_mid_street(net) -> None:  # type: ignore[no-untyped-def]
     assert -1 in [p.to_node for p in res.path]  # the segment that ends turning back at no node
 
 
-def test_a_pause_changes_nothing_but_the_times(net) -> None:  # type: ignore[no-untyped-def]
+def test_a_pause_mid_block_changes_nothing_but_the_times(net) -> None:  # type: ignore[no-untyped-def]
+    # the pause is 25 m past an intersection and 55 m before the next: no intersection explains it better
     base = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)])
     paused = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], pause_at_step=150, pause_s=45.0)
     a, b = match_track(base.track, net), match_track(paused.track, net)
     np.testing.assert_allclose(a.lat_deg, b.lat_deg)
     assert [(d.node, d.turn) for d in a.decisions] == [(d.node, d.turn) for d in b.decisions]
     assert b.t_s[150] - b.t_s[149] == pytest.approx(45.0 + 0.55)
+
+
+@pytest.mark.parametrize("online", [False, True])
+def test_a_pause_at_a_crossing_pins_a_long_straight(online: bool) -> None:
+    # 80 m north, a left-to-east turn, then 320 m straight past four side streets with a PDR 5 % long: past
+    # the turn only the step scale places the walker. The walker stands 8 s at 319.2 m, just before the
+    # intersection at 320 m (three blocks past the turn); that pause is the cue
+    net = grid_network(nx_=7)
+    path = [node(1, 0), node(1, 1), node(5, 1)]
+    kw = {"scale_err": 0.05, "start_acc_m": 3.0}
+    paused = walk_path(net, path, pause_at_step=456, pause_s=8.0, **kw)
+    cue_off = MatchConfig(pause_node_share=0.0)
+
+    def match(track, config=None):  # type: ignore[no-untyped-def]
+        return match_track_online(track, net, config=config)[0] if online else match_track(track, net, config=config)
+
+    with_cue, without = match(paused.track), match(paused.track, cue_off)
+    err = position_error_m(net, with_cue.lat_deg, with_cue.lon_deg, paused)
+    err_without = position_error_m(net, without.lat_deg, without.lon_deg, paused)
+    # offline the whole walk is placed with hindsight; online the pause is known one step later
+    assert err[455:].max() < (4.0 if online else 2.5)
+    assert err_without[455] > 7.0 and err_without[-1] > 9.0
+    if not online:
+        assert with_cue.scale == pytest.approx(1 / 1.05, abs=0.01)
+    # a walk without a pause: the cue changes nothing
+    plain = walk_path(net, path, **kw)
+    np.testing.assert_array_equal(match(plain.track).lat_deg, match(plain.track, cue_off).lat_deg)
 
 
 def test_heading_bias_and_scale_are_recovered(net) -> None:  # type: ignore[no-untyped-def]
@@ -226,3 +255,9 @@ def test_config_is_validated() -> None:
         MatchConfig(gait_init_mean=1.0)
     with pytest.raises(ConfigError, match="align_gait_sigma"):
         MatchConfig(align_gait_sigma=0.0)
+    with pytest.raises(ConfigError, match="pause_node_share"):
+        MatchConfig(pause_node_share=1.0)
+    with pytest.raises(ConfigError, match="pause_min_s"):
+        MatchConfig(pause_min_s=0.0)
+    with pytest.raises(ConfigError, match="pause_sigma_m"):
+        MatchConfig(pause_sigma_m=0.0)
