@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -59,6 +60,14 @@ def match_cmd(
             "step-scale refit before the first and after the last turn (align_refit).",
         ),
     ] = None,
+    pause_share: Annotated[
+        float | None,
+        typer.Option(
+            "--pause-share",
+            help="Share of the walker's pauses (gaps over 2 s between steps) made just before an intersection, "
+            "0..1 (default: the library's MatchConfig.pause_node_share, 0.5); 0 turns the pause cue off.",
+        ),
+    ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk
@@ -72,6 +81,8 @@ def match_cmd(
     cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(n_particles=particles, seed=seed)
     if gait_prior is not None:
         cfg = _with_gait_prior(cfg, gait_prior)
+    if pause_share is not None:
+        cfg = replace(cfg, pause_node_share=pause_share)
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)

@@ -59,6 +59,9 @@ def simulate_cmd(
         float, typer.Option("--dropouts", help="Urban-canyon GNSS dropouts per minute (before --gnss-until).")
     ] = 0.5,
     pause_prob: Annotated[float, typer.Option("--pause-prob", help="Chance of a pause at each intersection.")] = 0.15,
+    pauses_elsewhere: Annotated[
+        float, typer.Option("--pauses-elsewhere", help="Pauses per km at random points, away from intersections.")
+    ] = 0.0,
     sidewalk: Annotated[float, typer.Option("--sidewalk", help="Walk this many metres right of the edge.")] = 0.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary instead of text.")] = False,
 ) -> None:
@@ -87,6 +90,7 @@ def simulate_cmd(
         gnss_sigma_m=gnss_sigma,
         gnss_dropouts_per_min=dropouts,
         pause_prob=pause_prob,
+        pause_elsewhere_per_km=pauses_elsewhere,
         sidewalk_m=sidewalk,
     )
     net = WalkNetwork.load(map_path)

@@ -104,6 +104,21 @@ def test_match_takes_a_gait_prior(cli, sim_walk) -> None:  # type: ignore[no-unt
     assert slopes[0] - slopes[1] > 0.3
 
 
+def test_match_takes_a_pause_share(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
+    walk, _ = sim_walk
+    outs = []
+    for share in ("0", "0.9"):
+        code, out, err = cli("match", walk, "--map", MAP, "--json", "--pause-share", share)
+        assert code == 0, err
+        outs.append(json.loads(out))
+    assert all(m["error_m"]["matched"]["p95"] < m["error_m"]["raw_pdr"]["p95"] for m in outs)
+    # the walk stands twice before an intersection (at 210 and 248 s): the cue moves the placement
+    assert [p["lat"] for p in outs[0]["positions"]] != [p["lat"] for p in outs[1]["positions"]]
+    for bad in ("1", "-0.1"):
+        code, out, err = cli("match", walk, "--map", MAP, "--pause-share", bad)
+        assert code == 2 and "pause_node_share must be in [0, 1)" in err and out == ""
+
+
 def test_gait_prior_learns_from_walks(cli, sim_walk, tmp_path) -> None:  # type: ignore[no-untyped-def]
     walk, _ = sim_walk
     from navpdr.network.walknetwork import WalkNetwork

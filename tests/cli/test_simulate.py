@@ -47,6 +47,19 @@ def test_simulate_route_through_points(tmp_path: Path, cli) -> None:  # type: ig
     assert abs(t["route"]["length_m"] - (240.0 + 2 * 400**0.5 * 10**0.5)) < 0.5 and "decisions" in out
 
 
+def test_simulate_pauses_elsewhere(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    m = _map(tmp_path)
+    args = ["simulate", "--map", m, "--seed", 4, "--length", 400, "--pause-prob", 0, "--json"]
+    counts = []
+    for rate in ("0", "20"):
+        code, out, err = cli(*args, "--pauses-elsewhere", rate, "-o", tmp_path / f"{rate}.csv", "--truth",
+                             tmp_path / f"{rate}.json")  # fmt: skip
+        assert code == 0, err
+        counts.append(json.loads(out)["pauses"])
+    truth = json.loads((tmp_path / "20.json").read_text())
+    assert counts[0] == 0 and counts[1] >= 2 and truth["config"]["pause_elsewhere_per_km"] == 20.0
+
+
 def test_simulate_errors_leave_no_files(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
     m = _map(tmp_path)
     o, t = tmp_path / "w.csv", tmp_path / "t.json"
@@ -62,5 +75,7 @@ def test_simulate_errors_leave_no_files(tmp_path: Path, cli) -> None:  # type: i
     assert code == 2 and "attitude must be one of" in err
     code, _, err = cli("simulate", "--map", m, "-o", tmp_path / "missing" / "w.csv", "--truth", t)
     assert code == 2 and "does not exist" in err
+    code, _, err = cli("simulate", "--map", m, "--pauses-elsewhere", "-1", "-o", o, "--truth", t)
+    assert code == 2 and "pause_elsewhere_per_km must be in [0, 100]" in err
     assert not o.exists() and not t.exists()
     assert [p.name for p in tmp_path.iterdir()] == ["grid.graphml"]
