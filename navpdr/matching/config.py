@@ -85,9 +85,9 @@ class MatchConfig:
       to three step lengths (see the module);
       ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement;
     * pauses: a gap between consecutive steps longer than ``pause_min_s`` seconds is a standing pause, and
-      pedestrians mostly stop at crossings (a traffic light, a kerb, a look before crossing), so the
-      alignment weights where the walker stood by floor + exp(−d²/2σ²), d the distance (metres) from the
-      point ``pause_before_m`` before the nearest intersection (a node of degree ≥ 3) along the path,
+      pedestrians mostly stop at crossings (a traffic light, a kerb, a look before crossing), so the filter
+      and the alignment weigh where the walker stood by (floor + exp(−d²/2σ²)) / (1 + floor), d the distance
+      (metres) from the point ``pause_before_m`` before the nearest intersection (a node of degree ≥ 3),
       σ = ``pause_sigma_m``; ``pause_node_share`` is the prior share of pauses made at an intersection
       (the rest spread evenly over the street), which sets the floor; 0 turns the cue off.
     """

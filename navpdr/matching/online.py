@@ -338,13 +338,11 @@ class MatchSession:
             row = self._rows % self._ring_rows
             # a pause after step k shows as the next step's late arrival (known here unless k is the last)
             paused = k + 1 < n_known and self._t[k + 1] - self._t[k] > self.cfg.pause_min_s
+            fix_xy, fix_sigma = fix if fix is not None else (None, math.nan)
             for r, (pf, ring) in enumerate(zip(self._pfs, self._rings, strict=True)):
-                if fix is not None:
-                    parent, ll = pf.step(
-                        self._len[k], self._head[k], ahead, fix[0], fix[1], t_s=self._t[k], pause=paused
-                    )
-                else:
-                    parent, ll = pf.step(self._len[k], self._head[k], ahead, t_s=self._t[k], pause=paused)
+                parent, ll = pf.step(
+                    self._len[k], self._head[k], ahead, fix_xy, fix_sigma, t_s=self._t[k], pause=paused
+                )
                 pf.record(ring, row, parent, ll)
                 self._evidence[r] += ll
             self._rows += 1
