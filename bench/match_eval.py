@@ -9,6 +9,8 @@ precision/recall, matched vs raw PDR position error, matcher throughput.
     python -m bench.match_eval --walks 10 --maps kusatsu --jobs 2 --config n_particles=1000
     python -m bench.match_eval --track-start calibration_end   # the PDR track from the calibration end
     python -m bench.match_eval --seeds 5 --jobs 2  # every walk with 5 filter seeds: pooled, and each seed's p95
+    python -m bench.match_eval --oracle scale      # what knowing each walk's true step scale would give
+    python -m bench.match_eval --oracle length     # ... and every step's true length
 
 Each walk: ``navpdr.pdr.run`` (default: :func:`navpdr.matching.match.matching_pdr_config`, the fusion
 method with one step length per walk) -> ``match_track`` with the walk's GNSS (good
@@ -20,7 +22,14 @@ count as failures (listed, and excluded from the pooled figures).
 the matcher's own figures, independent of the PDR's quality. One filter seed's p95 on a map can be luck
 (kusatsu's ranged 3.6–6.0 m over 5 seeds), so ``--seeds N`` matches every walk N times, pools all runs in
 the tables and prints each seed's p95 with their mean, sd and range. The JSON report goes to
-bench/out/match_eval-<pdr>.json.
+bench/out/match_eval-<pdr>.json (``-oracle-NAME`` appended with ``--oracle NAME``).
+Under each map's whole-walk row: how far the step scale the matcher found (the median of its per-step scales)
+is from the walk's true one (true distance / PDR distance, :func:`true_scale_track`), and how far the PDR's own
+is from 1. ``--oracle scale`` measures how much of the error is the step scale: each walk's PDR track is rescaled to its
+true distance and the matcher's scale is held at 1 (:data:`ORACLE_SCALE_CONFIG`), so what error remains comes
+from elsewhere (the start, the PDR's missed and extra steps, the gait slope's per-step term, the headings);
+``--oracle length`` gives every PDR step the distance the true walker covered in it (gait model off), so what
+remains is the headings', the start's and the matcher's own.
 """
 
 from __future__ import annotations
@@ -70,6 +79,44 @@ def synthetic_track(truth: dict[str, Any], gnss_until_s: float, seed: int) -> An
     lat0, lon0 = frame0.to_latlon(e[k0] + off[0], n[k0] + off[1])
     frame = LocalFrame(float(lat0), float(lon0))
     return Track.from_steps(t[k0 + 1 :], pdr_len, pdr_head, frame, float(t[k0]), 5.0)
+
+
+def true_scale_track(track: Any, truth: dict[str, Any]) -> tuple[Any, float]:
+    """``--oracle scale``: the PDR track with every step length multiplied by the walk's true ratio r (the
+    truth's distance walked after the track's start time ``t0_s`` up to its last step, divided by the track's
+    distance, both metres), and r.
+    The step scale the matcher must find is then 1 exactly, up to the PDR's missed and extra steps."""
+    from navpdr.track import Track
+
+    t = np.array([s["t"] for s in truth["steps"]])
+    length = np.array([s["length_m"] for s in truth["steps"]])
+    walked = float(length[(t > track.t0_s) & (t <= track.t_s[-1] + 0.25)].sum())  # 0.25 s: detection lag
+    r = walked / track.distance_m
+    scaled = Track.from_steps(
+        track.t_s, track.step_length_m * r, track.heading_deg, track.frame, track.t0_s, track.start_acc_m, track.info
+    )
+    return scaled, r
+
+
+def true_length_track(track: Any, truth: dict[str, Any]) -> Any:
+    """``--oracle length``: the PDR track with each step's length replaced by the distance (metres) the true
+    walker covered between the previous step's time (the track's ``t0_s`` for the first) and its own, the
+    truth's arc length being linear within each true step; headings and times are the PDR's."""
+    from navpdr.track import Track
+
+    t = np.array([s["t"] for s in truth["steps"]])
+    cum = np.cumsum([s["length_m"] for s in truth["steps"]])
+    t_from = float(truth.get("walk_start_s", t[0] - 0.6))
+    arc = np.interp(np.r_[track.t0_s, track.t_s], np.r_[t_from, t], np.r_[0.0, cum])
+    return Track.from_steps(
+        track.t_s, np.diff(arc), track.heading_deg, track.frame, track.t0_s, track.start_acc_m, track.info
+    )
+
+
+#: MatchConfig overrides of ``--oracle scale``: the step scale is known (prior N(1, 0)) and does not wander.
+ORACLE_SCALE_CONFIG = {"scale_init_sigma": 0.0, "scale_walk": 0.0, "rough_scale": 0.0}
+#: ``--oracle length``: besides, no gait slope (each step's length is already the true one).
+ORACLE_LENGTH_CONFIG = {**ORACLE_SCALE_CONFIG, "gait_init_sigma": 0.0}
 
 
 def _typed(default: Any, text: str) -> Any:
@@ -127,9 +174,11 @@ def _scored(res_json: dict[str, Any], truth: dict[str, Any], name: str, since_s:
     }
 
 
-def _one(job: tuple[str, str, str, str, str, str, str | None, int]) -> list[dict[str, Any]]:
+def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) -> list[dict[str, Any]]:
     """PDR of one walk once, then the matcher with each of ``n_seeds`` filter seeds (the configured seed plus
-    :data:`SEED_STRIDE` × i); one result per seed, or one ``failed`` row when the PDR fails."""
+    :data:`SEED_STRIDE` × i); one result per seed, or one ``failed`` row when the PDR fails. ``oracle``
+    "scale": the track rescaled to the true distance and the step scale held at 1 (:func:`true_scale_track`);
+    "length": every step its true length (:func:`true_length_track`)."""
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
     from navpdr.matching.match import matching_pdr_config
@@ -137,7 +186,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int]) -> list[dict
     from navpdr.pdr import run
     from navpdr.walk import read_walk
 
-    set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start, n_seeds = job
+    set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start, n_seeds, oracle = job
     from navpdr.matching import MatchConfig
 
     cfg = MatchConfig(
@@ -160,7 +209,13 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int]) -> list[dict
             track = run(walk, replace(matching_pdr_config(method, track_start=track_start), options=options)).track
     except NavpdrError as exc:
         return [{"walk": walk_rel, "seed": cfg.seed, "failed": f"pdr: {exc}"}]
-    true_scale = float(np.mean([s["length_m"] for s in truth["steps"]])) / float(np.median(track.step_length_m))
+    if oracle == "scale":
+        track, _ = true_scale_track(track, truth)
+        cfg = replace(cfg, **ORACLE_SCALE_CONFIG)
+    elif oracle == "length":
+        track = true_length_track(track, truth)
+        cfg = replace(cfg, **ORACLE_LENGTH_CONFIG)
+    true_scale = true_scale_track(track, truth)[1]
     lost_s = float(truth.get("gnss_until_s") or 60.0)
     out = []
     for i in range(n_seeds):
@@ -228,6 +283,15 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
             f"{name} {100 * v['far_share_of_all']:.2f} [{100 * v['steps_share']:.1f}]" for name, v in by_stretch.items()
         )
     )
+    if part == "whole" and ok:
+        found = np.array([r["scale"] for r in ok])
+        true = np.array([r["true_scale"] for r in ok])
+        miss = np.abs(found / true - 1.0)
+        print(
+            f"{'':<14} step scale found / true - 1, |%|: median {100 * np.median(miss):.2f}, p90 "
+            f"{100 * np.percentile(miss, 90):.2f}; the PDR's own (true - 1): median "
+            f"{100 * np.median(np.abs(true - 1.0)):.2f}, p90 {100 * np.percentile(np.abs(true - 1.0), 90):.2f}"
+        )
     per_seed = _per_seed(ok, part)
     if len(per_seed) > 1:
         p95 = np.array([r["error_p95_m"] for r in per_seed])
@@ -301,6 +365,14 @@ def main(argv: list[str] | None = None) -> int:
         help="PDR: 'default' (what navpdr match runs), METHOD[:option=value,...] (paper, fusion) or 'synthetic' "
         "(truth steps with injected errors)",
     )
+    ap.add_argument(
+        "--oracle",
+        default=None,
+        choices=("scale", "length"),
+        help="give the matcher what it cannot know, to measure what that is worth: 'scale' rescales each PDR track "
+        "to the true distance and holds the step scale at 1; 'length' gives every step its true length as well "
+        "(gait model off)",
+    )
     a = ap.parse_args(argv)
     if a.seeds < 1:
         print("match_eval: --seeds must be >= 1", file=sys.stderr)
@@ -326,7 +398,8 @@ def main(argv: list[str] | None = None) -> int:
     jobs = []
     for m in names:
         rows = by_map.get(m, [])[: a.walks] if a.walks else by_map.get(m, [])
-        jobs += [(str(a.set), r["map"], r["walk"], r["truth"], a.pdr, a.config, a.track_start, a.seeds) for r in rows]
+        jobs += [(str(a.set), r["map"], r["walk"], r["truth"], a.pdr, a.config, a.track_start, a.seeds, a.oracle)
+                 for r in rows]  # fmt: skip
     t0 = time.perf_counter()
     if a.jobs > 1:
         with ProcessPoolExecutor(a.jobs) as ex:
@@ -336,6 +409,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     print(
         f"match_eval  set {a.set.name} ({manifest.get('generator', '?')}), PDR {a.pdr}, {len(jobs)} walks"
+        + (f", oracle {a.oracle}" if a.oracle else "")
         + (f" x {a.seeds} filter seeds (tables pool every run)" if a.seeds > 1 else "")
         + f", {wall:.0f} s wall"
     )
@@ -368,7 +442,8 @@ def main(argv: list[str] | None = None) -> int:
     out = ROOT / "bench" / "out"
     out.mkdir(parents=True, exist_ok=True)
     report["pdr"] = a.pdr
-    tag = a.pdr.replace(":", "-").replace("=", "-").replace(",", "-")
+    report["oracle"] = a.oracle
+    tag = a.pdr.replace(":", "-").replace("=", "-").replace(",", "-") + (f"-oracle-{a.oracle}" if a.oracle else "")
     (out / f"match_eval-{tag}.json").write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
     return 0
 

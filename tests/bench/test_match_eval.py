@@ -1,0 +1,54 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench.match_eval import ORACLE_LENGTH_CONFIG, ORACLE_SCALE_CONFIG, true_length_track, true_scale_track
+from navpdr.geo import LocalFrame
+from navpdr.matching import MatchConfig
+from navpdr.track import Track
+
+
+def test_scale_oracle_rescales_the_track_to_the_true_distance_walked() -> None:
+    # truth: 10 steps of 0.8 m at 1 s spacing; the PDR saw 9 of them (one missed) at 0.7 m, heading east
+    truth = {"steps": [{"t": float(k), "length_m": 0.8} for k in range(1, 11)]}
+    t = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0])
+    track = Track.from_steps(t, np.full(9, 0.7), np.full(9, 90.0), LocalFrame(35.0, 136.0), 0.5, 3.0, {"m": 1})
+    scaled, r = true_scale_track(track, truth)
+    assert r == pytest.approx(8.0 / 6.3, rel=1e-12)
+    assert scaled.distance_m == pytest.approx(8.0, rel=1e-12)
+    np.testing.assert_allclose(scaled.e_m[-1], 8.0, rtol=1e-12)
+    np.testing.assert_allclose(scaled.n_m, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(scaled.t_s, track.t_s)
+    assert (scaled.t0_s, scaled.start_acc_m, scaled.frame) == (track.t0_s, track.start_acc_m, track.frame)
+    assert scaled.info == {"m": 1}
+
+
+def test_scale_oracle_counts_only_truth_steps_within_the_track_span() -> None:
+    truth = {"steps": [{"t": float(k), "length_m": 1.0} for k in range(0, 20)]}
+    track = Track.from_steps([5.0, 6.0, 7.0], [0.5, 0.5, 0.5], [0.0, 0.0, 0.0], LocalFrame(35.0, 136.0), 4.0)
+    # the truth steps after the start (4 s) up to the last PDR step (7 s): 3 m over 1.5 m of PDR
+    assert true_scale_track(track, truth)[1] == pytest.approx(3.0 / 1.5, rel=1e-12)
+
+
+def test_oracle_configs_are_valid_and_fix_the_scale() -> None:
+    cfg = MatchConfig(**ORACLE_SCALE_CONFIG)
+    assert cfg.scale_init_sigma == 0.0 and cfg.scale_walk == 0.0 and cfg.rough_scale == 0.0
+    assert cfg.gait_init_sigma == MatchConfig().gait_init_sigma
+    cfg = MatchConfig(**ORACLE_LENGTH_CONFIG)
+    assert cfg.scale_init_sigma == 0.0 and cfg.gait_init_sigma == 0.0
+
+
+def test_length_oracle_gives_each_pdr_step_the_true_distance_covered_in_it() -> None:
+    # truth: walking starts at 0.5 s, steps of 0.6, 0.8, 1.0, … m at 1, 2, … 10 s; the PDR missed the step at 9 s
+    lengths = [0.6 + 0.2 * k for k in range(10)]
+    truth = {"walk_start_s": 0.5, "steps": [{"t": float(k + 1), "length_m": v} for k, v in enumerate(lengths)]}
+    t = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0])
+    track = Track.from_steps(t, np.full(9, 0.7), np.full(9, 0.0), LocalFrame(35.0, 136.0), 0.5, 3.0)
+    oracle = true_length_track(track, truth)
+    np.testing.assert_allclose(oracle.step_length_m, lengths[:8] + [lengths[8] + lengths[9]], rtol=1e-12)
+    np.testing.assert_allclose(oracle.n_m[-1], sum(lengths), rtol=1e-12)
+    np.testing.assert_array_equal(oracle.heading_deg, track.heading_deg)
+    # a start half-way through the first true step: half its length
+    late = Track.from_steps([1.0], [0.7], [0.0], LocalFrame(35.0, 136.0), 0.75)
+    assert true_length_track(late, truth).step_length_m[0] == pytest.approx(0.3, rel=1e-12)
