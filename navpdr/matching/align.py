@@ -19,7 +19,7 @@ model over a grid of s (spacing ``MatchConfig.align_grid_m``) is solved by forwa
   headings say nothing (a path that misses a stretch the walker did, a long straight);
 * optionally, where the walker stood still after step k (``pause_row``), times the pause likelihood
   floor + exp(−d²/2σ²), d the distance from the point ``pause_before_m`` before the nearest intersection
-  along the path (pedestrians mostly stop at crossings; see :func:`pause_likelihood`);
+  along the path (pedestrians mostly stop at crossings; see :func:`navpdr.matching.pauses.pause_likelihood`);
 * prior on s_0 a Gaussian around the filter's smoothed start.
 
 The posterior mean of s_k is the step's arc position. The turns of the PDR heading pin it at every node
@@ -37,8 +37,8 @@ import numpy as np
 import numpy.typing as npt
 
 from navpdr.matching import _align_kernel
-from navpdr.matching.config import pause_floor
 from navpdr.matching.graph import MatchGraph
+from navpdr.matching.pauses import pause_likelihood
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -144,7 +144,8 @@ def align(
     scale there. Fewer than two pins: the first pass stands.
 
     ``pause_row`` (K,) bool: the walker stood still after that step; ``pause`` (metres before the node,
-    σ in metres, share of pauses at intersections) of :func:`pause_likelihood` (share 0: the cue is off)."""
+    σ in metres, share of pauses at intersections) of :func:`navpdr.matching.pauses.pause_likelihood`
+    (share 0: the cue is off)."""
     cue = _PauseCue(np.asarray(pause_row, dtype=np.bool_), *pause) if pause_row is not None else None
     mean, std, _ = _posterior(
         g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
@@ -325,32 +326,3 @@ def intersection_arcs_m(g: MatchGraph, path: PathLine, min_degree: int = 3) -> F
          (path.arc0_m + path.length_m)[ends_at_node & (g.degree[last] >= min_degree)]]
     )  # fmt: skip
     return np.unique(arcs)
-
-
-def pause_likelihood(
-    s_m: FloatArray, node_arcs_m: FloatArray, before_m: float, sigma_m: float, share: float
-) -> FloatArray:
-    """(n,) relative likelihood that a walker standing still is at arc ``s_m`` (metres along the path):
-    (floor + exp(−d²/2σ²)) / (1 + floor), d the distance from the nearest of ``node_arcs_m`` − ``before_m``
-    (the point before an intersection where pedestrians wait to cross), the floor that of
-    :func:`navpdr.matching.config.pause_floor` for ``share`` of pauses made at an intersection. ``share`` 0
-    (or no intersection on the path): all ones."""
-    s = np.asarray(s_m, dtype=np.float64)
-    floor = pause_floor(share, sigma_m)
-    if not math.isfinite(floor) or node_arcs_m.size == 0:
-        return np.ones_like(s)
-    wait = np.sort(np.asarray(node_arcs_m, dtype=np.float64) - before_m)
-    i = np.searchsorted(wait, s)
-    d = np.minimum(np.abs(s - wait[np.maximum(i - 1, 0)]), np.abs(s - wait[np.minimum(i, wait.size - 1)]))
-    out: FloatArray = (floor + np.exp(-0.5 * (d / sigma_m) ** 2)) / (1.0 + floor)
-    return out
-
-
-def pause_rows(t_s: npt.ArrayLike, min_gap_s: float) -> npt.NDArray[np.bool_]:
-    """(K,) per step k: the walker stood still after it (the next step came more than ``min_gap_s`` seconds
-    later); the last step never (a walk's end is no pause)."""
-    t = np.asarray(t_s, dtype=np.float64)
-    out = np.zeros(t.size, dtype=bool)
-    if t.size > 1:
-        out[:-1] = np.diff(t) > min_gap_s
-    return out

@@ -7,18 +7,6 @@ from dataclasses import dataclass, replace
 
 from navpdr.errors import ConfigError
 
-#: Metres of street over which a pause not made at an intersection is spread (the floor of the pause cue).
-PAUSE_SPREAD_M = 100.0
-
-
-def pause_floor(share: float, sigma_m: float) -> float:
-    """Floor of the pause likelihood floor + exp(−d²/2σ²): the mixture weight of a pause anywhere else,
-    spread evenly over :data:`PAUSE_SPREAD_M` of street, against ``share`` of pauses at an intersection
-    with spread σ (metres): (1 − share)·σ√(2π) / (share·spread); infinite (no cue) for ``share`` 0."""
-    if share <= 0.0:
-        return math.inf
-    return (1.0 - share) * sigma_m * math.sqrt(2.0 * math.pi) / (share * PAUSE_SPREAD_M)
-
 
 @dataclass(frozen=True)
 class MatchConfig:
@@ -89,7 +77,8 @@ class MatchConfig:
       and the alignment weigh where the walker stood by (floor + exp(−d²/2σ²)) / (1 + floor), d the distance
       (metres) from the point ``pause_before_m`` before the nearest intersection (a node of degree ≥ 3),
       σ = ``pause_sigma_m``; ``pause_node_share`` is the prior share of pauses made at an intersection
-      (the rest spread evenly over the street), which sets the floor; 0 turns the cue off.
+      (the rest spread evenly over the street), which sets the floor (:func:`navpdr.matching.pauses.pause_floor`);
+      0 turns the cue off.
     """
 
     n_particles: int = 2000

@@ -33,7 +33,7 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
    ``pause_before_m`` before the intersection (node of degree ≥ 3) at either end of its edge: pedestrians
    mostly stop at crossings, so a pause tells where along a street the walker is, as a turn does; the
    floor is the odds (``pause_node_share``) of a pause anywhere else (see
-   :func:`navpdr.matching.config.pause_floor`).
+   :func:`navpdr.matching.pauses.pause_floor`).
 
 Each step's states, weights, the node last crossed and the resampling parents are kept, so the caller can
 back-track the lineage of the best final particle — a smoothed, graph-consistent path.

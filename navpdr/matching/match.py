@@ -30,10 +30,11 @@ from navpdr.matching._path import (
     step_scale_centre,
     turn_angle_deg,
 )
-from navpdr.matching.align import PathLine, align, pause_rows
+from navpdr.matching.align import PathLine, align
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.filter import History, ParticleFilter, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
+from navpdr.matching.pauses import pause_rows
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.matching.text import cardinal
 from navpdr.navigation.turns import classify_turns

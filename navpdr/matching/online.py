@@ -64,6 +64,7 @@ from navpdr.matching.match import (
     gait_slope,
     matching_pdr_config,
 )
+from navpdr.matching.pauses import pause_rows
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.matching.text import cardinal
 from navpdr.navigation.turns import classify_turn
@@ -337,7 +338,7 @@ class MatchSession:
             ahead = self._ahead(k)
             row = self._rows % self._ring_rows
             # a pause after step k shows as the next step's late arrival (known here unless k is the last)
-            paused = k + 1 < n_known and self._t[k + 1] - self._t[k] > self.cfg.pause_min_s
+            paused = bool(pause_rows(self._t[k : k + 2], self.cfg.pause_min_s)[0])
             fix_xy, fix_sigma = fix if fix is not None else (None, math.nan)
             for r, (pf, ring) in enumerate(zip(self._pfs, self._rings, strict=True)):
                 parent, ll = pf.step(

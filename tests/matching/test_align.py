@@ -11,9 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from navpdr.matching.align import PathLine, align, intersection_arcs_m, pause_likelihood, pause_rows
+from navpdr.matching.align import PathLine, align, intersection_arcs_m
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.match import lineage_path
+from navpdr.matching.pauses import pause_likelihood
 
 
 def l_graph() -> MatchGraph:
@@ -174,13 +175,6 @@ def t_graph() -> MatchGraph:
     return MatchGraph.from_polylines(xy, u, v, [xy[[a, b]] for a, b in zip(u, v, strict=True)])
 
 
-def test_pause_rows_flag_the_step_before_a_long_gap() -> None:
-    t = np.array([0.0, 0.5, 1.0, 4.0, 4.5, 5.0, 7.5])
-    np.testing.assert_array_equal(pause_rows(t, 2.0), [False, False, True, False, False, True, False])
-    np.testing.assert_array_equal(pause_rows(t, 3.0), [False] * 7)  # gaps of 3.0 and 2.5 s: not longer
-    assert pause_rows([1.0], 2.0).tolist() == [False] and pause_rows([], 2.0).size == 0
-
-
 def test_intersection_arcs_are_the_nodes_of_degree_three_passed() -> None:
     g = t_graph()
     east = PathLine.from_stays([0, 1, 3], [1, 1, 1], [20.0, 0.0, 0.0], [100.0, 100.0, 100.0])
@@ -191,18 +185,6 @@ def test_intersection_arcs_are_the_nodes_of_degree_three_passed() -> None:
     # a stay that ends mid-edge (a turn back) adds no node
     back = PathLine.from_stays([0, 0], [1, -1], [10.0, 90.0], [90.0, 10.0])
     assert intersection_arcs_m(g, back).size == 0
-
-
-def test_pause_likelihood_peaks_before_the_node_over_its_floor() -> None:
-    s = np.array([0.0, 48.0, 49.0, 52.0, 200.0])
-    lik = pause_likelihood(s, np.array([50.0, 400.0]), 1.0, 3.0, 0.5)
-    floor = 0.5 * 3.0 * math.sqrt(2 * math.pi) / (0.5 * 100.0)  # (1 − share) σ √(2π) / (share · 100 m)
-    assert floor == pytest.approx(0.07520, abs=1e-5)
-    expect = (floor + np.exp(-0.5 * (np.array([49.0, 1.0, 0.0, 3.0, 151.0]) / 3.0) ** 2)) / (1.0 + floor)
-    np.testing.assert_allclose(lik, expect, rtol=1e-12)
-    assert lik.argmax() == 2  # 1 m before the node
-    np.testing.assert_array_equal(pause_likelihood(s, np.array([50.0]), 1.0, 3.0, 0.0), np.ones(5))  # cue off
-    np.testing.assert_array_equal(pause_likelihood(s, np.zeros(0), 1.0, 3.0, 0.5), np.ones(5))  # no node
 
 
 def test_a_pause_at_the_side_street_places_a_walk_whose_start_is_uncertain() -> None:
