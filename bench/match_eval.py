@@ -11,6 +11,7 @@ precision/recall, matched vs raw PDR position error, matcher throughput.
     python -m bench.match_eval --seeds 5 --jobs 2  # every walk with 5 filter seeds: pooled, and each seed's p95
     python -m bench.match_eval --oracle scale      # what knowing each walk's true step scale would give
     python -m bench.match_eval --oracle length     # ... and every step's true length
+    python -m bench.match_eval --oracle calibrated:0.01   # a PDR step length calibrated to 1 %, the matcher told so
 
 Each walk: ``navpdr.pdr.run`` (default: :func:`navpdr.matching.match.matching_pdr_config`, the fusion
 method with one step length per walk) -> ``match_track`` with the walk's GNSS (good
@@ -29,7 +30,9 @@ is from 1. ``--oracle scale`` measures how much of the error is the step scale: 
 true distance and the matcher's scale is held at 1 (:data:`ORACLE_SCALE_CONFIG`), so what error remains comes
 from elsewhere (the start, the PDR's missed and extra steps, the gait slope's per-step term, the headings);
 ``--oracle length`` gives every PDR step the distance the true walker covered in it (gait model off), so what
-remains is the headings', the start's and the matcher's own.
+remains is the headings', the start's and the matcher's own. ``--oracle calibrated:SD`` is a PDR whose step
+length is off by a relative N(0, SD) per walk (a better calibration than the GNSS minute's positions give) and
+a matcher whose scale prior is N(1, SD), its usual drift kept. ``--config`` overrides the oracle's settings.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import json
 import math
 import sys
 import time
+import zlib
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -119,6 +123,42 @@ ORACLE_SCALE_CONFIG = {"scale_init_sigma": 0.0, "scale_walk": 0.0, "rough_scale"
 ORACLE_LENGTH_CONFIG = {**ORACLE_SCALE_CONFIG, "gait_init_sigma": 0.0}
 
 
+def parse_oracle(text: str) -> tuple[str, float]:
+    """``--oracle`` value: "scale", "length" or "calibrated:SD" (0 < SD <= 0.2, a relative step-length error)."""
+    name, _, arg = text.partition(":")
+    if name in ("scale", "length") and not arg:
+        return name, 0.0
+    if name == "calibrated":
+        try:
+            sd = float(arg)
+        except ValueError:
+            sd = math.nan
+        if 0.0 < sd <= 0.2:
+            return name, sd
+        raise argparse.ArgumentTypeError(f"calibrated:SD needs 0 < SD <= 0.2, got {arg!r}")
+    raise argparse.ArgumentTypeError(f"unknown oracle {text!r}: use scale, length or calibrated:SD")
+
+
+def _oracle_arg(text: str) -> str:
+    """argparse type of ``--oracle``: the text, once :func:`parse_oracle` accepts it."""
+    parse_oracle(text)
+    return text
+
+
+def calibrated_track(track: Any, truth: dict[str, Any], sd: float, walk_name: str) -> Any:
+    """``--oracle calibrated:SD``: the PDR track rescaled to the true distance times (1 + ε), ε ~ N(0, SD) drawn
+    once per walk (seeded by ``walk_name``): a PDR whose step length was calibrated to a relative SD, e.g. from a
+    better speed source than GNSS positions; the matcher's step-scale prior is then N(1, SD)."""
+    from navpdr.track import Track
+
+    scaled, _ = true_scale_track(track, truth)
+    eps = float(np.random.default_rng(zlib.crc32(walk_name.encode())).normal(0.0, sd))
+    return Track.from_steps(
+        scaled.t_s, scaled.step_length_m * (1.0 + eps), scaled.heading_deg, scaled.frame, scaled.t0_s,
+        scaled.start_acc_m, scaled.info,
+    )  # fmt: skip
+
+
 def _typed(default: Any, text: str) -> Any:
     """``text`` as the type of ``default`` (a bool from true/false/1/0)."""
     if isinstance(default, bool):
@@ -178,7 +218,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     """PDR of one walk once, then the matcher with each of ``n_seeds`` filter seeds (the configured seed plus
     :data:`SEED_STRIDE` × i); one result per seed, or one ``failed`` row when the PDR fails. ``oracle``
     "scale": the track rescaled to the true distance and the step scale held at 1 (:func:`true_scale_track`);
-    "length": every step its true length (:func:`true_length_track`)."""
+    "length": every step its true length (:func:`true_length_track`); "calibrated:SD" (:func:`calibrated_track`)."""
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
     from navpdr.matching.match import matching_pdr_config
@@ -189,9 +229,12 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start, n_seeds, oracle = job
     from navpdr.matching import MatchConfig
 
-    cfg = MatchConfig(
-        **{k: _typed(getattr(MatchConfig(), k), v) for k, v in (kv.split("=") for kv in overrides.split(",") if kv)}
-    )
+    given = {k: _typed(getattr(MatchConfig(), k), v) for k, v in (kv.split("=") for kv in overrides.split(",") if kv)}
+    o_name, o_sd = parse_oracle(oracle) if oracle else ("", 0.0)
+    oracle_cfg = {"scale": ORACLE_SCALE_CONFIG, "length": ORACLE_LENGTH_CONFIG}.get(o_name, {})
+    if o_name == "calibrated":
+        oracle_cfg = {"scale_init_sigma": o_sd}
+    cfg = MatchConfig(**{**oracle_cfg, **given})  # --config overrides the oracle's settings
     if map_path not in _NET:
         _NET[map_path] = WalkNetwork.load(ROOT / map_path)
     net = _NET[map_path]
@@ -209,12 +252,12 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
             track = run(walk, replace(matching_pdr_config(method, track_start=track_start), options=options)).track
     except NavpdrError as exc:
         return [{"walk": walk_rel, "seed": cfg.seed, "failed": f"pdr: {exc}"}]
-    if oracle == "scale":
+    if o_name == "scale":
         track, _ = true_scale_track(track, truth)
-        cfg = replace(cfg, **ORACLE_SCALE_CONFIG)
-    elif oracle == "length":
+    elif o_name == "length":
         track = true_length_track(track, truth)
-        cfg = replace(cfg, **ORACLE_LENGTH_CONFIG)
+    elif o_name == "calibrated":
+        track = calibrated_track(track, truth, o_sd, walk_rel)
     true_scale = true_scale_track(track, truth)[1]
     lost_s = float(truth.get("gnss_until_s") or 60.0)
     out = []
@@ -368,10 +411,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--oracle",
         default=None,
-        choices=("scale", "length"),
+        type=_oracle_arg,
         help="give the matcher what it cannot know, to measure what that is worth: 'scale' rescales each PDR track "
         "to the true distance and holds the step scale at 1; 'length' gives every step its true length as well "
-        "(gait model off)",
+        "(gait model off); 'calibrated:SD' a PDR step length off by N(0, SD) per walk, and the matcher told SD",
     )
     a = ap.parse_args(argv)
     if a.seeds < 1:
@@ -443,7 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     report["pdr"] = a.pdr
     report["oracle"] = a.oracle
-    tag = a.pdr.replace(":", "-").replace("=", "-").replace(",", "-") + (f"-oracle-{a.oracle}" if a.oracle else "")
+    tag = a.pdr + (f"-oracle-{a.oracle}" if a.oracle else "")
+    tag = tag.replace(":", "-").replace("=", "-").replace(",", "-")
     (out / f"match_eval-{tag}.json").write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
     return 0
 

@@ -1,9 +1,18 @@
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 import pytest
 
-from bench.match_eval import ORACLE_LENGTH_CONFIG, ORACLE_SCALE_CONFIG, true_length_track, true_scale_track
+from bench.match_eval import (
+    ORACLE_LENGTH_CONFIG,
+    ORACLE_SCALE_CONFIG,
+    calibrated_track,
+    parse_oracle,
+    true_length_track,
+    true_scale_track,
+)
 from navpdr.geo import LocalFrame
 from navpdr.matching import MatchConfig
 from navpdr.track import Track
@@ -52,3 +61,23 @@ def test_length_oracle_gives_each_pdr_step_the_true_distance_covered_in_it() -> 
     # a start half-way through the first true step: half its length
     late = Track.from_steps([1.0], [0.7], [0.0], LocalFrame(35.0, 136.0), 0.75)
     assert true_length_track(late, truth).step_length_m[0] == pytest.approx(0.3, rel=1e-12)
+
+
+def test_calibrated_oracle_is_off_by_one_draw_per_walk_of_the_given_sd() -> None:
+    truth = {"steps": [{"t": float(k), "length_m": 0.8} for k in range(1, 101)]}
+    track = Track.from_steps(np.arange(1.0, 101.0), np.full(100, 0.7), np.zeros(100), LocalFrame(35.0, 136.0), 0.5)
+    a = calibrated_track(track, truth, 0.01, "kusatsu/kusatsu-001.csv")
+    b = calibrated_track(track, truth, 0.01, "kusatsu/kusatsu-001.csv")
+    np.testing.assert_array_equal(a.step_length_m, b.step_length_m)  # deterministic per walk
+    ratio = a.step_length_m / 0.8
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)  # one factor for the whole walk
+    eps = np.array([calibrated_track(track, truth, 0.01, f"m/w-{i:03d}.csv").distance_m / 80.0 - 1 for i in range(400)])
+    assert abs(eps.mean()) < 0.002 and 0.008 < eps.std() < 0.012
+
+
+def test_parse_oracle_accepts_the_three_forms_and_names_a_bad_one() -> None:
+    assert parse_oracle("scale") == ("scale", 0.0) and parse_oracle("length") == ("length", 0.0)
+    assert parse_oracle("calibrated:0.02") == ("calibrated", 0.02)
+    for bad, msg in (("calibrated:0", "0 < SD"), ("calibrated:x", "0 < SD"), ("speed", "unknown oracle")):
+        with pytest.raises(argparse.ArgumentTypeError, match=msg):
+            parse_oracle(bad)
