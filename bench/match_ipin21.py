@@ -18,10 +18,28 @@ import argparse
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def path_lengths(net: Any, ref: Any, res: Any, t_s: Any) -> dict[str, float]:
+    """Polyline lengths (metres, the graph's plane) of the ground-truth positions ``ref`` at times ``t_s``
+    (seconds; interpolated), of the same points each moved to its nearest edge, and of the matched positions
+    of ``res``: where the graph's ways are longer than the walked line (corners squared off, bends), the
+    matcher's scale grows to cover them."""
+    xy = net.from_latlon(np.interp(t_s, ref.t_s, ref.lat_deg), np.interp(t_s, ref.t_s, ref.lon_deg))
+    edge, _ = net.nearest_edges(xy)
+    off, _ = net.locate(xy, edge)
+    snapped = net.interpolate(edge, off)
+    matched = net.from_latlon(res.lat_deg, res.lon_deg)
+
+    def length(p: Any) -> float:
+        return float(np.hypot(*np.diff(np.asarray(p), axis=0).T).sum())
+
+    return {"truth_m": length(xy), "snapped_m": length(snapped), "matched_m": length(matched)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -89,6 +107,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error       over {err_lost['steps']} steps after the pseudo-GNSS ends at {t1:.1f} s (metres)")
         print(f"  matched   p50 {m['p50']:6.2f}  p95 {m['p95']:6.2f}  max {m['max']:6.2f}")
         print(f"  raw PDR   p50 {r['p50']:6.2f}  p95 {r['p95']:6.2f}  max {r['max']:6.2f}")
+    lengths = path_lengths(net, ref, res, np.r_[track.t0_s, track.t_s])
+    print(
+        f"path        ground truth {lengths['truth_m']:.1f} m, truth snapped to the graph "
+        f"{lengths['snapped_m']:.1f} m, matched {lengths['matched_m']:.1f} m, PDR {track.distance_m:.1f} m: true scale "
+        f"{lengths['truth_m'] / track.distance_m:.3f}, found {res.scale:.3f}"
+    )
     if a.seeds > 1:
         rows = []
         for seed in range(a.seeds):
