@@ -86,36 +86,38 @@ def synthetic_track(truth: dict[str, Any], gnss_until_s: float, seed: int) -> An
     return Track.from_steps(t[k0 + 1 :], pdr_len, pdr_head, frame, float(t[k0]), 5.0)
 
 
+def _with_lengths(track: Any, step_length_m: Any) -> Any:
+    """``track`` with new step lengths (metres): same times, headings, frame and start."""
+    from navpdr.track import Track
+
+    return Track.from_steps(
+        track.t_s, step_length_m, track.heading_deg, track.frame, track.t0_s, track.start_acc_m, track.info
+    )
+
+
 def true_scale_track(track: Any, truth: dict[str, Any]) -> tuple[Any, float]:
     """``--oracle scale``: the PDR track with every step length multiplied by the walk's true ratio r (the
     truth's distance walked after the track's start time ``t0_s`` up to its last step, divided by the track's
     distance, both metres), and r.
     The step scale the matcher must find is then 1 exactly, up to the PDR's missed and extra steps."""
-    from navpdr.track import Track
 
     t = np.array([s["t"] for s in truth["steps"]])
     length = np.array([s["length_m"] for s in truth["steps"]])
     walked = float(length[(t > track.t0_s) & (t <= track.t_s[-1] + 0.25)].sum())  # 0.25 s: detection lag
     r = walked / track.distance_m
-    scaled = Track.from_steps(
-        track.t_s, track.step_length_m * r, track.heading_deg, track.frame, track.t0_s, track.start_acc_m, track.info
-    )
-    return scaled, r
+    return _with_lengths(track, track.step_length_m * r), r
 
 
 def true_length_track(track: Any, truth: dict[str, Any]) -> Any:
     """``--oracle length``: the PDR track with each step's length replaced by the distance (metres) the true
     walker covered between the previous step's time (the track's ``t0_s`` for the first) and its own, the
     truth's arc length being linear within each true step; headings and times are the PDR's."""
-    from navpdr.track import Track
 
     t = np.array([s["t"] for s in truth["steps"]])
     cum = np.cumsum([s["length_m"] for s in truth["steps"]])
     t_from = float(truth.get("walk_start_s", t[0] - 0.6))
     arc = np.interp(np.r_[track.t0_s, track.t_s], np.r_[t_from, t], np.r_[0.0, cum])
-    return Track.from_steps(
-        track.t_s, np.diff(arc), track.heading_deg, track.frame, track.t0_s, track.start_acc_m, track.info
-    )
+    return _with_lengths(track, np.diff(arc))
 
 
 #: MatchConfig overrides of ``--oracle scale``: the step scale is known (prior N(1, 0)) and does not wander.
@@ -150,14 +152,10 @@ def calibrated_track(track: Any, truth: dict[str, Any], sd: float, walk_name: st
     """``--oracle calibrated:SD``: the PDR track rescaled to the true distance times (1 + ε), ε ~ N(0, SD) drawn
     once per walk (seeded by ``walk_name``): a PDR whose step length was calibrated to a relative SD, e.g. from a
     better speed source than GNSS positions; the matcher's step-scale prior is then N(1, SD)."""
-    from navpdr.track import Track
 
     scaled, _ = true_scale_track(track, truth)
     eps = float(np.random.default_rng(zlib.crc32(walk_name.encode())).normal(0.0, sd))
-    return Track.from_steps(
-        scaled.t_s, scaled.step_length_m * (1.0 + eps), scaled.heading_deg, scaled.frame, scaled.t0_s,
-        scaled.start_acc_m, scaled.info,
-    )  # fmt: skip
+    return _with_lengths(scaled, scaled.step_length_m * (1.0 + eps))
 
 
 def _typed(default: Any, text: str) -> Any:
