@@ -51,11 +51,16 @@ def main(argv: list[str] | None = None) -> int:
         "--method", default="fusion", help="PDR method as navpdr match runs it (fusion: one step length a walk; paper)"
     )
     ap.add_argument("--plot", type=Path, default=None, help="also draw the match (FILE.png or FILE.html)")
-    ap.add_argument("--seeds", type=int, default=5, help="also report the matched error for seeds 0..N-1")
+    ap.add_argument(
+        "--seeds",
+        type=int,
+        default=5,
+        help="also report the matched error for N filter seeds 0, 1000, … (apart from each run's re-run seeds)",
+    )
     ap.add_argument("--config", default="", help="MatchConfig overrides for experiments: key=value,key=value")
     a = ap.parse_args(argv)
 
-    from bench.match_eval import _typed
+    from bench.match_eval import SEED_STRIDE, _typed
     from navpdr.matching import MatchConfig, error_vs_ref, match_track
     from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.text import turn_by_turn
@@ -115,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     if a.seeds > 1:
         rows = []
-        for seed in range(a.seeds):
+        seeds = [cfg.seed + SEED_STRIDE * i for i in range(a.seeds)]
+        for seed in seeds:
             res_s = match_track(track, net, walk.gnss, replace(cfg, seed=seed))
             e, el = error_vs_ref(res_s, ref), error_vs_ref(res_s, ref, since_s=t1)
             assert e is not None and el is not None
@@ -123,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, i in (("whole", 0), ("after GNSS", 2)):
             p50s = ", ".join(f"{r[i]:.1f}" for r in rows)
             p95s = ", ".join(f"{r[i + 1]:.1f}" for r in rows)
-            print(f"  by seed   0..{a.seeds - 1} ({name}): matched p50 {p50s}; p95 {p95s}")
+            print(f"  by seed   {', '.join(map(str, seeds))} ({name}): matched p50 {p50s}; p95 {p95s}")
     print("turn-by-turn: " + " · ".join(turn_by_turn(res)))
     if a.plot is not None:
         from navpdr.matching.export import plot
