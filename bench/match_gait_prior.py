@@ -47,7 +47,7 @@ from navpdr.matching.gait import pool_gait_slopes
 ROOT = Path(__file__).resolve().parents[1]
 
 
-Job = tuple[str, str, str, str, str, str, None, int]
+Job = tuple[str, str, str, str, str, str, None, int, None]  # match_eval._one: no track start, no oracle
 
 
 def _run(jobs: list[Job], n_jobs: int) -> list[dict[str, Any]]:
@@ -58,7 +58,7 @@ def _run(jobs: list[Job], n_jobs: int) -> list[dict[str, Any]]:
 
 
 def _jobs(set_dir: Path, rows: list[dict[str, str]], overrides: str, seeds: int = 1) -> list[Job]:
-    return [(str(set_dir), r["map"], r["walk"], r["truth"], "default", overrides, None, seeds) for r in rows]
+    return [(str(set_dir), r["map"], r["walk"], r["truth"], "default", overrides, None, seeds, None) for r in rows]
 
 
 def prior_overrides(mean: float, sd: float) -> str:

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,8 @@ from bench.match_eval import (
 from navpdr.geo import LocalFrame
 from navpdr.matching import MatchConfig
 from navpdr.track import Track
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_scale_oracle_rescales_the_track_to_the_true_distance_walked() -> None:
@@ -81,3 +84,28 @@ def test_parse_oracle_accepts_the_three_forms_and_names_a_bad_one() -> None:
     for bad, msg in (("calibrated:0", "0 < SD"), ("calibrated:x", "0 < SD"), ("speed", "unknown oracle")):
         with pytest.raises(argparse.ArgumentTypeError, match=msg):
             parse_oracle(bad)
+
+
+def test_one_walk_runs_for_match_eval_and_match_gait_prior_jobs(tmp_path: Path) -> None:
+    # a short simulated walk, run through match_eval's worker as both benches build its jobs
+    from bench.match_eval import _one
+    from bench.match_gait_prior import _jobs
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.sim import SimConfig, simulate
+    from navpdr.walk import write_walk
+
+    net = WalkNetwork.load(ROOT / "maps" / "hieizan.graphml")
+    res = simulate(net, SimConfig(seed=30001, length_m=150.0, gnss_until_s=40.0), map_name="maps/hieizan.graphml")
+    (tmp_path / "hieizan").mkdir()
+    write_walk(res.walk, tmp_path / "hieizan" / "w.csv")
+    res.truth.write(tmp_path / "hieizan" / "w.truth.json")
+    row = {"map": "maps/hieizan.graphml", "walk": "hieizan/w.csv", "truth": "hieizan/w.truth.json"}
+    jobs = [
+        (str(tmp_path), row["map"], row["walk"], row["truth"], "default", "", None, 1, "length"),
+        *_jobs(tmp_path, [row], "n_particles=500", 1),
+    ]
+    for job in jobs:
+        (out,) = _one(job)
+        assert "failed" not in out and out["whole"]["score"]["steps"] > 100
+    # the length oracle: the track's distance is the truth's (up to parts of its first and last true step)
+    assert _one(jobs[0])[0]["true_scale"] == pytest.approx(1.0, abs=0.005)
