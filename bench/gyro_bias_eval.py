@@ -76,9 +76,10 @@ def _one(job: tuple[str, str, str]) -> dict[str, Any]:
 
 def real(data: Path, variants: list[str]) -> None:
     """p95 error after the calibration window, % of the GNSS path, per outdoor walk and variant."""
-    from bench.pdr_compare import CAL_FRACTION, OUTDOOR, read_any
+    from bench.pdr_compare import CAL_FRACTION, OUTDOOR
     from navpdr.errors import NavpdrError
     from navpdr.pdr import PdrConfig, run
+    from navpdr.readers import read_any
 
     print(f"gyro_bias_eval --real: p95 error after the calibration window, % of GNSS path ({len(OUTDOOR)} walks)")
     print(f"{'variant':<44} " + " ".join(f"{n.split('/')[0][:8]:>8}" for n in OUTDOOR) + f" {'median':>7}")

@@ -294,8 +294,13 @@ def _pool(parts: list[dict[str, Any]]) -> Any:
         [np.asarray(p["raw"]) for p in parts],
         [np.asarray(p["edge_ok"], bool) for p in parts],
         [np.asarray(p["street_ok"], bool) for p in parts],
-        tuple(int(sum(p["counts"][i] for p in parts)) for i in range(3)),
+        (_count(parts, 0), _count(parts, 1), _count(parts, 2)),
     )
+
+
+def _count(parts: list[dict[str, Any]], i: int) -> int:
+    """The sum over ``parts`` of their ``counts[i]`` (decision counts: correct, matched, true)."""
+    return int(sum(p["counts"][i] for p in parts))
 
 
 def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:

@@ -171,7 +171,7 @@ def measure_map(
     ``causal_every`` > 0: also the lag-limited offline reference at every so many steps, at the session's
     lag and at ``causal_lags``, see the module docstring)."""
     from navpdr.matching import MatchConfig, match_track
-    from navpdr.matching.graph import MatchGraph
+    from navpdr.matching._path import graph_of
     from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.online import match_track_online
     from navpdr.matching.score import score_many
@@ -188,14 +188,14 @@ def measure_map(
     with timed() as t_load:
         net = WalkNetwork.load(ROOT / MAPS[name])
     with timed() as t_index:
-        net._match_graph = MatchGraph.from_network(net)
+        graph_of(net)  # builds the network's MatchGraph and caches it on the network
     rss_map = peak_rss_mib() - rss0
     warm_kernels(net)
     cfg = MatchConfig() if particles is None else MatchConfig(n_particles=particles)
     res: dict[str, dict[str, Any]] = {
         k: {"wall_s": 0.0, "cpu_s": 0.0, "pairs": []} for k in ("offline", "offline_all_runs", "gnss_free", "online")
     }
-    sub = {"wall_s": 0.0, "cpu_s": 0.0, "steps": 0, "pairs": []}
+    sub: dict[str, Any] = {"wall_s": 0.0, "cpu_s": 0.0, "steps": 0, "pairs": []}
     pdr = {"wall_s": 0.0, "cpu_s": 0.0}
     lat_wall: list[np.ndarray] = []
     lat_cpu: list[np.ndarray] = []
@@ -257,7 +257,7 @@ def measure_map(
             lat_cpu.append(lc)
             agree += int(np.sum(onl.edge == off.edge))
             off_near += _near_change(onl.edge, off.edge)
-            for kind, n_kind in _disagreement_kinds(net._match_graph, onl.edge, off.edge).items():
+            for kind, n_kind in _disagreement_kinds(graph_of(net), onl.edge, off.edge).items():
                 kinds[kind] += n_kind
             if causal_every > 0:  # untimed: offline on the first k + lag steps, its step k vs the whole walk's
                 for k in range(causal_every, len(track) + 1, causal_every):

@@ -55,7 +55,8 @@ def extrema_stats(a: np.ndarray) -> tuple[float, float, float, float]:
     avg = float(a.mean())
     above = a > avg
     idx = np.flatnonzero(np.diff(above.astype(np.int8))) + 1
-    mx, mn = [], []
+    mx: list[float] = []
+    mn: list[float] = []
     for i0, i1 in itertools.pairwise(idx):
         seg = a[i0:i1]
         (mx if above[i0] else mn).append(float(seg.max() if above[i0] else seg.min()))
