@@ -28,6 +28,14 @@ def match_cmd(
         int | None,
         typer.Option("--particles", help="Number of particles (default: the library's MatchConfig.n_particles)."),
     ] = None,
+    runs: Annotated[
+        int | None,
+        typer.Option(
+            "--runs",
+            help="Filter runs made (seeds SEED, SEED+1, …), the one with the best evidence kept (default: the "
+            "library's MatchConfig.min_runs, 3; 1 is about three times faster and less accurate).",
+        ),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the matcher's random generator.")] = 0,
     online: Annotated[
         bool, typer.Option("--online", help="Feed the steps one at a time to the online matcher (lag 3 steps).")
@@ -83,6 +91,8 @@ def match_cmd(
         cfg = _with_gait_prior(cfg, gait_prior)
     if pause_share is not None:
         cfg = replace(cfg, pause_node_share=pause_share)
+    if runs is not None:
+        cfg = replace(cfg, min_runs=runs, max_runs=max(runs, cfg.max_runs))
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)

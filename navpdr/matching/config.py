@@ -51,12 +51,16 @@ class MatchConfig:
       ``n_particles``; after resampling, copies are roughened (Gordon et al. 1993) by ``rough_scale``,
       ``rough_bias_deg`` and ``rough_offset_m`` (standard deviations) so a collapse at a turn does not leave
       only identical hypotheses;
-    * ``max_runs``, ``rerun_below_loglik``: a particle filter that lost the walk (its hypotheses collapsed onto
-      a wrong street) explains the PDR headings badly from then on, so its evidence — the mean over steps of
-      the log of the weighted mean likelihood — drops far below a good run's (≈ −0.1). When it is below
-      ``rerun_below_loglik`` the filter is run again with the next seed, up to ``max_runs`` runs, and the run
-      with the highest evidence is kept (offline; the online session runs them side by side); the odd
-      re-runs (1, 3, …) widen the step-scale prior to N(1, ``rerun_scale_sigma``) within
+    * ``min_runs``, ``max_runs``, ``rerun_below_loglik``: the filter runs ``min_runs`` times (never more
+      than ``max_runs``; seeds ``seed``, ``seed + 1``, …) and the run with the highest evidence — the mean
+      over steps of the log of the weighted mean likelihood — is kept: with a few thousand particles which
+      hypotheses survive a turn is partly luck, and the evidence tells the lucky runs (on the evaluation
+      set kusatsu's p95 after GNSS loss goes from 3.47 to 2.88 m with three runs of 2000 particles, as far
+      as one run of 6000 or 10 000 particles takes it, without their memory). A filter that lost the walk
+      (its hypotheses collapsed onto a wrong street) explains the PDR headings badly from then on, so its
+      evidence drops far below a good run's (≈ −0.1): while the best is below ``rerun_below_loglik``
+      further runs follow, up to ``max_runs`` (offline; the online session runs them side by side); the
+      odd runs (1, 3, …) widen the step-scale prior to N(1, ``rerun_scale_sigma``) within
       [``rerun_scale_min``, ``rerun_scale_max``], for a PDR whose step length is off by more than the
       default prior allows (see :meth:`for_run`);
     * ``confidence_lag_steps`` how many steps after a decision its confidence (the weight of particles that
@@ -125,6 +129,7 @@ class MatchConfig:
     rough_bias_deg: float = 1.0
     rough_offset_m: float = 0.0
     confidence_lag_steps: int = 5
+    min_runs: int = 3
     max_runs: int = 4
     rerun_below_loglik: float = -0.2
     rerun_scale_sigma: float = 0.25
@@ -183,7 +188,7 @@ class MatchConfig:
         need(0.0 < self.resample_ess <= 1.0, "resample_ess must be in (0, 1]")
         need(min(self.rough_scale, self.rough_bias_deg, self.rough_offset_m) >= 0, "roughening must be >= 0")
         need(self.confidence_lag_steps >= 0, "confidence_lag_steps must be >= 0")
-        need(self.max_runs >= 1, "max_runs must be >= 1")
+        need(self.min_runs >= 1 and self.max_runs >= 1, "min_runs and max_runs must be >= 1")
         need(0 < self.align_grid_m <= 5.0, "align_grid_m must be in (0, 5] metres")
         need(self.align_step_noise >= 0 and self.align_step_sigma_m >= 0, "align step noises must be >= 0")
         need(self.align_guide_sigma_m >= 0, "align_guide_sigma_m must be >= 0")

@@ -474,14 +474,15 @@ def match_track(
 ) -> MatchResult:
     """Match a PDR ``track`` (with optional GNSS fixes, used while ``acc_m`` is good) onto ``network``.
 
-    The filter is re-run with the next seeds while its evidence (mean log-likelihood per step) says it lost
-    the walk, keeping the best run (``MatchConfig.max_runs``, ``rerun_below_loglik``)."""
+    The filter runs ``MatchConfig.min_runs`` times (runs :meth:`MatchConfig.for_run`), then again while the
+    best evidence (mean log-likelihood per step) says it lost the walk, up to ``max_runs``; the run with the
+    highest evidence is kept (the last of equal ones)."""
     cfg = config or MatchConfig()
     check_coverage(track, gnss, network, cfg)
     hist, g = run_filter(track, network, gnss, cfg)
     evidence = [float(np.mean(hist.loglik[1:]))]
     for r in range(1, cfg.max_runs):
-        if max(evidence) >= cfg.rerun_below_loglik:
+        if r >= cfg.min_runs and max(evidence) >= cfg.rerun_below_loglik:
             break
         h2, _ = run_filter(track, network, gnss, cfg.for_run(r))
         evidence.append(float(np.mean(h2.loglik[1:])))

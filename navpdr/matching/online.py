@@ -14,10 +14,11 @@ and reports each step once it is ``lag_steps`` steps old:
 Several filter runs (``runs``, default ``MatchConfig.max_runs`` within a latency budget of
 :data:`ONLINE_PARTICLE_BUDGET` particles per push; seeds ``seed`` .. ``seed + runs − 1``)
 run side by side from the start, and every answer comes from the run offline matching would keep, judged
-on the evidence so far (mean log-likelihood per step): run 0 while it explains the walk
-(>= ``rerun_below_loglik``), else the best of the runs offline matching would have made — so at the end
-of the walk the session reports from exactly the run ``match_track`` keeps (``choose="best"``: always
-the highest evidence so far). With the same configuration and seed
+on the evidence so far (mean log-likelihood per step): the best of the first ``min_runs`` runs while it
+explains the walk (>= ``rerun_below_loglik``), else the best of the runs offline matching would have made
+— so at the end of the walk the session reports from exactly the run ``match_track`` keeps, when it runs
+as many (``choose="best"``: always the highest evidence so far). At the default 2000 particles the budget
+allows one run, where offline matching keeps the best of ``min_runs`` (3). With the same configuration and seed
 run r's particles are identical, row for row, to the offline matcher's
 (:func:`~navpdr.matching.match.run_filter` with seed ``seed + r``); only the hindsight differs. Only a
 ring of the last ``s + CONFIDENCE_WINDOW_STEPS + 2`` rows is kept per run, so memory does not grow with
@@ -190,9 +191,9 @@ class MatchSession:
         #: filter runs side by side (seeds ``seed`` .. ``seed + runs - 1``); each step is reported from the
         #: run with the highest evidence so far (the run offline matching keeps at the end of the walk)
         self.runs = n_runs
-        #: which run answers: "rerun" applies offline matching's re-run rule to the evidence so far (run 0
-        #: while its mean log-likelihood per step is >= ``rerun_below_loglik``, else the best of the runs
-        #: offline would have made); "best" the highest evidence so far among all runs
+        #: which run answers: "rerun" applies offline matching's re-run rule to the evidence so far (the best
+        #: of the first ``min_runs`` runs while its mean log-likelihood per step is >= ``rerun_below_loglik``,
+        #: else the best of the runs offline would have made); "best" the highest evidence so far
         self.choose = choose
         self.g: MatchGraph = graph_of(network)
         self.frame = LocalFrame(float(start_lat_deg), float(start_lon_deg))
@@ -428,8 +429,8 @@ class MatchSession:
         if self.choose == "best":
             return int(np.flatnonzero(ev == ev.max())[-1])  # the last of equal maxima, as offline
         best, top = 0, float(ev[0])
-        for r in range(1, self.runs):  # as match_track: another run only while the best so far looks lost
-            if top >= self.cfg.rerun_below_loglik:
+        for r in range(1, self.runs):  # as match_track: min_runs runs, more only while the best looks lost
+            if r >= self.cfg.min_runs and top >= self.cfg.rerun_below_loglik:
                 break
             if float(ev[r]) >= top:
                 best, top = r, float(ev[r])

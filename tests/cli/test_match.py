@@ -119,6 +119,17 @@ def test_match_takes_a_pause_share(cli, sim_walk) -> None:  # type: ignore[no-un
         assert code == 2 and "pause_node_share must be in [0, 1)" in err and out == ""
 
 
+def test_match_takes_a_number_of_runs(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
+    walk, _ = sim_walk
+    for runs in (1, 5):
+        code, out, err = cli("match", walk, "--map", MAP, "--json", "--runs", str(runs))
+        assert code == 0, err
+        info = json.loads(out)["info"]
+        assert info["runs"] == len(info["evidence_per_step"]) == runs
+    code, out, err = cli("match", walk, "--map", MAP, "--runs", "0")
+    assert code == 2 and "min_runs and max_runs must be >= 1" in err and out == ""
+
+
 def test_gait_prior_learns_from_walks(cli, sim_walk, tmp_path) -> None:  # type: ignore[no-untyped-def]
     walk, _ = sim_walk
     from navpdr.network.walknetwork import WalkNetwork

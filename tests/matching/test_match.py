@@ -8,12 +8,14 @@ within 2°, a 15% step-length error within 3% (the scale is true/PDR length: 1/1
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from navpdr.errors import ConfigError, MatchError
 from navpdr.matching import MatchConfig, match_track
+from navpdr.matching.match import run_filter
 from navpdr.matching.online import match_track_online
 from navpdr.matching.text import turn_by_turn
 from navpdr.track import Track
@@ -178,6 +180,25 @@ def test_a_step_length_far_off_is_found_by_the_wide_rerun(net) -> None:  # type:
     wide, second = MatchConfig().for_run(1), MatchConfig().for_run(2)
     assert (wide.seed, wide.scale_min, wide.scale_max, wide.scale_init_sigma) == (1, 0.6, 1.7, 0.25)
     assert (second.seed, second.scale_max) == (2, 1.35) and MatchConfig().for_run(0) == MatchConfig()
+
+
+def test_the_best_of_min_runs_runs_is_kept(net) -> None:  # type: ignore[no-untyped-def]
+    # min_runs runs always (their evidence differs by luck), the last of the highest evidence kept; with one
+    # run a good walk is not run again, a walk the run cannot explain is (up to max_runs)
+    tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
+    cfg = MatchConfig(n_particles=200)
+    res = match_track(tr, net, config=cfg)
+    ev = res.info["evidence_per_step"]
+    assert cfg.min_runs == 3 and res.info["runs"] == len(ev) == 3
+    kept = max(i for i, e in enumerate(ev) if e == max(ev))
+    hist, _g = run_filter(tr, net, None, cfg.for_run(kept))
+    assert round(float(np.mean(hist.loglik[1:])), 4) == max(ev)
+    assert match_track(tr, net, config=replace(cfg, min_runs=1)).info["runs"] == 1
+    lost = replace(cfg, min_runs=1, max_runs=2, rerun_below_loglik=0.0)  # every run looks lost
+    assert match_track(tr, net, config=lost).info["runs"] == 2
+    assert match_track(tr, net, config=replace(cfg, max_runs=1)).info["runs"] == 1  # max_runs caps min_runs
+    with pytest.raises(ConfigError, match="min_runs"):
+        MatchConfig(min_runs=0)
 
 
 def test_a_start_20_m_off_the_truth(net) -> None:  # type: ignore[no-untyped-def]

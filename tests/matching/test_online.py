@@ -76,7 +76,7 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
     tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
     # rerun_below_loglik 0: every run looks lost, so offline runs all three and keeps the best; -5: none does
     for threshold in (0.0, -5.0):
-        cfg = MatchConfig(n_particles=200, max_runs=3, rerun_below_loglik=threshold)
+        cfg = MatchConfig(n_particles=200, min_runs=1, max_runs=3, rerun_below_loglik=threshold)
         sessions = {c: session_for(net, tr, config=cfg, choose=c) for c in ("rerun", "best")}
         for s in sessions.values():
             for k in range(len(tr)):
@@ -98,6 +98,14 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
         assert res.info["run_reported_last"] == kept
         assert sessions["best"].result(tr).info["run_reported_last"] == int(np.argmax(evidence))
         assert res.info["online"]["runs"] == 3
+    # with the default min_runs (3) offline keeps the best of three, and so does a session running three
+    cfg = MatchConfig(n_particles=200, max_runs=3)
+    s = session_for(net, tr, config=cfg)
+    for k in range(len(tr)):
+        s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
+    s.finish()
+    ev = match_track(tr, net, None, cfg).info["evidence_per_step"]
+    assert s.result(tr).info["run_reported_last"] == max(i for i, e in enumerate(ev) if e == max(ev))
     # by default as many runs as max_runs allows within the particle budget per push, at least one
     assert session_for(net, tr, config=MatchConfig(n_particles=600, max_runs=4)).runs == 4
     assert session_for(net, tr, config=MatchConfig(n_particles=1000, max_runs=4)).runs == 2
