@@ -513,8 +513,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true", help="print a cProfile of offline matching")
     ap.add_argument("--evalset", type=Path, default=EVALSET, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
-    ap.add_argument("--particles", type=int, default=None, help="particles (default: MatchConfig's 600)")
-    ap.add_argument("--online-runs", type=int, default=None, help="filter runs of the online session (default 4)")
+    ap.add_argument("--particles", type=int, default=None, help="particles (default: MatchConfig's, 2000)")
+    ap.add_argument(
+        "--online-runs",
+        type=int,
+        default=None,
+        help="filter runs of the online session (default: as many of MatchConfig.max_runs as "
+        "the online particle budget allows, one at 2000 particles)",
+    )
     ap.add_argument("--online-choose", choices=("rerun", "best"), default=None, help="the session's run choice")
     ap.add_argument(
         "--causal-limit",
