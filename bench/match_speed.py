@@ -54,27 +54,22 @@ MAPS = {
 
 
 def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
-    """The offline rule the online session mirrors: always run ``cfg.max_runs`` filters (seeds seed ..
-    seed + max_runs − 1) and keep the one with the highest evidence (mean log-likelihood per step; the
-    later of equal ones), then extract — ``match_track`` with its re-runs made unconditional."""
+    """The offline rule the online session mirrors when it runs ``cfg.max_runs`` filters: ``match_track``
+    with ``min_runs`` raised to ``max_runs`` (every run made, the highest evidence kept, the later of equal
+    ones); ``info["best_run"]`` the run kept."""
+    from dataclasses import replace
 
-    from navpdr.matching.match import check_coverage, extract, run_filter
+    from navpdr.matching import match_track
 
-    check_coverage(track, gnss, net, cfg)
-    best = None
-    best_run = 0
-    evidence = []
-    for r in range(cfg.max_runs):
-        hist, g = run_filter(track, net, gnss, cfg.for_run(r))
-        evidence.append(float(np.mean(hist.loglik[1:])))
-        if evidence[-1] == max(evidence):
-            best = (hist, g)
-            best_run = r
-    assert best is not None
-    res = extract(track, net, best[0], best[1], cfg)
-    res.info["runs"] = len(evidence)
-    res.info["best_run"] = best_run
+    res = match_track(track, net, gnss, replace(cfg, min_runs=cfg.max_runs))
+    res.info["best_run"] = kept_run(res.info)
     return res
+
+
+def kept_run(info: dict[str, Any]) -> int:
+    """The filter run offline matching kept, from its ``info``: the last of the highest evidence."""
+    ev = info.get("evidence_per_step") or [0.0]
+    return max(i for i, e in enumerate(ev) if e == max(ev))
 
 
 def warm_kernels(net: Any) -> None:
@@ -272,7 +267,7 @@ def measure_map(
             if all_runs:
                 agree_all += int(np.sum(onl.edge == off_all.edge))
                 agree_street_all += int(np.sum(np.asarray(onl.street) == np.asarray(off_all.street)))
-            if off.info.get("runs", 1) == 1:  # offline kept its first filter run: the online one's
+            if kept_run(off.info) == 0:  # offline kept its first filter run: the online one's
                 agree_1 += int(np.sum(onl.edge == off.edge))
                 steps_1 += len(track)
             sure = off.support >= 0.9
