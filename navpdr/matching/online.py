@@ -18,7 +18,7 @@ on the evidence so far (mean log-likelihood per step): the best of the first ``m
 explains the walk (>= ``rerun_below_loglik``), else the best of the runs offline matching would have made
 — so at the end of the walk the session reports from exactly the run ``match_track`` keeps, when it runs
 as many (``choose="best"``: always the highest evidence so far). At the default 2000 particles the budget
-allows one run, where offline matching keeps the best of ``min_runs`` (3). With the same configuration and seed
+allows three runs, the ``min_runs`` offline matching keeps the best of. With the same configuration and seed
 run r's particles are identical, row for row, to the offline matcher's
 (:func:`~navpdr.matching.match.run_filter` with seed ``seed + r``); only the hindsight differs. Only a
 ring of the last ``s + CONFIDENCE_WINDOW_STEPS + 2`` rows is kept per run, so memory does not grow with
@@ -79,8 +79,9 @@ IntArray = npt.NDArray[np.int64]
 DEFAULT_LAG_STEPS = 3
 MAX_LAG_STEPS = 3
 #: Particles stepped per push (all runs together) that keep the update's p99 under 2 ms on one core of
-#: the benchmark machine (4 runs × 600 particles: p99 ≈ 1.0 ms CPU; 4 × 2000: ≈ 2.0 ms, see bench/README.md).
-ONLINE_PARTICLE_BUDGET = 2400
+#: the benchmark machine (4 runs × 600 particles: p99 ≈ 1.0 ms CPU; 4 × 2000: ≈ 2.0 ms, see bench/README.md;
+#: 3 × 2000, the default: 1.3 ms on 20 kusatsu walks, ``bench.match_speed --map kusatsu --walks 20``).
+ONLINE_PARTICLE_BUDGET = 6000
 #: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
 KEEP_SHARE = 0.5
 #: Largest straight-line distance (metres) between two nodes passed within one step that is bridged by a path.

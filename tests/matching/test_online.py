@@ -108,7 +108,7 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
     assert s.result(tr).info["run_reported_last"] == max(i for i, e in enumerate(ev) if e == max(ev))
     # by default as many runs as max_runs allows within the particle budget per push, at least one
     assert session_for(net, tr, config=MatchConfig(n_particles=600, max_runs=4)).runs == 4
-    assert session_for(net, tr, config=MatchConfig(n_particles=1000, max_runs=4)).runs == 2
+    assert session_for(net, tr, config=MatchConfig(n_particles=2000, max_runs=4)).runs == 3
     assert session_for(net, tr, config=MatchConfig(n_particles=5000, max_runs=4)).runs == 1
     with pytest.raises(ConfigError):
         session_for(net, tr, runs=0)
