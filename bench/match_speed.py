@@ -514,7 +514,7 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help="filter runs of the online session (default: as many of MatchConfig.max_runs as "
-        "the online particle budget allows, one at 2000 particles)",
+        "the online particle budget allows, three at 2000 particles)",
     )
     ap.add_argument("--online-choose", choices=("rerun", "best"), default=None, help="the session's run choice")
     ap.add_argument(

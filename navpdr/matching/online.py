@@ -80,7 +80,7 @@ DEFAULT_LAG_STEPS = 3
 MAX_LAG_STEPS = 3
 #: Particles stepped per push (all runs together) that keep the update's p99 under 2 ms on one core of
 #: the benchmark machine (4 runs × 600 particles: p99 ≈ 1.0 ms CPU; 4 × 2000: ≈ 2.0 ms, see bench/README.md;
-#: 3 × 2000, the default: 1.3 ms on 20 kusatsu walks, ``bench.match_speed --map kusatsu --walks 20``).
+#: 3 × 2000, the default: 1.4–1.6 ms CPU on 20 walks of each map, ``bench.match_speed --walks 20``).
 ONLINE_PARTICLE_BUDGET = 6000
 #: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
 KEEP_SHARE = 0.5
