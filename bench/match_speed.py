@@ -56,20 +56,12 @@ MAPS = {
 def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
     """The offline rule the online session mirrors when it runs ``cfg.max_runs`` filters: ``match_track``
     with ``min_runs`` raised to ``max_runs`` (every run made, the highest evidence kept, the later of equal
-    ones); ``info["best_run"]`` the run kept."""
+    ones; ``info["run_kept"]`` says which)."""
     from dataclasses import replace
 
     from navpdr.matching import match_track
 
-    res = match_track(track, net, gnss, replace(cfg, min_runs=cfg.max_runs))
-    res.info["best_run"] = kept_run(res.info)
-    return res
-
-
-def kept_run(info: dict[str, Any]) -> int:
-    """The filter run offline matching kept, from its ``info``: the last of the highest evidence."""
-    ev = info.get("evidence_per_step") or [0.0]
-    return max(i for i, e in enumerate(ev) if e == max(ev))
+    return match_track(track, net, gnss, replace(cfg, min_runs=cfg.max_runs))
 
 
 def warm_kernels(net: Any) -> None:
@@ -267,7 +259,7 @@ def measure_map(
             if all_runs:
                 agree_all += int(np.sum(onl.edge == off_all.edge))
                 agree_street_all += int(np.sum(np.asarray(onl.street) == np.asarray(off_all.street)))
-            if kept_run(off.info) == 0:  # offline kept its first filter run: the online one's
+            if off.info["run_kept"] == 0:  # offline kept its first filter run: the online one's
                 agree_1 += int(np.sum(onl.edge == off.edge))
                 steps_1 += len(track)
             sure = off.support >= 0.9

@@ -481,19 +481,21 @@ def match_track(
     check_coverage(track, gnss, network, cfg)
     hist, g = run_filter(track, network, gnss, cfg)
     evidence = [float(np.mean(hist.loglik[1:]))]
+    kept = 0
     for r in range(1, cfg.max_runs):
         if r >= cfg.min_runs and max(evidence) >= cfg.rerun_below_loglik:
             break
         h2, _ = run_filter(track, network, gnss, cfg.for_run(r))
         evidence.append(float(np.mean(h2.loglik[1:])))
         if evidence[-1] == max(evidence):
-            hist, h2 = h2, hist
+            hist, h2, kept = h2, hist, r
         h2.release()  # the run not kept: its arrays serve the next run
         del h2  # (or are freed now when the pool is full: at most two histories alive at once)
     res = extract(track, network, hist, g, cfg, gnss)
     hist.release()
     res.info["runs"] = len(evidence)
     res.info["evidence_per_step"] = [round(e, 4) for e in evidence]
+    res.info["run_kept"] = kept
     return res
 
 

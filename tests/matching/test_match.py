@@ -190,7 +190,8 @@ def test_the_best_of_min_runs_runs_is_kept(net) -> None:  # type: ignore[no-unty
     res = match_track(tr, net, config=cfg)
     ev = res.info["evidence_per_step"]
     assert cfg.min_runs == 3 and res.info["runs"] == len(ev) == 3
-    kept = max(i for i, e in enumerate(ev) if e == max(ev))
+    kept = res.info["run_kept"]
+    assert ev[kept] == max(ev) and all(e < max(ev) for e in ev[kept + 1 :])  # the last of the highest
     hist, _g = run_filter(tr, net, None, cfg.for_run(kept))
     assert round(float(np.mean(hist.loglik[1:])), 4) == max(ev)
     assert match_track(tr, net, config=replace(cfg, min_runs=1)).info["runs"] == 1

@@ -91,7 +91,7 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
             assert np.array_equal(s._rings[r].weight[row], hist.weight[-1])
             evidence.append(float(np.mean(hist.loglik[1:])))
         off = match_track(tr, net, None, cfg)
-        kept = max(i for i, e in enumerate(off.info["evidence_per_step"]) if e == max(off.info["evidence_per_step"]))
+        kept = off.info["run_kept"]
         res = s.result(tr)
         assert res.info["evidence_per_step"] == [round(e, 4) for e in evidence]
         assert off.info["runs"] == (3 if threshold == 0.0 else 1)
@@ -104,8 +104,7 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
     for k in range(len(tr)):
         s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
     s.finish()
-    ev = match_track(tr, net, None, cfg).info["evidence_per_step"]
-    assert s.result(tr).info["run_reported_last"] == max(i for i, e in enumerate(ev) if e == max(ev))
+    assert s.result(tr).info["run_reported_last"] == match_track(tr, net, None, cfg).info["run_kept"]
     # by default as many runs as max_runs allows within the particle budget per push, at least one
     assert session_for(net, tr, config=MatchConfig(n_particles=600, max_runs=4)).runs == 4
     assert session_for(net, tr, config=MatchConfig(n_particles=2000, max_runs=4)).runs == 3
