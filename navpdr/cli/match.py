@@ -76,6 +76,14 @@ def match_cmd(
             "0..1 (default: the library's MatchConfig.pause_node_share, 0.5); 0 turns the pause cue off.",
         ),
     ] = None,
+    corner_radius: Annotated[
+        float | None,
+        typer.Option(
+            "--corner-radius",
+            help="Radius (metres, 0..10) on which the walker rounds the bends the path makes at a node, e.g. 1.5 "
+            "on an indoor corridor graph (default: the library's MatchConfig.corner_radius_m, 0: corners as drawn).",
+        ),
+    ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk
@@ -93,6 +101,8 @@ def match_cmd(
         cfg = replace(cfg, pause_node_share=pause_share)
     if runs is not None:
         cfg = replace(cfg, min_runs=runs, max_runs=max(runs, cfg.max_runs))
+    if corner_radius is not None:
+        cfg = replace(cfg, corner_radius_m=corner_radius)
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)

@@ -41,6 +41,12 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 MAX_HOPS = 64
+#: Bends sharper than this (degrees) are rounded as this one (a walker cuts a hairpin no more than a corner).
+CORNER_MAX_DEG = 120.0
+#: A change of direction beyond this (degrees) is a turn back, rounded by nobody.
+CORNER_BACK_DEG = 160.0
+#: A rounded bend's tangent points lie at most this share of the shorter of its two ways from the node.
+CORNER_HALF_SHARE = 0.45
 
 # rows of the state arrays
 OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY = range(9)
@@ -75,8 +81,9 @@ EDGE, DIR, VIA, PARENT = range(4)
     PAUSE_SIGMA,
     PAUSE_BEFORE,
     PAUSE_FLOOR,
-) = range(26)
-N_PARAMS = 26
+    CORNER_R,
+) = range(27)
+N_PARAMS = 27
 
 
 def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> FloatArray:
@@ -108,6 +115,7 @@ def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> Floa
     p[PAUSE_SIGMA] = cfg.pause_sigma_m
     p[PAUSE_BEFORE] = cfg.pause_before_m
     p[PAUSE_FLOOR] = pause_floor(cfg.pause_node_share, cfg.pause_sigma_m)
+    p[CORNER_R] = cfg.corner_radius_m
     return p
 
 
@@ -261,6 +269,28 @@ def _agree(diff_deg: float, kappa: float) -> float:
 
 
 @nb.njit(cache=True)
+def corner_cut_m(turn_deg: float, radius_m: float, half_m: float) -> float:
+    """Metres a walker saves on the graph's path by rounding a bend of ``turn_deg`` (degrees, any sign) on an
+    arc of ``radius_m``: r (2 tan(θ/2) − θ), θ capped at :data:`CORNER_MAX_DEG`, r no wider than an arc
+    whose tangent points lie ``half_m`` metres either side of the node (half the shorter way); 0 for a
+    turn back (|θ| > :data:`CORNER_BACK_DEG`: the walker turns round where they stand)."""
+    a = abs((turn_deg + 180.0) % 360.0 - 180.0)
+    if radius_m <= 0.0 or a > CORNER_BACK_DEG or a <= 0.0:
+        return 0.0
+    t = min(a, CORNER_MAX_DEG) * (math.pi / 180.0)
+    tan_half = math.tan(0.5 * t)
+    r = min(radius_m, max(half_m, 0.0) / tan_half)
+    return r * (2.0 * tan_half - t)
+
+
+@nb.njit(cache=True)
+def _arrival_deg(cum: Any, base: Any, fv1: Any, ls1: Any, travel: Any, e: int, de: int, ln: float) -> float:
+    """Travel bearing (degrees) at the end of edge ``e`` (length ``ln``) walked in direction ``de``."""
+    j, _g = _seg1(cum, base, fv1, ls1, e, ln if de > 0 else 0.0)
+    return float(travel[3 * j + de])
+
+
+@nb.njit(cache=True)
 def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[int, float]:
     """(j, g): g = global distance of offset ``off`` on edge ``e``; j = 1 + the segment start vertex, i.e.
     ``clip(searchsorted(cum, g, 'right'), first_v + 1, last_seg + 1)`` (cum is non-decreasing)."""
@@ -381,8 +411,10 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
     ``h`` (ahead − bias, degrees) and given uniforms ``u01`` (P, MAX_HOPS): (edge, off, dir, via) — the
     filter's crossing rule with its draws supplied (for tests against a reference)."""
     v = _views(gf, gi, dims)
-    length, adj_brg, eu, ev, adj_e, adj_d = v[0], v[6], v[7], v[8], v[11], v[12]
+    length, base, cum, travel = v[0], v[1], v[2], v[5]
+    adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = v[6], v[7], v[8], v[9], v[10], v[11], v[12]
     n, d = edge.size, dims[3]
+    radius = par[CORNER_R]
     scratch = np.empty(d)
     e_out, o_out, d_out, v_out = edge.copy(), off.copy(), direction.copy(), np.full(n, -1, np.int64)
     for i in range(n):
@@ -395,6 +427,10 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
             else:
                 node, rem = eu[e], -o
             slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h[i], u01[i, hops], par)
+            if radius > 0.0:
+                arrive = _arrival_deg(cum, base, fv1, ls1, travel, e, de, ln)
+                half = CORNER_HALF_SHARE * min(ln, length[adj_e[node * d + slot]])
+                rem += corner_cut_m(adj_brg[node * d + slot] - arrive, radius, half)
             e, de = adj_e[node * d + slot], adj_d[node * d + slot]
             ln = length[e]
             o = rem if de > 0 else ln - rem
@@ -528,6 +564,7 @@ def step(
     s_walk, s_noise = par[SCALE_WALK], par[STEP_NOISE]
     p_mid = par[UTURN_MID]
     k_head = par[K_HEAD]
+    radius = par[CORNER_R]
     nrm = np.empty(3 * n)
     fill_normal(rs, nrm)
     uni = np.empty(2 * n if p_mid > 0.0 else n)
@@ -564,6 +601,12 @@ def step(
                     node, rem = eu[e], -o
                 u01 = uni[i] if hops == 0 else _uniform(rs)
                 slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h, u01, par)
+                if radius > 0.0:  # the walker rounds the bend: on the graph they are that much further on
+                    arrive = _arrival_deg(cum, base, fv1, ls1, travel, e, de, ln)
+                    half = CORNER_HALF_SHARE * min(ln, length[adj_e[node * d + slot]])
+                    cut = corner_cut_m(adj_brg[node * d + slot] - arrive, radius, half)
+                    rem += cut
+                    dist[i] += cut
                 e, de = adj_e[node * d + slot], adj_d[node * d + slot]
                 ln = length[e]
                 o = rem if de > 0 else ln - rem

@@ -22,6 +22,10 @@ model over a grid of s (spacing ``MatchConfig.align_grid_m``) is solved by forwa
   along the path (pedestrians mostly stop at crossings; see :func:`navpdr.matching.pauses.pause_likelihood`);
 * prior on s_0 a Gaussian around the filter's smoothed start.
 
+With ``MatchConfig.corner_radius_m`` > 0 the walker rounds the path's bends, so the grid and the moves are
+in the distance walked w, each bend's cut shed between its tangent points (:func:`walked_arc_knots`), and
+the emissions are read at the path's arc s(w).
+
 The posterior mean of s_k is the step's arc position. The turns of the PDR heading pin it at every node
 where the path bends (and the start's uncertainty and a step-scale error no longer shift whole stretches),
 while the Gaussian moves spread a scale error evenly over the steps between two pins.
@@ -102,6 +106,41 @@ class PathLine:
         return i, e, d, off
 
 
+def walked_arc_knots(g: MatchGraph, path: PathLine, radius_m: float) -> tuple[FloatArray, FloatArray] | None:
+    """Knots (s, w) of the piecewise-linear map between arc length along ``path`` (s, metres) and the
+    distance a walker who rounds its bends covers (w, metres): each bend of θ between consecutive stays
+    is rounded as the filter rounds it (:func:`navpdr.matching._kernels.corner_cut_m`, radius
+    ``radius_m``), the cut taken off evenly over the arc's tangent points either side of the node. None
+    when no bend is rounded."""
+    from navpdr.matching._kernels import CORNER_HALF_SHARE, CORNER_MAX_DEG, corner_cut_m
+
+    n = path.edge.size
+    if radius_m <= 0.0 or n < 2:
+        return None
+    e, d = path.edge, path.dir
+    end_off = path.off0_m + d * path.length_m
+    arrive = g.travel_bearing(e[:-1], end_off[:-1], d[:-1])
+    leave = g.travel_bearing(e[1:], path.off0_m[1:], d[1:])
+    edge_len = g.edge_length_m[e]
+    half_edge = CORNER_HALF_SHARE * np.minimum(edge_len[:-1], edge_len[1:])
+    # one bend per stay boundary (a path has tens to hundreds): the filter's own scalar rule, for the same cut
+    bends = zip(leave - arrive, half_edge, strict=True)
+    cut = np.array([corner_cut_m(float(turn), radius_m, float(half)) for turn, half in bends])
+    turn = np.radians(np.minimum(np.abs((leave - arrive + 180.0) % 360.0 - 180.0), CORNER_MAX_DEG))
+    stay_half = CORNER_HALF_SHARE * np.minimum(path.length_m[:-1], path.length_m[1:])
+    reach = np.minimum(radius_m * np.tan(0.5 * turn), stay_half)
+    cut = np.minimum(cut, 1.8 * reach)  # a window squeezed by a short stay cannot shed more than it holds
+    keep = cut > 1e-9
+    if not keep.any():
+        return None
+    node_s = path.arc0_m[1:][keep]
+    a, c = reach[keep], cut[keep]
+    shed = np.cumsum(c)
+    s_k = np.concatenate([[0.0], np.ravel(np.c_[node_s - a, node_s + a]), [path.total_m]])
+    w_k = s_k - np.concatenate([[0.0], np.ravel(np.c_[shed - c, shed]), [shed[-1]]])
+    return s_k, w_k
+
+
 def align(
     g: MatchGraph,
     path: PathLine,
@@ -130,6 +169,7 @@ def align(
     pin_sigma_m: float = 0.6,
     pause_row: npt.ArrayLike | None = None,
     pause: tuple[float, float, float] = (1.0, 3.0, 0.0),
+    corner_radius_m: float = 0.0,
 ) -> FloatArray:
     """Posterior mean arc position (metres along ``path``) of rows 0..K: the start and every step.
 
@@ -145,31 +185,50 @@ def align(
 
     ``pause_row`` (K,) bool: the walker stood still after that step; ``pause`` (metres before the node,
     σ in metres, share of pauses at intersections) of :func:`navpdr.matching.pauses.pause_likelihood`
-    (share 0: the cue is off)."""
+    (share 0: the cue is off).
+
+    ``corner_radius_m`` > 0: the walker rounds the path's bends (:func:`walked_arc_knots`), so the steps
+    move along the distance walked w and each row is placed at the path's arc s(w); ``start_arc_m`` and
+    ``guide_arc_m`` are arc positions s, as is the result."""
     cue = _PauseCue(np.asarray(pause_row, dtype=np.bool_), *pause) if pause_row is not None else None
+    knots = walked_arc_knots(g, path, corner_radius_m)
+    if knots is not None:
+        start_arc_m = float(np.interp(start_arc_m, *knots))
+        if guide_arc_m is not None:
+            guide_arc_m = np.interp(guide_arc_m, *knots)
     mean, std, _ = _posterior(
         g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
-        guide_sigma_m, cue,
+        guide_sigma_m, cue, knots,
     )  # fmt: skip
     if not refit:
-        return mean
+        return _to_arc(mean, knots)
     length = np.asarray(length_m, dtype=np.float64)
     old = np.asarray(scale, dtype=np.float64)
     x = np.zeros_like(length) if cadence_dev_hz is None else np.asarray(cadence_dev_hz, dtype=np.float64)
-    pins = _pins(mean, std, pin_sigma_m, path.total_m, grid_m)
+    total_w = path.total_m if knots is None else float(knots[1][-1])
+    pins = _pins(mean, std, pin_sigma_m, total_w, grid_m)
     new = _refitted(mean, std, length, old, x, gait_prior, pins, step_noise)
     if new is None:
-        return mean
+        return _to_arc(mean, knots)
     guide = None
     if guide_arc_m is not None:
         guide = np.asarray(guide_arc_m, dtype=np.float64) + _extra_distance(new, old, length, pins)
     mean2, _, _ = _posterior(
         g, path, length, heading_deg, bias_deg, new, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide,
-        guide_sigma_m, cue,
+        guide_sigma_m, cue, knots,
     )  # fmt: skip
-    return mean2
+    return _to_arc(mean2, knots)
+
+
+def _to_arc(walked_m: FloatArray, knots: tuple[FloatArray, FloatArray] | None) -> FloatArray:
+    """Arc positions s (metres along the path) of distances walked w (metres; the identity without knots)."""
+    if knots is None:
+        return walked_m
+    s_k, w_k = knots
+    out: FloatArray = np.interp(walked_m, w_k, s_k)
+    return out
 
 
 class _PauseCue(NamedTuple):
@@ -266,17 +325,21 @@ def _posterior(
     guide_arc_m: FloatArray | None,
     guide_sigma_m: float,
     cue: _PauseCue | None = None,
+    knots: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray, float]:
-    """Forward–backward over the arc grid: posterior mean and standard deviation (metres) of rows 0..K and
-    the evidence (log-likelihood of all emissions), by the compiled banded kernel
-    (:mod:`navpdr.matching._align_kernel`). The grid is coarsened to keep the full grid within :data:`MAX_CELLS`."""
+    """Forward–backward over the grid of distance walked w (the path's arc s, or with ``knots`` (s, w) of
+    :func:`walked_arc_knots` the walker's distance round its bends): posterior mean and standard deviation
+    (metres of w) of rows 0..K and the evidence (log-likelihood of all emissions), by the compiled banded
+    kernel (:mod:`navpdr.matching._align_kernel`). ``start_arc_m`` and ``guide_arc_m`` are in w. The grid
+    is coarsened to keep the full grid within :data:`MAX_CELLS`."""
     k_steps = int(np.asarray(length_m).size)
-    total = path.total_m
+    total = path.total_m if knots is None else float(knots[1][-1])
     grid_m = max(grid_m, total / max(MAX_CELLS // (k_steps + 1) - 1, 1))
     n = max(math.ceil(total / grid_m) + 1, 1)
-    s = np.minimum(np.arange(n) * grid_m, total)
+    w_grid = np.minimum(np.arange(n) * grid_m, total)
+    s = w_grid if knots is None else np.interp(w_grid, knots[1], knots[0])
     if n == 1 or k_steps == 0:
-        return np.full(k_steps + 1, float(s[0])), np.zeros(k_steps + 1), 0.0
+        return np.full(k_steps + 1, float(w_grid[0])), np.zeros(k_steps + 1), 0.0
     _, e, d, off = path.locate(g, s)
     travel = np.radians(g.travel_bearing(e, off, d))
     kappa = 1.0 / math.radians(heading_sigma_deg) ** 2
@@ -285,7 +348,7 @@ def _posterior(
     sig_m = np.hypot(step_noise * mu_m, step_sigma_m)
     kern = _align_kernel.move_kernels(mu_m, sig_m, grid_m, slip, _GH_Z, _GH_W)
     sig0 = max(float(start_sigma_m), grid_m)
-    alpha0 = np.exp(-0.5 * ((s - float(start_arc_m)) / sig0) ** 2) + 1e-300
+    alpha0 = np.exp(-0.5 * ((w_grid - float(start_arc_m)) / sig0) ** 2) + 1e-300
     alpha0 /= alpha0.sum()
     fx, fy, fs = np.full(k_steps, np.nan), np.full(k_steps, np.nan), np.full(k_steps, np.nan)
     if fix_step is not None and fix_xy is not None and fix_sigma_m is not None and fix_xy.shape[0]:
@@ -299,7 +362,7 @@ def _posterior(
     else:
         p_row, p_lik = np.zeros(k_steps, dtype=np.bool_), np.ones(n)
     arc, sq, evidence = _align_kernel.forward_backward(
-        s, np.cos(travel), np.sin(travel), g.point(e, off), want, kern, alpha0, kappa, floor, fx, fy, fs,
+        w_grid, np.cos(travel), np.sin(travel), g.point(e, off), want, kern, alpha0, kappa, floor, fx, fy, fs,
         gnss_floor, guide, guide_sigma_m if use_guide else 0.0, p_lik, p_row,
     )  # fmt: skip
     std = np.sqrt(np.maximum(sq - arc * arc, 0.0))

@@ -35,6 +35,11 @@ class MatchConfig:
       ``turn_floor`` the minimum share any exit gets, ``uturn_prob`` the prior of turning back at a node
       (and ``uturn_mid_prob`` per step anywhere on an edge); ``lookahead_steps`` how many of the next steps'
       headings (offline) inform the choice;
+    * ``corner_radius_m``: walkers round the bends a path makes at a node, on an arc of about this radius
+      (metres), so they walk r (2 tan(θ/2) − θ) less than the graph's ways through a bend of θ (θ capped
+      at 120°; none for a turn back beyond 160°): a particle crossing a node moves on that much further
+      (the filter), and the alignment's arc length is shortened by it across each bend of the path;
+      0 walks the graph's corners as drawn;
     * ``gnss_max_acc_m`` fixes with a larger reported accuracy are ignored; ``gnss_min_sigma_m`` floor of the
       fix standard deviation; ``gnss_default_acc_m`` accuracy assumed when a fix has none; ``gnss_floor``
       likelihood floor of a fix (an outlier fix cannot wipe out the right particles);
@@ -116,6 +121,7 @@ class MatchConfig:
     uturn_prob: float = 0.02
     uturn_mid_prob: float = 0.0003
     lookahead_steps: int = 3
+    corner_radius_m: float = 0.0
     gnss_max_acc_m: float = 25.0
     gnss_min_sigma_m: float = 3.0
     gnss_default_acc_m: float = 15.0
@@ -178,6 +184,7 @@ class MatchConfig:
         need(0.0 <= self.turn_floor < 1.0, "turn_floor must be in [0, 1)")
         need(0.0 <= self.uturn_prob < 1.0 and 0.0 <= self.uturn_mid_prob < 1.0, "u-turn probabilities in [0, 1)")
         need(self.lookahead_steps >= 1, "lookahead_steps must be >= 1")
+        need(0.0 <= self.corner_radius_m <= 10.0, "corner_radius_m must be in [0, 10] metres")
         need(self.scale_prior in ("uniform", "normal"), "scale_prior must be 'uniform' or 'normal'")
         need(self.gnss_max_acc_m > 0 and self.gnss_min_sigma_m > 0, "GNSS accuracies must be positive")
         need(self.gnss_default_acc_m > 0, "gnss_default_acc_m must be positive")

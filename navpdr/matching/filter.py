@@ -22,7 +22,9 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
 2. drift b and s; move s·L_k·(1 + noise) along the edge; past an edge end, choose the next edge among the
    node's incident edges with probability ∝ prior · (floor + von Mises agreement of the exit bearing with
    the corrected look-ahead heading ψ̄_k − b), the prior of turning back being small (but 1 at a dead end);
-   repeat for short edges; rarely turn back mid-edge;
+   repeat for short edges; rarely turn back mid-edge; with ``MatchConfig.corner_radius_m`` > 0 the walker
+   rounds the bend of each node crossed and so moves on the cut of that corner further
+   (:func:`navpdr.matching._kernels.corner_cut_m`);
 3. weight by floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b) − bearing of the particle's travel
    direction, and, with a good GNSS fix z, by floor + exp(−|ν|²/2S), ν = z − position − b_gnss the
    innovation against the particle's estimate b_gnss of the slow GNSS error (a Kalman mean per particle,

@@ -375,6 +375,7 @@ def extract(
             gait_prior=(cfg.align_gait_mean, cfg.align_gait_sigma),
             pause_row=pause_rows(track.t_s, cfg.pause_min_s),
             pause=(cfg.pause_before_m, cfg.pause_sigma_m, cfg.pause_node_share),
+            corner_radius_m=cfg.corner_radius_m,
         )
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)

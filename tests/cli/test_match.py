@@ -119,6 +119,20 @@ def test_match_takes_a_pause_share(cli, sim_walk) -> None:  # type: ignore[no-un
         assert code == 2 and "pause_node_share must be in [0, 1)" in err and out == ""
 
 
+def test_match_takes_a_corner_radius(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
+    walk, _ = sim_walk
+    outs = []
+    for radius in ("0", "3"):
+        code, out, err = cli("match", walk, "--map", MAP, "--json", "--corner-radius", radius, "--runs", "1")
+        assert code == 0, err
+        outs.append(json.loads(out))
+    # the walk turns: rounding its corners moves the steps along the path
+    assert [p["lat"] for p in outs[0]["positions"]] != [p["lat"] for p in outs[1]["positions"]]
+    for bad in ("-1", "11"):
+        code, out, err = cli("match", walk, "--map", MAP, "--corner-radius", bad)
+        assert code == 2 and "corner_radius_m must be in [0, 10] metres" in err and out == ""
+
+
 def test_match_takes_a_number_of_runs(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
     walk, _ = sim_walk
     for runs in (1, 5):

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from navpdr.matching.align import PathLine, align, intersection_arcs_m
+from navpdr.matching.align import PathLine, align, intersection_arcs_m, walked_arc_knots
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.match import lineage_path
 from navpdr.matching.pauses import pause_likelihood
@@ -378,3 +378,51 @@ def test_the_compiled_forward_backward_equals_dense_and_banded_references(case: 
         assert abs(mean[-1] - true_arc[-1]) < 1.0 and abs(mean[0] - 30.0) < 1.0
         narrow, _ = _banded_scalar_fb(s, emis, kern, alpha0, 1e-14)  # a 1e-14 beam loses it: starts 25 m off
         assert abs(narrow[0] - 30.0) > 15.0
+
+
+def rounded_l_walk(radius_m: float, step_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps of ``step_m`` metres of a walker who takes the L graph's corner (east 100 m, then north) on an
+    arc of ``radius_m``: the graph arc s (metres) of each step's nearest path point, its heading (degrees)
+    and its length (metres)."""
+    straight = 100.0 - radius_m
+    arc_len = 0.5 * math.pi * radius_m
+    w = np.arange(1, int((2 * straight + arc_len) / step_m) + 1) * step_m
+    on_arc = (w > straight) & (w < straight + arc_len)
+    phi = np.clip((w - straight) / radius_m, 0.0, 0.5 * math.pi)  # turned so far, radians
+    heading = np.where(w <= straight, 90.0, np.where(on_arc, 90.0 - np.degrees(phi), 0.0))
+    cut = radius_m * (2.0 - 0.5 * math.pi)
+    # on the arc the nearest path point: the first leg up to its middle, then the second
+    x = straight + radius_m * np.sin(phi)
+    y = radius_m * (1.0 - np.cos(phi))
+    s_arc = np.where(phi <= 0.25 * math.pi, np.minimum(x, 100.0), 100.0 + y)
+    s = np.where(w <= straight, w, np.where(on_arc, s_arc, w + cut))
+    return s, heading, np.full(w.size, step_m)
+
+
+def test_walked_arc_knots_take_the_cut_off_across_each_bend() -> None:
+    g = l_graph()
+    path = PathLine.from_stays([0, 1], [1, 1], [0.0, 0.0], [100.0, 100.0])
+    s_k, w_k = walked_arc_knots(g, path, 3.0)  # type: ignore[misc]
+    np.testing.assert_allclose(s_k, [0.0, 97.0, 103.0, 200.0], atol=1e-9)
+    cut = 3.0 * (2 - math.pi / 2)
+    np.testing.assert_allclose(w_k, [0.0, 97.0, 103.0 - cut, 200.0 - cut], atol=1e-9)
+    assert walked_arc_knots(g, path, 0.0) is None
+    straight = PathLine.from_stays([0], [1], [0.0], [100.0])
+    assert walked_arc_knots(g, straight, 3.0) is None
+
+
+def test_a_rounded_corner_is_placed_where_the_walker_is() -> None:
+    g = l_graph()
+    path = PathLine.from_stays([0, 1], [1, 1], [0.0, 0.0], [100.0, 100.0])
+    s_true, heading, length = rounded_l_walk(3.0, 0.7)
+    k = s_true.size
+    after = (s_true > 110.0) & (s_true < 190.0)
+    err = {}
+    for r in (0.0, 3.0):
+        arc = align(g, path, length, heading, np.zeros(k), np.ones(k), 0.0, 0.3, corner_radius_m=r)
+        assert np.all(np.diff(arc) >= 0)
+        err[r] = float(np.mean(np.abs(arc[1:][after] - s_true[after])))
+    # the graph's corner is 1.29 m longer than the walk: as drawn, the steps after it come out about half
+    # of that behind (the heading turn pins the node); rounded, where the walker is
+    assert err[0.0] > 0.4
+    assert err[3.0] < 0.15

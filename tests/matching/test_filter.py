@@ -134,6 +134,15 @@ def reference_crossings(mg: MatchGraph, cfg: MatchConfig, e, off, d, h, u01):  #
         cum = np.cumsum(wt, axis=1)
         u = u01[i, hop] * cum[:, -1]
         slot = np.minimum((cum < u[:, None]).sum(axis=1), mg.adj_edge.shape[1] - 1)
+        if cfg.corner_radius_m > 0:  # the walker rounds the bend: r (2 tan(θ/2) − θ) further on the graph
+            e_new = cand[np.arange(i.size), slot]
+            arrive = mg.travel_bearing(e[i], np.where(d[i] > 0, length[e[i]], 0.0), d[i])
+            turn = np.abs((mg.adj_bearing_deg[node, slot] - arrive + 180.0) % 360.0 - 180.0)
+            t = np.radians(np.minimum(turn, K.CORNER_MAX_DEG))
+            half = K.CORNER_HALF_SHARE * np.minimum(length[e[i]], length[e_new])
+            with np.errstate(divide="ignore"):
+                r = np.minimum(cfg.corner_radius_m, half / np.tan(0.5 * t))
+            rem = rem + np.where((turn > 0) & (turn <= K.CORNER_BACK_DEG), r * (2 * np.tan(0.5 * t) - t), 0.0)
         e[i], d[i] = cand[np.arange(i.size), slot], cdir[np.arange(i.size), slot]
         off[i] = np.where(d[i] > 0, rem, length[e[i]] - rem)
         via[i] = node
@@ -142,8 +151,9 @@ def reference_crossings(mg: MatchGraph, cfg: MatchConfig, e, off, d, h, u01):  #
     return e, np.clip(off, 0.0, length[e]), d, via
 
 
-def test_node_crossings_follow_the_numpy_rule(g: MatchGraph) -> None:
-    cfg = MatchConfig()
+@pytest.mark.parametrize("corner_m", [0.0, 4.0])
+def test_node_crossings_follow_the_numpy_rule(g: MatchGraph, corner_m: float) -> None:
+    cfg = MatchConfig(corner_radius_m=corner_m)
     gf, gi, dims = K.pack_graph(g)
     par = K.params(cfg, 100, 0.75, 1.35)
     rng = np.random.default_rng(5)
@@ -159,6 +169,25 @@ def test_node_crossings_follow_the_numpy_rule(g: MatchGraph) -> None:
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
     moved = (off < 0) | (off > g.edge_length_m[e])
     assert moved.sum() > 1000 and np.all(got[3][moved] >= 0) and np.all(got[3][~moved] == -1)
+    if corner_m > 0:  # rounding moved some particles on past where the graph's corners leave them
+        plain = K.cross_with(gf, gi, dims, K.params(MatchConfig(), 100, 0.75, 1.35), e, off, d, h, u01)
+        assert np.any((got[0] != plain[0]) | (np.abs(got[1] - plain[1]) > 0.1))
+
+
+@pytest.mark.parametrize(
+    ("turn_deg", "radius_m", "half_m", "cut_m"),
+    [
+        (90.0, 1.0, 50.0, 2.0 - math.pi / 2),  # a right angle on a 1 m arc: 2 m of graph, π/2 m walked
+        (-90.0, 1.0, 50.0, 2.0 - math.pi / 2),  # left or right alike
+        (90.0, 2.0, 0.5, 0.5 * (2.0 - math.pi / 2)),  # a 1 m way between two corners: a 0.5 m arc at most
+        (170.0, 2.0, 50.0, 0.0),  # a turn back: no rounding
+        (150.0, 1.0, 50.0, 2.0 * math.sqrt(3.0) - 2.0 * math.pi / 3),  # a hairpin is rounded as 120°
+        (0.0, 2.0, 50.0, 0.0),
+        (90.0, 0.0, 50.0, 0.0),  # radius 0: the graph's corners as drawn
+    ],
+)
+def test_corner_cut_is_the_tangent_minus_the_arc(turn_deg: float, radius_m: float, half_m: float, cut_m: float) -> None:
+    assert K.corner_cut_m(turn_deg, radius_m, half_m) == pytest.approx(cut_m, abs=1e-12)
 
 
 # ------------------------------------------------------------------------------------------ the filter
