@@ -104,33 +104,29 @@ def test_match_takes_a_gait_prior(cli, sim_walk) -> None:  # type: ignore[no-unt
     assert slopes[0] - slopes[1] > 0.3
 
 
-def test_match_takes_a_pause_share(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize(
+    ("option", "values", "bad", "message"),
+    [
+        # the walk stands twice before an intersection (at 210 and 248 s): the cue moves the placement
+        ("--pause-share", ("0", "0.9"), ("1", "-0.1"), "pause_node_share must be in [0, 1)"),
+        # the walk turns: rounding its corners moves the steps along the path
+        ("--corner-radius", ("0", "3"), ("-1", "11"), "corner_radius_m must be in [0, 10] metres"),
+    ],
+)
+def test_match_options_move_the_placement_and_refuse_bad_values(  # type: ignore[no-untyped-def]
+    cli, sim_walk, option: str, values: tuple[str, str], bad: tuple[str, str], message: str
+) -> None:
     walk, _ = sim_walk
     outs = []
-    for share in ("0", "0.9"):
-        code, out, err = cli("match", walk, "--map", MAP, "--json", "--pause-share", share)
+    for value in values:
+        code, out, err = cli("match", walk, "--map", MAP, "--json", option, value)
         assert code == 0, err
         outs.append(json.loads(out))
     assert all(m["error_m"]["matched"]["p95"] < m["error_m"]["raw_pdr"]["p95"] for m in outs)
-    # the walk stands twice before an intersection (at 210 and 248 s): the cue moves the placement
     assert [p["lat"] for p in outs[0]["positions"]] != [p["lat"] for p in outs[1]["positions"]]
-    for bad in ("1", "-0.1"):
-        code, out, err = cli("match", walk, "--map", MAP, "--pause-share", bad)
-        assert code == 2 and "pause_node_share must be in [0, 1)" in err and out == ""
-
-
-def test_match_takes_a_corner_radius(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
-    walk, _ = sim_walk
-    outs = []
-    for radius in ("0", "3"):
-        code, out, err = cli("match", walk, "--map", MAP, "--json", "--corner-radius", radius, "--runs", "1")
-        assert code == 0, err
-        outs.append(json.loads(out))
-    # the walk turns: rounding its corners moves the steps along the path
-    assert [p["lat"] for p in outs[0]["positions"]] != [p["lat"] for p in outs[1]["positions"]]
-    for bad in ("-1", "11"):
-        code, out, err = cli("match", walk, "--map", MAP, "--corner-radius", bad)
-        assert code == 2 and "corner_radius_m must be in [0, 10] metres" in err and out == ""
+    for value in bad:
+        code, out, err = cli("match", walk, "--map", MAP, option, value)
+        assert code == 2 and message in err and out == ""
 
 
 def test_match_takes_a_number_of_runs(cli, sim_walk) -> None:  # type: ignore[no-untyped-def]
