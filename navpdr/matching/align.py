@@ -40,6 +40,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from navpdr.geo import angle_diff_deg
 from navpdr.matching import _align_kernel
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.pauses import pause_likelihood
@@ -123,10 +124,10 @@ def walked_arc_knots(g: MatchGraph, path: PathLine, radius_m: float) -> tuple[Fl
     leave = g.travel_bearing(e[1:], path.off0_m[1:], d[1:])
     edge_len = g.edge_length_m[e]
     half_edge = CORNER_HALF_SHARE * np.minimum(edge_len[:-1], edge_len[1:])
+    bend_deg = angle_diff_deg(leave, arrive)
     # one bend per stay boundary (a path has tens to hundreds): the filter's own scalar rule, for the same cut
-    bends = zip(leave - arrive, half_edge, strict=True)
-    cut = np.array([corner_cut_m(float(turn), radius_m, float(half)) for turn, half in bends])
-    turn = np.radians(np.minimum(np.abs((leave - arrive + 180.0) % 360.0 - 180.0), CORNER_MAX_DEG))
+    cut = np.array([corner_cut_m(float(b), radius_m, float(h)) for b, h in zip(bend_deg, half_edge, strict=True)])
+    turn = np.radians(np.minimum(np.abs(bend_deg), CORNER_MAX_DEG))
     stay_half = CORNER_HALF_SHARE * np.minimum(path.length_m[:-1], path.length_m[1:])
     reach = np.minimum(radius_m * np.tan(0.5 * turn), stay_half)
     cut = np.minimum(cut, 1.8 * reach)  # a window squeezed by a short stay cannot shed more than it holds
