@@ -51,18 +51,21 @@ drift).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
-from navpdr.pdr.attitude import BIAS_PARTS, attitude_track, forward_axis, gravity_up, uniform_grid
+from navpdr.pdr.activity import detect_activity
+from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.calibration import SphereFit
+from navpdr.pdr.checks import MAX_P95_DEG, heading_check
 from navpdr.pdr.declination import Declination, wmm_field
 from navpdr.pdr.gating import MagGate, magnetic_gate
 from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
-from navpdr.pdr.robust_steps import RobustStepConfig, detect_steps_robust, step_signal
+from navpdr.pdr.robust_steps import RobustStepConfig, RobustSteps, detect_steps_robust, step_signal
 from navpdr.pdr.run import (
     PdrConfig,
     PdrResult,
@@ -77,7 +80,7 @@ from navpdr.pdr.run import (
     track_origin,
 )
 from navpdr.pdr.step_length import StepLength, path_length_m
-from navpdr.pdr.step_models import MODELS, fit_step_length, step_features
+from navpdr.pdr.step_models import DEFAULT_STEP_LENGTH_M, MODELS, default_step_model, fit_step_length, step_features
 from navpdr.pdr.steps import StepDetection, StepModel, learn_model, magnitude
 from navpdr.pdr.walking_direction import (
     HeadingOffset,
@@ -99,6 +102,13 @@ ATT_RATE_HZ = 50.0
 MAX_DROPPED_OFFSET_DEG = 20.0
 #: Seconds of GNSS course (samples every 0.5 s) below which a walking offset counts as weak evidence.
 MIN_OFFSET_EVIDENCE_S = 60.0
+#: Fusion time constant (s) used instead of ``time_constant_s`` when the heading check fails: the magnetometer
+#: leads and a wrong gyro bias can pull the heading off by only bias × this.
+FALLBACK_TIME_CONSTANT_S = 15.0
+#: The fallback needs a magnetometer worth leading: at most this share of the walking disturbed (the gate,
+#: :mod:`navpdr.pdr.gating`). Above it a failed check may be the magnetometer's fault, not the gyro's: the fused
+#: heading is kept and the check reported (the matcher then widens its heading prior).
+MAX_DISTURBED_FOR_FALLBACK = 0.25
 GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -111,6 +121,13 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "gyro_bias": "walk",
     "bias_time_constant_s": 0.0,
 }
+
+
+def walked_steps(walk: Walk) -> RobustSteps:
+    """The robust detector's steps less those inside sustained phone handling (:mod:`navpdr.pdr.activity`)."""
+    steps = detect_steps_robust(walk.acc, RobustStepConfig())
+    keep = ~detect_activity(walk.acc).sustained(steps.t_s)
+    return replace(steps, t_s=steps.t_s[keep], prominence_ms2=steps.prominence_ms2[keep])
 
 
 def _options(config: PdrConfig) -> dict[str, Any]:
@@ -240,7 +257,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         raise CalibrationError("the walk has no GNSS fixes; PDR needs GNSS during calibration for step length")
     window, span = calibration_window(walk, config)
     t_c0, t_c1 = window
-    steps = detect_steps_robust(walk.acc, RobustStepConfig())
+    steps = walked_steps(walk)
     if steps.count < 2:
         raise CalibrationError("fewer than two steps detected; is this a walk?")
 
@@ -310,21 +327,48 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     if opts["gyro_bias"] == "gnss":
         t_ref, course, steady = straight_course(walk.gnss, window, frame)
         bias_ref = (t_ref[steady], course[steady])
-    att = attitude_track(
-        walk.acc,
-        mag_cal,
-        gyro,
-        trusted,
-        ATT_RATE_HZ,
-        float(opts["time_constant_s"]),
-        track_bias=opts["gyro_bias"] == "track",
-        bias_window_s={"window": window, "walk": (t_c0, walk.t_end_s + 1.0)}.get(str(opts["gyro_bias"])),
-        bias_reference=bias_ref,
-        start_s=t_c0,
-        bias_time_constant_s=float(opts["bias_time_constant_s"]) or None,
-        bias_trusted_fn=gated,
-        bias_parts=BIAS_PARTS if opts["gyro_bias"] == "walk" else 1,
+    def heading_track(time_constant_s: float) -> AttitudeTrack:
+        return attitude_track(
+            walk.acc,
+            mag_cal,
+            gyro,
+            trusted,
+            ATT_RATE_HZ,
+            time_constant_s,
+            track_bias=opts["gyro_bias"] == "track",
+            bias_window_s={"window": window, "walk": (t_c0, walk.t_end_s + 1.0)}.get(str(opts["gyro_bias"])),
+            bias_reference=bias_ref,
+            start_s=t_c0,
+            bias_time_constant_s=float(opts["bias_time_constant_s"]) or None,
+            bias_trusted_fn=gated,
+            bias_parts=BIAS_PARTS if opts["gyro_bias"] == "walk" else 1,
+        )
+
+    att = heading_track(float(opts["time_constant_s"]))
+    walking = (att.t_s >= span[0]) & (att.t_s <= span[1])
+    undisturbed = gated(att.t_s, att.up, mag_cal.interp(att.t_s))
+    check = (
+        heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, undisturbed)
+        if att.fused and use_mag
+        else None
     )
+    heading_fallback = None
+    disturbed = float(1.0 - undisturbed[walking].mean()) if walking.any() else 1.0
+    if (
+        check is not None
+        and check.failed
+        and disturbed <= MAX_DISTURBED_FOR_FALLBACK
+        and float(opts["time_constant_s"]) > FALLBACK_TIME_CONSTANT_S
+    ):
+        # the gyro pulled the heading off the magnetometer for minutes: let the magnetometer lead
+        att = heading_track(FALLBACK_TIME_CONSTANT_S)
+        heading_fallback = {
+            "reason": f"heading check failed (smoothed fused − magnetometer p95 {check.p95_deg:.1f}° > "
+            f"{MAX_P95_DEG:g}°)",
+            "time_constant_s": FALLBACK_TIME_CONSTANT_S,
+            "disturbed_share": round(disturbed, 3),
+            "after": heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, undisturbed).to_json(),
+        }
     true_heading = (att.heading_deg + decl_east) % 360.0
 
     # per-step walking direction: device heading at the middle of each step, plus the learned offset
@@ -366,7 +410,12 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     t_sig, x_sig = step_signal(walk.acc, steps.config)
     feats = step_features(steps.t_s, t_sig, x_sig)
     models = MODELS if opts["step_model"] == "auto" else (str(opts["step_model"]),)
-    slm = fit_step_length(feats, walk.gnss, window, frame, models)
+    step_note = ""
+    try:
+        slm = fit_step_length(feats, walk.gnss, window, frame, models)
+    except CalibrationError as exc:  # not determined: the population step length, and the output says so
+        slm = default_step_model()
+        step_note = f"step length not determined ({exc}); using the default {DEFAULT_STEP_LENGTH_M:g} m"
     lengths = slm.predict(feats)
 
     after = steps.t_s > first_step_after_s(t0, window)
@@ -414,9 +463,13 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         "step_interval_s": round(interval, 3) if math.isfinite(interval) else None,
         "step_length_m": round(step_len.step_length_m, 3) if math.isfinite(step_len.step_length_m) else None,
         "step_length_model": slm.to_json(),
+        "step_length_note": step_note,
         "magnetometer": {"fit": None if fit is None else fit.to_json(), "notes": mag_notes},
         "gating": None if gate is None else gate.to_json(),
         "attitude": att.to_json(),
+        "activity": detect_activity(walk.acc).to_json(),
+        "heading_check": None if check is None else check.to_json(),
+        "heading_fallback": heading_fallback,
         "walking_offset": None if offset is None else offset.to_json(),
         "walking_offset_note": offset_note,
         "walking_axis": None if axis is None else axis.to_json(),
@@ -466,7 +519,7 @@ def count_steps_fusion(walk: Walk, config: PdrConfig | None = None) -> StepsResu
     standing still counts 0; compared with the walk's ``ref_step`` rows when present. The study's model on the
     calibration window is reported for comparison only."""
     cfg = config or PdrConfig(method=METHOD)
-    steps = detect_steps_robust(walk.acc, RobustStepConfig())
+    steps = walked_steps(walk)
     try:
         window, _ = calibration_window(walk, cfg)
     except CalibrationError:  # nobody walks: 0 steps is the answer, not an error

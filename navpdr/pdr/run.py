@@ -33,6 +33,7 @@ import numpy.typing as npt
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
+from navpdr.pdr.activity import detect_activity
 from navpdr.pdr.calibration import SphereFit, fit_sphere, fit_stream_window
 from navpdr.pdr.declination import Declination, fixed_declination, load_gsi_grid, wmm_declination
 from navpdr.pdr.heading import heading_before, magnetic_azimuth_deg, true_azimuth_deg
@@ -269,8 +270,10 @@ def calibration_window(walk: Walk, config: PdrConfig) -> tuple[tuple[float, floa
     the walk, :class:`CalibrationError` when nobody walks.
 
     Without ``calibrate_until_s`` the window ends ``calibrate_fraction`` of the walking time after walking starts,
-    or at the last GNSS fix when GNSS is lost before that."""
-    span = walking_span(walk.acc.t_s, walk.acc.norm, config.walk_std_ms2)
+    or at the last GNSS fix when GNSS is lost before that. Phone handling (:mod:`navpdr.pdr.activity`, e.g. a
+    calibration figure-eight) is not walking: the span starts after it."""
+    activity = detect_activity(walk.acc)
+    span = walking_span(walk.acc.t_s, walk.acc.norm, config.walk_std_ms2, exclude=activity.handling(walk.acc.t_s))
     if span is None:
         raise CalibrationError("no walking found: |A| never varies like a gait; is this a walk?")
     w0, w1 = span
@@ -295,12 +298,14 @@ def calibration_window(walk: Walk, config: PdrConfig) -> tuple[tuple[float, floa
 
 
 def learn_and_detect(walk: Walk, config: PdrConfig, window_s: tuple[float, float]) -> tuple[StepModel, StepDetection]:
-    """Learn the detector on ``window_s`` and detect steps over the whole walk."""
+    """Learn the detector on ``window_s`` and detect steps over the whole walk, less those inside sustained
+    phone handling (:meth:`navpdr.pdr.activity.Activity.sustained`)."""
     t, a = detector_signal(walk, config)
     k = (t >= window_s[0]) & (t < window_s[1])
     what = f"calibration window {window_s[0]:.1f}-{window_s[1]:.1f} s"
     model = learn_model(a[k], config.reject_sigma, what)
-    return model, detect_steps(t, a, model)
+    det = detect_steps(t, a, model)
+    return model, det.select(~detect_activity(walk.acc).sustained(det.t_s))
 
 
 def count_steps(walk: Walk, config: PdrConfig | None = None) -> StepsResult:
@@ -545,10 +550,12 @@ def run(walk: Walk, config: PdrConfig | None = None) -> PdrResult:
     """Dead-reckon ``walk`` with ``config`` (default: the paper method with default settings).
 
     When the config names no magnetometer calibration of its own (no window, no calibration walk, mode
-    ``"window"``) and the walk declares one in its metadata (``mag_calibration_s``), that window is used.
+    ``"window"``) and the walk declares one in its metadata (``mag_calibration_s``), that window is used; without
+    one, a rotation found in the recording (:func:`navpdr.pdr.activity.detect_activity`, e.g. an undeclared
+    figure-eight) is. A refused fit on it falls back as any refused window does.
     """
     cfg = config or PdrConfig()
-    declared = declared_mag_window(walk)
+    declared = declared_mag_window(walk) or detect_activity(walk.acc).rotation_s
     if (
         declared is not None
         and cfg.mag_window_s is None

@@ -121,13 +121,25 @@ class StepLengthModel:
         return {
             "model": self.name,
             "params": [float(p) for p in self.params],
-            "cv_rmse_m": round(self.cv_rmse_m, 3),
+            "cv_rmse_m": round(self.cv_rmse_m, 3) if math.isfinite(self.cv_rmse_m) else None,
             "all_cv_rmse_m": {k: (round(v, 3) if math.isfinite(v) else None) for k, v in self.all_cv_rmse_m.items()},
             "segments": self.segments,
-            "fit_rmse_m": round(self.fit_rmse_m, 3),
+            "fit_rmse_m": round(self.fit_rmse_m, 3) if math.isfinite(self.fit_rmse_m) else None,
             "fitted_range_m": [round(v, 3) for v in self.fitted_range_m],
             "rejected": dict(self.rejected),
         }
+
+
+#: Step length used when the walk cannot determine one (no walking or too little GNSS in the calibration
+#: window), metres: the middle of adult walking step lengths.
+DEFAULT_STEP_LENGTH_M = 0.70
+
+
+def default_step_model(step_length_m: float = DEFAULT_STEP_LENGTH_M) -> StepLengthModel:
+    """A constant step length of ``step_length_m`` metres, not fitted (the fallback when no fit is determined)."""
+    nan = math.nan
+    return StepLengthModel("constant", np.array([step_length_m]), nan, {}, 0, nan, (step_length_m, step_length_m),
+                           {"fit": "not determined"})  # fmt: skip
 
 
 def gnss_segment_distances(gnss: Positions, edges_s: FloatArray, frame: LocalFrame) -> FloatArray:

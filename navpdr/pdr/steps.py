@@ -88,15 +88,24 @@ def moving_std(t_s: npt.ArrayLike, a: npt.ArrayLike, window_s: float) -> FloatAr
 
 
 def walking_span(
-    t_s: npt.ArrayLike, a: npt.ArrayLike, std_ms2: float = WALK_STD_MS2, window_s: float = WALK_WINDOW_S
+    t_s: npt.ArrayLike,
+    a: npt.ArrayLike,
+    std_ms2: float = WALK_STD_MS2,
+    window_s: float = WALK_WINDOW_S,
+    exclude: npt.ArrayLike | None = None,
 ) -> tuple[float, float] | None:
     """(first, last) time in seconds where the moving σ of |A| exceeds ``std_ms2``; None when it never does.
+
+    ``exclude`` (bool per sample) marks samples that are not walking whatever |A| does, e.g. phone handling
+    (:mod:`navpdr.pdr.activity`): a calibration figure-eight shakes |A| as much as a gait.
 
     Not part of the study: used only to place the default calibration window on the walking part of a
     recording (e.g. ETH's walk starts after ~196 s of standing).
     """
     t = np.asarray(t_s, dtype=np.float64)
     moving = moving_std(t, a, window_s) > std_ms2
+    if exclude is not None:
+        moving &= ~np.asarray(exclude, dtype=bool)
     if not moving.any():
         return None
     idx = np.flatnonzero(moving)
@@ -280,7 +289,11 @@ class StepDetection:
 
     def window(self, t0_s: float, t1_s: float) -> StepDetection:
         """The steps detected with t0_s <= t < t1_s."""
-        k = (self.t_s >= t0_s) & (self.t_s < t1_s)
+        return self.select((self.t_s >= t0_s) & (self.t_s < t1_s))
+
+    def select(self, keep: npt.ArrayLike) -> StepDetection:
+        """The steps where ``keep`` (bool per step) is true."""
+        k = np.asarray(keep, dtype=bool)
         return StepDetection(
             self.t_s[k], self.det_idx[k], self.t_max_s[k], self.max_ms2[k], self.t_min_s[k], self.min_ms2[k],
             self.rate_hz,
