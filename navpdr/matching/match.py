@@ -552,11 +552,18 @@ def match_walk(
     walk: Walk, network: Any, config: MatchConfig | None = None, pdr_config: Any = None
 ) -> tuple[MatchResult, Track]:
     """Run the PDR (``navpdr.pdr.run``; default :func:`matching_pdr_config`) on ``walk`` and match its track;
-    error vs ``ref_*`` if present."""
+    error vs ``ref_*`` if present. When the PDR's heading check failed the heading prior is widened; the result
+    carries its confidence and warnings (:mod:`navpdr.matching.confidence`)."""
+    from navpdr.matching.confidence import assess, widen_for_pdr
     from navpdr.pdr import run  # the PDR stage; imported late so the matcher works without it
 
-    track = run(walk, pdr_config if pdr_config is not None else matching_pdr_config()).track
-    res = match_track(track, network, walk.gnss, config)
+    pdr = run(walk, pdr_config if pdr_config is not None else matching_pdr_config())
+    track = pdr.track
+    cfg, _widened = widen_for_pdr(config or MatchConfig(), pdr.collection)
+    res = match_track(track, network, walk.gnss, cfg)
+    gnss_until = float(walk.gnss.t_s[-1]) if walk.gnss is not None and len(walk.gnss) else None
+    verdict = assess(res, pdr.collection, gnss_until)
+    res = replace(res, confidence=verdict.confidence, warnings=verdict.warnings)
     if walk.ref is not None:
         res = replace(res, error_m=error_vs_ref(res, walk.ref))
     return res, track

@@ -95,6 +95,8 @@ class MatchResult:
     distance_m: npt.NDArray[np.float64]  # (K,) metres walked along the matched path after each step
     error_m: dict[str, Any] | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    confidence: float | None = None  # 0..1, see navpdr.matching.confidence
+    warnings: tuple[str, ...] = ()  # one line each: why the match may be wrong
 
     def __len__(self) -> int:
         return int(self.t_s.size)
@@ -137,7 +139,7 @@ class MatchResult:
         ]
 
     def to_json(self) -> dict[str, Any]:
-        """``{decisions, path, positions, heading_bias_deg, scale, start, error_m?, info}``."""
+        """``{decisions, path, positions, heading_bias_deg, scale, start, info, confidence, warnings, error_m?}``."""
         out: dict[str, Any] = {
             "decisions": [d.to_json() for d in self.decisions],
             "path": [p.to_json() for p in self.path],
@@ -151,6 +153,8 @@ class MatchResult:
                 "heading_deg": round(self.start_heading_deg, 1),
             },
             "info": self.info,
+            "confidence": self.confidence,
+            "warnings": list(self.warnings),
         }
         if self.error_m is not None:
             out["error_m"] = self.error_m

@@ -1,0 +1,135 @@
+"""The default pipeline on walks nobody here tuned on: ``../shared/data/sim-independent`` (12 walks).
+
+Each walk is matched blind, as ``navpdr match WALK --map maps/MAP.graphml --json`` would match it with its
+``ref_*`` columns removed, then scored against its truth file (edges, turn decisions, position error). Per walk
+and pooled: share of steps on the right edge, decision precision / recall, position p50 / p95, and whether the
+match carries a warning (every walk under 80 % on the right edge must). These walks come from a simulator that
+is not navpdr's; they find failure classes and are never used to choose a default.
+
+Run: ``python -m bench.independent [--data ../shared/data] [--jobs 2] [--pdr fusion|paper] [--seed 0]``.
+Figures go to stdout and to ``bench/out/independent-<pdr>.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+#: A walk under this share of steps on the right edge must carry a warning.
+WARN_BELOW = 0.80
+
+
+def _one(job: tuple[str, str, str, int]) -> dict[str, Any]:
+    """Match one blind walk and score it: (walk csv, truth json, map graphml, seed) -> a JSON-ready row."""
+    from navpdr.matching import MatchConfig
+    from navpdr.matching.match import match_walk, matching_pdr_config
+    from navpdr.matching.score import score_walk
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.walk import read_walk
+
+    walk_path, truth_path, map_path, seed = job
+    walk = read_walk(walk_path)
+    blind = replace(walk, ref=None, ref_steps_t_s=None)
+    net = WalkNetwork.load(map_path)
+    t0 = time.perf_counter()
+    pdr = matching_pdr_config(_PDR)
+    res, _track = match_walk(blind, net, MatchConfig(seed=seed), pdr)
+    secs = time.perf_counter() - t0
+    match = res.to_json()
+    truth = json.loads(Path(truth_path).read_text(encoding="utf-8"))
+    s = score_walk(match, truth, Path(walk_path).stem)
+    warnings = list(match.get("warnings") or [])
+    return {
+        "walk": Path(walk_path).stem,
+        "edge": s.edge_correct,
+        "precision": s.precision,
+        "recall": s.recall,
+        "decisions": [s.decisions_correct, s.decisions_matched, s.decisions_true],
+        "p50_m": s.error_p50_m,
+        "p95_m": s.error_p95_m,
+        "raw_p95_m": s.raw_error_p95_m,
+        "confidence": match.get("confidence"),
+        "warnings": warnings,
+        "seconds": round(secs, 2),
+    }
+
+
+_PDR = "fusion"
+
+
+def _init(pdr: str) -> None:
+    global _PDR
+    _PDR = pdr
+
+
+def jobs(data: Path, seed: int) -> list[tuple[str, str, str, int]]:
+    """(walk, truth, map, seed) for every walk of ``data/sim-independent``, map = the name before the number."""
+    folder = data / "sim-independent"
+    out = []
+    for csv in sorted(folder.glob("*.csv")):
+        map_name = csv.stem.rsplit("-", 1)[0]
+        out.append((str(csv), str(csv.with_suffix(".truth.json")), str(ROOT / "maps" / f"{map_name}.graphml"), seed))
+    return out
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Pooled figures: mean edge share, decision P / R pooled over walks, median walk p95, warning coverage."""
+    c = sum(r["decisions"][0] for r in rows)
+    m = sum(r["decisions"][1] for r in rows)
+    t = sum(r["decisions"][2] for r in rows)
+    low = [r for r in rows if r["edge"] < WARN_BELOW]
+    return {
+        "walks": len(rows),
+        "edge_mean": statistics.fmean(r["edge"] for r in rows),
+        "precision": c / m if m else math.nan,
+        "recall": c / t if t else math.nan,
+        "median_walk_p95_m": statistics.median(r["p95_m"] for r in rows),
+        "walks_under_80": len(low),
+        "walks_under_80_warned": sum(1 for r in low if r["warnings"]),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--pdr", default="fusion", choices=["fusion", "paper"], help="the PDR method behind the matcher")
+    ap.add_argument("--seed", type=int, default=0, help="matcher seed")
+    args = ap.parse_args()
+    todo = jobs(args.data, args.seed)
+    if not todo:
+        raise SystemExit(f"no walks in {args.data / 'sim-independent'}")
+    with ProcessPoolExecutor(args.jobs, initializer=_init, initargs=(args.pdr,)) as ex:
+        rows = list(ex.map(_one, todo))
+    head = f"{'walk':<20} {'edge %':>7} {'P %':>6} {'R %':>6} {'p50 m':>7} {'p95 m':>7} {'raw p95':>8} {'conf':>5}"
+    head += "  warnings"
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        conf = "-" if r["confidence"] is None else f"{r['confidence']:.2f}"
+        print(
+            f"{r['walk']:<20} {100 * r['edge']:7.1f} {100 * r['precision']:6.1f} {100 * r['recall']:6.1f} "
+            f"{r['p50_m']:7.2f} {r['p95_m']:7.2f} {r['raw_p95_m']:8.1f} {conf:>5}  {'; '.join(r['warnings'])[:80]}"
+        )
+    s = summarise(rows)
+    print(
+        f"\n{s['walks']} walks, PDR {args.pdr}, seed {args.seed}: edge {100 * s['edge_mean']:.1f} %, "
+        f"P {100 * s['precision']:.1f} % / R {100 * s['recall']:.1f} %, median walk p95 "
+        f"{s['median_walk_p95_m']:.2f} m; "
+        f"walks under 80 %: {s['walks_under_80']}, of them warned: {s['walks_under_80_warned']}"
+    )
+    out = ROOT / "bench" / "out" / f"independent-{args.pdr}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"summary": s, "walks": rows}, indent=1), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()

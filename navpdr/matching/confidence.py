@@ -1,0 +1,113 @@
+"""When the matcher does not know: a per-walk confidence and the warnings behind it.
+
+Four signals, each from what the match and the PDR already carry:
+
+* the PDR's heading self-check (:func:`navpdr.pdr.checks.heading_check`) failed: the track's headings are
+  suspect, so the matcher ran with a wider heading prior (:func:`widen_for_pdr`);
+* the particle weight is split: ``support`` (share of weight on the matched edge and direction, per step) is
+  below :data:`LOW_SUPPORT` on more than :data:`MAX_LOW_SUPPORT_SHARE` of the steps, i.e. the evidence is flat
+  between hypotheses;
+* the PDR headings are left unexplained by the matched path on many steps (``info.unexplained_steps``);
+* a long stretch has no pin: after GNSS is lost only turns place the walker along a street, and more than
+  :data:`MAX_UNPINNED_M` metres walked without a turn leave the along-street position to the step length alone.
+
+``confidence`` is the mean support over the steps, times the share of explained steps, in [0, 1].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from navpdr.matching.config import MatchConfig
+from navpdr.matching.result import MatchResult
+from navpdr.navigation.turns import TURN_CLASSES
+
+#: Support below which a step counts as split between hypotheses.
+LOW_SUPPORT = 0.5
+#: Share of split steps above which the walk is flagged.
+MAX_LOW_SUPPORT_SHARE = 0.2
+#: Share of unexplained steps above which the walk is flagged.
+MAX_UNEXPLAINED_SHARE = 0.05
+#: Metres walked without GNSS and without a turn above which the walk is flagged.
+MAX_UNPINNED_M = 300.0
+#: Heading prior spread (degrees) used when the PDR heading check failed, at least this × the default.
+WIDEN_FACTOR = 1.5
+#: Turn classes that pin the walker along the path: every class but straight on.
+_PINS = tuple(c for c in TURN_CLASSES if c != "straight")
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """``confidence`` in [0, 1] and the ``warnings`` (one line each) of a matched walk."""
+
+    confidence: float
+    warnings: tuple[str, ...]
+
+
+def heading_check_failed(pdr_collection: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The PDR's failed heading check (its JSON) from ``PdrResult.collection``, or None when it passed or did not
+    run."""
+    check = (pdr_collection or {}).get("heading_check")
+    return check if check and check.get("verdict") == "fail" else None
+
+
+def widen_for_pdr(config: MatchConfig, pdr_collection: dict[str, Any] | None) -> tuple[MatchConfig, bool]:
+    """(config, widened): the heading likelihood and bias prior made :data:`WIDEN_FACTOR` wider when the PDR's
+    heading check failed (its headings are less to be trusted), else ``config`` unchanged."""
+    if heading_check_failed(pdr_collection) is None:
+        return config, False
+    return (
+        replace(
+            config,
+            heading_sigma_deg=config.heading_sigma_deg * WIDEN_FACTOR,
+            align_heading_sigma_deg=config.align_heading_sigma_deg * WIDEN_FACTOR,
+            bias_init_sigma_deg=config.bias_init_sigma_deg * WIDEN_FACTOR,
+        ),
+        True,
+    )
+
+
+def longest_unpinned_m(result: MatchResult, gnss_until_s: float | None) -> float:
+    """Longest distance (metres, along the matched path) walked after ``gnss_until_s`` without a turn decision."""
+    if len(result) == 0:
+        return 0.0
+    after = result.t_s > (gnss_until_s if gnss_until_s is not None else -np.inf)
+    if not after.any():
+        return 0.0
+    d = result.distance_m
+    k0 = int(np.argmax(after))
+    pins = [d[k0 - 1] if k0 > 0 else 0.0]
+    pins += [float(d[min(dec.step, len(d)) - 1]) for dec in result.decisions if dec.turn in _PINS and dec.step > k0]
+    pins.append(float(d[-1]))
+    return float(np.max(np.diff(np.asarray(pins)))) if len(pins) > 1 else 0.0
+
+
+def assess(
+    result: MatchResult, pdr_collection: dict[str, Any] | None = None, gnss_until_s: float | None = None
+) -> Assessment:
+    """Confidence and warnings of ``result`` (see the module docstring); ``pdr_collection`` is the PDR's
+    ``collection`` table, ``gnss_until_s`` the time of the last GNSS fix (seconds)."""
+    warnings: list[str] = []
+    check = heading_check_failed(pdr_collection)
+    if check is not None:
+        warnings.append(
+            f"PDR heading check failed (fused vs magnetometer p95 {check.get('p95_deg')}°): the heading prior was "
+            "widened"
+        )
+    n = len(result)
+    support = result.support if n else np.zeros(0)
+    low = float((support < LOW_SUPPORT).mean()) if n else 0.0
+    if low > MAX_LOW_SUPPORT_SHARE:
+        warnings.append(f"the evidence is flat between hypotheses on {100 * low:.0f} % of steps")
+    unexplained = int(result.info.get("unexplained_steps", 0) or 0)
+    share = unexplained / n if n else 0.0
+    if share > MAX_UNEXPLAINED_SHARE:
+        warnings.append(f"{100 * share:.0f} % of steps are not explained by the matched path")
+    unpinned = longest_unpinned_m(result, gnss_until_s)
+    if unpinned > MAX_UNPINNED_M:
+        warnings.append(f"{unpinned:.0f} m walked without GNSS and without a turn to pin the position along it")
+    confidence = float(np.mean(support)) * (1.0 - share) if n else 0.0
+    return Assessment(round(confidence, 3), tuple(warnings))
