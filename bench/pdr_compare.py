@@ -195,7 +195,7 @@ def magcal(data: Path) -> None:
     from navpdr.pdr.run import calibration_window, origin_fix
 
     print("== Magnetometer calibration on the calibration window (first 40 % of walking) ==")
-    cfg = PdrConfig(calibrate_fraction=CAL_FRACTION)
+    cfg = PdrConfig(method="paper", calibrate_fraction=CAL_FRACTION)
     for name in OUTDOOR:
         walk, _ = read_any(data / "walks" / name)
         assert walk.mag is not None and walk.gnss is not None

@@ -32,7 +32,7 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
     ap.add_argument("--mag-calibration", default="window", choices=["window", "none"], help="hard-iron fit mode")
     args = ap.parse_args()
-    config = PdrConfig(mag_calibration=args.mag_calibration)
+    config = PdrConfig(method="paper", mag_calibration=args.mag_calibration)
     print(f"config: {config}")
     head = (
         f"{'walk':<44} {'calib s':>13} {'steps':>5} {'W m':>5} {'PDR m':>6} {'GNSS m':>6} {'final m':>7} "

@@ -6,7 +6,7 @@
 The walk: ``navpdr.sim.simulate`` on maps/kusatsu.graphml, seed 1, phone flat, 100 Hz accelerometer,
 gyroscope and magnetometer, GNSS all along (the paper PDR calibrates on the first half of the walking
 time), a random route long enough for at least one hour of recording (the route length is grown by 10 %
-until it is). ``navpdr.pdr.run(walk, PdrConfig())`` is timed ``--repeat`` times (best run reported, wall
+until it is). ``navpdr.pdr.run(walk, PdrConfig(method="paper"))`` is timed ``--repeat`` times (best run reported, wall
 and CPU); sensor samples = accelerometer + gyroscope + magnetometer samples of the walk (3 per 10 ms);
 the 100 Hz timestamps per second are reported beside. Peak memory: ``ru_maxrss`` of this process and the
 ``tracemalloc`` peak of one extra, traced run (Python + numpy allocations of the PDR itself).
@@ -55,11 +55,11 @@ def measure(repeat: int = 3, min_duration_s: float = HOUR_S) -> dict[str, Any]:
     steps = 0
     for _ in range(repeat):
         with timed() as t:
-            res = run(walk, PdrConfig())
+            res = run(walk, PdrConfig(method="paper"))
         runs.append(t)
         steps = len(res.track)
     tracemalloc.start()
-    run(walk, PdrConfig())
+    run(walk, PdrConfig(method="paper"))
     _, traced_peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     best_wall = min(r["wall_s"] for r in runs)

@@ -95,7 +95,7 @@ def pdr_errors(walk: Any, mag_window: tuple[float, float] | None = None) -> dict
     from navpdr.pdr import PdrConfig, run
 
     try:
-        r = run(walk, PdrConfig(mag_window_s=mag_window) if mag_window else PdrConfig())
+        r = run(walk, PdrConfig(method="paper", mag_window_s=mag_window) if mag_window else PdrConfig(method="paper"))
     except NavpdrError as exc:
         return {"error": str(exc)}
     e = r.error_m or {}

@@ -55,7 +55,8 @@ def main() -> None:
     ap.add_argument("--detector", choices=("paper", "robust"), default="paper", help="which step detector")
     ap.add_argument("--rate", type=float, default=None, help="paper detector rate in Hz (default: PdrConfig's)")
     args = ap.parse_args()
-    config = PdrConfig() if args.rate is None else PdrConfig(acc_rate_hz=args.rate if args.rate > 0 else None)
+    rate = {} if args.rate is None else {"acc_rate_hz": args.rate if args.rate > 0 else None}
+    config = PdrConfig(method="paper", **rate)
     if args.detector == "paper":
         print(f"config: acc_rate_hz={config.acc_rate_hz}, reject_sigma={config.reject_sigma}, "
               f"calibrate_fraction={config.calibrate_fraction}")  # fmt: skip

@@ -182,7 +182,7 @@ def steps_cmd(
     elif method != "paper":
         raise ConfigError(f"unknown step method {method!r}; choose paper or fusion")
     else:
-        result = count_steps(read_walk(walk), PdrConfig(calibrate_until_s=calibrate_until))
+        result = count_steps(read_walk(walk), PdrConfig(method="paper", calibrate_until_s=calibrate_until))
     if json_out:
         print_json(result.to_json())
         return

@@ -51,7 +51,8 @@ drift).
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,7 @@ from navpdr.geo import LocalFrame
 from navpdr.pdr.activity import detect_activity
 from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.calibration import SphereFit
-from navpdr.pdr.checks import MAX_P95_DEG, heading_check
+from navpdr.pdr.checks import MAX_P95_DEG, HeadingCheck, heading_check
 from navpdr.pdr.declination import Declination, wmm_field
 from navpdr.pdr.gating import MagGate, magnetic_gate
 from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
@@ -80,7 +81,14 @@ from navpdr.pdr.run import (
     track_origin,
 )
 from navpdr.pdr.step_length import StepLength, path_length_m
-from navpdr.pdr.step_models import DEFAULT_STEP_LENGTH_M, MODELS, default_step_model, fit_step_length, step_features
+from navpdr.pdr.step_models import (
+    DEFAULT_STEP_LENGTH_M,
+    MODELS,
+    StepLengthModel,
+    default_step_model,
+    fit_step_length,
+    step_features,
+)
 from navpdr.pdr.steps import StepDetection, StepModel, learn_model, magnitude
 from navpdr.pdr.walking_direction import (
     HeadingOffset,
@@ -93,6 +101,9 @@ from navpdr.track import Track
 from navpdr.walk import Positions, Stream, Walk
 
 METHOD = "fusion"
+#: The date the WMM is evaluated at for a walk that carries none (``t0_unix_s`` or ``date`` metadata): a fixed
+#: epoch, so that the same walk gives the same track on every day it is run.
+WMM_FALLBACK_DATE = datetime(2025, 1, 1, tzinfo=UTC)
 ATT_RATE_HZ = 50.0
 #: A learned walking offset up to this size (degrees) resting on less than MIN_OFFSET_EVIDENCE_S of GNSS course is
 #: not applied when the magnetometer was calibrated on a rotation and the step acceleration says the phone points
@@ -248,190 +259,256 @@ def _explicit_mag_source(walk: Walk, config: PdrConfig) -> tuple[str, Stream, St
     return None
 
 
-def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
-    """Dead-reckon ``walk`` with the issue-7 pipeline (see the module docstring)."""
+@dataclass
+class _Setting:
+    """What every stage needs: the options, windows (s), origin fix, local frame and the WMM field there."""
+
+    walk: Walk
+    config: PdrConfig
+    opts: dict[str, Any]
+    window: tuple[float, float]
+    span: tuple[float, float]
+    i0: int
+    frame: LocalFrame
+    decl: Declination
+    decl_east: float
+    incl_deg: float
+    field_ut: float
+
+    @property
+    def gnss(self) -> Positions:
+        assert self.walk.gnss is not None
+        return self.walk.gnss
+
+
+@dataclass
+class _Magnetometer:
+    """The calibration stage: the fit (None: not determined), the refusals, whether the fit came from a dedicated
+    rotation, the calibrated stream and whether the heading may use it."""
+
+    fit: MagFit | None
+    notes: list[str]
+    rotation_calibrated: bool
+    calibrated: Stream
+    use: bool
+
+
+@dataclass
+class _Heading:
+    """The heading stage: the attitude track used, the self-check on it (and on the first try when it fell back),
+    the fallback taken, and the disturbance gate."""
+
+    att: AttitudeTrack
+    check: HeadingCheck | None
+    first_check: HeadingCheck | None
+    fallback: dict[str, Any] | None
+    gate: MagGate | None
+
+
+def _setting(walk: Walk, config: PdrConfig) -> _Setting:
+    """Options, calibration window, walking span, origin fix and the WMM field at it; refuses a walk without
+    magnetometer or GNSS."""
     opts = _options(config)
     if walk.mag is None or len(walk.mag) == 0:
         raise CalibrationError("the walk has no magnetometer samples; PDR needs mx, my, mz for heading")
     if walk.gnss is None or len(walk.gnss) < 2:
         raise CalibrationError("the walk has no GNSS fixes; PDR needs GNSS during calibration for step length")
     window, span = calibration_window(walk, config)
-    t_c0, t_c1 = window
-    steps = walked_steps(walk)
-    if steps.count < 2:
-        raise CalibrationError("fewer than two steps detected; is this a walk?")
-
     i0 = track_origin(walk.gnss, window, config)
-    lat0, lon0, t0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0]), float(walk.gnss.t_s[i0])
-    frame = LocalFrame(lat0, lon0)
-    when = walk.start_time
-    if when is None:
-        from datetime import UTC, datetime
-
-        when = datetime.now(tz=UTC)
-    decl_east, incl_deg, field_ut, _ = wmm_field(lat0, lon0, when)
+    lat0, lon0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0])
+    decl_east, incl_deg, field_ut, _ = wmm_field(lat0, lon0, walk.start_time or WMM_FALLBACK_DATE)
     decl = Declination(-decl_east, "wmm", "fusion: WMM at the start fix")
     if config.declination != "wmm":  # a fixed value or the GSI grid, as for the paper method
         decl = resolve_declination(config, lat0, lon0, walk)
         decl_east = decl.east_deg
+    return _Setting(walk, config, opts, window, span, i0, LocalFrame(lat0, lon0), decl, decl_east, incl_deg, field_ut)
 
-    # magnetometer calibration and gating; the paper's explicit choices (calibration walk, window, none) come first
+
+def _magnetometer(st: _Setting) -> _Magnetometer:
+    """Calibrate the magnetometer: the user's explicit choice first (calibration walk, window, a declared or
+    detected figure-eight, or none), then the ``mag_fit`` chain; a refused fit is reported, never used."""
+    walk, config = st.walk, st.config
+    assert walk.mag is not None
     fit: MagFit | None = None
-    mag_notes: list[str] = []
-    mode = str(opts["mag_fit"])
+    notes: list[str] = []
+    mode = str(st.opts["mag_fit"])
     explicit = _explicit_mag_source(walk, config)
     rotation_calibrated = False  # fitted on a dedicated rotation (a figure-eight window or a calibration walk)
     if explicit is not None:
         what, mag_src, acc_src = explicit
         try:
             up = _up_at(acc_src, mag_src.t_s)
-            fit = fit_magnetometer(mag_src.t_s, mag_src.xyz, up, field_ut, incl_deg, source=what)
+            fit = fit_magnetometer(mag_src.t_s, mag_src.xyz, up, st.field_ut, st.incl_deg, source=what)
             mode = "none"
             rotation_calibrated = True
         except CalibrationError as exc:  # fall back on the mag_fit chain rather than an uncalibrated field
-            mag_notes.append(f"{what} refused, falling back on mag_fit={mode}: {exc}")
+            notes.append(f"{what} refused, falling back on mag_fit={mode}: {exc}")
     elif config.mag_calibration == "none":
         mode = "none"
     if mode in ("gnss", "auto_gnss"):
         try:
-            fit = calibrate_from_heading(walk, window, frame, field_ut, incl_deg, decl_east)
+            fit = calibrate_from_heading(walk, st.window, st.frame, st.field_ut, st.incl_deg, st.decl_east)
         except CalibrationError as exc:
-            mag_notes.append(f"GNSS-heading calibration refused: {exc}")
+            notes.append(f"GNSS-heading calibration refused: {exc}")
         mode = "auto" if mode == "auto_gnss" else "none"
     if fit is None:
-        fit, more = calibrate_magnetometer(walk, window, field_ut, incl_deg, mode)
-        mag_notes += more
-    mag_cal = Stream(walk.mag.t_s, walk.mag.xyz if fit is None else fit.apply(walk.mag.xyz), "mag")
-    gate: MagGate | None = None
-
-    gyro = walk.gyro if opts["gyro"] else None
+        fit, more = calibrate_magnetometer(walk, st.window, st.field_ut, st.incl_deg, mode)
+        notes += more
+    calibrated = Stream(walk.mag.t_s, walk.mag.xyz if fit is None else fit.apply(walk.mag.xyz), "mag")
+    has_gyro = bool(st.opts["gyro"]) and walk.gyro is not None
     # an uncalibrated magnetometer is used only when asked for (mag_calibration="none") or when there is no gyro
-    use_mag = fit is not None or config.mag_calibration == "none" or gyro is None
-    if fit is None and gyro is None and config.mag_calibration != "none":
-        mag_notes.append("no calibration determined and no gyroscope: magnetometer used as recorded")
+    use = fit is not None or config.mag_calibration == "none" or not has_gyro
+    if fit is None and not has_gyro and config.mag_calibration != "none":
+        notes.append("no calibration determined and no gyroscope: magnetometer used as recorded")
+    return _Magnetometer(fit, notes, rotation_calibrated, calibrated, use)
+
+
+def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
+    """Fuse gyro and magnetometer into the device heading, then check it (:func:`navpdr.pdr.checks.heading_check`):
+    when the fused heading left an undisturbed magnetometer for minutes, fuse again with the magnetometer leading
+    (:data:`FALLBACK_TIME_CONSTANT_S`)."""
+    walk, opts = st.walk, st.opts
+    gyro = walk.gyro if opts["gyro"] else None
+    gates: list[MagGate] = []
+
+    def undisturbed(t_s: np.ndarray, up: np.ndarray, m: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+        if not mag.use:
+            return np.zeros(t_s.size, dtype=bool)
+        gates.append(magnetic_gate(t_s, m, up, st.field_ut, st.incl_deg))
+        return gates[-1].trusted
 
     def trusted(t_s: np.ndarray, up: np.ndarray, m: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
-        nonlocal gate
-        if not use_mag:
-            return np.zeros(t_s.size, dtype=bool)
-        gate = magnetic_gate(t_s, m, up, field_ut, incl_deg)  # always measured and reported
-        return gate.trusted if opts["gating"] else np.ones(t_s.size, dtype=bool)
-
-    def gated(t_s: np.ndarray, up: np.ndarray, m: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
-        # the yaw-bias slope against the magnetometer uses only undisturbed samples, whatever opts["gating"] says
-        if not use_mag:
-            return np.zeros(t_s.size, dtype=bool)
-        return magnetic_gate(t_s, m, up, field_ut, incl_deg).trusted
+        # the gate is always measured and reported; it switches the magnetometer off only with opts["gating"]
+        ok = undisturbed(t_s, up, m)
+        return ok if opts["gating"] or not mag.use else np.ones(t_s.size, dtype=bool)
 
     bias_ref = None
     if opts["gyro_bias"] == "gnss":
-        t_ref, course, steady = straight_course(walk.gnss, window, frame)
+        t_ref, course, steady = straight_course(st.gnss, st.window, st.frame)
         bias_ref = (t_ref[steady], course[steady])
-    def heading_track(time_constant_s: float) -> AttitudeTrack:
-        return attitude_track(
-            walk.acc,
-            mag_cal,
-            gyro,
-            trusted,
-            ATT_RATE_HZ,
-            time_constant_s,
-            track_bias=opts["gyro_bias"] == "track",
-            bias_window_s={"window": window, "walk": (t_c0, walk.t_end_s + 1.0)}.get(str(opts["gyro_bias"])),
-            bias_reference=bias_ref,
-            start_s=t_c0,
-            bias_time_constant_s=float(opts["bias_time_constant_s"]) or None,
-            bias_trusted_fn=gated,
-            bias_parts=BIAS_PARTS if opts["gyro_bias"] == "walk" else 1,
-        )
 
-    att = heading_track(float(opts["time_constant_s"]))
-    walking = (att.t_s >= span[0]) & (att.t_s <= span[1])
-    undisturbed = gated(att.t_s, att.up, mag_cal.interp(att.t_s))
-    check = (
-        heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, undisturbed)
-        if att.fused and use_mag
-        else None
-    )
-    heading_fallback = None
-    disturbed = float(1.0 - undisturbed[walking].mean()) if walking.any() else 1.0
-    if (
-        check is not None
-        and check.failed
+    def fuse(time_constant_s: float) -> AttitudeTrack:
+        return attitude_track(
+            walk.acc, mag.calibrated, gyro, trusted, ATT_RATE_HZ, time_constant_s,
+            track_bias=opts["gyro_bias"] == "track",
+            bias_window_s={"window": st.window, "walk": (st.window[0], walk.t_end_s + 1.0)}.get(str(opts["gyro_bias"])),
+            bias_reference=bias_ref, start_s=st.window[0],
+            bias_time_constant_s=float(opts["bias_time_constant_s"]) or None,
+            bias_trusted_fn=undisturbed, bias_parts=BIAS_PARTS if opts["gyro_bias"] == "walk" else 1,
+        )  # fmt: skip
+
+    att = fuse(float(opts["time_constant_s"]))
+    gate = gates[0] if gates else None
+    if not (att.fused and mag.use):
+        return _Heading(att, None, None, None, gate)
+    walking = (att.t_s >= st.span[0]) & (att.t_s <= st.span[1])
+    clean = undisturbed(att.t_s, att.up, mag.calibrated.interp(att.t_s))
+    check = heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, clean)
+    disturbed = float(1.0 - clean[walking].mean()) if walking.any() else 1.0
+    if not (
+        check.failed
         and disturbed <= MAX_DISTURBED_FOR_FALLBACK
         and float(opts["time_constant_s"]) > FALLBACK_TIME_CONSTANT_S
     ):
-        # the gyro pulled the heading off the magnetometer for minutes: let the magnetometer lead
-        att = heading_track(FALLBACK_TIME_CONSTANT_S)
-        heading_fallback = {
-            "reason": f"heading check failed (smoothed fused − magnetometer p95 {check.p95_deg:.1f}° > "
-            f"{MAX_P95_DEG:g}°)",
-            "time_constant_s": FALLBACK_TIME_CONSTANT_S,
-            "disturbed_share": round(disturbed, 3),
-            "after": heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, undisturbed).to_json(),
-        }
-    true_heading = (att.heading_deg + decl_east) % 360.0
+        return _Heading(att, check, None, None, gate)
+    # the gyro pulled the heading off an undisturbed magnetometer for minutes: let the magnetometer lead
+    att = fuse(FALLBACK_TIME_CONSTANT_S)
+    fallback = {
+        "reason": f"heading check failed (smoothed fused − magnetometer p95 {check.p95_deg:.1f}° > {MAX_P95_DEG:g}°)",
+        "time_constant_s": FALLBACK_TIME_CONSTANT_S,
+        "disturbed_share": round(disturbed, 3),
+    }
+    after = heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, clean)
+    return _Heading(att, after, check, fallback, gate)
+
+
+def _walking_offset(
+    st: _Setting, mag: _Magnetometer, att: AttitudeTrack, heading_at: Any
+) -> tuple[HeadingOffset | None, str, WalkingAxis | None]:
+    """The offset from device heading to walking direction, learned against the GNSS course of the calibration
+    window; weak evidence for a phone calibrated on a rotation and pointing forward is not applied."""
+    if not st.opts["walking_offset"]:
+        return None, "", None
+    t_c0, t_c1 = st.window
+    offset: HeadingOffset | None = None
+    note = ""
+    axis: WalkingAxis | None = None
+    t_cal = np.arange(t_c0, t_c1, 0.5)
+    try:
+        offset = learn_heading_offset(t_cal, heading_at(t_cal), st.gnss.window(t_c0, t_c1 + 1e-9), st.frame)
+    except CalibrationError as exc:
+        note = str(exc)
+    k = (att.t_s >= t_c0) & (att.t_s < t_c1)
+    try:
+        axis = walking_axis(st.walk.acc.interp(att.t_s[k]), att.up[k], att.axis, ATT_RATE_HZ)
+    except CalibrationError as exc:
+        note = (note + "; " if note else "") + str(exc)
+    if (
+        offset is not None and mag.rotation_calibrated and axis is not None and axis.pointing_forward
+        and abs(offset.offset_deg) <= MAX_DROPPED_OFFSET_DEG and offset.samples * 0.5 < MIN_OFFSET_EVIDENCE_S
+    ):  # fmt: skip
+        offset.applied = False
+        note = (
+            f"offset {offset.offset_deg:+.1f}° not applied: it rests on {offset.samples * 0.5:.0f} s of GNSS "
+            f"course (< {MIN_OFFSET_EVIDENCE_S:g} s), the magnetometer was calibrated on a rotation and the phone "
+            f"points along the walking axis ({axis.angle_deg:+.1f}°)"
+        )
+    return offset, note, axis
+
+
+def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, Any, str]:
+    """(model, per-step lengths m, note): the model with the best cross-validated error against GNSS, or the
+    default step length when none is determined."""
+    t_sig, x_sig = step_signal(st.walk.acc, steps.config)
+    feats = step_features(steps.t_s, t_sig, x_sig)
+    models = MODELS if st.opts["step_model"] == "auto" else (str(st.opts["step_model"]),)
+    note = ""
+    try:
+        slm = fit_step_length(feats, st.gnss, st.window, st.frame, models)
+    except CalibrationError as exc:  # not determined: the population step length, and the output says so
+        slm = default_step_model()
+        note = f"step length not determined ({exc}); using the default {DEFAULT_STEP_LENGTH_M:g} m"
+    return slm, slm.predict(feats), note
+
+
+def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
+    """Dead-reckon ``walk`` with the fusion pipeline (see the module docstring), stage by stage."""
+    st = _setting(walk, config)
+    t_c0, t_c1 = st.window
+    steps = walked_steps(walk)
+    if steps.count < 2:
+        raise CalibrationError("fewer than two steps detected; is this a walk?")
+    mag = _magnetometer(st)
+    hd = _heading(st, mag)
+    att = hd.att
+    unwrapped = np.unwrap(np.radians((att.heading_deg + st.decl_east) % 360.0))
+
+    def heading_at(t: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+        """True device heading (degrees) at times ``t``."""
+        return np.asarray(np.degrees(np.interp(t, att.t_s, unwrapped)) % 360.0)
+
+    offset, offset_note, axis = _walking_offset(st, mag, att, heading_at)
+    delta = 0.0 if offset is None or not offset.applied else offset.offset_deg
+    slm, lengths, step_note = _step_lengths(st, steps)
 
     # per-step walking direction: device heading at the middle of each step, plus the learned offset
     iv = np.diff(steps.t_s, prepend=steps.t_s[0] - np.median(np.diff(steps.t_s)))
     t_mid = steps.t_s - np.minimum(iv, 1.0) / 2
-    unwrapped = np.unwrap(np.radians(true_heading))
-
-    def heading_at(t: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
-        return np.asarray(np.degrees(np.interp(t, att.t_s, unwrapped)) % 360.0)
-
-    offset: HeadingOffset | None = None
-    offset_note = ""
-    axis: WalkingAxis | None = None
-    gnss_cal = walk.gnss.window(t_c0, t_c1 + 1e-9)
-    if opts["walking_offset"]:
-        t_cal = np.arange(t_c0, t_c1, 0.5)
-        try:
-            offset = learn_heading_offset(t_cal, heading_at(t_cal), gnss_cal, frame)
-        except CalibrationError as exc:
-            offset_note = str(exc)
-        k = (att.t_s >= t_c0) & (att.t_s < t_c1)
-        try:
-            axis = walking_axis(walk.acc.interp(att.t_s[k]), att.up[k], att.axis, ATT_RATE_HZ)
-        except CalibrationError as exc:
-            offset_note = (offset_note + "; " if offset_note else "") + str(exc)
-        if (
-            offset is not None and rotation_calibrated and axis is not None and axis.pointing_forward
-            and abs(offset.offset_deg) <= MAX_DROPPED_OFFSET_DEG and offset.samples * 0.5 < MIN_OFFSET_EVIDENCE_S
-        ):  # fmt: skip
-            offset.applied = False
-            offset_note = (
-                f"offset {offset.offset_deg:+.1f}° not applied: it rests on {offset.samples * 0.5:.0f} s of GNSS "
-                f"course (< {MIN_OFFSET_EVIDENCE_S:g} s), the magnetometer was calibrated on a rotation and the phone "
-                f"points along the walking axis ({axis.angle_deg:+.1f}°)"
-            )
-    delta = 0.0 if offset is None or not offset.applied else offset.offset_deg
-
-    # step lengths
-    t_sig, x_sig = step_signal(walk.acc, steps.config)
-    feats = step_features(steps.t_s, t_sig, x_sig)
-    models = MODELS if opts["step_model"] == "auto" else (str(opts["step_model"]),)
-    step_note = ""
-    try:
-        slm = fit_step_length(feats, walk.gnss, window, frame, models)
-    except CalibrationError as exc:  # not determined: the population step length, and the output says so
-        slm = default_step_model()
-        step_note = f"step length not determined ({exc}); using the default {DEFAULT_STEP_LENGTH_M:g} m"
-    lengths = slm.predict(feats)
-
-    after = steps.t_s > first_step_after_s(t0, window)
+    t0 = float(st.gnss.t_s[st.i0])
+    after = steps.t_s > first_step_after_s(t0, st.window)
     if not after.any():
         raise CalibrationError(f"no steps detected after the start fix at {t0:.1f} s; nothing to dead-reckon")
-    assert walk.gnss.acc_m is not None
+    assert st.gnss.acc_m is not None
     track = Track.from_steps(
-        steps.t_s[after], lengths[after], (heading_at(t_mid[after]) + delta) % 360.0, frame, t0,
-        float(walk.gnss.acc_m[i0]), info={"method": METHOD, "declination_west_deg": decl.west_deg},
+        steps.t_s[after], lengths[after], (heading_at(t_mid[after]) + delta) % 360.0, st.frame, t0,
+        float(st.gnss.acc_m[st.i0]), info={"method": METHOD, "declination_west_deg": st.decl.west_deg},
     )  # fmt: skip
-
     error, reference, ref_path = track_error(walk, track, t_c1)
 
     # the paper's tables, filled from this pipeline where they apply
     cal_sel = (steps.t_s >= t_c0) & (steps.t_s < t_c1)
     cal_t = steps.t_s[cal_sel]
+    gnss_cal = st.gnss.window(t_c0, t_c1 + 1e-9)
     gpath, gdur = path_length_m(gnss_cal)
     interval = float(np.diff(cal_t).mean()) if cal_t.size > 1 else math.nan
     speed = gpath / gdur if gdur > 0 else math.nan
@@ -439,6 +516,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
                           interval, len(gnss_cal))  # fmt: skip
     a = magnitude(walk.acc.window(t_c0, t_c1).xyz)
     model = _paper_model(a, config.reject_sigma)
+    t_sig, x_sig = step_signal(walk.acc, steps.config)
     idx = np.searchsorted(t_sig, steps.t_s)
     det = StepDetection(
         steps.t_s, idx.astype(np.int64), steps.t_s, np.interp(steps.t_s, t_sig, x_sig), steps.t_s - iv / 2,
@@ -464,28 +542,30 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         "step_length_m": round(step_len.step_length_m, 3) if math.isfinite(step_len.step_length_m) else None,
         "step_length_model": slm.to_json(),
         "step_length_note": step_note,
-        "magnetometer": {"fit": None if fit is None else fit.to_json(), "notes": mag_notes},
-        "gating": None if gate is None else gate.to_json(),
+        "magnetometer": {"fit": None if mag.fit is None else mag.fit.to_json(), "notes": mag.notes},
+        "gating": None if hd.gate is None else hd.gate.to_json(),
         "attitude": att.to_json(),
         "activity": detect_activity(walk.acc).to_json(),
-        "heading_check": None if check is None else check.to_json(),
-        "heading_fallback": heading_fallback,
+        "heading_check": None if hd.check is None else hd.check.to_json(),
+        "heading_check_first": None if hd.first_check is None else hd.first_check.to_json(),
+        "heading_fallback": hd.fallback,
         "walking_offset": None if offset is None else offset.to_json(),
         "walking_offset_note": offset_note,
         "walking_axis": None if axis is None else axis.to_json(),
-        "wmm": {"field_ut": round(field_ut, 3), "inclination_deg": round(incl_deg, 3), "declination_east_deg":
-                round(decl_east, 3)},
+        "wmm": {"field_ut": round(st.field_ut, 3), "inclination_deg": round(st.incl_deg, 3),
+                "declination_east_deg": round(st.decl_east, 3)},
         "robust_steps": steps.to_json(),
     }  # fmt: skip
     t_end = walk.t_end_s
+    lat0, lon0 = float(st.gnss.lat_deg[st.i0]), float(st.gnss.lon_deg[st.i0])
     pdr_table = {
         "duration_s": round(t_end - t0, 3),
         "start_t_s": round(t0, 3),
         "start_lat": round(lat0, 6),
         "start_lon": round(lon0, 6),
-        "start_acc_m": _r(float(walk.gnss.acc_m[i0]), 1),
-        "declination_west_deg": round(decl.west_deg, 2),
-        "declination_source": f"{decl.source} {decl.detail}",
+        "start_acc_m": _r(float(st.gnss.acc_m[st.i0]), 1),
+        "declination_west_deg": round(st.decl.west_deg, 2),
+        "declination_source": f"{st.decl.source} {st.decl.detail}",
         "acc_rate_hz": _r(_rate(walk.acc, t0, t_end + 1), 1),
         "mag_rate_hz": _r(_rate(walk.mag, t0, t_end + 1), 1),
         "steps": len(track),
@@ -494,14 +574,15 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     }
     # the paper's result type holds a hard-iron sphere: give it the WMM-constrained offset (radius = WMM F);
     # an ellipsoid (soft iron) has no sphere form and is reported in collection["magnetometer"] only
+    fit = mag.fit
     sphere = None
     if fit is not None and fit.kind in ("wmm_hard_iron", "intensity_hard_iron", "heading_hard_iron"):
         o = fit.offset_ut
         sphere = SphereFit((float(o[0]), float(o[1]), float(o[2])), fit.field_ut, fit.residual_ut, fit.condition,
                            fit.samples, f"{fit.kind.replace('_', ' ')}, {fit.source}")  # fmt: skip
     return PdrResult(
-        track, config, window, span, sphere, model, det, int(cal_sel.sum()), step_len, decl, collection, pdr_table,
-        error, reference, ref_path,
+        track, config, st.window, st.span, sphere, model, det, int(cal_sel.sum()), step_len, st.decl, collection,
+        pdr_table, error, reference, ref_path,
     )  # fmt: skip
 
 

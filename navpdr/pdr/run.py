@@ -73,7 +73,7 @@ TRACK_STARTS = ("calibration_end", "walk_start")
 class PdrConfig:
     """How to run PDR on a walk. Validated on construction (:class:`ConfigError`).
 
-    * ``method``: a registered method name (``"paper"``: the study's method);
+    * ``method``: a registered method name: ``"fusion"`` (the default, as on the CLI) or ``"paper"`` (the study's);
     * ``calibrate_until_s``: end of the calibration window (seconds on the walk's time base); None = the start
       of walking + ``calibrate_fraction`` × the walking time;
     * ``mag_window_s`` (start, end) seconds of the walk to fit the sphere on, or ``mag_calibration_walk`` a
@@ -91,7 +91,7 @@ class PdrConfig:
     * ``options``: free method-specific settings for registered methods (the paper method takes none).
     """
 
-    method: str = "paper"
+    method: str = "fusion"
     calibrate_until_s: float | None = None
     calibrate_fraction: float = DEFAULT_CALIBRATE_FRACTION
     mag_window_s: tuple[float, float] | None = None
@@ -311,7 +311,7 @@ def learn_and_detect(walk: Walk, config: PdrConfig, window_s: tuple[float, float
 def count_steps(walk: Walk, config: PdrConfig | None = None) -> StepsResult:
     """Step detection alone (``navpdr steps``): learn on the calibration window (no GNSS needed), count over
     the whole walk, and compare with the walk's ``ref_step`` rows when present."""
-    cfg = config or PdrConfig()
+    cfg = config or PdrConfig(method="paper")
     window, _ = calibration_window(walk, cfg)
     model, det = learn_and_detect(walk, cfg, window)
     truth = None if walk.ref_steps_t_s is None or walk.ref_steps_t_s.size == 0 else int(walk.ref_steps_t_s.size)
@@ -547,7 +547,7 @@ def declared_mag_window(walk: Walk) -> tuple[float, float] | None:
 
 
 def run(walk: Walk, config: PdrConfig | None = None) -> PdrResult:
-    """Dead-reckon ``walk`` with ``config`` (default: the paper method with default settings).
+    """Dead-reckon ``walk`` with ``config`` (default: ``PdrConfig()``, the fusion method, as ``navpdr track``).
 
     When the config names no magnetometer calibration of its own (no window, no calibration walk, mode
     ``"window"``) and the walk declares one in its metadata (``mag_calibration_s``), that window is used; without

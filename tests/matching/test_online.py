@@ -258,7 +258,7 @@ def test_simulated_walk_online_agrees_with_offline(hieizan_sim) -> None:  # type
     from navpdr.pdr import PdrConfig, run
 
     hz, sim = hieizan_sim
-    tr = run(sim.walk, PdrConfig()).track
+    tr = run(sim.walk, PdrConfig(method="paper")).track
     cfg = MatchConfig()
     off = match_track(tr, hz, sim.walk.gnss, cfg)
     on, _wall, _cpu = match_track_online(tr, hz, sim.walk.gnss, cfg)

@@ -40,7 +40,7 @@ def test_fusion_on_real_bjtu_walk_in_band(shared_data: Path) -> None:
     from navpdr.readers import read_any
 
     walk, _ = read_any(shared_data / "walks" / "bjtu" / "2022-04-08_15-47-51.csv")
-    paper = run(walk, PdrConfig(calibrate_fraction=0.4))
+    paper = run(walk, PdrConfig(method="paper", calibrate_fraction=0.4))
     new = run(walk, PdrConfig(method="fusion", calibrate_fraction=0.4))
     assert paper.error_m is not None and new.error_m is not None and new.reference_path_m
     pct = 100 * new.error_m["p95"] / new.reference_path_m
@@ -83,8 +83,10 @@ def test_fusion_bias_time_constant_option_is_validated_and_used(
     t = synth_walk.acc.t_s
     walk = dataclasses.replace(synth_walk, gyro=Stream(t, np.zeros((t.size, 3)), "gyro"))  # a still gyro
     r = run(walk, PdrConfig(method="fusion", options={"gyro_bias": "track", "bias_time_constant_s": 300.0}))
+    with_option, seen[:] = list(seen), []
     run(walk, PdrConfig(method="fusion", options={"gyro_bias": "track"}))
-    assert seen == [300.0, None]
+    # one filter run, or two when the heading check sends it back with the magnetometer leading
+    assert set(with_option) == {300.0} and set(seen) == {None} and len(with_option) == len(seen) >= 1
     assert r.collection["attitude"]["fused_gyro"] is True
 
 
@@ -107,9 +109,13 @@ def test_fusion_removes_a_gyro_yaw_bias_against_the_magnetometer(synth_walk: Wal
     assert np.median(r.track.heading_deg[-50:]) == pytest.approx(90.0, abs=2.0)
     lagging = run(walk, PdrConfig(method="fusion", options={"gyro_bias": "none"}))
     assert lagging.collection["attitude"]["yaw_bias_deg_s"] == 0.0
-    # the first-order fusion lags by bias × τ (0.3°/s × 60 s = 18° once settled), partly absorbed by the offset
+    # the first-order fusion lags by bias × τ (0.3°/s × 60 s = 18° once settled): the heading check sees the
+    # fused heading leave the magnetometer and falls back on τ = 15 s, which lags by at most 0.3 × 15 = 4.5°
+    assert lagging.collection["heading_check_first"]["verdict"] == "fail"
+    assert lagging.collection["heading_check"]["verdict"] == "pass"
+    assert lagging.collection["heading_fallback"]["time_constant_s"] == 15.0
     err = np.abs(np.median(lagging.track.heading_deg[-50:]) - 90.0)
-    assert err > 5.0
+    assert err < 4.5
 
 
 def test_weak_walking_offset_of_a_forward_phone_calibrated_on_a_figure_eight_is_not_applied() -> None:

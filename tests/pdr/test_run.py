@@ -12,11 +12,11 @@ from navpdr.pdr import PdrConfig, count_steps, run
 from navpdr.walk import Positions, Stream, Walk
 from tests.pdr.conftest import sphere_points, synthetic_walk
 
-FIXED0 = PdrConfig(declination="fixed", declination_west_deg=0.0, mag_calibration="none")
+FIXED0 = PdrConfig(method="paper", declination="fixed", declination_west_deg=0.0, mag_calibration="none")
 
 
 def test_config_validation() -> None:
-    assert PdrConfig().method == "paper"
+    assert PdrConfig().method == "fusion"  # the library and the CLI share one default
     for bad in (
         {"method": "nope"},
         {"calibrate_until_s": -1.0},
@@ -31,7 +31,7 @@ def test_config_validation() -> None:
     ):
         with pytest.raises(ConfigError):
             PdrConfig(**bad)  # type: ignore[arg-type]
-    assert "method=paper" in str(PdrConfig())
+    assert "method=fusion" in str(PdrConfig())
 
 
 def test_whole_chain_on_a_synthetic_walk(synth_walk: Walk) -> None:
@@ -119,7 +119,7 @@ def test_whole_chain_on_a_real_walk(shared_data: Path) -> None:
     from navpdr.readers import read_any
 
     walk, _ = read_any(shared_data / "walks" / "bjtu" / "2022-04-08_15-47-51.csv")
-    r = run(walk)
+    r = run(walk, PdrConfig(method="paper"))
     assert r.error_m is not None and r.reference == "gnss"
     assert BJTU_P95_BAND_M[0] <= r.error_m["p95"] <= BJTU_P95_BAND_M[1]
     assert BJTU_FINAL_BAND_M[0] <= r.error_m["final"] <= BJTU_FINAL_BAND_M[1]

@@ -1,0 +1,133 @@
+"""Held-out PDR figures: fusion's defaults chosen by leave-one-dataset-out over the real walks in shared/.
+
+Datasets (every real recording with a position reference): ``bjtu`` (2 walks), ``ethz`` (1), ``shanghai`` (3),
+each scored as the p95 error after the calibration window (the first 40 % of walking) against the phone's GNSS,
+in % of the GNSS path walked after it; ``ipin2023`` (28 trials), scored as the 75th-percentile error at the
+surveyed POSI points (origin = the first POSI, as in ``bench.pdr_compare``) in % of the POSI path. A dataset's
+score is the median over its walks; a walk the setting cannot run counts as 100 %.
+
+For every candidate setting of :data:`GRID` each dataset is scored. Then for each dataset D the setting with
+the lowest mean score over the *other* datasets is chosen, and D's score under it is D's **held-out** figure,
+beside its in-sample figure (the best setting for D itself) and the shipped default's. The shipped default
+should be the setting chosen with all datasets (printed last); the README says which data chose it.
+
+Run: ``python -m bench.pdr_lodo [--data ../shared/data] [--jobs 2]``; about 10 min on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.pdr_compare import CAL_FRACTION, OUTDOOR, _ipin_walk
+from navpdr.errors import NavpdrError
+from navpdr.geo import LocalFrame
+from navpdr.pdr import PdrConfig, run
+from navpdr.pdr.fusion import DEFAULT_OPTIONS
+from navpdr.pdr.run import position_errors
+from navpdr.pdr.step_length import path_length_m
+from navpdr.readers import read_any
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Candidate fusion settings: the fusion time constant and the gyro yaw-bias rule.
+GRID: dict[str, tuple[Any, ...]] = {"time_constant_s": (15.0, 30.0, 60.0, 120.0), "gyro_bias": ("walk", "none")}
+#: Score of a walk the setting cannot run, %.
+FAILED_PCT = 100.0
+
+
+def settings() -> list[dict[str, Any]]:
+    """Every combination of :data:`GRID`."""
+    keys = list(GRID)
+    return [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*(GRID[k] for k in keys))]
+
+
+def _dataset(rel: str) -> str:
+    return rel.split("/")[0]
+
+
+def walks(data: Path) -> list[tuple[str, str]]:
+    """(dataset, path) of every scored walk."""
+    out = [(_dataset(rel) if "/" in rel else rel, str(data / "walks" / rel)) for rel in OUTDOOR]
+    out += [("ipin2023", str(p)) for p in sorted((data / "walks" / "ipin2023").glob("*.txt"))]
+    return out
+
+
+def score_walk(job: tuple[str, str, dict[str, Any]]) -> float:
+    """One walk's error % under one setting (see the module docstring)."""
+    dataset, path, opts = job
+    walk, _ = read_any(Path(path))
+    try:
+        if dataset != "ipin2023":
+            r = run(walk, PdrConfig(method="fusion", calibrate_fraction=CAL_FRACTION, options=opts))
+            if r.error_m is None or not r.reference_path_m:
+                return FAILED_PCT
+            return 100.0 * r.error_m["p95"] / r.reference_path_m
+        if walk.ref is None or len(walk.ref) < 3 or walk.gnss is None:
+            return math.nan
+        w2, t_p = _ipin_walk(walk)
+        r = run(w2, PdrConfig(method="fusion", calibrate_until_s=t_p, options=opts))
+        ref = walk.ref.window(r.track.t0_s + 1e-9, math.inf)
+        frame: LocalFrame = r.track.frame
+        e, n = frame.to_enu(ref.lat_deg, ref.lon_deg)
+        p75 = float(np.percentile(position_errors(r.track, ref.t_s, e, n), 75))
+        path_m = path_length_m(walk.ref)[0]
+        return 100.0 * p75 / path_m if path_m > 0 else FAILED_PCT
+    except NavpdrError:
+        return FAILED_PCT
+
+
+def dataset_scores(todo: list[tuple[str, str]], pct: list[float], datasets: list[str]) -> dict[str, float]:
+    """Median error % per dataset over its walks (walks that have no reference, nan, left out)."""
+    out = {}
+    for d in datasets:
+        vals = [v for (dd, _), v in zip(todo, pct, strict=True) if dd == d and math.isfinite(v)]
+        out[d] = statistics.median(vals) if vals else math.nan
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    args = ap.parse_args()
+    todo = walks(args.data)
+    grid = settings()
+    jobs = [(d, p, s) for s in grid for d, p in todo]
+    with ProcessPoolExecutor(args.jobs) as ex:
+        pct = list(ex.map(score_walk, jobs, chunksize=4))
+    datasets = sorted({d for d, _ in todo})
+    # score[setting][dataset] = median over the dataset's walks
+    score = [dataset_scores(todo, pct[i * len(todo) : (i + 1) * len(todo)], datasets) for i in range(len(grid))]
+    name = [", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in s.items()) for s in grid]
+    default = next(i for i, s in enumerate(grid) if all(DEFAULT_OPTIONS[k] == v for k, v in s.items()))
+    print(f"{'setting':<40} " + " ".join(f"{d:>9}" for d in datasets))
+    for i in range(len(grid)):
+        mark = " (default)" if i == default else ""
+        print(f"{name[i] + mark:<40} " + " ".join(f"{score[i][d]:9.2f}" for d in datasets))
+    print("\nleave one dataset out (median error % of path per dataset):")
+    print(f"{'held out':<10} {'chosen on the others':<40} {'held-out %':>10} {'in-sample %':>11} {'default %':>9}")
+    report = []
+    for d in datasets:
+        others = [o for o in datasets if o != d]
+        chosen = min(range(len(grid)), key=lambda i: statistics.fmean(score[i][o] for o in others))
+        best = min(range(len(grid)), key=lambda i: score[i][d])
+        print(f"{d:<10} {name[chosen]:<40} {score[chosen][d]:10.2f} {score[best][d]:11.2f} {score[default][d]:9.2f}")
+        report.append({"held_out": d, "chosen": grid[chosen], "held_out_pct": score[chosen][d],
+                       "in_sample_pct": score[best][d], "default_pct": score[default][d]})  # fmt: skip
+    overall = min(range(len(grid)), key=lambda i: statistics.fmean(score[i][o] for o in datasets))
+    print(f"\nchosen on all datasets: {name[overall]}; shipped default: {name[default]}")
+    out = ROOT / "bench" / "out" / "pdr-lodo.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"grid": grid, "score": score, "lodo": report, "overall": grid[overall]}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
