@@ -16,6 +16,7 @@ ground-truth steps as given; median and 90th percentile per set.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -55,8 +56,9 @@ def main() -> None:
     ap.add_argument("--detector", choices=("paper", "robust"), default="paper", help="which step detector")
     ap.add_argument("--rate", type=float, default=None, help="paper detector rate in Hz (default: PdrConfig's)")
     args = ap.parse_args()
-    rate = {} if args.rate is None else {"acc_rate_hz": args.rate if args.rate > 0 else None}
-    config = PdrConfig(method="paper", **rate)
+    config = PdrConfig(method="paper")
+    if args.rate is not None:
+        config = replace(config, acc_rate_hz=args.rate if args.rate > 0 else None)
     if args.detector == "paper":
         print(f"config: acc_rate_hz={config.acc_rate_hz}, reject_sigma={config.reject_sigma}, "
               f"calibrate_fraction={config.calibrate_fraction}")  # fmt: skip
