@@ -266,7 +266,12 @@ class AttitudeTrack:
     trusted: BoolArray
     axis: FloatArray
     fused: bool
-    yaw_bias_rad_s: float = 0.0
+    yaw_bias: YawBias | None = None
+
+    @property
+    def yaw_bias_rad_s(self) -> float:
+        """The yaw-rate bias removed from the gyro (rad/s; 0 when none was fitted or it was not used)."""
+        return 0.0 if self.yaw_bias is None else self.yaw_bias.bias_rad_s
 
     def at(self, t_s: npt.ArrayLike) -> FloatArray:
         """Heading (degrees [0, 360)) interpolated on the circle at times ``t_s``."""
@@ -280,7 +285,38 @@ class AttitudeTrack:
             "axis": [float(v) for v in self.axis],
             "fused_gyro": self.fused,
             "yaw_bias_deg_s": round(math.degrees(self.yaw_bias_rad_s), 4),
+            "yaw_bias_fit": None if self.yaw_bias is None else self.yaw_bias.to_json(),
             "mag_trusted_share": float(self.trusted.mean()) if self.trusted.size else math.nan,
+        }
+
+
+@dataclass(frozen=True)
+class YawBias:
+    """A yaw-rate bias fitted against reference headings: ``slope_deg_s`` the fitted drift of reference − gyro
+    heading (°/s; the bias is its negative), ``part_slopes_deg_s`` the same per consecutive part, ``span_s`` the
+    references' time span, ``samples``; ``used`` whether it is removed from the gyro, and ``reason`` why not."""
+
+    slope_deg_s: float
+    part_slopes_deg_s: tuple[float, ...]
+    span_s: float
+    samples: int
+    used: bool
+    reason: str
+
+    @property
+    def bias_rad_s(self) -> float:
+        """The yaw-rate bias removed (rad/s, clockwise positive): 0 when not used."""
+        return -math.radians(self.slope_deg_s) if self.used else 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready summary: the evidence and the decision."""
+        return {
+            "slope_deg_s": round(self.slope_deg_s, 4) if math.isfinite(self.slope_deg_s) else None,
+            "part_slopes_deg_s": [round(v, 4) for v in self.part_slopes_deg_s],
+            "span_s": round(self.span_s, 1),
+            "samples": self.samples,
+            "used": self.used,
+            "reason": self.reason,
         }
 
 
@@ -292,31 +328,35 @@ def yaw_bias_from_reference(
     min_bias_deg_s: float = MIN_YAW_BIAS_DEG_S,
     min_span_s: float = MIN_BIAS_SPAN_S,
     parts: int = 1,
-) -> float:
-    """Yaw-rate bias (rad/s, clockwise positive) of the gyro against reference headings (degrees) at ``t_ref_s``:
-    the least-squares slope of unwrap(reference − integrated gyro heading). Any constant offset of the
-    reference (declination, phone mounting) drops out. Returned only when larger than ``min_bias_deg_s``
-    (smaller slopes are indistinguishable from reference errors) and when the references span at least
-    ``min_span_s`` (a few degrees of reference error over a short span would look like a bias), else 0.
+) -> YawBias:
+    """Yaw-rate bias of the gyro against reference headings (degrees) at ``t_ref_s``: the least-squares slope of
+    unwrap(reference − integrated gyro heading). Any constant offset of the reference (declination, phone
+    mounting) drops out. Used only when larger than ``min_bias_deg_s`` (smaller slopes are indistinguishable
+    from reference errors) and when the references span at least ``min_span_s`` (a few degrees of reference
+    error over a short span would look like a bias); otherwise reported with the reason and not used.
 
     With ``parts`` > 1 the references are also cut into that many consecutive equal shares and the slope is
-    kept only if every share's own slope is within :data:`BIAS_PART_TOLERANCE` × |slope| of it: a constant
+    used only if every share's own slope is within :data:`BIAS_PART_TOLERANCE` × |slope| of it: a constant
     gyro bias drifts alike all walk long, while a slope made by a heading-dependent calibration error or by
     disturbances along the way (a half-circle walk, a few disturbed stretches) differs from part to part."""
-    if t_ref_s.size < 10 * parts or np.ptp(t_ref_s) < min_span_s:
-        return 0.0
+    n = int(t_ref_s.size)
+    span = float(np.ptp(t_ref_s)) if n else 0.0
+    if n < 10 * parts or span < min_span_s:
+        return YawBias(math.nan, (), span, n, False, f"references span {span:.0f} s (< {min_span_s:g} s) or too few")
     dt = np.diff(t_s, prepend=t_s[0])
     gyro_deg = np.interp(t_ref_s, t_s, np.cumsum(np.degrees(yaw_rate) * dt))
     d = np.degrees(np.unwrap(np.radians(ref_heading_deg - gyro_deg)))
     slope = float(np.polyfit(t_ref_s, d, 1)[0])  # deg/s; d drifts at −bias
-    if abs(slope) <= min_bias_deg_s:
-        return 0.0
+    part_slopes: tuple[float, ...] = ()
     if parts > 1:
-        shares = np.array_split(np.arange(t_ref_s.size), parts)
-        part_slopes = np.array([np.polyfit(t_ref_s[i], d[i], 1)[0] for i in shares])
-        if np.max(np.abs(part_slopes - slope)) > BIAS_PART_TOLERANCE * abs(slope):
-            return 0.0
-    return -math.radians(slope)
+        shares = np.array_split(np.arange(n), parts)
+        part_slopes = tuple(float(np.polyfit(t_ref_s[i], d[i], 1)[0]) for i in shares)
+    if abs(slope) <= min_bias_deg_s:
+        return YawBias(slope, part_slopes, span, n, False, f"|slope| ≤ {min_bias_deg_s:g} °/s")
+    if part_slopes and max(abs(p - slope) for p in part_slopes) > BIAS_PART_TOLERANCE * abs(slope):
+        why = f"the {parts} parts disagree beyond ±{BIAS_PART_TOLERANCE:.0%}"
+        return YawBias(slope, part_slopes, span, n, False, why)
+    return YawBias(slope, part_slopes, span, n, True, "")
 
 
 def attitude_track(
@@ -364,14 +404,14 @@ def attitude_track(
     w = gyro.interp(t)
     w = w - gyro_bias_rad_s(t, w, acc.interp(t), up=up, mag_ut=m)
     rate = yaw_rate_rad_s(w, up)
-    yaw_bias = 0.0
+    yaw_bias: YawBias | None = None
     if bias_reference is not None:
         yaw_bias = yaw_bias_from_reference(t, rate, bias_reference[0], bias_reference[1])
     elif bias_window_s is not None:
         ok = trusted if bias_trusted_fn is None else np.asarray(bias_trusted_fn(t, up, m), dtype=bool)
         k = (t >= bias_window_s[0]) & (t < bias_window_s[1]) & ok
         yaw_bias = yaw_bias_from_reference(t, rate, t[k], z[k], parts=bias_parts)
-    rate = rate - yaw_bias
+    rate = rate - (0.0 if yaw_bias is None else yaw_bias.bias_rad_s)
     psi = z.copy()
     i0 = 0 if start_s is None else int(np.searchsorted(t, start_s))
     if i0 < t.size:

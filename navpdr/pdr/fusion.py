@@ -91,6 +91,7 @@ from navpdr.pdr.step_models import (
 )
 from navpdr.pdr.steps import StepDetection, StepModel, learn_model, magnitude
 from navpdr.pdr.walking_direction import (
+    MAX_OFFSET_SE_DEG,
     HeadingOffset,
     WalkingAxis,
     gnss_course_deg,
@@ -443,7 +444,13 @@ def _walking_offset(
         axis = walking_axis(st.walk.acc.interp(att.t_s[k]), att.up[k], att.axis, ATT_RATE_HZ)
     except CalibrationError as exc:
         note = (note + "; " if note else "") + str(exc)
-    if (
+    if offset is not None and not offset.determined:
+        offset.applied = False
+        note = (
+            f"offset {offset.offset_deg:+.1f}° not applied: its standard error {offset.standard_error_deg:.0f}° "
+            f"exceeds {MAX_OFFSET_SE_DEG:g}° (spread {offset.spread_deg:.0f}° over {offset.samples} course samples)"
+        )
+    elif (
         offset is not None and mag.rotation_calibrated and axis is not None and axis.pointing_forward
         and abs(offset.offset_deg) <= MAX_DROPPED_OFFSET_DEG and offset.samples * 0.5 < MIN_OFFSET_EVIDENCE_S
     ):  # fmt: skip

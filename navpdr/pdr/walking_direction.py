@@ -32,6 +32,12 @@ from navpdr.walk import Positions
 FloatArray = npt.NDArray[np.float64]
 
 MIN_CONSISTENCY = 0.5
+#: GNSS course errors are correlated over about this long (seconds): samples closer than this are not independent.
+COURSE_CORRELATION_S = 20.0
+#: Course samples are taken every this many seconds (the calibration grid of :mod:`navpdr.pdr.fusion`).
+COURSE_SAMPLE_S = 0.5
+#: An offset whose standard error exceeds this (degrees) is not determined: it is reported, not applied.
+MAX_OFFSET_SE_DEG = 15.0
 #: Band of the horizontal acceleration whose principal axis is the walking axis, Hz (steps and harmonics).
 AXIS_BAND_HZ = (0.6, 4.0)
 #: A phone "points forward" when the walking axis is within this angle of its forward axis (mod 180°), degrees.
@@ -51,6 +57,18 @@ class HeadingOffset:
     samples: int
     applied: bool = True
 
+    @property
+    def standard_error_deg(self) -> float:
+        """Standard error of δ, degrees: the spread over √(independent samples), GNSS course errors being
+        correlated over :data:`COURSE_CORRELATION_S`."""
+        n_eff = max(1.0, self.samples * COURSE_SAMPLE_S / COURSE_CORRELATION_S)
+        return self.spread_deg / math.sqrt(n_eff)
+
+    @property
+    def determined(self) -> bool:
+        """δ is known well enough to apply: its standard error is within :data:`MAX_OFFSET_SE_DEG`."""
+        return self.standard_error_deg <= MAX_OFFSET_SE_DEG
+
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary (``applied``: whether the walking direction used it)."""
         return {
@@ -58,6 +76,8 @@ class HeadingOffset:
             "spread_deg": round(self.spread_deg, 2),
             "consistency": round(self.consistency, 3),
             "samples": self.samples,
+            "standard_error_deg": round(self.standard_error_deg, 2),
+            "determined": self.determined,
             "applied": self.applied,
         }
 

@@ -143,10 +143,12 @@ def test_yaw_bias_from_reference_needs_span_and_size() -> None:
     rate = np.full(t.size, np.radians(0.2))  # gyro says turning 0.2 deg/s, truth: straight
     t_ref = np.arange(5.0, 195.0, 0.5)
     ref = np.full(t_ref.size, 123.0)
-    assert yaw_bias_from_reference(t, rate, t_ref, ref) == pytest.approx(np.radians(0.2), rel=1e-3)
-    assert yaw_bias_from_reference(t, rate, t_ref[:100], ref[:100]) == 0.0  # 50 s span: too short
+    fit = yaw_bias_from_reference(t, rate, t_ref, ref)
+    assert fit.used and fit.bias_rad_s == pytest.approx(np.radians(0.2), rel=1e-3)
+    short = yaw_bias_from_reference(t, rate, t_ref[:100], ref[:100])  # 50 s span: too short
+    assert not short.used and short.bias_rad_s == 0.0 and "span" in short.reason
     small = np.full(t.size, np.radians(0.01))
-    assert yaw_bias_from_reference(t, small, t_ref, ref) == 0.0  # below the threshold
+    assert yaw_bias_from_reference(t, small, t_ref, ref).bias_rad_s == 0.0  # below the threshold
 
 
 def test_fusion_start_ignores_waving_before_the_walk() -> None:
@@ -221,10 +223,12 @@ def test_yaw_bias_parts_must_agree() -> None:
     rate = np.full(t.size, np.radians(0.1))  # 0.1 deg/s gyro bias, walker straight
     t_ref = np.arange(5.0, 595.0, 0.5)
     ref = np.full(t_ref.size, 200.0) + np.random.default_rng(0).normal(0, 3.0, t_ref.size)
-    assert yaw_bias_from_reference(t, rate, t_ref, ref, parts=3) == pytest.approx(np.radians(0.1), rel=0.03)
+    assert yaw_bias_from_reference(t, rate, t_ref, ref, parts=3).bias_rad_s == pytest.approx(np.radians(0.1), rel=0.03)
     # a reference whose error grows in the first third only (a half-circle through a badly calibrated field):
     # the same overall slope, but the parts disagree, so no bias
     no_bias = np.zeros(t.size)
     bent = ref - np.clip(t_ref, 0, 200.0) * 0.3
-    assert yaw_bias_from_reference(t, no_bias, t_ref, bent) > np.radians(0.05)  # one slope alone: a "bias"
-    assert yaw_bias_from_reference(t, no_bias, t_ref, bent, parts=3) == 0.0
+    assert yaw_bias_from_reference(t, no_bias, t_ref, bent).bias_rad_s > np.radians(0.05)  # one slope: a "bias"
+    split = yaw_bias_from_reference(t, no_bias, t_ref, bent, parts=3)
+    assert split.bias_rad_s == 0.0 and not split.used and "disagree" in split.reason
+    assert len(split.part_slopes_deg_s) == 3
