@@ -14,6 +14,7 @@ from pathlib import Path
 
 from navpdr.errors import NavpdrError
 from navpdr.pdr import PdrConfig, run
+from navpdr.pdr.calibration import SphereFit
 from navpdr.readers import read_any
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,7 +57,7 @@ def main() -> None:
         pct.append(p)
         w0, w1 = r.calibration_window_s
         fit = r.mag_fit
-        radius = f"{fit.radius_ut:5.1f}" if fit else "    -"
+        radius = f"{fit.radius_ut:5.1f}" if isinstance(fit, SphereFit) else "    -"
         cond = f"{fit.condition:7.1e}" if fit else "      -"
         print(
             f"{rel:<44} {w0:6.1f}-{w1:6.1f} {len(r.track):>5} {r.step_length.step_length_m:5.2f} "

@@ -12,6 +12,7 @@ from navpdr.cli._common import fmt, print_json
 from navpdr.cli.app import app
 from navpdr.errors import ConfigError
 from navpdr.pdr import PdrConfig, count_steps, run
+from navpdr.pdr.calibration import SphereFit
 from navpdr.walk import read_walk
 
 
@@ -122,23 +123,26 @@ def track_cmd(
     _row("steps counted", f"{c['steps']}{truth}")
     _row("mean |A|", f"{fmt(c['mean_acc_ms2'])} m/s²")
     _row("accelerometer rate (detector)", f"{fmt(c['acc_rate_hz'], 1)} Hz ({fmt(c['detector_rate_hz'], 1)} Hz)")
-    _row("maxima mean, σ", f"{fmt(c['max_mean_ms2'])}, {fmt(c['max_std_ms2'])} m/s²")
-    _row("minima mean, σ", f"{fmt(c['min_mean_ms2'])}, {fmt(c['min_std_ms2'])} m/s²")
+    if c["max_mean_ms2"] is not None:  # the study's extrema model (the paper method)
+        _row("maxima mean, σ", f"{fmt(c['max_mean_ms2'])}, {fmt(c['max_std_ms2'])} m/s²")
+        _row("minima mean, σ", f"{fmt(c['min_mean_ms2'])}, {fmt(c['min_std_ms2'])} m/s²")
     _row("GNSS path length", f"{fmt(c['gnss_path_m'], 1)} m")
     _row("mean speed", f"{fmt(c['speed_mps'])} m/s")
     _row("mean step interval", f"{fmt(c['step_interval_s'])} s")
     _row("estimated mean step length", f"{fmt(c['step_length_m'])} m")
     f = result.mag_fit
-    other = (result.collection.get("magnetometer") or {}).get("fit")
-    if f is None and other:  # a method beyond the paper's sphere (fusion: hard/soft iron, heading-referenced)
-        off = ", ".join(f"{x:.1f}" for x in other.get("offset_ut", []))
-        _row("magnetometer calibration", f"{other.get('kind')} fit, offset ({off}) µT ({other.get('source')})")
-    elif f is None:
+    if f is None:
         _row("magnetometer calibration", "none")
     else:
-        ctr = ", ".join(f"{x:.1f}" for x in f.centre_ut)
-        _row("magnetometer sphere", f"M_o ({ctr}) µT, r {f.radius_ut:.1f} µT")
+        off = ", ".join(f"{x:.1f}" for x in f.offset_ut)
+        radius = f", r {f.radius_ut:.1f} µT" if isinstance(f, SphereFit) else ""
+        _row(f"magnetometer {f.kind.replace('_', ' ')}", f"offset ({off}) µT{radius}")
         _row("  fit residual, condition", f"{f.residual_ut:.2f} µT, {f.condition:.3g} ({f.source})")
+    check = result.collection.get("heading_check")
+    if check:
+        first = result.collection.get("heading_check_first")
+        fell = f"; first try {first['verdict']} ({first['p95_deg']}°), magnetometer-led fallback" if first else ""
+        _row("heading self-check", f"{check['verdict']}, smoothed p95 {fmt(check['p95_deg'], 1)}°{fell}")
     print("\nPDR (GNSS ignored)")
     _row("duration", f"{fmt(p['duration_s'], 1)} s")
     _row("start (GNSS)", f"{_latlon(p['start_lat'], p['start_lon'])} at {fmt(p['start_t_s'], 1)} s")
@@ -194,7 +198,8 @@ def steps_cmd(
         line += f"  (truth {result.truth}, error {result.error_pct:+.1f} %)"
     print(f"steps       {line}")
     print(f"learned on  {w0:.1f}-{w1:.1f} s at {fmt(result.detection.rate_hz, 1)} Hz")
-    print(f"mean |A|    {m.avg_ms2:.2f} m/s²")
-    print(f"maxima      {m.max_mean_ms2:.2f} ± {m.max_std_ms2:.2f} m/s² ({m.n_max} of {m.n_max_raw} kept)")
-    print(f"minima      {m.min_mean_ms2:.2f} ± {m.min_std_ms2:.2f} m/s² ({m.n_min} of {m.n_min_raw} kept)")
+    if m is not None:  # the study's detector: what it learned
+        print(f"mean |A|    {m.avg_ms2:.2f} m/s²")
+        print(f"maxima      {m.max_mean_ms2:.2f} ± {m.max_std_ms2:.2f} m/s² ({m.n_max} of {m.n_max_raw} kept)")
+        print(f"minima      {m.min_mean_ms2:.2f} ± {m.min_std_ms2:.2f} m/s² ({m.n_min} of {m.n_min_raw} kept)")
     print(f"interval    {fmt(result.detection.mean_interval_s, 3)} s")

@@ -41,6 +41,16 @@ class SphereFit:
     samples: int
     source: str = ""
 
+    @property
+    def kind(self) -> str:
+        """The calibration kind, as :class:`navpdr.pdr.magcal.MagFit` names its own: ``"sphere"``."""
+        return "sphere"
+
+    @property
+    def offset_ut(self) -> FloatArray:
+        """The hard-iron offset M_o (3,) µT."""
+        return np.asarray(self.centre_ut, dtype=np.float64)
+
     def apply(self, mag_ut: npt.ArrayLike) -> FloatArray:
         """M' = M − M_o for (n, 3) magnetometer samples in µT."""
         return apply_offset(mag_ut, self.centre_ut)
@@ -49,6 +59,7 @@ class SphereFit:
         """A JSON-ready dict."""
         d = asdict(self)
         d["centre_ut"] = list(self.centre_ut)
+        d["kind"] = self.kind
         return d
 
 

@@ -61,7 +61,6 @@ from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
 from navpdr.pdr.activity import detect_activity
 from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
-from navpdr.pdr.calibration import SphereFit
 from navpdr.pdr.checks import MAX_P95_DEG, HeadingCheck, heading_check
 from navpdr.pdr.declination import Declination, wmm_field
 from navpdr.pdr.gating import MagGate, magnetic_gate
@@ -89,7 +88,7 @@ from navpdr.pdr.step_models import (
     fit_step_length,
     step_features,
 )
-from navpdr.pdr.steps import StepDetection, StepModel, learn_model, magnitude
+from navpdr.pdr.steps import StepTimes, magnitude
 from navpdr.pdr.walking_direction import (
     MAX_OFFSET_SE_DEG,
     HeadingOffset,
@@ -522,13 +521,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     step_len = StepLength(float(np.mean(lengths[cal_sel])) if cal_sel.any() else math.nan, gpath, gdur, speed,
                           interval, len(gnss_cal))  # fmt: skip
     a = magnitude(walk.acc.window(t_c0, t_c1).xyz)
-    model = _paper_model(a, config.reject_sigma)
-    t_sig, x_sig = step_signal(walk.acc, steps.config)
-    idx = np.searchsorted(t_sig, steps.t_s)
-    det = StepDetection(
-        steps.t_s, idx.astype(np.int64), steps.t_s, np.interp(steps.t_s, t_sig, x_sig), steps.t_s - iv / 2,
-        np.full(steps.count, math.nan), steps.config.rate_hz,
-    )  # fmt: skip
+    times = step_times(walk, steps)
     truth = None
     if walk.ref_steps_t_s is not None and walk.ref_steps_t_s.size:
         truth = int(((walk.ref_steps_t_s >= t_c0) & (walk.ref_steps_t_s < t_c1)).sum())
@@ -536,13 +529,13 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         "duration_s": round(t_c1 - t_c0, 3),
         "steps": int(cal_sel.sum()),
         "steps_truth": truth,
-        "mean_acc_ms2": _r(model.avg_ms2),
+        "mean_acc_ms2": _r(float(a.mean())) if a.size else None,
         "acc_rate_hz": _r(_rate(walk.acc, t_c0, t_c1), 1),
         "detector_rate_hz": _r(steps.config.rate_hz, 1),
-        "max_mean_ms2": _r(model.max_mean_ms2, 2),
-        "max_std_ms2": _r(model.max_std_ms2, 2),
-        "min_mean_ms2": _r(model.min_mean_ms2, 2),
-        "min_std_ms2": _r(model.min_std_ms2, 2),
+        "max_mean_ms2": None,  # the study's extrema model: not part of this method
+        "max_std_ms2": None,
+        "min_mean_ms2": None,
+        "min_std_ms2": None,
         "gnss_path_m": round(gpath, 1),
         "speed_mps": round(speed, 2) if math.isfinite(speed) else None,
         "step_interval_s": round(interval, 3) if math.isfinite(interval) else None,
@@ -579,50 +572,31 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         "distance_m": round(track.distance_m, 1),
         "final_error_m": None if error is None else round(error["final"], 2),
     }
-    # the paper's result type holds a hard-iron sphere: give it the WMM-constrained offset (radius = WMM F);
-    # an ellipsoid (soft iron) has no sphere form and is reported in collection["magnetometer"] only
-    fit = mag.fit
-    sphere = None
-    if fit is not None and fit.kind in ("wmm_hard_iron", "intensity_hard_iron", "heading_hard_iron"):
-        o = fit.offset_ut
-        sphere = SphereFit((float(o[0]), float(o[1]), float(o[2])), fit.field_ut, fit.residual_ut, fit.condition,
-                           fit.samples, f"{fit.kind.replace('_', ' ')}, {fit.source}")  # fmt: skip
     return PdrResult(
-        track, config, st.window, st.span, sphere, model, det, int(cal_sel.sum()), step_len, st.decl, collection,
+        track, config, st.window, st.span, mag.fit, None, times, int(cal_sel.sum()), step_len, st.decl, collection,
         pdr_table, error, reference, ref_path,
     )  # fmt: skip
 
 
-def _paper_model(a: np.ndarray, sigma: float) -> StepModel:  # type: ignore[type-arg]
-    """The study's step model of |A| for the tables (nan where it cannot be learned)."""
-    try:
-        return learn_model(a, sigma, "calibration window")
-    except CalibrationError:
-        nan = math.nan
-        return StepModel(float(a.mean()) if a.size else nan, nan, nan, nan, nan, sigma, 0, 0, 0, 0)
+def step_times(walk: Walk, steps: RobustSteps) -> StepTimes:
+    """The robust detector's steps as step times with the detector signal at each (m/s²)."""
+    t_sig, x_sig = step_signal(walk.acc, steps.config)
+    peak = np.interp(steps.t_s, t_sig, x_sig) if steps.count else np.zeros(0)
+    return StepTimes(steps.t_s, peak, steps.config.rate_hz)
 
 
 def count_steps_fusion(walk: Walk, config: PdrConfig | None = None) -> StepsResult:
     """Step detection alone with the robust detector (``navpdr steps --method fusion``): no calibration needed,
-    standing still counts 0; compared with the walk's ``ref_step`` rows when present. The study's model on the
-    calibration window is reported for comparison only."""
+    standing still and phone handling count 0; compared with the walk's ``ref_step`` rows when present."""
     cfg = config or PdrConfig(method=METHOD)
     steps = walked_steps(walk)
     try:
         window, _ = calibration_window(walk, cfg)
     except CalibrationError:  # nobody walks: 0 steps is the answer, not an error
         window = (walk.t_start_s, walk.t_start_s)
-    model = _paper_model(magnitude(walk.acc.window(*window).xyz), cfg.reject_sigma)
-    t_sig, x_sig = step_signal(walk.acc, steps.config)
-    iv = np.diff(steps.t_s, prepend=steps.t_s[0]) if steps.count else np.zeros(0)
-    det = StepDetection(
-        steps.t_s, np.searchsorted(t_sig, steps.t_s).astype(np.int64), steps.t_s,
-        np.interp(steps.t_s, t_sig, x_sig) if steps.count else np.zeros(0), steps.t_s - iv / 2,
-        np.full(steps.count, math.nan), steps.config.rate_hz,
-    )  # fmt: skip
     truth = None if walk.ref_steps_t_s is None or walk.ref_steps_t_s.size == 0 else int(walk.ref_steps_t_s.size)
     err = None if truth is None else 100.0 * (steps.count - truth) / truth
-    return StepsResult(steps.count, truth, err, window, model, det, walk.duration_s)
+    return StepsResult(steps.count, truth, err, window, None, step_times(walk, steps), walk.duration_s)
 
 
 register_method(METHOD, run_fusion)

@@ -37,6 +37,7 @@ from navpdr.pdr.activity import detect_activity
 from navpdr.pdr.calibration import SphereFit, fit_sphere, fit_stream_window
 from navpdr.pdr.declination import Declination, fixed_declination, load_gsi_grid, wmm_declination
 from navpdr.pdr.heading import heading_before, magnetic_azimuth_deg, true_azimuth_deg
+from navpdr.pdr.magcal import MagFit
 from navpdr.pdr.step_length import StepLength, mean_step_length, path_length_m
 from navpdr.pdr.steps import (
     DEFAULT_RATE_HZ,
@@ -44,6 +45,7 @@ from navpdr.pdr.steps import (
     WALK_STD_MS2,
     StepDetection,
     StepModel,
+    Steps,
     block_average,
     detect_steps,
     learn_model,
@@ -180,20 +182,23 @@ def _r(v: float, d: int = 3) -> float | None:
 class PdrResult:
     """The outcome of :func:`run`.
 
-    ``track`` the dead-reckoned steps after the start fix; ``calibration_window_s`` (t_c0, t_c1) and
-    ``walking_span_s`` seconds; ``mag_fit`` the sphere (None when uncalibrated); ``step_model`` what the step
-    detector learned; ``steps`` every detected step of the walk; ``calibration_steps`` how many fell in the
-    window; ``step_length``; ``declination``; ``collection`` and ``pdr`` the two results tables of the study as
-    dicts; ``error_m`` {final, p50, p95, rmse} in metres against ``reference`` ("ref" or "gnss"), or None.
+    One shape for every method. ``track`` the dead-reckoned steps after the start fix; ``calibration_window_s``
+    (t_c0, t_c1) and ``walking_span_s`` seconds; ``mag_fit`` the magnetometer calibration used (the study's
+    sphere, or fusion's :class:`~navpdr.pdr.magcal.MagFit`; None when uncalibrated); ``step_model`` what the
+    study's step detector learned (None for a method without it); ``steps`` every detected step of the walk
+    (the study's detections, or step times); ``calibration_steps`` how many fell in the window;
+    ``step_length``; ``declination``; ``collection`` and ``pdr`` the two results tables of the study as dicts
+    (``collection`` also holds each learned estimate's evidence and decision); ``error_m`` {final, p50, p95,
+    rmse} in metres against ``reference`` ("ref" or "gnss"), or None.
     """
 
     track: Track
     config: PdrConfig
     calibration_window_s: tuple[float, float]
     walking_span_s: tuple[float, float]
-    mag_fit: SphereFit | None
-    step_model: StepModel
-    steps: StepDetection
+    mag_fit: SphereFit | MagFit | None
+    step_model: StepModel | None
+    steps: Steps
     calibration_steps: int
     step_length: StepLength
     declination: Declination
@@ -220,7 +225,7 @@ class PdrResult:
             "collection": self.collection,
             "pdr": self.pdr,
             "mag_fit": None if self.mag_fit is None else self.mag_fit.to_json(),
-            "step_model": self.step_model.to_json(),
+            "step_model": None if self.step_model is None else self.step_model.to_json(),
             "step_length": self.step_length.to_json(),
             "declination": self.declination.to_json(),
             "config": self.config.to_json(),
@@ -237,8 +242,8 @@ class StepsResult:
     truth: int | None
     error_pct: float | None
     calibration_window_s: tuple[float, float]
-    step_model: StepModel
-    detection: StepDetection
+    step_model: StepModel | None
+    detection: Steps
     duration_s: float
 
     def to_json(self) -> dict[str, Any]:
@@ -251,7 +256,7 @@ class StepsResult:
             "calibration_window_s": [_r(x) for x in self.calibration_window_s],
             "rate_hz": _r(self.detection.rate_hz, 2),
             "mean_interval_s": _r(self.detection.mean_interval_s),
-            "step_model": self.step_model.to_json(),
+            "step_model": None if self.step_model is None else self.step_model.to_json(),
             "step_detail": self.detection.to_json(),
         }
 

@@ -315,6 +315,41 @@ class StepDetection:
         }
 
 
+@dataclass
+class StepTimes:
+    """Detected steps of a detector that has no study-style extrema (the robust detector): ``t_s`` step times
+    and ``peak_ms2`` the detector signal at each (seconds, m/s²), ``rate_hz`` the detector's rate."""
+
+    t_s: FloatArray
+    peak_ms2: FloatArray
+    rate_hz: float
+
+    def __len__(self) -> int:
+        return int(self.t_s.size)
+
+    def window(self, t0_s: float, t1_s: float) -> StepTimes:
+        """The steps with t0_s <= t < t1_s."""
+        return self.select((self.t_s >= t0_s) & (self.t_s < t1_s))
+
+    def select(self, keep: npt.ArrayLike) -> StepTimes:
+        """The steps where ``keep`` (bool per step) is true."""
+        k = np.asarray(keep, dtype=bool)
+        return StepTimes(self.t_s[k], self.peak_ms2[k], self.rate_hz)
+
+    @property
+    def mean_interval_s(self) -> float:
+        """Mean time between consecutive steps, seconds (nan for fewer than two steps)."""
+        return float(np.diff(self.t_s).mean()) if self.t_s.size > 1 else math.nan
+
+    def to_json(self) -> dict[str, Any]:
+        """Per-step lists (rounded to ms / 0.001 m/s²)."""
+        return {"t_s": np.round(self.t_s, 3).tolist(), "peak_ms2": np.round(self.peak_ms2, 3).tolist()}
+
+
+#: Steps as a PDR result holds them: the study's detections, or a detector's step times.
+Steps = StepDetection | StepTimes
+
+
 def detect_steps(t_s: npt.ArrayLike, a: npt.ArrayLike, model: StepModel) -> StepDetection:
     """Count steps over the whole signal ``a`` (|A|, m/s², at times ``t_s``) with a learned model."""
     t = np.asarray(t_s, dtype=np.float64)
