@@ -361,7 +361,7 @@ def yaw_bias_from_reference(
 
 def attitude_track(
     acc: Stream,
-    mag_cal_ut: Stream,
+    mag_cal_ut: Stream | None,
     gyro: Stream | None,
     trusted_fn: Any = None,
     rate_hz: float = 50.0,
@@ -378,7 +378,8 @@ def attitude_track(
     """Heading of a device axis over the walk from accelerometer (m/s²), calibrated magnetometer (µT) and gyro.
 
     ``trusted_fn(t_s, up, mag_ut) -> bool array`` marks where the magnetometer may correct the heading (default:
-    everywhere). Without a gyro the heading is the tilt-compensated magnetic azimuth alone. The gyro's bias is
+    everywhere). Without a gyro the heading is the tilt-compensated magnetic azimuth alone; without a magnetometer
+    (``mag_cal_ut`` None) it is the integrated gyro, 0° at the start: a relative heading. The gyro's bias is
     removed from still spells (:func:`gyro_bias_rad_s`), then its remaining yaw bias against reference headings
     (:func:`yaw_bias_from_reference`): ``bias_reference`` = (times s, headings deg), e.g. the GNSS course, or with
     ``bias_window_s`` the trusted magnetic azimuth over that window (``bias_trusted_fn``, same signature as
@@ -389,16 +390,26 @@ def attitude_track(
     With ``start_s`` (e.g. the start of walking) the filter starts there — before it the heading is the
     magnetic azimuth — so phone waving before a walk (a figure-eight) cannot seed it.
     """
-    t0 = max(acc.t_s[0], mag_cal_ut.t_s[0])
-    t1 = min(acc.t_s[-1], mag_cal_ut.t_s[-1])
+    if mag_cal_ut is None:  # gyro only: a relative heading, 0 at the start (the caller fixes its offset)
+        if gyro is None or len(gyro) < 2:
+            raise CalibrationError("no magnetometer and no gyroscope: nothing gives a heading")
+        t0, t1 = max(acc.t_s[0], gyro.t_s[0]), min(acc.t_s[-1], gyro.t_s[-1])
+    else:
+        t0, t1 = max(acc.t_s[0], mag_cal_ut.t_s[0]), min(acc.t_s[-1], mag_cal_ut.t_s[-1])
     if t1 <= t0:
-        raise CalibrationError("accelerometer and magnetometer do not overlap in time; cannot compute a heading")
+        raise CalibrationError(
+            "the accelerometer and the heading sensors do not overlap in time; cannot compute a heading"
+        )
     t = uniform_grid(t0, t1, rate_hz)
     up = gravity_up(acc, t)
-    m = mag_cal_ut.interp(t)
     ax = forward_axis(up) if axis is None else np.asarray(axis, dtype=np.float64)
-    z = azimuth_of_axis_deg(up, m, ax)
-    trusted = np.ones(t.size, dtype=bool) if trusted_fn is None else np.asarray(trusted_fn(t, up, m), dtype=bool)
+    if mag_cal_ut is None:
+        m, z, trusted = None, np.zeros(t.size), np.zeros(t.size, dtype=bool)
+        bias_window_s = None
+    else:
+        m = mag_cal_ut.interp(t)
+        z = azimuth_of_axis_deg(up, m, ax)
+        trusted = np.ones(t.size, dtype=bool) if trusted_fn is None else np.asarray(trusted_fn(t, up, m), dtype=bool)
     if gyro is None or len(gyro) < 2:
         return AttitudeTrack(t, z, z, up, trusted, ax, False)
     w = gyro.interp(t)

@@ -289,7 +289,7 @@ class _Magnetometer:
     fit: MagFit | None
     notes: list[str]
     rotation_calibrated: bool
-    calibrated: Stream
+    calibrated: Stream | None
     use: bool
 
 
@@ -309,8 +309,10 @@ def _setting(walk: Walk, config: PdrConfig) -> _Setting:
     """Options, calibration window, walking span, origin fix and the WMM field at it; refuses a walk without
     magnetometer or GNSS."""
     opts = _options(config)
-    if walk.mag is None or len(walk.mag) == 0:
-        raise CalibrationError("the walk has no magnetometer samples; PDR needs mx, my, mz for heading")
+    if (walk.mag is None or len(walk.mag) == 0) and (walk.gyro is None or not opts["gyro"]):
+        raise CalibrationError(
+            "the walk has neither magnetometer nor gyroscope samples; PDR needs mx, my, mz or gx, gy, gz for heading"
+        )
     if walk.gnss is None or len(walk.gnss) < 2:
         raise CalibrationError("the walk has no GNSS fixes; PDR needs GNSS during calibration for step length")
     window, span = calibration_window(walk, config)
@@ -328,7 +330,9 @@ def _magnetometer(st: _Setting) -> _Magnetometer:
     """Calibrate the magnetometer: the user's explicit choice first (calibration walk, window, a declared or
     detected figure-eight, or none), then the ``mag_fit`` chain; a refused fit is reported, never used."""
     walk, config = st.walk, st.config
-    assert walk.mag is not None
+    if walk.mag is None or len(walk.mag) == 0:
+        return _Magnetometer(None, ["no magnetometer: the gyro carries the heading, the GNSS course fixes it"], False,
+                             None, False)  # fmt: skip
     fit: MagFit | None = None
     notes: list[str] = []
     mode = str(st.opts["mag_fit"])
@@ -383,7 +387,7 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
         return ok if opts["gating"] or not mag.use else np.ones(t_s.size, dtype=bool)
 
     bias_ref = None
-    if opts["gyro_bias"] == "gnss":
+    if opts["gyro_bias"] == "gnss" or mag.calibrated is None:  # without a magnetometer GNSS is the only reference
         t_ref, course, steady = straight_course(st.gnss, st.window, st.frame)
         bias_ref = (t_ref[steady], course[steady])
 
@@ -402,6 +406,7 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
     if not (att.fused and mag.use):
         return _Heading(att, None, None, None, gate)
     walking = (att.t_s >= st.span[0]) & (att.t_s <= st.span[1])
+    assert mag.calibrated is not None
     clean = undisturbed(att.t_s, att.up, mag.calibrated.interp(att.t_s))
     check = heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, clean)
     disturbed = float(1.0 - clean[walking].mean()) if walking.any() else 1.0
@@ -494,6 +499,11 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         return np.asarray(np.degrees(np.interp(t, att.t_s, unwrapped)) % 360.0)
 
     offset, offset_note, axis = _walking_offset(st, mag, att, heading_at)
+    if mag.calibrated is None and (offset is None or not offset.applied):
+        raise CalibrationError(
+            "the walk has no magnetometer and the GNSS course of the calibration window does not fix the gyro's "
+            f"heading ({offset_note or 'walking offset off'}); give a walk with a magnetometer or more GNSS walking"
+        )
     delta = 0.0 if offset is None or not offset.applied else offset.offset_deg
     slm, lengths, step_note = _step_lengths(st, steps)
 

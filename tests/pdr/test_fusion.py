@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -142,3 +143,25 @@ def test_weak_walking_offset_of_a_forward_phone_calibrated_on_a_figure_eight_is_
     )
     assert long.collection["walking_offset"]["applied"] is True
     assert long.collection["walking_offset"]["samples"] * 0.5 >= 60.0
+
+
+def test_without_a_magnetometer_the_gyro_carries_the_heading_and_gnss_fixes_it() -> None:
+    from navpdr.errors import CalibrationError
+    from navpdr.geo import LocalFrame, angle_diff_deg
+    from navpdr.sim import SimConfig, simulate
+    from navpdr.sim.route import Route
+
+    # GNSS all along: the first half of the walking calibrates (the gyro's yaw bias against the GNSS course and
+    # the offset of its relative heading), the second half is dead-reckoned
+    route = Route.from_polyline([[0, 0], [0, 200], [200, 200], [200, 100]], LocalFrame(34.982, 135.964))
+    res = simulate(None, SimConfig(seed=2, calibration_s=0.0, pause_prob=0.0), route=route)
+    walk = replace(res.walk, mag=None)
+    r = run(walk, PdrConfig(method="fusion"))
+    assert r.mag_fit is None and "no magnetometer" in r.collection["magnetometer"]["notes"][0]
+    assert r.collection["walking_offset"]["applied"] is True
+    true = np.array([s.heading_deg for s in res.truth.steps])
+    tt = np.array([s.t for s in res.truth.steps])
+    k = np.clip(np.searchsorted(tt, r.track.t_s), 0, tt.size - 1)
+    assert float(np.median(np.abs(angle_diff_deg(r.track.heading_deg, true[k])))) < 10.0
+    with pytest.raises(CalibrationError, match="neither magnetometer nor gyroscope"):
+        run(replace(walk, gyro=None), PdrConfig(method="fusion"))
