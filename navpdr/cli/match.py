@@ -126,6 +126,10 @@ def match_cmd(
         f"matched {len(res)} steps on {len(res.path)} edges, {len(res.decisions)} intersections passed; "
         f"heading bias {res.heading_bias_deg:+.1f}°, step scale {res.scale:.3f}"
     )
+    if res.confidence is not None:
+        print(f"confidence {res.confidence:.2f}" + ("" if res.warnings else "; no warnings"))
+    for warning in res.warnings:
+        print(f"warning: {warning}")
     if online:
         o, lat = res.info["online"], res.info["online"]["latency_ms"]
         print(f"online, lag {o['lag_steps']} steps: update latency p50 {lat['p50']} ms, p99 {lat['p99']} ms")

@@ -37,6 +37,7 @@ def test_match_prints_turn_by_turn_and_writes_outputs(cli, sim_walk, tmp_path) -
     first = out.splitlines()[0]
     assert first.startswith("0 m start on ") and " heading " in first and "arrive on" in first
     assert "heading bias" in out and "error vs reference" in out
+    assert "\nconfidence 0." in out  # the walk's confidence, then its warnings, one line each
     gj = json.loads((tmp_path / "m.geojson").read_text(encoding="utf-8"))
     kinds = [f["properties"]["kind"] for f in gj["features"]]
     assert kinds[:2] == ["raw_pdr", "matched"] and "decision" in kinds
@@ -51,7 +52,9 @@ def test_match_json_then_score(cli, sim_walk, tmp_path) -> None:  # type: ignore
     code, out, err = cli("match", walk, "--map", MAP, "--json")
     assert code == 0, err
     m = json.loads(out)
-    assert set(m) >= {"decisions", "path", "positions", "heading_bias_deg", "scale", "error_m"}
+    assert set(m) >= {"decisions", "path", "positions", "heading_bias_deg", "scale", "error_m", "confidence"}
+    assert "warnings" in m
+    assert 0.0 <= m["confidence"] <= 1.0 and all(isinstance(w, str) for w in m["warnings"])
     assert m["error_m"]["matched"]["p95"] < m["error_m"]["raw_pdr"]["p95"]
     (tmp_path / "m.json").write_text(out, encoding="utf-8")
     code, out, err = cli("score", tmp_path / "m.json", truth, "--json")

@@ -1,0 +1,64 @@
+"""When the matcher does not know: confidence and warnings from the match and the PDR's self-check."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from navpdr.matching import MatchConfig, match_track
+from navpdr.matching.confidence import (
+    LOW_SUPPORT,
+    MAX_UNPINNED_M,
+    WIDEN_FACTOR,
+    assess,
+    longest_unpinned_m,
+    widen_for_pdr,
+)
+from tests.matching.nets import grid_network, node, walk_path
+
+FAILED = {"heading_check": {"verdict": "fail", "p95_deg": 25.0}}
+PASSED = {"heading_check": {"verdict": "pass", "p95_deg": 4.0}}
+
+
+@pytest.fixture(scope="module")
+def l_walk():  # type: ignore[no-untyped-def]
+    net = grid_network()
+    tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)])
+    return match_track(tr.track, net)
+
+
+def test_a_clean_match_is_confident_and_unwarned(l_walk) -> None:  # type: ignore[no-untyped-def]
+    a = assess(l_walk, PASSED, gnss_until_s=None)
+    assert a.warnings == ()
+    explained = 1.0 - l_walk.info["unexplained_steps"] / len(l_walk)
+    assert a.confidence == pytest.approx(float(np.mean(l_walk.support)) * explained, abs=1e-3) and a.confidence > 0.8
+
+
+def test_split_evidence_and_a_failed_heading_check_are_warned(l_walk) -> None:  # type: ignore[no-untyped-def]
+    split = replace(l_walk, support=np.full(len(l_walk), LOW_SUPPORT / 2))
+    a = assess(split, FAILED)
+    assert len(a.warnings) == 2
+    assert a.warnings[0].startswith("PDR heading check failed") and "flat between hypotheses on 100 %" in a.warnings[1]
+    explained = 1.0 - l_walk.info["unexplained_steps"] / len(l_walk)
+    assert a.confidence == pytest.approx(LOW_SUPPORT / 2 * explained, abs=1e-3)
+
+
+def test_unpinned_distance_counts_from_the_gnss_loss(l_walk) -> None:  # type: ignore[no-untyped-def]
+    # the L walk: 160 m north, the right turn, 160 m east; GNSS until the start leaves the longer leg unpinned
+    total = float(l_walk.distance_m[-1])
+    turn = next(d for d in l_walk.decisions if d.turn == "right")
+    at_turn = float(l_walk.distance_m[turn.step - 1])
+    assert longest_unpinned_m(l_walk, None) == pytest.approx(max(at_turn, total - at_turn), abs=1e-6)
+    assert longest_unpinned_m(l_walk, float(l_walk.t_s[-1]) + 1.0) == 0.0
+    assert longest_unpinned_m(l_walk, None) < MAX_UNPINNED_M < total  # each leg is pinned by the turn
+
+
+def test_widen_for_pdr_only_when_the_check_failed() -> None:
+    cfg = MatchConfig()
+    same, widened = widen_for_pdr(cfg, PASSED)
+    assert same is cfg and not widened
+    wide, widened = widen_for_pdr(cfg, FAILED)
+    assert widened and wide.heading_sigma_deg == pytest.approx(cfg.heading_sigma_deg * WIDEN_FACTOR)
+    assert wide.bias_init_sigma_deg == pytest.approx(cfg.bias_init_sigma_deg * WIDEN_FACTOR)
