@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     from bench.match_eval import SEED_STRIDE, _typed
     from navpdr.matching import MatchConfig, error_vs_ref, match_track
     from navpdr.matching.match import matching_pdr_config
-    from navpdr.matching.text import turn_by_turn
+    from navpdr.matching.text import format_instructions
     from navpdr.network.build import build_graph
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import run
@@ -130,7 +130,9 @@ def main(argv: list[str] | None = None) -> int:
             p50s = ", ".join(f"{r[i]:.1f}" for r in rows)
             p95s = ", ".join(f"{r[i + 1]:.1f}" for r in rows)
             print(f"  by seed   {', '.join(map(str, seeds))} ({name}): matched p50 {p50s}; p95 {p95s}")
-    print("turn-by-turn: " + " · ".join(turn_by_turn(res)))
+    text = format_instructions(res, net)
+    print(f"turn-by-turn ({len(text.splitlines())} instructions):")
+    print(text)
     if a.plot is not None:
         from navpdr.matching.export import plot
 

@@ -90,7 +90,7 @@ def match_cmd(
     from navpdr.matching.export import check_plot_path, write_geojson
     from navpdr.matching.export import plot as plot_match
     from navpdr.matching.match import matching_pdr_config
-    from navpdr.matching.text import turn_by_turn
+    from navpdr.matching.text import format_instructions
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.walk import read_walk
 
@@ -121,7 +121,7 @@ def match_cmd(
     if json_out:
         print_json(res.to_json())
         return
-    print(" · ".join(turn_by_turn(res)))
+    print(format_instructions(res, net))
     print(
         f"matched {len(res)} steps on {len(res.path)} edges, {len(res.decisions)} intersections passed; "
         f"heading bias {res.heading_bias_deg:+.1f}°, step scale {res.scale:.3f}"

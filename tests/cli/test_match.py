@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -34,8 +35,11 @@ def test_match_prints_turn_by_turn_and_writes_outputs(cli, sim_walk, tmp_path) -
     walk, _ = sim_walk
     code, out, err = cli("match", walk, "--map", MAP, "--geojson", tmp_path / "m.geojson", "--plot", tmp_path / "m.png")
     assert code == 0, err
-    first = out.splitlines()[0]
-    assert first.startswith("0 m start on ") and " heading " in first and "arrive on" in first
+    lines = out.splitlines()
+    assert re.fullmatch(r" *0 m  start on .+ heading [a-z-]+", lines[0]), lines[0]
+    arrive = next(line for line in lines if " arrive on " in line)
+    assert re.fullmatch(r" *\d+ m  in \d+ m, arrive on .+", arrive), arrive
+    assert not re.search(r"\b(line|footway|service|residential|unclassified) \d+", out)  # no internal labels
     assert "heading bias" in out and "error vs reference" in out
     gj = json.loads((tmp_path / "m.geojson").read_text(encoding="utf-8"))
     kinds = [f["properties"]["kind"] for f in gj["features"]]

@@ -64,9 +64,9 @@ def test_l_turn(net) -> None:  # type: ignore[no-untyped-def]
     err = position_error_m(net, res.lat_deg, res.lon_deg, tr)
     k = right.step
     assert np.max(err[k - 20 : k + 20]) < 3.0
-    text = turn_by_turn(res)
-    assert text[0].startswith("0 m start on col 1 heading N")
-    assert any("turn right onto row 2" in line for line in text)
+    text = turn_by_turn(res, net)
+    assert text[0] == "start on col 1 heading north"
+    assert any("turn right onto row 2 heading east" in line for line in text)
     assert text[-1].endswith("arrive on row 2")
 
 
