@@ -12,7 +12,9 @@ from navpdr.cli._common import fmt, print_json
 from navpdr.cli.app import app
 
 if TYPE_CHECKING:
-    from navpdr.matching import MatchConfig
+    from navpdr.matching import MatchConfig, MatchResult
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.walk import Walk
 
 
 @app.command("match")
@@ -84,6 +86,29 @@ def match_cmd(
             "on an indoor corridor graph (default: the library's MatchConfig.corner_radius_m, 0: corners as drawn).",
         ),
     ] = None,
+    start: Annotated[
+        str | None,
+        typer.Option(
+            "--start",
+            help="LAT,LON (degrees) where a walk without GNSS starts (an entrance, a QR code): the PDR "
+            "dead-reckons from there without GNSS (navpdr.matching.start).",
+        ),
+    ] = None,
+    start_heading: Annotated[
+        float | None,
+        typer.Option(
+            "--start-heading",
+            help="With --start: the direction the walker sets off in (degrees from true north); the heading "
+            "then comes from the gyroscope, indoors more reliable than an uncalibrated magnetometer.",
+        ),
+    ] = None,
+    step_length: Annotated[
+        float | None,
+        typer.Option(
+            "--step-length",
+            help="With --start: the walker's step length in metres (default 0.7); the matcher refines the scale.",
+        ),
+    ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk
@@ -106,9 +131,15 @@ def match_cmd(
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)
+    if start is None and (start_heading is not None or step_length is not None):
+        from navpdr.errors import ConfigError
+
+        raise ConfigError("--start-heading and --step-length go with --start LAT,LON (a walk without GNSS)")
     w = read_walk(walk)
     net = WalkNetwork.load(map_path)
-    if online:
+    if start is not None:
+        res = _match_from_start(w, net, cfg, start, start_heading, step_length, online)
+    elif online:
         from navpdr.matching.online import match_walk_online
 
         res, _track = match_walk_online(w, net, cfg, pdr_cfg)
@@ -135,6 +166,30 @@ def match_cmd(
             f"error vs reference ({res.error_m['steps']} steps): matched p50 {fmt(m['p50'])} m, "
             f"p95 {fmt(m['p95'])} m; raw PDR p50 {fmt(r['p50'])} m, p95 {fmt(r['p95'])} m"
         )
+
+
+def _match_from_start(
+    w: Walk,
+    net: WalkNetwork,
+    cfg: MatchConfig,
+    start: str,
+    start_heading: float | None,
+    step_length: float | None,
+    online: bool,
+) -> MatchResult:
+    """Match a walk that starts at ``start`` = "LAT,LON" without GNSS (:mod:`navpdr.matching.start`)."""
+    from navpdr.matching import error_vs_ref, match_track
+    from navpdr.matching.start import parse_lat_lon, start_track
+
+    lat, lon = parse_lat_lon(start)
+    track = start_track(w, lat, lon, start_heading_deg=start_heading, step_length_m=step_length)
+    if online:
+        from navpdr.matching.online import match_track_online
+
+        res, _wall, _cpu = match_track_online(track, net, w.gnss, cfg)
+    else:
+        res = match_track(track, net, w.gnss, cfg)
+    return res if w.ref is None else replace(res, error_m=error_vs_ref(res, w.ref))
 
 
 def _with_gait_prior(cfg: MatchConfig, text: str) -> MatchConfig:
