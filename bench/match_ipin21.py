@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.plot is not None:
         from navpdr.matching.export import plot
 
-        plot(res, net, a.plot)
+        plot(res, net, a.plot, ref)
     return 0
 
 

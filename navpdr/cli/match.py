@@ -148,7 +148,7 @@ def match_cmd(
     if geojson is not None:
         write_geojson(res, geojson)
     if plot is not None:
-        plot_match(res, net, plot)
+        plot_match(res, net, plot, w.ref)
     if json_out:
         print_json(res.to_json())
         return

@@ -13,6 +13,10 @@ import numpy as np
 from navpdr._io import atomic_write
 from navpdr.errors import InputError
 from navpdr.matching.result import MatchResult
+from navpdr.walk import Positions
+
+#: Metres of map drawn around the walk in the HTML plot (room to pan into).
+HTML_MAP_MARGIN_M = 150.0
 
 
 def _line(lat: np.ndarray, lon: np.ndarray) -> dict[str, Any]:
@@ -89,7 +93,16 @@ def _layers(result: MatchResult, network: Any) -> dict[str, Any]:
         float(pts[:, 0].max() + pad),
         float(pts[:, 1].max() + pad),
     )
-    return {"raw": raw, "matched": mat, "decisions": dec, "bbox": bbox, "edges": _map_lines(network, bbox)}
+    m = HTML_MAP_MARGIN_M
+    wide = (bbox[0] - m, bbox[1] - m, bbox[2] + m, bbox[3] + m)
+    return {
+        "raw": raw,
+        "matched": mat,
+        "decisions": dec,
+        "bbox": bbox,
+        "edges": _map_lines(network, bbox),
+        "map_edges": _map_lines(network, wide),
+    }
 
 
 def check_plot_path(path: str | os.PathLike[str]) -> Path:
@@ -102,11 +115,14 @@ def check_plot_path(path: str | os.PathLike[str]) -> Path:
     return p
 
 
-def plot(result: MatchResult, network: Any, path: str | os.PathLike[str]) -> None:
-    """Draw the map, raw PDR track, matched path and decisions: ``.png`` (matplotlib) or ``.html`` (SVG)."""
+def plot(result: MatchResult, network: Any, path: str | os.PathLike[str], truth: Positions | None = None) -> None:
+    """Draw the map, raw PDR track, matched path and decisions: ``.png`` (matplotlib) or ``.html`` (an
+    interactive map, see :func:`_plot_html`); ``truth`` (the walk's ``ref_*`` positions) is drawn too."""
     p = check_plot_path(path)
     suffix = p.suffix.lower()
     lay = _layers(result, network)
+    if truth is not None and len(truth):
+        lay["truth"] = network.from_latlon(truth.lat_deg, truth.lon_deg)
     if suffix == ".png":
         _plot_png(result, lay, p)
     else:
@@ -123,6 +139,8 @@ def _plot_png(result: MatchResult, lay: dict[str, Any], p: Path) -> None:
     for c in lay["edges"]:
         ax.plot(c[:, 0], c[:, 1], color="#bbbbbb", lw=1.0, zorder=1)
     ax.plot(lay["raw"][:, 0], lay["raw"][:, 1], "--", color="#d62728", lw=1.2, label="raw PDR", zorder=2)
+    if "truth" in lay:
+        ax.plot(lay["truth"][:, 0], lay["truth"][:, 1], color="#444444", lw=1.0, ls=":", label="truth", zorder=2)
     ax.plot(lay["matched"][:, 0], lay["matched"][:, 1], color="#1f77b4", lw=2.2, label="matched", zorder=3)
     dec = lay["decisions"]
     if dec.shape[0]:
@@ -143,29 +161,140 @@ def _plot_png(result: MatchResult, lay: dict[str, Any], p: Path) -> None:
     plt.close(fig)
 
 
+_HTML_STYLE = """
+body{margin:0;font:13px system-ui,sans-serif;color:#222}
+#bar{position:absolute;top:8px;left:8px;background:#fffe;padding:6px 10px;border-radius:6px;
+ box-shadow:0 1px 4px #0003;z-index:2}
+#bar label{margin-right:10px;white-space:nowrap}
+#bar button{width:28px}
+#map{position:absolute;inset:0;width:100vw;height:100vh;cursor:grab;background:#fafafa}
+#tip{position:absolute;display:none;background:#222;color:#fff;padding:6px 8px;border-radius:4px;
+ pointer-events:none;white-space:pre;z-index:3}
+#layer-graph polyline{stroke:#bbb;fill:none}
+#layer-raw polyline{stroke:#d62728;fill:none;stroke-dasharray:6 4}
+#layer-matched polyline{stroke:#1f77b4;fill:none}
+#layer-truth polyline{stroke:#333;fill:none;stroke-dasharray:2 3}
+#layer-decisions circle{fill:#2ca02c;stroke:#fff}
+#layer-decisions circle.straight{fill:#8c8}
+#layer-decisions circle:hover{fill:#f90}
+"""
+
+_HTML_SCRIPT = """
+(function(){
+const svg=document.getElementById('map'), tip=document.getElementById('tip');
+const home=svg.getAttribute('viewBox').split(' ').map(Number);
+let vb=home.slice();
+function px(){const r=svg.getBoundingClientRect();  // map metres per screen pixel ("meet" scaling)
+ return (r.width>0&&r.height>0)?Math.max(vb[2]/r.width,vb[3]/r.height):vb[2]/1000;}
+function show(){svg.setAttribute('viewBox',vb.join(' '));
+ const w=px();  // keep strokes and dots the same size on screen whatever the zoom
+ for(const [sel,k] of [['#layer-graph',1.2],['#layer-raw',1.6],['#layer-matched',3],['#layer-truth',1.6]]){
+  const g=svg.querySelector(sel); if(g) g.setAttribute('stroke-width',k*w);}
+ for(const c of svg.querySelectorAll('#layer-decisions circle')){
+  c.setAttribute('r',5*w);c.setAttribute('stroke-width',1.5*w);}
+}
+function zoom(f,cx,cy){if(cx===undefined){cx=vb[0]+vb[2]/2;cy=vb[1]+vb[3]/2;}
+ vb=[cx-(cx-vb[0])*f,cy-(cy-vb[1])*f,vb[2]*f,vb[3]*f];show();}
+function toMap(e){const r=svg.getBoundingClientRect(),s=px();
+ const ox=vb[0]+vb[2]/2-(r.width*s)/2, oy=vb[1]+vb[3]/2-(r.height*s)/2;
+ return [ox+(e.clientX-r.left)*s, oy+(e.clientY-r.top)*s];}
+svg.addEventListener('wheel',e=>{e.preventDefault();const [x,y]=toMap(e);zoom(e.deltaY>0?1.25:0.8,x,y);},
+ {passive:false});
+let drag=null;
+svg.addEventListener('pointerdown',e=>{drag=[e.clientX,e.clientY];svg.setPointerCapture(e.pointerId);
+ svg.style.cursor='grabbing';});
+svg.addEventListener('pointermove',e=>{if(!drag)return;const s=px();
+ vb[0]-=(e.clientX-drag[0])*s;vb[1]-=(e.clientY-drag[1])*s;
+ drag=[e.clientX,e.clientY];show();});
+svg.addEventListener('pointerup',()=>{drag=null;svg.style.cursor='grab';});
+document.getElementById('zin').onclick=()=>zoom(0.8);
+document.getElementById('zout').onclick=()=>zoom(1.25);
+document.getElementById('zhome').onclick=()=>{vb=home.slice();show();};
+for(const box of document.querySelectorAll('#bar input[data-layer]')){
+ box.onchange=()=>{const g=document.getElementById(box.dataset.layer);
+  if(g) g.style.display=box.checked?'':'none';};}
+for(const c of svg.querySelectorAll('#layer-decisions circle')){
+ c.addEventListener('mouseenter',e=>{const d=c.dataset;
+  tip.textContent=`${d.turn.replace('_',' ')} at ${d.t} s (step ${d.step})\n`+
+   `${d.from} \u2192 ${d.onto}\nconfidence ${d.conf}`;
+  tip.style.display='block';});
+ c.addEventListener('mousemove',e=>{tip.style.left=(e.clientX+12)+'px';tip.style.top=(e.clientY+12)+'px';});
+ c.addEventListener('mouseleave',()=>{tip.style.display='none';});}
+// "#hide=raw,truth" in the address starts with those layers switched off
+const hide=(location.hash.match(/hide=([\\w,-]+)/)||[,''])[1].split(',');
+for(const box of document.querySelectorAll('#bar input[data-layer]')){
+ if(hide.includes(box.dataset.layer.slice(6))){box.checked=false;box.onchange();}}
+show();
+const n=s=>svg.querySelectorAll(s).length, m=svg.querySelector('#layer-matched polyline');
+document.getElementById('status').textContent=
+ `map ${n('#layer-graph polyline')} ways · matched path ${m?m.points.numberOfItems:0} points · `+
+ `decisions ${n('#layer-decisions circle')}`;
+document.body.dataset.ready='1';
+})();
+"""
+
+
 def _plot_html(result: MatchResult, lay: dict[str, Any], p: Path) -> None:
+    """Write the interactive map: one self-contained HTML file (inline SVG, CSS and a little JavaScript; no
+    tile server, no network), its walk graph drawn from the map's own edges.
+
+    Layers, each switchable: the graph, the raw PDR track, the matched path, the truth (when ``lay`` has
+    one) and the decisions; drag pans, the wheel or the buttons zoom; hovering a decision shows its time,
+    class, streets and confidence; ``#hide=raw,truth`` after the file name starts with those layers off.
+    Coordinates are the map's east/north metres (SVG y = −north).
+    """
     x0, y0, x1, y1 = lay["bbox"]
-    w = 900.0
-    k = w / max(x1 - x0, 1.0)
-    h = (y1 - y0) * k
 
     def pts(a: np.ndarray) -> str:
-        return " ".join(f"{(x - x0) * k:.1f},{(y1 - y) * k:.1f}" for x, y in a)
+        return " ".join(f"{x:.1f},{-y:.1f}" for x, y in a)
 
-    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0f}" height="{h:.0f}" style="background:#fff">']
-    parts += [f'<polyline points="{pts(c)}" fill="none" stroke="#bbb" stroke-width="1"/>' for c in lay["edges"]]
-    parts.append(f'<polyline points="{pts(lay["raw"])}" fill="none" stroke="#d62728" stroke-dasharray="4 3"/>')
-    parts.append(f'<polyline points="{pts(lay["matched"])}" fill="none" stroke="#1f77b4" stroke-width="2.5"/>')
+    def layer(name: str, body: list[str]) -> str:
+        head = f'<g id="layer-{name}" fill="none" stroke-linejoin="round" stroke-linecap="round">'
+        return head + "".join(body) + "</g>"
+
+    graph = [f'<polyline points="{pts(c)}"/>' for c in lay["map_edges"]]
+    parts = [layer("graph", graph), layer("raw", [f'<polyline points="{pts(lay["raw"])}"/>'])]
+    if "truth" in lay:
+        parts.append(layer("truth", [f'<polyline points="{pts(lay["truth"])}"/>']))
+    parts.append(layer("matched", [f'<polyline points="{pts(lay["matched"])}"/>']))
+    dots = []
     for (x, y), d in zip(lay["decisions"], result.decisions, strict=True):
-        tip = html.escape(f"step {d.step}: {d.turn} {d.from_street} → {d.onto_street} ({d.confidence:.2f})")
-        cx, cy = (x - x0) * k, (y1 - y) * k
-        parts.append(f'<circle cx="{cx:.1f}" cy="{cy:.1f}" r="4" fill="#2ca02c"><title>{tip}</title></circle>')
-    parts.append("</svg>")
-    body = "\n".join(parts)
+        attrs = {
+            "data-t": f"{d.t:.1f}",
+            "data-step": str(d.step),
+            "data-turn": d.turn,
+            "data-from": d.from_street,
+            "data-onto": d.onto_street,
+            "data-conf": f"{d.confidence:.2f}",
+        }
+        a = " ".join(f'{k}="{html.escape(v)}"' for k, v in attrs.items())
+        cls = ' class="straight"' if d.turn == "straight" else ""
+        dots.append(f'<circle cx="{x:.1f}" cy="{-y:.1f}" r="4"{cls} {a}/>')
+    parts.append(layer("decisions", dots))
+    view = f"{x0:.1f} {-y1:.1f} {x1 - x0:.1f} {y1 - y0:.1f}"
+    boxes = [("graph", "map"), ("raw", "raw PDR"), ("matched", "matched path")]
+    if "truth" in lay:
+        boxes.append(("truth", "truth"))
+    boxes.append(("decisions", f"decisions ({len(result.decisions)})"))
+    checks = "".join(
+        f'<label><input type="checkbox" checked data-layer="layer-{k}"> {html.escape(label)}</label>'
+        for k, label in boxes
+    )
+    bar = (
+        f'<div id="bar"><b>navpdr match</b> — heading bias {result.heading_bias_deg:+.1f}°, step scale '
+        f'{result.scale:.3f}<br>{checks}<button id="zin" title="zoom in">+</button>'
+        '<button id="zout" title="zoom out">−</button><button id="zhome" title="the whole walk">⌂</button>'
+        '<br><span id="status">(the map needs JavaScript to pan and zoom)</span></div>'
+    )
+    svg = (
+        f'<svg id="map" xmlns="http://www.w3.org/2000/svg" viewBox="{view}" preserveAspectRatio="xMidYMid meet">'
+        + "".join(parts)
+        + "</svg>"
+    )
     doc = (
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>navpdr match</title></head><body>"
-        f"<p>raw PDR (red, dashed), matched path (blue), decisions (green; hover for details) — heading bias "
-        f"{result.heading_bias_deg:+.1f}°, scale {result.scale:.3f}</p>{body}</body></html>"
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>navpdr match</title>"
+        f"<style>{_HTML_STYLE}</style></head><body>{bar}{svg}<div id='tip'></div>"
+        f"<script>{_HTML_SCRIPT}</script></body></html>"
     )
     with atomic_write(p) as fh:
         fh.write(doc)
