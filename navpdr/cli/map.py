@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from navpdr.cli._common import print_json
+from navpdr.cli._progress import progress
 from navpdr.cli.app import app
 from navpdr.errors import ConfigError
 from navpdr.network.build import Area, BuildReport, build_map, fetch_graph, save_graph
@@ -78,16 +79,18 @@ def build_cmd(
         cmd += ["--attribution", attribution]
     if no_clip:
         cmd += ["--no-clip"]
-    report = build_map(
-        src,
-        out,
-        area,
-        crs=crs,
-        snap_m=snap_m,
-        build_command=shlex.join(cmd),
-        attribution=attribution,
-        clip_to_bounds=not no_clip,
-    )
+    with progress("map build", 1) as step:
+        step(f"reading {src.name} and building the walk graph")
+        report = build_map(
+            src,
+            out,
+            area,
+            crs=crs,
+            snap_m=snap_m,
+            build_command=shlex.join(cmd),
+            attribution=attribution,
+            clip_to_bounds=not no_clip,
+        )
     if json_out:
         print_json(report.to_json())
     else:

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from navpdr.cli._common import fmt, print_json
+from navpdr.cli._progress import progress
 from navpdr.cli.app import app
 
 if TYPE_CHECKING:
@@ -135,20 +136,25 @@ def match_cmd(
         from navpdr.errors import ConfigError
 
         raise ConfigError("--start-heading and --step-length go with --start LAT,LON (a walk without GNSS)")
-    w = read_walk(walk)
-    net = WalkNetwork.load(map_path)
-    if start is not None:
-        res = _match_from_start(w, net, cfg, start, start_heading, step_length, online)
-    elif online:
-        from navpdr.matching.online import match_walk_online
+    with progress("match", 4) as step:
+        step("reading the walk")
+        w = read_walk(walk)
+        step("loading the map")
+        net = WalkNetwork.load(map_path)
+        step("dead-reckoning and matching")
+        if start is not None:
+            res = _match_from_start(w, net, cfg, start, start_heading, step_length, online)
+        elif online:
+            from navpdr.matching.online import match_walk_online
 
-        res, _track = match_walk_online(w, net, cfg, pdr_cfg)
-    else:
-        res, _track = match_walk(w, net, cfg, pdr_cfg)
-    if geojson is not None:
-        write_geojson(res, geojson)
-    if plot is not None:
-        plot_match(res, net, plot, w.ref)
+            res, _track = match_walk_online(w, net, cfg, pdr_cfg)
+        else:
+            res, _track = match_walk(w, net, cfg, pdr_cfg)
+        step("writing the outputs")
+        if geojson is not None:
+            write_geojson(res, geojson)
+        if plot is not None:
+            plot_match(res, net, plot, w.ref)
     if json_out:
         print_json(res.to_json())
         return
@@ -213,25 +219,27 @@ def gait_prior_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Print the prior as JSON.")] = False,
 ) -> None:
     """Learn a walker's gait-slope prior from their walks, for `navpdr match --gait-prior`."""
-    import sys
-
     from navpdr.matching.gait import learn_gait_prior
     from navpdr.matching.match import matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import run
     from navpdr.walk import read_walk
 
-    net = WalkNetwork.load(map_path)
-    pdr_cfg = matching_pdr_config(method)
-    tracks = []
-    for path in walks:
-        w = read_walk(path)
-        tracks.append((run(w, pdr_cfg).track, net, w.gnss))
+    n = len(walks)
+    with progress("gait-prior", n + rounds * n) as step:
+        step("loading the map")
+        net = WalkNetwork.load(map_path)
+        pdr_cfg = matching_pdr_config(method)
+        tracks = []
+        for i, path in enumerate(walks):
+            step(f"PDR of {path.name}", done=i)
+            w = read_walk(path)
+            tracks.append((run(w, pdr_cfg).track, net, w.gnss))
 
-    def progress(r: int, i: int) -> None:
-        print(f"navpdr: gait prior round {r}/{rounds}, walk {i}/{len(tracks)}", file=sys.stderr)
+        def matched(r: int, i: int) -> None:
+            step(f"round {r}/{rounds}, walk {i}/{n}", done=n + (r - 1) * n + i - 1)
 
-    prior = learn_gait_prior(tracks, rounds=rounds, progress=progress)
+        prior = learn_gait_prior(tracks, rounds=rounds, progress=matched)
     if json_out:
         print_json(
             {"mean_per_hz": prior.mean_per_hz, "sd_per_hz": prior.sd_per_hz, "walks": prior.walks,

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from navpdr.cli._common import print_json
+from navpdr.cli._progress import progress
 from navpdr.cli.app import app
 from navpdr.errors import ConfigError, InputError
 from navpdr.network.walknetwork import WalkNetwork
@@ -93,10 +94,14 @@ def simulate_cmd(
         pause_elsewhere_per_km=pauses_elsewhere,
         sidewalk_m=sidewalk,
     )
-    net = WalkNetwork.load(map_path)
-    res = simulate(net, cfg, map_name=map_path.as_posix())
-    write_walk(res.walk, out)
-    res.truth.write(truth)
+    with progress("simulate", 3) as step:
+        step("loading the map")
+        net = WalkNetwork.load(map_path)
+        step("simulating the sensors")
+        res = simulate(net, cfg, map_name=map_path.as_posix())
+        step("writing the walk and its truth")
+        write_walk(res.walk, out)
+        res.truth.write(truth)
     t = res.truth
     summary = {
         "walk": str(out),
