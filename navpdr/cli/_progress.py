@@ -50,9 +50,9 @@ def progress(
     enabled: bool | None = None,
     file: IO[str] | None = None,
 ) -> Iterator[Callable[..., None]]:
-    """A rich progress bar for ``what`` with ``total`` units, started ``delay`` seconds (default :func:`delay_s`) after entering if the
-    block is still running; ``enabled`` None means "when stderr (or ``file``) is a terminal". The bar is
-    removed when the block ends. Yields ``step(label, done=None)``."""
+    """A rich progress bar for ``what`` with ``total`` units, started ``delay`` seconds (default
+    :func:`delay_s`) after entering if the block is still running; ``enabled`` None means "when stderr (or
+    ``file``) is a terminal". The bar is removed when the block ends. Yields ``step(label, done=None)``."""
     on = stderr_is_terminal(file) if enabled is None else enabled
     if not on:
 
