@@ -124,9 +124,11 @@ def simulate_cmd(
     print(f"truth     {truth}")
     print(f"route     {t.length_m:.1f} m, {len(t.route_nodes)} nodes, {len(t.steps)} steps, {len(t.pauses_s)} pauses")
     print(f"decisions {len(t.decisions)} intersections, {summary['turns']} turns")
+    from navpdr.matching.text import spoken_label
+
     for d in t.decisions:
         if d.turn != "straight":
-            print(f"  {d.distance_m:7.1f} m  step {d.step:5d}  {d.turn:<12} onto {d.onto_street}")
+            print(f"  {d.distance_m:7.1f} m  step {d.step:5d}  {d.turn:<12} onto {spoken_label(d.onto_street or '')}")
     print(
         f"gnss      {summary['gnss_fixes']} fixes" + (f", lost from {gnss_until:g} s" if gnss_until is not None else "")
     )
