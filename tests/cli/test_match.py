@@ -159,7 +159,7 @@ def test_gait_prior_learns_from_walks(cli, sim_walk, tmp_path) -> None:  # type:
     prior = json.loads(out)
     assert prior["walks"] == 2 and len(prior["round_means"]) == 2
     assert prior["mean_per_hz"] == prior["round_means"][-1] and prior["sd_per_hz"] >= 0.05
-    assert "round 2/2, walk 2/2" in err  # progress
+    assert err == ""  # no progress lines into a pipe (a bar only on a terminal: tests/cli/test_progress.py)
     code, out, err = cli("gait-prior", walk, "--map", MAP)
     assert code == 2 and "at least two walks" in err and out == ""
 

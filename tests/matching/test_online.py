@@ -295,7 +295,7 @@ def test_cli_match_online(cli, hieizan_sim, tmp_path) -> None:  # type: ignore[n
     write_walk(sim.walk, tmp_path / "walk.csv")
     code, out, err = cli("match", tmp_path / "walk.csv", "--map", HIEIZAN, "--online")
     assert code == 0, err
-    assert out.splitlines()[0].startswith("0 m start on ")
+    assert out.splitlines()[0].lstrip().startswith("0 m  start on ")
     assert "online, lag 3 steps: update latency p50" in out
     code, out, err = cli("match", tmp_path / "walk.csv", "--map", HIEIZAN, "--online", "--json")
     assert code == 0, err
