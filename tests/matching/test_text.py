@@ -64,3 +64,19 @@ def test_continue_only_where_the_name_changes() -> None:
     assert lines[0] == "start on col 1 heading north"
     assert re.fullmatch(r"in 1[5-6]\d m, turn right onto row 2 heading east", lines[1]), lines
     assert re.fullmatch(r"in 1[5-6]\d m, arrive on row 2", lines[2]), lines
+
+
+def test_way_names_on_a_real_map() -> None:
+    from navpdr.matching.text import way_name
+    from navpdr.network.walknetwork import WalkNetwork
+    from tests.conftest import ROOT
+
+    path = ROOT / "maps" / "kyoto-station.graphml"
+    if not path.exists():
+        pytest.skip(f"{path} not built")
+    net = WalkNetwork.load(path)
+    names = {way_name(net, e) for e in range(net.n_edges)}
+    assert {"五条通", "烏丸通"} <= names  # Japanese names as they are
+    assert {"the footpath", "the road", "the service road", "the steps"} <= names  # unnamed: by kind
+    assert "the sidewalk of 五条通" in names and "the crossing of 五条通" in names
+    assert not any(_LABEL.search(n) for n in names)  # never an internal label
