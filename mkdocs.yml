@@ -4,6 +4,7 @@ docs_dir: docs
 strict: true
 theme:
   name: material
+  font: false  # no Google Fonts: the site reads offline
   features:
     - navigation.sections
     - content.code.copy
