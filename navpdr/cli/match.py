@@ -9,10 +9,13 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from navpdr.cli._common import fmt, print_json
+from navpdr.cli._progress import progress
 from navpdr.cli.app import app
 
 if TYPE_CHECKING:
-    from navpdr.matching import MatchConfig
+    from navpdr.matching import MatchConfig, MatchResult
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.walk import Walk
 
 
 @app.command("match")
@@ -84,13 +87,36 @@ def match_cmd(
             "on an indoor corridor graph (default: the library's MatchConfig.corner_radius_m, 0: corners as drawn).",
         ),
     ] = None,
+    start: Annotated[
+        str | None,
+        typer.Option(
+            "--start",
+            help="LAT,LON (degrees) where a walk without GNSS starts (an entrance, a QR code): the PDR "
+            "dead-reckons from there without GNSS (navpdr.matching.start).",
+        ),
+    ] = None,
+    start_heading: Annotated[
+        float | None,
+        typer.Option(
+            "--start-heading",
+            help="With --start: the direction the walker sets off in (degrees from true north); the heading "
+            "then comes from the gyroscope, indoors more reliable than an uncalibrated magnetometer.",
+        ),
+    ] = None,
+    step_length: Annotated[
+        float | None,
+        typer.Option(
+            "--step-length",
+            help="With --start: the walker's step length in metres (default 0.7); the matcher refines the scale.",
+        ),
+    ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.export import check_plot_path, write_geojson
     from navpdr.matching.export import plot as plot_match
     from navpdr.matching.match import matching_pdr_config
-    from navpdr.matching.text import turn_by_turn
+    from navpdr.matching.text import format_instructions
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.walk import read_walk
 
@@ -106,22 +132,33 @@ def match_cmd(
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)
-    w = read_walk(walk)
-    net = WalkNetwork.load(map_path)
-    if online:
-        from navpdr.matching.online import match_walk_online
+    if start is None and (start_heading is not None or step_length is not None):
+        from navpdr.errors import ConfigError
 
-        res, _track = match_walk_online(w, net, cfg, pdr_cfg)
-    else:
-        res, _track = match_walk(w, net, cfg, pdr_cfg)
-    if geojson is not None:
-        write_geojson(res, geojson)
-    if plot is not None:
-        plot_match(res, net, plot)
+        raise ConfigError("--start-heading and --step-length go with --start LAT,LON (a walk without GNSS)")
+    with progress("match", 4) as step:
+        step("reading the walk")
+        w = read_walk(walk)
+        step("loading the map")
+        net = WalkNetwork.load(map_path)
+        step("dead-reckoning and matching")
+        if start is not None:
+            res = _match_from_start(w, net, cfg, start, start_heading, step_length, online)
+        elif online:
+            from navpdr.matching.online import match_walk_online
+
+            res, _track = match_walk_online(w, net, cfg, pdr_cfg)
+        else:
+            res, _track = match_walk(w, net, cfg, pdr_cfg)
+        step("writing the outputs")
+        if geojson is not None:
+            write_geojson(res, geojson)
+        if plot is not None:
+            plot_match(res, net, plot, w.ref)
     if json_out:
         print_json(res.to_json())
         return
-    print(" · ".join(turn_by_turn(res)))
+    print(format_instructions(res, net))
     print(
         f"matched {len(res)} steps on {len(res.path)} edges, {len(res.decisions)} intersections passed; "
         f"heading bias {res.heading_bias_deg:+.1f}°, step scale {res.scale:.3f}"
@@ -139,6 +176,30 @@ def match_cmd(
             f"error vs reference ({res.error_m['steps']} steps): matched p50 {fmt(m['p50'])} m, "
             f"p95 {fmt(m['p95'])} m; raw PDR p50 {fmt(r['p50'])} m, p95 {fmt(r['p95'])} m"
         )
+
+
+def _match_from_start(
+    w: Walk,
+    net: WalkNetwork,
+    cfg: MatchConfig,
+    start: str,
+    start_heading: float | None,
+    step_length: float | None,
+    online: bool,
+) -> MatchResult:
+    """Match a walk that starts at ``start`` = "LAT,LON" without GNSS (:mod:`navpdr.matching.start`)."""
+    from navpdr.matching import error_vs_ref, match_track
+    from navpdr.matching.start import parse_lat_lon, start_track
+
+    lat, lon = parse_lat_lon(start)
+    track = start_track(w, lat, lon, start_heading_deg=start_heading, step_length_m=step_length)
+    if online:
+        from navpdr.matching.online import match_track_online
+
+        res, _wall, _cpu = match_track_online(track, net, w.gnss, cfg)
+    else:
+        res = match_track(track, net, w.gnss, cfg)
+    return res if w.ref is None else replace(res, error_m=error_vs_ref(res, w.ref))
 
 
 def _with_gait_prior(cfg: MatchConfig, text: str) -> MatchConfig:
@@ -162,25 +223,27 @@ def gait_prior_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Print the prior as JSON.")] = False,
 ) -> None:
     """Learn a walker's gait-slope prior from their walks, for `navpdr match --gait-prior`."""
-    import sys
-
     from navpdr.matching.gait import learn_gait_prior
     from navpdr.matching.match import matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import run
     from navpdr.walk import read_walk
 
-    net = WalkNetwork.load(map_path)
-    pdr_cfg = matching_pdr_config(method)
-    tracks = []
-    for path in walks:
-        w = read_walk(path)
-        tracks.append((run(w, pdr_cfg).track, net, w.gnss))
+    n = len(walks)
+    with progress("gait-prior", n + rounds * n) as step:
+        step("loading the map")
+        net = WalkNetwork.load(map_path)
+        pdr_cfg = matching_pdr_config(method)
+        tracks = []
+        for i, path in enumerate(walks):
+            step(f"PDR of {path.name}", done=i)
+            w = read_walk(path)
+            tracks.append((run(w, pdr_cfg).track, net, w.gnss))
 
-    def progress(r: int, i: int) -> None:
-        print(f"navpdr: gait prior round {r}/{rounds}, walk {i}/{len(tracks)}", file=sys.stderr)
+        def matched(r: int, i: int) -> None:
+            step(f"round {r}/{rounds}, walk {i}/{n}", done=n + (r - 1) * n + i - 1)
 
-    prior = learn_gait_prior(tracks, rounds=rounds, progress=progress)
+        prior = learn_gait_prior(tracks, rounds=rounds, progress=matched)
     if json_out:
         print_json(
             {"mean_per_hz": prior.mean_per_hz, "sd_per_hz": prior.sd_per_hz, "walks": prior.walks,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -34,8 +35,11 @@ def test_match_prints_turn_by_turn_and_writes_outputs(cli, sim_walk, tmp_path) -
     walk, _ = sim_walk
     code, out, err = cli("match", walk, "--map", MAP, "--geojson", tmp_path / "m.geojson", "--plot", tmp_path / "m.png")
     assert code == 0, err
-    first = out.splitlines()[0]
-    assert first.startswith("0 m start on ") and " heading " in first and "arrive on" in first
+    lines = out.splitlines()
+    assert re.fullmatch(r" *0 m  start on .+ heading [a-z-]+", lines[0]), lines[0]
+    arrive = next(line for line in lines if " arrive on " in line)
+    assert re.fullmatch(r" *\d+ m  in \d+ m, arrive on .+", arrive), arrive
+    assert not re.search(r"\b(line|footway|service|residential|unclassified) \d+", out)  # no internal labels
     assert "heading bias" in out and "error vs reference" in out
     assert "\nconfidence 0." in out  # the walk's confidence, then its warnings, one line each
     gj = json.loads((tmp_path / "m.geojson").read_text(encoding="utf-8"))
@@ -158,7 +162,7 @@ def test_gait_prior_learns_from_walks(cli, sim_walk, tmp_path) -> None:  # type:
     prior = json.loads(out)
     assert prior["walks"] == 2 and len(prior["round_means"]) == 2
     assert prior["mean_per_hz"] == prior["round_means"][-1] and prior["sd_per_hz"] >= 0.05
-    assert "round 2/2, walk 2/2" in err  # progress
+    assert err == ""  # no progress lines into a pipe (a bar only on a terminal: tests/cli/test_progress.py)
     code, out, err = cli("gait-prior", walk, "--map", MAP)
     assert code == 2 and "at least two walks" in err and out == ""
 
