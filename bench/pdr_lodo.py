@@ -7,9 +7,11 @@ surveyed POSI points (origin = the first POSI, as in ``bench.pdr_compare``) in %
 score is the median over its walks; a walk the setting cannot run counts as 100 %.
 
 For every candidate setting of :data:`GRID` each dataset is scored. Then for each dataset D the setting with
-the lowest mean score over the *other* datasets is chosen, and D's score under it is D's **held-out** figure,
-beside its in-sample figure (the best setting for D itself) and the shipped default's. The shipped default
-should be the setting chosen with all datasets (printed last); the README says which data chose it.
+the lowest mean *relative* score over the other datasets is chosen (each dataset's score divided by its best
+over the grid, so that a dataset with large errors does not decide alone), and D's score under it is D's
+**held-out** figure, beside its in-sample figure (the best setting for D itself) and the shipped default's.
+The shipped default should be the setting chosen with all datasets (printed last); the docs say which data
+chose it.
 
 Run: ``python -m bench.pdr_lodo [--data ../shared/data] [--jobs 2]``; about 10 min on 2 cores.
 """
@@ -97,12 +99,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--rescore", action="store_true", help="reuse bench/out/pdr-lodo.json's per-walk scores")
     args = ap.parse_args()
     todo = walks(args.data)
     grid = settings()
-    jobs = [(d, p, s) for s in grid for d, p in todo]
-    with ProcessPoolExecutor(args.jobs) as ex:
-        pct = list(ex.map(score_walk, jobs, chunksize=4))
+    out = ROOT / "bench" / "out" / "pdr-lodo.json"
+    if args.rescore:
+        pct = json.loads(out.read_text(encoding="utf-8"))["per_walk_pct"]
+    else:
+        jobs = [(d, p, s) for s in grid for d, p in todo]
+        with ProcessPoolExecutor(args.jobs) as ex:
+            pct = list(ex.map(score_walk, jobs, chunksize=4))
     datasets = sorted({d for d, _ in todo})
     # score[setting][dataset] = median over the dataset's walks
     score = [dataset_scores(todo, pct[i * len(todo) : (i + 1) * len(todo)], datasets) for i in range(len(grid))]
@@ -115,18 +122,23 @@ def main() -> None:
     print("\nleave one dataset out (median error % of path per dataset):")
     print(f"{'held out':<10} {'chosen on the others':<40} {'held-out %':>10} {'in-sample %':>11} {'default %':>9}")
     report = []
+    best_of = {d: min(score[i][d] for i in range(len(grid))) for d in datasets}
+
+    def relative(i: int, among: list[str]) -> float:
+        return statistics.fmean(score[i][o] / best_of[o] for o in among)
+
     for d in datasets:
         others = [o for o in datasets if o != d]
-        chosen = min(range(len(grid)), key=lambda i: statistics.fmean(score[i][o] for o in others))
+        chosen = min(range(len(grid)), key=lambda i: relative(i, others))
         best = min(range(len(grid)), key=lambda i: score[i][d])
         print(f"{d:<10} {name[chosen]:<40} {score[chosen][d]:10.2f} {score[best][d]:11.2f} {score[default][d]:9.2f}")
         report.append({"held_out": d, "chosen": grid[chosen], "held_out_pct": score[chosen][d],
                        "in_sample_pct": score[best][d], "default_pct": score[default][d]})  # fmt: skip
-    overall = min(range(len(grid)), key=lambda i: statistics.fmean(score[i][o] for o in datasets))
+    overall = min(range(len(grid)), key=lambda i: relative(i, datasets))
     print(f"\nchosen on all datasets: {name[overall]}; shipped default: {name[default]}")
-    out = ROOT / "bench" / "out" / "pdr-lodo.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"grid": grid, "score": score, "lodo": report, "overall": grid[overall]}, indent=1))
+    out.write_text(json.dumps({"grid": grid, "score": score, "lodo": report, "overall": grid[overall],
+                               "per_walk_pct": pct}, indent=1))  # fmt: skip
 
 
 if __name__ == "__main__":
