@@ -39,8 +39,10 @@ from navpdr.pdr.step_length import path_length_m
 from navpdr.readers import read_any
 
 ROOT = Path(__file__).resolve().parents[1]
-#: Candidate fusion settings: the fusion time constant and the gyro yaw-bias rule.
-GRID: dict[str, tuple[Any, ...]] = {"time_constant_s": (15.0, 30.0, 60.0, 120.0), "gyro_bias": ("walk", "none")}
+#: Candidate fusion settings: the fusion time constant, and how disturbed the magnetometer may be for a failed
+#: heading check to fall back on it (1.0: always). (The yaw-bias rule, "walk" or "none", scored alike on every
+#: real walk: its slope is never determined there.)
+GRID: dict[str, tuple[Any, ...]] = {"time_constant_s": (15.0, 30.0, 60.0, 120.0), "fallback_max_disturbed": (0.25, 1.0)}
 #: Score of a walk the setting cannot run, %.
 FAILED_PCT = 100.0
 

@@ -45,7 +45,17 @@ slower time constant instead of critically damped at ``time_constant_s``) — "g
 at least one real walk (``python -m bench.gyro_bias_eval --real``);
 ``walking_offset`` True/False; ``step_model`` one of :data:`navpdr.pdr.step_models.MODELS` or "auto";
 ``time_constant_s`` of the fusion (60 s: the gyro carries the heading through turns, the magnetometer removes
-drift).
+drift); ``fallback_max_disturbed`` the largest share of disturbed magnetometer samples (the gate,
+:mod:`navpdr.pdr.gating`) at which a failed heading self-check falls back on the magnetometer leading
+(:data:`FALLBACK_TIME_CONSTANT_S`; 0.25: above it the failed check may be the magnetometer's fault, not the
+gyro's, and the fused heading is kept and the check reported — the matcher then widens its heading prior).
+
+Stages, each a function: :func:`_setting` (windows, origin, WMM), :func:`_magnetometer`, :func:`_heading` (with
+:func:`navpdr.pdr.checks.heading_check`), :func:`_walking_offset`, :func:`_step_lengths`. Every learned
+quantity reports its evidence and decision in ``PdrResult.collection`` and falls back on a simpler one when
+it is not determined: the magnetometer fit (refusals in ``magnetometer.notes``), the yaw-bias slope
+(``attitude.yaw_bias_fit``), the heading (``heading_check``, ``heading_fallback``), the walking offset
+(``walking_offset.determined``) and the step length (``step_length_note``).
 """
 
 from __future__ import annotations
@@ -116,10 +126,6 @@ MIN_OFFSET_EVIDENCE_S = 60.0
 #: Fusion time constant (s) used instead of ``time_constant_s`` when the heading check fails: the magnetometer
 #: leads and a wrong gyro bias can pull the heading off by only bias × this.
 FALLBACK_TIME_CONSTANT_S = 15.0
-#: The fallback needs a magnetometer worth leading: at most this share of the walking disturbed (the gate,
-#: :mod:`navpdr.pdr.gating`). Above it a failed check may be the magnetometer's fault, not the gyro's: the fused
-#: heading is kept and the check reported (the matcher then widens its heading prior).
-MAX_DISTURBED_FOR_FALLBACK = 0.25
 GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -131,6 +137,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "time_constant_s": 60.0,
     "gyro_bias": "walk",
     "bias_time_constant_s": 0.0,
+    "fallback_max_disturbed": 0.25,
 }
 
 
@@ -154,6 +161,8 @@ def _options(config: PdrConfig) -> dict[str, Any]:
         raise ConfigError(f"fusion option gyro_bias must be one of {', '.join(GYRO_BIAS_MODES)}")
     if not float(opts["bias_time_constant_s"]) >= 0:
         raise ConfigError("fusion option bias_time_constant_s must be ≥ 0 (0: critically damped at time_constant_s)")
+    if not 0.0 <= float(opts["fallback_max_disturbed"]) <= 1.0:
+        raise ConfigError("fusion option fallback_max_disturbed must be a share in [0, 1]")
     if not float(opts["time_constant_s"]) > 0:
         raise ConfigError("fusion option time_constant_s must be positive")
     return opts
@@ -412,7 +421,7 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
     disturbed = float(1.0 - clean[walking].mean()) if walking.any() else 1.0
     if not (
         check.failed
-        and disturbed <= MAX_DISTURBED_FOR_FALLBACK
+        and disturbed <= float(opts["fallback_max_disturbed"])
         and float(opts["time_constant_s"]) > FALLBACK_TIME_CONSTANT_S
     ):
         return _Heading(att, check, None, None, gate)
