@@ -20,9 +20,14 @@ def _clean(v: Any) -> Any:
     return v
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as the indented UTF-8 JSON text :func:`print_json` prints (nan/inf become null), newline-ended."""
+    return json.dumps(_clean(obj), ensure_ascii=False, indent=2) + "\n"
+
+
 def print_json(obj: Any) -> None:
     """Print ``obj`` as indented UTF-8 JSON on stdout (nan/inf become null)."""
-    sys.stdout.write(json.dumps(_clean(obj), ensure_ascii=False, indent=2) + "\n")
+    sys.stdout.write(json_text(obj))
 
 
 def fmt(v: float | None, digits: int = 2) -> str:
