@@ -233,10 +233,23 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     if n < 1:
         raise ConfigError(f"--workers must be 1 or more, got {n}")
     with (
+        _dask_config().set(LOCAL_WORKER_CONFIG),
         dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, silence_logs=logging.ERROR) as cluster,
         dd.Client(cluster) as client,
     ):
         yield client
+
+
+#: Dask settings of the local cluster's workers. Dask starts worker processes with
+#: ``MALLOC_TRIM_THRESHOLD_=65536``, which also turns off glibc's adaptive mmap threshold: every numpy array
+#: over 128 KiB the matcher makes is then fresh mmapped memory, about 30 000 page faults per 800-step walk and
+#: 15-20 % more CPU per walk than the same match in a plain process. Unset, the workers match as fast as one.
+LOCAL_WORKER_CONFIG: dict[str, Any] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+
+
+def _dask_config() -> Any:
+    """``dask.config`` (untyped)."""
+    return importlib.import_module("dask.config")
 
 
 def dashboard_link(client: Any) -> str | None:

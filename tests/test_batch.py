@@ -105,17 +105,22 @@ def test_batch_on_local_cluster_equals_serial_match_and_resumes(cli, walks, seri
         again: list[str] = []
         rep = batch.run_batch(found, MAP, part, client, seed=7, resume=True, on_outcome=lambda o: again.append(o.walk))
         assert rep.skipped == len(done) and sorted(again) == sorted({"bad", *GOOD} - done)
-        loads = client.run(batch.map_loads)
-        assert len(loads) == 2 and set(loads.values()) <= {1}  # 6 + 6 - 2 tasks, at most one map load each worker
-    assert _files(part) == _files(full)
-    assert _without_seconds(_table(part / "summary.csv")) == _without_seconds(rows)
-    assert _table(part / "failures.csv") == fails
+        assert _files(part) == _files(full)
+        assert _without_seconds(_table(part / "summary.csv")) == _without_seconds(rows)
+        assert _table(part / "failures.csv") == fails
 
-    # resumed once more: only the failed walk is tried again; the done walks keep their rows and seconds
-    before = _table(part / "summary.csv")
-    code, out, err = cli("batch", walks, "--map", MAP, "--out", part, "--workers", 1, "--seed", 7, "--resume")
-    assert code == 1 and "matched 0 walks, 5 already done, 1 failed" in out, err
-    assert _table(part / "summary.csv") == before and _files(part) == _files(full)
+        # the command on that existing cluster, resumed once more: only the failed walk is tried again, the
+        # done walks keep their rows and seconds
+        before = _table(part / "summary.csv")
+        address = client.scheduler.address
+        code, out, err = cli(
+            "batch", walks, "--map", MAP, "--out", part, "--scheduler", address, "--resume", "--seed", 7
+        )
+        assert code == 1 and "matched 0 walks, 5 already done, 1 failed" in out, err
+        assert f"Dask scheduler {address}" in err
+        assert _table(part / "summary.csv") == before and _files(part) == _files(full)
+        loads = client.run(batch.map_loads)
+        assert len(loads) == 2 and set(loads.values()) <= {1}  # every task after a worker's first used its cached map
 
 
 @pytest.mark.parametrize(
@@ -126,6 +131,7 @@ def test_batch_on_local_cluster_equals_serial_match_and_resumes(cli, walks, seri
         ("out_is_a_file", "cannot write to --out"),
         ("workers_0", "--workers must be 1 or more"),
         ("missing_walk", "walk not found"),
+        ("workers_with_scheduler", "--workers sizes the local cluster"),
     ],
 )
 def test_batch_refuses_before_work_starts(cli, walks, tmp_path, case, message) -> None:  # type: ignore[no-untyped-def]
@@ -139,6 +145,17 @@ def test_batch_refuses_before_work_starts(cli, walks, tmp_path, case, message) -
         "out_is_a_file": [walks, "--map", MAP, "--out", blocker],
         "workers_0": [walks, "--map", MAP, "--out", tmp_path / "o", "--workers", 0],
         "missing_walk": [tmp_path / "nope.csv", "--map", MAP, "--out", tmp_path / "o"],
+        "workers_with_scheduler": [
+            walks,
+            "--map",
+            MAP,
+            "--out",
+            tmp_path / "o",
+            "--scheduler",
+            "tcp://x:1",
+            "--workers",
+            2,
+        ],
     }[case]
     code, out, err = cli("batch", *args)
     assert code == 2 and out == ""
