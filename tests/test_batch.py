@@ -86,7 +86,7 @@ def test_batch_on_local_cluster_equals_serial_match_and_resumes(cli, walks, seri
     fails = _table(full / "failures.csv")
     assert [f["walk"] for f in fails] == ["bad"] and "bad.csv" in fails[0]["error"] and "\n" not in fails[0]["error"]
 
-    # the library on one cluster: interrupted after two walks, then resumed; the map loaded once per worker
+    # the library on a 1-worker cluster: interrupted after two walks, then resumed; the map loaded once
     part = tmp_path / "part"
     part.mkdir()
     found = batch.find_walks([walks])
@@ -97,7 +97,7 @@ def test_batch_on_local_cluster_equals_serial_match_and_resumes(cli, walks, seri
         if len(seen) == 2:
             raise KeyboardInterrupt
 
-    with batch.open_client(workers=2) as client:
+    with batch.open_client(workers=1) as client:
         with pytest.raises(KeyboardInterrupt):
             batch.run_batch(found, MAP, part, client, seed=7, on_outcome=interrupt)
         done = {p.stem for p in part.glob("*.json")}
@@ -120,7 +120,7 @@ def test_batch_on_local_cluster_equals_serial_match_and_resumes(cli, walks, seri
         assert f"Dask scheduler {address}" in err
         assert _table(part / "summary.csv") == before and _files(part) == _files(full)
         loads = client.run(batch.map_loads)
-        assert len(loads) == 2 and set(loads.values()) <= {1}  # every task after a worker's first used its cached map
+        assert list(loads.values()) == [1]  # all the tasks of both runs and the command: one map load
 
 
 @pytest.mark.parametrize(
