@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -52,7 +53,9 @@ def batch_cmd(
     out_dir = prepare_out(out)
     err = Console(stderr=True)
     with open_client(scheduler, workers) as client:
-        dash = dashboard_link(client) or "none (the scheduler serves none: install bokeh for it)"
+        dash = dashboard_link(client) or "none (the scheduler serves none)"
+        if scheduler is None and importlib.util.find_spec("bokeh") is None:
+            dash += " (its pages need bokeh>=3.1: pip install bokeh)"
         print(f"navpdr: Dask scheduler {client.scheduler.address}, dashboard {dash}", file=sys.stderr)
         with Progress(
             TextColumn("matching"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[failed]} failed"),
