@@ -41,16 +41,18 @@ FAILURE_COLUMNS: tuple[str, ...] = ("walk", "error")
 TABLES_EVERY_S = 5.0
 
 
-def find_walks(inputs: Sequence[str | os.PathLike[str]]) -> list[Path]:
-    """The walk files of ``inputs``: each a walk CSV, or a folder whose ``*.csv`` files are taken (sorted).
+def find_walks(inputs: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str] | None = None) -> list[Path]:
+    """The walk files of ``inputs``: each a walk CSV, or a folder whose ``*.csv`` files are taken (sorted;
+    the batch's own summary.csv and failures.csv excluded when the folder is the output folder ``out``).
 
     Raises :class:`InputError` when an input does not exist, when there are no walks, or when two walks
     have the same name (the output file ``<name>.json`` would be the same)."""
+    tables = {(Path(out) / n).resolve() for n in ("summary.csv", "failures.csv")} if out is not None else set()
     walks: list[Path] = []
     for item in inputs:
         p = Path(item)
         if p.is_dir():
-            walks.extend(sorted(q for q in p.glob("*.csv") if q.is_file()))
+            walks.extend(sorted(q for q in p.glob("*.csv") if q.is_file() and q.resolve() not in tables))
         elif p.exists():
             walks.append(p)
         else:
@@ -209,6 +211,25 @@ def _distributed() -> Any:
     return importlib.import_module("distributed")
 
 
+def _done_rows(walks: Sequence[Path], out: Path) -> dict[str, dict[str, str]]:
+    """The summary rows of the walks whose ``out/<walk>.json`` is there (``--resume``), rebuilt from their
+    JSON, the seconds taken from the earlier summary.csv (empty when it has none)."""
+    try:
+        seconds = {r.get("walk", ""): r.get("seconds") or "" for r in _read_table(out / "summary.csv")}
+    except (OSError, csv.Error, UnicodeDecodeError):
+        seconds = {}
+    rows: dict[str, dict[str, str]] = {}
+    for w in walks:
+        done = out / f"{w.stem}.json"
+        if done.exists():
+            try:
+                rows[w.stem] = summary_row(w.stem, json.loads(done.read_text(encoding="utf-8")), None)
+            except (OSError, ValueError, AttributeError):
+                continue  # not a match JSON after all: the walk is matched again
+            rows[w.stem]["seconds"] = seconds.get(w.stem, "")
+    return rows
+
+
 @contextlib.contextmanager
 def open_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
     """A Dask client: on the scheduler at ``scheduler`` (e.g. ``tcp://10.0.0.5:8786``), else on a new
@@ -278,24 +299,9 @@ def run_batch(
     with ``resume=True`` leaves the same files as one run to the end."""
     map_str = str(require_file(map_path, "map file", MapError).resolve())
     order = [w.stem for w in walks]
-    rows: dict[str, dict[str, str]] = {}
+    rows = _done_rows(walks, out) if resume else {}
     failures: dict[str, str] = {}
-    todo: list[Path] = []
-    if resume:
-        old_seconds = {r.get("walk", ""): r.get("seconds") or None for r in _read_table(out / "summary.csv")}
-        for w in walks:
-            done = out / f"{w.stem}.json"
-            if done.exists():
-                try:
-                    seconds = old_seconds.get(w.stem)
-                    rows[w.stem] = summary_row(w.stem, json.loads(done.read_text(encoding="utf-8")), None)
-                    rows[w.stem]["seconds"] = seconds or ""
-                    continue
-                except (OSError, ValueError):
-                    pass  # not a match JSON after all: match the walk again
-            todo.append(w)
-    else:
-        todo = list(walks)
+    todo = [w for w in walks if w.stem not in rows]
     report = BatchReport(out=out, skipped=len(walks) - len(todo), dashboard=dashboard_link(client))
 
     def write_tables() -> None:

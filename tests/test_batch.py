@@ -160,3 +160,16 @@ def test_batch_refuses_before_work_starts(cli, walks, tmp_path, case, message) -
     code, out, err = cli("batch", *args)
     assert code == 2 and out == ""
     assert err.startswith("navpdr: error: ") and message in err and err.count("\n") == 1
+
+
+def test_find_walks_takes_folders_sorted_and_refuses_name_clashes(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from navpdr.errors import InputError
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    for name in ("a/w2.csv", "a/w1.csv", "a/notes.txt", "a/summary.csv", "a/failures.csv", "b/w1.csv"):
+        (tmp_path / name).write_text("t\n", encoding="utf-8")
+    assert [p.name for p in batch.find_walks([tmp_path / "a"], out=tmp_path / "a")] == ["w1.csv", "w2.csv"]
+    assert [p.name for p in batch.find_walks([tmp_path / "a"])] == ["failures.csv", "summary.csv", "w1.csv", "w2.csv"]
+    with pytest.raises(InputError, match="two walks named 'w1'"):
+        batch.find_walks([tmp_path / "a", tmp_path / "b"], out=tmp_path / "a")

@@ -48,7 +48,7 @@ def batch_cmd(
 
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be 1 or more, got {workers}")
-    found = find_walks(walks)
+    found = find_walks(walks, out)
     require_file(map_path, "map file", MapError)
     out_dir = prepare_out(out)
     err = Console(stderr=True)
