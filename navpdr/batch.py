@@ -22,6 +22,7 @@ import json
 import os
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -253,11 +254,17 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     n = workers if workers is not None else len(os.sched_getaffinity(0))
     if n < 1:
         raise ConfigError(f"--workers must be 1 or more, got {n}")
-    with (
-        _dask_config().set(LOCAL_WORKER_CONFIG),
-        dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, silence_logs=logging.ERROR) as cluster,
-        dd.Client(cluster) as client,
-    ):
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(_dask_config().set(LOCAL_WORKER_CONFIG))
+        try:
+            with warnings.catch_warnings():  # the dashboard's port taken: the address printed says where it is
+                warnings.filterwarnings("ignore", message="Port .* is already in use")
+                cluster = stack.enter_context(
+                    dd.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, silence_logs=logging.ERROR)
+                )
+            client = stack.enter_context(dd.Client(cluster))
+        except (OSError, RuntimeError, TimeoutError) as exc:
+            raise NavpdrError(f"cannot start a local Dask cluster of {n} workers: {one_line(exc)}") from None
         yield client
 
 

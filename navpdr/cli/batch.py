@@ -74,7 +74,12 @@ def batch_cmd(
                 failed += outcome.error is not None
                 bar.update(task, advance=1, failed=failed)
 
-            report = run_batch(found, map_path, out_dir, client, seed, resume, started, advanced)
+            try:
+                report = run_batch(found, map_path, out_dir, client, seed, resume, started, advanced)
+            except KeyboardInterrupt:
+                bar.stop()
+                print(f"navpdr: interrupted; the walks done are in {out_dir}, go on with --resume", file=sys.stderr)
+                raise
     print(
         f"matched {report.matched} walks, {report.skipped} already done, {report.failed} failed: "
         f"{out_dir / 'summary.csv'}" + (f", {out_dir / 'failures.csv'}" if report.failed else "")
