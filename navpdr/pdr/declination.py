@@ -40,6 +40,9 @@ WMM_MODELS: tuple[tuple[float, float, str], ...] = (
     (2020.0, 2025.0, "WMM_2020.COF"),
     (2025.0, 2030.0, "WMM_2025.COF"),
 )
+#: The date-time an undated walk is taken at for the WMM (the WMM2025 epoch): a fixed date, not today's, so
+#: the same walk gives the same declination, and so the same headings and matches, whenever it is processed.
+UNDATED_EPOCH = datetime(2025, 1, 1, tzinfo=UTC)
 
 
 @dataclass(frozen=True)
@@ -158,12 +161,13 @@ def wmm_field(lat_deg: float, lon_deg: float, when: datetime) -> tuple[float, fl
 
 
 def wmm_declination(lat_deg: float, lon_deg: float, when: datetime | None) -> Declination:
-    """D (west-positive) from the WMM at the walk's date; an undated walk uses today's date (and says so)."""
+    """D (west-positive) from the WMM at the walk's date; an undated walk uses :data:`UNDATED_EPOCH` (and says
+    so)."""
     dated = when is not None
-    w = when if when is not None else datetime.now(tz=UTC)
+    w = when if when is not None else UNDATED_EPOCH
     east, _, _, _ = wmm_field(lat_deg, lon_deg, w)
     year = decimal_year(w)
-    note = "" if dated else ", walk undated: today's date"
+    note = "" if dated else f", walk undated: {UNDATED_EPOCH.date().isoformat()}"
     return Declination(-east, "wmm", f"{wmm_model_file(year)[:-4]} at {year:.2f}{note}")
 
 

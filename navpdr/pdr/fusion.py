@@ -59,7 +59,7 @@ from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
 from navpdr.pdr.attitude import BIAS_PARTS, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.calibration import SphereFit
-from navpdr.pdr.declination import Declination, wmm_field
+from navpdr.pdr.declination import UNDATED_EPOCH, Declination, wmm_field
 from navpdr.pdr.gating import MagGate, magnetic_gate
 from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
 from navpdr.pdr.robust_steps import RobustStepConfig, detect_steps_robust, step_signal
@@ -247,11 +247,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     i0 = track_origin(walk.gnss, window, config)
     lat0, lon0, t0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0]), float(walk.gnss.t_s[i0])
     frame = LocalFrame(lat0, lon0)
-    when = walk.start_time
-    if when is None:
-        from datetime import UTC, datetime
-
-        when = datetime.now(tz=UTC)
+    when = walk.start_time or UNDATED_EPOCH  # a fixed date, not today's: the same walk, the same headings
     decl_east, incl_deg, field_ut, _ = wmm_field(lat0, lon0, when)
     decl = Declination(-decl_east, "wmm", "fusion: WMM at the start fix")
     if config.declination != "wmm":  # a fixed value or the GSI grid, as for the paper method
