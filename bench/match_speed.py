@@ -158,8 +158,8 @@ def measure_map(
     ``causal_every`` > 0: also the lag-limited offline reference at every so many steps, at the session's
     lag and at ``causal_lags``, see the module docstring)."""
     from navpdr.matching import MatchConfig, match_track
-    from navpdr.matching._path import graph_of
     from navpdr.matching.match import matching_pdr_config
+    from navpdr.matching.network import graph_of
     from navpdr.matching.online import match_track_online
     from navpdr.matching.score import score_many
     from navpdr.network.walknetwork import WalkNetwork

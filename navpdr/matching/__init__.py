@@ -2,6 +2,18 @@
 
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.match import error_vs_ref, match_track, match_walk
+from navpdr.matching.network import MatchNetwork
+from navpdr.matching.online import MatchSession
 from navpdr.matching.result import MatchResult, PathSegment, TurnDecision
 
-__all__ = ["MatchConfig", "MatchResult", "PathSegment", "TurnDecision", "error_vs_ref", "match_track", "match_walk"]
+__all__ = [
+    "MatchConfig",
+    "MatchNetwork",
+    "MatchResult",
+    "MatchSession",
+    "PathSegment",
+    "TurnDecision",
+    "error_vs_ref",
+    "match_track",
+    "match_walk",
+]

@@ -30,15 +30,6 @@ IntArray = npt.NDArray[np.int64]
 Crossing = tuple[int, int, int, int, int, int]
 
 
-def graph_of(network: Any) -> MatchGraph:
-    """The :class:`MatchGraph` of ``network`` (a WalkNetwork), built once and cached on the network."""
-    g = getattr(network, "_match_graph", None)
-    if g is None:
-        g = MatchGraph.from_network(network)
-        network._match_graph = g
-    return g
-
-
 @dataclass(frozen=True)
 class Fixes:
     """The GNSS fixes a walk's matching uses (those after the track's start, up to its last step, with

@@ -19,25 +19,33 @@ from navpdr.geo import haversine_m
 from navpdr.matching._path import (
     Crossing,
     bridge_crossings,
-    circular_mean_deg,
     edge_head,
     edge_tail,
     exit_share,
     fixes_per_step,
-    graph_of,
-    path_segments,
-    start_heading,
     step_scale_centre,
-    turn_angle_deg,
 )
 from navpdr.matching.align import PathLine, align
 from navpdr.matching.config import MatchConfig
-from navpdr.matching.filter import History, ParticleFilter, cadence_deviation_hz
+from navpdr.matching.core import START_SETTLE_M as START_SETTLE_M
+from navpdr.matching.core import (
+    DecodedWalk,
+    FilterRun,
+    FilterStart,
+    StepFeed,
+    StepInput,
+    assemble_result,
+    choose_run,
+    is_decision,
+    rerun_wanted,
+    turn_decision,
+)
+from navpdr.matching.core import gait_slope as gait_slope
+from navpdr.matching.filter import History, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
+from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.pauses import pause_rows
-from navpdr.matching.result import MatchResult, TurnDecision
-from navpdr.matching.text import cardinal
-from navpdr.navigation.turns import classify_turns
+from navpdr.matching.result import MatchResult
 from navpdr.track import Track
 from navpdr.walk import Positions, Walk
 
@@ -50,26 +58,13 @@ COVER_MARGIN_M = 100.0
 PDR_DRIFT_ALLOWANCE = 0.35
 #: How many steps before a decision the confidence looks for particles passing the same node.
 CONFIDENCE_WINDOW_STEPS = 40
-#: Distance (metres) after which the start's street and heading are read; a node passed before it is no
-#: decision (the start is uncertain by more than that, and the walker made no choice there).
-START_SETTLE_M = 5.0
 #: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut.
 SPUR_M = 15.0
 #: A walk is refused as "leaving the map" when more than this share of its PDR steps or good fixes is off.
 OFF_MAP_SHARE = 0.2
 
 
-def _lookahead(heading_deg: FloatArray, n: int) -> FloatArray:
-    """Circular mean (degrees) of headings k .. k+n-1 for every step k (fewer at the end)."""
-    r = np.radians(heading_deg)
-    cs = np.concatenate([[0.0], np.cumsum(np.sin(r))])
-    cc = np.concatenate([[0.0], np.cumsum(np.cos(r))])
-    k = np.arange(r.size)
-    j = np.minimum(k + n, r.size)
-    return circular_mean_deg(cs[j] - cs[k], cc[j] - cc[k])
-
-
-def check_coverage(track: Track, gnss: Positions | None, network: Any, cfg: MatchConfig) -> None:
+def check_coverage(track: Track, gnss: Positions | None, network: MatchNetwork, cfg: MatchConfig) -> None:
     """Raise :class:`MatchError` when the walk has no steps, starts off the map or leaves it."""
     if len(track) == 0:
         raise MatchError(
@@ -115,37 +110,40 @@ def scale_centre(track: Track, cfg: MatchConfig) -> float:
     return step_scale_centre(track.step_length_m, cfg)
 
 
+def offline_inputs(track: Track, network: MatchNetwork, gnss: Positions | None, cfg: MatchConfig) -> list[StepInput]:
+    """Every step of ``track`` as the filter update takes it (the whole walk known: the look-ahead of the last
+    steps uses the headings that exist), with the GNSS fixes :func:`fixes_per_step` assigns."""
+    fixes = fixes_per_step(track, gnss, network, cfg)
+    feed = StepFeed(cfg.lookahead_steps, cfg.pause_min_s)
+    steps = zip(
+        track.t_s.tolist(), track.step_length_m.tolist(), track.heading_deg.tolist(), fixes.step.tolist(), strict=True
+    )
+    for t, length, heading, f in steps:
+        feed.push(t, length, heading, (fixes.xy[f], float(fixes.sigma_m[f])) if f >= 0 else None)
+    return [feed.next_input() for _ in range(len(feed))]
+
+
+def filter_start(track: Track, network: MatchNetwork, cfg: MatchConfig) -> FilterStart:
+    """Where the runs on ``track`` start: its start fix, accuracy and the step-scale prior's centre."""
+    xy = network.from_latlon([track.frame.lat0_deg], [track.frame.lon0_deg])[0]
+    return FilterStart(xy, track.start_acc_m, scale_centre(track, cfg))
+
+
+def _run(g: MatchGraph, start: FilterStart, inputs: list[StepInput], cfg: MatchConfig) -> FilterRun:
+    run = FilterRun(g, cfg, start, len(inputs) + 1, pooled=True)
+    for s in inputs:
+        run.step(s)
+    return run
+
+
 def run_filter(
-    track: Track, network: Any, gnss: Positions | None = None, config: MatchConfig | None = None
+    track: Track, network: MatchNetwork, gnss: Positions | None = None, config: MatchConfig | None = None
 ) -> tuple[History, MatchGraph]:
     """Run the particle filter over every step of ``track``; the full per-step history (rows 0..K)."""
     cfg = config or MatchConfig()
     g = graph_of(network)
-    start_xy = network.from_latlon([track.frame.lat0_deg], [track.frame.lon0_deg])[0]
-    pf = ParticleFilter(g, cfg, start_xy, track.start_acc_m, scale_centre(track, cfg))
-    k_steps = len(track)
-    hist = History.empty(k_steps + 1, cfg.n_particles, pooled=True)
-    pf.record(hist, 0, np.arange(cfg.n_particles), 0.0)
-    ahead = _lookahead(track.heading_deg, cfg.lookahead_steps)
-    fixes = fixes_per_step(track, gnss, network, cfg)
-    length = track.step_length_m
-    heading = track.heading_deg
-    t_s = track.t_s
-    paused = pause_rows(t_s, cfg.pause_min_s)
-    for k in range(k_steps):
-        f = int(fixes.step[k])
-        fix_xy, fix_sigma = (fixes.xy[f], float(fixes.sigma_m[f])) if f >= 0 else (None, math.nan)
-        parent, ll = pf.step(
-            float(length[k]),
-            float(heading[k]),
-            float(ahead[k]),
-            fix_xy,
-            fix_sigma,
-            t_s=float(t_s[k]),
-            pause=bool(paused[k]),
-        )
-        pf.record(hist, k + 1, parent, ll)
-    return hist, g
+    run = _run(g, filter_start(track, network, cfg), offline_inputs(track, network, gnss, cfg), cfg)
+    return run.hist, g
 
 
 def _support(hist: History, lin: IntArray, lag: int) -> FloatArray:
@@ -203,23 +201,8 @@ def _smooth(hist: History, lin: IntArray) -> tuple[FloatArray, FloatArray, Float
     return np.maximum.accumulate(arc), bias, scale
 
 
-def gait_slope(t_s: npt.ArrayLike, step_scale: FloatArray, cfg: MatchConfig) -> float | None:
-    """The gait slope (relative step-length change per Hz of cadence) the per-step scales of the steps at
-    times ``t_s`` (seconds) imply: the fit scale_k = s (1 + γ (f_k − ``cadence_ref_hz``)), f_k the filter's
-    causal cadence; None when the cadence hardly varied (standard deviation under 0.02 Hz), there are fewer
-    than 10 steps or the model is off."""
-    t = np.asarray(t_s, dtype=np.float64)
-    if cfg.gait_init_sigma <= 0 or t.size < 10:
-        return None
-    x = cadence_deviation_hz(t, cfg.cadence_ref_hz, cfg.cadence_window_steps)
-    if float(np.std(x)) < 0.02:
-        return None
-    slope, intercept = np.polyfit(x, np.asarray(step_scale, dtype=np.float64), 1)
-    return float(slope / intercept)
-
-
 def lineage_path(
-    network: Any, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
+    network: MatchNetwork, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
 ) -> tuple[PathLine, list[Crossing], FloatArray]:
     """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
     :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
@@ -322,7 +305,7 @@ def lineage_path(
 
 def extract(
     track: Track,
-    network: Any,
+    network: MatchNetwork,
     hist: History,
     g: MatchGraph,
     config: MatchConfig | None = None,
@@ -383,120 +366,70 @@ def extract(
     r1 = np.minimum(r + 1, k_steps)
     rstar = np.maximum.accumulate(np.where(np.abs(arc_l[r1] - arc) < np.abs(arc - arc_l[r]), r1, r))
     support = _support(hist, lin, cfg.confidence_lag_steps)[rstar]
-    xy = g.point(e, off)
-    lat, lon = network.to_latlon(xy)
+    lat, lon = network.to_latlon(g.point(e, off))
     t_rows = np.concatenate([[track.t0_s], track.t_s])
-    labels: list[str] = list(network.edge_label)
-    ids = np.asarray(network.node_ids, dtype=np.int64)
-    # each crossing happens at the first step placed at or past its point of the path
-    at_step = np.minimum(np.searchsorted(arc, pline.arc0_m[1:], side="left"), k_steps)
-    crossing_row = [c[0] for c in crossings]
-    crossings = [(int(k), *c[1:]) for k, c in zip(at_step.tolist(), crossings, strict=True)]
-
-    # path segments (a turn-back mid-edge ends one and starts the next at no node, -1)
-    path = path_segments(g, labels, ids, t_rows, int(e_l[0]), int(d_l[0]), crossings, k_steps)
     walked = arc - arc[0]
-    # decisions: nodes of degree >= 3 passed once the start has settled (not an artefact of the start)
-    decisions_raw = [
-        (c, row)
-        for c, row in zip(crossings, crossing_row, strict=True)
-        if c[1] >= 0 and g.degree[c[1]] >= 3 and walked[c[0]] >= START_SETTLE_M
-    ]
-    # edges left within the first metres are artefacts of the start's uncertainty, not walked
-    while len(path) > 1 and walked[path[0].step_to] < START_SETTLE_M and path[0].step_to < k_steps:
-        nxt = path.pop(1)
-        path[0] = replace(nxt, step_from=0, t_from_s=float(t_rows[0]))
-
-    decisions: list[TurnDecision] = []
-    if decisions_raw:
-        ang = [turn_angle_deg(g, c[1], c[2], c[3], c[4], c[5]) for c, _ in decisions_raw]
-        classes = classify_turns(ang)
-        nlat, nlon = network.to_latlon(g.node_xy[[c[1] for c, _ in decisions_raw]])
-        for ((k, node, fe, _fd, ne, _nd), row), a, cl, la, lo in zip(
-            decisions_raw, ang, classes, nlat, nlon, strict=True
-        ):
-            decisions.append(
-                TurnDecision(
-                    t=float(t_rows[k]),
-                    step=int(k),
-                    node=int(ids[node]),
-                    lat=float(la),
-                    lon=float(lo),
-                    turn=cl,
-                    angle_deg=round(float(a), 1),
-                    from_street=labels[fe],
-                    onto_street=labels[ne],
-                    confidence=round(_decision_confidence(hist, row, node, ne, cfg.confidence_lag_steps), 3),
-                )
-            )
-
-    raw_lat, raw_lon = track.latlon()
-    # the start's street and heading: where the walk is after START_SETTLE_M (a start next to a node is
-    # otherwise often credited to the cross street)
-    r0, travel = start_heading(g, e, d, off, walked, START_SETTLE_M)
-    edge_nodes = np.column_stack([ids[g.edge_u[e[1:]]], ids[g.edge_v[e[1:]]]])
-    lost = hist.loglik[1:] < math.log(cfg.offgraph_floor * 3.0)
-    return MatchResult(
+    # each crossing happens at the first step placed at or past its point of the path; a decision's
+    # confidence is read from the lineage row where the filter crossed
+    at_step = np.minimum(np.searchsorted(arc, pline.arc0_m[1:], side="left"), k_steps)
+    placed = [(int(k), *c[1:]) for k, c in zip(at_step.tolist(), crossings, strict=True)]
+    decisions = [
+        turn_decision(
+            network, g, c, float(t_rows[c[0]]), c[0],
+            _decision_confidence(hist, filter_row[0], c[1], c[4], cfg.confidence_lag_steps),
+        )
+        for c, filter_row in zip(placed, crossings, strict=True)
+        if is_decision(g, c[1], float(walked[c[0]]))
+    ]  # fmt: skip
+    decoded = DecodedWalk(
+        edge=e,
+        dir=d,
+        offset_m=off,
+        lat_deg=lat,
+        lon_deg=lon,
+        bias_deg=bias,
+        scale=scale,
+        support=support,
+        walked_m=walked,
+        loglik=hist.loglik[1:],
+        crossings=placed,
         decisions=decisions,
-        path=path,
-        t_s=track.t_s.copy(),
-        lat_deg=lat[1:],
-        lon_deg=lon[1:],
-        edge=e[1:],
-        offset_m=off[1:],
-        street=[labels[i] for i in e[1:]],
-        edge_nodes=edge_nodes,
-        bias_deg=bias[1:],
-        step_scale=scale[1:],
-        support=support[1:],
-        raw_lat_deg=raw_lat,
-        raw_lon_deg=raw_lon,
-        start_lat_deg=float(lat[0]),
-        start_lon_deg=float(lon[0]),
-        start_street=labels[int(e[r0])],
-        start_heading_deg=float(travel % 360.0),
-        heading_bias_deg=float(np.median(bias[1:])),
-        scale=float(np.median(scale[1:])),
-        info={
-            "steps": k_steps,
-            "particles": cfg.n_particles,
-            "seed": cfg.seed,
-            "distance_m": round(float(walked[-1]), 1),
-            "unexplained_steps": int(lost.sum()),
-            "start_cardinal": cardinal(float(travel)),
-            "gait_slope_per_hz": None if (gs := gait_slope(track.t_s, scale[1:], cfg)) is None else round(gs, 3),
-        },
-        distance_m=walked[1:],
     )
+    return assemble_result(network, g, cfg, decoded, track.t_s, track.t0_s, track, {})
 
 
 def match_track(
-    track: Track, network: Any, gnss: Positions | None = None, config: MatchConfig | None = None
+    track: Track, network: MatchNetwork, gnss: Positions | None = None, config: MatchConfig | None = None
 ) -> MatchResult:
     """Match a PDR ``track`` (with optional GNSS fixes, used while ``acc_m`` is good) onto ``network``.
 
     The filter runs ``MatchConfig.min_runs`` times (runs :meth:`MatchConfig.for_run`), then again while the
-    best evidence (mean log-likelihood per step) says it lost the walk, up to ``max_runs``; the run with the
-    highest evidence is kept (the last of equal ones)."""
+    best evidence (mean log-likelihood per step) says it lost the walk, up to ``max_runs``; the run
+    :func:`~navpdr.matching.core.choose_run` picks (the highest evidence, the last of equal ones) is
+    decoded with the whole walk's hindsight."""
     cfg = config or MatchConfig()
     check_coverage(track, gnss, network, cfg)
-    hist, g = run_filter(track, network, gnss, cfg)
-    evidence = [float(np.mean(hist.loglik[1:]))]
-    kept = 0
-    for r in range(1, cfg.max_runs):
-        if r >= cfg.min_runs and max(evidence) >= cfg.rerun_below_loglik:
+    g = graph_of(network)
+    start = filter_start(track, network, cfg)
+    inputs = offline_inputs(track, network, gnss, cfg)
+    kept: FilterRun | None = None
+    evidence: list[float] = []
+    for r in range(cfg.max_runs):
+        if r > 0 and not rerun_wanted(r, max(evidence), cfg):
             break
-        h2, _ = run_filter(track, network, gnss, cfg.for_run(r))
-        evidence.append(float(np.mean(h2.loglik[1:])))
-        if evidence[-1] == max(evidence):
-            hist, h2, kept = h2, hist, r
-        h2.release()  # the run not kept: its arrays serve the next run
-        del h2  # (or are freed now when the pool is full: at most two histories alive at once)
-    res = extract(track, network, hist, g, cfg, gnss)
-    hist.release()
+        run = _run(g, start, inputs, cfg.for_run(r))
+        evidence.append(run.evidence)
+        drop = kept if choose_run(evidence, cfg) == r else run
+        kept = run if drop is kept else kept
+        if drop is not None:
+            drop.hist.release()  # the run not kept: its arrays serve the next run
+        del run, drop  # (or are freed now when the pool is full: at most two histories alive at once)
+    assert kept is not None
+    res = extract(track, network, kept.hist, g, cfg, gnss)
+    kept.hist.release()
     res.info["runs"] = len(evidence)
     res.info["evidence_per_step"] = [round(e, 4) for e in evidence]
-    res.info["run_kept"] = kept
+    res.info["run_kept"] = choose_run(evidence, cfg)
     return res
 
 
@@ -549,7 +482,7 @@ def matching_pdr_config(
 
 
 def match_walk(
-    walk: Walk, network: Any, config: MatchConfig | None = None, pdr_config: Any = None
+    walk: Walk, network: MatchNetwork, config: MatchConfig | None = None, pdr_config: Any = None
 ) -> tuple[MatchResult, Track]:
     """Run the PDR (``navpdr.pdr.run``; default :func:`matching_pdr_config`) on ``walk`` and match its track;
     error vs ``ref_*`` if present."""

@@ -43,32 +43,28 @@ from navpdr.geo import LocalFrame
 from navpdr.matching._path import (
     Crossing,
     bridge_crossings,
-    circular_mean_deg,
     edge_head,
     edge_tail,
     exit_share,
     fixes_per_step,
-    graph_of,
-    path_segments,
-    start_heading,
     step_scale_centre,
-    turn_angle_deg,
 )
 from navpdr.matching.config import MatchConfig
-from navpdr.matching.filter import History, ParticleFilter
-from navpdr.matching.graph import MatchGraph
-from navpdr.matching.match import (
-    CONFIDENCE_WINDOW_STEPS,
-    START_SETTLE_M,
-    check_coverage,
-    error_vs_ref,
-    gait_slope,
-    matching_pdr_config,
+from navpdr.matching.core import (
+    DecodedWalk,
+    FilterRun,
+    FilterStart,
+    StepFeed,
+    assemble_result,
+    choose_run,
+    is_decision,
+    turn_decision,
 )
-from navpdr.matching.pauses import pause_rows
+from navpdr.matching.filter import History
+from navpdr.matching.graph import MatchGraph
+from navpdr.matching.match import CONFIDENCE_WINDOW_STEPS, check_coverage, error_vs_ref, matching_pdr_config
+from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.result import MatchResult, TurnDecision
-from navpdr.matching.text import cardinal
-from navpdr.navigation.turns import classify_turn
 from navpdr.track import Track
 from navpdr.walk import Positions, Walk
 
@@ -166,7 +162,7 @@ class MatchSession:
 
     def __init__(
         self,
-        network: Any,
+        network: MatchNetwork,
         start_lat_deg: float,
         start_lon_deg: float,
         *,
@@ -208,28 +204,18 @@ class MatchSession:
         self._scale_centre = step_scale_centre
         self._labels: list[str] = list(network.edge_label)
         self._ids = np.asarray(network.node_ids, dtype=np.int64)
-        n_p = self.cfg.n_particles
         self._ring_rows = self.smooth_lag + CONFIDENCE_WINDOW_STEPS + 2
-        self._rings = [History.empty(self._ring_rows, n_p) for _ in range(n_runs)]
-        self._pfs: list[ParticleFilter] = []
-        self._evidence = np.zeros(n_runs)  # sum over the filter rows so far of each run's log mean likelihood
+        self._runs: list[FilterRun] = []  # started once the first look-ahead is complete
         self._run = 0  # the run reported from (highest evidence at the last answer)
-        # every step pushed: time, length, heading, and the running sums of sin/cos of the heading
-        self._t: list[float] = []
-        self._len: list[float] = []
-        self._head: list[float] = []
-        self._cs: list[float] = [0.0]
-        self._cc: list[float] = [0.0]
+        self._feed = StepFeed(self.n_ahead, self.cfg.pause_min_s)  # every step pushed
         self._walked: list[float] = [0.0]  # cumulative PDR step length, metres (row k: after k steps)
-        self._fix: list[tuple[FloatArray, float] | None] = []
-        self._rows = 0  # filter rows filled (row 0 = the initial state once the filter exists)
         self._out = _Emitted()
         self._finished = False
 
     # ------------------------------------------------------------------------------------- feeding
     def __len__(self) -> int:
         """Steps pushed so far."""
-        return len(self._t)
+        return len(self._feed)
 
     @property
     def reported(self) -> int:
@@ -251,20 +237,13 @@ class MatchSession:
         if self._finished:
             raise InputError("this match session is finished; start a new MatchSession for a new walk")
         t, length, heading = float(t_s), float(step_length_m), float(heading_deg)
+        times = self._feed.t_s
         if not (math.isfinite(t) and math.isfinite(length) and math.isfinite(heading)) or length < 0:
-            raise InputError(f"step {len(self._t) + 1}: time, length and heading must be finite, length >= 0")
-        if self._t and t <= self._t[-1]:
-            raise InputError(
-                f"step {len(self._t) + 1}: time {t!r} s is not after the previous step's {self._t[-1]!r} s"
-            )
-        self._t.append(t)
-        self._len.append(length)
-        self._head.append(heading % 360.0)
-        r = np.radians(np.array([heading % 360.0]))
-        self._cs.append(self._cs[-1] + float(np.sin(r)[0]))
-        self._cc.append(self._cc[-1] + float(np.cos(r)[0]))
+            raise InputError(f"step {len(times) + 1}: time, length and heading must be finite, length >= 0")
+        if times and t <= times[-1]:
+            raise InputError(f"step {len(times) + 1}: time {t!r} s is not after the previous step's {times[-1]!r} s")
+        self._feed.push(t, length, heading, self._accept_fix(t, fix_lat_deg, fix_lon_deg, fix_acc_m))
         self._walked.append(self._walked[-1] + length)
-        self._fix.append(self._accept_fix(t, fix_lat_deg, fix_lon_deg, fix_acc_m))
         return self._advance(final=False)
 
     def push_batch(
@@ -283,7 +262,7 @@ class MatchSession:
         """The walk has ended: answer the remaining steps (with the hindsight that is left)."""
         if self._finished:
             return []
-        if not self._t:
+        if not len(self._feed):
             raise InputError("no steps were pushed: nothing to match (was walking detected?)")
         out = self._advance(final=True)
         self._finished = True
@@ -304,51 +283,31 @@ class MatchSession:
     @property
     def _ring(self) -> History:
         """The ring of recent rows of the run being reported from."""
-        return self._rings[self._run]
+        return self._runs[self._run].hist
 
-    def _start_filters(self) -> list[ParticleFilter]:
+    @property
+    def _rows(self) -> int:
+        """Filter rows filled (row 0 = the initial state; 0 before the runs have started)."""
+        return self._runs[0].rows if self._runs else 0
+
+    def _start_runs(self) -> list[FilterRun]:
         centre = self._scale_centre
         if centre is None:  # as the offline matcher, over the steps known when the filter starts
-            centre = step_scale_centre(self._len, self.cfg)
-        pfs = []
-        for r, ring in enumerate(self._rings):
-            cfg = self.cfg.for_run(r)
-            pf = ParticleFilter(self.g, cfg, self.start_xy, self.start_acc_m, centre)
-            pf.record(ring, 0, np.arange(self.cfg.n_particles), 0.0)
-            pfs.append(pf)
-        self._rows = 1
-        return pfs
-
-    def _ahead(self, k: int) -> float:
-        """Circular mean heading of steps k .. k+n_ahead−1 that have arrived (as ``match._lookahead``)."""
-        j = min(k + self.n_ahead, len(self._head))
-        s = np.array([self._cs[j] - self._cs[k]])
-        c = np.array([self._cc[j] - self._cc[k]])
-        return float(circular_mean_deg(s, c)[0])
+            centre = step_scale_centre(self._feed.length_m, self.cfg)
+        start = FilterStart(self.start_xy, self.start_acc_m, centre)
+        return [FilterRun(self.g, self.cfg.for_run(r), start, self._ring_rows, pooled=False) for r in range(self.runs)]
 
     def _advance(self, final: bool) -> list[OnlineStep]:
-        n_known = len(self._t)
-        if not self._pfs:
-            if not final and n_known < self.n_ahead:
+        if not self._runs:
+            if not final and len(self._feed) < self.n_ahead:
                 return []
-            self._pfs = self._start_filters()
+            self._runs = self._start_runs()
         out: list[OnlineStep] = []
         # filter updates whose look-ahead is complete (all of them at the end of the walk)
-        while self._rows - 1 < n_known and (final or self._rows - 1 + self.n_ahead <= n_known):
-            k = self._rows - 1
-            fix = self._fix[k]
-            ahead = self._ahead(k)
-            row = self._rows % self._ring_rows
-            # a pause after step k shows as the next step's late arrival (known here unless k is the last)
-            paused = bool(pause_rows(self._t[k : k + 2], self.cfg.pause_min_s)[0])
-            fix_xy, fix_sigma = fix if fix is not None else (None, math.nan)
-            for r, (pf, ring) in enumerate(zip(self._pfs, self._rings, strict=True)):
-                parent, ll = pf.step(
-                    self._len[k], self._head[k], ahead, fix_xy, fix_sigma, t_s=self._t[k], pause=paused
-                )
-                pf.record(ring, row, parent, ll)
-                self._evidence[r] += ll
-            self._rows += 1
+        while self._feed.ready(final):
+            step = self._feed.next_input()
+            for run in self._runs:
+                run.step(step)
             # report the rows that now have their smoothing lag behind them
             while len(self._out.edge) + self.smooth_lag < self._rows:
                 out.extend(self._emit(len(self._out.edge), self._rows - 1))
@@ -409,7 +368,7 @@ class MatchSession:
         return [
             OnlineStep(
                 step=j,
-                t_s=self._t[j - 1],
+                t_s=self._feed.t_s[j - 1],
                 lat_deg=float(lat[0]),
                 lon_deg=float(lon[0]),
                 edge=e,
@@ -425,17 +384,8 @@ class MatchSession:
         ]
 
     def _choose_run(self) -> int:
-        """The run to answer from: offline matching's choice made on the evidence so far."""
-        ev = self._evidence / max(self._rows - 1, 1)  # mean log-likelihood per step of each run
-        if self.choose == "best":
-            return int(np.flatnonzero(ev == ev.max())[-1])  # the last of equal maxima, as offline
-        best, top = 0, float(ev[0])
-        for r in range(1, self.runs):  # as match_track: min_runs runs, more only while the best looks lost
-            if r >= self.cfg.min_runs and top >= self.cfg.rerun_below_loglik:
-                break
-            if float(ev[r]) >= top:
-                best, top = r, float(ev[r])
-        return best
+        """The run to answer from: offline matching's rule (:func:`choose_run`) on the evidence so far."""
+        return choose_run([run.evidence for run in self._runs], self.cfg, self.choose)
 
     def _choose(self, key: IntArray, w: FloatArray) -> int:
         """The (edge, direction) key (edge·2 + [dir > 0]) to report: the posterior mode at the row, unless
@@ -501,27 +451,12 @@ class MatchSession:
         out.crossings.extend(new)
         decisions: list[TurnDecision] = []
         scale = out.scale[-1] if out.scale else 1.0
-        for row, node, fe, fd, ne, nd in new:
-            if node < 0 or g.degree[node] < 3 or not self._incident(fe, node):
-                continue
-            if self._walked[row] * scale < START_SETTLE_M:  # as offline: a node at the start is no decision
-                continue
-            angle = turn_angle_deg(g, node, fe, fd, ne, nd)
-            lat, lon = self.network.to_latlon(g.node_xy[[node]])
-            decisions.append(
-                TurnDecision(
-                    t=self._t[row - 1],
-                    step=row,
-                    node=int(self._ids[node]),
-                    lat=float(lat[0]),
-                    lon=float(lon[0]),
-                    turn=classify_turn(angle),
-                    angle_deg=round(float(angle), 1),
-                    from_street=self._labels[fe],
-                    onto_street=self._labels[ne],
-                    confidence=round(self._confidence(row, top, node, ne), 3),
-                )
-            )
+        for c in new:
+            row, node, fe = c[0], c[1], c[2]
+            if not is_decision(g, node, self._walked[row] * scale) or not self._incident(fe, node):
+                continue  # (as offline: a node at the start is no decision)
+            conf = self._confidence(row, top, node, c[4])
+            decisions.append(turn_decision(self.network, g, c, self._feed.t_s[row - 1], row, conf))
         out.decisions.extend(decisions)
         return decisions
 
@@ -548,64 +483,39 @@ class MatchSession:
         k = len(out.edge) - 1
         if k < 1:
             raise InputError("no step has been answered yet: push more steps or call finish()")
-        ids, labels = self._ids, self._labels
-        t_rows = np.array([self.t0_s, *self._t[:k]])
-        e = np.array(out.edge, dtype=np.int64)
-        d = np.array(out.dir, dtype=np.int64)
-        off = np.array(out.off)
+        feed = self._feed
         scale = np.array(out.scale)
-        bias = np.array(out.bias)
-
-        path = path_segments(g, labels, ids, t_rows, int(e[0]), int(d[0]), out.crossings, k)
-
         if raw is None or len(raw) != k:
-            raw = Track.from_steps(self._t[:k], self._len[:k], self._head[:k], self.frame, self.t0_s, self.start_acc_m)
-        raw_lat, raw_lon = raw.latlon()
-        walked = np.concatenate([[0.0], np.cumsum(np.asarray(self._len[:k]) * scale[1:])])
-        r0, travel = start_heading(g, e, d, off, walked, START_SETTLE_M)
-        lost = np.array(out.loglik[1:]) < math.log(self.cfg.offgraph_floor * 3.0)
-        return MatchResult(
+            raw = Track.from_steps(
+                feed.t_s[:k], feed.length_m[:k], feed.heading_deg[:k], self.frame, self.t0_s, self.start_acc_m
+            )
+        walked = np.concatenate([[0.0], np.cumsum(np.asarray(feed.length_m[:k]) * scale[1:])])
+        decoded = DecodedWalk(
+            edge=np.array(out.edge, dtype=np.int64),
+            dir=np.array(out.dir, dtype=np.int64),
+            offset_m=np.array(out.off),
+            lat_deg=np.array(out.lat),
+            lon_deg=np.array(out.lon),
+            bias_deg=np.array(out.bias),
+            scale=scale,
+            support=np.array(out.support),
+            walked_m=walked,
+            loglik=np.array(out.loglik[1:]),
+            crossings=list(out.crossings),
             decisions=list(out.decisions),
-            path=path,
-            t_s=np.asarray(self._t[:k], dtype=np.float64),
-            lat_deg=np.array(out.lat[1:]),
-            lon_deg=np.array(out.lon[1:]),
-            edge=e[1:],
-            offset_m=off[1:],
-            street=[labels[i] for i in e[1:]],
-            edge_nodes=np.column_stack([ids[g.edge_u[e[1:]]], ids[g.edge_v[e[1:]]]]),
-            bias_deg=bias[1:],
-            step_scale=scale[1:],
-            support=np.array(out.support[1:]),
-            raw_lat_deg=raw_lat,
-            raw_lon_deg=raw_lon,
-            start_lat_deg=out.lat[0],
-            start_lon_deg=out.lon[0],
-            start_street=labels[int(e[r0])],
-            start_heading_deg=travel % 360.0,
-            heading_bias_deg=float(np.median(bias[1:])),
-            scale=float(np.median(scale[1:])),
-            info={
-                "steps": k,
-                "particles": self.cfg.n_particles,
-                "seed": self.cfg.seed,
-                "distance_m": round(float(walked[-1]), 1),
-                "unexplained_steps": int(lost.sum()),
-                "start_cardinal": cardinal(travel),
-                "gait_slope_per_hz": None
-                if (gs := gait_slope(self._t[:k], scale[1:], self.cfg)) is None
-                else round(gs, 3),
-                "online": {"lag_steps": self.lag_steps, "smoothing_lag_steps": self.smooth_lag, "runs": self.runs},
-                "run_reported_last": self._run,
-                "evidence_per_step": [round(float(e) / max(self._rows - 1, 1), 4) for e in self._evidence],
-            },
-            distance_m=walked[1:],
         )
+        info: dict[str, object] = {
+            "online": {"lag_steps": self.lag_steps, "smoothing_lag_steps": self.smooth_lag, "runs": self.runs},
+            "run_reported_last": self._run,
+            "evidence_per_step": [round(run.evidence, 4) for run in self._runs],
+        }
+        t_s = np.asarray(feed.t_s[:k], dtype=np.float64)
+        return assemble_result(self.network, g, self.cfg, decoded, t_s, self.t0_s, raw, info)
 
 
 def match_track_online(
     track: Track,
-    network: Any,
+    network: MatchNetwork,
     gnss: Positions | None = None,
     config: MatchConfig | None = None,
     lag_steps: int = DEFAULT_LAG_STEPS,
@@ -663,7 +573,7 @@ def match_track_online(
 
 def match_walk_online(
     walk: Walk,
-    network: Any,
+    network: MatchNetwork,
     config: MatchConfig | None = None,
     pdr_config: Any = None,
     lag_steps: int = DEFAULT_LAG_STEPS,

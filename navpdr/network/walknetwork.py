@@ -19,7 +19,7 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Hashable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 import numpy as np
@@ -31,6 +31,9 @@ from shapely.geometry import LineString
 from navpdr._io import require_file
 from navpdr.errors import MapError
 from navpdr.geo import LocalFrame, bearing_deg, check_latlon
+
+if TYPE_CHECKING:
+    from navpdr.matching.graph import MatchGraph
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -385,6 +388,7 @@ class WalkNetwork:
         self._inc_ptr = np.searchsorted(ends_all[order3], np.arange(len(nodes) + 1))
         self._tree = STRtree(self.edge_geoms)
         self._nxg: nx.Graph | None = None
+        self._match_graph: MatchGraph | None = None
 
         from navpdr.network.labels import street_labels
 
@@ -434,6 +438,16 @@ class WalkNetwork:
         if node == v:
             return u
         raise ValueError(f"node {node} is not an end of edge {edge} ({u}-{v})")
+
+    @property
+    def match_graph(self) -> MatchGraph:
+        """The matcher's flat arrays of this network (:class:`navpdr.matching.graph.MatchGraph`), built on first
+        use and kept (the network is not modified afterwards)."""
+        if self._match_graph is None:
+            from navpdr.matching.graph import MatchGraph  # the matcher's layer; imported late (no cycle)
+
+            self._match_graph = MatchGraph.from_network(self)
+        return self._match_graph
 
     def nx_graph(self) -> nx.Graph:
         """An undirected networkx Graph on node indices weighted by ``length`` (metres), shortest parallel edge kept."""

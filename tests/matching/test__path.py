@@ -11,13 +11,13 @@ from navpdr.matching._path import (
     edge_head,
     edge_tail,
     fixes_per_step,
-    graph_of,
     path_segments,
     step_scale_centre,
     turn_angle_deg,
     usable_fixes,
 )
 from navpdr.matching.config import MatchConfig
+from navpdr.matching.network import graph_of
 from navpdr.track import Track
 from navpdr.walk import Positions
 from tests.matching.nets import LAT0, LON0, grid_network, node

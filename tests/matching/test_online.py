@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from navpdr.errors import ConfigError, InputError
 from navpdr.matching import MatchConfig, match_track
-from navpdr.matching.match import extract, run_filter
 from navpdr.matching.online import MatchSession, match_track_online
 from navpdr.walk import Positions
 from tests.conftest import ROOT
@@ -40,63 +40,57 @@ def session_for(net, track, **kw) -> MatchSession:  # type: ignore[no-untyped-de
     )
 
 
-def test_the_particles_are_those_of_the_offline_filter(net) -> None:  # type: ignore[no-untyped-def]
-    tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=8.0, scale_err=0.1).track
-    lat_all, lon_all = tr.latlon()  # the PDR positions as "fixes": biased, but all the test needs is fixes
-    gnss = Positions(tr.t_s[:30] - 0.01, lat_all[:30], lon_all[:30], np.full(30, 4.0))
-    hist, _g = run_filter(tr, net, gnss)
-    lat, lon = gnss.lat_deg, gnss.lon_deg
-    s = session_for(net, tr)
-    fix_at = np.searchsorted(tr.t_s, gnss.t_s, side="left")
-    checked = 0
+def _feed_all(s: MatchSession, tr, gnss=None) -> None:  # type: ignore[no-untyped-def]
+    """Push every step of ``tr`` (with the fixes of ``gnss`` at the steps they fall in) and finish."""
+    fix_at = np.searchsorted(tr.t_s, gnss.t_s, side="left") if gnss is not None else np.zeros(0)
     for k in range(len(tr)):
         f = np.flatnonzero(fix_at == k)
         if f.size:
             i = int(f[-1])
-            s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k], lat[i], lon[i], 4.0)
+            s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k], gnss.lat_deg[i], gnss.lon_deg[i], 4.0)
         else:
             s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
-        row = s._rows - 1
-        if row >= 1:
-            r = row % s._ring_rows
-            ring = s._rings[0]  # run 0: the session's own seed
-            assert np.array_equal(ring.edge[r], hist.edge[row])
-            assert np.array_equal(ring.off_m[r], hist.off_m[row])
-            assert np.array_equal(ring.weight[r], hist.weight[row])
-            checked += 1
     s.finish()
-    assert checked == len(tr) - 2  # the last two rows wait for their look-ahead until finish()
-    assert s._rows - 1 == len(tr)
+
+
+def test_the_particles_are_those_of_the_offline_filter(net) -> None:  # type: ignore[no-untyped-def]
+    """One run online and offline: the same particles step for step, so the same evidence and the same
+    unexplained steps, with GNSS fixes for the first steps."""
+    tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=8.0, scale_err=0.1).track
+    lat_all, lon_all = tr.latlon()  # the PDR positions as "fixes": biased, but all the test needs is fixes
+    gnss = Positions(tr.t_s[:30] - 0.01, lat_all[:30], lon_all[:30], np.full(30, 4.0))
+    cfg = MatchConfig(n_particles=300, min_runs=1, max_runs=1)
+    s = session_for(net, tr, config=cfg)
+    _feed_all(s, tr, gnss)
+    online, offline = s.result(tr), match_track(tr, net, gnss, cfg)
+    assert s.reported == len(tr)
+    assert online.info["evidence_per_step"] == offline.info["evidence_per_step"]
+    assert online.info["unexplained_steps"] == offline.info["unexplained_steps"]
+    # a different seed gives other particles, so other evidence (the comparison can tell)
+    other = match_track(tr, net, gnss, MatchConfig(n_particles=300, min_runs=1, max_runs=1, seed=7))
+    assert other.info["evidence_per_step"] != offline.info["evidence_per_step"]
 
 
 def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(net) -> None:  # type: ignore[no-untyped-def]
-    """Run r of a session is offline ``run_filter`` with ``config.for_run(r)``, row for row; its evidence is the offline
-    evidence (mean log-likelihood per step); at the end the reporting run is the one ``match_track`` keeps
-    (its re-run rule applied to the evidence), or with ``choose="best"`` the highest evidence."""
+    """Run r of a session is offline's run r: the same evidence (mean log-likelihood per step); at the end the
+    reporting run is the one ``match_track`` keeps (its re-run rule applied to the evidence), or with
+    ``choose="best"`` the highest evidence."""
     tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
     # rerun_below_loglik 0: every run looks lost, so offline runs all three and keeps the best; -5: none does
     for threshold in (0.0, -5.0):
         cfg = MatchConfig(n_particles=200, min_runs=1, max_runs=3, rerun_below_loglik=threshold)
         sessions = {c: session_for(net, tr, config=cfg, choose=c) for c in ("rerun", "best")}
         for s in sessions.values():
-            for k in range(len(tr)):
-                s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
-            s.finish()
-        s = sessions["rerun"]
-        evidence = []
-        for r in range(3):
-            hist, _g = run_filter(tr, net, None, cfg.for_run(r))
-            row = len(tr) % s._ring_rows
-            assert np.array_equal(s._rings[r].edge[row], hist.edge[-1])
-            assert np.array_equal(s._rings[r].weight[row], hist.weight[-1])
-            evidence.append(float(np.mean(hist.loglik[1:])))
+            _feed_all(s, tr)
+        res = sessions["rerun"].result(tr)
         off = match_track(tr, net, None, cfg)
-        kept = off.info["run_kept"]
-        res = s.result(tr)
-        assert res.info["evidence_per_step"] == [round(e, 4) for e in evidence]
+        every = match_track(tr, net, None, replace(cfg, min_runs=3)).info["evidence_per_step"]  # all three runs
+        assert res.info["evidence_per_step"] == every
+        assert off.info["evidence_per_step"] == every[: off.info["runs"]]
         assert off.info["runs"] == (3 if threshold == 0.0 else 1)
-        assert res.info["run_reported_last"] == kept
-        assert sessions["best"].result(tr).info["run_reported_last"] == int(np.argmax(evidence))
+        assert res.info["run_reported_last"] == off.info["run_kept"]
+        best = sessions["best"].result(tr).info["run_reported_last"]
+        assert every[best] == max(every) and best == max(r for r, e in enumerate(every) if e == max(every))
         assert res.info["online"]["runs"] == 3
     # with the default min_runs (3) offline keeps the best of three, and so does a session running three
     cfg = MatchConfig(n_particles=200, max_runs=3)
@@ -144,11 +138,9 @@ def test_l_turn_online_agrees_with_offline(net) -> None:  # type: ignore[no-unty
     prior × the distance walked, + 2 m); offline re-times them from the turn. Everywhere else they agree.
     (Steps 10 % *long* make the turn one block later reachable at the top of the scale prior, a genuinely
     ambiguous walk that one run in ~3 matches onto the wrong block — a matching accuracy question, not
-    online vs offline.) Compared with the offline extraction of the same filter run: one run online, the
-    first offline (``match_track`` may re-run the filter with other seeds)."""
+    online vs offline.) One filter run online and offline: the same particles."""
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=10.0, scale_err=-0.1).track
-    hist, g = run_filter(tr, net)
-    off = extract(tr, net, hist, g)
+    off = match_track(tr, net, None, MatchConfig(min_runs=1, max_runs=1))
     on, latency, cpu = match_track_online(tr, net, runs=1)
     assert len(on) == len(off) == len(tr)
     assert latency.shape == cpu.shape == (len(tr),) and np.all(latency > 0) and np.all(cpu >= 0)
