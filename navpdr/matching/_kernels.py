@@ -1,9 +1,8 @@
 """Compiled (numba) per-step kernels of the particle filter: one loop over particles per step.
 
-Why: with a few hundred particles the numpy form of :meth:`ParticleFilter.step` spends nearly all its time
-in the per-call dispatch of ~80 small array operations, not in arithmetic. These kernels fuse the whole
-update (resampling, drift, move, node exits, heading, GNSS and pause likelihood) into one loop over particles,
-the same probabilistic model as the numpy form described in :mod:`navpdr.matching.filter`.
+These kernels fuse the whole update of :mod:`navpdr.matching.filter` (resampling, drift, move, node exits,
+heading, GNSS and pause likelihood) into one loop over particles; its model parameters come as one
+:class:`KernelParams` built from the :class:`~navpdr.matching.config.MatchConfig` by :func:`params`.
 
 Randomness: every filter owns a xoshiro256++ generator (four uint64 words in a small array it holds;
 normals by the ziggurat method); nothing is shared between filters, so two filters with the same seed
@@ -29,13 +28,16 @@ from __future__ import annotations
 
 import math
 import weakref
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numba as nb
 import numpy as np
 import numpy.typing as npt
 
 from navpdr.matching.pauses import pause_floor
+
+if TYPE_CHECKING:
+    from navpdr.matching.config import MatchConfig
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -53,70 +55,80 @@ OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY = range(9)
 N_FLOAT_ROWS = 9
 EDGE, DIR, VIA, PARENT = range(4)
 
-# slots of the parameter vector (see :func:`params`)
-(
-    K_HEAD,
-    K_TURN,
-    ESS_MIN,
-    ROUGH_SCALE,
-    ROUGH_BIAS,
-    ROUGH_OFF,
-    BIAS_WALK,
-    BIAS_GAIN,
-    BIAS_MAX,
-    SCALE_WALK,
-    SCALE_LO,
-    SCALE_HI,
-    STEP_NOISE,
-    UTURN_MID,
-    UTURN,
-    TURN_FLOOR,
-    RELOCK_LIK,
-    RELOCK_STEPS,
-    RELOCK_SHARE,
-    OFF_FLOOR,
-    GNSS_FLOOR,
-    ROUGH_GAIT,
-    GAIT_MAX,
-    PAUSE_SIGMA,
-    PAUSE_BEFORE,
-    PAUSE_FLOOR,
-    CORNER_R,
-) = range(27)
-N_PARAMS = 27
+
+class KernelParams(NamedTuple):
+    """The filter kernels' model parameters, by name (numba takes a NamedTuple of floats as one argument).
+
+    ``k_head``/``k_turn`` von Mises concentrations of the heading likelihood and the exit choice (1/rad²);
+    ``ess_min`` resample below this effective sample size (particles); ``rough_scale``, ``rough_bias``
+    (degrees), ``rough_off`` (metres), ``rough_gait`` (per Hz) roughening standard deviations after resampling;
+    ``bias_walk`` (degrees) and ``scale_walk`` random-walk steps; ``bias_max`` (degrees), ``scale_lo``,
+    ``scale_hi``, ``gait_max`` (per Hz) bounds; ``step_noise`` relative noise of each step length;
+    ``uturn_mid`` per-step probability of turning back mid-edge, ``uturn`` prior of turning back at a node,
+    ``turn_floor`` least share of any exit; ``relock_lik``, ``relock_steps``, ``relock_share`` the re-lock
+    (see :class:`~navpdr.matching.config.MatchConfig`); ``off_floor``, ``gnss_floor`` likelihood floors;
+    ``pause_sigma`` and ``pause_before`` (metres), ``pause_floor`` of the pause likelihood (nan: cue off);
+    ``corner_r`` (metres) the radius walkers round bends on (0: corners as drawn).
+    """
+
+    k_head: float
+    k_turn: float
+    ess_min: float
+    rough_scale: float
+    rough_bias: float
+    rough_off: float
+    bias_walk: float
+    bias_max: float
+    scale_walk: float
+    scale_lo: float
+    scale_hi: float
+    step_noise: float
+    uturn_mid: float
+    uturn: float
+    turn_floor: float
+    relock_lik: float
+    relock_steps: float
+    relock_share: float
+    off_floor: float
+    gnss_floor: float
+    rough_gait: float
+    gait_max: float
+    pause_sigma: float
+    pause_before: float
+    pause_floor: float
+    corner_r: float
 
 
-def params(cfg: Any, n_particles: int, scale_lo: float, scale_hi: float) -> FloatArray:
-    """The kernel's parameter vector from a :class:`MatchConfig` (κ in 1/rad², the rest as configured)."""
-    p = np.zeros(N_PARAMS)
-    p[K_HEAD] = 1.0 / math.radians(cfg.heading_sigma_deg) ** 2
-    p[K_TURN] = 1.0 / math.radians(cfg.turn_sigma_deg) ** 2
-    p[ESS_MIN] = cfg.resample_ess * n_particles
-    p[ROUGH_SCALE] = cfg.rough_scale
-    p[ROUGH_BIAS] = cfg.rough_bias_deg
-    p[ROUGH_OFF] = cfg.rough_offset_m
-    p[BIAS_WALK] = cfg.bias_walk_deg
-    p[BIAS_GAIN] = cfg.bias_turn_gain
-    p[BIAS_MAX] = cfg.bias_max_deg
-    p[SCALE_WALK] = cfg.scale_walk
-    p[SCALE_LO] = scale_lo
-    p[SCALE_HI] = scale_hi
-    p[STEP_NOISE] = cfg.step_noise
-    p[UTURN_MID] = cfg.uturn_mid_prob
-    p[UTURN] = cfg.uturn_prob
-    p[TURN_FLOOR] = cfg.turn_floor
-    p[RELOCK_LIK] = cfg.relock_lik
-    p[RELOCK_STEPS] = cfg.relock_steps
-    p[RELOCK_SHARE] = cfg.relock_share
-    p[OFF_FLOOR] = cfg.offgraph_floor
-    p[GNSS_FLOOR] = cfg.gnss_floor
-    p[ROUGH_GAIT] = cfg.rough_gait
-    p[GAIT_MAX] = cfg.gait_max
-    p[PAUSE_SIGMA] = cfg.pause_sigma_m
-    p[PAUSE_BEFORE] = cfg.pause_before_m
-    p[PAUSE_FLOOR] = pause_floor(cfg.pause_node_share, cfg.pause_sigma_m)
-    p[CORNER_R] = cfg.corner_radius_m
-    return p
+def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
+    """The kernels' parameters from a :class:`MatchConfig` (κ in 1/rad², the rest as configured)."""
+    return KernelParams(
+        k_head=1.0 / math.radians(cfg.heading_sigma_deg) ** 2,
+        k_turn=1.0 / math.radians(cfg.turn_sigma_deg) ** 2,
+        ess_min=cfg.resample_ess * n_particles,
+        rough_scale=cfg.rough_scale,
+        rough_bias=cfg.rough_bias_deg,
+        rough_off=cfg.rough_offset_m,
+        bias_walk=cfg.bias_walk_deg,
+        bias_max=cfg.bias_max_deg,
+        scale_walk=cfg.scale_walk,
+        scale_lo=float(scale_lo),
+        scale_hi=float(scale_hi),
+        step_noise=cfg.step_noise,
+        uturn_mid=cfg.uturn_mid_prob,
+        uturn=cfg.uturn_prob,
+        turn_floor=cfg.turn_floor,
+        relock_lik=cfg.relock_lik,
+        relock_steps=float(cfg.relock_steps),
+        relock_share=cfg.relock_share,
+        off_floor=cfg.offgraph_floor,
+        gnss_floor=cfg.gnss_floor,
+        rough_gait=cfg.rough_gait,
+        gait_max=cfg.gait_max,
+        pause_sigma=cfg.pause_sigma_m,
+        pause_before=cfg.pause_before_m,
+        pause_floor=pause_floor(cfg.pause_node_share, cfg.pause_sigma_m),
+        corner_r=cfg.corner_radius_m,
+    )
 
 
 _PACKS: weakref.WeakKeyDictionary[Any, tuple[FloatArray, IntArray, IntArray]] = weakref.WeakKeyDictionary()
@@ -393,8 +405,8 @@ def _exit_slot(
         ce = adj_e[base + s]
         wt = 0.0
         if ce >= 0:
-            prior = par[UTURN] if (ce == e and adj_d[base + s] == -de) else 1.0
-            wt = prior * (par[TURN_FLOOR] + _agree(adj_brg[base + s] - h, par[K_TURN]))
+            prior = par.uturn if (ce == e and adj_d[base + s] == -de) else 1.0
+            wt = prior * (par.turn_floor + _agree(adj_brg[base + s] - h, par.k_turn))
         tot += wt
         cum[s] = tot
     u = u01 * tot
@@ -414,7 +426,7 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
     length, base, cum, travel = v[0], v[1], v[2], v[5]
     adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = v[6], v[7], v[8], v[9], v[10], v[11], v[12]
     n, d = edge.size, dims[3]
-    radius = par[CORNER_R]
+    radius = par.corner_r
     scratch = np.empty(d)
     e_out, o_out, d_out, v_out = edge.copy(), off.copy(), direction.copy(), np.full(n, -1, np.int64)
     for i in range(n):
@@ -459,7 +471,7 @@ def _pause_lik(ln: float, off: float, direction: int, u: int, v: int, adj_e: Any
     ``ln``, facing ``direction``, paused there: (floor + exp(−x²/2σ²)) / (1 + floor), x the distance from the
     point ``PAUSE_BEFORE`` metres before the edge's end node ahead (or past the one behind) when that node
     is an intersection (degree >= 3); the floor alone when neither is."""
-    sig, before, fl = par[PAUSE_SIGMA], par[PAUSE_BEFORE], par[PAUSE_FLOOR]
+    sig, before, fl = par.pause_sigma, par.pause_before, par.pause_floor
     if direction > 0:
         ahead, behind, n_ahead, n_behind = ln - off, off, v, u
     else:
@@ -492,7 +504,6 @@ def step(
     fix_var_m2: float,
     fix_gain: float,
     fix_decay: float,
-    turn_deg: float,
     cadence_dev_hz: float,
     pause: bool,
 ) -> float:
@@ -514,7 +525,7 @@ def step(
     s2 = 0.0
     for i in range(n):
         s2 += w[i] * w[i]
-    resampled = 1.0 / s2 < par[ESS_MIN]
+    resampled = 1.0 / s2 < par.ess_min
     if resampled:
         c = np.empty(n)
         acc = 0.0
@@ -533,8 +544,8 @@ def step(
         g_old = gait.copy()
         bx_old, by_old = gbx.copy(), gby.copy()
         i_old = st[: DIR + 1].copy()
-        rsc, rb, ro, rg = par[ROUGH_SCALE], par[ROUGH_BIAS], par[ROUGH_OFF], par[ROUGH_GAIT]
-        gmax = par[GAIT_MAX]
+        rsc, rb, ro, rg = par.rough_scale, par.rough_bias, par.rough_off, par.rough_gait
+        gmax = par.gait_max
         rough = np.empty(3 * n if ro > 0.0 else 2 * n)
         fill_normal(rs, rough)
         rough_g = np.empty(n if rg > 0.0 else 0)
@@ -559,12 +570,12 @@ def step(
         for i in range(n):
             parent[i] = i
     # 2. drift, move, cross nodes; 3. heading agreement
-    sb = par[BIAS_WALK] + par[BIAS_GAIN] * turn_deg
-    bmax, slo, shi = par[BIAS_MAX], par[SCALE_LO], par[SCALE_HI]
-    s_walk, s_noise = par[SCALE_WALK], par[STEP_NOISE]
-    p_mid = par[UTURN_MID]
-    k_head = par[K_HEAD]
-    radius = par[CORNER_R]
+    sb = par.bias_walk
+    bmax, slo, shi = par.bias_max, par.scale_lo, par.scale_hi
+    s_walk, s_noise = par.scale_walk, par.step_noise
+    p_mid = par.uturn_mid
+    k_head = par.k_head
+    radius = par.corner_r
     nrm = np.empty(3 * n)
     fill_normal(rs, nrm)
     uni = np.empty(2 * n if p_mid > 0.0 else n)
@@ -621,14 +632,14 @@ def step(
         a = _agree(heading_deg - b - t, k_head)
         vm[i] = a
         poor += a * w[i]
-    ctr[0] = ctr[0] + 1 if poor < par[RELOCK_LIK] else 0
-    if ctr[0] >= par[RELOCK_STEPS] and par[RELOCK_SHARE] > 0.0:
+    ctr[0] = ctr[0] + 1 if poor < par.relock_lik else 0
+    if ctr[0] >= par.relock_steps and par.relock_share > 0.0:
         # nothing explains the heading: re-draw some biases to align particles with their own edges
-        sr = 3.0 * par[BIAS_WALK] + 2.0
+        sr = 3.0 * par.bias_walk + 2.0
         pick = np.empty(n)
         fill_uniform(rs, pick)
         for i in range(n):
-            if pick[i] < par[RELOCK_SHARE]:
+            if pick[i] < par.relock_share:
                 x = heading_deg - trav[i] + sr * _normal(rs)
                 x = (x + 180.0) % 360.0 - 180.0
                 b = min(max(x, -bmax), bmax)
@@ -636,10 +647,10 @@ def step(
                 vm[i] = _agree(heading_deg - b - trav[i], k_head)
         ctr[0] = 0
     # likelihood, GNSS, evidence, weights
-    floor = par[OFF_FLOOR]
+    floor = par.off_floor
     use_fix = math.isfinite(fix_var_m2)
     inv2s2 = 0.5 / fix_var_m2 if use_fix else 0.0
-    use_pause = pause and math.isfinite(par[PAUSE_FLOOR])
+    use_pause = pause and math.isfinite(par.pause_floor)
     tot = 0.0
     for i in range(n):
         lik = vm[i] * (1.0 - floor) + floor
@@ -648,7 +659,7 @@ def step(
             px, py = _xy(cum, vx, vy, jj, g)
             nx = fix_x - px - fix_decay * gbx[i]
             ny = fix_y - py - fix_decay * gby[i]
-            lik *= par[GNSS_FLOOR] + math.exp(-(nx * nx + ny * ny) * inv2s2)
+            lik *= par.gnss_floor + math.exp(-(nx * nx + ny * ny) * inv2s2)
             gbx[i] = fix_decay * gbx[i] + fix_gain * nx
             gby[i] = fix_decay * gby[i] + fix_gain * ny
         if use_pause:

@@ -42,6 +42,7 @@ import numpy.typing as npt
 
 from navpdr.geo import angle_diff_deg
 from navpdr.matching import _align_kernel
+from navpdr.matching.config import MatchConfig
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.pauses import pause_likelihood
 
@@ -142,6 +143,55 @@ def walked_arc_knots(g: MatchGraph, path: PathLine, radius_m: float) -> tuple[Fl
     return s_k, w_k
 
 
+#: Posterior spread (metres) under which a row counts as pinned (by a turn) for the step-scale refit.
+PIN_SIGMA_M = 0.6
+
+
+@dataclass(frozen=True)
+class AlignParams:
+    """The alignment's model (see the module docstring), as :meth:`from_config` reads it from a
+    :class:`MatchConfig`: ``grid_m`` cell spacing (m); ``step_noise`` relative and ``step_sigma_m``
+    absolute (m) step-length noise; ``heading_sigma_deg``; ``floor`` heading and leash likelihood floor;
+    ``gnss_floor``; ``slip`` probability of not moving (and of any move up to three steps); ``guide_sigma_m``
+    the leash to the filter's placement (0: none); ``refit`` and ``gait_prior`` (mean, sd per Hz) the
+    step-scale refit; ``pause`` (metres before the node, σ m, share of pauses at intersections; share 0:
+    off); ``corner_radius_m`` (0: corners as drawn); ``pin_sigma_m`` the posterior spread (m) under which a
+    row counts as pinned for the refit."""
+
+    grid_m: float
+    step_noise: float
+    step_sigma_m: float
+    heading_sigma_deg: float
+    floor: float
+    gnss_floor: float
+    slip: float
+    guide_sigma_m: float
+    refit: bool
+    gait_prior: tuple[float, float]
+    pause: tuple[float, float, float]
+    corner_radius_m: float
+    pin_sigma_m: float = PIN_SIGMA_M
+
+    @classmethod
+    def from_config(cls, cfg: MatchConfig) -> AlignParams:
+        """The alignment parameters of ``cfg`` (its ``align_*``, ``offgraph_floor``, ``gnss_floor``,
+        ``pause_*`` and ``corner_radius_m``)."""
+        return cls(
+            grid_m=cfg.align_grid_m,
+            step_noise=cfg.align_step_noise,
+            step_sigma_m=cfg.align_step_sigma_m,
+            heading_sigma_deg=cfg.align_heading_sigma_deg,
+            floor=cfg.offgraph_floor,
+            gnss_floor=cfg.gnss_floor,
+            slip=cfg.align_slip,
+            guide_sigma_m=cfg.align_guide_sigma_m,
+            refit=cfg.align_refit,
+            gait_prior=(cfg.align_gait_mean, cfg.align_gait_sigma),
+            pause=(cfg.pause_before_m, cfg.pause_sigma_m, cfg.pause_node_share),
+            corner_radius_m=cfg.corner_radius_m,
+        )
+
+
 def align(
     g: MatchGraph,
     path: PathLine,
@@ -151,48 +201,39 @@ def align(
     scale: FloatArray,
     start_arc_m: float,
     start_sigma_m: float,
+    params: AlignParams,
     *,
-    grid_m: float = 0.25,
-    step_noise: float = 0.05,
-    step_sigma_m: float = 0.05,
-    heading_sigma_deg: float = 14.0,
-    floor: float = 0.02,
     fix_step: IntArray | None = None,
     fix_xy: FloatArray | None = None,
     fix_sigma_m: FloatArray | None = None,
-    gnss_floor: float = 1e-3,
-    slip: float = 0.0,
     guide_arc_m: FloatArray | None = None,
-    guide_sigma_m: float = 0.0,
-    refit: bool = False,
     cadence_dev_hz: FloatArray | None = None,
-    gait_prior: tuple[float, float] = (0.0, 0.3),
-    pin_sigma_m: float = 0.6,
     pause_row: npt.ArrayLike | None = None,
-    pause: tuple[float, float, float] = (1.0, 3.0, 0.0),
-    corner_radius_m: float = 0.0,
 ) -> FloatArray:
-    """Posterior mean arc position (metres along ``path``) of rows 0..K: the start and every step.
+    """Posterior mean arc position (metres along ``path``) of rows 0..K: the start and every step, under the
+    model ``params`` (:class:`AlignParams`).
 
     ``length_m``, ``heading_deg`` (degrees from north), ``bias_deg`` and ``scale`` are per step (K,);
     ``start_arc_m`` ± ``start_sigma_m`` the prior of the start's arc position. GNSS (optional):
     ``fix_step`` (K,) index into ``fix_xy`` (F, 2, network frame metres) / ``fix_sigma_m`` (F,) of the fix
     at each step, −1 none. Non-decreasing by construction (no step moves backwards along the path).
 
-    ``refit``: a second pass whose step scale before the first and after the last pin is refitted from all
+    ``params.refit``: a second pass whose step scale before the first and after the last pin is refitted from all
     pins (see :func:`_refitted`; ``cadence_dev_hz`` (K,) the cadence deviation of each step, Hz,
     ``gait_prior`` (mean, sd) of the gait slope per Hz). The leash to ``guide_arc_m`` moves with the new
     scale there. Fewer than two pins: the first pass stands.
 
-    ``pause_row`` (K,) bool: the walker stood still after that step; ``pause`` (metres before the node,
-    σ in metres, share of pauses at intersections) of :func:`navpdr.matching.pauses.pause_likelihood`
-    (share 0: the cue is off).
+    ``pause_row`` (K,) bool: the walker stood still after that step, weighed by ``params.pause`` through
+    :func:`navpdr.matching.pauses.pause_likelihood`.
 
-    ``corner_radius_m`` > 0: the walker rounds the path's bends (:func:`walked_arc_knots`), so the steps
+    ``params.corner_radius_m`` > 0: the walker rounds the path's bends (:func:`walked_arc_knots`), so the steps
     move along the distance walked w and each row is placed at the path's arc s(w); ``start_arc_m`` and
     ``guide_arc_m`` are arc positions s, as is the result."""
-    cue = _PauseCue(np.asarray(pause_row, dtype=np.bool_), *pause) if pause_row is not None else None
-    knots = walked_arc_knots(g, path, corner_radius_m)
+    p = params
+    grid_m, step_noise, step_sigma_m, heading_sigma_deg = p.grid_m, p.step_noise, p.step_sigma_m, p.heading_sigma_deg
+    floor, gnss_floor, slip, guide_sigma_m = p.floor, p.gnss_floor, p.slip, p.guide_sigma_m
+    cue = _PauseCue(np.asarray(pause_row, dtype=np.bool_), *p.pause) if pause_row is not None else None
+    knots = walked_arc_knots(g, path, p.corner_radius_m)
     if knots is not None:
         start_arc_m = float(np.interp(start_arc_m, *knots))
         if guide_arc_m is not None:
@@ -202,14 +243,14 @@ def align(
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
         guide_sigma_m, cue, knots,
     )  # fmt: skip
-    if not refit:
+    if not p.refit:
         return _to_arc(mean, knots)
     length = np.asarray(length_m, dtype=np.float64)
     old = np.asarray(scale, dtype=np.float64)
     x = np.zeros_like(length) if cadence_dev_hz is None else np.asarray(cadence_dev_hz, dtype=np.float64)
     total_w = path.total_m if knots is None else float(knots[1][-1])
-    pins = _pins(mean, std, pin_sigma_m, total_w, grid_m)
-    new = _refitted(mean, std, length, old, x, gait_prior, pins, step_noise)
+    pins = _pins(mean, std, p.pin_sigma_m, total_w, grid_m)
+    new = _refitted(mean, std, length, old, x, p.gait_prior, pins, step_noise)
     if new is None:
         return _to_arc(mean, knots)
     guide = None

@@ -19,7 +19,11 @@ class MatchConfig:
     * ``offgraph_floor`` likelihood floor, 0..1, so walking across a square or off the mapped ways degrades
       the weights instead of annihilating every particle;
     * ``bias_init_sigma_deg``, ``bias_max_deg``: prior of the heading bias b (PDR heading − true heading);
-      ``bias_walk_deg`` its random walk per step (lets it drift ±20° over a walk);
+      ``bias_walk_deg`` its random walk per step;
+    * re-lock: when the particles' weighted mean heading agreement stays below ``relock_lik`` (0..1) for
+      ``relock_steps`` steps in a row, nothing explains the PDR headings (the bias has drifted away from
+      every hypothesis), so a share ``relock_share`` of the particles redraw their bias to agree with the
+      edge they are on (the PDR heading minus the edge's bearing, plus noise);
     * ``scale_prior`` "uniform" over [``scale_min``, ``scale_max``] or "normal" N(1, ``scale_init_sigma``)
       clipped to them: prior and bounds of the step-length scale s
       (true length / PDR length), relative to a centre that is 1 unless the PDR's median step length lies
@@ -97,8 +101,6 @@ class MatchConfig:
     bias_init_sigma_deg: float = 20.0
     bias_max_deg: float = 40.0
     bias_walk_deg: float = 0.3
-    bias_turn_gain: float = 0.3
-    bias_turn_deadband_deg: float = 10.0
     relock_lik: float = 0.25
     relock_steps: int = 3
     relock_share: float = 0.3
@@ -171,7 +173,6 @@ class MatchConfig:
         need(0 < self.bias_max_deg <= 90, "bias_max_deg must be in (0, 90]")
         need(0 < self.scale_min < 1.0 < self.scale_max, "need 0 < scale_min < 1 < scale_max")
         need(self.scale_init_sigma >= 0 and self.scale_walk >= 0 and self.step_noise >= 0, "scale sigmas must be >= 0")
-        need(self.bias_turn_gain >= 0 and self.bias_turn_deadband_deg >= 0, "bias turn gain/deadband must be >= 0")
         need(0 < self.relock_lik < 1 and self.relock_steps >= 1 and 0 <= self.relock_share <= 1, "bad re-lock values")
         need(self.gait_init_sigma >= 0 and self.rough_gait >= 0, "gait sigmas must be >= 0")
         need(abs(self.gait_init_mean) <= self.gait_max, "gait_init_mean must be within ±gait_max")

@@ -11,8 +11,7 @@ Particle state (arrays of length P):
 
 * ``edge`` undirected edge index, ``off_m`` offset from its u end (metres), ``dir`` +1 walking u -> v,
   −1 walking v -> u;
-* ``bias_deg`` heading bias b = PDR heading − true heading (degrees), a random walk whose step widens
-  with the PDR's heading change (a magnetometer heading error depends on the heading);
+* ``bias_deg`` heading bias b = PDR heading − true heading (degrees), a slow random walk;
 * ``scale`` step-length scale s = true length / PDR length, a slow random walk.
 
 Update for step k with PDR length L_k and heading ψ_k (degrees from north):
@@ -40,8 +39,8 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
 Each step's states, weights, the node last crossed and the resampling parents are kept, so the caller can
 back-track the lineage of the best final particle — a smoothed, graph-consistent path.
 
-The update itself is a numba kernel (:mod:`navpdr.matching._kernels`): with a few hundred particles a numpy
-form is bound by per-call dispatch (~80 small array operations per step), a loop over particles is not.
+The update itself is a numba kernel (:mod:`navpdr.matching._kernels`): one loop over the particles per step,
+since a per-particle model with node crossings does not vectorise into a few array operations.
 """
 
 from __future__ import annotations
@@ -391,7 +390,6 @@ class ParticleFilter:
         ahead_deg: float,
         fix_xy: FloatArray | None = None,
         fix_sigma_m: float = float("nan"),
-        turn_deg: float = 0.0,
         t_s: float | None = None,
         pause: bool = False,
     ) -> tuple[IntArray, float]:
@@ -399,8 +397,7 @@ class ParticleFilter:
 
         ``heading_deg`` is the step's PDR heading, ``ahead_deg`` the mean PDR heading of the next few steps
         (used to choose exits at nodes), ``fix_xy`` an optional GNSS fix (east/north metres) with standard
-        deviation ``fix_sigma_m``; ``turn_deg`` the PDR heading change at this step beyond the noise deadband
-        (widens the bias random walk); ``t_s`` the step's time (seconds), from which the filter follows the
+        deviation ``fix_sigma_m``; ``t_s`` the step's time (seconds), from which the filter follows the
         cadence for its gait-slope step-length model (without it the model is off for this step) and the
         decay of the slow GNSS error between fixes (without it a fix counts as independent); ``pause`` the
         walker stood still after this step (the next one came more than ``pause_min_s`` later), which
@@ -429,7 +426,6 @@ class ParticleFilter:
             var,
             gain,
             decay,
-            float(turn_deg),
             self._cadence.push(t_s),
             bool(pause),
         )

@@ -25,7 +25,7 @@ from navpdr.matching._path import (
     fixes_per_step,
     step_scale_centre,
 )
-from navpdr.matching.align import PathLine, align
+from navpdr.matching.align import AlignParams, PathLine, align
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.core import START_SETTLE_M as START_SETTLE_M
 from navpdr.matching.core import (
@@ -339,26 +339,15 @@ def extract(
             scale[1:],
             float(arc[0]),
             max(track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.start_sigma_m, 3.0),
-            grid_m=cfg.align_grid_m,
-            step_noise=cfg.align_step_noise,
-            step_sigma_m=cfg.align_step_sigma_m,
-            heading_sigma_deg=cfg.align_heading_sigma_deg,
-            floor=cfg.offgraph_floor,
+            AlignParams.from_config(cfg),
             fix_step=None if fixes is None else fixes.step,
             fix_xy=None if fixes is None else fixes.xy,
             fix_sigma_m=None if fixes is None else fixes.sigma_m,
-            gnss_floor=cfg.gnss_floor,
-            slip=cfg.align_slip,
             guide_arc_m=arc,
-            guide_sigma_m=cfg.align_guide_sigma_m,
-            refit=cfg.align_refit,
             cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
             if cfg.align_refit
             else None,
-            gait_prior=(cfg.align_gait_mean, cfg.align_gait_sigma),
             pause_row=pause_rows(track.t_s, cfg.pause_min_s),
-            pause=(cfg.pause_before_m, cfg.pause_sigma_m, cfg.pause_node_share),
-            corner_radius_m=cfg.corner_radius_m,
         )
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)

@@ -7,14 +7,20 @@ node is the true one; along straights the placement is within a few grid cells (
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from navpdr.matching.align import PathLine, align, intersection_arcs_m, walked_arc_knots
+from navpdr.matching.align import AlignParams, PathLine, align, intersection_arcs_m, walked_arc_knots
+from navpdr.matching.config import MatchConfig
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.match import lineage_path
 from navpdr.matching.pauses import pause_likelihood
+
+#: The alignment as the tests exercise it: the matcher's model without slips (a path walked exactly), no leash
+#: and no pause cue unless a test asks for them.
+PARAMS = AlignParams.from_config(MatchConfig(align_slip=0.0, align_guide_sigma_m=0.0, pause_node_share=0.0))
 
 
 def l_graph() -> MatchGraph:
@@ -40,7 +46,7 @@ def test_a_straight_walk_is_placed_at_scale_times_walked() -> None:
     k = arc_true.size
     for scale in (1.0, 1.1):
         pdr_len = np.full(k, 0.7 / scale)  # a PDR that under-reads by the scale
-        arc = align(g, path, pdr_len, heading, np.zeros(k), np.full(k, scale), 0.0, 0.3)
+        arc = align(g, path, pdr_len, heading, np.zeros(k), np.full(k, scale), 0.0, 0.3, PARAMS)
         assert np.all(np.diff(arc) >= 0)
         np.testing.assert_allclose(arc[1:], np.minimum(arc_true, 100.0), atol=0.5)
 
@@ -53,7 +59,7 @@ def test_an_l_turn_with_a_scale_error_recovers_the_turn_step() -> None:
     rng = np.random.default_rng(3)
     heading = heading + rng.normal(0.0, 3.0, k)
     pdr_len = np.full(k, 0.7 * 1.15)  # the PDR over-reads by 15 %; the filter's scale is 2 % off the truth
-    arc = align(g, path, pdr_len, heading, np.zeros(k), np.full(k, 1.02 / 1.15), 0.0, 5.0)
+    arc = align(g, path, pdr_len, heading, np.zeros(k), np.full(k, 1.02 / 1.15), 0.0, 5.0, PARAMS)
     assert np.all(np.diff(arc) >= 0)
     turn_true = int(np.searchsorted(arc_true, 100.0)) + 1  # row of the first step past the node
     assert int(np.searchsorted(arc, 100.0)) == turn_true
@@ -98,10 +104,11 @@ def test_the_refit_pass_learns_the_scale_from_the_pins_and_follows_cadence_past_
     guide = np.concatenate([[0.0], arc_true])
     guide[last + 2 :] = arc_true[last] + np.cumsum(given[last + 1 :] * pdr_len[last + 1 :])
     args = (g, path, pdr_len, heading, np.zeros(k), given, 0.0, 3.0)
-    kw = {"guide_arc_m": guide, "guide_sigma_m": 10.0, "cadence_dev_hz": x}
-    one = align(*args, **kw)
-    known = align(*args, **kw, refit=True, gait_prior=(0.3, 0.05))
-    blind = align(*args, **kw, refit=True, gait_prior=(0.0, 0.05))
+    kw = {"guide_arc_m": guide, "cadence_dev_hz": x}
+    leash = replace(PARAMS, guide_sigma_m=10.0)
+    one = align(*args, leash, **kw)
+    known = align(*args, replace(leash, refit=True, gait_prior=(0.3, 0.05)), **kw)
+    blind = align(*args, replace(leash, refit=True, gait_prior=(0.0, 0.05)), **kw)
     err1, err_known, err_blind = (np.abs(a[1:] - arc_true) for a in (one, known, blind))
     end = arc_true > 420.0  # past the last turn, where only the scale places the steps
     # first pass: 3 % too long at x = 0, 3 % too short once the cadence rose 0.2 Hz -> 4.4 m at the end. The
@@ -120,7 +127,9 @@ def test_the_refit_pass_needs_two_pins() -> None:
     _, heading = steps_along([(80.0, 90.0), (100.0, 0.0)], 0.7)  # from 20 m in: only the turn pins the walk
     k = heading.size
     args = (g, path, np.full(k, 0.7), heading, np.zeros(k), np.full(k, 1.05), 20.0, 5.0)
-    np.testing.assert_array_equal(align(*args, refit=True, gait_prior=(0.3, 0.1)), align(*args))
+    np.testing.assert_array_equal(
+        align(*args, replace(PARAMS, refit=True, gait_prior=(0.3, 0.1))), align(*args, PARAMS)
+    )
 
 
 def test_a_u_turn_mid_edge_is_placed_at_the_turn() -> None:
@@ -129,7 +138,7 @@ def test_a_u_turn_mid_edge_is_placed_at_the_turn() -> None:
     assert path.total_m == pytest.approx(120.0)
     arc_true, heading = steps_along([(60.0, 90.0), (60.0, 270.0)], 0.7)
     k = arc_true.size
-    arc = align(g, path, np.full(k, 0.7 * 0.9), heading, np.zeros(k), np.full(k, 1 / 0.9), 0.0, 5.0)
+    arc = align(g, path, np.full(k, 0.7 * 0.9), heading, np.zeros(k), np.full(k, 1 / 0.9), 0.0, 5.0, PARAMS)
     back = int(np.searchsorted(arc_true, 60.0)) + 1
     assert int(np.searchsorted(arc, 60.0)) == back
     _, edge, direction, off = path.locate(g, arc)
@@ -161,7 +170,7 @@ def test_a_long_walk_coarsens_the_grid_and_stays_placed(monkeypatch: pytest.Monk
     k = arc_true.size
     args = (g, path, np.full(k, 0.7), heading, np.zeros(k), np.ones(k), 0.0, 3.0)
     monkeypatch.setattr(align_mod, "MAX_CELLS", 100 * (k + 1))  # 100 cells: a 2 m grid instead of 0.25 m
-    arc = align(*args)
+    arc = align(*args, PARAMS)
     assert np.all(np.diff(arc) >= 0)
     assert np.abs(arc[1:] - arc_true).max() < 2 * 2.0 + 0.5  # within two cells of the coarse grid
     assert abs(int(np.searchsorted(arc, 100.0)) - (int(np.searchsorted(arc_true, 100.0)) + 1)) <= 1
@@ -200,7 +209,8 @@ def test_a_pause_at_the_side_street_places_a_walk_whose_start_is_uncertain() -> 
     args = (g, path, np.full(k, 0.7), heading, np.zeros(k), np.ones(k), 42.0, 10.0)
 
     def worst(share: float, row: np.ndarray = paused) -> float:
-        return float(np.abs(align(*args, pause_row=row, pause=(1.0, 3.0, share))[1:] - arc_true).max())
+        cue = replace(PARAMS, pause=(1.0, 3.0, share))
+        return float(np.abs(align(*args, cue, pause_row=row)[1:] - arc_true).max())
 
     assert worst(0.0) == pytest.approx(12.0, abs=0.1)  # cue off: the start's error stays
     # a walker who stops mostly at crossings is pinned; the default even odds of a pause elsewhere leave
@@ -210,7 +220,8 @@ def test_a_pause_at_the_side_street_places_a_walk_whose_start_is_uncertain() -> 
     # a pause mid-block (at 44 m) is far from any node: the cue changes nothing
     mid = np.zeros(k, dtype=bool)
     mid[20] = True
-    np.testing.assert_allclose(align(*args, pause_row=mid, pause=(1.0, 3.0, 0.5)), align(*args), atol=0.05)
+    cue = replace(PARAMS, pause=(1.0, 3.0, 0.5))
+    np.testing.assert_allclose(align(*args, cue, pause_row=mid), align(*args, PARAMS), atol=0.05)
 
 
 # --- the compiled forward–backward against references of the same model (every emission term) ---
@@ -419,7 +430,7 @@ def test_a_rounded_corner_is_placed_where_the_walker_is() -> None:
     after = (s_true > 110.0) & (s_true < 190.0)
     err = {}
     for r in (0.0, 3.0):
-        arc = align(g, path, length, heading, np.zeros(k), np.ones(k), 0.0, 0.3, corner_radius_m=r)
+        arc = align(g, path, length, heading, np.zeros(k), np.ones(k), 0.0, 0.3, replace(PARAMS, corner_radius_m=r))
         assert np.all(np.diff(arc) >= 0)
         err[r] = float(np.mean(np.abs(arc[1:][after] - s_true[after])))
     # the graph's corner is 1.29 m longer than the walk: as drawn, the steps after it come out about half
