@@ -487,10 +487,65 @@ def _pause_lik(ln: float, off: float, direction: int, u: int, v: int, adj_e: Any
 
 
 @nb.njit(cache=True)
-def step(
+def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any) -> None:
+    """1. Resample (systematic) when the effective sample size of the weights is below ``par.ess_min``,
+    roughening the copies; else every particle is its own parent."""
+    n = fs.shape[1]
+    off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
+    gait, gbx, gby = fs[GAIT], fs[GBX], fs[GBY]
+    edge, dr, parent = st[EDGE], st[DIR], st[PARENT]
+    s2 = 0.0
+    for i in range(n):
+        s2 += w[i] * w[i]
+    if not 1.0 / s2 < par.ess_min:
+        for i in range(n):
+            parent[i] = i
+        return
+    c = np.empty(n)
+    acc = 0.0
+    for i in range(n):
+        acc += w[i]
+        c[i] = acc
+    c[n - 1] = 1.0
+    r = _uniform(rs)
+    j = 0
+    for i in range(n):
+        u = (r + i) / n
+        while j < n - 1 and c[j] < u:
+            j += 1
+        parent[i] = j
+    f_old = fs[: DIST + 1].copy()
+    g_old = gait.copy()
+    bx_old, by_old = gbx.copy(), gby.copy()
+    i_old = st[: DIR + 1].copy()
+    rsc, rb, ro, rg = par.rough_scale, par.rough_bias, par.rough_off, par.rough_gait
+    gmax = par.gait_max
+    rough = np.empty(3 * n if ro > 0.0 else 2 * n)
+    fill_normal(rs, rough)
+    rough_g = np.empty(n if rg > 0.0 else 0)
+    fill_normal(rs, rough_g)
+    for i in range(n):
+        p = parent[i]
+        e = i_old[EDGE, p]
+        edge[i] = e
+        dr[i] = i_old[DIR, p]
+        dist[i] = f_old[DIST, p]
+        scale[i] = f_old[SCALE, p] + rsc * rough[i]
+        bias[i] = f_old[BIAS, p] + rb * rough[n + i]
+        gi_ = g_old[p] + rg * rough_g[i] if rg > 0.0 else g_old[p]
+        gait[i] = min(max(gi_, -gmax), gmax)
+        gbx[i], gby[i] = bx_old[p], by_old[p]
+        o = f_old[OFF, p]
+        if ro > 0.0:
+            o += ro * rough[2 * n + i]
+        off[i] = min(max(o, 0.0), length[e])
+        w[i] = 1.0 / n
+
+
+@nb.njit(cache=True)
+def _move(
     fs: Any,
     st: Any,
-    ctr: Any,
     gf: Any,
     gi: Any,
     dims: Any,
@@ -499,77 +554,18 @@ def step(
     length_m: float,
     heading_deg: float,
     ahead_deg: float,
-    fix_x: float,
-    fix_y: float,
-    fix_var_m2: float,
-    fix_gain: float,
-    fix_decay: float,
     cadence_dev_hz: float,
-    pause: bool,
+    trav: Any,
+    vm: Any,
 ) -> float:
-    """One filter update in place (see :mod:`navpdr.matching.filter`); returns the step's log mean
-    likelihood. ``cadence_dev_hz`` is the step's cadence minus the reference cadence (Hz): each particle's
-    step length is ``length_m`` × scale × (1 + gait slope × it). ``ctr[0]`` counts consecutive poorly
-    explained steps. A GNSS fix (x, y) is used when ``fix_var_m2`` is finite: each particle's GNSS error
-    mean b is first decayed (b ← ``fix_decay``·b), the innovation ν = fix − position − b weighs it by
-    floor + exp(−|ν|²/2·``fix_var_m2``) (the per-axis innovation variance) and b ← b + ``fix_gain``·ν (the
-    Kalman gain, the same for every particle). ``pause``: the walker stood still after this step, which
-    weighs each particle by :func:`_pause_lik`. Weights are updated multiplicatively (w ← w·lik / Σ w·lik,
-    = exp(log w + log lik) normalised)."""
-    length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
+    """2–3. Drift bias and scale, move every particle along the graph (crossing nodes by the exit rule) and
+    store its travel bearing in ``trav`` and its heading agreement in ``vm``; returns the weighted mean
+    agreement (how well the particles explain the PDR heading)."""
+    length, base, cum, _vx, _vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
     n, d = fs.shape[1], dims[3]
     off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
-    gait, eff, gbx, gby = fs[GAIT], fs[EFF], fs[GBX], fs[GBY]
-    edge, dr, via, parent = st[EDGE], st[DIR], st[VIA], st[PARENT]
-    # 1. resample (systematic) when the effective sample size is low; roughen the copies
-    s2 = 0.0
-    for i in range(n):
-        s2 += w[i] * w[i]
-    resampled = 1.0 / s2 < par.ess_min
-    if resampled:
-        c = np.empty(n)
-        acc = 0.0
-        for i in range(n):
-            acc += w[i]
-            c[i] = acc
-        c[n - 1] = 1.0
-        r = _uniform(rs)
-        j = 0
-        for i in range(n):
-            u = (r + i) / n
-            while j < n - 1 and c[j] < u:
-                j += 1
-            parent[i] = j
-        f_old = fs[: DIST + 1].copy()
-        g_old = gait.copy()
-        bx_old, by_old = gbx.copy(), gby.copy()
-        i_old = st[: DIR + 1].copy()
-        rsc, rb, ro, rg = par.rough_scale, par.rough_bias, par.rough_off, par.rough_gait
-        gmax = par.gait_max
-        rough = np.empty(3 * n if ro > 0.0 else 2 * n)
-        fill_normal(rs, rough)
-        rough_g = np.empty(n if rg > 0.0 else 0)
-        fill_normal(rs, rough_g)
-        for i in range(n):
-            p = parent[i]
-            e = i_old[EDGE, p]
-            edge[i] = e
-            dr[i] = i_old[DIR, p]
-            dist[i] = f_old[DIST, p]
-            scale[i] = f_old[SCALE, p] + rsc * rough[i]
-            bias[i] = f_old[BIAS, p] + rb * rough[n + i]
-            gi_ = g_old[p] + rg * rough_g[i] if rg > 0.0 else g_old[p]
-            gait[i] = min(max(gi_, -gmax), gmax)
-            gbx[i], gby[i] = bx_old[p], by_old[p]
-            o = f_old[OFF, p]
-            if ro > 0.0:
-                o += ro * rough[2 * n + i]
-            off[i] = min(max(o, 0.0), length[e])
-            w[i] = 1.0 / n
-    else:
-        for i in range(n):
-            parent[i] = i
-    # 2. drift, move, cross nodes; 3. heading agreement
+    gait, eff = fs[GAIT], fs[EFF]
+    edge, dr, via = st[EDGE], st[DIR], st[VIA]
     sb = par.bias_walk
     bmax, slo, shi = par.bias_max, par.scale_lo, par.scale_hi
     s_walk, s_noise = par.scale_walk, par.step_noise
@@ -581,8 +577,6 @@ def step(
     uni = np.empty(2 * n if p_mid > 0.0 else n)
     fill_uniform(rs, uni)
     scratch = np.empty(d)
-    trav = np.empty(n)
-    vm = np.empty(n)
     poor = 0.0
     for i in range(n):
         b = min(max(bias[i] + sb * nrm[i], -bmax), bmax)
@@ -632,21 +626,50 @@ def step(
         a = _agree(heading_deg - b - t, k_head)
         vm[i] = a
         poor += a * w[i]
-    ctr[0] = ctr[0] + 1 if poor < par.relock_lik else 0
-    if ctr[0] >= par.relock_steps and par.relock_share > 0.0:
-        # nothing explains the heading: re-draw some biases to align particles with their own edges
-        sr = 3.0 * par.bias_walk + 2.0
-        pick = np.empty(n)
-        fill_uniform(rs, pick)
-        for i in range(n):
-            if pick[i] < par.relock_share:
-                x = heading_deg - trav[i] + sr * _normal(rs)
-                x = (x + 180.0) % 360.0 - 180.0
-                b = min(max(x, -bmax), bmax)
-                bias[i] = b
-                vm[i] = _agree(heading_deg - b - trav[i], k_head)
-        ctr[0] = 0
-    # likelihood, GNSS, evidence, weights
+    return poor
+
+
+@nb.njit(cache=True)
+def _relock(fs: Any, par: Any, rs: Any, heading_deg: float, trav: Any, vm: Any) -> None:
+    """Re-lock: nothing has explained the heading for ``par.relock_steps`` steps, so a share
+    ``par.relock_share`` of the particles redraw their bias to agree with their own edge (updating ``vm``)."""
+    n = fs.shape[1]
+    bias = fs[BIAS]
+    bmax, k_head = par.bias_max, par.k_head
+    sr = 3.0 * par.bias_walk + 2.0
+    pick = np.empty(n)
+    fill_uniform(rs, pick)
+    for i in range(n):
+        if pick[i] < par.relock_share:
+            x = heading_deg - trav[i] + sr * _normal(rs)
+            x = (x + 180.0) % 360.0 - 180.0
+            b = min(max(x, -bmax), bmax)
+            bias[i] = b
+            vm[i] = _agree(heading_deg - b - trav[i], k_head)
+
+
+@nb.njit(cache=True)
+def _weigh(
+    fs: Any,
+    st: Any,
+    gf: Any,
+    gi: Any,
+    dims: Any,
+    par: Any,
+    vm: Any,
+    fix_x: float,
+    fix_y: float,
+    fix_var_m2: float,
+    fix_gain: float,
+    fix_decay: float,
+    pause: bool,
+) -> float:
+    """4. Weigh every particle by its heading agreement ``vm`` (with the off-graph floor), the GNSS fix and
+    the pause cue; normalise the weights; returns the log of the weighted mean likelihood."""
+    length, base, cum, vx, vy, _travel, _adj_brg, eu, ev, fv1, ls1, adj_e, _adj_d = _views(gf, gi, dims)
+    n, d = fs.shape[1], dims[3]
+    off, w, gbx, gby = fs[OFF], fs[W], fs[GBX], fs[GBY]
+    edge, dr = st[EDGE], st[DIR]
     floor = par.off_floor
     use_fix = math.isfinite(fix_var_m2)
     inv2s2 = 0.5 / fix_var_m2 if use_fix else 0.0
@@ -671,6 +694,49 @@ def step(
     for i in range(n):
         w[i] *= inv
     return math.log(tot)
+
+
+@nb.njit(cache=True)
+def step(
+    fs: Any,
+    st: Any,
+    ctr: Any,
+    gf: Any,
+    gi: Any,
+    dims: Any,
+    par: Any,
+    rs: Any,
+    length_m: float,
+    heading_deg: float,
+    ahead_deg: float,
+    fix_x: float,
+    fix_y: float,
+    fix_var_m2: float,
+    fix_gain: float,
+    fix_decay: float,
+    cadence_dev_hz: float,
+    pause: bool,
+) -> float:
+    """One filter update in place (see :mod:`navpdr.matching.filter`); returns the step's log mean
+    likelihood. ``cadence_dev_hz`` is the step's cadence minus the reference cadence (Hz): each particle's
+    step length is ``length_m`` × scale × (1 + gait slope × it). ``ctr[0]`` counts consecutive poorly
+    explained steps. A GNSS fix (x, y) is used when ``fix_var_m2`` is finite: each particle's GNSS error
+    mean b is first decayed (b ← ``fix_decay``·b), the innovation ν = fix − position − b weighs it by
+    floor + exp(−|ν|²/2·``fix_var_m2``) (the per-axis innovation variance) and b ← b + ``fix_gain``·ν (the
+    Kalman gain, the same for every particle). ``pause``: the walker stood still after this step, which
+    weighs each particle by :func:`_pause_lik`. Weights are updated multiplicatively (w ← w·lik / Σ w·lik,
+    = exp(log w + log lik) normalised). The random draws are taken in the order of the phases (resample,
+    move, re-lock), so a seed gives one sequence of states."""
+    n = fs.shape[1]
+    _resample(fs, st, gf[: dims[0]], par, rs)
+    trav = np.empty(n)
+    vm = np.empty(n)
+    poor = _move(fs, st, gf, gi, dims, par, rs, length_m, heading_deg, ahead_deg, cadence_dev_hz, trav, vm)
+    ctr[0] = ctr[0] + 1 if poor < par.relock_lik else 0
+    if ctr[0] >= par.relock_steps and par.relock_share > 0.0:
+        _relock(fs, par, rs, heading_deg, trav, vm)
+        ctr[0] = 0
+    return _weigh(fs, st, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, pause)
 
 
 @nb.njit(cache=True)
