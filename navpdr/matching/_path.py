@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -26,8 +26,18 @@ from navpdr.walk import Positions
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: A node crossing: (row, node index or −1 for a turn-back mid-edge, from edge, from dir, onto edge, onto dir).
-Crossing = tuple[int, int, int, int, int, int]
+
+class Crossing(NamedTuple):
+    """A node crossing: at ``row`` (a filter row, or the step it is placed at), through ``node`` (node index,
+    −1 for a turn-back mid-edge), from ``from_edge`` walked ``from_dir`` (±1) onto ``onto_edge`` walked
+    ``onto_dir``."""
+
+    row: int
+    node: int
+    from_edge: int
+    from_dir: int
+    onto_edge: int
+    onto_dir: int
 
 
 @dataclass(frozen=True)
@@ -121,9 +131,9 @@ def bridge_crossings(
     cur_e, cur_d = from_edge, from_dir
     for a, ce in zip(nodes[:-1], chain, strict=True):
         cd = 1 if int(g.edge_u[ce]) == a else -1
-        out.append((row, int(a), cur_e, cur_d, int(ce), cd))
+        out.append(Crossing(row, int(a), cur_e, cur_d, int(ce), cd))
         cur_e, cur_d = int(ce), cd
-    out.append((row, node, cur_e, cur_d, onto_edge, onto_dir))
+    out.append(Crossing(row, node, cur_e, cur_d, onto_edge, onto_dir))
     return out
 
 

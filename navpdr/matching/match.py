@@ -8,7 +8,7 @@ network's frame (both are conformal local frames, so headings carry over unchang
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -201,96 +201,118 @@ def _smooth(hist: History, lin: IntArray) -> tuple[FloatArray, FloatArray, Float
     return np.maximum.accumulate(arc), bias, scale
 
 
-def lineage_path(
+@dataclass
+class _Stay:
+    """A stay of a lineage on one edge: walked ``dir`` (±1) from offset ``off_from`` to ``off_to`` (metres
+    from the edge's u end); ``sid`` its id (kept when stays before it are cut)."""
+
+    edge: int
+    dir: int
+    off_from: float
+    off_to: float
+    sid: int
+
+
+def _tail_off(g: MatchGraph, e: int, d: int) -> float:
+    return 0.0 if d > 0 else float(g.edge_length_m[e])
+
+
+def _head_off(g: MatchGraph, e: int, d: int) -> float:
+    return float(g.edge_length_m[e]) if d > 0 else 0.0
+
+
+def _lineage_stays(
     network: MatchNetwork, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
-) -> tuple[PathLine, list[Crossing], FloatArray]:
-    """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
-    :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
-    crossings between consecutive stays (crossing j starts stay j + 1; its first field is the lineage row)
-    and each row's arc position along the path (metres, non-decreasing).
-
-    A step that turned back mid-edge and then crossed the node behind is a turn-back then a crossing (not a
-    detour round the network). Out-and-back excursions shorter than ``SPUR_M`` that turn at no dead end — a
-    hypothesis wiggling at a node or mid-edge, which no walker does — are cut from the path."""
-    n_rows = e_l.size
-    length = g.edge_length_m
-
-    def tail_off(e: int, d: int) -> float:
-        return 0.0 if d > 0 else float(length[e])
-
-    def head_off(e: int, d: int) -> float:
-        return float(length[e]) if d > 0 else 0.0
-
-    # stays: [edge, dir, offset from, offset to, id]; crossing j starts stay j + 1
-    stays: list[list[Any]] = [[int(e_l[0]), int(d_l[0]), tail_off(int(e_l[0]), int(d_l[0])), 0.0, 0]]
+) -> tuple[list[_Stay], list[Crossing], IntArray]:
+    """The stays of a lineage and the crossings between them (crossing j starts stay j + 1), and the stay id
+    of each row. A step that turned back mid-edge and then crossed the node behind is a turn-back then a
+    crossing (the filter flips before moving); several nodes within one step are bridged by a path."""
+    stays = [_Stay(int(e_l[0]), int(d_l[0]), _tail_off(g, int(e_l[0]), int(d_l[0])), 0.0, 0)]
     crossings: list[Crossing] = []
-    stay_of_row = np.zeros(n_rows, dtype=np.int64)
+    stay_of_row = np.zeros(e_l.size, dtype=np.int64)
 
     def start_stay(c: Crossing, off_from: float) -> None:
         crossings.append(c)
-        stays.append([c[4], c[5], off_from, 0.0, len(stays)])
+        stays.append(_Stay(c.onto_edge, c.onto_dir, off_from, 0.0, len(stays)))
 
     changed = np.flatnonzero((via[1:] >= 0) | (e_l[1:] != e_l[:-1]) | (d_l[1:] != d_l[:-1])) + 1
     for row in changed.tolist():
         pe, pd, ne, nd, v = int(e_l[row - 1]), int(d_l[row - 1]), int(e_l[row]), int(d_l[row]), int(via[row])
+        here = float(off_l[row - 1])
         if v >= 0 and edge_head(g, pe, pd) != v and edge_tail(g, pe, pd) == v:
-            # turned back mid-edge (the filter flips before moving), then crossed the node behind
-            stays[-1][3] = float(off_l[row - 1])
-            start_stay((row, -1, pe, pd, pe, -pd), float(off_l[row - 1]))
+            stays[-1].off_to = here  # turned back mid-edge, then crossed the node behind
+            start_stay(Crossing(row, -1, pe, pd, pe, -pd), here)
             pd = -pd
         if v < 0:  # turned back mid-edge: a new stay from where it stood
-            p = float(off_l[row - 1])
-            stays[-1][3] = p
-            start_stay((row, -1, pe, pd, ne, nd), p if ne == pe else tail_off(ne, nd))
+            stays[-1].off_to = here
+            start_stay(Crossing(row, -1, pe, pd, ne, nd), here if ne == pe else _tail_off(g, ne, nd))
         else:
             exit_node = edge_head(g, pe, pd)
             cs = (
-                [(row, v, pe, pd, ne, nd)]
+                [Crossing(row, v, pe, pd, ne, nd)]
                 if exit_node == v
                 else bridge_crossings(network, g, row, exit_node, v, pe, pd, ne, nd)
             )
             for c in cs:
-                stays[-1][3] = head_off(c[2], c[3])
-                start_stay(c, tail_off(c[4], c[5]))
+                stays[-1].off_to = _head_off(g, c.from_edge, c.from_dir)
+                start_stay(c, _tail_off(g, c.onto_edge, c.onto_dir))
         stay_of_row[row:] = len(stays) - 1
-    stays[-1][3] = head_off(stays[-1][0], stays[-1][1])
-    # cut short out-and-back excursions; alias: removed stay id -> (stay id, True: at that stay's start |
-    # False: at the row's own offset on it)
+    stays[-1].off_to = _head_off(g, stays[-1].edge, stays[-1].dir)
+    return stays, crossings, stay_of_row
+
+
+def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> dict[int, tuple[int, bool]]:
+    """Cut, in place, out-and-back excursions shorter than ``SPUR_M`` that turn at no dead end (a hypothesis
+    wiggling at a node or mid-edge, which no walker does). Returns the aliases of the removed stays: stay
+    id -> (stay id, True: at that stay's start | False: at the row's own offset on it)."""
     alias: dict[int, tuple[int, bool]] = {}
     i = 1
     while i + 2 < len(stays):
-        s0, s1 = stays[i], stays[i + 1]
-        out_m, back_m = s0[1] * (s0[3] - s0[2]), s1[1] * (s1[3] - s1[2])
-        turn_node = edge_head(g, s0[0], s0[1]) if abs(s0[3] - head_off(s0[0], s0[1])) < 1e-6 else -1
-        short = s1[0] == s0[0] and s1[1] == -s0[1] and max(out_m, back_m) < SPUR_M
+        s0, s1, s2 = stays[i], stays[i + 1], stays[i + 2]
+        out_m, back_m = s0.dir * (s0.off_to - s0.off_from), s1.dir * (s1.off_to - s1.off_from)
+        at_head = abs(s0.off_to - _head_off(g, s0.edge, s0.dir)) < 1e-6
+        turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
+        short = s1.edge == s0.edge and s1.dir == -s0.dir and max(out_m, back_m) < SPUR_M
         if not short or (turn_node >= 0 and g.degree[turn_node] <= 1):
             i += 1
             continue
         c_in, c_back = crossings[i - 1], crossings[i + 1]
-        if c_in[1] >= 0 and c_back[1] == c_in[1]:  # node A -> out -> back to A: join at A
-            prev, nxt = stays[i - 1], stays[i + 2]
-            crossings[i - 1 : i + 2] = [(c_in[0], c_in[1], prev[0], prev[1], nxt[0], nxt[1])]
-            alias[s0[4]] = alias[s1[4]] = (nxt[4], True)
+        prev = stays[i - 1]
+        if c_in.node >= 0 and c_back.node == c_in.node:  # node A -> out -> back to A: join at A
+            crossings[i - 1 : i + 2] = [Crossing(c_in.row, c_in.node, prev.edge, prev.dir, s2.edge, s2.dir)]
+            alias[s0.sid] = alias[s1.sid] = (s2.sid, True)
             del stays[i : i + 2]
-        elif c_in[1] < 0 and c_back[1] < 0 and stays[i + 2][0] == s0[0]:  # flip, flip back: one stay
-            prev = stays[i - 1]
-            if prev[0] != s0[0] or prev[1] != stays[i + 2][1]:
+        elif c_in.node < 0 and c_back.node < 0 and s2.edge == s0.edge:  # flip, flip back: one stay
+            if prev.edge != s0.edge or prev.dir != s2.dir:
                 i += 1
                 continue
-            prev[3] = stays[i + 2][3]
-            for st in (s0, s1, stays[i + 2]):
-                alias[st[4]] = (prev[4], False)
+            prev.off_to = s2.off_to
+            for st in (s0, s1, s2):
+                alias[st.sid] = (prev.sid, False)
             del crossings[i - 1 : i + 2]
             del stays[i : i + 3]
         else:
             i += 1
             continue
         i = max(i - 1, 1)
+    return alias
+
+
+def lineage_path(
+    network: MatchNetwork, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
+) -> tuple[PathLine, list[Crossing], FloatArray]:
+    """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
+    :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
+    crossings between consecutive stays (crossing j starts stay j + 1; its ``row`` is the lineage row)
+    and each row's arc position along the path (metres, non-decreasing). Short out-and-back excursions are
+    cut (:func:`_cut_spurs`)."""
+    stays, crossings, stay_of_row = _lineage_stays(network, g, e_l, d_l, off_l, via)
+    alias = _cut_spurs(g, stays, crossings)
     path = PathLine.from_stays(
-        [t[0] for t in stays], [t[1] for t in stays], [t[2] for t in stays], [t[3] for t in stays]
+        [t.edge for t in stays], [t.dir for t in stays], [t.off_from for t in stays], [t.off_to for t in stays]
     )
-    index = {t[4]: j for j, t in enumerate(stays)}
-    arc = np.zeros(n_rows)
+    index = {t.sid: j for j, t in enumerate(stays)}
+    arc = np.zeros(e_l.size)
     for sid in np.unique(stay_of_row).tolist():
         rows = np.flatnonzero(stay_of_row == sid)
         tgt, at_start = sid, False
@@ -361,14 +383,14 @@ def extract(
     # each crossing happens at the first step placed at or past its point of the path; a decision's
     # confidence is read from the lineage row where the filter crossed
     at_step = np.minimum(np.searchsorted(arc, pline.arc0_m[1:], side="left"), k_steps)
-    placed = [(int(k), *c[1:]) for k, c in zip(at_step.tolist(), crossings, strict=True)]
+    placed = [c._replace(row=int(k)) for k, c in zip(at_step.tolist(), crossings, strict=True)]
     decisions = [
         turn_decision(
-            network, g, c, float(t_rows[c[0]]), c[0],
-            _decision_confidence(hist, filter_row[0], c[1], c[4], cfg.confidence_lag_steps),
+            network, g, c, float(t_rows[c.row]), c.row,
+            _decision_confidence(hist, at_filter.row, c.node, c.onto_edge, cfg.confidence_lag_steps),
         )
-        for c, filter_row in zip(placed, crossings, strict=True)
-        if is_decision(g, c[1], float(walked[c[0]]))
+        for c, at_filter in zip(placed, crossings, strict=True)
+        if is_decision(g, c.node, float(walked[c.row]))
     ]  # fmt: skip
     decoded = DecodedWalk(
         edge=e,

@@ -425,40 +425,43 @@ class MatchSession:
         pe, pd = out.edge[-1], out.dir[-1]
         if e == pe and d == pd:  # still (or, for this particle, just now) on the reported edge
             return []
-        if out.crossings and out.crossings[-1][1] >= 0 and out.crossings[-1][2:4] == (e, d) and via < 0:
+        last = out.crossings[-1] if out.crossings else None
+        if last is not None and last.node >= 0 and (last.from_edge, last.from_dir) == (e, d) and via < 0:
             # back on the edge before the last node passed: that crossing was premature; undo it
-            row, node = out.crossings.pop()[:2]
-            if out.decisions and out.decisions[-1].step == row and out.decisions[-1].node == int(self._ids[node]):
-                out.decisions.pop()
+            self._undo_last_crossing()
             return []
         new: list[Crossing] = []
         exit_node = edge_head(g, pe, pd)
         tail = edge_tail(g, e, d)
         if via < 0 and e == pe:  # turned back mid-edge: no node
-            new.append((j, -1, pe, pd, e, d))
+            new.append(Crossing(j, -1, pe, pd, e, d))
         elif tail == exit_node:  # along the graph through the node ahead
-            new.append((j, tail, pe, pd, e, d))
+            new.append(Crossing(j, tail, pe, pd, e, d))
         elif via >= 0 and self._near(exit_node, via):  # several short edges within one step
             new.extend(bridge_crossings(self.network, g, j, exit_node, via, pe, pd, e, d))
-        elif out.crossings and out.crossings[-1][1] == tail and out.crossings[-1][1] >= 0:
+        elif last is not None and last.node == tail and last.node >= 0:
             # a revised exit at the last node passed: replace that crossing (and its decision)
-            row, node, fe, fd, _ne, _nd = out.crossings.pop()
-            if out.decisions and out.decisions[-1].step == row and out.decisions[-1].node == int(self._ids[node]):
-                out.decisions.pop()
-            new.append((row, node, fe, fd, e, d))
+            self._undo_last_crossing()
+            new.append(last._replace(onto_edge=e, onto_dir=d))
         else:  # re-acquired elsewhere: enter the new edge at its tail
-            new.append((j, tail, pe, pd, e, d))
+            new.append(Crossing(j, tail, pe, pd, e, d))
         out.crossings.extend(new)
         decisions: list[TurnDecision] = []
         scale = out.scale[-1] if out.scale else 1.0
         for c in new:
-            row, node, fe = c[0], c[1], c[2]
-            if not is_decision(g, node, self._walked[row] * scale) or not self._incident(fe, node):
+            if not is_decision(g, c.node, self._walked[c.row] * scale) or not self._incident(c.from_edge, c.node):
                 continue  # (as offline: a node at the start is no decision)
-            conf = self._confidence(row, top, node, c[4])
-            decisions.append(turn_decision(self.network, g, c, self._feed.t_s[row - 1], row, conf))
+            conf = self._confidence(c.row, top, c.node, c.onto_edge)
+            decisions.append(turn_decision(self.network, g, c, self._feed.t_s[c.row - 1], c.row, conf))
         out.decisions.extend(decisions)
         return decisions
+
+    def _undo_last_crossing(self) -> None:
+        """Drop the last crossing reported, and its decision if it made one."""
+        out = self._out
+        c = out.crossings.pop()
+        if out.decisions and out.decisions[-1].step == c.row and out.decisions[-1].node == int(self._ids[c.node]):
+            out.decisions.pop()
 
     def _near(self, a: int, b: int) -> bool:
         """Nodes close enough (straight line) to be bridged by a shortest path within one step's travel."""
