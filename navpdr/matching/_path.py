@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +19,7 @@ import numpy.typing as npt
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.filter import History
 from navpdr.matching.graph import MatchGraph
+from navpdr.matching.network import MatchNetwork
 from navpdr.matching.result import PathSegment
 from navpdr.track import Track
 from navpdr.walk import Positions
@@ -73,7 +74,7 @@ def usable_fixes(
     return gnss.t_s[use], gnss.lat_deg[use], gnss.lon_deg[use], acc[use]
 
 
-def fixes_per_step(track: Track, gnss: Positions | None, network: Any, cfg: MatchConfig) -> Fixes:
+def fixes_per_step(track: Track, gnss: Positions | None, network: MatchNetwork, cfg: MatchConfig) -> Fixes:
     """The :func:`usable_fixes` of ``gnss`` for ``track``, each assigned to the step it falls in (step k
     takes the fixes with t_{k−1} < t_fix <= t_k); positions converted to ``network``'s frame."""
     t, lat, lon, acc = usable_fixes(track, gnss, cfg)
@@ -113,7 +114,7 @@ def edge_head(g: MatchGraph, edge: int, direction: int) -> int:
 
 
 def bridge_crossings(
-    network: Any,
+    network: MatchNetwork,
     g: MatchGraph,
     row: int,
     exit_node: int,
