@@ -123,7 +123,7 @@ def _step_emissions(
 
 
 @nb.njit(cache=True)
-def forward_backward(
+def _forward(
     s_m: Any,
     cos_b: Any,
     sin_b: Any,
@@ -141,15 +141,10 @@ def forward_backward(
     guide_sig: float,
     pause_lik: Any,
     pause_row: Any,
-) -> tuple[Any, Any, float]:
-    """Posterior mean and second moment of the arc (metres) of rows 0..K, and the evidence (log).
-
-    The same arithmetic, operation for operation, as the textbook banded recursion (each cell's sums taken
-    in the same order, so the result is bit-identical to it), arranged for speed: the move is applied one
-    kernel offset at a time over the whole band (contiguous, vectorisable loops; the cell at the end of the
-    path, where moves past it are absorbed, in the textbook order), each row's emissions are computed once
-    per step (the heading term once per run of equal path bearing) and kept with the forward band for the
-    backward pass."""
+) -> tuple[Any, Any, Any, Any, Any, float]:
+    """The forward pass of :func:`forward_backward`: the normalised forward probabilities of every row's band
+    (``buf``, row k at ``start[k] : start[k + 1]``, cells ``lo[k] .. hi[k] - 1``), the emissions in the same
+    layout (``ebuf``) and the evidence (log)."""
     n = s_m.size
     k_steps = want_rad.size
     w_len = kern.shape[1]
@@ -247,6 +242,17 @@ def forward_backward(
             bv[i] = pv[i] * scale
             ebv[i] = ev[i]
         lo[k], hi[k], start[k + 1] = na, nb_, need
+    return buf, ebuf, lo, hi, start, evidence
+
+
+@nb.njit(cache=True)
+def _backward(s_m: Any, kern: Any, buf: Any, ebuf: Any, lo: Any, hi: Any, start: Any) -> tuple[Any, Any]:
+    """The backward pass of :func:`forward_backward` over the forward bands: the posterior mean and second
+    moment of the arc (metres) of rows 0..K."""
+    n = s_m.size
+    k_steps = lo.size - 1
+    w_len = kern.shape[1]
+    last = n - 1
     # backward pass over the bands: beta_{k-1}(i) = sum_j w_j e_k(i + j) beta_k(i + j) (absorbing end)
     arc = np.zeros(k_steps + 1)
     sq = np.zeros(k_steps + 1)
@@ -294,6 +300,57 @@ def forward_backward(
         if not tot > 0.0:  # the beam lost the backward evidence: the forward row alone
             tot, m1, m2 = _moments(buf, po, pa, pb, s_m, beta, False)
         arc[k - 1], sq[k - 1] = m1 / tot, m2 / tot
+    return arc, sq
+
+
+@nb.njit(cache=True)
+def forward_backward(
+    s_m: Any,
+    cos_b: Any,
+    sin_b: Any,
+    xy: Any,
+    want_rad: Any,
+    kern: Any,
+    alpha0: Any,
+    kappa: float,
+    floor: float,
+    fix_x: Any,
+    fix_y: Any,
+    fix_sig: Any,
+    gnss_floor: float,
+    guide: Any,
+    guide_sig: float,
+    pause_lik: Any,
+    pause_row: Any,
+) -> tuple[Any, Any, float]:
+    """Posterior mean and second moment of the arc (metres) of rows 0..K, and the evidence (log).
+
+    The same arithmetic, operation for operation, as the textbook banded recursion (each cell's sums taken
+    in the same order, so the result is bit-identical to it), arranged for speed: the move is applied one
+    kernel offset at a time over the whole band (contiguous, vectorisable loops; the cell at the end of the
+    path, where moves past it are absorbed, in the textbook order), each row's emissions are computed once
+    per step (the heading term once per run of equal path bearing) and kept with the forward band for the
+    backward pass."""
+    buf, ebuf, lo, hi, start, evidence = _forward(
+        s_m,
+        cos_b,
+        sin_b,
+        xy,
+        want_rad,
+        kern,
+        alpha0,
+        kappa,
+        floor,
+        fix_x,
+        fix_y,
+        fix_sig,
+        gnss_floor,
+        guide,
+        guide_sig,
+        pause_lik,
+        pause_row,
+    )
+    arc, sq = _backward(s_m, kern, buf, ebuf, lo, hi, start)
     return arc, sq, evidence
 
 

@@ -543,6 +543,54 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any) -> None:
 
 
 @nb.njit(cache=True)
+def _cross_nodes(
+    gf: Any,
+    gi: Any,
+    dims: Any,
+    par: Any,
+    rs: Any,
+    scratch: Any,
+    e: int,
+    de: int,
+    o: float,
+    h: float,
+    u0: float,
+    dist: float,
+) -> tuple[int, int, float, int, float]:
+    """Carry a particle at offset ``o`` past an end of edge ``e`` (walked ``de``) on through the nodes: at each
+    the exit rule (:func:`_exit_slot`, look-ahead heading ``h`` = ahead − bias) with the uniform ``u0`` for the
+    first node and fresh draws after it; with ``par.corner_r`` > 0 the walker rounds each bend, so moves on
+    by its cut (added to ``dist``, metres walked). Returns (edge, dir, offset, last node crossed, dist)."""
+    length, base, cum, _vx, _vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
+    d = dims[3]
+    radius = par.corner_r
+    ln = length[e]
+    v = -1
+    hops = 0
+    while (o > ln or o < 0.0) and hops < MAX_HOPS:
+        if de > 0:
+            node, rem = ev[e], o - ln
+        else:
+            node, rem = eu[e], -o
+        u01 = u0 if hops == 0 else _uniform(rs)
+        slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h, u01, par)
+        if radius > 0.0:  # the walker rounds the bend: on the graph they are that much further on
+            arrive = _arrival_deg(cum, base, fv1, ls1, travel, e, de, ln)
+            half = CORNER_HALF_SHARE * min(ln, length[adj_e[node * d + slot]])
+            cut = corner_cut_m(adj_brg[node * d + slot] - arrive, radius, half)
+            rem += cut
+            dist += cut
+        e, de = adj_e[node * d + slot], adj_d[node * d + slot]
+        ln = length[e]
+        o = rem if de > 0 else ln - rem
+        v = node
+        hops += 1
+    if o > ln or o < 0.0:  # pathological (zero-length loops): clamp onto the edge
+        o = min(max(o, 0.0), ln)
+    return e, de, o, v, dist
+
+
+@nb.njit(cache=True)
 def _move(
     fs: Any,
     st: Any,
@@ -561,7 +609,8 @@ def _move(
     """2–3. Drift bias and scale, move every particle along the graph (crossing nodes by the exit rule) and
     store its travel bearing in ``trav`` and its heading agreement in ``vm``; returns the weighted mean
     agreement (how well the particles explain the PDR heading)."""
-    length, base, cum, _vx, _vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
+    v_ = _views(gf, gi, dims)
+    length, base, cum, travel, fv1, ls1 = v_[0], v_[1], v_[2], v_[5], v_[9], v_[10]
     n, d = fs.shape[1], dims[3]
     off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
     gait, eff = fs[GAIT], fs[EFF]
@@ -571,7 +620,6 @@ def _move(
     s_walk, s_noise = par.scale_walk, par.step_noise
     p_mid = par.uturn_mid
     k_head = par.k_head
-    radius = par.corner_r
     nrm = np.empty(3 * n)
     fill_normal(rs, nrm)
     uni = np.empty(2 * n if p_mid > 0.0 else n)
@@ -598,27 +646,8 @@ def _move(
         ln = length[e]
         if o > ln or o < 0.0:
             h = ahead_deg - b
-            hops = 0
-            while (o > ln or o < 0.0) and hops < MAX_HOPS:
-                if de > 0:
-                    node, rem = ev[e], o - ln
-                else:
-                    node, rem = eu[e], -o
-                u01 = uni[i] if hops == 0 else _uniform(rs)
-                slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h, u01, par)
-                if radius > 0.0:  # the walker rounds the bend: on the graph they are that much further on
-                    arrive = _arrival_deg(cum, base, fv1, ls1, travel, e, de, ln)
-                    half = CORNER_HALF_SHARE * min(ln, length[adj_e[node * d + slot]])
-                    cut = corner_cut_m(adj_brg[node * d + slot] - arrive, radius, half)
-                    rem += cut
-                    dist[i] += cut
-                e, de = adj_e[node * d + slot], adj_d[node * d + slot]
-                ln = length[e]
-                o = rem if de > 0 else ln - rem
-                v = node
-                hops += 1
-            if o > ln or o < 0.0:  # pathological (zero-length loops): clamp onto the edge
-                o = min(max(o, 0.0), ln)
+            e, de, o, v, walked = _cross_nodes(gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i])
+            dist[i] = walked
         edge[i], dr[i], off[i], via[i] = e, de, o, v
         jj, _g = _seg1(cum, base, fv1, ls1, e, o)
         t = travel[3 * jj + de]

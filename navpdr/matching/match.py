@@ -325,6 +325,41 @@ def lineage_path(
     return path, crossings, np.maximum.accumulate(arc)
 
 
+def _aligned(
+    track: Track,
+    network: MatchNetwork,
+    g: MatchGraph,
+    pline: PathLine,
+    bias: FloatArray,
+    scale: FloatArray,
+    guide_arc: FloatArray,
+    cfg: MatchConfig,
+    gnss: Positions | None,
+) -> FloatArray:
+    """Each row's arc position along ``pline`` (metres) by the path-constrained alignment, with the filter's
+    smoothed bias and scale per row and its placement ``guide_arc`` as the leash (:func:`align`)."""
+    fixes = fixes_per_step(track, gnss, network, cfg) if gnss is not None else None
+    return align(
+        g,
+        pline,
+        track.step_length_m,
+        track.heading_deg,
+        bias[1:],
+        scale[1:],
+        float(guide_arc[0]),
+        max(track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.start_sigma_m, 3.0),
+        AlignParams.from_config(cfg),
+        fix_step=None if fixes is None else fixes.step,
+        fix_xy=None if fixes is None else fixes.xy,
+        fix_sigma_m=None if fixes is None else fixes.sigma_m,
+        guide_arc_m=guide_arc,
+        cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
+        if cfg.align_refit
+        else None,
+        pause_row=pause_rows(track.t_s, cfg.pause_min_s),
+    )
+
+
 def extract(
     track: Track,
     network: MatchNetwork,
@@ -351,26 +386,7 @@ def extract(
     dist_s, bias, scale = _smooth(hist, lin)
     arc = np.interp(dist_s, dist_l, arc_l)
     if cfg.align:
-        fixes = fixes_per_step(track, gnss, network, cfg) if gnss is not None else None
-        arc = align(
-            g,
-            pline,
-            track.step_length_m,
-            track.heading_deg,
-            bias[1:],
-            scale[1:],
-            float(arc[0]),
-            max(track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.start_sigma_m, 3.0),
-            AlignParams.from_config(cfg),
-            fix_step=None if fixes is None else fixes.step,
-            fix_xy=None if fixes is None else fixes.xy,
-            fix_sigma_m=None if fixes is None else fixes.sigma_m,
-            guide_arc_m=arc,
-            cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
-            if cfg.align_refit
-            else None,
-            pause_row=pause_rows(track.t_s, cfg.pause_min_s),
-        )
+        arc = _aligned(track, network, g, pline, bias, scale, arc, cfg, gnss)
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)
     r = np.clip(np.searchsorted(arc_l, arc, side="right") - 1, 0, k_steps)
