@@ -1,11 +1,53 @@
-"""Configuration of the map matcher: one frozen, validated dataclass; the same defaults for every walk."""
+"""Configuration of the map matcher: one frozen, validated dataclass in parts (:data:`PARTS`); the same defaults
+for every walk."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
 from navpdr.errors import ConfigError
+
+#: The parts of a :class:`MatchConfig` (what each field is about), in the order :meth:`MatchConfig.__str__`
+#: prints them; each part validates its own fields (``MatchConfig._check_<part>``). Every field is in one.
+PARTS: dict[str, tuple[str, ...]] = {
+    "particles": (
+        "n_particles", "seed", "resample_ess", "rough_scale", "rough_bias_deg", "rough_offset_m", "rough_gait",
+        "start_sigma_m", "init_radius_min_m",
+    ),
+    "heading": (
+        "heading_sigma_deg", "offgraph_floor", "bias_init_sigma_deg", "bias_max_deg", "bias_walk_deg",
+        "relock_lik", "relock_steps", "relock_share",
+    ),
+    "motion": (
+        "scale_prior", "scale_init_sigma", "scale_min", "scale_max", "scale_walk", "step_noise",
+        "gait_init_mean", "gait_init_sigma", "gait_max", "cadence_ref_hz", "cadence_window_steps",
+        "gait_step_min_m", "gait_step_max_m", "turn_sigma_deg", "turn_floor", "uturn_prob", "uturn_mid_prob",
+        "lookahead_steps",
+    ),
+    "corners": ("corner_radius_m",),
+    "gnss": (
+        "gnss_max_acc_m", "gnss_min_sigma_m", "gnss_default_acc_m", "gnss_floor", "gnss_bias_share",
+        "gnss_bias_tau_s",
+    ),
+    "pauses": ("pause_min_s", "pause_node_share", "pause_sigma_m", "pause_before_m"),
+    "runs": (
+        "min_runs", "max_runs", "rerun_below_loglik", "rerun_scale_sigma", "rerun_scale_min", "rerun_scale_max",
+        "confidence_lag_steps",
+    ),
+    "alignment": (
+        "align", "align_grid_m", "align_step_noise", "align_step_sigma_m", "align_heading_sigma_deg",
+        "align_refit", "align_gait_mean", "align_gait_sigma", "align_slip", "align_guide_sigma_m",
+    ),
+}  # fmt: skip
+
+
+def _need(ok: bool, part: str, msg: str) -> None:
+    """Raise :class:`ConfigError` ("match config (part): msg") unless ``ok``."""
+    if not ok:
+        where = f" ({part})" if part else ""
+        raise ConfigError(f"match config{where}: {msg}")
 
 
 @dataclass(frozen=True)
@@ -159,57 +201,95 @@ class MatchConfig:
     pause_before_m: float = 1.0
 
     def __post_init__(self) -> None:
-        def need(ok: bool, msg: str) -> None:
-            if not ok:
-                raise ConfigError(f"match config: {msg}")
-
         for name, value in vars(self).items():
             if isinstance(value, float):
-                need(math.isfinite(value), f"{name} must be a finite number, got {value!r}")
-        need(self.n_particles >= 10, f"n_particles must be at least 10, got {self.n_particles}")
-        need(self.heading_sigma_deg > 0, "heading_sigma_deg must be positive")
-        need(0.0 <= self.offgraph_floor < 1.0, "offgraph_floor must be in [0, 1)")
-        need(self.bias_init_sigma_deg >= 0 and self.bias_walk_deg >= 0, "bias sigmas must be >= 0")
-        need(0 < self.bias_max_deg <= 90, "bias_max_deg must be in (0, 90]")
-        need(0 < self.scale_min < 1.0 < self.scale_max, "need 0 < scale_min < 1 < scale_max")
-        need(self.scale_init_sigma >= 0 and self.scale_walk >= 0 and self.step_noise >= 0, "scale sigmas must be >= 0")
-        need(0 < self.relock_lik < 1 and self.relock_steps >= 1 and 0 <= self.relock_share <= 1, "bad re-lock values")
-        need(self.gait_init_sigma >= 0 and self.rough_gait >= 0, "gait sigmas must be >= 0")
-        need(abs(self.gait_init_mean) <= self.gait_max, "gait_init_mean must be within ±gait_max")
-        need(self.align_gait_sigma > 0, "align_gait_sigma must be positive (per Hz)")
-        need(0 < self.gait_max <= 2.0, "gait_max must be in (0, 2] per Hz")
-        need(0.5 <= self.cadence_ref_hz <= 3.5, "cadence_ref_hz must be a walking cadence, 0.5..3.5 Hz")
-        need(self.cadence_window_steps >= 1, "cadence_window_steps must be >= 1")
-        need(0 < self.gait_step_min_m < self.gait_step_max_m, "need 0 < gait_step_min_m < gait_step_max_m")
-        need(self.turn_sigma_deg > 0, "turn_sigma_deg must be positive")
-        need(0.0 <= self.turn_floor < 1.0, "turn_floor must be in [0, 1)")
-        need(0.0 <= self.uturn_prob < 1.0 and 0.0 <= self.uturn_mid_prob < 1.0, "u-turn probabilities in [0, 1)")
-        need(self.lookahead_steps >= 1, "lookahead_steps must be >= 1")
-        need(0.0 <= self.corner_radius_m <= 10.0, "corner_radius_m must be in [0, 10] metres")
-        need(self.scale_prior in ("uniform", "normal"), "scale_prior must be 'uniform' or 'normal'")
-        need(self.gnss_max_acc_m > 0 and self.gnss_min_sigma_m > 0, "GNSS accuracies must be positive")
-        need(self.gnss_default_acc_m > 0, "gnss_default_acc_m must be positive")
-        need(0.0 < self.gnss_floor < 1.0, "gnss_floor must be in (0, 1)")
-        need(0.0 <= self.gnss_bias_share < 1.0, "gnss_bias_share must be in [0, 1)")
-        need(self.gnss_bias_tau_s > 0, "gnss_bias_tau_s must be positive seconds")
-        need(self.start_sigma_m > 0 and self.init_radius_min_m > 0, "start sigma and radius must be positive")
-        need(0.0 < self.resample_ess <= 1.0, "resample_ess must be in (0, 1]")
-        need(min(self.rough_scale, self.rough_bias_deg, self.rough_offset_m) >= 0, "roughening must be >= 0")
-        need(self.confidence_lag_steps >= 0, "confidence_lag_steps must be >= 0")
-        need(self.min_runs >= 1 and self.max_runs >= 1, "min_runs and max_runs must be >= 1")
-        need(0 < self.align_grid_m <= 5.0, "align_grid_m must be in (0, 5] metres")
-        need(self.align_step_noise >= 0 and self.align_step_sigma_m >= 0, "align step noises must be >= 0")
-        need(self.align_guide_sigma_m >= 0, "align_guide_sigma_m must be >= 0")
-        need(0 <= self.align_slip < 0.5, "align_slip must be in [0, 0.5)")
-        need(self.align_heading_sigma_deg > 0, "align_heading_sigma_deg must be positive")
-        need(self.pause_min_s > 0, "pause_min_s must be positive seconds")
-        need(0.0 <= self.pause_node_share < 1.0, "pause_node_share must be in [0, 1)")
-        need(self.pause_sigma_m > 0 and self.pause_before_m >= 0, "need pause_sigma_m > 0 and pause_before_m >= 0")
+                _need(math.isfinite(value), "", f"{name} must be a finite number, got {value!r}")
+        for part in PARTS:
+            getattr(self, f"_check_{part}")()
+
+    # ---------------------------------------------------------------------------------- the parts
+    def parts(self) -> dict[str, dict[str, object]]:
+        """The configuration by part (:data:`PARTS`): part name -> {field: value}."""
+        return {part: {name: getattr(self, name) for name in names} for part, names in PARTS.items()}
+
+    def __str__(self) -> str:
+        """One line per part: ``part: field=value, …``."""
+        return "\n".join(
+            f"{part}: " + ", ".join(f"{k}={v!r}" for k, v in values.items()) for part, values in self.parts().items()
+        )
+
+    def _check_particles(self) -> None:
+        need = functools.partial(_need, part="particles")
+        need(self.n_particles >= 10, msg=f"n_particles must be at least 10, got {self.n_particles}")
+        need(0.0 < self.resample_ess <= 1.0, msg="resample_ess must be in (0, 1]")
+        rough = min(self.rough_scale, self.rough_bias_deg, self.rough_offset_m, self.rough_gait)
+        need(rough >= 0, msg="roughening must be >= 0")
+        need(self.start_sigma_m > 0 and self.init_radius_min_m > 0, msg="start sigma and radius must be positive")
+
+    def _check_heading(self) -> None:
+        need = functools.partial(_need, part="heading")
+        need(self.heading_sigma_deg > 0, msg="heading_sigma_deg must be positive")
+        need(0.0 <= self.offgraph_floor < 1.0, msg="offgraph_floor must be in [0, 1)")
+        need(self.bias_init_sigma_deg >= 0 and self.bias_walk_deg >= 0, msg="bias sigmas must be >= 0")
+        need(0 < self.bias_max_deg <= 90, msg="bias_max_deg must be in (0, 90]")
+        ok = 0 < self.relock_lik < 1 and self.relock_steps >= 1 and 0 <= self.relock_share <= 1
+        need(ok, msg="need 0 < relock_lik < 1, relock_steps >= 1 and 0 <= relock_share <= 1")
+
+    def _check_motion(self) -> None:
+        need = functools.partial(_need, part="motion")
+        need(0 < self.scale_min < 1.0 < self.scale_max, msg="need 0 < scale_min < 1 < scale_max")
+        sig = min(self.scale_init_sigma, self.scale_walk, self.step_noise)
+        need(sig >= 0, msg="scale sigmas must be >= 0")
+        need(self.scale_prior in ("uniform", "normal"), msg="scale_prior must be 'uniform' or 'normal'")
+        need(self.gait_init_sigma >= 0, msg="gait sigmas must be >= 0")
+        need(abs(self.gait_init_mean) <= self.gait_max, msg="gait_init_mean must be within ±gait_max")
+        need(0 < self.gait_max <= 2.0, msg="gait_max must be in (0, 2] per Hz")
+        need(0.5 <= self.cadence_ref_hz <= 3.5, msg="cadence_ref_hz must be a walking cadence, 0.5..3.5 Hz")
+        need(self.cadence_window_steps >= 1, msg="cadence_window_steps must be >= 1")
+        need(0 < self.gait_step_min_m < self.gait_step_max_m, msg="need 0 < gait_step_min_m < gait_step_max_m")
+        need(self.turn_sigma_deg > 0, msg="turn_sigma_deg must be positive")
+        need(0.0 <= self.turn_floor < 1.0, msg="turn_floor must be in [0, 1)")
+        uturn = 0.0 <= self.uturn_prob < 1.0 and 0.0 <= self.uturn_mid_prob < 1.0
+        need(uturn, msg="u-turn probabilities in [0, 1)")
+        need(self.lookahead_steps >= 1, msg="lookahead_steps must be >= 1")
+
+    def _check_corners(self) -> None:
+        _need(0.0 <= self.corner_radius_m <= 10.0, "corners", "corner_radius_m must be in [0, 10] metres")
+
+    def _check_gnss(self) -> None:
+        need = functools.partial(_need, part="gnss")
+        need(self.gnss_max_acc_m > 0 and self.gnss_min_sigma_m > 0, msg="GNSS accuracies must be positive")
+        need(self.gnss_default_acc_m > 0, msg="gnss_default_acc_m must be positive")
+        need(0.0 < self.gnss_floor < 1.0, msg="gnss_floor must be in (0, 1)")
+        need(0.0 <= self.gnss_bias_share < 1.0, msg="gnss_bias_share must be in [0, 1)")
+        need(self.gnss_bias_tau_s > 0, msg="gnss_bias_tau_s must be positive seconds")
+
+    def _check_pauses(self) -> None:
+        need = functools.partial(_need, part="pauses")
+        need(self.pause_min_s > 0, msg="pause_min_s must be positive seconds")
+        need(0.0 <= self.pause_node_share < 1.0, msg="pause_node_share must be in [0, 1)")
+        ok = self.pause_sigma_m > 0 and self.pause_before_m >= 0
+        need(ok, msg="need pause_sigma_m > 0 and pause_before_m >= 0")
+
+    def _check_runs(self) -> None:
+        need = functools.partial(_need, part="runs")
+        need(self.min_runs >= 1 and self.max_runs >= 1, msg="min_runs and max_runs must be >= 1")
         need(
             self.rerun_scale_sigma >= 0 and 0 < self.rerun_scale_min < 1.0 < self.rerun_scale_max,
-            "need rerun_scale_sigma >= 0 and 0 < rerun_scale_min < 1 < rerun_scale_max",
+            msg="need rerun_scale_sigma >= 0 and 0 < rerun_scale_min < 1 < rerun_scale_max",
         )
-        need(self.rerun_below_loglik <= 0, "rerun_below_loglik must be <= 0 (a log-likelihood per step)")
+        need(self.rerun_below_loglik <= 0, msg="rerun_below_loglik must be <= 0 (a log-likelihood per step)")
+        need(self.confidence_lag_steps >= 0, msg="confidence_lag_steps must be >= 0")
+
+    def _check_alignment(self) -> None:
+        need = functools.partial(_need, part="alignment")
+        need(0 < self.align_grid_m <= 5.0, msg="align_grid_m must be in (0, 5] metres")
+        ok = self.align_step_noise >= 0 and self.align_step_sigma_m >= 0
+        need(ok, msg="align step noises must be >= 0")
+        need(self.align_guide_sigma_m >= 0, msg="align_guide_sigma_m must be >= 0")
+        need(0 <= self.align_slip < 0.5, msg="align_slip must be in [0, 0.5)")
+        need(self.align_heading_sigma_deg > 0, msg="align_heading_sigma_deg must be positive")
+        need(self.align_gait_sigma > 0, msg="align_gait_sigma must be positive (per Hz)")
 
     def for_run(self, run: int) -> MatchConfig:
         """The configuration of filter run ``run`` (0 = this one): seed ``seed + run``; odd runs with the

@@ -283,3 +283,21 @@ def test_config_is_validated() -> None:
         MatchConfig(pause_min_s=0.0)
     with pytest.raises(ConfigError, match="pause_sigma_m"):
         MatchConfig(pause_sigma_m=0.0)
+
+
+def test_config_is_in_parts_that_validate_and_print_themselves() -> None:
+    from dataclasses import fields
+
+    from navpdr.matching.config import PARTS
+
+    named = [name for names in PARTS.values() for name in names]
+    assert sorted(named) == sorted(f.name for f in fields(MatchConfig))  # every field in exactly one part
+    cfg = MatchConfig(corner_radius_m=1.5)
+    parts = cfg.parts()
+    assert list(parts) == list(PARTS) and parts["corners"] == {"corner_radius_m": 1.5}
+    assert "corners: corner_radius_m=1.5" in str(cfg).splitlines()
+    assert replace(cfg, seed=3).parts()["particles"]["seed"] == 3  # still a plain frozen dataclass
+    with pytest.raises(ConfigError, match=r"\(gnss\): gnss_floor"):
+        MatchConfig(gnss_floor=0.0)
+    with pytest.raises(ConfigError, match=r"\(heading\): need 0 < relock_lik"):
+        MatchConfig(relock_lik=1.5)
