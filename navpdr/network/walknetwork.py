@@ -443,11 +443,13 @@ class WalkNetwork:
     def match_graph(self) -> MatchGraph:
         """The matcher's flat arrays of this network (:class:`navpdr.matching.graph.MatchGraph`), built on first
         use and kept (the network is not modified afterwards)."""
-        if self._match_graph is None:
+        g: MatchGraph | None = getattr(self, "_match_graph", None)  # (absent on a network pickled before it)
+        if g is None:
             from navpdr.matching.graph import MatchGraph  # the matcher's layer; imported late (no cycle)
 
-            self._match_graph = MatchGraph.from_network(self)
-        return self._match_graph
+            g = MatchGraph.from_network(self)
+            self._match_graph = g
+        return g
 
     def nx_graph(self) -> nx.Graph:
         """An undirected networkx Graph on node indices weighted by ``length`` (metres), shortest parallel edge kept."""
