@@ -105,9 +105,9 @@ class MatchConfig:
     * ``min_runs``, ``max_runs``, ``rerun_below_loglik``: the filter runs ``min_runs`` times (never more
       than ``max_runs``; seeds ``seed``, ``seed + 1``, …) and the run with the highest evidence — the mean
       over steps of the log of the weighted mean likelihood — is kept: with a few thousand particles which
-      hypotheses survive a turn is partly luck, and the evidence tells the lucky runs (on the evaluation
-      set kusatsu's p95 after GNSS loss goes from 3.47 to 2.88 m with three runs of 2000 particles, as far
-      as one run of 6000 or 10 000 particles takes it, without their memory). A filter that lost the walk
+      hypotheses survive a turn is partly luck, and the evidence tells the lucky runs (three runs of 2000
+      particles go as far as one run of several times as many, without their memory; measured in
+      docs/matcher-core.md). A filter that lost the walk
       (its hypotheses collapsed onto a wrong street) explains the PDR headings badly from then on, so its
       evidence drops far below a good run's (≈ −0.1): while the best is below ``rerun_below_loglik``
       further runs follow, up to ``max_runs`` (offline; the online session runs them side by side); the

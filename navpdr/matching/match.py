@@ -1,8 +1,10 @@
 """Match a PDR track onto a walk network: the per-step particle filter, then back-tracking its best lineage.
 
 Entry points: :func:`match_track` (a :class:`~navpdr.track.Track` plus optional GNSS) and :func:`match_walk`
-(runs the paper PDR on a walk first). Frames: the track's positions are converted through lat/lon into the
-network's frame (both are conformal local frames, so headings carry over unchanged).
+(runs the PDR of :func:`matching_pdr_config` on a walk first); the shared pieces (the steps fed to the
+filter, a filter run, the run rule, decisions and the result) are :mod:`navpdr.matching.core`. Frames: the
+track's positions are converted through lat/lon into the network's frame (both are conformal local frames,
+so headings carry over unchanged).
 """
 
 from __future__ import annotations

@@ -74,9 +74,8 @@ IntArray = npt.NDArray[np.int64]
 #: Default (and largest) lag, in steps, between a step arriving and its answer.
 DEFAULT_LAG_STEPS = 3
 MAX_LAG_STEPS = 3
-#: Particles stepped per push (all runs together) that keep the update's p99 under 2 ms on one core of
-#: the benchmark machine (4 runs × 600 particles: p99 ≈ 1.0 ms CPU; 4 × 2000: ≈ 2.0 ms, see bench/README.md;
-#: 3 × 2000, the default: 1.4–1.6 ms CPU on 20 walks of each map, ``bench.match_speed --walks 20``).
+#: Particles stepped per push (all runs together): the budget that keeps a push's p99 latency under 2 ms on
+#: one core (measured by ``bench.match_speed``; figures in bench/README.md and docs/matcher-core.md).
 ONLINE_PARTICLE_BUDGET = 6000
 #: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
 KEEP_SHARE = 0.5
