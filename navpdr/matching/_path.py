@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +19,7 @@ import numpy.typing as npt
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.filter import History
 from navpdr.matching.graph import MatchGraph
+from navpdr.matching.network import MatchNetwork
 from navpdr.matching.result import PathSegment
 from navpdr.track import Track
 from navpdr.walk import Positions
@@ -26,17 +27,18 @@ from navpdr.walk import Positions
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: A node crossing: (row, node index or −1 for a turn-back mid-edge, from edge, from dir, onto edge, onto dir).
-Crossing = tuple[int, int, int, int, int, int]
 
+class Crossing(NamedTuple):
+    """A node crossing: at ``row`` (a filter row, or the step it is placed at), through ``node`` (node index,
+    −1 for a turn-back mid-edge), from ``from_edge`` walked ``from_dir`` (±1) onto ``onto_edge`` walked
+    ``onto_dir``."""
 
-def graph_of(network: Any) -> MatchGraph:
-    """The :class:`MatchGraph` of ``network`` (a WalkNetwork), built once and cached on the network."""
-    g = getattr(network, "_match_graph", None)
-    if g is None:
-        g = MatchGraph.from_network(network)
-        network._match_graph = g
-    return g
+    row: int
+    node: int
+    from_edge: int
+    from_dir: int
+    onto_edge: int
+    onto_dir: int
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,7 @@ def usable_fixes(
     return gnss.t_s[use], gnss.lat_deg[use], gnss.lon_deg[use], acc[use]
 
 
-def fixes_per_step(track: Track, gnss: Positions | None, network: Any, cfg: MatchConfig) -> Fixes:
+def fixes_per_step(track: Track, gnss: Positions | None, network: MatchNetwork, cfg: MatchConfig) -> Fixes:
     """The :func:`usable_fixes` of ``gnss`` for ``track``, each assigned to the step it falls in (step k
     takes the fixes with t_{k−1} < t_fix <= t_k); positions converted to ``network``'s frame."""
     t, lat, lon, acc = usable_fixes(track, gnss, cfg)
@@ -112,7 +114,7 @@ def edge_head(g: MatchGraph, edge: int, direction: int) -> int:
 
 
 def bridge_crossings(
-    network: Any,
+    network: MatchNetwork,
     g: MatchGraph,
     row: int,
     exit_node: int,
@@ -130,9 +132,9 @@ def bridge_crossings(
     cur_e, cur_d = from_edge, from_dir
     for a, ce in zip(nodes[:-1], chain, strict=True):
         cd = 1 if int(g.edge_u[ce]) == a else -1
-        out.append((row, int(a), cur_e, cur_d, int(ce), cd))
+        out.append(Crossing(row, int(a), cur_e, cur_d, int(ce), cd))
         cur_e, cur_d = int(ce), cd
-    out.append((row, node, cur_e, cur_d, onto_edge, onto_dir))
+    out.append(Crossing(row, node, cur_e, cur_d, onto_edge, onto_dir))
     return out
 
 

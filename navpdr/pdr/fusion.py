@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -72,7 +71,7 @@ from navpdr.geo import LocalFrame
 from navpdr.pdr.activity import detect_activity
 from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.checks import MAX_P95_DEG, HeadingCheck, heading_check
-from navpdr.pdr.declination import Declination, wmm_field
+from navpdr.pdr.declination import UNDATED_EPOCH, Declination, wmm_field
 from navpdr.pdr.gating import MagGate, magnetic_gate
 from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
 from navpdr.pdr.robust_steps import RobustStepConfig, RobustSteps, detect_steps_robust, step_signal
@@ -111,9 +110,6 @@ from navpdr.track import Track
 from navpdr.walk import Positions, Stream, Walk
 
 METHOD = "fusion"
-#: The date the WMM is evaluated at for a walk that carries none (``t0_unix_s`` or ``date`` metadata): a fixed
-#: epoch, so that the same walk gives the same track on every day it is run.
-WMM_FALLBACK_DATE = datetime(2025, 1, 1, tzinfo=UTC)
 ATT_RATE_HZ = 50.0
 #: A learned walking offset up to this size (degrees) resting on less than MIN_OFFSET_EVIDENCE_S of GNSS course is
 #: not applied when the magnetometer was calibrated on a rotation and the step acceleration says the phone points
@@ -327,7 +323,7 @@ def _setting(walk: Walk, config: PdrConfig) -> _Setting:
     window, span = calibration_window(walk, config)
     i0 = track_origin(walk.gnss, window, config)
     lat0, lon0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0])
-    decl_east, incl_deg, field_ut, _ = wmm_field(lat0, lon0, walk.start_time or WMM_FALLBACK_DATE)
+    decl_east, incl_deg, field_ut, _ = wmm_field(lat0, lon0, walk.start_time or UNDATED_EPOCH)
     decl = Declination(-decl_east, "wmm", "fusion: WMM at the start fix")
     if config.declination != "wmm":  # a fixed value or the GSI grid, as for the paper method
         decl = resolve_declination(config, lat0, lon0, walk)
