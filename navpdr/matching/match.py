@@ -10,6 +10,7 @@ so headings carry over unchanged).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -516,16 +517,26 @@ def match_walk(
     """Run the PDR (``navpdr.pdr.run``; default :func:`matching_pdr_config`) on ``walk`` and match its track;
     error vs ``ref_*`` if present. When the PDR's heading check failed the heading prior is widened; the result
     carries its confidence and warnings (:mod:`navpdr.matching.confidence`)."""
+    return match_walk_with(walk, config, pdr_config, lambda tr, cfg: match_track(tr, network, walk.gnss, cfg))
+
+
+def match_walk_with(
+    walk: Walk,
+    config: MatchConfig | None,
+    pdr_config: Any,
+    matcher: Callable[[Track, MatchConfig], MatchResult],
+) -> tuple[MatchResult, Track]:
+    """The walk-level steps every matcher shares: PDR, the heading prior widened when the PDR's self-check
+    failed, ``matcher(track, config)``, then its confidence and warnings and the error vs ``ref_*``."""
     from navpdr.matching.confidence import assess, widen_for_pdr
     from navpdr.pdr import run  # the PDR stage; imported late so the matcher works without it
 
     pdr = run(walk, pdr_config if pdr_config is not None else matching_pdr_config())
-    track = pdr.track
     cfg, _widened = widen_for_pdr(config or MatchConfig(), pdr.collection)
-    res = match_track(track, network, walk.gnss, cfg)
+    res = matcher(pdr.track, cfg)
     gnss_until = float(walk.gnss.t_s[-1]) if walk.gnss is not None and len(walk.gnss) else None
     verdict = assess(res, pdr.collection, gnss_until)
     res = replace(res, confidence=verdict.confidence, warnings=verdict.warnings)
     if walk.ref is not None:
         res = replace(res, error_m=error_vs_ref(res, walk.ref))
-    return res, track
+    return res, pdr.track

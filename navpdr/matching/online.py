@@ -62,7 +62,7 @@ from navpdr.matching.core import (
 )
 from navpdr.matching.filter import History
 from navpdr.matching.graph import MatchGraph
-from navpdr.matching.match import CONFIDENCE_WINDOW_STEPS, check_coverage, error_vs_ref, matching_pdr_config
+from navpdr.matching.match import CONFIDENCE_WINDOW_STEPS, check_coverage
 from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.track import Track
@@ -582,11 +582,10 @@ def match_walk_online(
 ) -> tuple[MatchResult, Track]:
     """:func:`~navpdr.matching.match.match_walk` with the online matcher: the PDR
     (:func:`~navpdr.matching.match.matching_pdr_config`), then the steps fed one at a time to a
-    :class:`MatchSession`; error vs ``ref_*`` rows when present."""
-    from navpdr.pdr import run
+    :class:`MatchSession`; confidence, warnings and error vs ``ref_*`` rows as offline."""
+    from navpdr.matching.match import match_walk_with
 
-    track = run(walk, pdr_config if pdr_config is not None else matching_pdr_config()).track
-    res, _wall, _cpu = match_track_online(track, network, walk.gnss, config, lag_steps)
-    if walk.ref is not None:
-        res = replace(res, error_m=error_vs_ref(res, walk.ref))
-    return res, track
+    def online(track: Track, cfg: MatchConfig) -> MatchResult:
+        return match_track_online(track, network, walk.gnss, cfg, lag_steps)[0]
+
+    return match_walk_with(walk, config, pdr_config, online)
