@@ -7,6 +7,8 @@
                                              # -> bench/out/evalset-flat-step0.798_0/
     python -m bench.evalset --flat-only --pauses-elsewhere 3  # also 3 pauses per km away from intersections
                                              # -> bench/out/evalset-flat-else3/
+    python -m bench.evalset --stress         # the mixed set's routes, walkers drawn outside the defaults
+                                             # -> bench/out/evalset-stress/ (see docs/stress-set.md)
 
 Walk i of map m uses seed ``SEED_BASE[m] + i`` and, in the mixed set, attitude ATTITUDES[i % 3] (flat, tilted,
 pocket), so the set is fixed and regenerates byte for byte. Each walk is ``<map>/<map>-NNN.csv`` plus
@@ -16,6 +18,8 @@ length L0 + L1 · cadence (``SimConfig.step_l0_m``, ``step_l1_m_per_hz``; defaul
 0.326 per Hz; 0.798, 0 keeps the mean step and removes the slope). ``--pauses-elsewhere R`` adds R pauses per
 km at random points of the route (``SimConfig.pause_elsewhere_per_km``; default 0: the simulated walkers
 stop only just before intersections, which the matcher's pause cue assumes of most pauses).
+``--stress``: the mixed set's seeds (so its routes, attitudes and pause points) with each walker's stress
+options drawn per walk from its seed (:func:`stress_options`); the drawn values are in the manifest rows.
 """
 
 from __future__ import annotations
@@ -30,6 +34,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 MAPS: dict[str, str] = {
     "kusatsu": "maps/kusatsu.graphml",
@@ -41,34 +47,74 @@ ATTITUDE_CYCLE = ("flat", "tilted", "pocket")
 GNSS_UNTIL_S = 60.0
 LENGTH_M = 1000.0
 
+#: Mixed into each walk's seed for its stress draw (``--stress``): independent of the simulator's own streams.
+STRESS_TAG = 0x5354_5253
+#: ``--stress``: the mean step length kept while the gait slope L1 is drawn (L0 = this - 1.8 Hz x L1), metres.
+STRESS_MEAN_STEP_M = 0.798
+#: ``--stress``: share of walks that change posture for a stretch mid-walk.
+STRESS_MID_ATTITUDE_SHARE = 0.5
+
 _NET: dict[str, Any] = {}
+
+
+def stress_options(seed: int, attitude: str) -> dict[str, Any]:
+    """The ``SimConfig`` stress options of the walk with ``seed`` (deterministic), outside today's defaults:
+    a gyro bias U(−0.5, 0.5) °/s per axis; an undeclared figure-eight of U(6, 15) s; taking the phone out of a
+    pocket (U(2, 5) s) before it and putting it away (U(2, 5) s) after the walk; a gait slope L1 U(−0.2, 0.4)
+    m/Hz at a mean step of :data:`STRESS_MEAN_STEP_M`; GNSS fixes U(0.5, 2) s late and low-passed over U(5, 20)
+    s; magnetic disturbances × 3; and in :data:`STRESS_MID_ATTITUDE_SHARE` of the walks another posture than
+    ``attitude`` for U(15, 30) % of the walking time, starting U(20, 55) % of the way."""
+    rng = np.random.default_rng([seed, STRESS_TAG])
+    l1 = round(float(rng.uniform(-0.2, 0.4)), 3)
+    opts: dict[str, Any] = {
+        "gyro_bias_dps": tuple(round(float(v), 3) for v in rng.uniform(-0.5, 0.5, 3)),
+        "calibration_declared": False,
+        "calibration_s": round(float(rng.uniform(6.0, 15.0)), 2),
+        "handling_start_s": round(float(rng.uniform(2.0, 5.0)), 2),
+        "handling_end_s": round(float(rng.uniform(2.0, 5.0)), 2),
+        "step_l0_m": round(STRESS_MEAN_STEP_M - 1.8 * l1, 4),
+        "step_l1_m_per_hz": l1,
+        "gnss_lag_s": round(float(rng.uniform(0.5, 2.0)), 2),
+        "gnss_smoothing_s": round(float(rng.uniform(5.0, 20.0)), 2),
+        "mag_disturbance_scale": 3.0,
+    }
+    mid_on = rng.random() < STRESS_MID_ATTITUDE_SHARE
+    other = [a for a in ATTITUDE_CYCLE if a != attitude]
+    mid = other[int(rng.integers(len(other)))]
+    start = float(rng.uniform(0.2, 0.55))
+    span = (round(start, 3), round(start + float(rng.uniform(0.15, 0.3)), 3))
+    if mid_on:
+        opts["attitude_mid"] = mid
+        opts["attitude_mid_span"] = span
+    return opts
 
 
 def _sha256(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float], float]) -> dict[str, Any]:
+def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float], float, bool]) -> dict[str, Any]:
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.sim import DisturbanceField, SimConfig, simulate
     from navpdr.walk import write_walk
 
-    name, i, flat_only, out_dir, length_m, rate_hz, (l0, l1), elsewhere = job
+    name, i, flat_only, out_dir, length_m, rate_hz, (l0, l1), elsewhere, stress = job
     if name not in _NET:  # one network and disturbance field per map and worker process
         net = WalkNetwork.load(ROOT / MAPS[name])
         _NET[name] = (net, DisturbanceField.for_network(net))
     net, field = _NET[name]
     attitude = "flat" if flat_only else ATTITUDE_CYCLE[i % len(ATTITUDE_CYCLE)]
-    cfg = SimConfig(seed=SEED_BASE[name] + i, length_m=length_m, attitude=attitude,  # type: ignore[arg-type]
-                    gnss_until_s=GNSS_UNTIL_S, rate_hz=rate_hz, step_l0_m=l0, step_l1_m_per_hz=l1,
-                    pause_elsewhere_per_km=elsewhere)  # fmt: skip
+    seed = SEED_BASE[name] + i
+    extra = stress_options(seed, attitude) if stress else {"step_l0_m": l0, "step_l1_m_per_hz": l1}
+    cfg = SimConfig(seed=seed, length_m=length_m, attitude=attitude,  # type: ignore[arg-type]
+                    gnss_until_s=GNSS_UNTIL_S, rate_hz=rate_hz, pause_elsewhere_per_km=elsewhere, **extra)  # fmt: skip
     res = simulate(net, cfg, field=field, map_name=MAPS[name])
     d = Path(out_dir) / name
     stem = f"{name}-{i:03d}"
     write_walk(res.walk, d / f"{stem}.csv")
     res.truth.write(d / f"{stem}.truth.json")
     t = res.truth
-    return {
+    row = {
         "map": MAPS[name],
         "walk": f"{name}/{stem}.csv",
         "truth": f"{name}/{stem}.truth.json",
@@ -82,6 +128,9 @@ def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float], floa
         "walk_sha256": _sha256(d / f"{stem}.csv"),
         "truth_sha256": _sha256(d / f"{stem}.truth.json"),
     }
+    if stress:  # only then: the other sets' rows keep their keys
+        row["stress"] = {k: list(v) if isinstance(v, tuple) else v for k, v in extra.items()}
+    return row
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -97,7 +146,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--pauses-elsewhere", type=float, default=0.0, help="pauses per km away from intersections (default 0)"
     )
+    ap.add_argument("--stress", action="store_true", help="walkers drawn outside the defaults (docs/stress-set.md)")
     a = ap.parse_args(argv)
+    if a.stress and (a.flat_only or a.step_law or a.pauses_elsewhere):
+        print("evalset: --stress draws its own attitudes and gaits; drop --flat-only, --step-law, --pauses-elsewhere",
+              file=sys.stderr)  # fmt: skip
+        return 2
     from navpdr.errors import ConfigError
     from navpdr.sim import SimConfig
 
@@ -129,11 +183,14 @@ def main(argv: list[str] | None = None) -> int:
     suffix = ("" if law == default_law else f"-step{law[0]:g}_{law[1]:g}") + (
         f"-else{a.pauses_elsewhere:g}" if a.pauses_elsewhere else ""
     )
-    out = a.out or ROOT / "bench" / "out" / (("evalset-flat" if a.flat_only else "evalset") + suffix)
+    base = "evalset-stress" if a.stress else ("evalset-flat" if a.flat_only else "evalset")
+    out = a.out or ROOT / "bench" / "out" / (base + suffix)
     for m in names:
         (out / m).mkdir(parents=True, exist_ok=True)
     jobs = [
-        (m, i, a.flat_only, str(out), a.length, a.rate, law, a.pauses_elsewhere) for m in names for i in range(a.walks)
+        (m, i, a.flat_only, str(out), a.length, a.rate, law, a.pauses_elsewhere, a.stress)
+        for m in names
+        for i in range(a.walks)
     ]
     t0 = time.perf_counter()
     if a.jobs > 1:
@@ -146,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         "schema": "navpdr-evalset/1",
         "generator": "python -m bench.evalset"
         + (" --flat-only" if a.flat_only else "")
+        + (" --stress" if a.stress else "")
         + (f" --step-law {law[0]:g},{law[1]:g}" if law != default_law else "")
         + (f" --pauses-elsewhere {a.pauses_elsewhere:g}" if a.pauses_elsewhere else ""),
         "gnss_until_s": GNSS_UNTIL_S,
@@ -156,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     if a.pauses_elsewhere:  # only then: the default manifest keeps its keys
         manifest["pauses_elsewhere_per_km"] = a.pauses_elsewhere
+    if a.stress:
+        manifest["stress"] = True
+        del manifest["step_law_m"]  # drawn per walk: in each row's "stress"
     text = json.dumps(manifest, indent=1, sort_keys=True) + "\n"
     (out / "manifest.json").write_text(text, encoding="utf-8")
     digest = hashlib.sha256(text.encode()).hexdigest()

@@ -18,6 +18,10 @@ Postures (angles in degrees in the docstrings, radians in code):
 
 Before walking, ``calibration_s`` seconds of figure-eight waving (large yaw, pitch and roll sweeps under a
 Hann window) let a sphere fit find the magnetometer's hard-iron offset, as in the study.
+
+Stress options (:class:`Handling`, :func:`blend`): taking the phone out of a pocket before the figure-eight and
+putting it away after the last step (a large rotation and a lift while standing), and a second posture held
+for a stretch of the walk.
 """
 
 from __future__ import annotations
@@ -121,6 +125,7 @@ class AttitudeModel:
     wave_amp_rad: tuple[float, float, float]
     wave_hz: tuple[float, float, float]
     wave_phase: tuple[float, float, float]
+    calibration_t0_s: float = 0.0  # the figure-eight runs over [calibration_t0_s, + calibration_s)
 
     def swing_rad(self, t_s: FloatArray) -> FloatArray:
         """Thigh swing angle (radians, forward positive) at ``t_s``: 0 unless the phone is in a pocket."""
@@ -167,8 +172,73 @@ class AttitudeModel:
         r = body_to_enu(self.heading_deg(t)) @ rot_z(yaw) @ rot_x(pitch) @ rot_y(roll)
         if self.calibration_s > 0:
             c = self.calibration_s
+            t = t - self.calibration_t0_s  # exact for the default start at 0
             win = np.where((t > 0) & (t < c), np.sin(np.pi * np.clip(t / c, 0, 1)) ** 2, 0.0)
             ang = [win * a * np.sin(2 * np.pi * f * t + ph)
                    for a, f, ph in zip(self.wave_amp_rad, self.wave_hz, self.wave_phase, strict=True)]  # fmt: skip
             r = r @ rot_z(ang[0]) @ rot_x(ang[1]) @ rot_y(ang[2])
         return np.asarray(r, dtype=float)
+
+
+def smootherstep(u: FloatArray) -> FloatArray:
+    """Quintic 0 -> 1 ramp over u in [0, 1] (clipped outside) with zero first and second derivative at both ends."""
+    x = np.clip(u, 0.0, 1.0)
+    return np.asarray(x**3 * (10.0 - 15.0 * x + 6.0 * x**2), dtype=float)
+
+
+def _smootherstep_dd(u: FloatArray) -> FloatArray:
+    """Second derivative of :func:`smootherstep` with respect to u (0 outside [0, 1])."""
+    x = np.clip(u, 0.0, 1.0)
+    return np.asarray(np.where((u > 0) & (u < 1), 60.0 * x - 180.0 * x**2 + 120.0 * x**3, 0.0), dtype=float)
+
+
+@dataclass(frozen=True)
+class Handling:
+    """Phone handling while standing: out of a pocket over [0, ``start_s``) at the start of the recording, back
+    into it over [``end_t0_s``, ``end_t0_s`` + ``end_s``). In the pocket the phone is rotated by ``angles_rad``
+    (about device x, then y, then z) from its posture in hand and ``lift_m`` metres lower; both ramp with a
+    quintic step, so the lift's acceleration is smooth and integrates to zero velocity."""
+
+    start_s: float
+    end_t0_s: float
+    end_s: float
+    angles_rad: tuple[float, float, float]
+    lift_m: float
+
+    def weight(self, t_s: FloatArray) -> FloatArray:
+        """How far into the pocket the phone is at ``t_s``: 1 in it, 0 in hand."""
+        w = np.zeros_like(t_s)
+        if self.start_s > 0:
+            w = w + 1.0 - smootherstep(t_s / self.start_s)
+        if self.end_s > 0:
+            w = w + smootherstep((t_s - self.end_t0_s) / self.end_s)
+        return np.asarray(w, dtype=float)
+
+    def rotation(self, t_s: FloatArray) -> FloatArray:
+        """(n, 3, 3) device-frame rotation to apply after the posture's (identity in hand)."""
+        w = self.weight(t_s)
+        ax, ay, az = self.angles_rad
+        return np.asarray(rot_x(w * ax) @ rot_y(w * ay) @ rot_z(w * az), dtype=float)
+
+    def acceleration(self, t_s: FloatArray) -> FloatArray:
+        """(n, 3) ENU m/s² of the lift: up while raising the phone, down while putting it away."""
+        up = np.zeros_like(t_s)
+        if self.start_s > 0:  # height -lift (1 - S(t / T)): acceleration lift S'' / T²
+            up = up + self.lift_m * _smootherstep_dd(t_s / self.start_s) / self.start_s**2
+        if self.end_s > 0:
+            up = up - self.lift_m * _smootherstep_dd((t_s - self.end_t0_s) / self.end_s) / self.end_s**2
+        return np.column_stack([np.zeros_like(t_s), np.zeros_like(t_s), up])
+
+
+def blend(r1: FloatArray, r2: FloatArray, w: FloatArray) -> FloatArray:
+    """(n, 3, 3) rotations a share ``w`` (n,) in [0, 1] of the way from ``r1`` to ``r2`` (geodesic: r1 · exp(w ·
+    log(r1ᵀ r2))); exactly ``r1`` where w = 0 and ``r2`` where w = 1."""
+    from scipy.spatial.transform import Rotation
+
+    out = np.array(r1, dtype=float, copy=True)
+    mid = (w > 0) & (w < 1)
+    out[w >= 1] = r2[w >= 1]
+    if mid.any():
+        rel = Rotation.from_matrix(np.einsum("nji,njk->nik", r1[mid], r2[mid])).as_rotvec()
+        out[mid] = r1[mid] @ Rotation.from_rotvec(rel * w[mid, None]).as_matrix()
+    return out

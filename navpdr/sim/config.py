@@ -35,6 +35,19 @@ class SimConfig:
     GNSS: 1 Hz fixes with a Gauss-Markov error of ``gnss_sigma_m`` metres per axis (correlation time
     ``gnss_tau_s``), random urban-canyon dropouts (``gnss_dropouts_per_min``) and no fixes at all from
     ``gnss_until_s`` seconds after the start of the recording (None: GNSS until the end).
+
+    Stress options (every default off, so a walk without them is byte for byte what it was before they
+    existed; :data:`STRESS_FIELDS`):
+    ``gyro_bias_dps`` (x, y, z) degrees per second added to the drawn gyroscope bias (device axes);
+    ``calibration_declared`` False leaves ``mag_calibration_s`` out of the walk's header (the figure-eight still
+    happens, as a real user's recording would not say so);
+    ``handling_start_s`` seconds of taking the phone out of a pocket and raising it before the figure-eight,
+    ``handling_end_s`` seconds of putting it away after the last step (large attitude change while standing,
+    then the recording ends ``STAND_AFTER_S`` later);
+    ``gnss_lag_s`` seconds by which every fix reports an older true position, ``gnss_smoothing_s`` the time
+    constant (seconds) of a first-order low-pass over the reported positions (a receiver's extra smoothing);
+    ``attitude_mid`` a second posture held over ``attitude_mid_span`` (start, end) fractions of the walking
+    time (first step's start to last heel strike), reached and left over ``ATTITUDE_BLEND_S``.
     """
 
     seed: int = 0
@@ -59,6 +72,14 @@ class SimConfig:
     gnss_tau_s: float = 40.0
     gnss_dropouts_per_min: float = 0.5
     t0_unix_s: float = DEFAULT_T0_UNIX_S
+    gyro_bias_dps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    calibration_declared: bool = True
+    handling_start_s: float = 0.0
+    handling_end_s: float = 0.0
+    gnss_lag_s: float = 0.0
+    gnss_smoothing_s: float = 0.0
+    attitude_mid: Attitude | None = None
+    attitude_mid_span: tuple[float, float] = (0.35, 0.65)
 
     def __post_init__(self) -> None:
         def need(ok: bool, msg: str) -> None:
@@ -105,10 +126,38 @@ class SimConfig:
         need(0.0 <= self.gnss_dropouts_per_min <= 30.0,
              f"GNSS dropout rate must be 0–30 per minute, got {self.gnss_dropouts_per_min}")  # fmt: skip
         need(math.isfinite(self.t0_unix_s) and self.t0_unix_s > 0, "t0_unix_s must be a positive Unix time")
+        need(len(self.gyro_bias_dps) == 3 and all(math.isfinite(v) and abs(v) <= 5.0 for v in self.gyro_bias_dps),
+             f"gyro_bias_dps must be three values within ±5 °/s, got {self.gyro_bias_dps!r}")  # fmt: skip
+        need(isinstance(self.calibration_declared, bool), "calibration_declared must be True or False")
+        for name in ("handling_start_s", "handling_end_s"):
+            v = getattr(self, name)
+            need(v == 0.0 or 1.0 <= v <= 30.0, f"{name} must be 0 (none) or 1–30 s, got {v} s")
+        need(0.0 <= self.gnss_lag_s <= 10.0, f"GNSS lag must be 0–10 s, got {self.gnss_lag_s} s")
+        need(0.0 <= self.gnss_smoothing_s <= 120.0,
+             f"GNSS smoothing time constant must be 0–120 s, got {self.gnss_smoothing_s} s")  # fmt: skip
+        if self.attitude_mid is not None:
+            need(self.attitude_mid in ATTITUDES,
+                 f"attitude_mid must be one of {', '.join(ATTITUDES)} or None, got {self.attitude_mid!r}")  # fmt: skip
+        a, b = self.attitude_mid_span
+        need(0.0 <= a < b <= 1.0, f"attitude_mid_span must satisfy 0 <= start < end <= 1, got {self.attitude_mid_span}")
 
     def to_json(self) -> dict[str, Any]:
-        """The configuration as a JSON-ready dict (tuples become lists)."""
+        """The configuration as a JSON-ready dict (tuples become lists); the stress options only when set, so
+        the truth of a walk without them keeps its bytes."""
         d = asdict(self)
+        for name in STRESS_FIELDS:
+            if d[name] == _STRESS_DEFAULTS[name] and not (name == "attitude_mid_span" and self.attitude_mid):
+                del d[name]
+            elif isinstance(d[name], tuple):
+                d[name] = list(d[name])
         if self.waypoints_latlon is not None:
             d["waypoints_latlon"] = [list(p) for p in self.waypoints_latlon]
         return d
+
+
+#: Options of the stress set (:mod:`bench.evalset` ``--stress``); each defaults to off.
+STRESS_FIELDS: tuple[str, ...] = (
+    "gyro_bias_dps", "calibration_declared", "handling_start_s", "handling_end_s", "gnss_lag_s",
+    "gnss_smoothing_s", "attitude_mid", "attitude_mid_span",
+)  # fmt: skip
+_STRESS_DEFAULTS: dict[str, Any] = {k: v for k, v in asdict(SimConfig()).items() if k in STRESS_FIELDS}

@@ -8,6 +8,10 @@ dropout the error is inflated (x(1 + 1.5·e^(-Δt/5 s))) while the receiver re-a
 ``acc_m`` is the 68 % horizontal radius of that error model (1.5 sigma, ×1.5 at most while re-acquiring)
 with a slow ±15 % fluctuation, rounded to 0.1 m. Urban-canyon dropouts arrive as a Poisson process
 (``dropouts_per_min``) lasting 2–12 s; from ``until_s`` on there are no fixes at all.
+
+Stress options: ``lag_s`` reports at each fix time the position ``lag_s`` seconds older; ``smoothing_s`` runs a
+first-order low-pass (time constant ``smoothing_s``) over the 1 Hz reported positions, as a receiver that
+smooths more than the error model above. ``err_m`` stays the error model's: lag and smoothing come on top.
 """
 
 from __future__ import annotations
@@ -63,6 +67,8 @@ def simulate_gnss(
     tau_s: float,
     dropouts_per_min: float,
     until_s: float | None,
+    lag_s: float = 0.0,
+    smoothing_s: float = 0.0,
 ) -> GnssFixes:
     """Fixes at 1 Hz from a random sub-second offset up to ``min(t_end_s, until_s)``.
 
@@ -93,6 +99,13 @@ def simulate_gnss(
     acc = np.round(1.5 * sig * np.minimum(inflate, 1.5) * np.clip(acc_fluct, 0.5, 1.5), 1)
     acc = np.maximum(acc, 0.5) if sigma_m > 0 else np.zeros(n_all)
     keep = ~in_drop & (t <= stop) & (t <= t_end_s)
-    t, err, acc = t[keep], err[keep], acc[keep]
-    xy = np.asarray(true_xy_at(t), dtype=np.float64).reshape(-1, 2) + err
+    if lag_s == 0.0 and smoothing_s == 0.0:
+        t, err, acc = t[keep], err[keep], acc[keep]
+        xy = np.asarray(true_xy_at(t), dtype=np.float64).reshape(-1, 2) + err
+        return GnssFixes(t, xy, acc, err, drops.reshape(-1, 2))
+    xy = np.asarray(true_xy_at(t - lag_s), dtype=np.float64).reshape(-1, 2) + err
+    if smoothing_s > 0.0 and len(t):  # the receiver's filter runs on every epoch, dropouts included
+        a = 1.0 - float(np.exp(-1.0 / smoothing_s))
+        xy = lfilter([a], [1.0, a - 1.0], xy - xy[0], axis=0) + xy[0]
+    t, err, acc, xy = t[keep], err[keep], acc[keep], xy[keep]
     return GnssFixes(t, xy, acc, err, drops.reshape(-1, 2))

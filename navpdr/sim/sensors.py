@@ -133,10 +133,12 @@ def body_acceleration(
     return np.asarray(out * wf.gain, dtype=float)
 
 
-def hand_wave_acceleration(t_s: FloatArray, calibration_s: float) -> FloatArray:
-    """(n, 3) ENU m/s² of the hand moving during the figure-eight calibration (zero outside it)."""
+def hand_wave_acceleration(t_s: FloatArray, calibration_s: float, t0_s: float = 0.0) -> FloatArray:
+    """(n, 3) ENU m/s² of the hand moving during the figure-eight calibration over [t0_s, t0_s + calibration_s)
+    (zero outside it)."""
     if calibration_s <= 0:
         return np.zeros((t_s.size, 3))
+    t_s = t_s - t0_s  # exact for the default start at 0
     win = np.where((t_s > 0) & (t_s < calibration_s), np.sin(np.pi * np.clip(t_s / calibration_s, 0, 1)) ** 2, 0.0)
     return np.column_stack(
         [0.8 * win * np.sin(2 * np.pi * 0.5 * t_s), 0.8 * win * np.sin(2 * np.pi * 0.7 * t_s + 1.0),

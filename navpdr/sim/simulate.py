@@ -2,12 +2,14 @@
 
 Timeline of a simulated recording (seconds from t = 0): ``calibration_s`` of figure-eight phone waving while
 standing at the start (GNSS on), 1.5 s standing, the walk (with pauses at some intersections), 1.5 s standing.
+With the stress options ``handling_start_s`` of taking the phone out of a pocket come first (the figure-eight
+follows), and ``handling_end_s`` of putting it away plus 1.5 s standing come after the 1.5 s standing at the end.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -15,9 +17,9 @@ import numpy.typing as npt
 
 from navpdr.geo import angle_diff_deg
 from navpdr.navigation.turns import classify_turns
-from navpdr.sim.attitude import AttitudeModel, angular_rate, draw_posture
+from navpdr.sim.attitude import AttitudeModel, Handling, angular_rate, blend, draw_posture, smootherstep
 from navpdr.sim.config import SimConfig
-from navpdr.sim.gait import Gait, simulate_gait
+from navpdr.sim.gait import STAND_AFTER_S, Gait, simulate_gait
 from navpdr.sim.gnss import GnssFixes, simulate_gnss
 from navpdr.sim.magnetic import DisturbanceField, EarthField, earth_field
 from navpdr.sim.route import Route, nearest_node, random_route, route_through
@@ -43,6 +45,8 @@ FIELD_STEP_M = 0.25
 #: Slow wander of the phone's yaw in the hand around its per-walk offset: sigma (degrees), time constant (s).
 WANDER_DEG = 4.0
 WANDER_TAU_S = 30.0
+#: Time (s) over which the phone moves into and out of the mid-walk posture (``SimConfig.attitude_mid``).
+ATTITUDE_BLEND_S = 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,7 +63,8 @@ class SimResult:
 
 
 def _rngs(seed: int) -> dict[str, np.random.Generator]:
-    names = ("route", "gait", "posture", "turns", "wave", "body", "errors", "noise", "gnss", "wander")
+    # "stress" last: SeedSequence children are keyed by index, so the other streams keep their draws
+    names = ("route", "gait", "posture", "turns", "wave", "body", "errors", "noise", "gnss", "wander", "stress")
     seqs = np.random.SeedSequence([seed, 0x6E61_7670]).spawn(len(names))
     return {n: np.random.default_rng(s) for n, s in zip(names, seqs, strict=True)}
 
@@ -111,7 +116,13 @@ def simulate(
 
     # ---- gait along the route
     inner = [i for i in range(1, len(route.nodes) - 1) if int(route.nodes[i]) in inter]
-    gait = simulate_gait(route.length_m, route.node_s_m[inner], config, rngs["gait"], t_start_s=config.calibration_s)
+    cal_t0 = config.handling_start_s  # the figure-eight follows taking the phone out (0: at the start)
+    gait = simulate_gait(
+        route.length_m, route.node_s_m[inner], config, rngs["gait"], t_start_s=cal_t0 + config.calibration_s
+    )
+    end_t0 = gait.end_s  # putting the phone away starts after the standing at the end
+    if config.handling_end_s > 0:
+        gait = replace(gait, end_s=gait.end_s + config.handling_end_s + STAND_AFTER_S)
     mean_step = float(gait.step_length_m.mean())
     n_vert = max(len(route.s_m) - 2, 0)
     turn_width = rngs["turns"].uniform(1.0, 3.0, n_vert) * mean_step
@@ -148,16 +159,22 @@ def simulate(
         wave_amp_rad=tuple(np.radians(wr.uniform(50, 80, 3))),  # type: ignore[arg-type]
         wave_hz=tuple(wr.uniform(0.25, 0.6, 3)),  # type: ignore[arg-type]
         wave_phase=tuple(wr.uniform(0, 2 * np.pi, 3)),  # type: ignore[arg-type]
+        calibration_t0_s=cal_t0,
     )
-    rot = att(t)
-    omega = angular_rate(att, t)
+    rot_at, extra_acc = _stressed_attitude(att, config, gait, end_t0, rngs["stress"])
+    rot = rot_at(t)
+    omega = angular_rate(rot_at, t)
 
     # ---- accelerometer
     wf = draw_waveform(rngs["wave"], posture.body_acc_gain, posture.spike_gain, posture.asym, posture.swing_bump)
     psi_t = heading_at(t)
-    acc_world = body_acceleration(t, gait, psi_t, wf, rngs["body"]) + hand_wave_acceleration(t, config.calibration_s)
-    acc_world += att.lever_acceleration(t)
+    acc_world = body_acceleration(t, gait, psi_t, wf, rngs["body"]) + hand_wave_acceleration(
+        t, config.calibration_s, cal_t0
+    )
+    acc_world += att.lever_acceleration(t) if extra_acc is None else extra_acc(t)
     errs = draw_errors(rngs["errors"], config.noise_scale)
+    if any(config.gyro_bias_dps):
+        errs = replace(errs, gyro_bias=errs.gyro_bias + np.radians(np.asarray(config.gyro_bias_dps, dtype=float)))
     noise = rngs["noise"]
     acc = accelerometer(rot, acc_world, errs, noise)
     gyro = gyroscope(omega, errs, noise)
@@ -179,7 +196,8 @@ def simulate(
     # ---- GNSS
     fixes = simulate_gnss(
         position_at, gait.end_s, rngs["gnss"], sigma_m=config.gnss_sigma_m, tau_s=config.gnss_tau_s,
-        dropouts_per_min=config.gnss_dropouts_per_min, until_s=config.gnss_until_s,
+        dropouts_per_min=config.gnss_dropouts_per_min, until_s=config.gnss_until_s, lag_s=config.gnss_lag_s,
+        smoothing_s=config.gnss_smoothing_s,
     )  # fmt: skip
     g_lat, g_lon = route.frame.to_latlon(fixes.xy_m[:, 0], fixes.xy_m[:, 1])
 
@@ -187,6 +205,9 @@ def simulate(
     truth = _truth(net, route, gait, config, position_at, inter, map_name, earth, posture.kind)
     truth.info["gnss_fixes"] = len(fixes.t_s)
     truth.info["gnss_dropouts_s"] = [[round(float(a), 3), round(float(b), 3)] for a, b in fixes.dropouts_s]
+    stress = _stress_info(config, gait, end_t0)
+    if stress:  # only then: the truth of a walk without stress options keeps its bytes
+        truth.info["stress"] = stress
     ref_lat = np.array([s.lat for s in truth.steps])
     ref_lon = np.array([s.lon for s in truth.steps])
     meta = {
@@ -196,8 +217,10 @@ def simulate(
         "sim_seed": str(config.seed),
         "sim_map": map_name or "",
         "sim_attitude": config.attitude,
-        "mag_calibration_s": f"0:{config.calibration_s:g}" if config.calibration_s > 0 else "",
-        "walk_start_s": f"{gait.walk_start_s:g}",
+        "mag_calibration_s": f"{cal_t0:g}:{cal_t0 + config.calibration_s:g}"
+        if config.calibration_s > 0 and config.calibration_declared
+        else "",
+        "walk_start_s": f"{gait.walk_start_s:g}" if config.calibration_declared else "",
         "gnss_until_s": "" if config.gnss_until_s is None else f"{config.gnss_until_s:g}",
     }
     walk = Walk(
@@ -210,6 +233,76 @@ def simulate(
         meta={k: v for k, v in meta.items() if v != ""},
     )
     return SimResult(walk, truth, route, gait, fixes, earth)
+
+
+def _mid_span_s(config: SimConfig, gait: Gait) -> tuple[float, float]:
+    """(start, end) seconds of the mid-walk posture: ``attitude_mid_span`` fractions of the walking time."""
+    w0, w1 = gait.walk_start_s, float(gait.step_t_s[-1])
+    a, b = config.attitude_mid_span
+    return w0 + a * (w1 - w0), w0 + b * (w1 - w0)
+
+
+def _stressed_attitude(
+    att: AttitudeModel, config: SimConfig, gait: Gait, end_t0_s: float, rng: np.random.Generator
+) -> tuple[Callable[[FloatArray], FloatArray], Callable[[FloatArray], FloatArray] | None]:
+    """The device -> ENU rotation as a function of time with the stress options (phone handling, a mid-walk
+    posture), and the posture's own acceleration (the pocket lever, the handling lift) when they change it
+    (None: ``att.lever_acceleration``). Without stress options: ``att`` itself, no draws."""
+    handling = None
+    if config.handling_start_s > 0 or config.handling_end_s > 0:
+        d = np.radians
+        handling = Handling(
+            start_s=config.handling_start_s, end_t0_s=end_t0_s, end_s=config.handling_end_s,
+            angles_rad=(float(d(rng.uniform(70, 100))), float(d(rng.normal(0, 30))), float(d(rng.uniform(-60, 60)))),
+            lift_m=float(rng.uniform(0.3, 0.6)),
+        )  # fmt: skip
+    mid = None
+    if config.attitude_mid is not None:
+        mid = replace(att, posture=draw_posture(config.attitude_mid, rng))
+    if handling is None and mid is None:
+        return att, None
+    t_a, t_b = _mid_span_s(config, gait)
+
+    def weight(t: FloatArray) -> FloatArray:
+        return smootherstep((t - t_a) / ATTITUDE_BLEND_S) - smootherstep((t - t_b) / ATTITUDE_BLEND_S)
+
+    def rot_at(t: FloatArray) -> FloatArray:
+        r = att(t)
+        if mid is not None:
+            r = blend(r, mid(t), weight(t))
+        return r if handling is None else np.asarray(r @ handling.rotation(t), dtype=float)
+
+    def acc_at(t: FloatArray) -> FloatArray:
+        a = att.lever_acceleration(t)
+        if mid is not None:
+            w = weight(t)[:, None]
+            a = (1.0 - w) * a + w * mid.lever_acceleration(t)
+        return a if handling is None else a + handling.acceleration(t)
+
+    return rot_at, acc_at
+
+
+def _stress_info(config: SimConfig, gait: Gait, end_t0_s: float) -> dict[str, object]:
+    """Truth ``info.stress``: when each stress option acted (seconds on the walk's time base); {} without any."""
+    out: dict[str, object] = {}
+    cal0 = config.handling_start_s
+    if cal0 > 0 or not config.calibration_declared:
+        out["calibration_s"] = [round(cal0, 3), round(cal0 + config.calibration_s, 3)]
+        out["calibration_declared"] = config.calibration_declared
+    if config.handling_start_s > 0:
+        out["handling_start_s"] = [0.0, round(config.handling_start_s, 3)]
+    if config.handling_end_s > 0:
+        out["handling_end_s"] = [round(end_t0_s, 3), round(end_t0_s + config.handling_end_s, 3)]
+    if config.attitude_mid is not None:
+        a, b = _mid_span_s(config, gait)
+        out["attitude_mid"] = config.attitude_mid
+        out["attitude_mid_s"] = [round(a, 3), round(b, 3)]
+    if any(config.gyro_bias_dps):
+        out["gyro_bias_dps"] = [round(v, 4) for v in config.gyro_bias_dps]
+    if config.gnss_lag_s or config.gnss_smoothing_s:
+        out["gnss_lag_s"] = config.gnss_lag_s
+        out["gnss_smoothing_s"] = config.gnss_smoothing_s
+    return out
 
 
 def _truth(
