@@ -19,6 +19,11 @@ only for the first 60 s) -> scored against its truth JSON with :func:`navpdr.mat
 Two tables: the whole walk (every matched step) and the part after GNSS is lost (steps and decisions at
 t >= the truth's ``gnss_until_s``, as ``navpdr score --since``). Walks where the PDR or the matcher fails
 count as failures (listed, and excluded from the pooled figures).
+As ``navpdr match`` (:func:`navpdr.matching.match.match_walk`), a walk whose PDR heading check failed is matched
+with the widened heading prior (:func:`navpdr.matching.confidence.widen_for_pdr`), and every walk's match gets
+its confidence and warnings (:func:`navpdr.matching.confidence.assess`): in the per-walk rows (``confidence``,
+``warnings``, ``widened``), and under each map's rows how many walks below :data:`LOW_EDGE_SHARE` on the right
+edge carry a warning (and how many above it do).
 ``--pdr synthetic`` replaces the PDR by the truth's steps with injected errors (see :func:`synthetic_track`):
 the matcher's own figures, independent of the PDR's quality. One filter seed's p95 on a map can be luck
 (kusatsu's ranged 3.6–6.0 m over 5 seeds), so ``--seeds N`` matches every walk N times, pools all runs in
@@ -182,6 +187,8 @@ def _option(text: str) -> Any:
 STRETCHES = ("before the first turn", "between turns", "after the last turn", "walk without a turn")
 #: Steps with a larger matched error count as "far" in the split by stretch, metres (the issue's p95 target).
 FAR_M = 2.5
+#: A walk with a smaller share of steps on the right edge counts as badly matched (should carry a warning).
+LOW_EDGE_SHARE = 0.8
 
 
 def _stretches(t_s: np.ndarray, truth: dict[str, Any], since_s: float | None) -> np.ndarray:  # type: ignore[type-arg]
@@ -220,6 +227,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     "length": every step its true length (:func:`true_length_track`); "calibrated:SD" (:func:`calibrated_track`)."""
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
+    from navpdr.matching.confidence import assess, widen_for_pdr
     from navpdr.matching.match import matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import run
@@ -239,16 +247,19 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     net = _NET[map_path]
     walk = read_walk(Path(set_dir) / walk_rel)
     truth = json.loads((Path(set_dir) / truth_rel).read_text(encoding="utf-8"))
+    collection: dict[str, Any] | None = None  # the PDR's collection table (its heading check), not synthetic's
     try:
         if pdr_mode == "synthetic":
             seed = int(Path(walk_rel).stem.rsplit("-", 1)[-1])
             track = synthetic_track(truth, float(truth.get("gnss_until_s") or 60.0), seed)
         elif pdr_mode == "default":
-            track = run(walk, matching_pdr_config(track_start=track_start)).track
+            pdr = run(walk, matching_pdr_config(track_start=track_start))
+            track, collection = pdr.track, pdr.collection
         else:
             method, _, opts = pdr_mode.partition(":")
             options = {k: _option(v) for k, v in (kv.split("=") for kv in opts.split(",") if kv)}
-            track = run(walk, replace(matching_pdr_config(method, track_start=track_start), options=options)).track
+            pdr = run(walk, replace(matching_pdr_config(method, track_start=track_start), options=options))
+            track, collection = pdr.track, pdr.collection
     except NavpdrError as exc:
         return [{"walk": walk_rel, "seed": cfg.seed, "failed": f"pdr: {exc}"}]
     if o_name == "scale":
@@ -259,6 +270,8 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
         track = calibrated_track(track, truth, o_sd, walk_rel)
     true_scale = true_scale_track(track, truth)[1]
     lost_s = float(truth.get("gnss_until_s") or 60.0)
+    cfg, widened = widen_for_pdr(cfg, collection)  # as navpdr match: a failed heading check widens the prior
+    last_fix = float(walk.gnss.t_s[-1]) if walk.gnss is not None and len(walk.gnss) else None
     out = []
     for i in range(n_seeds):
         seed = cfg.seed + SEED_STRIDE * i
@@ -269,6 +282,8 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
             out.append({"walk": walk_rel, "seed": seed, "failed": f"match: {exc}"})
             continue
         dt = time.perf_counter() - t0
+        verdict = assess(res, collection, last_fix)
+        res = replace(res, confidence=verdict.confidence, warnings=verdict.warnings)
         res_json = res.to_json()
         out.append({
             "walk": walk_rel,
@@ -280,6 +295,9 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
             "scale": res.scale,
             "true_scale": true_scale,
             "gait_slope_per_hz": res.info.get("gait_slope_per_hz"),
+            "confidence": verdict.confidence,
+            "warnings": list(verdict.warnings),
+            "widened": widened,
         })  # fmt: skip
     return out
 
@@ -339,6 +357,12 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
             f"{100 * np.percentile(miss, 90):.2f}; the PDR's own (true - 1): median "
             f"{100 * np.median(np.abs(true - 1.0)):.2f}, p90 {100 * np.percentile(np.abs(true - 1.0), 90):.2f}"
         )
+    flags = warning_counts(ok, part)
+    print(
+        f"{'':<14} walks under {100 * LOW_EDGE_SHARE:.0f} % on the right edge: {flags['low']}, "
+        f"{flags['low_warned']} of them with a warning; at or above: {flags['high']}, "
+        f"{flags['high_warned']} with a warning; heading prior widened on {flags['widened']}"
+    )
     per_seed = _per_seed(ok, part)
     if len(per_seed) > 1:
         p95 = np.array([r["error_p95_m"] for r in per_seed])
@@ -354,6 +378,7 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
         "walks": len(res),
         "failed": {r["walk"]: r["failed"] for r in res if "failed" in r},
         "steps_per_s": sps,
+        "warnings": flags,
         "per_walk": [
             {
                 **r[part]["score"],
@@ -361,9 +386,27 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
                 "bias_deg": r["bias_deg"],
                 "scale": r["scale"],
                 "true_scale": r["true_scale"],
+                "confidence": r.get("confidence"),
+                "warnings": r.get("warnings", []),
+                "widened": r.get("widened", False),
             }
             for r in ok
         ],
+    }
+
+
+def warning_counts(ok: list[dict[str, Any]], part: str) -> dict[str, int]:
+    """How many matched walks (runs) are below :data:`LOW_EDGE_SHARE` on the right edge in score ``part``
+    (``low``) and how many of those carry at least one warning (``low_warned``); the same above it (``high``,
+    ``high_warned``: false alarms); ``widened``: runs matched with the widened heading prior."""
+    low = [r for r in ok if r[part]["score"]["edge_correct"] < LOW_EDGE_SHARE]
+    high = [r for r in ok if r[part]["score"]["edge_correct"] >= LOW_EDGE_SHARE]
+    return {
+        "low": len(low),
+        "low_warned": sum(bool(r.get("warnings")) for r in low),
+        "high": len(high),
+        "high_warned": sum(bool(r.get("warnings")) for r in high),
+        "widened": sum(bool(r.get("widened")) for r in ok),
     }
 
 
@@ -481,7 +524,8 @@ def main(argv: list[str] | None = None) -> int:
         label = f"{r['walk']} seed {r['seed']}" if a.seeds > 1 else r["walk"]
         print(
             f"  {label:<28} {100 * s['edge_correct']:6.1f}  {100 * s['precision']:5.1f}/{100 * s['recall']:5.1f}  "
-            f"{s['error_p95_m']:7.1f}  scale {r['scale']:.3f} vs {r['true_scale']:.3f}, bias {r['bias_deg']:+.1f}°"
+            f"{s['error_p95_m']:7.1f}  scale {r['scale']:.3f} vs {r['true_scale']:.3f}, bias {r['bias_deg']:+.1f}°, "
+            f"confidence {r['confidence']:.2f}, warnings: {'; '.join(r['warnings']) or 'none'}"
         )
     for r in results:
         if "failed" in r:

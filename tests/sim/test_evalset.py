@@ -3,6 +3,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from bench import evalset
@@ -103,3 +104,55 @@ def test_evalset_pauses_elsewhere_are_recorded_and_checked(tmp_path: Path, capsy
     # without the option the manifest has no such key
     assert evalset.main([*args, "--out", str(tmp_path / "y")]) == 0
     assert "pauses_elsewhere_per_km" not in json.loads((tmp_path / "y" / "manifest.json").read_text(encoding="utf-8"))
+
+
+def test_stress_options_lie_outside_the_defaults_within_their_ranges() -> None:
+    from navpdr.sim import SimConfig
+
+    draws = [evalset.stress_options(s, evalset.ATTITUDE_CYCLE[s % 3]) for s in range(200)]
+    assert draws[5] == evalset.stress_options(5, "tilted")  # deterministic per seed
+    for d in draws:
+        SimConfig(**d)  # valid
+        assert all(abs(v) <= 0.5 for v in d["gyro_bias_dps"]) and d["calibration_declared"] is False
+        assert 6.0 <= d["calibration_s"] <= 15.0 and 2.0 <= d["handling_start_s"] <= 5.0
+        assert 2.0 <= d["handling_end_s"] <= 5.0 and -0.2 <= d["step_l1_m_per_hz"] <= 0.4
+        assert 0.5 <= d["gnss_lag_s"] <= 2.0 and 5.0 <= d["gnss_smoothing_s"] <= 20.0
+        assert d["mag_disturbance_scale"] == 3.0
+        assert d["step_l0_m"] + 1.8 * d["step_l1_m_per_hz"] == pytest.approx(evalset.STRESS_MEAN_STEP_M, abs=1e-3)
+    mids = [d for d in draws if "attitude_mid" in d]
+    assert 70 <= len(mids) <= 130  # about half the walks change posture for a stretch
+    assert all(d["attitude_mid"] != evalset.ATTITUDE_CYCLE[s % 3] for s, d in enumerate(draws) if "attitude_mid" in d)
+    slopes = np.array([d["step_l1_m_per_hz"] for d in draws])
+    assert slopes.min() < 0.0 < 0.3 < slopes.max()  # outside today's fixed 0.26 m/Hz on both sides
+
+
+def test_evalset_stress_regenerates_and_records_its_draws(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    if not (evalset.ROOT / evalset.MAPS["hieizan"]).exists():
+        pytest.skip("maps/hieizan.graphml is not built")
+    args = ["--walks", "1", "--maps", "hieizan", "--length", "150", "--jobs", "1", "--stress"]
+    assert evalset.main([*args, "--flat-only", "--out", str(tmp_path / "x")]) == 2
+    for out in ("a", "b"):
+        assert evalset.main([*args, "--out", str(tmp_path / out)]) == 0
+    capsys.readouterr()
+    a = (tmp_path / "a" / "manifest.json").read_bytes()
+    assert a == (tmp_path / "b" / "manifest.json").read_bytes()
+    m = json.loads(a)
+    assert m["stress"] is True and m["generator"].endswith("--stress") and "step_law_m" not in m
+    row = m["walks"][0]
+    assert row["stress"] == {k: list(v) if isinstance(v, tuple) else v
+                             for k, v in evalset.stress_options(row["seed"], row["attitude"]).items()}  # fmt: skip
+    header = (tmp_path / "a" / row["walk"]).read_text(encoding="utf-8").split("\nt,")[0]
+    assert "mag_calibration_s" not in header and "walk_start_s" not in header
+    truth = json.loads((tmp_path / "a" / row["truth"]).read_text(encoding="utf-8"))
+    assert truth["config"]["calibration_declared"] is False and truth["config"]["mag_disturbance_scale"] == 3.0
+    assert truth["info"]["stress"]["handling_end_s"][1] > truth["walk_end_s"]
+
+
+def test_match_eval_counts_low_walks_with_warnings() -> None:
+    from bench.match_eval import warning_counts
+
+    def run(edge: float, warnings: list[str], widened: bool = False) -> dict[str, object]:
+        return {"whole": {"score": {"edge_correct": edge}}, "warnings": warnings, "widened": widened}
+
+    ok = [run(0.5, ["flat evidence"]), run(0.79, []), run(0.95, []), run(0.99, ["unpinned"], True)]
+    assert warning_counts(ok, "whole") == {"low": 2, "low_warned": 1, "high": 2, "high_warned": 1, "widened": 1}
