@@ -54,6 +54,16 @@ STRESS_MEAN_STEP_M = 0.798
 #: ``--stress``: share of walks that change posture for a stretch mid-walk.
 STRESS_MID_ATTITUDE_SHARE = 0.5
 
+#: ``--stress-only`` groups: which drawn options each keeps (the others stay at their defaults).
+STRESS_GROUPS: dict[str, tuple[str, ...]] = {
+    "gyro": ("gyro_bias_dps",),
+    "handling": ("calibration_declared", "calibration_s", "handling_start_s", "handling_end_s"),
+    "gait": ("step_l0_m", "step_l1_m_per_hz"),
+    "gnss": ("gnss_lag_s", "gnss_smoothing_s"),
+    "mag": ("mag_disturbance_scale",),
+    "posture": ("attitude_mid", "attitude_mid_span"),
+}
+
 _NET: dict[str, Any] = {}
 
 
@@ -93,7 +103,7 @@ def _sha256(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float], float, bool]) -> dict[str, Any]:
+def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float], float, str]) -> dict[str, Any]:
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.sim import DisturbanceField, SimConfig, simulate
     from navpdr.walk import write_walk
@@ -105,7 +115,12 @@ def _one(job: tuple[str, int, bool, str, float, float, tuple[float, float], floa
     net, field = _NET[name]
     attitude = "flat" if flat_only else ATTITUDE_CYCLE[i % len(ATTITUDE_CYCLE)]
     seed = SEED_BASE[name] + i
-    extra = stress_options(seed, attitude) if stress else {"step_l0_m": l0, "step_l1_m_per_hz": l1}
+    extra: dict[str, Any] = {"step_l0_m": l0, "step_l1_m_per_hz": l1}
+    if stress:  # "all" or the --stress-only groups
+        extra = stress_options(seed, attitude)
+        if stress != "all":
+            keep = {k for g in stress.split(",") for k in STRESS_GROUPS[g]}
+            extra = {k: v for k, v in extra.items() if k in keep}
     cfg = SimConfig(seed=seed, length_m=length_m, attitude=attitude,  # type: ignore[arg-type]
                     gnss_until_s=GNSS_UNTIL_S, rate_hz=rate_hz, pause_elsewhere_per_km=elsewhere, **extra)  # fmt: skip
     res = simulate(net, cfg, field=field, map_name=MAPS[name])
@@ -147,7 +162,17 @@ def main(argv: list[str] | None = None) -> int:
         "--pauses-elsewhere", type=float, default=0.0, help="pauses per km away from intersections (default 0)"
     )
     ap.add_argument("--stress", action="store_true", help="walkers drawn outside the defaults (docs/stress-set.md)")
+    ap.add_argument(
+        "--stress-only",
+        default=None,
+        help=f"with --stress: keep only these groups of the draws ({', '.join(STRESS_GROUPS)}), comma-separated",
+    )
     a = ap.parse_args(argv)
+    groups = [g.strip() for g in a.stress_only.split(",") if g.strip()] if a.stress_only else []
+    if groups and (not a.stress or any(g not in STRESS_GROUPS for g in groups)):
+        print(f"evalset: --stress-only wants --stress and groups from {', '.join(STRESS_GROUPS)}", file=sys.stderr)
+        return 2
+    stress = ",".join(groups) if groups else ("all" if a.stress else "")
     if a.stress and (a.flat_only or a.step_law or a.pauses_elsewhere):
         print("evalset: --stress draws its own attitudes and gaits; drop --flat-only, --step-law, --pauses-elsewhere",
               file=sys.stderr)  # fmt: skip
@@ -183,12 +208,16 @@ def main(argv: list[str] | None = None) -> int:
     suffix = ("" if law == default_law else f"-step{law[0]:g}_{law[1]:g}") + (
         f"-else{a.pauses_elsewhere:g}" if a.pauses_elsewhere else ""
     )
-    base = "evalset-stress" if a.stress else ("evalset-flat" if a.flat_only else "evalset")
+    base = (
+        ("evalset-stress" + "".join(f"-{g}" for g in groups))
+        if a.stress
+        else ("evalset-flat" if a.flat_only else "evalset")
+    )
     out = a.out or ROOT / "bench" / "out" / (base + suffix)
     for m in names:
         (out / m).mkdir(parents=True, exist_ok=True)
     jobs = [
-        (m, i, a.flat_only, str(out), a.length, a.rate, law, a.pauses_elsewhere, a.stress)
+        (m, i, a.flat_only, str(out), a.length, a.rate, law, a.pauses_elsewhere, stress)
         for m in names
         for i in range(a.walks)
     ]
@@ -204,6 +233,7 @@ def main(argv: list[str] | None = None) -> int:
         "generator": "python -m bench.evalset"
         + (" --flat-only" if a.flat_only else "")
         + (" --stress" if a.stress else "")
+        + (f" --stress-only {','.join(groups)}" if groups else "")
         + (f" --step-law {law[0]:g},{law[1]:g}" if law != default_law else "")
         + (f" --pauses-elsewhere {a.pauses_elsewhere:g}" if a.pauses_elsewhere else ""),
         "gnss_until_s": GNSS_UNTIL_S,
@@ -215,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.pauses_elsewhere:  # only then: the default manifest keeps its keys
         manifest["pauses_elsewhere_per_km"] = a.pauses_elsewhere
     if a.stress:
-        manifest["stress"] = True
+        manifest["stress"] = stress
         del manifest["step_law_m"]  # drawn per walk: in each row's "stress"
     text = json.dumps(manifest, indent=1, sort_keys=True) + "\n"
     (out / "manifest.json").write_text(text, encoding="utf-8")

@@ -383,6 +383,7 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
             {
                 **r[part]["score"],
                 "seed": r["seed"],
+                "track_steps": r["steps"],
                 "bias_deg": r["bias_deg"],
                 "scale": r["scale"],
                 "true_scale": r["true_scale"],

@@ -137,7 +137,7 @@ def test_evalset_stress_regenerates_and_records_its_draws(tmp_path: Path, capsys
     a = (tmp_path / "a" / "manifest.json").read_bytes()
     assert a == (tmp_path / "b" / "manifest.json").read_bytes()
     m = json.loads(a)
-    assert m["stress"] is True and m["generator"].endswith("--stress") and "step_law_m" not in m
+    assert m["stress"] == "all" and m["generator"].endswith("--stress") and "step_law_m" not in m
     row = m["walks"][0]
     assert row["stress"] == {k: list(v) if isinstance(v, tuple) else v
                              for k, v in evalset.stress_options(row["seed"], row["attitude"]).items()}  # fmt: skip
