@@ -156,3 +156,19 @@ def test_match_eval_counts_low_walks_with_warnings() -> None:
 
     ok = [run(0.5, ["flat evidence"]), run(0.79, []), run(0.95, []), run(0.99, ["unpinned"], True)]
     assert warning_counts(ok, "whole") == {"low": 2, "low_warned": 1, "high": 2, "high_warned": 1, "widened": 1}
+
+
+def test_evalset_stress_only_keeps_one_group_of_the_draws(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    if not (evalset.ROOT / evalset.MAPS["hieizan"]).exists():
+        pytest.skip("maps/hieizan.graphml is not built")
+    args = ["--walks", "1", "--maps", "hieizan", "--length", "100", "--jobs", "1"]
+    assert evalset.main([*args, "--stress-only", "gnss", "--out", str(tmp_path / "x")]) == 2  # needs --stress
+    assert evalset.main([*args, "--stress", "--stress-only", "nope", "--out", str(tmp_path / "x")]) == 2
+    assert evalset.main([*args, "--stress", "--stress-only", "gnss", "--out", str(tmp_path / "g")]) == 0
+    capsys.readouterr()
+    m = json.loads((tmp_path / "g" / "manifest.json").read_text(encoding="utf-8"))
+    row = m["walks"][0]
+    full = evalset.stress_options(row["seed"], row["attitude"])
+    assert row["stress"] == {k: full[k] for k in evalset.STRESS_GROUPS["gnss"]} and m["stress"] == "gnss"
+    header = (tmp_path / "g" / row["walk"]).read_text(encoding="utf-8").split("\nt,")[0]
+    assert "mag_calibration_s: 0:10" in header  # the other groups stay at their defaults
