@@ -2,8 +2,11 @@
 
 Four signals, each from what the match and the PDR already carry:
 
-* the PDR's heading self-check (:func:`navpdr.pdr.checks.heading_check`) failed: the track's headings are
-  suspect, so the matcher ran with a wider heading prior (:func:`widen_for_pdr`);
+* the PDR's heading self-check (:func:`navpdr.pdr.checks.heading_check`) failed, or could not be made (too
+  little straight, undisturbed walking to judge on): the track's headings are suspect or unverified, so the
+  matcher ran with a wider heading prior (:func:`widen_for_pdr`);
+* the phone changed posture while walking (:mod:`navpdr.pdr.activity`): a walking offset learned before the
+  change may not hold after it;
 * the particle weight is split: ``support`` (share of weight on the matched edge and direction, per step) is
   below :data:`LOW_SUPPORT` on more than :data:`MAX_LOW_SUPPORT_SHARE` of the steps, i.e. the evidence is flat
   between hypotheses;
@@ -48,10 +51,10 @@ class Assessment:
 
 
 def heading_check_failed(pdr_collection: dict[str, Any] | None) -> dict[str, Any] | None:
-    """The PDR's failed heading check (its JSON) from ``PdrResult.collection``, or None when it passed or did not
-    run."""
+    """The PDR's heading check (its JSON) from ``PdrResult.collection`` when it failed or was undetermined; None
+    when it passed or did not run (no gyro, or no magnetometer in use)."""
     check = (pdr_collection or {}).get("heading_check")
-    return check if check and check.get("verdict") == "fail" else None
+    return check if check and check.get("verdict") in ("fail", "undetermined") else None
 
 
 def widen_for_pdr(config: MatchConfig, pdr_collection: dict[str, Any] | None) -> tuple[MatchConfig, bool]:
@@ -92,11 +95,18 @@ def assess(
     ``collection`` table, ``gnss_until_s`` the time of the last GNSS fix (seconds)."""
     warnings: list[str] = []
     check = heading_check_failed(pdr_collection)
-    if check is not None:
+    if check is not None and check.get("verdict") == "fail":
         warnings.append(
             f"PDR heading check failed (fused vs magnetometer p95 {check.get('p95_deg')}°): the heading prior was "
             "widened"
         )
+    elif check is not None:
+        warnings.append(
+            f"PDR heading could not be checked (only {check.get('straight_s')} s of straight, undisturbed walking): "
+            "the heading prior was widened"
+        )
+    for a, b in (pdr_collection or {}).get("posture_changes_s", []):
+        warnings.append(f"the phone changed posture at {a:.0f}-{b:.0f} s: headings after it may be offset")
     n = len(result)
     support = result.support if n else np.zeros(0)
     low = float((support < LOW_SUPPORT).mean()) if n else 0.0

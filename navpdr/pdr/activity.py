@@ -51,13 +51,22 @@ MIN_ROTATION_SPREAD_DEG = 25.0
 SUSTAINED_HANDLING_S = 3.0
 
 
+#: A handling span after which gravity sits this far (degrees) from where it sat before it changed the phone's
+#: posture (hand to pocket, say): a walking offset learned before it may not hold after it.
+POSTURE_CHANGE_DEG = 30.0
+#: Seconds of steady phone on either side of a handling span that its posture change is judged on.
+POSTURE_SIDE_S = 3.0
+
+
 @dataclass(frozen=True)
 class Activity:
-    """Handling spans of a recording: ``handling_s`` ((start, end), …) in seconds on the walk's time base, and
-    ``rotation_s`` the longest span fit for a magnetometer calibration (or None)."""
+    """Handling spans of a recording: ``handling_s`` ((start, end), …) in seconds on the walk's time base,
+    ``rotation_s`` the longest span fit for a magnetometer calibration (or None), and ``posture_changes_s`` the
+    handling spans that left the phone in another posture (gravity moved by :data:`POSTURE_CHANGE_DEG`)."""
 
     handling_s: tuple[tuple[float, float], ...]
     rotation_s: tuple[float, float] | None
+    posture_changes_s: tuple[tuple[float, float], ...] = ()
 
     def handling(self, t_s: npt.ArrayLike) -> BoolArray:
         """True where ``t_s`` (seconds) falls inside a handling span."""
@@ -87,6 +96,7 @@ class Activity:
             "handling_s": [[round(a, 2), round(b, 2)] for a, b in self.handling_s],
             "handling_total_s": round(self.handling_total_s, 2),
             "rotation_s": None if self.rotation_s is None else [round(x, 2) for x in self.rotation_s],
+            "posture_changes_s": [[round(a, 2), round(b, 2)] for a, b in self.posture_changes_s],
         }
 
 
@@ -130,6 +140,18 @@ def _spread_deg(acc: Stream, span: tuple[float, float]) -> float:
     return float(np.sqrt((np.degrees(np.arccos(np.clip(up @ m, -1.0, 1.0))) ** 2).mean()))
 
 
+def _posture_changed(acc: Stream, span: tuple[float, float]) -> bool:
+    """Whether gravity-up sits :data:`POSTURE_CHANGE_DEG` apart in the :data:`POSTURE_SIDE_S` before and after
+    ``span`` (seconds); False when either side is off the recording."""
+    a, b = span
+    if a - POSTURE_SIDE_S < acc.t_s[0] or b + POSTURE_SIDE_S > acc.t_s[-1]:
+        return False
+    before = gravity_up(acc, uniform_grid(a - POSTURE_SIDE_S, a, RATE_HZ), TILT_CUTOFF_HZ).mean(axis=0)
+    after = gravity_up(acc, uniform_grid(b, b + POSTURE_SIDE_S, RATE_HZ), TILT_CUTOFF_HZ).mean(axis=0)
+    cos = float(before @ after) / max(float(np.linalg.norm(before) * np.linalg.norm(after)), 1e-12)
+    return bool(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) >= POSTURE_CHANGE_DEG)
+
+
 def detect_activity(acc: Stream) -> Activity:
     """Handling spans of ``acc`` (accelerometer incl. gravity, m/s², device axes) and a rotation fit for a
     magnetometer calibration; see the module docstring for the rule."""
@@ -144,4 +166,5 @@ def detect_activity(acc: Stream) -> Activity:
     fit = [s for s in spans if s[1] - s[0] >= MIN_ROTATION_S and _spread_deg(acc, s) >= MIN_ROTATION_SPREAD_DEG]
     if fit:
         rotation = max(fit, key=lambda s: s[1] - s[0])
-    return Activity(tuple(spans), rotation)
+    changes = tuple(s for s in spans if _posture_changed(acc, s))
+    return Activity(tuple(spans), rotation, changes)

@@ -122,6 +122,9 @@ MIN_OFFSET_EVIDENCE_S = 60.0
 #: Fusion time constant (s) used instead of ``time_constant_s`` when the heading check fails: the magnetometer
 #: leads and a wrong gyro bias can pull the heading off by only bias × this.
 FALLBACK_TIME_CONSTANT_S = 15.0
+#: A fitted step length whose median over the calibration steps falls outside this range (metres) is not a
+#: walking step and is not used: adults walk with steps of about 0.5-0.9 m.
+PLAUSIBLE_STEP_M = (0.40, 1.10)
 GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -481,6 +484,11 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
     note = ""
     try:
         slm = fit_step_length(feats, st.gnss, st.window, st.frame, models)
+        cal = (steps.t_s >= st.window[0]) & (steps.t_s < st.window[1])
+        typical = float(np.median(slm.predict(feats)[cal])) if cal.any() else math.nan
+        lo, hi = PLAUSIBLE_STEP_M
+        if not lo <= typical <= hi:  # e.g. a low-passed or lagging GNSS track shortens the path it is fitted to
+            raise CalibrationError(f"the fitted step, {typical:.2f} m, is not a walking step ({lo:g}-{hi:g} m)")
     except CalibrationError as exc:  # not determined: the population step length, and the output says so
         slm = default_step_model()
         note = f"step length not determined ({exc}); using the default {DEFAULT_STEP_LENGTH_M:g} m"
@@ -526,6 +534,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     )  # fmt: skip
     error, reference, ref_path = track_error(walk, track, t_c1)
 
+    activity = detect_activity(walk.acc)
     # the paper's tables, filled from this pipeline where they apply
     cal_sel = (steps.t_s >= t_c0) & (steps.t_s < t_c1)
     cal_t = steps.t_s[cal_sel]
@@ -560,7 +569,9 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         "magnetometer": {"fit": None if mag.fit is None else mag.fit.to_json(), "notes": mag.notes},
         "gating": None if hd.gate is None else hd.gate.to_json(),
         "attitude": att.to_json(),
-        "activity": detect_activity(walk.acc).to_json(),
+        "activity": activity.to_json(),
+        # after the calibration window starts, a posture change can invalidate the walking offset learned in it
+        "posture_changes_s": [[round(a, 2), round(b, 2)] for a, b in activity.posture_changes_s if b > t_c0],
         "heading_check": None if hd.check is None else hd.check.to_json(),
         "heading_check_first": None if hd.first_check is None else hd.first_check.to_json(),
         "heading_fallback": hd.fallback,

@@ -62,3 +62,13 @@ def test_widen_for_pdr_only_when_the_check_failed() -> None:
     wide, widened = widen_for_pdr(cfg, FAILED)
     assert widened and wide.heading_sigma_deg == pytest.approx(cfg.heading_sigma_deg * WIDEN_FACTOR)
     assert wide.bias_init_sigma_deg == pytest.approx(cfg.bias_init_sigma_deg * WIDEN_FACTOR)
+
+
+def test_an_unverified_heading_and_a_posture_change_are_warned(l_walk) -> None:  # type: ignore[no-untyped-def]
+    pdr = {"heading_check": {"verdict": "undetermined", "straight_s": 4.0}, "posture_changes_s": [[120.0, 123.5]]}
+    a = assess(l_walk, pdr)
+    assert a.warnings == (
+        "PDR heading could not be checked (only 4.0 s of straight, undisturbed walking): the heading prior was widened",
+        "the phone changed posture at 120-124 s: headings after it may be offset",
+    )
+    assert widen_for_pdr(MatchConfig(), pdr)[1]

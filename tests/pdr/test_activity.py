@@ -73,3 +73,19 @@ def test_undeclared_figure_eight_is_not_walked(attitude: str) -> None:
     k = np.clip(np.searchsorted(tt, r.track.t_s), 0, tt.size - 1)
     err = np.abs(angle_diff_deg(r.track.heading_deg, true[k]))
     assert float(np.median(err)) < 15.0
+
+
+def test_a_handling_that_leaves_the_phone_in_another_posture_is_a_posture_change() -> None:
+    # flat in hand for 20 s, turned upright (a pocket) over 3 s, then held upright for 20 s
+    t = np.arange(0.0, 43.0, 0.02)
+    tilt = np.radians(np.clip((t - 20.0) / 3.0, 0.0, 1.0) * 80.0)
+    acc = Stream(t, np.column_stack([np.zeros(t.size), G * np.sin(tilt), G * np.cos(tilt)]), "acc")
+    act = detect_activity(acc)
+    assert len(act.posture_changes_s) == 1
+    a, b = act.posture_changes_s[0]
+    assert 17.0 <= a <= 21.0 and 22.0 <= b <= 26.0
+    # the same turn and back again (a glance at the screen) is handling but no posture change
+    back = np.radians(np.clip(1.0 - np.abs(t - 21.5) / 1.5, 0.0, 1.0) * 80.0)
+    glance = Stream(t, np.column_stack([np.zeros(t.size), G * np.sin(back), G * np.cos(back)]), "acc")
+    act = detect_activity(glance)
+    assert act.handling_s and act.posture_changes_s == ()

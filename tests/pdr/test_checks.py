@@ -46,3 +46,25 @@ def test_default_step_model_is_the_constant_fallback() -> None:
     np.testing.assert_array_equal(m.predict(f), np.full(4, DEFAULT_STEP_LENGTH_M))
     j = m.to_json()
     assert j["model"] == "constant" and j["cv_rmse_m"] is None and j["rejected"] == {"fit": "not determined"}
+
+
+def test_a_fitted_step_that_is_no_walking_step_falls_back_on_the_default() -> None:
+    from dataclasses import replace
+
+    from navpdr.geo import LocalFrame
+    from navpdr.pdr import PdrConfig, run
+    from navpdr.sim import SimConfig, simulate
+    from navpdr.sim.route import Route
+    from navpdr.walk import Positions
+
+    route = Route.from_polyline([[0, 0], [0, 150], [150, 150]], LocalFrame(34.982, 135.964))
+    res = simulate(None, SimConfig(seed=3, pause_prob=0.0, gnss_until_s=80.0), route=route)
+    g = res.walk.gnss
+    assert g is not None and g.acc_m is not None
+    # a GNSS track shrunk to a quarter about its first fix (as a heavily low-passed, lagging one shortens it)
+    lat = g.lat_deg[0] + 0.25 * (g.lat_deg - g.lat_deg[0])
+    lon = g.lon_deg[0] + 0.25 * (g.lon_deg - g.lon_deg[0])
+    walk = replace(res.walk, gnss=Positions(g.t_s, lat, lon, g.acc_m, "gnss"))
+    r = run(walk, PdrConfig(method="fusion"))
+    assert "not a walking step" in r.collection["step_length_note"]
+    np.testing.assert_allclose(r.track.step_length_m, DEFAULT_STEP_LENGTH_M)
