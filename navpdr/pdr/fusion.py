@@ -92,9 +92,12 @@ from navpdr.pdr.step_length import StepLength, path_length_m
 from navpdr.pdr.step_models import (
     DEFAULT_STEP_LENGTH_M,
     MODELS,
+    GnssDelay,
     StepLengthModel,
     default_step_model,
+    delayed,
     fit_step_length,
+    gnss_delay_s,
     step_features,
 )
 from navpdr.pdr.steps import StepTimes, magnitude
@@ -475,16 +478,21 @@ def _walking_offset(
     return offset, note, axis
 
 
-def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, Any, str]:
-    """(model, per-step lengths m, note): the model with the best cross-validated error against GNSS, or the
-    default step length when none is determined."""
+def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, Any, str, GnssDelay]:
+    """(model, per-step lengths m, note, GNSS delay): the model with the best cross-validated error against GNSS
+    (moved back by its delay behind the steps when that is determined, :func:`gnss_delay_s`), or the default
+    step length when none is determined."""
     t_sig, x_sig = step_signal(st.walk.acc, steps.config)
     feats = step_features(steps.t_s, t_sig, x_sig)
     models = MODELS if st.opts["step_model"] == "auto" else (str(st.opts["step_model"]),)
     note = ""
+    lag = gnss_delay_s(steps.t_s, st.gnss, st.window, st.frame)
+    gnss = delayed(st.gnss, lag.delay_s)
+    # the delayed track's last fix ends the window: the steps after it have no GNSS to be measured by
+    window = (st.window[0], min(st.window[1], float(gnss.t_s[-1])))
     try:
-        slm = fit_step_length(feats, st.gnss, st.window, st.frame, models)
-        cal = (steps.t_s >= st.window[0]) & (steps.t_s < st.window[1])
+        slm = fit_step_length(feats, gnss, window, st.frame, models)
+        cal = (steps.t_s >= window[0]) & (steps.t_s < window[1])
         typical = float(np.median(slm.predict(feats)[cal])) if cal.any() else math.nan
         lo, hi = PLAUSIBLE_STEP_M
         if not lo <= typical <= hi:  # e.g. a low-passed or lagging GNSS track shortens the path it is fitted to
@@ -492,7 +500,7 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
     except CalibrationError as exc:  # not determined: the population step length, and the output says so
         slm = default_step_model()
         note = f"step length not determined ({exc}); using the default {DEFAULT_STEP_LENGTH_M:g} m"
-    return slm, slm.predict(feats), note
+    return slm, slm.predict(feats), note, lag
 
 
 def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
@@ -518,7 +526,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
             f"heading ({offset_note or 'walking offset off'}); give a walk with a magnetometer or more GNSS walking"
         )
     delta = 0.0 if offset is None or not offset.applied else offset.offset_deg
-    slm, lengths, step_note = _step_lengths(st, steps)
+    slm, lengths, step_note, gnss_lag = _step_lengths(st, steps)
 
     # per-step walking direction: device heading at the middle of each step, plus the learned offset
     iv = np.diff(steps.t_s, prepend=steps.t_s[0] - np.median(np.diff(steps.t_s)))
@@ -566,6 +574,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         "step_length_m": round(step_len.step_length_m, 3) if math.isfinite(step_len.step_length_m) else None,
         "step_length_model": slm.to_json(),
         "step_length_note": step_note,
+        "gnss_delay": gnss_lag.to_json(),
         "magnetometer": {"fit": None if mag.fit is None else mag.fit.to_json(), "notes": mag.notes},
         "gating": None if hd.gate is None else hd.gate.to_json(),
         "attitude": att.to_json(),

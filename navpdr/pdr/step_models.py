@@ -160,6 +160,76 @@ def gnss_segment_distances(gnss: Positions, edges_s: FloatArray, frame: LocalFra
     return np.asarray(np.diff(at), dtype=np.float64)
 
 
+#: Largest GNSS delay searched, seconds (a phone's position filter plus its reporting lag).
+MAX_GNSS_DELAY_S = 25.0
+#: A delay is used only when it explains the GNSS path this much better than none (RMS residual ratio).
+MIN_DELAY_GAIN = 0.8
+
+
+@dataclass(frozen=True)
+class GnssDelay:
+    """How far the GNSS track runs behind the steps: ``delay_s`` (0 when not determined), the RMS residuals
+    (metres) of the cumulative path against the cumulative steps with it and with none, and ``used``."""
+
+    delay_s: float
+    residual_m: float
+    residual_none_m: float
+    used: bool
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        return {"delay_s": self.delay_s, "residual_m": round(self.residual_m, 2),
+                "residual_none_m": round(self.residual_none_m, 2), "used": self.used}  # fmt: skip
+
+
+def gnss_delay_s(
+    step_t_s: FloatArray, gnss: Positions, window_s: tuple[float, float], frame: LocalFrame
+) -> GnssDelay:
+    """The delay d (seconds) with which the GNSS track follows the steps over the calibration window.
+
+    A phone's position filter (a low-pass of time constant τ) lags a walker moving at a steady pace by τ, as a
+    plain reporting lag does: the GNSS path walked since the window started, P(t), is then the steps' distance
+    d seconds earlier, L·N(t − d), with N the steps counted since the start and L the step length. Both curves
+    start at 0 where walking starts, so the onset of walking (and any pause) pins d. d is searched on a 0.5-s
+    grid up to :data:`MAX_GNSS_DELAY_S` with L fitted for each; it is used only when its RMS residual is below
+    :data:`MIN_DELAY_GAIN` × that of no delay, else 0. Without a delay model a lagging GNSS makes every step
+    short by L·d / (window length)."""
+    t0, t1 = window_s
+    g = gnss.window(t0 - 2.0, t1 + 1e-9)
+    t = np.arange(t0, t1, 1.0)
+    if len(g) < 5 or t.size < 10:
+        return GnssDelay(0.0, math.nan, math.nan, False)
+    e, n = frame.to_enu(g.lat_deg, g.lon_deg)
+    k = np.ones(3) / 3
+    eg, ng = np.interp(t, g.t_s, e), np.interp(t, g.t_s, n)
+    if t.size >= 3:
+        eg = np.concatenate([eg[:1], np.convolve(eg, k, mode="valid"), eg[-1:]])
+        ng = np.concatenate([ng[:1], np.convolve(ng, k, mode="valid"), ng[-1:]])
+    path = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(eg), np.diff(ng)))])
+    steps = np.asarray(step_t_s, dtype=np.float64)
+    steps = steps[(steps >= t0) & (steps < t1)]
+
+    def residual(d: float) -> float:
+        counted = np.searchsorted(steps, t - d).astype(np.float64)  # steps taken by t − d
+        den = float(counted @ counted)
+        if den <= 0:
+            return math.inf
+        length = float(counted @ path) / den
+        return float(np.sqrt(np.mean((path - length * counted) ** 2)))
+
+    delays = np.arange(0.0, MAX_GNSS_DELAY_S + 1e-9, 0.5)
+    res = np.array([residual(float(d)) for d in delays])  # a few dozen vectorised fits
+    best = int(np.argmin(res))
+    none = float(res[0])
+    used = bool(best > 0 and res[best] < MIN_DELAY_GAIN * none)
+    return GnssDelay(float(delays[best]) if used else 0.0, float(res[best]), none, used)
+
+
+def delayed(gnss: Positions, delay_s: float) -> Positions:
+    """``gnss`` with its times moved ``delay_s`` seconds earlier (undoing a lag of that much)."""
+    return Positions(gnss.t_s - delay_s, gnss.lat_deg, gnss.lon_deg, gnss.acc_m, gnss.name)
+
+
 def fit_step_length(
     features: StepFeatures,
     gnss: Positions,

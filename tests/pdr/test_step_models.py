@@ -89,3 +89,20 @@ def test_steep_linear_fit_is_rejected_and_predictions_stay_in_the_fitted_range()
     assert lo == pytest.approx(0.1 + 0.35 * 1.6, abs=0.02) and hi == pytest.approx(0.1 + 0.35 * 2.0, abs=0.02)
     slow = _features(np.full(20, 1.2))
     np.testing.assert_allclose(m2.predict(slow), lo)
+
+
+@pytest.mark.parametrize("lag_s", [0.0, 8.0])
+def test_gnss_delay_behind_the_steps_is_found_from_the_onset_of_walking(lag_s: float) -> None:
+    from navpdr.geo import LocalFrame
+    from navpdr.pdr.step_models import delayed, gnss_delay_s
+    from navpdr.walk import Positions
+
+    frame = LocalFrame(34.982, 135.964)
+    steps = np.arange(5.0, 70.0, 0.5)  # 2 steps a second from 5 s on
+    t = np.arange(0.0, 70.0, 1.0)
+    north = 0.7 * np.searchsorted(steps, t - lag_s)  # the GNSS track: 0.7-m steps, lag_s late
+    lat, lon = frame.to_latlon(np.zeros(t.size), north)
+    gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
+    d = gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
+    assert d.used == (lag_s > 0) and d.delay_s == pytest.approx(lag_s, abs=0.5)
+    assert delayed(gnss, d.delay_s).t_s[0] == pytest.approx(-d.delay_s)
