@@ -34,6 +34,10 @@ nav:
   - PDR methods: pdr.md
   - Maps: maps.md
   - The matcher: matcher.md
+  - The matching core: matcher-core.md
+  - Walks nobody tuned on: robustness.md
   - The simulator: simulator.md
+  - The stress set: stress-set.md
+  - Batch matching: batch.md
   - Benchmarks: benchmarks.md
   - API reference: api.md
