@@ -1,7 +1,8 @@
 """The library examples in the docs run as written: every ```python block of docs/*.md and README.md.
 
 The blocks of one page run in order in one namespace (a later block may use an earlier one's names), from the
-repository root, so the paths they name (``maps/…``, ``routes/…``) are the shipped files.
+repository root, so the paths they name (``maps/…``, ``routes/…``) are the shipped files. Code that needs what
+a test machine has not got (a batch system's cluster) is fenced ```py: shown, not run.
 """
 
 from __future__ import annotations
