@@ -1,0 +1,163 @@
+"""Route guidance while walking: from each matched position, what comes next, off route, arrived.
+
+:class:`Guide` follows a :class:`~navpdr.navigation.route.Route` with the matcher's answers (edge, offset
+along it, support) one step at a time:
+
+* progress along the route is the matched point's distance from the route start, on the first occurrence of
+  its edge at or after the progress so far (so a route passing an edge twice is followed in order);
+* ``next``: the first instruction beyond the progress, with the distance to it and its text
+  (``in 40 m turn left onto 五条通``); past the last one, ``arrive`` at the destination;
+* ``off_route``: the matched edge is not on the route (beyond ``off_route_grace_m`` of it), with support at
+  least ``min_support``, for ``off_route_steps`` (5) steps in a row; the guide then re-plans from the matched
+  position to the same destination (``reroutes`` counts it) and ``off_route`` is true on that answer;
+* ``arrived``: within ``arrive_radius_m`` (10 m) of the destination (its point on the graph), along the route
+  or in a straight line; it stays true;
+* ``remaining_m``: metres along the route still to walk.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from navpdr.errors import ConfigError
+from navpdr.navigation.route import Route, RoutePoint, instruction_text, plan_route, say_distance
+from navpdr.network.walknetwork import WalkNetwork
+
+
+@dataclass(frozen=True)
+class GuideConfig:
+    """Guidance thresholds. ``off_route_steps`` consecutive confident off-route steps before re-routing;
+    ``min_support`` the matcher support (0..1) that counts as confident; ``arrive_radius_m`` metres;
+    ``off_route_grace_m`` metres past a route node on an edge off the route that still count as on it (the
+    matcher's position runs a little past a node before it follows the turn)."""
+
+    off_route_steps: int = 5
+    min_support: float = 0.6
+    arrive_radius_m: float = 10.0
+    off_route_grace_m: float = 3.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.off_route_steps, int) and self.off_route_steps >= 1):
+            raise ConfigError(f"off_route_steps must be a whole number >= 1, got {self.off_route_steps!r}")
+        if not 0.0 <= self.min_support <= 1.0:
+            raise ConfigError(f"min_support must be within 0..1, got {self.min_support!r}")
+        for name in ("arrive_radius_m", "off_route_grace_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """One answer: ``next`` (``{distance_m, turn, onto_street, text, lat, lon}``, turn ``arrive`` past the last
+    instruction; None once arrived), ``off_route``, ``arrived``, ``remaining_m``, ``progress_m`` along the
+    current route and ``reroutes`` so far."""
+
+    next: dict[str, Any] | None
+    off_route: bool
+    arrived: bool
+    remaining_m: float
+    progress_m: float
+    reroutes: int
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return {
+            "next": self.next,
+            "off_route": self.off_route,
+            "arrived": self.arrived,
+            "remaining_m": round(self.remaining_m, 1),
+            "progress_m": round(self.progress_m, 1),
+            "reroutes": self.reroutes,
+        }
+
+
+class Guide:
+    """Follow ``route`` on ``network`` with matched positions (see the module docstring)."""
+
+    def __init__(self, network: WalkNetwork, route: Route, config: GuideConfig | None = None) -> None:
+        self.network = network
+        self.route = route
+        self.cfg = config or GuideConfig()
+        self.progress_m = 0.0
+        self.off_steps = 0
+        self.reroutes = 0
+        self.arrived = False
+        dxy = network.interpolate([route.end.edge], [route.end.offset_m])[0]
+        self._dest_xy = (float(dxy[0]), float(dxy[1]))
+
+    def _on_route(self, edge: int, offset_m: float) -> float | None:
+        """Progress (metres) of the point on the route, or None off it (with the grace past route nodes)."""
+        p = self.route.progress_m(edge, offset_m, self.progress_m)
+        if p is not None:
+            return p
+        net = self.network
+        ends = ((int(net.edge_u[edge]), offset_m), (int(net.edge_v[edge]), net.edge_length_m[edge] - offset_m))
+        for end, dist in ends:
+            if end in self.route.nodes and float(dist) <= self.cfg.off_route_grace_m:
+                k = self.route.nodes.index(end)
+                return max(self.progress_m, self.route.edge_start_m[k + 1])
+        return None
+
+    def update(self, edge: int, offset_m: float, support: float = 1.0) -> Guidance:
+        """The guidance at the matched point ``offset_m`` metres along ``edge`` (from its u end), which the
+        matcher supports with ``support`` (0..1)."""
+        rerouted = False
+        p = self._on_route(edge, offset_m)
+        if p is None:
+            self.off_steps = self.off_steps + 1 if support >= self.cfg.min_support else 0
+            if self.off_steps >= self.cfg.off_route_steps and not self.arrived:
+                here = self._point(edge, offset_m)
+                self.route = plan_route(self.network, here, self.route.end)
+                self.progress_m, self.off_steps = 0.0, 0
+                self.reroutes += 1
+                rerouted = True
+        else:
+            self.off_steps = 0
+            self.progress_m = max(self.progress_m, p)
+        remaining = max(self.route.distance_m - self.progress_m, 0.0)
+        xy = self.network.interpolate([edge], [offset_m])[0]
+        straight = math.hypot(float(xy[0]) - self._dest_xy[0], float(xy[1]) - self._dest_xy[1])
+        if remaining <= self.cfg.arrive_radius_m or straight <= self.cfg.arrive_radius_m:
+            self.arrived = True
+        if self.arrived:
+            remaining = 0.0
+        return Guidance(
+            next=None if self.arrived else self._next(),
+            off_route=rerouted,
+            arrived=self.arrived,
+            remaining_m=remaining,
+            progress_m=self.progress_m,
+            reroutes=self.reroutes,
+        )
+
+    def _point(self, edge: int, offset_m: float) -> RoutePoint:
+        xy = self.network.interpolate([edge], [offset_m])
+        lat, lon = self.network.to_latlon(xy)
+        return RoutePoint(edge, float(offset_m), float(lat[0]), float(lon[0]), 0.0)
+
+    def _next(self) -> dict[str, Any]:
+        for ins in self.route.instructions:
+            if ins.distance_m > self.progress_m:
+                d = ins.distance_m - self.progress_m
+                return {
+                    "distance_m": round(d, 1),
+                    "turn": ins.turn,
+                    "onto_street": ins.onto_street,
+                    "text": instruction_text(d, ins.turn, ins.onto_street),
+                    "node": ins.node,
+                    "lat": round(ins.lat, 7),
+                    "lon": round(ins.lon, 7),
+                }
+        d = max(self.route.distance_m - self.progress_m, 0.0)
+        return {
+            "distance_m": round(d, 1),
+            "turn": "arrive",
+            "onto_street": None,
+            "text": f"{say_distance(d)} arrive at the destination",
+            "node": None,
+            "lat": round(self.route.end.lat, 7),
+            "lon": round(self.route.end.lon, 7),
+        }

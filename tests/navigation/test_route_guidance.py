@@ -1,0 +1,88 @@
+"""Guidance while walking: next instruction, off route after 5 confident steps then a new route, arrival."""
+
+from __future__ import annotations
+
+import pytest
+
+from navpdr.errors import ConfigError
+from navpdr.navigation.guidance import Guide, GuideConfig
+from navpdr.navigation.route import route
+
+from .routenets import at, latlon, network
+
+
+def _guide() -> tuple[object, Guide]:
+    net = network()
+    return net, Guide(net, route(net, latlon(20, 0), latlon(150, 100)))
+
+
+def test_next_instruction_distance_and_text_while_walking() -> None:
+    net, g = _guide()
+    a = g.update(*at(net, 30, 0))
+    assert (a.progress_m, a.remaining_m) == (pytest.approx(10.0), pytest.approx(220.0))
+    assert not a.off_route and not a.arrived
+    assert a.next is not None
+    assert (a.next["distance_m"], a.next["turn"], a.next["onto_street"], a.next["text"]) == (
+        70.0, "left", "五条通", "in 70 m turn left onto 五条通",
+    )  # fmt: skip
+    a = g.update(*at(net, 100, 62))
+    assert a.next is not None and a.next["text"] == "in 40 m turn right onto Top St" and a.next["distance_m"] == 38.0
+    a = g.update(*at(net, 130, 100))
+    assert a.next is not None and a.next["turn"] == "arrive" and a.next["distance_m"] == 20.0
+    assert a.remaining_m == pytest.approx(20.0)
+
+
+def test_every_instruction_is_announced_before_its_node() -> None:
+    net, g = _guide()
+    seen = []
+    for x, y in [(20 + 0.7 * k, 0) for k in range(115)] + [(100, 0.7 * k) for k in range(143)]:
+        a = g.update(*at(net, x, y))
+        if a.next is not None:
+            seen.append(a.next["node"])
+    assert seen.index(4) > seen.index(2) and 2 in seen  # B then D were next before being reached
+
+
+def test_progress_does_not_run_back() -> None:
+    net, g = _guide()
+    g.update(*at(net, 60, 0))
+    a = g.update(*at(net, 55, 0))  # the matcher's position wobbles back
+    assert a.progress_m == pytest.approx(40.0)
+
+
+def test_off_route_after_five_confident_steps_then_rerouted() -> None:
+    net, g = _guide()
+    g.update(*at(net, 95, 0))
+    answers = [g.update(*at(net, 100 + 5 * k, 0), support=0.9) for k in range(1, 6)]  # east past B, off route
+    assert [a.off_route for a in answers] == [False, False, False, False, True]
+    new = g.route
+    assert new.distance_m == pytest.approx(25 + 100 + 50)  # back to B, then north: shorter than via C, F
+    assert answers[-1].reroutes == 1 and answers[-1].remaining_m == pytest.approx(175.0)
+    assert [(i.turn, i.onto_street) for i in new.instructions] == [("right", "五条通"), ("right", "Top St")]
+    a = g.update(*at(net, 120, 0))
+    assert not a.off_route and a.progress_m == pytest.approx(5.0)
+
+
+def test_unconfident_or_just_past_the_node_is_not_off_route() -> None:
+    net, g = _guide()
+    g.update(*at(net, 95, 0))
+    assert not any(g.update(*at(net, 100 + 5 * k, 0), support=0.3).off_route for k in range(1, 10))
+    net, g = _guide()
+    g.update(*at(net, 99, 0))
+    a = [g.update(*at(net, 102, 0)) for _ in range(8)]  # 2 m past B on East St: within the 3 m grace
+    assert not any(x.off_route for x in a) and a[-1].progress_m == pytest.approx(80.0)
+
+
+def test_arrived_within_10_m_and_it_stays() -> None:
+    net, g = _guide()
+    assert not g.update(*at(net, 100, 50)).arrived
+    a = g.update(*at(net, 141, 100))
+    assert a.arrived and a.next is None and a.remaining_m == 0.0
+    assert g.update(*at(net, 120, 100)).arrived
+    assert set(a.to_json()) == {"next", "off_route", "arrived", "remaining_m", "progress_m", "reroutes"}
+
+
+def test_config_validated() -> None:
+    with pytest.raises(ConfigError):
+        GuideConfig(off_route_steps=0)
+    with pytest.raises(ConfigError):
+        GuideConfig(min_support=1.5)
