@@ -1,0 +1,377 @@
+"""A causal (streaming) PDR: raw sensor rows in, in time order and in batches of any size; steps out.
+
+This is the simpler causal PDR of the navigation backend, not a streaming form of the batch ``fusion``
+method (which looks at the whole walk: zero-phase filters, a gyro-fused heading, a yaw-bias slope over the
+walk, a cross-validated step-length model). Every stage here uses only the samples received so far:
+
+1. the accelerometer is linearly interpolated onto a ``rate_hz`` (50 Hz) grid as samples arrive;
+2. gravity: a causal 2nd-order Butterworth low-pass (``gravity_cutoff_hz``) of the three axes → unit "up";
+3. steps: |a| through a causal band-pass (``band_hz``); a step is a sample that is the largest within
+   ``peak_window_s`` on both sides, above max(``min_peak_ms2``, ``rel_peak`` × the running RMS of the band
+   signal over ``rms_window_s``), at least ``min_step_interval_s`` after the previous step. It is decided
+   ``peak_window_s`` (0.2 s) after the peak, so every step is out within 0.5 s of its footfall;
+4. heading: the tilt-compensated magnetic azimuth of the device's forward axis
+   (:func:`navpdr.pdr.attitude.azimuth_of_axis_deg`, :func:`~navpdr.pdr.attitude.forward_axis`) with the
+   hard iron removed, averaged over the step (circular mean), plus the WMM declination (east positive) and
+   the walking offset (phone direction vs walking direction);
+5. calibration while GNSS is good (fixes with accuracy ≤ ``gnss_good_acc_m``): every ``refit_every_s`` the
+   hard iron is refitted on the magnetometer received since the start of walking —
+   :func:`navpdr.pdr.magcal.fit_hard_iron_heading` with the GNSS course as the heading reference (as
+   ``fusion``), else the WMM-constrained :func:`navpdr.pdr.magcal.fit_magnetometer` — the walking offset is
+   learned against the GNSS course (:func:`navpdr.pdr.walking_direction.learn_heading_offset`, unless the
+   heading fit gave it) and the step length is the GNSS path length over the steps counted meanwhile.
+   When no good fix has come for ``gnss_lost_s`` the calibration is refitted a last time and **frozen**.
+   Before the first fit the magnetometer is used as recorded and the step length is ``default_step_length_m``.
+
+Steps already given out are never revised. Units: seconds (the walk's time base), metres, µT, degrees
+clockwise from true north.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage, signal
+
+from navpdr.errors import CalibrationError, ConfigError
+from navpdr.geo import LocalFrame
+from navpdr.pdr.attitude import azimuth_of_axis_deg, forward_axis
+from navpdr.pdr.declination import wmm_field
+from navpdr.pdr.magcal import MagFit, fit_hard_iron_heading, fit_magnetometer
+from navpdr.pdr.walking_direction import gnss_course_deg, learn_heading_offset
+from navpdr.walk import Positions, Walk
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StreamPdrConfig:
+    """Parameters of :class:`StreamPdr` (see the module docstring; seconds, Hz, m/s², metres)."""
+
+    rate_hz: float = 50.0
+    gravity_cutoff_hz: float = 0.3
+    band_hz: tuple[float, float] = (0.7, 3.0)
+    peak_window_s: float = 0.2
+    min_step_interval_s: float = 0.3
+    min_peak_ms2: float = 0.5
+    rel_peak: float = 0.6
+    rms_window_s: float = 3.0
+    gnss_good_acc_m: float = 20.0
+    gnss_lost_s: float = 5.0
+    refit_every_s: float = 10.0
+    default_step_length_m: float = 0.7
+    cal_rate_hz: float = 5.0
+
+    def __post_init__(self) -> None:
+        lo, hi = self.band_hz
+        if not (self.rate_hz > 0 and 0 < lo < hi < self.rate_hz / 2 and 0 < self.gravity_cutoff_hz < lo):
+            raise ConfigError("stream PDR: need 0 < gravity_cutoff_hz < band_hz[0] < band_hz[1] < rate_hz / 2")
+        if not (0 < self.peak_window_s <= 0.3 and 0 < self.min_step_interval_s):
+            raise ConfigError(
+                "stream PDR: need 0 < peak_window_s <= 0.3 s (steps out within 0.5 s) and an interval > 0"
+            )
+        for name in ("min_peak_ms2", "rel_peak", "rms_window_s", "gnss_good_acc_m", "gnss_lost_s", "refit_every_s",
+                     "default_step_length_m", "cal_rate_hz"):  # fmt: skip
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ConfigError(f"stream PDR: {name} must be a positive number, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class StreamStep:
+    """One step: ``t_s`` (the peak, seconds), ``length_m``, ``heading_deg`` (walking direction, true north),
+    ``decided_s`` the sample time at which it was decided, ``frozen`` whether the calibration was frozen, and
+    ``fix`` the latest good GNSS fix (lat, lon, acc_m) received since the previous step, if any."""
+
+    t_s: float
+    length_m: float
+    heading_deg: float
+    decided_s: float
+    frozen: bool
+    fix: tuple[float, float, float] | None = None
+
+
+@dataclass
+class _Calibration:
+    fit: MagFit | None = None
+    offset_deg: float = 0.0
+    step_length_m: float = math.nan
+    fits: int = 0
+    notes: list[str] = field(default_factory=list)
+
+
+class StreamPdr:
+    """Feed walk batches with :meth:`feed` (a :class:`~navpdr.walk.Walk` per batch, in time order); each call
+    returns the steps decided with those samples. ``start_time`` dates the walk for the WMM (default: now)."""
+
+    def __init__(self, config: StreamPdrConfig | None = None, start_time: datetime | None = None) -> None:
+        self.cfg = c = config or StreamPdrConfig()
+        self.start_time = start_time or datetime.now(tz=UTC)
+        self._dt = 1.0 / c.rate_hz
+        self._sos_g = signal.butter(2, c.gravity_cutoff_hz / (c.rate_hz / 2), output="sos")
+        self._sos_b = signal.butter(2, [c.band_hz[0] / (c.rate_hz / 2), c.band_hz[1] / (c.rate_hz / 2)], "band",
+                                    output="sos")  # fmt: skip
+        self._zi_g: FloatArray | None = None
+        self._zi_b: FloatArray | None = None
+        self._w = max(1, round(c.peak_window_s * c.rate_hz))
+        self._rms_alpha = 1.0 / (c.rms_window_s * c.rate_hz)
+        self._ms = 0.0  # running mean square of the band signal
+        self._t0 = math.nan  # grid time 0 (the first accelerometer sample)
+        self._k_next = 0  # index of the next grid sample
+        self._last_acc: tuple[float, FloatArray] | None = None
+        self._last_mag: tuple[float, FloatArray] | None = None
+        self._up = np.array([0.0, 0.0, 1.0])
+        self._fwd = np.array([0.0, 1.0, 0.0])
+        # the tail of the band signal kept for the peak test: grid times, values, thresholds, heading sin/cos
+        self._bt = np.zeros(0)
+        self._bv = np.zeros(0)
+        self._thr = np.zeros(0)
+        self._hs = np.zeros(0)
+        self._hc = np.zeros(0)
+        self._scanned = -math.inf  # grid times up to here were tested for peaks
+        self._last_step = -math.inf
+        self._acc_s, self._acc_c = 0.0, 0.0  # heading sin/cos sums since the last step
+        # calibration material while not frozen: 5 Hz (t, raw mag, up), good fixes, step times
+        self._cal_t: list[float] = []
+        self._cal_m: list[FloatArray] = []
+        self._cal_up: list[FloatArray] = []
+        self._cal_next = -math.inf
+        self._fix_t: list[float] = []
+        self._fix_lat: list[float] = []
+        self._fix_lon: list[float] = []
+        self._fix_acc: list[float] = []
+        self._pending_fix: tuple[float, float, float] | None = None
+        self._step_t: list[float] = []
+        self.cal = _Calibration()
+        self.frozen = False
+        self._next_fit = math.nan
+        self.frame: LocalFrame | None = None
+        self._decl_east = 0.0
+        self._field: tuple[float, float] | None = None  # WMM intensity µT, inclination deg
+        self.steps_out = 0
+        self.t_s = -math.inf  # the latest sample time fed
+
+    # ------------------------------------------------------------------------------------------ feeding
+    def feed(self, batch: Walk) -> list[StreamStep]:
+        """Take the rows of ``batch`` (a walk of the next samples, none before the previous batch's last
+        sample) and return the steps decided meanwhile."""
+        if batch.gnss is not None and len(batch.gnss):
+            self._take_fixes(batch.gnss)
+        if batch.mag is not None and len(batch.mag) and self._last_mag is None:
+            self._last_mag = (float(batch.mag.t_s[0]), batch.mag.xyz[0].copy())
+        out = self._grid(batch)
+        self.t_s = max(self.t_s, batch.t_end_s)
+        self._maybe_calibrate()
+        return out
+
+    def _take_fixes(self, g: Positions) -> None:
+        assert g.acc_m is not None
+        for t, la, lo, a in zip(g.t_s.tolist(), g.lat_deg.tolist(), g.lon_deg.tolist(), g.acc_m.tolist(), strict=True):
+            good = not math.isfinite(a) or a <= self.cfg.gnss_good_acc_m
+            if not good or self.frozen:
+                continue
+            if self.frame is None:
+                self.frame = LocalFrame(la, lo)
+                decl_east, incl, field_ut, _ = wmm_field(la, lo, self.start_time)
+                self._decl_east, self._field = float(decl_east), (float(field_ut), float(incl))
+                self._next_fit = t + self.cfg.refit_every_s
+            self._fix_t.append(t)
+            self._fix_lat.append(la)
+            self._fix_lon.append(lo)
+            self._fix_acc.append(a if math.isfinite(a) else math.nan)
+            self._pending_fix = (la, lo, a)
+
+    def _grid(self, batch: Walk) -> list[StreamStep]:
+        acc = batch.acc
+        ta, xa = acc.t_s, acc.xyz
+        if self._last_acc is not None:
+            ta = np.r_[self._last_acc[0], ta]
+            xa = np.vstack([self._last_acc[1], xa])
+        self._last_acc = (float(ta[-1]), xa[-1].copy())
+        if math.isnan(self._t0):
+            self._t0 = float(ta[0])
+        k_end = math.floor((ta[-1] - self._t0) / self._dt + 1e-9) + 1  # grid samples up to the last one
+        n = k_end - self._k_next
+        if n <= 0:
+            return []
+        tg = self._t0 + self._dt * np.arange(self._k_next, k_end)  # exact whatever the batching
+        self._k_next = k_end
+        a = np.stack([np.interp(tg, ta, xa[:, k]) for k in range(3)], axis=1)
+        if self._zi_g is None:
+            self._zi_g = np.stack([signal.sosfilt_zi(self._sos_g) * a[0, k] for k in range(3)], axis=-1)
+            self._zi_b = signal.sosfilt_zi(self._sos_b) * 0.0
+        g, self._zi_g = signal.sosfilt(self._sos_g, a, axis=0, zi=self._zi_g)
+        up = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-9)
+        self._up = up[-1]
+        mag = self._mag_at(batch, tg)
+        b, self._zi_b = signal.sosfilt(self._sos_b, np.linalg.norm(a, axis=1), zi=self._zi_b)
+        # running mean square (an exponential window) → threshold per sample
+        ms = signal.lfilter(
+            [self._rms_alpha], [1.0, self._rms_alpha - 1.0], b * b, zi=[self._ms * (1 - self._rms_alpha)]
+        )
+        msq, zf = ms
+        self._ms = float(msq[-1])
+        del zf
+        thr = np.maximum(self.cfg.min_peak_ms2, self.cfg.rel_peak * np.sqrt(msq))
+        if mag is not None:
+            self._collect(tg, mag, up)
+            m_cal = mag if self.cal.fit is None else self.cal.fit.apply(mag)
+            az = np.radians(azimuth_of_axis_deg(up, m_cal, self._fwd))
+            hs, hc = np.sin(az), np.cos(az)
+        else:
+            hs, hc = np.zeros(n), np.zeros(n)
+        self._bt, self._bv = np.r_[self._bt, tg], np.r_[self._bv, b]
+        self._thr, self._hs, self._hc = np.r_[self._thr, thr], np.r_[self._hs, hs], np.r_[self._hc, hc]
+        return self._peaks()
+
+    def _mag_at(self, batch: Walk, tg: FloatArray) -> FloatArray | None:
+        if self._last_mag is None:
+            return None
+        tm, xm = np.r_[self._last_mag[0]], self._last_mag[1][None, :]
+        if batch.mag is not None and len(batch.mag):
+            tm, xm = np.r_[tm, batch.mag.t_s], np.vstack([xm, batch.mag.xyz])
+            self._last_mag = (float(tm[-1]), xm[-1].copy())
+        return np.stack([np.interp(tg, tm, xm[:, k]) for k in range(3)], axis=1)
+
+    def _peaks(self) -> list[StreamStep]:
+        w, bt, bv = self._w, self._bt, self._bv
+        out: list[StreamStep] = []
+        if bt.size < 2 * w + 1:
+            return out
+        local_max = ndimage.maximum_filter1d(bv, size=2 * w + 1, mode="nearest")
+        idx = np.arange(w, bt.size - w)
+        cand = idx[(bt[idx] > self._scanned) & (bv[idx] >= local_max[idx]) & (bv[idx] > self._thr[idx])]
+        start = 0
+        for i in cand.tolist():
+            t = float(bt[i])
+            if t - self._last_step < self.cfg.min_step_interval_s:
+                continue
+            j = int(np.searchsorted(bt, self._last_step, side="right")) if math.isfinite(self._last_step) else start
+            j = max(j, i - int(2.0 * self.cfg.rate_hz))  # the step's heading: samples since the last step, ≤ 2 s
+            s, c = float(self._hs[j : i + 1].sum()), float(self._hc[j : i + 1].sum())
+            out.append(self._step(t, s, c, float(bt[i + w])))
+            self._last_step = t
+        self._scanned = float(bt[bt.size - w - 1])
+        keep = max(0, bt.size - int(2.5 * self.cfg.rate_hz))  # enough for the window and a step's heading
+        self._bt, self._bv, self._thr = bt[keep:], bv[keep:], self._thr[keep:]
+        self._hs, self._hc = self._hs[keep:], self._hc[keep:]
+        return out
+
+    def _step(self, t: float, s: float, c: float, decided: float) -> StreamStep:
+        device = math.degrees(math.atan2(s, c)) if (s or c) else 0.0
+        heading = (device + self._decl_east + self.cal.offset_deg) % 360.0
+        if not self.frozen:
+            self._step_t.append(t)
+        length = self.cal.step_length_m if math.isfinite(self.cal.step_length_m) else self.cfg.default_step_length_m
+        fix, self._pending_fix = self._pending_fix, None
+        self.steps_out += 1
+        return StreamStep(t, length, heading, decided, self.frozen, fix)
+
+    # -------------------------------------------------------------------------------------- calibration
+    def _collect(self, tg: FloatArray, mag: FloatArray, up: FloatArray) -> None:
+        if self.frozen:
+            return
+        for k in range(tg.size):
+            if tg[k] >= self._cal_next:
+                self._cal_t.append(float(tg[k]))
+                self._cal_m.append(mag[k].copy())
+                self._cal_up.append(up[k].copy())
+                self._cal_next = float(tg[k]) + 1.0 / self.cfg.cal_rate_hz
+
+    def _maybe_calibrate(self) -> None:
+        if self.frozen or self.frame is None:
+            return
+        lost = self.t_s - self._fix_t[-1] >= self.cfg.gnss_lost_s
+        if lost or self.t_s >= self._next_fit:
+            self._fit()
+            self._next_fit = self.t_s + self.cfg.refit_every_s
+        if lost:
+            self.frozen = True
+            self._cal_t, self._cal_m, self._cal_up = [], [], []
+
+    def _fit(self) -> None:
+        """Refit hard iron, walking offset and step length on everything since the first good fix."""
+        assert self.frame is not None and self._field is not None
+        cal = self.cal
+        cal.fits += 1
+        fixes = Positions(
+            np.array(self._fix_t), np.array(self._fix_lat), np.array(self._fix_lon), np.array(self._fix_acc)
+        )
+        t0, t1 = self._fix_t[0], self._fix_t[-1]
+        steps = [t for t in self._step_t if t0 <= t <= t1]
+        if len(fixes) >= 2 and len(steps) >= 10:
+            e, n = self.frame.to_enu(fixes.lat_deg, fixes.lon_deg)
+            path = float(np.hypot(np.diff(e), np.diff(n)).sum())
+            span = steps[-1] - steps[0]
+            if path > 5.0 and span > 0:  # GNSS path over the steps' time span, per step
+                speed = path / (t1 - t0)
+                cal.step_length_m = speed * span / (len(steps) - 1)
+        if len(self._cal_t) < 20:
+            return
+        t = np.array(self._cal_t)
+        m, up = np.array(self._cal_m), np.array(self._cal_up)
+        self._fwd = forward_axis(up)
+        field_ut, incl = self._field
+        fit: MagFit | None = None
+        offset: float | None = None
+        if len(fixes) >= 5:
+            course, disp = gnss_course_deg(fixes, t, self.frame)
+            ca, _ = gnss_course_deg(fixes, t - 1.5, self.frame)
+            cb, _ = gnss_course_deg(fixes, t + 1.5, self.frame)
+            inside = (t > t0 + 2.0) & (t < t1 - 2.0)
+            steady = inside & (disp >= 3.0) & (np.abs((cb - ca + 180.0) % 360.0 - 180.0) < 15.0)
+            if steady.sum() >= 20:
+                try:
+                    fit, offset = fit_hard_iron_heading(
+                        m[steady], up[steady], self._fwd, course[steady], field_ut, incl, self._decl_east,
+                        source="stream PDR, GNSS heading",
+                    )  # fmt: skip
+                except CalibrationError as exc:
+                    cal.notes.append(f"GNSS-heading fit refused: {exc}")
+        if fit is None:
+            try:
+                fit = fit_magnetometer(t, m, up, field_ut, incl, source="stream PDR")
+            except CalibrationError as exc:
+                cal.notes.append(f"magnetometer fit refused: {exc}")
+        if fit is not None:
+            cal.fit = fit
+        if offset is None and len(fixes) >= 3:
+            mc = m if cal.fit is None else cal.fit.apply(m)
+            device = (azimuth_of_axis_deg(up, mc, self._fwd) + self._decl_east) % 360.0
+            try:
+                offset = learn_heading_offset(t, device, fixes, self.frame).offset_deg
+            except CalibrationError as exc:
+                cal.notes.append(f"walking offset refused: {exc}")
+        if offset is not None:
+            cal.offset_deg = float(offset)
+        del cal.notes[:-5]
+
+    def to_json(self) -> dict[str, Any]:
+        """The calibration state: ``frozen``, ``fits`` made, the magnetometer fit, walking offset and step length."""
+        c = self.cal
+        return {
+            "frozen": self.frozen,
+            "fits": c.fits,
+            "magnetometer": None if c.fit is None else c.fit.kind,
+            "walking_offset_deg": round(c.offset_deg, 2),
+            "step_length_m": None if not math.isfinite(c.step_length_m) else round(c.step_length_m, 3),
+            "steps": self.steps_out,
+            "notes": list(c.notes),
+        }
+
+
+def stream_walk(walk: Walk, batch_s: float = 1.0, config: StreamPdrConfig | None = None) -> list[StreamStep]:
+    """Feed ``walk`` to a :class:`StreamPdr` in batches of ``batch_s`` seconds; every step, in order."""
+    pdr = StreamPdr(config, walk.start_time)
+    t = walk.t_start_s
+    out: list[StreamStep] = []
+    while t <= walk.t_end_s:
+        part = walk.window(t, t + batch_s)
+        t += batch_s
+        if part.acc is not None and len(part.acc):
+            out.extend(pdr.feed(part))
+    return out
