@@ -37,7 +37,7 @@ def _root(
 
 
 #: Modules under navpdr.cli that register commands on ``app`` when imported.
-COMMAND_MODULES: tuple[str, ...] = ("info", "track", "importer", "map", "match", "simulate", "route")
+COMMAND_MODULES: tuple[str, ...] = ("info", "track", "importer", "map", "match", "simulate", "route", "serve")
 
 _loaded = False
 

@@ -1,0 +1,409 @@
+"""The HTTP API of ``navpdr serve`` (FastAPI): live sessions, routes, whole-walk matching, the /view page.
+
+JSON everywhere; every error is ``{"error": "<what is wrong>"}`` with a 4xx status (401 token, 404 unknown,
+409 batch gap with ``expected_seq``, 410 closed session, 413 too large, 422 malformed, 503 full). The work
+(parsing, PDR, matching, SQLite) runs in a thread pool, never on the event loop; one session's batches are
+processed one at a time, in order. See docs/server.md for the API table.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hashlib
+import hmac
+import logging
+import math
+import secrets
+import time
+from collections.abc import AsyncIterator, Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from navpdr.errors import NavpdrError
+from navpdr.matching import MatchConfig
+from navpdr.network.walknetwork import WalkNetwork
+from navpdr.server.live import LiveSession, merge_walks, parse_batch
+from navpdr.server.store import SessionRow, Store
+from navpdr.server.view import VIEW_HTML
+
+log = logging.getLogger("navpdr.server")
+T = TypeVar("T")
+
+#: Largest batch body accepted (bytes).
+MAX_BATCH_BYTES = 5 * 1024 * 1024
+#: Largest whole-walk body for POST /v1/match (bytes).
+MAX_WALK_BYTES = 64 * 1024 * 1024
+#: WebSocket states queued per client before the oldest is dropped.
+WS_QUEUE = 16
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """``maps`` name -> graphml path; ``data_dir`` the SQLite folder; ``idle_timeout_s`` after which an
+    untouched session is closed (its data kept); ``max_sessions`` open sessions at most (then 503);
+    ``workers`` threads for the work."""
+
+    maps: dict[str, Path]
+    data_dir: Path
+    idle_timeout_s: float = 1800.0
+    max_sessions: int = 1000
+    workers: int = 2
+
+
+class ApiError(Exception):
+    """An error answer: ``status`` and ``{"error": message, **extra}``."""
+
+    def __init__(self, status: int, message: str, **extra: Any) -> None:
+        super().__init__(message)
+        self.status, self.message, self.extra = status, message, extra
+
+
+def _sha(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+@dataclass(eq=False)
+class _Entry:
+    """An open session in memory: its stored row, the live objects (None until needed after a restart), the
+    last state, the lock that orders its batches and its WebSocket clients."""
+
+    row: SessionRow
+    next_seq: int
+    state: dict[str, Any]
+    live: LiveSession | None = None
+    lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+    clients: set[asyncio.Queue[dict[str, Any] | None]] = field(default_factory=set)
+    last_seen_s: float = field(default_factory=time.time)
+
+    def authorised(self, token: str | None) -> bool:
+        return token is not None and hmac.compare_digest(_sha(token), self.row.token_sha256)
+
+
+def _clean(v: Any) -> Any:
+    """JSON-ready: nan/inf -> None, numpy scalars -> Python (as ``navpdr match --json`` prints)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_clean(x) for x in v]
+    if hasattr(v, "item") and callable(v.item):
+        return _clean(v.item())
+    return v
+
+
+def _latlon(text: str | None, what: str) -> tuple[float, float]:
+    try:
+        assert text is not None
+        lat, lon = (float(v) for v in text.split(","))
+    except (AssertionError, ValueError):
+        raise ApiError(422, f"{what} must be LAT,LON in degrees, e.g. 35.0345,135.9621; got {text!r}") from None
+    if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
+        raise ApiError(422, f"{what}: {text!r} is not a latitude, longitude in degrees")
+    return lat, lon
+
+
+class Server:
+    """The sessions, maps, store and thread pool behind the app (one per process)."""
+
+    def __init__(self, cfg: ServerConfig) -> None:
+        self.cfg = cfg
+        self.maps = {name: WalkNetwork.load(path) for name, path in cfg.maps.items()}
+        self.store = Store(cfg.data_dir)
+        self.pool = ThreadPoolExecutor(max_workers=cfg.workers, thread_name_prefix="navpdr-work")
+        self.sessions: dict[str, _Entry] = {}
+        self.match_config = MatchConfig()
+        for row in self.store.sessions("open"):
+            if row.map not in self.maps:
+                log.warning("session %s is on map %s, which this server does not serve: left closed", row.id, row.map)
+                continue
+            state = self.store.batch_state(row.id, row.next_seq - 1) if row.next_seq > 0 else None
+            if state is None:
+                state = LiveSession(row.id, self.maps[row.map], row.destination).state()
+            self.sessions[row.id] = _Entry(row, row.next_seq, state, last_seen_s=row.last_seen_s)
+
+    async def run(self, fn: Callable[..., T], *args: Any) -> T:
+        """``fn(*args)`` in the thread pool."""
+        return await asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
+
+    def entry(self, sid: str, token: str | None) -> _Entry:
+        e = self.sessions.get(sid)
+        if e is None:
+            closed = any(r.id == sid for st in ("closed", "expired") for r in self.store.sessions(st))
+            if closed:
+                raise ApiError(410, f"session {sid} is closed")
+            raise ApiError(404, f"no session {sid}")
+        if not e.authorised(token):
+            raise ApiError(401, "missing or wrong token: send Authorization: Bearer <the session's token>")
+        e.last_seen_s = time.time()
+        return e
+
+    def net(self, name: str | None) -> WalkNetwork:
+        if name is None or name not in self.maps:
+            raise ApiError(422, f"unknown map {name!r}; this server has {', '.join(sorted(self.maps))}")
+        return self.maps[name]
+
+    # --------------------------------------------------------------------------------------- work (threads)
+    def rebuild(self, e: _Entry) -> LiveSession:
+        """The live session replayed from its stored batches (after a restart, or after an unexpected error)."""
+        live = LiveSession(e.row.id, self.maps[e.row.map], e.row.destination, self.match_config)
+        for seq, body in self.store.batches(e.row.id):
+            batch = parse_batch(body)
+            live.check(batch)
+            live.feed(seq, batch)
+        return live
+
+    def take_batch(self, e: _Entry, seq: int, body: bytes) -> dict[str, Any]:
+        """Parse, check, feed, store; the new state. WalkFormatError before anything changed."""
+        if e.live is None:
+            e.live = self.rebuild(e)
+        batch = parse_batch(body)
+        e.live.check(batch)
+        try:
+            state = e.live.feed(seq, batch)
+            self.store.add_batch(e.row.id, seq, body, state)
+        except BaseException:
+            e.live = None  # rebuilt from the store on the next batch: the session is as before this one
+            raise
+        return state
+
+    def match_whole(self, net: WalkNetwork, walk_body: bytes | None, sid: str | None) -> dict[str, Any]:
+        """``navpdr match --json`` of a walk (a body, or a session's stored batches)."""
+        from navpdr.matching import match_walk
+        from navpdr.matching.match import matching_pdr_config
+        from navpdr.walk import Walk
+
+        if sid is not None:
+            parts = [parse_batch(b) for _, b in self.store.batches(sid)]
+            if not parts:
+                raise ApiError(422, "the session has no batches: nothing to match")
+            walk: Walk = merge_walks(parts)
+        else:
+            assert walk_body is not None
+            walk = parse_batch(walk_body)
+        res, _ = match_walk(walk, net, MatchConfig(seed=0), matching_pdr_config("fusion", None, None))
+        out: dict[str, Any] = _clean(res.to_json())
+        return out
+
+    # --------------------------------------------------------------------------------------- housekeeping
+    async def expire_idle(self) -> None:
+        """Close the sessions idle for longer than the idle timeout (their data is kept)."""
+        now = time.time()
+        for sid, e in list(self.sessions.items()):
+            if now - e.last_seen_s > self.cfg.idle_timeout_s and not e.lock.locked():
+                self.sessions.pop(sid, None)
+                await self.run(self.store.set_status, sid, "expired")
+                for q in e.clients:
+                    q.put_nowait(None)
+
+
+async def _body(request: Request, limit: int) -> bytes:
+    cl = request.headers.get("content-length")
+    if cl is not None and cl.isdigit() and int(cl) > limit:
+        raise ApiError(413, f"body of {int(cl)} bytes is over the limit of {limit} bytes")
+    chunks, n = [], 0
+    async for chunk in request.stream():
+        n += len(chunk)
+        if n > limit:
+            raise ApiError(413, f"body is over the limit of {limit} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def _bearer(request: Request) -> str | None:
+    h = request.headers.get("authorization", "")
+    scheme, _, token = h.partition(" ")
+    return token.strip() if scheme.lower() == "bearer" and token.strip() else None
+
+
+def _broadcast(e: _Entry, state: dict[str, Any]) -> None:
+    for q in list(e.clients):
+        if q.full():
+            with contextlib.suppress(asyncio.QueueEmpty):
+                q.get_nowait()
+        q.put_nowait(state)
+
+
+def create_app(cfg: ServerConfig) -> FastAPI:
+    """The FastAPI application serving ``cfg``."""
+    server = Server(cfg)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        async def sweep() -> None:
+            while True:
+                await asyncio.sleep(min(max(cfg.idle_timeout_s / 4, 0.5), 30.0))
+                try:
+                    await server.expire_idle()
+                except Exception:  # keep sweeping
+                    log.exception("idle sweep failed")
+
+        task = asyncio.create_task(sweep())
+        yield
+        task.cancel()
+        server.pool.shutdown(wait=False, cancel_futures=True)
+
+    app = FastAPI(title="navpdr", lifespan=lifespan, docs_url=None, redoc_url=None, openapi_url=None)
+    app.state.server = server
+
+    @app.exception_handler(ApiError)
+    async def _api_error(request: Request, exc: ApiError) -> JSONResponse:
+        return JSONResponse({"error": exc.message, **exc.extra}, status_code=exc.status)
+
+    @app.exception_handler(NavpdrError)
+    async def _navpdr_error(request: Request, exc: NavpdrError) -> JSONResponse:
+        return JSONResponse({"error": str(exc)}, status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        return JSONResponse({"error": str(exc.detail)}, status_code=exc.status_code)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
+        parts = [f"{'.'.join(str(x) for x in err.get('loc', ()))}: {err.get('msg', '')}" for err in exc.errors()]
+        return JSONResponse({"error": "; ".join(parts) or "invalid request"}, status_code=422)
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unexpected error on %s %s", request.method, request.url.path)
+        return JSONResponse({"error": f"could not process the request ({type(exc).__name__}: {exc})"}, 422)
+
+    @app.get("/healthz")
+    async def healthz() -> dict[str, Any]:
+        return {"status": "ok", "maps": sorted(server.maps), "sessions": len(server.sessions)}
+
+    @app.get("/v1/route")
+    async def get_route(request: Request) -> dict[str, Any]:
+        from navpdr.navigation.route import route
+
+        q = request.query_params
+        net = server.net(q.get("map"))
+        a, b = _latlon(q.get("from"), "from"), _latlon(q.get("to"), "to")
+        r = await server.run(route, net, a, b)
+        out: dict[str, Any] = r.to_json()
+        return out
+
+    @app.post("/v1/sessions", status_code=201)
+    async def create_session(request: Request) -> dict[str, Any]:
+        import json
+
+        raw = await _body(request, 64 * 1024)
+        try:
+            spec = json.loads(raw or b"{}")
+        except (ValueError, UnicodeError):
+            raise ApiError(422, 'the body must be JSON: {"map": NAME, "destination": [lat, lon] (optional)}') from None
+        if not isinstance(spec, dict):
+            raise ApiError(422, 'the body must be a JSON object: {"map": NAME, "destination": [lat, lon]}')
+        net = server.net(spec.get("map"))
+        dest = spec.get("destination")
+        if dest is not None:
+            if not (isinstance(dest, list) and len(dest) == 2 and all(isinstance(v, int | float) for v in dest)):
+                raise ApiError(422, f"destination must be [lat, lon] in degrees, got {dest!r}")
+            dest = _latlon(f"{dest[0]},{dest[1]}", "destination")
+        if len(server.sessions) >= cfg.max_sessions:
+            raise ApiError(503, f"the server is full ({cfg.max_sessions} open sessions); try again later")
+        sid, token = secrets.token_hex(8), secrets.token_urlsafe(24)
+        live = LiveSession(sid, net, dest, server.match_config)  # refuses a destination off the map
+        await server.run(server.store.create_session, sid, _sha(token), str(spec["map"]), dest)
+        row = SessionRow(sid, _sha(token), str(spec["map"]), dest, "open", time.time(), time.time(), 0)
+        server.sessions[sid] = _Entry(row, 0, live.state(), live=live)
+        return {"session_id": sid, "token": token}
+
+    @app.post("/v1/sessions/{sid}/samples")
+    async def post_samples(sid: str, request: Request) -> dict[str, Any]:
+        e = server.entry(sid, _bearer(request))
+        raw_seq = request.query_params.get("seq")
+        if raw_seq is None or not raw_seq.isdigit():
+            raise ApiError(422, f"seq must be the batch number, a whole number >= 0 (got {raw_seq!r})")
+        seq = int(raw_seq)
+        body = await _body(request, MAX_BATCH_BYTES)
+        async with e.lock:
+            if sid not in server.sessions:
+                raise ApiError(410, f"session {sid} is closed")
+            if seq < e.next_seq:  # a retry: the state answered then, nothing changes
+                old = await server.run(server.store.batch_state, sid, seq)
+                if old is None:
+                    raise ApiError(409, f"batch {seq} is unknown", expected_seq=e.next_seq)
+                return old
+            if seq > e.next_seq:
+                raise ApiError(409, f"batch {seq} leaves a gap: send batch {e.next_seq} first", expected_seq=e.next_seq)
+            state = await server.run(server.take_batch, e, seq, body)
+            e.next_seq, e.state = seq + 1, state
+            _broadcast(e, state)
+        return state
+
+    @app.get("/v1/sessions/{sid}")
+    async def get_session(sid: str, request: Request) -> dict[str, Any]:
+        return server.entry(sid, _bearer(request)).state
+
+    @app.delete("/v1/sessions/{sid}")
+    async def delete_session(sid: str, request: Request) -> dict[str, Any]:
+        e = server.entry(sid, _bearer(request))
+        async with e.lock:
+            server.sessions.pop(sid, None)
+            await server.run(server.store.set_status, sid, "closed")
+            for q in e.clients:
+                q.put_nowait(None)
+        return await server.run(server.match_whole, server.maps[e.row.map], None, sid)
+
+    @app.post("/v1/match")
+    async def post_match(request: Request) -> dict[str, Any]:
+        net = server.net(request.query_params.get("map"))
+        body = await _body(request, MAX_WALK_BYTES)
+        return await server.run(server.match_whole, net, body, None)
+
+    @app.get("/v1/sessions/{sid}/view")
+    async def view(sid: str, request: Request) -> HTMLResponse:
+        server.entry(sid, request.query_params.get("token"))
+        return HTMLResponse(VIEW_HTML)
+
+    @app.get("/v1/sessions/{sid}/view-data")
+    async def view_data(sid: str, request: Request) -> dict[str, Any]:
+        e = server.entry(sid, request.query_params.get("token") or _bearer(request))
+        async with e.lock:
+            if e.live is None:
+                e.live = await server.run(server.rebuild, e)
+            live = e.live
+            return await server.run(live.view)
+
+    @app.websocket("/v1/sessions/{sid}/stream")
+    async def stream(ws: WebSocket, sid: str) -> None:
+        e = server.sessions.get(sid)
+        if e is None or not e.authorised(ws.query_params.get("token")):
+            await ws.close(code=4401)
+            return
+        await ws.accept()
+        q: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue(maxsize=WS_QUEUE)
+        e.clients.add(q)
+        try:
+            await ws.send_json(e.state)
+            recv = asyncio.ensure_future(ws.receive())
+            while True:
+                get = asyncio.ensure_future(q.get())
+                done, _ = await asyncio.wait({get, recv}, return_when=asyncio.FIRST_COMPLETED)
+                if recv in done:
+                    get.cancel()
+                    if recv.result().get("type") == "websocket.disconnect":
+                        break
+                    recv = asyncio.ensure_future(ws.receive())  # clients have nothing to say: ignored
+                    continue
+                state = get.result()
+                if state is None:  # the session closed
+                    recv.cancel()
+                    await ws.close(code=1000)
+                    break
+                await ws.send_json(state)
+        except (WebSocketDisconnect, RuntimeError, OSError):
+            pass
+        finally:
+            e.clients.discard(q)
+
+    return app

@@ -1,0 +1,260 @@
+"""A live navigation session, without HTTP: walk-format batches in, the session state out.
+
+:class:`LiveSession` chains the causal PDR (:class:`navpdr.pdr.stream.StreamPdr`), the online matcher
+(:class:`navpdr.matching.online.MatchSession`, started at the first good GNSS fix) and, when the session has a
+destination, the route guide (:class:`navpdr.navigation.guidance.Guide`, the route planned from the first
+matched position). Everything it does is deterministic, so replaying the same batches gives the same state:
+that is how a restarted server resumes a session.
+
+:func:`parse_batch` reads one batch (walk-format CSV text with its header row) and :meth:`LiveSession.check`
+refuses a batch that does not continue the walk, both before anything changes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from navpdr.errors import InputError, NavpdrError, WalkFormatError
+from navpdr.geo import LocalFrame
+from navpdr.matching import MatchConfig
+from navpdr.matching.online import MatchSession, OnlineStep
+from navpdr.navigation.guidance import Guidance, Guide
+from navpdr.navigation.route import RoutePoint, plan_route, snap
+from navpdr.network.walknetwork import WalkNetwork
+from navpdr.pdr.stream import StreamPdr, StreamStep
+from navpdr.walk import Positions, Stream, Walk, read_walk
+
+#: Where batches are parsed (a RAM disk when there is one).
+_TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
+
+
+def parse_batch(body: bytes) -> Walk:
+    """One batch of walk-format CSV (header row first, optional ``#`` metadata lines) as a Walk; WalkFormatError
+    with what is wrong (the messages name the batch, not a file)."""
+    if not body.strip():
+        raise WalkFormatError("empty batch: send walk-format CSV rows with the header row")
+    fd, name = tempfile.mkstemp(suffix=".csv", dir=_TMP)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(body)
+        try:
+            return read_walk(name)
+        except NavpdrError as exc:
+            raise WalkFormatError(str(exc).replace(name, "batch")) from None
+        except (ValueError, UnicodeError) as exc:
+            raise WalkFormatError(f"batch: not readable walk-format CSV ({exc})") from None
+    finally:
+        Path(name).unlink(missing_ok=True)
+
+
+def merge_walks(parts: list[Walk]) -> Walk:
+    """The batches of a walk, in order, as one Walk (the metadata of the first)."""
+
+    def streams(name: str) -> Stream | None:
+        got = [getattr(w, name) for w in parts if getattr(w, name) is not None and len(getattr(w, name))]
+        if not got:
+            return None
+        return Stream(np.concatenate([s.t_s for s in got]), np.vstack([s.xyz for s in got]), got[0].name)
+
+    def positions(name: str) -> Positions | None:
+        got = [getattr(w, name) for w in parts if getattr(w, name) is not None and len(getattr(w, name))]
+        if not got:
+            return None
+        cat = np.concatenate
+        return Positions(cat([p.t_s for p in got]), cat([p.lat_deg for p in got]), cat([p.lon_deg for p in got]),
+                         cat([p.acc_m for p in got]), got[0].name)  # fmt: skip
+
+    steps = [w.ref_steps_t_s for w in parts if w.ref_steps_t_s is not None]
+    acc = streams("acc")
+    assert acc is not None
+    return Walk(
+        acc=acc, gyro=streams("gyro"), mag=streams("mag"), gnss=positions("gnss"), ref=positions("ref"),
+        ref_steps_t_s=np.concatenate(steps) if steps else None, meta=dict(parts[0].meta),
+    )  # fmt: skip
+
+
+@dataclass
+class _Ends:
+    """The last timestamp of each stream so far (seconds), to refuse a batch that goes back in time."""
+
+    t: float = -math.inf
+    group: dict[str, float] = field(default_factory=dict)
+
+
+class LiveSession:
+    """One walker's session on ``network``: feed batches with :meth:`feed`, read :meth:`state`."""
+
+    def __init__(
+        self,
+        session_id: str,
+        network: WalkNetwork,
+        destination: tuple[float, float] | None = None,
+        config: MatchConfig | None = None,
+    ) -> None:
+        self.id = session_id
+        self.network = network
+        self.cfg = config or MatchConfig()
+        self.dest: RoutePoint | None = None if destination is None else snap(network, *destination)
+        self.pdr: StreamPdr | None = None
+        self.match: MatchSession | None = None
+        self.guide: Guide | None = None
+        self.guidance: Guidance | None = None
+        self.seq = -1
+        self.ends = _Ends()
+        self.steps = 0
+        self.dropped_steps = 0  # steps before the first good fix: nowhere to place them
+        self.last: OnlineStep | None = None
+        self.decisions: list[dict[str, Any]] = []
+        self.last_fix: tuple[float, float, float, float] | None = None  # t, lat, lon, acc
+        self.raw: list[tuple[float, float]] = []  # dead-reckoned positions (lat, lon) per matched step
+        self.matched: list[tuple[float, float]] = []
+        self._raw_en = (0.0, 0.0)
+        self._frame: LocalFrame | None = None
+        self.has_mag = True
+
+    # ---------------------------------------------------------------------------------------- input
+    def check(self, batch: Walk) -> None:
+        """Raise WalkFormatError unless ``batch`` continues the walk (no stream goes back in time)."""
+        if batch.t_start_s < self.ends.t:
+            raise WalkFormatError(
+                f"batch starts at t = {batch.t_start_s:g} s, before the previous batch's last row at {self.ends.t:g} s"
+            )
+        for name in ("acc", "gyro", "mag", "gnss", "ref"):
+            s = getattr(batch, name)
+            if s is not None and len(s) and name in self.ends.group and float(s.t_s[0]) <= self.ends.group[name]:
+                raise WalkFormatError(
+                    f"batch {name} samples start at t = {float(s.t_s[0]):g} s, not after the previous batch's "
+                    f"last {name} sample at {self.ends.group[name]:g} s"
+                )
+
+    def feed(self, seq: int, batch: Walk) -> dict[str, Any]:
+        """Take batch number ``seq`` (already checked) and return the new state."""
+        if self.pdr is None:
+            self.pdr = StreamPdr(start_time=batch.start_time)
+            self.has_mag = batch.mag is not None and len(batch.mag) > 0
+        self.ends.t = max(self.ends.t, batch.t_end_s)
+        for name in ("acc", "gyro", "mag", "gnss", "ref"):
+            s = getattr(batch, name)
+            if s is not None and len(s):
+                self.ends.group[name] = float(s.t_s[-1])
+        if batch.gnss is not None and len(batch.gnss):
+            g = batch.gnss
+            assert g.acc_m is not None
+            self.last_fix = (float(g.t_s[-1]), float(g.lat_deg[-1]), float(g.lon_deg[-1]), float(g.acc_m[-1]))
+        for step in self.pdr.feed(batch):
+            self._step(step)
+        self.seq = seq
+        return self.state()
+
+    def _step(self, step: StreamStep) -> None:
+        assert self.pdr is not None
+        self.steps += 1
+        if self.match is None:
+            first = self.pdr.first_fix
+            if first is None or step.t_s <= first[0]:
+                self.dropped_steps += 1
+                return
+            t0, lat0, lon0, acc0 = first
+            self.match = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg)
+            self._frame = LocalFrame(lat0, lon0)
+        h = math.radians(step.heading_deg)
+        self._raw_en = (self._raw_en[0] + step.length_m * math.sin(h), self._raw_en[1] + step.length_m * math.cos(h))
+        assert self._frame is not None
+        la, lo = self._frame.to_latlon(*self._raw_en)
+        self.raw.append((float(la), float(lo)))
+        try:
+            if step.fix is not None:
+                answers = self.match.push(step.t_s, step.length_m, step.heading_deg, *step.fix)
+            else:
+                answers = self.match.push(step.t_s, step.length_m, step.heading_deg)
+        except InputError:
+            return
+        for a in answers:
+            self._answer(a)
+
+    def _answer(self, a: OnlineStep) -> None:
+        self.last = a
+        self.matched.append((a.lat_deg, a.lon_deg))
+        self.decisions.extend(d.to_json() for d in a.decisions)
+        if self.dest is None:
+            return
+        if self.guide is None:
+            here = RoutePoint(a.edge, a.offset_m, a.lat_deg, a.lon_deg, 0.0)
+            try:
+                self.guide = Guide(self.network, plan_route(self.network, here, self.dest))
+            except NavpdrError:
+                return
+        self.guidance = self.guide.update(a.edge, a.offset_m, a.support)
+
+    # ---------------------------------------------------------------------------------------- output
+    def state(self) -> dict[str, Any]:
+        """``{session_id, seq, t_s, steps, position, street, heading_deg, confidence, decisions, guidance,
+        warnings}`` (see docs/server.md)."""
+        a = self.last
+        warnings: list[str] = []
+        position: dict[str, Any] | None = None
+        if a is not None:
+            sigma = None
+            if self.last_fix is not None and a.t_s - self.last_fix[0] <= 5.0 and math.isfinite(self.last_fix[3]):
+                sigma = round(self.last_fix[3], 1)
+            position = {"lat": round(a.lat_deg, 7), "lon": round(a.lon_deg, 7), "sigma_m": sigma}
+        elif self.last_fix is not None:
+            acc = self.last_fix[3]
+            position = {"lat": round(self.last_fix[1], 7), "lon": round(self.last_fix[2], 7),
+                        "sigma_m": round(acc, 1) if math.isfinite(acc) else None}  # fmt: skip
+            warnings.append("not matched yet: the position is the latest GNSS fix")
+        if self.pdr is not None and self.pdr.frame is None:
+            warnings.append("waiting for a good GNSS fix (accuracy <= 20 m) to place the walk and calibrate")
+        if self.dropped_steps:
+            warnings.append(f"{self.dropped_steps} steps before the first good GNSS fix were not matched")
+        if not self.has_mag:
+            warnings.append("no magnetometer rows: the heading is unknown")
+        if self.pdr is not None and self.pdr.frozen:
+            warnings.append("GNSS lost: the PDR calibration is frozen")
+        if self.dest is not None and self.guide is None and a is not None:
+            warnings.append("no walkable route from here to the destination")
+        return {
+            "session_id": self.id,
+            "seq": self.seq,
+            "t_s": None if self.pdr is None or not math.isfinite(self.pdr.t_s) else round(self.pdr.t_s, 3),
+            "steps": self.steps,
+            "position": position,
+            "street": None if a is None else a.street,
+            "heading_deg": None if a is None else round(a.heading_deg, 1),
+            "confidence": None if a is None else round(a.support, 3),
+            "decisions": list(self.decisions),
+            "guidance": None if self.guidance is None else self.guidance.to_json(),
+            "warnings": warnings,
+        }
+
+    def view(self) -> dict[str, Any]:
+        """What the /view page draws: the graph around the walker, the route, the raw and matched tracks."""
+        pts = self.matched[-1:] or self.raw[-1:]
+        if not pts and self.last_fix is not None:
+            pts = [(self.last_fix[1], self.last_fix[2])]
+        lines: list[list[list[float]]] = []
+        net = self.network
+        if pts:
+            xy = net.from_latlon([pts[-1][0]], [pts[-1][1]])
+            _, edges, _ = net.edges_within(xy, 300.0)
+            import shapely
+
+            for e in edges.tolist()[:2000]:
+                c = np.asarray(shapely.get_coordinates(net.edge_geoms[e]))
+                la, lo = net.to_latlon(c)
+                lines.append([[round(float(p), 7), round(float(q), 7)] for p, q in zip(la, lo, strict=True)])
+        route = None if self.guide is None else [[round(p, 7), round(q, 7)] for p, q in self.guide.route.path_latlon]
+        return {
+            "graph": lines,
+            "route": route,
+            "raw": [[round(p, 7), round(q, 7)] for p, q in self.raw],
+            "matched": [[round(p, 7), round(q, 7)] for p, q in self.matched],
+            "state": self.state(),
+        }
