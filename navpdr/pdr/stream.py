@@ -21,6 +21,9 @@ walk, a cross-validated step-length model). Every stage here uses only the sampl
    learned against the GNSS course (:func:`navpdr.pdr.walking_direction.learn_heading_offset`, unless the
    heading fit gave it) and the step length is the GNSS path length over the steps counted meanwhile.
    When no good fix has come for ``gnss_lost_s`` the calibration is refitted a last time and **frozen**.
+   A refit runs in a background thread on a copy of the material and is used from ``fit_delay_s`` (2 s) of
+   samples later on (waiting for it if need be), so its cost stays off the feeding and the result does not
+   depend on timing: the same samples give the same steps, whatever the batching or the machine's load.
    Before the first fit the magnetometer is used as recorded and the step length is ``default_step_length_m``.
 
 Steps already given out are never revised. Units: seconds (the walk's time base), metres, µT, degrees
@@ -30,6 +33,7 @@ clockwise from true north.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
@@ -49,6 +53,32 @@ from navpdr.walk import Positions, Walk
 FloatArray = npt.NDArray[np.float64]
 
 
+class _TangentFrame(LocalFrame):
+    """A :class:`~navpdr.geo.LocalFrame` on the tangent plane (equirectangular about the origin): enough for the
+    calibration's GNSS course and path length over a few km (relative error ~1e-4), and about a thousand times
+    cheaper to make than the transverse Mercator one, which a server pays for on every session."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_fwd", None)
+        object.__setattr__(self, "_inv", None)
+
+    def to_enu(self, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+        k = math.cos(math.radians(self.lat0_deg))
+        lat, lon = np.asarray(lat_deg, dtype=float), np.asarray(lon_deg, dtype=float)
+        return (np.radians(lon - self.lon0_deg) * k * EARTH_RADIUS_M, np.radians(lat - self.lat0_deg) * EARTH_RADIUS_M)
+
+    def to_latlon(self, e_m: npt.ArrayLike, n_m: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+        k = math.cos(math.radians(self.lat0_deg))
+        e, n = np.asarray(e_m, dtype=float), np.asarray(n_m, dtype=float)
+        return (self.lat0_deg + np.degrees(n / EARTH_RADIUS_M), self.lon0_deg + np.degrees(e / (k * EARTH_RADIUS_M)))
+
+
+#: Mean Earth radius (metres) of the tangent-plane frame.
+EARTH_RADIUS_M = 6_371_008.8
+#: Most samples a hard-iron fit is given (evenly spaced over the calibration so far): bounds its cost.
+MAX_FIT_SAMPLES = 150
+
+
 @dataclass(frozen=True)
 class StreamPdrConfig:
     """Parameters of :class:`StreamPdr` (see the module docstring; seconds, Hz, m/s², metres)."""
@@ -66,6 +96,7 @@ class StreamPdrConfig:
     refit_every_s: float = 10.0
     default_step_length_m: float = 0.7
     cal_rate_hz: float = 5.0
+    fit_delay_s: float = 2.0
 
     def __post_init__(self) -> None:
         lo, hi = self.band_hz
@@ -79,6 +110,8 @@ class StreamPdrConfig:
                      "default_step_length_m", "cal_rate_hz"):  # fmt: skip
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"stream PDR: {name} must be a positive number, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.fit_delay_s) and 0 <= self.fit_delay_s <= 10):
+            raise ConfigError(f"stream PDR: fit_delay_s must be within 0..10 s, got {self.fit_delay_s!r}")
 
 
 @dataclass(frozen=True)
@@ -149,7 +182,11 @@ class StreamPdr:
         self.cal = _Calibration()
         self.frozen = False
         self._next_fit = math.nan
+        self._job: Future[tuple[_Calibration, FloatArray]] | None = None  # a refit under way
+        self._job_apply_s = math.inf  # the sample time from which its result is used
+        #: the local frame at the first good fix, and that fix (t_s, lat, lon, acc_m); None before it
         self.frame: LocalFrame | None = None
+        self.first_fix: tuple[float, float, float, float] | None = None
         self._decl_east = 0.0
         self._field: tuple[float, float] | None = None  # WMM intensity µT, inclination deg
         self.steps_out = 0
@@ -175,7 +212,8 @@ class StreamPdr:
             if not good or self.frozen:
                 continue
             if self.frame is None:
-                self.frame = LocalFrame(la, lo)
+                self.frame = _TangentFrame(la, lo)
+                self.first_fix = (t, la, lo, a)
                 decl_east, incl, field_ut, _ = wmm_field(la, lo, self.start_time)
                 self._decl_east, self._field = float(decl_east), (float(field_ut), float(incl))
                 self._next_fit = t + self.cfg.refit_every_s
@@ -283,72 +321,28 @@ class StreamPdr:
                 self._cal_next = float(tg[k]) + 1.0 / self.cfg.cal_rate_hz
 
     def _maybe_calibrate(self) -> None:
+        if self._job is not None and self.t_s >= self._job_apply_s:
+            self.cal, self._fwd = self._job.result()  # waits when the fit is not done yet
+            self._job = None
         if self.frozen or self.frame is None:
             return
         lost = self.t_s - self._fix_t[-1] >= self.cfg.gnss_lost_s
-        if lost or self.t_s >= self._next_fit:
-            self._fit()
+        if (lost or self.t_s >= self._next_fit) and self._job is None:
+            snap = _Snapshot(
+                self.frame, self._field or (math.nan, math.nan), self._decl_east, self._fwd,
+                Positions(np.array(self._fix_t), np.array(self._fix_lat), np.array(self._fix_lon),
+                          np.array(self._fix_acc)),
+                list(self._step_t), np.array(self._cal_t), np.array(self._cal_m).reshape(-1, 3),
+                np.array(self._cal_up).reshape(-1, 3), self.cfg,
+            )  # fmt: skip
+            self._job = _POOL.submit(_fit, snap, self.cal)
+            self._job_apply_s = self.t_s + self.cfg.fit_delay_s
             self._next_fit = self.t_s + self.cfg.refit_every_s
+            if self.cfg.fit_delay_s == 0.0:
+                self._maybe_calibrate()
         if lost:
             self.frozen = True
             self._cal_t, self._cal_m, self._cal_up = [], [], []
-
-    def _fit(self) -> None:
-        """Refit hard iron, walking offset and step length on everything since the first good fix."""
-        assert self.frame is not None and self._field is not None
-        cal = self.cal
-        cal.fits += 1
-        fixes = Positions(
-            np.array(self._fix_t), np.array(self._fix_lat), np.array(self._fix_lon), np.array(self._fix_acc)
-        )
-        t0, t1 = self._fix_t[0], self._fix_t[-1]
-        steps = [t for t in self._step_t if t0 <= t <= t1]
-        if len(fixes) >= 2 and len(steps) >= 10:
-            e, n = self.frame.to_enu(fixes.lat_deg, fixes.lon_deg)
-            path = float(np.hypot(np.diff(e), np.diff(n)).sum())
-            span = steps[-1] - steps[0]
-            if path > 5.0 and span > 0:  # GNSS path over the steps' time span, per step
-                speed = path / (t1 - t0)
-                cal.step_length_m = speed * span / (len(steps) - 1)
-        if len(self._cal_t) < 20:
-            return
-        t = np.array(self._cal_t)
-        m, up = np.array(self._cal_m), np.array(self._cal_up)
-        self._fwd = forward_axis(up)
-        field_ut, incl = self._field
-        fit: MagFit | None = None
-        offset: float | None = None
-        if len(fixes) >= 5:
-            course, disp = gnss_course_deg(fixes, t, self.frame)
-            ca, _ = gnss_course_deg(fixes, t - 1.5, self.frame)
-            cb, _ = gnss_course_deg(fixes, t + 1.5, self.frame)
-            inside = (t > t0 + 2.0) & (t < t1 - 2.0)
-            steady = inside & (disp >= 3.0) & (np.abs((cb - ca + 180.0) % 360.0 - 180.0) < 15.0)
-            if steady.sum() >= 20:
-                try:
-                    fit, offset = fit_hard_iron_heading(
-                        m[steady], up[steady], self._fwd, course[steady], field_ut, incl, self._decl_east,
-                        source="stream PDR, GNSS heading",
-                    )  # fmt: skip
-                except CalibrationError as exc:
-                    cal.notes.append(f"GNSS-heading fit refused: {exc}")
-        if fit is None:
-            try:
-                fit = fit_magnetometer(t, m, up, field_ut, incl, source="stream PDR")
-            except CalibrationError as exc:
-                cal.notes.append(f"magnetometer fit refused: {exc}")
-        if fit is not None:
-            cal.fit = fit
-        if offset is None and len(fixes) >= 3:
-            mc = m if cal.fit is None else cal.fit.apply(m)
-            device = (azimuth_of_axis_deg(up, mc, self._fwd) + self._decl_east) % 360.0
-            try:
-                offset = learn_heading_offset(t, device, fixes, self.frame).offset_deg
-            except CalibrationError as exc:
-                cal.notes.append(f"walking offset refused: {exc}")
-        if offset is not None:
-            cal.offset_deg = float(offset)
-        del cal.notes[:-5]
 
     def to_json(self) -> dict[str, Any]:
         """The calibration state: ``frozen``, ``fits`` made, the magnetometer fit, walking offset and step length."""
@@ -362,6 +356,84 @@ class StreamPdr:
             "steps": self.steps_out,
             "notes": list(c.notes),
         }
+
+
+@dataclass(frozen=True)
+class _Snapshot:
+    """What a refit sees: copies of the calibration material at the moment it was started."""
+
+    frame: LocalFrame
+    field: tuple[float, float]  # WMM intensity µT, inclination degrees
+    decl_east: float
+    fwd: FloatArray
+    fixes: Positions
+    step_t: list[float]
+    t: FloatArray
+    mag: FloatArray
+    up: FloatArray
+    cfg: StreamPdrConfig
+
+
+#: Refits run here, beside the feeding (two at a time for all the PDRs of a process).
+_POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="navpdr-stream-fit")
+
+
+def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]:
+    """A new calibration (hard iron, walking offset, step length) and forward axis from ``snap``; what cannot
+    be fitted keeps its value in ``prev``."""
+    cal = _Calibration(prev.fit, prev.offset_deg, prev.step_length_m, prev.fits + 1, list(prev.notes))
+    fwd = snap.fwd
+    fixes, frame = snap.fixes, snap.frame
+    t0, t1 = float(fixes.t_s[0]), float(fixes.t_s[-1])
+    steps = [t for t in snap.step_t if t0 <= t <= t1]
+    if len(fixes) >= 2 and len(steps) >= 10:
+        e, n = frame.to_enu(fixes.lat_deg, fixes.lon_deg)
+        path = float(np.hypot(np.diff(e), np.diff(n)).sum())
+        span = steps[-1] - steps[0]
+        if path > 5.0 and span > 0 and t1 > t0:  # GNSS speed over the steps' time span, per step
+            cal.step_length_m = path / (t1 - t0) * span / (len(steps) - 1)
+    if snap.t.size < 20:
+        return cal, fwd
+    t, m, up = snap.t, snap.mag, snap.up
+    fwd = forward_axis(up)
+    field_ut, incl = snap.field
+    fit: MagFit | None = None
+    offset: float | None = None
+    if len(fixes) >= 5:
+        course, disp = gnss_course_deg(fixes, t, frame)
+        ca, _ = gnss_course_deg(fixes, t - 1.5, frame)
+        cb, _ = gnss_course_deg(fixes, t + 1.5, frame)
+        inside = (t > t0 + 2.0) & (t < t1 - 2.0)
+        steady = inside & (disp >= 3.0) & (np.abs((cb - ca + 180.0) % 360.0 - 180.0) < 15.0)
+        if steady.sum() >= 20:
+            idx = np.flatnonzero(steady)
+            idx = idx[np.linspace(0, idx.size - 1, min(idx.size, MAX_FIT_SAMPLES)).round().astype(int)]
+            try:
+                fit, offset = fit_hard_iron_heading(
+                    m[idx], up[idx], fwd, course[idx], field_ut, incl, snap.decl_east,
+                    source="stream PDR, GNSS heading",
+                )  # fmt: skip
+            except CalibrationError as exc:
+                cal.notes.append(f"GNSS-heading fit refused: {exc}")
+    if fit is None:
+        try:
+            rate = min(snap.cfg.cal_rate_hz, 2 * MAX_FIT_SAMPLES / max(float(t[-1] - t[0]), 1.0))
+            fit = fit_magnetometer(t, m, up, field_ut, incl, source="stream PDR", fit_rate_hz=rate)
+        except CalibrationError as exc:
+            cal.notes.append(f"magnetometer fit refused: {exc}")
+    if fit is not None:
+        cal.fit = fit
+    if offset is None and len(fixes) >= 3:
+        mc = m if cal.fit is None else cal.fit.apply(m)
+        device = (azimuth_of_axis_deg(up, mc, fwd) + snap.decl_east) % 360.0
+        try:
+            offset = learn_heading_offset(t, device, fixes, frame).offset_deg
+        except CalibrationError as exc:
+            cal.notes.append(f"walking offset refused: {exc}")
+    if offset is not None:
+        cal.offset_deg = float(offset)
+    del cal.notes[:-5]
+    return cal, fwd
 
 
 def stream_walk(walk: Walk, batch_s: float = 1.0, config: StreamPdrConfig | None = None) -> list[StreamStep]:

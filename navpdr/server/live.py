@@ -163,7 +163,7 @@ class LiveSession:
                 return
             t0, lat0, lon0, acc0 = first
             self.match = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg)
-            self._frame = LocalFrame(lat0, lon0)
+            self._frame = self.pdr.frame
         h = math.radians(step.heading_deg)
         self._raw_en = (self._raw_en[0] + step.length_m * math.sin(h), self._raw_en[1] + step.length_m * math.cos(h))
         assert self._frame is not None

@@ -1,0 +1,173 @@
+"""Load on `navpdr serve`: concurrent sessions replaying simulated walks in real time against 127.0.0.1.
+
+``python -m bench.serve_load [--sessions 50] [--duration 120] [--batch-s 1.0] [--data ../shared/data]``
+
+Starts ``navpdr serve --map maps/kusatsu.graphml --map maps/kyoto-station.graphml --map maps/hieizan.graphml``
+on a free port of 127.0.0.1 with a temporary data folder, warms it up with one short session (numba kernels,
+map caches), then opens ``--sessions`` sessions at once, each replaying a simulated walk (the independent
+simulated walks of ``../shared/data/sim-independent`` and the shipped ``routes/`` walk, in turn) from its
+start, one ``--batch-s`` batch per ``--batch-s`` seconds of wall time, for ``--duration`` seconds (bounded:
+at most duration / batch_s batches per session, and a 60 s timeout per request).
+
+Reports the latency per batch (client wall time of the POST, p50/p99/max), errors (anything but 200, and
+batches that could not be sent on time), the server's CPU (user + system seconds over the run, as a share
+of one core and per session), and its memory: resident set before the sessions and at the end, the
+difference per session. Linux only (reads /proc).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+from navpdr.server.replay import split_batches
+
+ROOT = Path(__file__).resolve().parents[1]
+MAPS = ("kusatsu", "kyoto-station", "hieizan")
+
+
+@dataclass
+class Tally:
+    """What the clients saw."""
+
+    latency_s: list[float] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+    late: int = 0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _cpu_s(pid: int) -> float:
+    parts = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def walks(data: Path) -> list[tuple[str, list[bytes]]]:
+    """(map name, batches) of every simulated walk available."""
+    out = []
+    for p in sorted((data / "sim-independent").glob("*.csv")):
+        name = next((m for m in MAPS if p.name.startswith(m)), None)
+        if name is not None:
+            out.append((name, split_batches(p.read_text())))
+    out.append(("kusatsu", split_batches((ROOT / "routes" / "kusatsu-bkc-walk.csv").read_text())))
+    return out
+
+
+async def replay(
+    c: httpx.AsyncClient, map_name: str, batches: list[bytes], n: int, batch_s: float, t0: float, tally: Tally
+) -> None:
+    """One session: create it, then batch k at t0 + k·batch_s (wall), at most n batches."""
+    try:
+        r = await c.post("/v1/sessions", json={"map": map_name})
+        if r.status_code != 201:
+            tally.errors.append(f"create: {r.status_code} {r.text[:100]}")
+            return
+        j = r.json()
+        sid, headers = j["session_id"], {"Authorization": f"Bearer {j['token']}", "Content-Type": "text/csv"}
+        for seq, body in enumerate(batches[:n]):
+            delay = t0 + seq * batch_s - time.perf_counter()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            elif delay < -batch_s:
+                tally.late += 1
+            start = time.perf_counter()
+            r = await c.post(f"/v1/sessions/{sid}/samples", params={"seq": seq}, content=body, headers=headers)
+            tally.latency_s.append(time.perf_counter() - start)
+            if r.status_code != 200:
+                tally.errors.append(f"batch {seq}: {r.status_code} {r.text[:100]}")
+    except httpx.HTTPError as exc:
+        tally.errors.append(f"{type(exc).__name__}: {exc}")
+
+
+async def run_load(url: str, items: list[tuple[str, list[bytes]]], sessions: int, n: int, batch_s: float) -> Tally:
+    """All sessions at once; their tally."""
+    tally = Tally()
+    limits = httpx.Limits(max_connections=sessions + 4, max_keepalive_connections=sessions + 4)
+    async with httpx.AsyncClient(base_url=url, timeout=60.0, limits=limits) as c:
+        t0 = time.perf_counter() + 1.0
+        # staggered over the first batch interval, as phones would be
+        jobs = [
+            replay(c, *items[k % len(items)], n, batch_s, t0 + batch_s * k / sessions, tally) for k in range(sessions)
+        ]
+        await asyncio.gather(*jobs)
+    return tally
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sessions", type=int, default=50)
+    ap.add_argument("--duration", type=float, default=120.0, help="seconds of walk replayed per session")
+    ap.add_argument("--batch-s", type=float, default=1.0)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--workers", type=int, default=2, help="the server's --workers")
+    args = ap.parse_args()
+    if not (1 <= args.sessions <= 200 and 0 < args.duration <= 900 and args.batch_s > 0):
+        raise SystemExit("bench.serve_load: keep it bounded: 1..200 sessions, duration up to 900 s")
+    items = walks(args.data)
+    n = int(args.duration / args.batch_s)
+    port = _free_port()
+    url = f"http://127.0.0.1:{port}"
+    with tempfile.TemporaryDirectory() as tmp:
+        maps = [a for m in MAPS for a in ("--map", str(ROOT / "maps" / f"{m}.graphml"))]
+        cmd = [str(Path(sys.executable).parent / "navpdr"), "serve", *maps, "--port", str(port), "--data-dir",
+               str(Path(tmp) / "data"), "--workers", str(args.workers)]  # fmt: skip
+        log = Path(tmp) / "serve.log"
+        with log.open("wb") as f:
+            proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT)
+        try:
+            for _ in range(600):
+                try:
+                    if httpx.get(url + "/healthz", timeout=1).status_code == 200:
+                        break
+                except httpx.HTTPError:
+                    time.sleep(0.2)
+            warm = asyncio.run(run_load(url, items[-1:], 1, 20, 0.0))  # compile and cache, not measured
+            if warm.errors:
+                raise SystemExit(f"bench.serve_load: warm-up failed: {warm.errors[:3]}")
+            rss0, cpu0, wall0 = _rss_mb(proc.pid), _cpu_s(proc.pid), time.perf_counter()
+            tally = asyncio.run(run_load(url, items, args.sessions, n, args.batch_s))
+            wall, cpu = time.perf_counter() - wall0, _cpu_s(proc.pid) - cpu0
+            rss1 = _rss_mb(proc.pid)
+        finally:
+            proc.terminate()
+            proc.wait(timeout=30)
+        tb = log.read_text().count("Traceback")
+    ms = 1e3 * np.array(tally.latency_s) if tally.latency_s else np.zeros(1)
+    print(f"navpdr serve under load: {args.sessions} sessions × {n} batches of {args.batch_s:g} s, real time, "
+          f"{len(items)} simulated walks, server --workers {args.workers}, {os.cpu_count()} cores")  # fmt: skip
+    print(f"batches sent {len(tally.latency_s)}, errors {len(tally.errors)}, sent over a batch late {tally.late}, "
+          f"server tracebacks {tb}")  # fmt: skip
+    print(f"latency per batch: p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
+          f"max {ms.max():.1f} ms")  # fmt: skip
+    print(f"server CPU {cpu:.1f} s over {wall:.1f} s = {100 * cpu / wall:.0f} % of one core, "
+          f"{100 * cpu / wall / args.sessions:.2f} % per session")  # fmt: skip
+    print(f"server memory: {rss0:.0f} MB before the sessions, {rss1:.0f} MB with them, "
+          f"{(rss1 - rss0) / args.sessions:.2f} MB per session")  # fmt: skip
+    for e in tally.errors[:10]:
+        print("error:", e)
+
+
+if __name__ == "__main__":
+    main()
