@@ -9,10 +9,12 @@ simulated walks of ``../shared/data/sim-independent`` and the shipped ``routes/`
 start, one ``--batch-s`` batch per ``--batch-s`` seconds of wall time, for ``--duration`` seconds (bounded:
 at most duration / batch_s batches per session, and a 60 s timeout per request).
 
-Reports the latency per batch (client wall time of the POST, p50/p99/max), errors (anything but 200, and
-batches that could not be sent on time), the server's CPU (user + system seconds over the run, as a share
-of one core and per session), and its memory: resident set before the sessions and at the end, the
-difference per session. Linux only (reads /proc).
+Reports the latency per batch (client wall time of the POST, p50/p99/max), the server's own work per batch
+(its ``Server-Timing`` header: wall and thread CPU), errors (anything but 200; a batch is resent once after a
+dropped connection, which its seq makes safe, and counted), batches that could not be sent on time, the
+server's CPU (user + system seconds over the run, as a share of one core and per session), its memory
+(resident set before the sessions and at the end, the difference per session) and the machine's load
+average, since the load generator shares the machine. Linux only (reads /proc).
 """
 
 from __future__ import annotations
@@ -42,8 +44,11 @@ class Tally:
     """What the clients saw."""
 
     latency_s: list[float] = field(default_factory=list)
+    work_ms: list[float] = field(default_factory=list)
+    cpu_ms: list[float] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     late: int = 0
+    retries: int = 0
 
 
 def _free_port() -> int:
@@ -93,10 +98,22 @@ async def replay(
             elif delay < -batch_s:
                 tally.late += 1
             start = time.perf_counter()
-            r = await c.post(f"/v1/sessions/{sid}/samples", params={"seq": seq}, content=body, headers=headers)
+            for attempt in range(2):  # batches are idempotent by seq: a client may resend after a dropped connection
+                try:
+                    r = await c.post(f"/v1/sessions/{sid}/samples", params={"seq": seq}, content=body, headers=headers)
+                    break
+                except httpx.TransportError:
+                    if attempt:
+                        raise
+                    tally.retries += 1
             tally.latency_s.append(time.perf_counter() - start)
             if r.status_code != 200:
                 tally.errors.append(f"batch {seq}: {r.status_code} {r.text[:100]}")
+                continue
+            timing = dict(p.strip().split(";dur=") for p in r.headers.get("server-timing", "").split(",") if p)
+            if "work" in timing:
+                tally.work_ms.append(float(timing["work"]))
+                tally.cpu_ms.append(float(timing["cpu"]))
     except httpx.HTTPError as exc:
         tally.errors.append(f"{type(exc).__name__}: {exc}")
 
@@ -146,10 +163,11 @@ def main() -> None:
             warm = asyncio.run(run_load(url, items[-1:], 1, 20, 0.0))  # compile and cache, not measured
             if warm.errors:
                 raise SystemExit(f"bench.serve_load: warm-up failed: {warm.errors[:3]}")
+            load0 = os.getloadavg()[0]
             rss0, cpu0, wall0 = _rss_mb(proc.pid), _cpu_s(proc.pid), time.perf_counter()
             tally = asyncio.run(run_load(url, items, args.sessions, n, args.batch_s))
             wall, cpu = time.perf_counter() - wall0, _cpu_s(proc.pid) - cpu0
-            rss1 = _rss_mb(proc.pid)
+            rss1, load1 = _rss_mb(proc.pid), os.getloadavg()[0]
         finally:
             proc.terminate()
             proc.wait(timeout=30)
@@ -157,8 +175,14 @@ def main() -> None:
     ms = 1e3 * np.array(tally.latency_s) if tally.latency_s else np.zeros(1)
     print(f"navpdr serve under load: {args.sessions} sessions × {n} batches of {args.batch_s:g} s, real time, "
           f"{len(items)} simulated walks, server --workers {args.workers}, {os.cpu_count()} cores")  # fmt: skip
-    print(f"batches sent {len(tally.latency_s)}, errors {len(tally.errors)}, sent over a batch late {tally.late}, "
-          f"server tracebacks {tb}")  # fmt: skip
+    print(f"machine load average (1 min) {load0:.1f} at the start, {load1:.1f} at the end")
+    print(f"batches sent {len(tally.latency_s)}, errors {len(tally.errors)}, resent after a dropped connection "
+          f"{tally.retries}, sent over a batch late {tally.late}, server tracebacks {tb}")  # fmt: skip
+    if tally.work_ms:
+        w, c = np.array(tally.work_ms), np.array(tally.cpu_ms)
+        print(f"server work per batch (parse, PDR, match, store): wall p50 {np.percentile(w, 50):.1f} ms, "
+              f"p99 {np.percentile(w, 99):.1f} ms; thread CPU p50 {np.percentile(c, 50):.1f} ms, "
+              f"p99 {np.percentile(c, 99):.1f} ms")  # fmt: skip
     print(f"latency per batch: p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
           f"max {ms.max():.1f} ms")  # fmt: skip
     print(f"server CPU {cpu:.1f} s over {wall:.1f} s = {100 * cpu / wall:.0f} % of one core, "

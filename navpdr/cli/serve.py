@@ -51,4 +51,6 @@ def serve_cmd(
     logging.basicConfig(level=logging.WARNING, format="navpdr serve: %(levelname)s %(message)s")
     application = create_app(ServerConfig(named, data_dir, idle_timeout, max_sessions, workers))
     print(f"navpdr serve: http://{host}:{port} maps {', '.join(sorted(named))}, data in {data_dir}", flush=True)
-    uvicorn.run(application, host=host, port=port, log_level="warning", access_log=False, ws="websockets")
+    uvicorn.run(
+        application, host=host, port=port, log_level="warning", access_log=False, ws="websockets", timeout_keep_alive=30
+    )

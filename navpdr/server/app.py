@@ -3,7 +3,8 @@
 JSON everywhere; every error is ``{"error": "<what is wrong>"}`` with a 4xx status (401 token, 404 unknown,
 409 batch gap with ``expected_seq``, 410 closed session, 413 too large, 422 malformed, 503 full). The work
 (parsing, PDR, matching, SQLite) runs in a thread pool, never on the event loop; one session's batches are
-processed one at a time, in order. See docs/server.md for the API table.
+processed one at a time, in order. A batch's answer carries ``Server-Timing: work;dur=MS, cpu;dur=MS`` (wall and
+thread-CPU milliseconds of parsing, PDR, matching and storing it). See docs/server.md for the API table.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
+from fastapi import FastAPI, Request, Response, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -161,8 +162,10 @@ class Server:
             live.feed(seq, batch)
         return live
 
-    def take_batch(self, e: _Entry, seq: int, body: bytes) -> dict[str, Any]:
-        """Parse, check, feed, store; the new state. WalkFormatError before anything changed."""
+    def take_batch(self, e: _Entry, seq: int, body: bytes) -> tuple[dict[str, Any], float, float]:
+        """Parse, check, feed, store: (the new state, wall and thread-CPU seconds it took). WalkFormatError
+        before anything changed."""
+        t0, c0 = time.perf_counter(), time.thread_time()
         if e.live is None:
             e.live = self.rebuild(e)
         batch = parse_batch(body)
@@ -173,7 +176,7 @@ class Server:
         except BaseException:
             e.live = None  # rebuilt from the store on the next batch: the session is as before this one
             raise
-        return state
+        return state, time.perf_counter() - t0, time.thread_time() - c0
 
     def match_whole(self, net: WalkNetwork, walk_body: bytes | None, sid: str | None) -> dict[str, Any]:
         """``navpdr match --json`` of a walk (a body, or a session's stored batches)."""
@@ -318,7 +321,7 @@ def create_app(cfg: ServerConfig) -> FastAPI:
         return {"session_id": sid, "token": token}
 
     @app.post("/v1/sessions/{sid}/samples")
-    async def post_samples(sid: str, request: Request) -> dict[str, Any]:
+    async def post_samples(sid: str, request: Request, response: Response) -> dict[str, Any]:
         e = server.entry(sid, _bearer(request))
         raw_seq = request.query_params.get("seq")
         if raw_seq is None or not raw_seq.isdigit():
@@ -335,8 +338,9 @@ def create_app(cfg: ServerConfig) -> FastAPI:
                 return old
             if seq > e.next_seq:
                 raise ApiError(409, f"batch {seq} leaves a gap: send batch {e.next_seq} first", expected_seq=e.next_seq)
-            state = await server.run(server.take_batch, e, seq, body)
+            state, wall_s, cpu_s = await server.run(server.take_batch, e, seq, body)
             e.next_seq, e.state = seq + 1, state
+            response.headers["Server-Timing"] = f"work;dur={1e3 * wall_s:.2f}, cpu;dur={1e3 * cpu_s:.2f}"
             _broadcast(e, state)
         return state
 

@@ -63,6 +63,7 @@ def test_bad_inputs_leave_the_session_unchanged(server: Served, batches: list[by
         r2 = _post(c, sid, 3, batches[3])
         r_old = _post(c, sid, 1, batches[1])
         assert r1.status_code == r2.status_code == 200 and r1.json() == r2.json()
+        assert "work;dur=" in r1.headers["server-timing"]
         assert r_old.json()["seq"] == 1
         assert c.get(f"/v1/sessions/{sid}").json() == r1.json()
         # too large: 413
