@@ -44,7 +44,7 @@ from scipy import ndimage, signal
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
-from navpdr.pdr.attitude import azimuth_of_axis_deg, forward_axis
+from navpdr.pdr.attitude import azimuth_of_axis_deg, forward_axis, yaw_rate_rad_s
 from navpdr.pdr.declination import wmm_field
 from navpdr.pdr.magcal import MagFit, fit_hard_iron_heading, fit_magnetometer
 from navpdr.pdr.walking_direction import gnss_course_deg, learn_heading_offset
@@ -97,6 +97,7 @@ class StreamPdrConfig:
     default_step_length_m: float = 0.7
     cal_rate_hz: float = 5.0
     fit_delay_s: float = 2.0
+    gyro_time_constant_s: float = 20.0
 
     def __post_init__(self) -> None:
         lo, hi = self.band_hz
@@ -110,6 +111,10 @@ class StreamPdrConfig:
                      "default_step_length_m", "cal_rate_hz"):  # fmt: skip
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"stream PDR: {name} must be a positive number, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.gyro_time_constant_s) and self.gyro_time_constant_s >= 0):
+            raise ConfigError(
+                f"stream PDR: gyro_time_constant_s must be >= 0 (0: no gyro), got {self.gyro_time_constant_s!r}"
+            )
         if not (math.isfinite(self.fit_delay_s) and 0 <= self.fit_delay_s <= 10):
             raise ConfigError(f"stream PDR: fit_delay_s must be within 0..10 s, got {self.fit_delay_s!r}")
 
@@ -157,6 +162,11 @@ class StreamPdr:
         self._k_next = 0  # index of the next grid sample
         self._last_acc: tuple[float, FloatArray] | None = None
         self._last_mag: tuple[float, FloatArray] | None = None
+        self._last_gyro: tuple[float, FloatArray] | None = None
+        self._mag_last: tuple[FloatArray, FloatArray] | None = None  # the latest grid (raw mag, up)
+        self._psi = math.nan  # fused device heading, radians (magnetic, the hard iron removed)
+        self._gyro_bias = 0.0  # rad/s
+        self._fwd_old = np.array([0.0, 1.0, 0.0])
         self._up = np.array([0.0, 0.0, 1.0])
         self._fwd = np.array([0.0, 1.0, 0.0])
         # the tail of the band signal kept for the peak test: grid times, values, thresholds, heading sin/cos
@@ -255,16 +265,58 @@ class StreamPdr:
         self._ms = float(msq[-1])
         del zf
         thr = np.maximum(self.cfg.min_peak_ms2, self.cfg.rel_peak * np.sqrt(msq))
+        gyro = self._gyro_at(batch, tg)
         if mag is not None:
             self._collect(tg, mag, up)
             m_cal = mag if self.cal.fit is None else self.cal.fit.apply(mag)
             az = np.radians(azimuth_of_axis_deg(up, m_cal, self._fwd))
+            self._mag_last = (mag[-1].copy(), up[-1].copy())
+            if gyro is not None and self.cfg.gyro_time_constant_s > 0:
+                az = self._fuse(az, yaw_rate_rad_s(gyro, up))
             hs, hc = np.sin(az), np.cos(az)
         else:
             hs, hc = np.zeros(n), np.zeros(n)
         self._bt, self._bv = np.r_[self._bt, tg], np.r_[self._bv, b]
         self._thr, self._hs, self._hc = np.r_[self._thr, thr], np.r_[self._hs, hs], np.r_[self._hc, hc]
         return self._peaks()
+
+    def _fuse(self, az: FloatArray, yaw_rate: FloatArray) -> FloatArray:
+        """Heading (radians, per grid sample) of a critically damped complementary filter: the gyro's yaw
+        rate less its estimated bias, pulled towards the magnetometer azimuth ``az`` with time constant τ."""
+        tau = self.cfg.gyro_time_constant_s
+        kp, ki, dt = 2.0 / tau, 1.0 / (tau * tau), self._dt
+        psi, bias = self._psi, self._gyro_bias
+        out = np.empty_like(az)
+        for k, (m, w) in enumerate(zip(az.tolist(), yaw_rate.tolist(), strict=True)):
+            if math.isnan(psi):
+                psi = m
+            e = (m - psi + math.pi) % (2.0 * math.pi) - math.pi
+            bias -= ki * e * dt
+            psi += (w - bias + kp * e) * dt
+            out[k] = psi
+        self._psi, self._gyro_bias = psi, bias
+        return out
+
+    def _recalibrated(self, old: MagFit | None) -> None:
+        """A new magnetometer calibration moves the azimuth: move the fused heading by as much (the change at
+        the latest sample) instead of letting the filter crawl there over τ."""
+        if self._mag_last is None or math.isnan(self._psi):
+            return
+        m, up = self._mag_last[0][None, :], self._mag_last[1][None, :]
+        a_old = azimuth_of_axis_deg(up, m if old is None else old.apply(m), self._fwd_old)[0]
+        a_new = azimuth_of_axis_deg(up, m if self.cal.fit is None else self.cal.fit.apply(m), self._fwd)[0]
+        self._psi += math.radians((a_new - a_old + 180.0) % 360.0 - 180.0)
+
+    def _gyro_at(self, batch: Walk, tg: FloatArray) -> FloatArray | None:
+        if batch.gyro is not None and len(batch.gyro) and self._last_gyro is None:
+            self._last_gyro = (float(batch.gyro.t_s[0]), batch.gyro.xyz[0].copy())
+        if self._last_gyro is None:
+            return None
+        tm, xm = np.r_[self._last_gyro[0]], self._last_gyro[1][None, :]
+        if batch.gyro is not None and len(batch.gyro):
+            tm, xm = np.r_[tm, batch.gyro.t_s], np.vstack([xm, batch.gyro.xyz])
+            self._last_gyro = (float(tm[-1]), xm[-1].copy())
+        return np.stack([np.interp(tg, tm, xm[:, k]) for k in range(3)], axis=1)
 
     def _mag_at(self, batch: Walk, tg: FloatArray) -> FloatArray | None:
         if self._last_mag is None:
@@ -322,8 +374,10 @@ class StreamPdr:
 
     def _maybe_calibrate(self) -> None:
         if self._job is not None and self.t_s >= self._job_apply_s:
+            old, self._fwd_old = self.cal.fit, self._fwd
             self.cal, self._fwd = self._job.result()  # waits when the fit is not done yet
             self._job = None
+            self._recalibrated(old)
         if self.frozen or self.frame is None:
             return
         lost = self.t_s - self._fix_t[-1] >= self.cfg.gnss_lost_s

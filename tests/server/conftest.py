@@ -77,7 +77,7 @@ def needs_files() -> None:
     pytest.importorskip("uvicorn", reason="the server extra (fastapi, uvicorn) is not installed")
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory, needs_files: None) -> Iterator[Served]:
     s = Served(tmp_path_factory.mktemp("serve") / "data").start()
     yield s
