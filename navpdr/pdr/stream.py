@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from typing import Any
 
@@ -445,7 +445,7 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
         path = float(np.hypot(np.diff(e), np.diff(n)).sum())
         span = steps[-1] - steps[0]
         if path > 5.0 and span > 0 and t1 > t0:  # GNSS speed over the steps' time span, per step
-            cal.step_length_m = path / (t1 - t0) * span / (len(steps) - 1)
+            cal.step_length_m = round(path / (t1 - t0) * span / (len(steps) - 1), 3)
     if snap.t.size < 20:
         return cal, fwd
     t, m, up = snap.t, snap.mag, snap.up
@@ -476,7 +476,10 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
         except CalibrationError as exc:
             cal.notes.append(f"magnetometer fit refused: {exc}")
     if fit is not None:
-        cal.fit = fit
+        # rounded (0.01 µT, 1e-4 of soft iron, below, 0.01° and 1 mm): the fits' linear algebra and least
+        # squares, run in a thread beside other work, differ from run to run by up to ~1e-6, and a replay of the
+        # same samples (a restarted server) must give the same steps
+        cal.fit = replace(fit, offset_ut=np.round(fit.offset_ut, 2), soft_iron=np.round(fit.soft_iron, 4))
     if offset is None and len(fixes) >= 3:
         mc = m if cal.fit is None else cal.fit.apply(m)
         device = (azimuth_of_axis_deg(up, mc, fwd) + snap.decl_east) % 360.0
@@ -485,7 +488,7 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
         except CalibrationError as exc:
             cal.notes.append(f"walking offset refused: {exc}")
     if offset is not None:
-        cal.offset_deg = float(offset)
+        cal.offset_deg = round(float(offset), 2)
     del cal.notes[:-5]
     return cal, fwd
 

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 
 from navpdr.errors import InputError, NavpdrError, WalkFormatError
 from navpdr.geo import LocalFrame
@@ -244,8 +245,6 @@ class LiveSession:
         if pts:
             xy = net.from_latlon([pts[-1][0]], [pts[-1][1]])
             _, edges, _ = net.edges_within(xy, 300.0)
-            import shapely
-
             for e in edges.tolist()[:2000]:
                 c = np.asarray(shapely.get_coordinates(net.edge_geoms[e]))
                 la, lo = net.to_latlon(c)
