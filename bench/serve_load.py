@@ -44,6 +44,7 @@ class Tally:
     """What the clients saw."""
 
     latency_s: list[float] = field(default_factory=list)
+    seq: list[int] = field(default_factory=list)
     work_ms: list[float] = field(default_factory=list)
     cpu_ms: list[float] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
@@ -107,6 +108,7 @@ async def replay(
                         raise
                     tally.retries += 1
             tally.latency_s.append(time.perf_counter() - start)
+            tally.seq.append(seq)
             if r.status_code != 200:
                 tally.errors.append(f"batch {seq}: {r.status_code} {r.text[:100]}")
                 continue
@@ -189,6 +191,11 @@ def main() -> None:
           f"{100 * cpu / wall / args.sessions:.2f} % per session")  # fmt: skip
     print(f"server memory: {rss0:.0f} MB before the sessions, {rss1:.0f} MB with them, "
           f"{(rss1 - rss0) / args.sessions:.2f} MB per session")  # fmt: skip
+    steady = ms[np.array(tally.seq) >= 10] if len(tally.seq) == ms.size else np.zeros(0)
+    if steady.size:
+        print(f"latency per batch from each session's 10th batch on (the start — first fix, matcher set-up — "
+              f"left out): p50 {np.percentile(steady, 50):.1f} ms, p99 {np.percentile(steady, 99):.1f} ms, "
+              f"max {steady.max():.1f} ms")  # fmt: skip
     for e in tally.errors[:10]:
         print("error:", e)
 
