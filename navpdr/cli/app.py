@@ -37,7 +37,9 @@ def _root(
 
 
 #: Modules under navpdr.cli that register commands on ``app`` when imported.
-COMMAND_MODULES: tuple[str, ...] = ("info", "track", "importer", "map", "match", "simulate", "batch")
+COMMAND_MODULES: tuple[str, ...] = (
+    "info", "track", "importer", "map", "match", "simulate", "route", "serve", "batch",
+)  # fmt: skip
 
 _loaded = False
 
