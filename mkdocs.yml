@@ -38,6 +38,7 @@ nav:
   - Walks nobody tuned on: robustness.md
   - The simulator: simulator.md
   - The stress set: stress-set.md
+  - The server: server.md
   - Batch matching: batch.md
   - Benchmarks: benchmarks.md
   - API reference: api.md
