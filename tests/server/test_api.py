@@ -102,10 +102,10 @@ def test_a_dropped_websocket_client_does_not_hurt(server: Served, batches: list[
     with pytest.raises(Exception):  # noqa: B017 -- a wrong token: the handshake is refused
         with connect(f"ws://127.0.0.1:{server.port}/v1/sessions/{sid}/stream?token=nope") as ws:
             ws.recv(timeout=5)
-    ws = connect(f"ws://127.0.0.1:{server.port}/v1/sessions/{sid}/stream?token={token}")
-    assert ws.recv(timeout=10)
-    ws.socket.shutdown(socket.SHUT_RDWR)  # drop it: no close frame
-    ws.socket.close()
+    with connect(f"ws://127.0.0.1:{server.port}/v1/sessions/{sid}/stream?token={token}") as ws:
+        assert ws.recv(timeout=10)
+        ws.socket.shutdown(socket.SHUT_RDWR)  # drop it: no close frame
+        ws.socket.close()
     with httpx.Client(base_url=server.url, headers=auth, timeout=60) as c:
         for seq in range(5):
             assert _post(c, sid, seq, batches[seq]).status_code == 200

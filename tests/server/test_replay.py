@@ -142,9 +142,11 @@ def test_view_draws_the_path(replayed: dict[str, Any]) -> None:
         pytest.skip(shot)
     png, dom = shot
     assert 'data-drawn="' in dom and 'id="matched" points="' in dom
+    import numpy as np
     from PIL import Image
 
-    img = Image.open(png).convert("RGB")
-    red = sum(1 for p in img.getdata() if p[0] > 200 and p[1] < 60 and p[2] < 60)  # the matched path, #e00000
-    orange = sum(1 for p in img.getdata() if p[0] > 230 and 120 < p[1] < 180 and p[2] < 40)  # the raw track
+    px = np.asarray(Image.open(png).convert("RGB")).reshape(-1, 3).astype(int)
+    r, g, b = px[:, 0], px[:, 1], px[:, 2]
+    red = int(((r > 200) & (g < 60) & (b < 60)).sum())  # the matched path, #e00000
+    orange = int(((r > 230) & (g > 120) & (g < 180) & (b < 40)).sum())  # the raw track
     assert red > 500 and orange > 100
