@@ -162,8 +162,11 @@ def gnss_segment_distances(gnss: Positions, edges_s: FloatArray, frame: LocalFra
 
 #: Largest GNSS delay searched, seconds (a phone's position filter plus its reporting lag).
 MAX_GNSS_DELAY_S = 25.0
-#: A delay is used only when it explains the GNSS path this much better than none (RMS residual ratio).
-MIN_DELAY_GAIN = 0.8
+#: A delay is used only when it explains the GNSS path this much better than none (RMS residual ratio): a GNSS
+#: error correlated over tens of seconds also makes some delay fit a little better (on the project's evaluation
+#: set a 0.8 ratio took 4-5 s "delays" that cost kusatsu 0.7 m of p95; the stress set's low-passed GNSS gives
+#: ratios of 0.2-0.35).
+MIN_DELAY_GAIN = 0.5
 
 
 @dataclass(frozen=True)
