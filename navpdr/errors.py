@@ -37,3 +37,15 @@ class MatchError(NavpdrError):
 
 class DownloadError(NavpdrError):
     """An online download (OpenStreetMap) failed or no network is available."""
+
+
+class NavpdrWarning(UserWarning):
+    """Something in the input was doubtful and navpdr went on (e.g. GNSS fixes dropped); the CLI prints each as
+    one ``navpdr: warning: ...`` line on stderr and lists them under ``warnings`` in ``--json`` output."""
+
+
+def warn(message: str) -> None:
+    """Issue a :class:`NavpdrWarning` (one line: what was doubtful and what navpdr did about it)."""
+    import warnings
+
+    warnings.warn(message, NavpdrWarning, stacklevel=2)

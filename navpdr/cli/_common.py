@@ -1,11 +1,15 @@
-"""Helpers shared by the CLI commands: printing JSON and tables."""
+"""Helpers shared by the CLI commands: printing JSON and tables, the warnings of a run, option checks."""
 
 from __future__ import annotations
 
+import contextvars
 import json
 import math
 import sys
 from typing import Any
+
+#: The :class:`~navpdr.errors.NavpdrWarning` messages of the running command (set by ``navpdr.cli.run``).
+WARNINGS: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("navpdr_warnings", default=None)
 
 
 def _clean(v: Any) -> Any:
@@ -21,7 +25,12 @@ def _clean(v: Any) -> Any:
 
 
 def print_json(obj: Any) -> None:
-    """Print ``obj`` as indented UTF-8 JSON on stdout (nan/inf become null)."""
+    """Print ``obj`` as indented UTF-8 JSON on stdout (nan/inf become null).
+
+    A dict gets a ``warnings`` list when the command issued warnings (each also printed on stderr)."""
+    found = WARNINGS.get()
+    if found and isinstance(obj, dict) and "warnings" not in obj:
+        obj = {**obj, "warnings": list(found)}
     sys.stdout.write(json.dumps(_clean(obj), ensure_ascii=False, indent=2) + "\n")
 
 

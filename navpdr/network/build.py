@@ -31,7 +31,7 @@ import networkx as nx
 import numpy as np
 import numpy.typing as npt
 
-from navpdr._io import require_file
+from navpdr._io import atomic_path, require_file
 from navpdr.errors import ConfigError, DownloadError, MapError
 from navpdr.geo import LocalFrame, haversine_m
 
@@ -476,24 +476,11 @@ def finish_graph(g: nx.MultiDiGraph, report: BuildReport, area: Area, *, simplif
 
 
 def save_graph(g: nx.MultiDiGraph, out: str | os.PathLike[str]) -> None:
-    """Write ``g`` as graphml atomically (temp file next to ``out``, then renamed)."""
+    """Write ``g`` as graphml atomically (temp file next to ``out``, then renamed; the umask's permissions)."""
     import osmnx as ox
 
-    target = Path(out)
-    if not target.parent.exists():
-        raise MapError(f"cannot write {target}: folder {target.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    os.close(fd)
-    try:
+    with atomic_path(out) as tmp:
         ox.save_graphml(g, tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def source_kind(path: Path) -> str:

@@ -145,7 +145,7 @@ def detect(src: str | Path) -> str:
     Raises :class:`InputError` when ``src`` is missing or empty and :class:`WalkFormatError` when no
     known layout matches.
     """
-    p = require_file(src, "recording")
+    p = require_file(src, "recording", allow_dir=True)
     if p.is_dir() or zipfile.is_zipfile(p) or p.suffix.lower() == ".zip":
         return _detect_container(p)
     return _detect_file(p)
@@ -158,7 +158,7 @@ def read_any(src: str | Path, fmt: str = "auto") -> tuple[Walk, str]:
     one-line message.
     """
     name = None if fmt.strip().lower() == "auto" else canonical(fmt)
-    p = require_file(src, "recording")
+    p = require_file(src, "recording", allow_dir=True)
     if name is None:
         name = detect(p)
     try:

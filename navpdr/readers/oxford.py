@@ -95,7 +95,7 @@ def _read_validation(path: Path) -> Walk:
 
 def read_oxford(src: Path) -> Walk:
     """Read an Oxford recording: an optimisation folder (or its accelerometer.csv) or a validation CSV."""
-    p = require_file(src, "Oxford recording")
+    p = require_file(src, "Oxford recording", allow_dir=True)
     if p.is_dir():
         return _read_optimisation(p)
     if p.name.lower() in {"accelerometer.csv", "stepcounter.csv"}:
