@@ -38,7 +38,7 @@ def _reason(exc: OSError) -> str:
 
 def _check_target(target: Path) -> None:
     if target.is_dir():
-        raise InputError(f"cannot write {target}: it is a folder; give a file name (e.g. {target / 'out'}...)")
+        raise InputError(f"cannot write {target}: it is a folder; give a file name inside it")
     parent = target.parent
     if not parent.exists():
         raise InputError(f"cannot write {target}: folder {parent} does not exist; create it first")

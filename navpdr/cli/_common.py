@@ -39,3 +39,16 @@ def fmt(v: float | None, digits: int = 2) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
     return f"{v:.{digits}f}"
+
+
+#: Largest seed an option takes (numpy and the matcher take any 32-bit unsigned seed).
+MAX_SEED = 2**32 - 1
+
+
+def finite(value: float | None) -> float | None:
+    """Typer callback: refuse nan and inf (typer's min/max let them through)."""
+    import typer
+
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"{value} is not a finite number")
+    return value

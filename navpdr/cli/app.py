@@ -80,7 +80,7 @@ def run(argv: Sequence[str] | None = None) -> int:
     The error boundary: a :class:`NavpdrError`, a usage error (unknown option, missing argument, bad value)
     or an operating-system error prints one line ``navpdr: error: ...`` on stderr and returns 2. Outputs
     are written in one :func:`~navpdr._io.output_transaction`: on an error none of them is left behind.
-    Python warnings are silenced; :class:`NavpdrWarning`\ s are printed as ``navpdr: warning: ...`` lines
+    Python warnings are silenced; :class:`NavpdrWarning` messages are printed as ``navpdr: warning: ...`` lines
     after a command succeeds (and listed in its ``--json``)."""
     _load_commands()
     args = list(argv) if argv is not None else sys.argv[1:]

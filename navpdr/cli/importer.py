@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from navpdr._io import check_outputs
 from navpdr.cli.app import app
 from navpdr.readers import format_names, read_any
 from navpdr.walk import write_walk
@@ -22,9 +23,10 @@ def import_cmd(
     out: Annotated[Path, typer.Option("-o", "--output", help="The walk CSV to write (atomically).")],
 ) -> None:
     """Convert a recording to the walk format (units, Android axes); 'auto' detects the format."""
+    check_outputs(("--output", out), inputs=(src,))
     walk, name = read_any(src, fmt)
+    write_walk(walk, out)
     if fmt.strip().lower() == "auto":
         print(f"navpdr: detected format {name} for {src}", file=sys.stderr)
-    write_walk(walk, out)
     n = len(walk.acc)
     print(f"wrote {out}: {walk.duration_s:.2f} s, {n} accelerometer samples ({name})")

@@ -8,7 +8,8 @@ from typing import Annotated
 
 import typer
 
-from navpdr.cli._common import print_json
+from navpdr._io import check_outputs
+from navpdr.cli._common import finite, print_json
 from navpdr.cli.app import app
 from navpdr.errors import ConfigError
 from navpdr.network.build import Area, BuildReport, build_map, fetch_graph, save_graph
@@ -51,11 +52,19 @@ def build_cmd(
     around: Annotated[
         str | None, typer.Option("--around", metavar="LAT,LON", help="Keep only a circle around this point.")
     ] = None,
-    radius: Annotated[float | None, typer.Option("--radius", help="Radius of --around, metres.")] = None,
+    radius: Annotated[
+        float | None,
+        typer.Option("--radius", min=1.0, max=100_000.0, callback=finite, help="Radius of --around, 1..100000 m."),
+    ] = None,
     crs: Annotated[
         str | None, typer.Option("--crs", help="CRS of a line file when its own label is wrong, e.g. EPSG:32632.")
     ] = None,
-    snap_m: Annotated[float, typer.Option("--snap-m", help="Line files: join line ends this close, metres.")] = 0.5,
+    snap_m: Annotated[
+        float,
+        typer.Option(
+            "--snap-m", min=0.0, max=100.0, callback=finite, help="Line files: join line ends this close, 0..100 m."
+        ),
+    ] = 0.5,
     attribution: Annotated[
         str | None, typer.Option("--attribution", help="Attribution stored in the graph (OSM XML: OSM's).")
     ] = None,
@@ -65,6 +74,7 @@ def build_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Print the build report as JSON.")] = False,
 ) -> None:
     """Build a walk graph: walkable ways only, simplified, largest connected component, lengths and bearings."""
+    check_outputs(("--output", out), inputs=(src,))
     area = _area(bbox, around, radius)
     cmd = ["navpdr", "map", "build", str(src), "-o", str(out)]
     if bbox is not None:
@@ -144,12 +154,19 @@ def fetch_cmd(
     out: Annotated[Path, typer.Option("-o", "--output", help="The graphml file to write (atomically).")],
     place: Annotated[str | None, typer.Option("--place", help='A place name, e.g. "Kusatsu, Shiga, Japan".')] = None,
     point: Annotated[str | None, typer.Option("--point", metavar="LAT,LON", help="Centre point, degrees.")] = None,
-    dist: Annotated[float, typer.Option("--dist", help="Half-size around --point, metres.")] = 1000.0,
-    timeout_s: Annotated[float, typer.Option("--timeout", help="Network timeout per request, seconds.")] = 20.0,
+    dist: Annotated[
+        float,
+        typer.Option("--dist", min=10.0, max=20_000.0, callback=finite, help="Half-size around --point, 10..20000 m."),
+    ] = 1000.0,
+    timeout_s: Annotated[
+        float,
+        typer.Option(
+            "--timeout", min=1.0, max=600.0, callback=finite, help="Network timeout per request, 1..600 seconds."
+        ),
+    ] = 20.0,
 ) -> None:
     """Download the OSM walk network (osmnx, Overpass); needs an internet connection."""
-    if not out.parent.exists():
-        raise ConfigError(f"cannot write {out}: folder {out.parent} does not exist")
+    check_outputs(("--output", out))
     pt = _floats(point, 2, "--point") if point is not None else None
     cmd = ["navpdr", "map", "fetch", "-o", str(out)]
     cmd += ["--place", place] if place is not None else []

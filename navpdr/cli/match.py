@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from navpdr.cli._common import fmt, print_json
+from navpdr.cli._common import MAX_SEED, finite, fmt, print_json
 from navpdr.cli.app import app
 
 if TYPE_CHECKING:
@@ -26,17 +26,26 @@ def match_cmd(
     plot: Annotated[Path | None, typer.Option("--plot", help="Draw them on the map: FILE.png or FILE.html.")] = None,
     particles: Annotated[
         int | None,
-        typer.Option("--particles", help="Number of particles (default: the library's MatchConfig.n_particles)."),
+        typer.Option(
+            "--particles",
+            min=10,
+            max=200_000,
+            help="Number of particles, 10..200000 (default: the library's MatchConfig.n_particles).",
+        ),
     ] = None,
     runs: Annotated[
         int | None,
         typer.Option(
             "--runs",
-            help="Filter runs made (seeds SEED, SEED+1, …), the one with the best evidence kept (default: the "
+            min=1,
+            max=20,
+            help="Filter runs made, 1..20 (seeds SEED, SEED+1, …), the one with the best evidence kept (default: the "
             "library's MatchConfig.min_runs, 3; 1 is about three times faster and less accurate).",
         ),
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the matcher's random generator.")] = 0,
+    seed: Annotated[
+        int, typer.Option("--seed", min=0, max=MAX_SEED, help="Seed of the matcher's random generator, 0..2^32-1.")
+    ] = 0,
     online: Annotated[
         bool, typer.Option("--online", help="Feed the steps one at a time to the online matcher (lag 3 steps).")
     ] = False,
@@ -49,7 +58,12 @@ def match_cmd(
     ] = "fusion",
     calibrate_until: Annotated[
         float | None,
-        typer.Option("--calibrate-until", help="PDR uses GNSS until this time (s); as for `navpdr track`."),
+        typer.Option(
+            "--calibrate-until",
+            min=0.0,
+            callback=finite,
+            help="PDR uses GNSS until this time (s, >= 0); as for `navpdr track`.",
+        ),
     ] = None,
     track_start: Annotated[
         str | None,
@@ -72,6 +86,9 @@ def match_cmd(
         float | None,
         typer.Option(
             "--pause-share",
+            min=0.0,
+            max=1.0,
+            callback=finite,
             help="Share of the walker's pauses (gaps over 2 s between steps) made just before an intersection, "
             "0..1 (default: the library's MatchConfig.pause_node_share, 0.5); 0 turns the pause cue off.",
         ),
@@ -80,12 +97,16 @@ def match_cmd(
         float | None,
         typer.Option(
             "--corner-radius",
+            min=0.0,
+            max=10.0,
+            callback=finite,
             help="Radius (metres, 0..10) on which the walker rounds the bends the path makes at a node, e.g. 1.5 "
             "on an indoor corridor graph (default: the library's MatchConfig.corner_radius_m, 0: corners as drawn).",
         ),
     ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
+    from navpdr._io import check_outputs
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.export import check_plot_path, write_geojson
     from navpdr.matching.export import plot as plot_match
@@ -106,6 +127,7 @@ def match_cmd(
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)
+    check_outputs(("--geojson", geojson), ("--plot", plot), inputs=(walk, map_path))
     w = read_walk(walk)
     net = WalkNetwork.load(map_path)
     if online:
@@ -153,7 +175,9 @@ def _with_gait_prior(cfg: MatchConfig, text: str) -> MatchConfig:
 def gait_prior_cmd(
     walks: Annotated[list[Path], typer.Argument(help="Two or more walk CSVs of the same walker.")],
     map_path: Annotated[Path, typer.Option("--map", help="The walk graph they were walked on (.graphml).")],
-    rounds: Annotated[int, typer.Option("--rounds", help="Learning rounds (each matches every walk).")] = 3,
+    rounds: Annotated[
+        int, typer.Option("--rounds", min=1, max=10, help="Learning rounds, 1..10 (each matches every walk).")
+    ] = 3,
     method: Annotated[str, typer.Option("--method", help="PDR method, as for `navpdr match`.")] = "fusion",
     json_out: Annotated[bool, typer.Option("--json", help="Print the prior as JSON.")] = False,
 ) -> None:
@@ -198,7 +222,12 @@ def score_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Print the scores as JSON.")] = False,
     since: Annotated[
         float | None,
-        typer.Option("--since", help="Score only steps and decisions at or after this time (s), e.g. GNSS loss."),
+        typer.Option(
+            "--since",
+            min=0.0,
+            callback=finite,
+            help="Score only steps and decisions at or after this time (s, >= 0), e.g. GNSS loss.",
+        ),
     ] = None,
 ) -> None:
     """Correct edge and street share, turn-decision precision/recall, matched position error."""

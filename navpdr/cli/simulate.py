@@ -7,9 +7,10 @@ from typing import Annotated
 
 import typer
 
-from navpdr.cli._common import print_json
+from navpdr._io import check_outputs
+from navpdr.cli._common import MAX_SEED, finite, print_json
 from navpdr.cli.app import app
-from navpdr.errors import ConfigError, InputError
+from navpdr.errors import ConfigError
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.sim import ATTITUDES, SimConfig, simulate
 from navpdr.walk import write_walk
@@ -36,43 +37,101 @@ def simulate_cmd(
     map_path: Annotated[Path, typer.Option("--map", help="Walk graph (.graphml) to walk on.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Walk CSV to write (walk format).")],
     truth: Annotated[Path, typer.Option("--truth", help="Truth JSON to write (schema navpdr-truth/1).")],
-    seed: Annotated[int, typer.Option(help="Random seed: the same seed and options give the same files.")] = 0,
-    length: Annotated[float, typer.Option("--length", help="Length of a random route, metres.")] = 1000.0,
+    seed: Annotated[
+        int,
+        typer.Option(
+            min=0, max=MAX_SEED, help="Random seed, 0..2^32-1: the same seed and options give the same files."
+        ),
+    ] = 0,
+    length: Annotated[
+        float, typer.Option("--length", min=20.0, max=50_000.0, callback=finite, help="Length of a random route, m.")
+    ] = 1000.0,
     route: Annotated[
         str | None, typer.Option("--route", help="Walk the shortest path through 'LAT,LON;LAT,LON;...' instead.")
     ] = None,
     start: Annotated[str | None, typer.Option("--start", help="Start a random route near 'LAT,LON'.")] = None,
     attitude: Annotated[str, typer.Option(help=f"Phone attitude: {', '.join(ATTITUDES)}.")] = "flat",
     gnss_until: Annotated[
-        float | None, typer.Option("--gnss-until", help="No GNSS fixes from this many seconds on (default: none lost).")
+        float | None,
+        typer.Option(
+            "--gnss-until",
+            min=0.0,
+            callback=finite,
+            help="No GNSS fixes from this many seconds on (default: none lost).",
+        ),
     ] = None,
-    rate: Annotated[float, typer.Option("--rate", help="Accelerometer/gyroscope/magnetometer rate, Hz.")] = 50.0,
+    rate: Annotated[
+        float,
+        typer.Option(
+            "--rate", min=10.0, max=500.0, callback=finite, help="Accelerometer/gyroscope/magnetometer rate, Hz."
+        ),
+    ] = 50.0,
     calibration: Annotated[
-        float, typer.Option("--calibration", help="Seconds of figure-eight magnetometer calibration before walking.")
+        float,
+        typer.Option(
+            "--calibration",
+            min=0.0,
+            max=120.0,
+            callback=finite,
+            help="Seconds of figure-eight magnetometer calibration before walking.",
+        ),
     ] = 10.0,
-    noise: Annotated[float, typer.Option("--noise", help="Scale of sensor noise, biases and iron (0 = ideal).")] = 1.0,
-    mag_disturbance: Annotated[
-        float, typer.Option("--mag-disturbance", help="Scale of the map's magnetic disturbances (0 = none).")
+    noise: Annotated[
+        float,
+        typer.Option(
+            "--noise", min=0.0, max=10.0, callback=finite, help="Scale of sensor noise, biases and iron (0 = ideal)."
+        ),
     ] = 1.0,
-    gnss_sigma: Annotated[float, typer.Option("--gnss-sigma", help="GNSS error sigma per axis, metres.")] = 3.0,
+    mag_disturbance: Annotated[
+        float,
+        typer.Option(
+            "--mag-disturbance",
+            min=0.0,
+            max=10.0,
+            callback=finite,
+            help="Scale of the map's magnetic disturbances (0 = none).",
+        ),
+    ] = 1.0,
+    gnss_sigma: Annotated[
+        float,
+        typer.Option("--gnss-sigma", min=0.0, max=100.0, callback=finite, help="GNSS error sigma per axis, metres."),
+    ] = 3.0,
     dropouts: Annotated[
-        float, typer.Option("--dropouts", help="Urban-canyon GNSS dropouts per minute (before --gnss-until).")
+        float,
+        typer.Option(
+            "--dropouts",
+            min=0.0,
+            max=30.0,
+            callback=finite,
+            help="Urban-canyon GNSS dropouts per minute (before --gnss-until).",
+        ),
     ] = 0.5,
-    pause_prob: Annotated[float, typer.Option("--pause-prob", help="Chance of a pause at each intersection.")] = 0.15,
+    pause_prob: Annotated[
+        float,
+        typer.Option("--pause-prob", min=0.0, max=1.0, callback=finite, help="Chance of a pause at each intersection."),
+    ] = 0.15,
     pauses_elsewhere: Annotated[
-        float, typer.Option("--pauses-elsewhere", help="Pauses per km at random points, away from intersections.")
+        float,
+        typer.Option(
+            "--pauses-elsewhere",
+            min=0.0,
+            max=100.0,
+            callback=finite,
+            help="Pauses per km at random points, away from intersections.",
+        ),
     ] = 0.0,
-    sidewalk: Annotated[float, typer.Option("--sidewalk", help="Walk this many metres right of the edge.")] = 0.0,
+    sidewalk: Annotated[
+        float,
+        typer.Option(
+            "--sidewalk", min=-20.0, max=20.0, callback=finite, help="Walk this many metres right of the edge."
+        ),
+    ] = 0.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary instead of text.")] = False,
 ) -> None:
     """Simulate a phone walk on a map: accelerometer, gyroscope, magnetometer, GNSS, and the exact truth."""
     if route is not None and start is not None:
         raise ConfigError("give either --route or --start, not both (--start begins a random --length route)")
-    for p in (out, truth):
-        if not p.parent.exists():
-            raise InputError(f"cannot write {p}: folder {p.parent} does not exist")
-    if out.resolve() == truth.resolve():
-        raise ConfigError("-o and --truth must be different files")
+    check_outputs(("--out", out), ("--truth", truth), inputs=(map_path,))
     start_pt = parse_points(start, "--start") if start is not None else None
     if start_pt is not None and len(start_pt) != 1:
         raise ConfigError(f"--start wants one LAT,LON point (degrees), got {start!r}")

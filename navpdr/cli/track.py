@@ -8,7 +8,8 @@ from typing import Annotated, Any
 
 import typer
 
-from navpdr.cli._common import fmt, print_json
+from navpdr._io import check_outputs
+from navpdr.cli._common import finite, fmt, print_json
 from navpdr.cli.app import app
 from navpdr.errors import ConfigError
 from navpdr.pdr import PdrConfig, count_steps, run
@@ -70,6 +71,8 @@ def track_cmd(
         float | None,
         typer.Option(
             "--calibrate-until",
+            min=0.0,
+            callback=finite,
             help="Use GNSS until this time (s), ignore it after. Default: half the walking time, or the last fix "
             "if earlier.",
         ),
@@ -87,7 +90,13 @@ def track_cmd(
     ] = None,
     declination: Annotated[
         float | None,
-        typer.Option("--declination", help="Fixed declination D in degrees, WEST-positive (study: 7.83)."),
+        typer.Option(
+            "--declination",
+            min=-180.0,
+            max=180.0,
+            callback=finite,
+            help="Fixed declination D in degrees, WEST-positive, -180..180 (study: 7.83).",
+        ),
     ] = None,
     declination_grid: Annotated[
         Path | None, typer.Option("--declination-grid", help="GSI 2020 declination grid CSV (nearest mesh cell).")
@@ -104,6 +113,7 @@ def track_cmd(
 ) -> None:
     """Dead-reckon a walk (fusion, or the study's method with --method paper): the study's two results tables and the
     error vs a reference."""
+    check_outputs(("--output", output), inputs=(walk, mag_calibration_walk, declination_grid))
     config = build_config(method, calibrate_until, mag_calibration, mag_calibration_walk, declination,
                           declination_grid, wmm)  # fmt: skip
     result = run(read_walk(walk), config)
@@ -164,7 +174,12 @@ def steps_cmd(
     walk: Annotated[Path, typer.Argument(help="A walk CSV (navpdr walk format) with an accelerometer.")],
     calibrate_until: Annotated[
         float | None,
-        typer.Option("--calibrate-until", help="Learn the detector until this time (s). Default: half the walking."),
+        typer.Option(
+            "--calibrate-until",
+            min=0.0,
+            callback=finite,
+            help="Learn the detector until this time (s, >= 0). Default: half the walking.",
+        ),
     ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON object.")] = False,
     method: Annotated[
