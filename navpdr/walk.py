@@ -53,6 +53,19 @@ GROUPS: dict[str, tuple[str, ...]] = {
 }
 STANDARD_GRAVITY = 9.80665
 
+#: Longest walk the reader accepts, seconds (a far-off time would make every stage allocate for it).
+MAX_DURATION_S = 24 * 3600.0
+#: Largest magnitude a cell may hold, per column, with its unit: far beyond what a phone sensor reports,
+#: so that only a wrong unit or a corrupt cell trips it.
+LIMITS: dict[str, tuple[float, str]] = {
+    **{c: (2000.0, "m/s²") for c in ("ax", "ay", "az")},
+    **{c: (10_000.0, "rad/s") for c in ("gx", "gy", "gz")},
+    **{c: (1e6, "µT") for c in ("mx", "my", "mz")},
+    "acc_m": (1e6, "m"),
+}
+#: Fastest a pedestrian moves between two GNSS fixes, m/s (a sprint), before the accuracy allowance.
+MAX_PEDESTRIAN_SPEED_MPS = 12.0
+
 
 def _as_float(a: npt.ArrayLike) -> FloatArray:
     return np.ascontiguousarray(np.asarray(a, dtype=np.float64))
@@ -67,10 +80,12 @@ def _check_times(t_s: FloatArray, what: str) -> None:
         dt = np.diff(t_s)
         if np.any(dt < 0):
             i = int(np.argmax(dt < 0))
-            raise WalkFormatError(f"{what}: timestamps decrease at sample {i + 1} ({t_s[i]!r} -> {t_s[i + 1]!r} s)")
+            raise WalkFormatError(
+                f"{what}: timestamps decrease at sample {i + 1} ({float(t_s[i])!r} -> {float(t_s[i + 1])!r} s)"
+            )
         if np.any(dt == 0):
             i = int(np.argmax(dt == 0))
-            raise WalkFormatError(f"{what}: duplicate timestamp {t_s[i]!r} s at sample {i + 1}")
+            raise WalkFormatError(f"{what}: duplicate timestamp {float(t_s[i])!r} s at sample {i + 1}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -281,6 +296,11 @@ def check_units(walk: Walk) -> None:
         raise WalkFormatError(f"accelerometer median magnitude is {g:.3g} m/s²; {hint}")
     if walk.mag is not None and len(walk.mag):
         m = float(np.median(walk.mag.norm))
+        if m < 1e-3:
+            raise WalkFormatError(
+                "magnetometer reads 0 µT (all zero: the phone has none or it was off); "
+                "remove the mx,my,mz columns or leave their cells empty"
+            )
         if not 5.0 <= m <= 1000.0:
             hint = "gauss: multiply by 100" if m < 5.0 else "nT: divide by 1000"
             raise WalkFormatError(f"magnetometer median magnitude is {m:.3g} µT; it looks like {hint}")
@@ -292,13 +312,73 @@ def check_units(walk: Walk) -> None:
             )
 
 
+# ---------------------------------------------------------------------------------------------- GNSS
+
+
+def _gnss_keep(gnss: Positions) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """(placeholder mask, speed mask): fixes at 0,0 or a pole; fixes a pedestrian could not have reached."""
+    from navpdr.geo import haversine_m
+
+    lat, lon, t = gnss.lat_deg, gnss.lon_deg, gnss.t_s
+    assert gnss.acc_m is not None
+    placeholder = ((lat == 0.0) & (lon == 0.0)) | (np.abs(lat) >= 89.9)
+    speed_ok = ~placeholder
+    idx = np.flatnonzero(speed_ok)
+    if idx.size < 2:
+        return placeholder, speed_ok
+    la, lo = lat[idx], lon[idx]
+    anchor = int(np.argmin(haversine_m(la, lo, float(np.median(la)), float(np.median(lo)))))
+    acc = np.where(np.isfinite(gnss.acc_m[idx]), gnss.acc_m[idx], 20.0)
+    keep = np.zeros(idx.size, dtype=bool)
+    keep[anchor] = True
+    for order in (range(anchor + 1, idx.size), range(anchor - 1, -1, -1)):
+        last = anchor
+        for i in order:
+            d = float(haversine_m(la[last], lo[last], la[i], lo[i]))
+            if d <= MAX_PEDESTRIAN_SPEED_MPS * abs(t[idx[i]] - t[idx[last]]) + 2.0 * (acc[i] + acc[last]) + 30.0:
+                keep[i] = True
+                last = i
+    speed_ok[idx[~keep]] = False
+    return placeholder, speed_ok
+
+
+def screen_gnss(walk: Walk) -> Walk:
+    """``walk`` without GNSS fixes that cannot be real, with a :class:`~navpdr.errors.NavpdrWarning` saying
+    how many were dropped: fixes at 0,0 or within 0.1° of a pole (placeholders of a receiver without a fix),
+    and fixes that a pedestrian could not have reached from the walk's other fixes (faster than
+    :data:`MAX_PEDESTRIAN_SPEED_MPS` plus twice the fixes' accuracy plus 30 m)."""
+    from navpdr.errors import warn
+
+    g = walk.gnss
+    if g is None or len(g) == 0:
+        return walk
+    placeholder, keep = _gnss_keep(g)
+    if keep.all():
+        return walk
+    n_place = int(placeholder.sum())
+    n_fast = int((~keep).sum()) - n_place
+    parts = []
+    if n_place:
+        parts.append(f"{n_place} at 0,0 or a pole (no fix)")
+    if n_fast:
+        first = float(g.t_s[np.flatnonzero(~keep & ~placeholder)[0]])
+        parts.append(
+            f"{n_fast} that imply faster than {MAX_PEDESTRIAN_SPEED_MPS:g} m/s from the others "
+            f"(the first at t = {first:.1f} s)"
+        )
+    warn(f"dropped {int((~keep).sum())} of {len(g)} GNSS fixes: {' and '.join(parts)}")
+    assert g.acc_m is not None
+    kept = Positions(g.t_s[keep], g.lat_deg[keep], g.lon_deg[keep], g.acc_m[keep], g.name) if keep.any() else None
+    return replace(walk, gnss=kept)
+
+
 # ----------------------------------------------------------------------------------------------- read
 
 
 def _read_header(path: Path) -> tuple[dict[str, str], int]:
     meta: dict[str, str] = {}
     n = 0
-    with open(path, encoding="utf-8", errors="replace") as fh:
+    with open(path, encoding="utf-8-sig", errors="replace") as fh:
         for line in fh:
             if not line.startswith("#"):
                 break
@@ -331,11 +411,15 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
     p = require_file(path, "walk file")
     meta, skip = _read_header(p)
     try:
-        df = pd.read_csv(p, skiprows=skip, keep_default_na=False, na_values=[""], skipinitialspace=True)
+        df = pd.read_csv(
+            p, skiprows=skip, keep_default_na=False, na_values=[""], skipinitialspace=True, encoding="utf-8-sig"
+        )
     except pd.errors.EmptyDataError:
         raise WalkFormatError(f"{p}: no header row or data (empty walk file)") from None
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        first = str(exc).strip().splitlines()[0]
+    except UnicodeDecodeError:
+        raise WalkFormatError(f"{p}: not UTF-8 text; save the walk CSV as UTF-8") from None
+    except (pd.errors.ParserError, ValueError, OverflowError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
         raise WalkFormatError(f"{p}: not a readable CSV ({first})") from None
     cols = [str(c).strip() for c in df.columns]
     df.columns = cols
@@ -354,7 +438,14 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
     for c, v in data.items():
         if np.any(np.isinf(v)):
             i = int(np.argmax(np.isinf(v)))
-            raise WalkFormatError(f"{p}: NaN/inf value {v[i]!r} in column {c!r} at line {skip + 2 + i}")
+            raise WalkFormatError(f"{p}: NaN/inf value {float(v[i])!r} in column {c!r} at line {skip + 2 + i}")
+        limit = LIMITS.get(c)
+        if limit is not None and np.any(np.abs(v) > limit[0]):
+            i = int(np.argmax(np.abs(v) > limit[0]))
+            raise WalkFormatError(
+                f"{p}: value {float(v[i]):.6g} in column {c!r} at line {skip + 2 + i} is beyond any phone's range "
+                f"(|{c}| <= {limit[0]:g} {limit[1]}); check the column's unit"
+            )
     t = data["t"]
     if np.any(np.isnan(t)):
         raise WalkFormatError(f"{p}: empty time cell at line {skip + 2 + int(np.argmax(np.isnan(t)))}")
@@ -362,7 +453,15 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
     if np.any(dt < 0):
         i = int(np.argmax(dt < 0)) + 1
         raise WalkFormatError(
-            f"{p}: timestamps decrease at line {skip + 2 + i} ({t[i - 1]!r} -> {t[i]!r} s); sort the rows by t"
+            f"{p}: timestamps decrease at line {skip + 2 + i} ({float(t[i - 1])!r} -> {float(t[i])!r} s); "
+            "sort the rows by t"
+        )
+    span = float(t[-1] - t[0])
+    if span > MAX_DURATION_S:
+        raise WalkFormatError(
+            f"{p}: the walk spans {span:.6g} s (t {float(t[0]):.6g} to {float(t[-1]):.6g}), over the "
+            f"{MAX_DURATION_S / 3600:g} h a walk may last; t must be seconds since the start of the recording "
+            "(not milliseconds), and a far-off time is a typo"
         )
     try:
         walk = _walk_from_columns(p, skip, data, meta)
@@ -370,7 +469,7 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
         msg = str(exc)
         raise WalkFormatError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
     check_units(walk)
-    return walk
+    return screen_gnss(walk)
 
 
 def _group_rows(p: Path, skip: int, data: dict[str, FloatArray], group: str) -> npt.NDArray[np.bool_] | None:
@@ -415,7 +514,7 @@ def _walk_from_columns(p: Path, skip: int, data: dict[str, FloatArray], meta: di
         bad = ~np.isnan(s) & (s != 0) & (s != 1)
         if bad.any():
             i = int(np.argmax(bad))
-            raise WalkFormatError(f"{p}: ref_step must be 0, 1 or empty; got {s[i]!r} at line {skip + 2 + i}")
+            raise WalkFormatError(f"{p}: ref_step must be 0, 1 or empty; got {float(s[i])!r} at line {skip + 2 + i}")
         steps = t[s == 1]
     return Walk(acc=acc, gyro=stream("gyro"), mag=stream("mag"), gnss=gnss, ref=ref, ref_steps_t_s=steps, meta=meta)
 

@@ -26,7 +26,7 @@ from navpdr.readers.oxford import read_oxford
 from navpdr.readers.phyphox import read_phyphox
 from navpdr.readers.sensorlogger import read_sensorlogger
 from navpdr.readers.shanghai import read_shanghai
-from navpdr.walk import COLUMNS, Walk, read_walk
+from navpdr.walk import COLUMNS, Walk, read_walk, screen_gnss
 
 Reader = Callable[[Path], Walk]
 
@@ -168,7 +168,7 @@ def read_any(src: str | Path, fmt: str = "auto") -> tuple[Walk, str]:
     except (ValueError, KeyError, IndexError, OSError, UnicodeError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
         detail = " ".join(str(exc).split()) or type(exc).__name__
         raise WalkFormatError(f"{p}: cannot read it as {name} ({detail})") from None
-    return walk, name
+    return screen_gnss(walk), name
 
 
 __all__ = [
