@@ -36,6 +36,9 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Largest time difference (seconds) between a matched and a true decision at the same node to pair them.
 DECISION_WINDOW_S = 20.0
+#: Median distance (metres) between matched and true positions beyond which a match and a truth are taken to
+#: come from different walks or maps (or one has latitude and longitude swapped) and are refused.
+MAX_APART_M = 2000.0
 
 
 def load_json(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
@@ -67,18 +70,37 @@ def _rows(obj: Mapping[str, Any], what: str) -> list[Mapping[str, Any]]:
     raise InputError(f"{what} has no per-step rows ('positions' or 'steps' list of objects)")
 
 
-def _edge_key(row: Mapping[str, Any]) -> tuple[tuple[int, int] | None, int | None]:
+def _int(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, int | float | str):
+        raise ValueError(v)
+    f = float(v)
+    if not f.is_integer():
+        raise ValueError(v)
+    return int(f)
+
+
+def _edge_key(row: Mapping[str, Any], what: str = "row") -> tuple[tuple[int, int] | None, int | None]:
     """(sorted OSM node pair or None, edge index or None) of a per-step row."""
+    try:
+        return _edge_key_raw(row)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(
+            f"{what}: step {row.get('step', '?')}: 'edge', 'edge_nodes', 'u' and 'v' must be integers "
+            f"(edge {row.get('edge')!r}, edge_nodes {row.get('edge_nodes')!r}); give the JSON navpdr wrote"
+        ) from None
+
+
+def _edge_key_raw(row: Mapping[str, Any]) -> tuple[tuple[int, int] | None, int | None]:
     pair: tuple[int, int] | None = None
     nodes = row.get("edge_nodes")
     if isinstance(nodes, list | tuple) and len(nodes) == 2:
-        a, b = sorted(int(n) for n in nodes)
+        a, b = sorted(_int(n) for n in nodes)
         pair = (a, b)
     elif row.get("u") is not None and row.get("v") is not None:
-        a, b = sorted((int(row["u"]), int(row["v"])))
+        a, b = sorted((_int(row["u"]), _int(row["v"])))
         pair = (a, b)
     e = row.get("edge")
-    return pair, (int(e) if e is not None and int(e) >= 0 else None)
+    return pair, (_int(e) if e is not None and _int(e) >= 0 else None)
 
 
 def _steps(obj: Mapping[str, Any], what: str) -> _Steps:
@@ -87,10 +109,14 @@ def _steps(obj: Mapping[str, Any], what: str) -> _Steps:
         t = np.array([float(r["t"] if "t" in r else r["t_s"]) for r in rows])
         lat = np.array([float(r["lat"]) for r in rows])
         lon = np.array([float(r["lon"]) for r in rows])
-    except (KeyError, TypeError, ValueError):
+    except (KeyError, TypeError, ValueError, OverflowError):
         raise InputError(f"{what}: every per-step row needs numeric t, lat and lon") from None
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(lat)) and np.all(np.isfinite(lon))):
+        raise InputError(f"{what}: a per-step row has a NaN or infinite t, lat or lon")
+    if np.any(np.abs(lat) > 90.0) or np.any(np.abs(lon) > 180.0):
+        raise InputError(f"{what}: a per-step lat/lon is outside [-90, 90] / [-180, 180] degrees")
     order = np.argsort(t, kind="stable")
-    keys = [_edge_key(rows[i]) for i in order]
+    keys = [_edge_key(rows[i], what) for i in order]
     streets = [rows[i].get("street") for i in order]
     return _Steps(t[order], lat[order], lon[order], keys, streets)
 
@@ -100,9 +126,12 @@ def _decisions(obj: Mapping[str, Any], what: str) -> list[tuple[float, int, str]
     if not isinstance(rows, list):
         raise InputError(f"{what}: 'decisions' must be a list")
     try:
-        return sorted((float(r["t"]), int(r["node"]), str(r["turn"])) for r in rows)
-    except (KeyError, TypeError, ValueError):
+        out = sorted((float(r["t"]), _int(r["node"]), str(r["turn"])) for r in rows)
+    except (KeyError, TypeError, ValueError, OverflowError):
         raise InputError(f"{what}: every decision needs t, node and turn") from None
+    if not all(math.isfinite(d[0]) for d in out):
+        raise InputError(f"{what}: a decision has a NaN or infinite t")
+    return out
 
 
 def _same_edge(a: tuple[Any, Any], b: tuple[Any, Any]) -> bool:
@@ -170,6 +199,16 @@ def score_detail(
     scored step); only what lies at or after ``since_s`` seconds when given."""
     m = _steps(match, f"match {name}")
     tr = _steps(truth, f"truth {name}")
+    if not isinstance(truth.get("decisions"), list):
+        raise InputError(
+            f"truth {name} has no 'decisions' list, so turn decisions cannot be scored; give the truth JSON "
+            "`navpdr simulate --truth` wrote"
+        )
+    if m.t[-1] < tr.t[0] or m.t[0] > tr.t[-1]:
+        raise InputError(
+            f"match {name} spans {m.t[0]:.1f}-{m.t[-1]:.1f} s and its truth {tr.t[0]:.1f}-{tr.t[-1]:.1f} s: "
+            "they are not of the same walk"
+        )
     lo_t = m.t[0] - 2.0 * float(np.median(np.diff(m.t))) if m.t.size > 1 else m.t[0] - 1.0
     hi_t = m.t[-1]
     # the true step nearest in time to each matched step
@@ -192,6 +231,12 @@ def score_detail(
     tl = np.interp(m.t[within], tr.t, tr.lat)
     tn = np.interp(m.t[within], tr.t, tr.lon)
     err = haversine_m(m.lat[within], m.lon[within], tl, tn)
+    if err.size and float(np.median(err)) > MAX_APART_M:
+        raise InputError(
+            f"match {name} and its truth are {float(np.median(err)) / 1000:.3g} km apart (median over "
+            f"{err.size} steps): they come from different walks or maps, or one has lat/lon swapped; "
+            "score a match against the truth of the walk it matched"
+        )
     raw = np.zeros(0)
     mrows = _rows(match, f"match {name}")
     if all("raw_lat" in r and "raw_lon" in r for r in mrows):
