@@ -22,6 +22,7 @@ import os
 import re
 import tempfile
 import xml.etree.ElementTree as ET
+import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -179,8 +180,12 @@ def _iter_osm(path: Path) -> Iterator[ET.Element]:
                 raise MapError(f"{path} is XML but not OpenStreetMap XML (root <{root_tag}>, expected <osm>)")
         except ET.ParseError as exc:
             raise MapError(f"{path} is not valid OSM XML ({exc}); export it again from OpenStreetMap") from None
-        except (OSError, EOFError) as exc:
-            raise MapError(f"cannot read {path}: {exc}") from None
+        except (OSError, EOFError, zlib.error, ValueError) as exc:
+            raise MapError(
+                f"cannot read {path}: {exc or type(exc).__name__}; the compressed file is corrupt or truncated"
+                if path.name.lower().endswith((".gz", ".bz2"))
+                else f"cannot read {path}: {exc or type(exc).__name__}"
+            ) from None
 
 
 def filter_osm_xml(src: Path, dst: IO[bytes]) -> tuple[int, int, tuple[float, float, float, float] | None]:

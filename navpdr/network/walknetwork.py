@@ -213,7 +213,13 @@ class WalkNetwork:
             self._graph = None
             self._graph_path = p
             self.graph_attrs = fast[4]
-            self._build(fast[0], fast[1], fast[2], fast[3], frame, str(p))
+            try:
+                self._build(fast[0], fast[1], fast[2], fast[3], frame, str(p))
+            except (KeyError, IndexError, TypeError, ValueError, shapely.errors.GEOSException) as exc:
+                raise MapError(
+                    f"{p} is not a consistent walk graph ({type(exc).__name__}: {str(exc)[:120]}); "
+                    "rebuild it with `navpdr map build`"
+                ) from None
             return self
         try:
             graph = ox.load_graphml(p)
@@ -279,6 +285,13 @@ class WalkNetwork:
             self.node_ids = np.arange(len(nodes), dtype=np.int64)
         self._node_pos: dict[Hashable, int] = {n: i for i, n in enumerate(nodes)}
         self._id_pos: dict[int, int] = {int(k): i for i, k in enumerate(self.node_ids)}
+        for u, v, _, _ in directed:
+            for n in (u, v):
+                if n not in self._node_pos:
+                    raise MapError(
+                        f"{source}: edge {u} -> {v} refers to node {n}, which the graph does not define; "
+                        "rebuild the map with `navpdr map build`"
+                    )
 
         # --- collapse the directed edges into undirected ones -------------------------------------------
         ui = np.array([self._node_pos[u] for u, _, _, _ in directed], dtype=np.int64)
