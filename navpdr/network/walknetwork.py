@@ -286,10 +286,10 @@ class WalkNetwork:
         self._node_pos: dict[Hashable, int] = {n: i for i, n in enumerate(nodes)}
         self._id_pos: dict[int, int] = {int(k): i for i, k in enumerate(self.node_ids)}
         for u, v, _, _ in directed:
-            for n in (u, v):
-                if n not in self._node_pos:
+            for end in (u, v):
+                if end not in self._node_pos:
                     raise MapError(
-                        f"{source}: edge {u} -> {v} refers to node {n}, which the graph does not define; "
+                        f"{source}: edge {u} -> {v} refers to node {end}, which the graph does not define; "
                         "rebuild the map with `navpdr map build`"
                     )
 
