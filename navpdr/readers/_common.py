@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from navpdr.errors import InputError, WalkFormatError
+from navpdr.errors import InputError, WalkFormatError, warn
 from navpdr.walk import FloatArray, Positions, Stream, Walk, check_units
 
 #: How deep below a folder source the readers look for files (the export's own folder and one below).
@@ -261,6 +261,9 @@ class WalkBuilder:
             if zero.any():
                 self.note(f"acc: dropped {int(zero.sum())} all-zero sample(s) (sensor not yet delivering)")
                 good &= ~zero
+        if name == "mag" and good.any() and (v[good] == 0.0).all():
+            self.note(f"mag: dropped, all {int(good.sum())} samples are 0 µT (no magnetometer or it was off)")
+            return None
         idx = self._order(t, good, name)
         if idx.size == 0:
             return None
@@ -287,6 +290,11 @@ class WalkBuilder:
         out_of_range = good & ((np.abs(lat) > 90) | (np.abs(lon) > 180) | ((lat == 0) & (lon == 0)))
         if out_of_range.any():
             self.note(f"{name}: dropped {int(out_of_range.sum())} fix(es) outside the globe or at 0,0")
+            n_bad, n_all = int(out_of_range.sum()), int(good.sum())
+            warn(
+                f"{self.path}: dropped {n_bad} of {n_all} {name} fixes outside the globe or at 0,0"
+                + ("; check the latitude/longitude unit" if n_bad == n_all else "")
+            )
             good &= ~out_of_range
         idx = self._order(t, good, name)
         if idx.size == 0:

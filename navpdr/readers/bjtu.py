@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from navpdr._io import require_file
-from navpdr.errors import WalkFormatError
+from navpdr.errors import WalkFormatError, warn
 from navpdr.readers._common import WalkBuilder, read_table
 from navpdr.walk import Walk
 
@@ -35,6 +35,12 @@ def read_bjtu(src: Path) -> Walk:
     if df.shape[1] != N_COLUMNS:
         raise WalkFormatError(f"{path}: expected {N_COLUMNS} BJTU columns, found {df.shape[1]}")
     a = df.to_numpy(dtype=np.float64)
+    short = int(np.isnan(a[:, -1]).sum())
+    if short:
+        warn(
+            f"{path}: {short} of {len(a)} rows have fewer than the {N_COLUMNS} BJTU fields (or an empty last "
+            "field); their missing cells are read as empty"
+        )
     ms = a[:, COL["t_ms"]]
     if not np.isfinite(ms).any():
         raise WalkFormatError(f"{path}: no readable Sys_time values")
@@ -57,6 +63,8 @@ def read_bjtu(src: Path) -> Walk:
     valid = np.isfinite(fix) & (fix > 0)
     new = valid & np.concatenate([[True], fix[1:] != fix[:-1]])
     gnss = b.positions(t[new], lat[new], lon[new], None, "gnss")
+    if not new.any():
+        warn(f"{path}: no GNSS fixes (gps_time is empty or 0 in every row); the walk has no GNSS")
     if new.any():
         lag = float(np.median(ms[new] - fix[new])) / 1000.0
         b.note(f"gnss: one fix per change of gps_time, at the Sys_time it first appears (median {lag:.2f} s later)")

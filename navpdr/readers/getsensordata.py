@@ -12,7 +12,6 @@ the accelerometer, applied to all three, which share the sensor clock). GNSS and
 
 from __future__ import annotations
 
-import io
 import re
 from datetime import datetime
 from pathlib import Path
@@ -27,7 +26,6 @@ from navpdr.walk import FloatArray, Walk
 
 MARKER = "GetSensorData"
 _TYPES = ("ACCE", "GYRO", "MAGN", "GNSS", "POSI")
-MAX_FIELDS = 32  # more than any line type has
 
 
 def _rows(lines: dict[str, list[str]], kind: str, n_cols: int, path: Path) -> FloatArray:
@@ -35,13 +33,10 @@ def _rows(lines: dict[str, list[str]], kind: str, n_cols: int, path: Path) -> Fl
     body = lines.get(kind)
     if not body:
         return np.empty((0, n_cols))
-    try:
-        df = pd.read_csv(io.StringIO("\n".join(body)), sep=";", header=None, names=range(MAX_FIELDS), dtype=str).iloc[
-            :, 1 : n_cols + 1
-        ]
-    except pd.errors.ParserError as exc:
-        first = str(exc).strip().splitlines()[0]
-        raise WalkFormatError(f"{path}: malformed {kind} lines ({first})") from None
+    # split by hand: a line with more fields than expected must not shift the columns of the others
+    fields = [ln.split(";", n_cols + 1)[1 : n_cols + 1] for ln in body]
+    fields = [f + [""] * (n_cols - len(f)) for f in fields]
+    df = pd.DataFrame(fields, columns=range(1, n_cols + 1), dtype=object)
     return np.asarray(to_float(df).to_numpy(dtype=np.float64))
 
 

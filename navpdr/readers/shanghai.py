@@ -13,13 +13,14 @@ so velocity, heading and altitude are not kept; there is no accuracy column.
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
 import numpy as np
 
 from navpdr._io import require_file
-from navpdr.errors import WalkFormatError
+from navpdr.errors import WalkFormatError, warn
 from navpdr.readers._common import WalkBuilder, read_table
 from navpdr.walk import FloatArray, Walk
 
@@ -58,9 +59,20 @@ def read_shanghai(src: Path) -> Walk:
     gyro = b.stream(t[imu], to_android(a[imu, 5:8]), "gyro")
     mag = b.stream(t[imu], to_android(a[imu, 8:11]), "mag")
     fix = kind == 0
-    gnss = b.positions(t[fix], np.degrees(a[fix, 2]), np.degrees(a[fix, 3]), None, "gnss")
-    if fix.any():
-        b.note("gnss: lat/lon radians -> degrees; velocity and heading dropped (east/north often stuck at 0)")
+    lat_raw, lon_raw = a[fix, 2], a[fix, 3]
+    ok = np.isfinite(lat_raw) & np.isfinite(lon_raw)
+    beyond = ok & ((np.abs(lat_raw) > math.pi / 2) | (np.abs(lon_raw) > math.pi))
+    if ok.any() and beyond.sum() > ok.sum() / 2:  # the log holds degrees where radians belong
+        warn(
+            f"{path}: {int(beyond.sum())} of {int(ok.sum())} GNSS fixes are beyond radians (|lat| > pi/2 or "
+            "|lon| > pi): read as degrees"
+        )
+        b.note("gnss: lat/lon read as degrees (values beyond radians); velocity and heading dropped")
+        gnss = b.positions(t[fix], lat_raw, lon_raw, None, "gnss")
+    else:
+        gnss = b.positions(t[fix], np.degrees(lat_raw), np.degrees(lon_raw), None, "gnss")
+        if fix.any():
+            b.note("gnss: lat/lon radians -> degrees; velocity and heading dropped (east/north often stuck at 0)")
     other = ~(imu | fix)
     if other.any():
         b.note(f"dropped {int(other.sum())} row(s) of an unknown type")
