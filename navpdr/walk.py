@@ -468,7 +468,10 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
     except WalkFormatError as exc:
         msg = str(exc)
         raise WalkFormatError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
-    check_units(walk)
+    try:
+        check_units(walk)
+    except WalkFormatError as exc:
+        raise WalkFormatError(f"{p}: {exc}") from None
     return screen_gnss(walk)
 
 

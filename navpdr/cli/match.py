@@ -192,10 +192,8 @@ def gait_prior_cmd(
 
     net = WalkNetwork.load(map_path)
     pdr_cfg = matching_pdr_config(method)
-    tracks = []
-    for path in walks:
-        w = read_walk(path)
-        tracks.append((run(w, pdr_cfg).track, net, w.gnss))
+    read = [read_walk(path) for path in walks]  # every walk checked before the first is dead-reckoned
+    tracks = [(run(w, pdr_cfg).track, net, w.gnss) for w in read]
 
     def progress(r: int, i: int) -> None:
         print(f"navpdr: gait prior round {r}/{rounds}, walk {i}/{len(tracks)}", file=sys.stderr)

@@ -114,7 +114,9 @@ def direction_spread(h_ut: npt.ArrayLike) -> float:
     """Smallest eigenvalue of the covariance of the unit directions of ``h_ut`` (n, 3): 1/3 for readings covering
     the whole sphere, 0 for readings that only turn about one axis (a flat walk)."""
     h = np.asarray(h_ut, dtype=np.float64).reshape(-1, 3)
-    d = h / np.linalg.norm(h, axis=1, keepdims=True)
+    n = np.linalg.norm(h, axis=1, keepdims=True)
+    ok = np.isfinite(n[:, 0]) & (n[:, 0] > 0)  # a reading at the mean (a magnetometer that never moved) has none
+    d = h[ok] / n[ok]
     return float(np.linalg.eigvalsh(np.cov(d.T)).min()) if d.shape[0] > 3 else 0.0
 
 
