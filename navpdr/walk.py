@@ -310,6 +310,47 @@ def check_units(walk: Walk) -> None:
             raise WalkFormatError(
                 f"gyroscope median magnitude is {w:.3g} rad/s; it looks like degrees/s: multiply by pi/180"
             )
+    if walk.gyro is not None and walk.mag is not None and len(walk.gyro) > 1 and len(walk.mag) > 1:
+        ratio, windows = gyro_mag_turn_ratio(walk.gyro, walk.mag)
+        if ratio > MAX_GYRO_MAG_RATIO:
+            raise WalkFormatError(
+                f"the gyroscope turns {ratio:.3g} times as far as the magnetometer's field direction (median of "
+                f"{windows} turning seconds; about 1 in rad/s, 57 in degrees/s); it looks like degrees/s: "
+                "multiply gx,gy,gz by pi/180"
+            )
+
+
+#: Largest median ratio of gyroscope rotation to magnetometer direction change :func:`check_units` accepts (real
+#: walks: 0.15-2.2; a gyroscope in degrees/s multiplies the ratio by 57).
+MAX_GYRO_MAG_RATIO = 8.0
+
+
+def gyro_mag_turn_ratio(gyro: Stream, mag: Stream, window_s: float = 1.0) -> tuple[float, int]:
+    """Median, over the ``window_s`` windows in which the magnetometer's direction turns by more than 0.15 rad,
+    of the gyroscope's rotation angle (|integral of ω dt|) over that turn; (nan, n) with fewer than 5 windows.
+
+    The field direction sees only rotation across the field and hard iron shrinks it, so the ratio is about
+    1 (0.15-2.2 on real walks) when the gyroscope is in rad/s, and 57 times that in degrees/s."""
+    t0, t1 = max(gyro.t_s[0], mag.t_s[0]), min(gyro.t_s[-1], mag.t_s[-1])
+    if not t1 - t0 >= 5 * window_s:
+        return math.nan, 0
+    edges = np.arange(t0, t1, window_s)
+    if edges.size > 200_000:
+        return math.nan, 0
+    m = mag.interp(edges)
+    n = np.linalg.norm(m, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = m / np.where(n > 0, n, np.nan)[:, None]
+        turn = np.arccos(np.clip(np.sum(u[:-1] * u[1:], axis=1), -1.0, 1.0))
+    dt = np.diff(gyro.t_s)
+    inc = 0.5 * (gyro.xyz[1:] + gyro.xyz[:-1]) * np.where(dt < 0.5, dt, 0.0)[:, None]  # gaps add nothing
+    cum = np.vstack([np.zeros(3), np.cumsum(inc, axis=0)])
+    at = np.stack([np.interp(edges, gyro.t_s, cum[:, k]) for k in range(3)], axis=1)
+    rot = np.linalg.norm(np.diff(at, axis=0), axis=1)
+    sel = np.isfinite(turn) & (turn > 0.15) & np.isfinite(rot)
+    if sel.sum() < 5:
+        return math.nan, int(sel.sum())
+    return float(np.median(rot[sel] / turn[sel])), int(sel.sum())
 
 
 # ---------------------------------------------------------------------------------------------- GNSS

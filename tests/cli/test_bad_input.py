@@ -33,8 +33,9 @@ def walk_rows(n: int = 1500, rate_hz: float = 50.0) -> list[list[str]]:
     for i in range(n):
         t = i / rate_hz
         az = 9.81 + 1.5 * np.sin(2 * np.pi * 2.0 * t)
-        mx = 20.0 + 3.0 * np.sin(0.3 * t)
-        row = [f"{t:.3f}", "0.1", "0.2", f"{az:.4f}", "0.01", "-0.02", "0.05", f"{mx:.3f}", "5.0", "-38.0", "", "", ""]
+        mx, my = 30.0 * np.cos(0.2 * t), 30.0 * np.sin(0.2 * t)  # turning at 0.2 rad/s, as the gyroscope says
+        row = [f"{t:.3f}", "0.1", "0.2", f"{az:.4f}", "0.01", "-0.02", "0.2", f"{mx:.3f}", f"{my:.3f}", "-10.0"]
+        row += ["", "", ""]
         if i % 50 == 0:
             row[10:13] = [f"{LAT0 + 1e-5 * i / 50:.7f}", f"{LON0:.7f}", "5.0"]
         rows.append(row)
@@ -94,6 +95,7 @@ BAD_WALKS: dict[str, Callable[[], str | bytes]] = {
     "mag-nT": lambda: walk_text(_scale(walk_rows(), "mx,my,mz", 1000.0)),
     "mag-all-zero": lambda: walk_text(_fill(walk_rows(), "mx,my,mz", "0")),
     "gyro-deg-s": lambda: walk_text(_fill(walk_rows(), "gx,gy,gz", "40")),
+    "gyro-deg-s-slow-turns": lambda: walk_text(_scale(walk_rows(), "gx,gy,gz", 180 / np.pi)),
     "partial-group": lambda: walk_text(_set(walk_rows(), 3, "gy", "")),
     "group-column-missing": lambda: walk_text([r[:6] + r[7:] for r in walk_rows()], header=HEADER.replace("gz,", "")),
     "ref-step-2": lambda: walk_text(
@@ -161,6 +163,7 @@ _SAMPLED = {
     "acc-in-g",
     "mag-all-zero",
     "gyro-deg-s",
+    "gyro-deg-s-slow-turns",
     "lat-95",
     "binary",
     "utf16",
