@@ -11,7 +11,6 @@ from collections.abc import Sequence
 import typer
 from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 
-from navpdr._io import output_transaction
 from navpdr.cli._common import WARNINGS
 from navpdr.errors import NavpdrError, NavpdrWarning
 
@@ -78,8 +77,9 @@ def run(argv: Sequence[str] | None = None) -> int:
     """Run the CLI with ``argv`` (default: sys.argv[1:]) and return the exit status instead of exiting.
 
     The error boundary: a :class:`NavpdrError`, a usage error (unknown option, missing argument, bad value)
-    or an operating-system error prints one line ``navpdr: error: ...`` on stderr and returns 2. Outputs
-    are written in one :func:`~navpdr._io.output_transaction`: on an error none of them is left behind.
+    or an operating-system error prints one line ``navpdr: error: ...`` on stderr and returns 2 (every output
+    is written atomically; a command with several outputs writes them in one
+    :func:`~navpdr._io.output_transaction`, so on an error none of them is left behind).
     Python warnings are silenced; :class:`NavpdrWarning` messages are printed as ``navpdr: warning: ...`` lines
     after a command succeeds (and listed in its ``--json``)."""
     _load_commands()
@@ -96,8 +96,7 @@ def run(argv: Sequence[str] | None = None) -> int:
                     collected.append(_one_line(str(message)))
 
             warnings.showwarning = show
-            with output_transaction():
-                rv = app(args=args, prog_name="navpdr", standalone_mode=False)
+            rv = app(args=args, prog_name="navpdr", standalone_mode=False)
     except NoArgsIsHelpError as exc:
         exc.show()
         return 2

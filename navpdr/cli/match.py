@@ -106,7 +106,7 @@ def match_cmd(
     ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
-    from navpdr._io import check_outputs
+    from navpdr._io import check_outputs, output_transaction
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.export import check_plot_path, write_geojson
     from navpdr.matching.export import plot as plot_match
@@ -136,10 +136,11 @@ def match_cmd(
         res, _track = match_walk_online(w, net, cfg, pdr_cfg)
     else:
         res, _track = match_walk(w, net, cfg, pdr_cfg)
-    if geojson is not None:
-        write_geojson(res, geojson)
-    if plot is not None:
-        plot_match(res, net, plot)
+    with output_transaction():  # both outputs, or neither
+        if geojson is not None:
+            write_geojson(res, geojson)
+        if plot is not None:
+            plot_match(res, net, plot)
     if json_out:
         print_json(res.to_json())
         return

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from navpdr._io import check_outputs
+from navpdr._io import check_outputs, output_transaction
 from navpdr.cli._common import MAX_SEED, finite, print_json
 from navpdr.cli.app import app
 from navpdr.errors import ConfigError
@@ -154,8 +154,9 @@ def simulate_cmd(
     )
     net = WalkNetwork.load(map_path)
     res = simulate(net, cfg, map_name=map_path.as_posix())
-    write_walk(res.walk, out)
-    res.truth.write(truth)
+    with output_transaction():  # the walk and its truth, or neither
+        write_walk(res.walk, out)
+        res.truth.write(truth)
     t = res.truth
     summary = {
         "walk": str(out),

@@ -23,7 +23,7 @@ from tests.network.test_build import osm_xml
 
 ROOT = Path(__file__).resolve().parents[2]
 MAP = ROOT / "maps" / "kyoto-station.graphml"
-LAT0, LON0 = 34.9855, 135.7588  # inside kyoto-station
+LAT0, LON0 = 34.9950, 135.7600  # inside kyoto-station
 HEADER = "t,ax,ay,az,gx,gy,gz,mx,my,mz,lat,lon,acc_m"
 
 
@@ -698,7 +698,23 @@ def test_outputs_land_together_or_not_at_all(cli, tmp_path: Path, monkeypatch: p
 
     monkeypatch.setattr(Truth, "write", boom)
     out, tr = tmp_path / "w.csv", tmp_path / "t.json"
-    _assert_refused(tmp_path, *cli("simulate", "--map", MAP, "-o", out, "--truth", tr, "--length", "60"), [out, tr])
+    argv = ["simulate", "--map", MAP, "-o", out, "--truth", tr, "--length", "60"]
+    assert "(injected)" in _assert_refused(tmp_path, *cli(*argv), [out, tr])
+
+
+def test_match_outputs_land_together(cli, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    """match --geojson + --plot: when the plot fails after the GeoJSON was written, neither is left."""
+    import navpdr.matching.export as export
+    from navpdr.errors import InputError
+
+    def boom(*_a: object, **_k: object) -> None:
+        raise InputError("cannot draw the plot (injected)")
+
+    monkeypatch.setattr(export, "plot", boom)
+    walk = _valid_walk(tmp_path)
+    g, p = tmp_path / "g.json", tmp_path / "p.html"
+    argv = ["match", walk, "--map", MAP, "--geojson", g, "--plot", p, "--runs", "1", "--particles", "200"]
+    assert "(injected)" in _assert_refused(tmp_path, *cli(*argv), [g, p])
 
 
 def test_written_files_follow_the_umask(cli, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
