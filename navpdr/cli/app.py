@@ -82,7 +82,6 @@ def run(argv: Sequence[str] | None = None) -> int:
     :func:`~navpdr._io.output_transaction`, so on an error none of them is left behind).
     Python warnings are silenced; :class:`NavpdrWarning` messages are printed as ``navpdr: warning: ...`` lines
     after a command succeeds (and listed in its ``--json``)."""
-    _load_commands()
     args = list(argv) if argv is not None else sys.argv[1:]
     collected: list[str] = []
     token = WARNINGS.set(collected)
@@ -96,6 +95,7 @@ def run(argv: Sequence[str] | None = None) -> int:
                     collected.append(_one_line(str(message)))
 
             warnings.showwarning = show
+            _load_commands()
             rv = app(args=args, prog_name="navpdr", standalone_mode=False)
     except NoArgsIsHelpError as exc:
         exc.show()
