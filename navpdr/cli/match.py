@@ -28,7 +28,6 @@ def match_cmd(
         int | None,
         typer.Option(
             "--particles",
-            min=10,
             max=200_000,
             help="Number of particles, 10..200000 (default: the library's MatchConfig.n_particles).",
         ),
@@ -37,7 +36,6 @@ def match_cmd(
         int | None,
         typer.Option(
             "--runs",
-            min=1,
             max=20,
             help="Filter runs made, 1..20 (seeds SEED, SEED+1, …), the one with the best evidence kept (default: the "
             "library's MatchConfig.min_runs, 3; 1 is about three times faster and less accurate).",
@@ -86,9 +84,6 @@ def match_cmd(
         float | None,
         typer.Option(
             "--pause-share",
-            min=0.0,
-            max=1.0,
-            callback=finite,
             help="Share of the walker's pauses (gaps over 2 s between steps) made just before an intersection, "
             "0..1 (default: the library's MatchConfig.pause_node_share, 0.5); 0 turns the pause cue off.",
         ),
@@ -97,9 +92,6 @@ def match_cmd(
         float | None,
         typer.Option(
             "--corner-radius",
-            min=0.0,
-            max=10.0,
-            callback=finite,
             help="Radius (metres, 0..10) on which the walker rounds the bends the path makes at a node, e.g. 1.5 "
             "on an indoor corridor graph (default: the library's MatchConfig.corner_radius_m, 0: corners as drawn).",
         ),

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from navpdr._io import check_outputs, output_transaction
-from navpdr.cli._common import MAX_SEED, finite, print_json
+from navpdr.cli._common import MAX_SEED, print_json
 from navpdr.cli.app import app
 from navpdr.errors import ConfigError
 from navpdr.network.walknetwork import WalkNetwork
@@ -43,9 +43,7 @@ def simulate_cmd(
             min=0, max=MAX_SEED, help="Random seed, 0..2^32-1: the same seed and options give the same files."
         ),
     ] = 0,
-    length: Annotated[
-        float, typer.Option("--length", min=20.0, max=50_000.0, callback=finite, help="Length of a random route, m.")
-    ] = 1000.0,
+    length: Annotated[float, typer.Option("--length", help="Length of a random route, 20..50000 m.")] = 1000.0,
     route: Annotated[
         str | None, typer.Option("--route", help="Walk the shortest path through 'LAT,LON;LAT,LON;...' instead.")
     ] = None,
@@ -55,76 +53,56 @@ def simulate_cmd(
         float | None,
         typer.Option(
             "--gnss-until",
-            min=0.0,
-            callback=finite,
-            help="No GNSS fixes from this many seconds on (default: none lost).",
+            help="No GNSS fixes from this many seconds (>= 0) on (default: none lost).",
         ),
     ] = None,
     rate: Annotated[
         float,
-        typer.Option(
-            "--rate", min=10.0, max=500.0, callback=finite, help="Accelerometer/gyroscope/magnetometer rate, Hz."
-        ),
+        typer.Option("--rate", help="Accelerometer/gyroscope/magnetometer rate, 10..500 Hz."),
     ] = 50.0,
     calibration: Annotated[
         float,
         typer.Option(
             "--calibration",
-            min=0.0,
-            max=120.0,
-            callback=finite,
-            help="Seconds of figure-eight magnetometer calibration before walking.",
+            help="Seconds (0..120) of figure-eight magnetometer calibration before walking.",
         ),
     ] = 10.0,
     noise: Annotated[
         float,
-        typer.Option(
-            "--noise", min=0.0, max=10.0, callback=finite, help="Scale of sensor noise, biases and iron (0 = ideal)."
-        ),
+        typer.Option("--noise", help="Scale of sensor noise, biases and iron, 0..10 (0 = ideal)."),
     ] = 1.0,
     mag_disturbance: Annotated[
         float,
         typer.Option(
             "--mag-disturbance",
-            min=0.0,
-            max=10.0,
-            callback=finite,
-            help="Scale of the map's magnetic disturbances (0 = none).",
+            help="Scale of the map's magnetic disturbances, 0..10 (0 = none).",
         ),
     ] = 1.0,
     gnss_sigma: Annotated[
         float,
-        typer.Option("--gnss-sigma", min=0.0, max=100.0, callback=finite, help="GNSS error sigma per axis, metres."),
+        typer.Option("--gnss-sigma", help="GNSS error sigma per axis, 0..100 m."),
     ] = 3.0,
     dropouts: Annotated[
         float,
         typer.Option(
             "--dropouts",
-            min=0.0,
-            max=30.0,
-            callback=finite,
-            help="Urban-canyon GNSS dropouts per minute (before --gnss-until).",
+            help="Urban-canyon GNSS dropouts per minute, 0..30 (before --gnss-until).",
         ),
     ] = 0.5,
     pause_prob: Annotated[
         float,
-        typer.Option("--pause-prob", min=0.0, max=1.0, callback=finite, help="Chance of a pause at each intersection."),
+        typer.Option("--pause-prob", help="Chance of a pause at each intersection, 0..1."),
     ] = 0.15,
     pauses_elsewhere: Annotated[
         float,
         typer.Option(
             "--pauses-elsewhere",
-            min=0.0,
-            max=100.0,
-            callback=finite,
-            help="Pauses per km at random points, away from intersections.",
+            help="Pauses per km (0..100) at random points, away from intersections.",
         ),
     ] = 0.0,
     sidewalk: Annotated[
         float,
-        typer.Option(
-            "--sidewalk", min=-20.0, max=20.0, callback=finite, help="Walk this many metres right of the edge."
-        ),
+        typer.Option("--sidewalk", help="Walk this many metres (-20..20) right of the edge."),
     ] = 0.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary instead of text.")] = False,
 ) -> None:
