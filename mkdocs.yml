@@ -36,6 +36,7 @@ nav:
   - The matcher: matcher.md
   - The matching core: matcher-core.md
   - Walks nobody tuned on: robustness.md
+  - Bad input: input-validation.md
   - The simulator: simulator.md
   - The stress set: stress-set.md
   - The server: server.md

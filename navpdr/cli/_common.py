@@ -1,11 +1,15 @@
-"""Helpers shared by the CLI commands: printing JSON and tables."""
+"""Helpers shared by the CLI commands: printing JSON and tables, the warnings of a run, option checks."""
 
 from __future__ import annotations
 
+import contextvars
 import json
 import math
 import sys
 from typing import Any
+
+#: The :class:`~navpdr.errors.NavpdrWarning` messages of the running command (set by ``navpdr.cli.run``).
+WARNINGS: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("navpdr_warnings", default=None)
 
 
 def _clean(v: Any) -> Any:
@@ -26,7 +30,13 @@ def json_text(obj: Any) -> str:
 
 
 def print_json(obj: Any) -> None:
-    """Print ``obj`` as indented UTF-8 JSON on stdout (nan/inf become null)."""
+    """Print ``obj`` as indented UTF-8 JSON on stdout (nan/inf become null).
+
+    A dict gets the command's input warnings (each also printed on stderr) at the head of its ``warnings``
+    list, before any of its own (a match's)."""
+    found = WARNINGS.get()
+    if found and isinstance(obj, dict):
+        obj = {**obj, "warnings": list(found) + list(obj.get("warnings") or [])}
     sys.stdout.write(json_text(obj))
 
 
@@ -35,3 +45,16 @@ def fmt(v: float | None, digits: int = 2) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
     return f"{v:.{digits}f}"
+
+
+#: Largest seed an option takes (numpy and the matcher take any 32-bit unsigned seed).
+MAX_SEED = 2**32 - 1
+
+
+def finite(value: float | None) -> float | None:
+    """Typer callback: refuse nan and inf (typer's min/max let them through)."""
+    import typer
+
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"{value} is not a finite number")
+    return value

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from navpdr.cli._common import fmt, print_json
+from navpdr.cli._common import MAX_SEED, finite, fmt, print_json
 from navpdr.cli._progress import progress
 from navpdr.cli.app import app
 
@@ -29,17 +29,24 @@ def match_cmd(
     plot: Annotated[Path | None, typer.Option("--plot", help="Draw them on the map: FILE.png or FILE.html.")] = None,
     particles: Annotated[
         int | None,
-        typer.Option("--particles", help="Number of particles (default: the library's MatchConfig.n_particles)."),
+        typer.Option(
+            "--particles",
+            max=200_000,
+            help="Number of particles, 10..200000 (default: the library's MatchConfig.n_particles).",
+        ),
     ] = None,
     runs: Annotated[
         int | None,
         typer.Option(
             "--runs",
-            help="Filter runs made (seeds SEED, SEED+1, …), the one with the best evidence kept (default: the "
+            max=20,
+            help="Filter runs made, 1..20 (seeds SEED, SEED+1, …), the one with the best evidence kept (default: the "
             "library's MatchConfig.min_runs, 3; 1 is about three times faster and less accurate).",
         ),
     ] = None,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the matcher's random generator.")] = 0,
+    seed: Annotated[
+        int, typer.Option("--seed", min=0, max=MAX_SEED, help="Seed of the matcher's random generator, 0..2^32-1.")
+    ] = 0,
     online: Annotated[
         bool, typer.Option("--online", help="Feed the steps one at a time to the online matcher (lag 3 steps).")
     ] = False,
@@ -52,7 +59,12 @@ def match_cmd(
     ] = "fusion",
     calibrate_until: Annotated[
         float | None,
-        typer.Option("--calibrate-until", help="PDR uses GNSS until this time (s); as for `navpdr track`."),
+        typer.Option(
+            "--calibrate-until",
+            min=0.0,
+            callback=finite,
+            help="PDR uses GNSS until this time (s, >= 0); as for `navpdr track`.",
+        ),
     ] = None,
     track_start: Annotated[
         str | None,
@@ -112,6 +124,7 @@ def match_cmd(
     ] = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
+    from navpdr._io import check_outputs, output_transaction
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.export import check_plot_path, write_geojson
     from navpdr.matching.export import plot as plot_match
@@ -136,6 +149,7 @@ def match_cmd(
         from navpdr.errors import ConfigError
 
         raise ConfigError("--start-heading and --step-length go with --start LAT,LON (a walk without GNSS)")
+    check_outputs(("--geojson", geojson), ("--plot", plot), inputs=(walk, map_path))
     with progress("match", 4) as step:
         step("reading the walk")
         w = read_walk(walk)
@@ -151,10 +165,11 @@ def match_cmd(
         else:
             res, _track = match_walk(w, net, cfg, pdr_cfg)
         step("writing the outputs")
-        if geojson is not None:
-            write_geojson(res, geojson)
-        if plot is not None:
-            plot_match(res, net, plot, w.ref)
+        with output_transaction():  # both outputs, or neither
+            if geojson is not None:
+                write_geojson(res, geojson)
+            if plot is not None:
+                plot_match(res, net, plot, w.ref)
     if json_out:
         print_json(res.to_json())
         return
@@ -218,7 +233,9 @@ def _with_gait_prior(cfg: MatchConfig, text: str) -> MatchConfig:
 def gait_prior_cmd(
     walks: Annotated[list[Path], typer.Argument(help="Two or more walk CSVs of the same walker.")],
     map_path: Annotated[Path, typer.Option("--map", help="The walk graph they were walked on (.graphml).")],
-    rounds: Annotated[int, typer.Option("--rounds", help="Learning rounds (each matches every walk).")] = 3,
+    rounds: Annotated[
+        int, typer.Option("--rounds", min=1, max=10, help="Learning rounds, 1..10 (each matches every walk).")
+    ] = 3,
     method: Annotated[str, typer.Option("--method", help="PDR method, as for `navpdr match`.")] = "fusion",
     json_out: Annotated[bool, typer.Option("--json", help="Print the prior as JSON.")] = False,
 ) -> None:
@@ -234,10 +251,10 @@ def gait_prior_cmd(
         step("loading the map")
         net = WalkNetwork.load(map_path)
         pdr_cfg = matching_pdr_config(method)
+        read = [read_walk(path) for path in walks]  # every walk checked before the first is dead-reckoned
         tracks = []
-        for i, path in enumerate(walks):
+        for i, (path, w) in enumerate(zip(walks, read, strict=True)):
             step(f"PDR of {path.name}", done=i)
-            w = read_walk(path)
             tracks.append((run(w, pdr_cfg).track, net, w.gnss))
 
         def matched(r: int, i: int) -> None:
@@ -265,7 +282,12 @@ def score_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Print the scores as JSON.")] = False,
     since: Annotated[
         float | None,
-        typer.Option("--since", help="Score only steps and decisions at or after this time (s), e.g. GNSS loss."),
+        typer.Option(
+            "--since",
+            min=0.0,
+            callback=finite,
+            help="Score only steps and decisions at or after this time (s, >= 0), e.g. GNSS loss.",
+        ),
     ] = None,
 ) -> None:
     """Correct edge and street share, turn-decision precision/recall, matched position error."""

@@ -7,10 +7,11 @@ from typing import Annotated
 
 import typer
 
-from navpdr.cli._common import print_json
+from navpdr._io import check_outputs, output_transaction
+from navpdr.cli._common import MAX_SEED, print_json
 from navpdr.cli._progress import progress
 from navpdr.cli.app import app
-from navpdr.errors import ConfigError, InputError
+from navpdr.errors import ConfigError
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.sim import ATTITUDES, SimConfig, simulate
 from navpdr.walk import write_walk
@@ -37,43 +38,79 @@ def simulate_cmd(
     map_path: Annotated[Path, typer.Option("--map", help="Walk graph (.graphml) to walk on.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Walk CSV to write (walk format).")],
     truth: Annotated[Path, typer.Option("--truth", help="Truth JSON to write (schema navpdr-truth/1).")],
-    seed: Annotated[int, typer.Option(help="Random seed: the same seed and options give the same files.")] = 0,
-    length: Annotated[float, typer.Option("--length", help="Length of a random route, metres.")] = 1000.0,
+    seed: Annotated[
+        int,
+        typer.Option(
+            min=0, max=MAX_SEED, help="Random seed, 0..2^32-1: the same seed and options give the same files."
+        ),
+    ] = 0,
+    length: Annotated[float, typer.Option("--length", help="Length of a random route, 20..50000 m.")] = 1000.0,
     route: Annotated[
         str | None, typer.Option("--route", help="Walk the shortest path through 'LAT,LON;LAT,LON;...' instead.")
     ] = None,
     start: Annotated[str | None, typer.Option("--start", help="Start a random route near 'LAT,LON'.")] = None,
     attitude: Annotated[str, typer.Option(help=f"Phone attitude: {', '.join(ATTITUDES)}.")] = "flat",
     gnss_until: Annotated[
-        float | None, typer.Option("--gnss-until", help="No GNSS fixes from this many seconds on (default: none lost).")
+        float | None,
+        typer.Option(
+            "--gnss-until",
+            help="No GNSS fixes from this many seconds (>= 0) on (default: none lost).",
+        ),
     ] = None,
-    rate: Annotated[float, typer.Option("--rate", help="Accelerometer/gyroscope/magnetometer rate, Hz.")] = 50.0,
+    rate: Annotated[
+        float,
+        typer.Option("--rate", help="Accelerometer/gyroscope/magnetometer rate, 10..500 Hz."),
+    ] = 50.0,
     calibration: Annotated[
-        float, typer.Option("--calibration", help="Seconds of figure-eight magnetometer calibration before walking.")
+        float,
+        typer.Option(
+            "--calibration",
+            help="Seconds (0..120) of figure-eight magnetometer calibration before walking.",
+        ),
     ] = 10.0,
-    noise: Annotated[float, typer.Option("--noise", help="Scale of sensor noise, biases and iron (0 = ideal).")] = 1.0,
-    mag_disturbance: Annotated[
-        float, typer.Option("--mag-disturbance", help="Scale of the map's magnetic disturbances (0 = none).")
+    noise: Annotated[
+        float,
+        typer.Option("--noise", help="Scale of sensor noise, biases and iron, 0..10 (0 = ideal)."),
     ] = 1.0,
-    gnss_sigma: Annotated[float, typer.Option("--gnss-sigma", help="GNSS error sigma per axis, metres.")] = 3.0,
+    mag_disturbance: Annotated[
+        float,
+        typer.Option(
+            "--mag-disturbance",
+            help="Scale of the map's magnetic disturbances, 0..10 (0 = none).",
+        ),
+    ] = 1.0,
+    gnss_sigma: Annotated[
+        float,
+        typer.Option("--gnss-sigma", help="GNSS error sigma per axis, 0..100 m."),
+    ] = 3.0,
     dropouts: Annotated[
-        float, typer.Option("--dropouts", help="Urban-canyon GNSS dropouts per minute (before --gnss-until).")
+        float,
+        typer.Option(
+            "--dropouts",
+            help="Urban-canyon GNSS dropouts per minute, 0..30 (before --gnss-until).",
+        ),
     ] = 0.5,
-    pause_prob: Annotated[float, typer.Option("--pause-prob", help="Chance of a pause at each intersection.")] = 0.15,
+    pause_prob: Annotated[
+        float,
+        typer.Option("--pause-prob", help="Chance of a pause at each intersection, 0..1."),
+    ] = 0.15,
     pauses_elsewhere: Annotated[
-        float, typer.Option("--pauses-elsewhere", help="Pauses per km at random points, away from intersections.")
+        float,
+        typer.Option(
+            "--pauses-elsewhere",
+            help="Pauses per km (0..100) at random points, away from intersections.",
+        ),
     ] = 0.0,
-    sidewalk: Annotated[float, typer.Option("--sidewalk", help="Walk this many metres right of the edge.")] = 0.0,
+    sidewalk: Annotated[
+        float,
+        typer.Option("--sidewalk", help="Walk this many metres (-20..20) right of the edge."),
+    ] = 0.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print a JSON summary instead of text.")] = False,
 ) -> None:
     """Simulate a phone walk on a map: accelerometer, gyroscope, magnetometer, GNSS, and the exact truth."""
     if route is not None and start is not None:
         raise ConfigError("give either --route or --start, not both (--start begins a random --length route)")
-    for p in (out, truth):
-        if not p.parent.exists():
-            raise InputError(f"cannot write {p}: folder {p.parent} does not exist")
-    if out.resolve() == truth.resolve():
-        raise ConfigError("-o and --truth must be different files")
+    check_outputs(("--out", out), ("--truth", truth), inputs=(map_path,))
     start_pt = parse_points(start, "--start") if start is not None else None
     if start_pt is not None and len(start_pt) != 1:
         raise ConfigError(f"--start wants one LAT,LON point (degrees), got {start!r}")
@@ -100,8 +137,9 @@ def simulate_cmd(
         step("simulating the sensors")
         res = simulate(net, cfg, map_name=map_path.as_posix())
         step("writing the walk and its truth")
-        write_walk(res.walk, out)
-        res.truth.write(truth)
+        with output_transaction():  # the walk and its truth, or neither
+            write_walk(res.walk, out)
+            res.truth.write(truth)
     t = res.truth
     summary = {
         "walk": str(out),

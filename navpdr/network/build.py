@@ -22,6 +22,7 @@ import os
 import re
 import tempfile
 import xml.etree.ElementTree as ET
+import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -31,7 +32,7 @@ import networkx as nx
 import numpy as np
 import numpy.typing as npt
 
-from navpdr._io import require_file
+from navpdr._io import atomic_path, require_file
 from navpdr.errors import ConfigError, DownloadError, MapError
 from navpdr.geo import LocalFrame, haversine_m
 
@@ -179,8 +180,12 @@ def _iter_osm(path: Path) -> Iterator[ET.Element]:
                 raise MapError(f"{path} is XML but not OpenStreetMap XML (root <{root_tag}>, expected <osm>)")
         except ET.ParseError as exc:
             raise MapError(f"{path} is not valid OSM XML ({exc}); export it again from OpenStreetMap") from None
-        except (OSError, EOFError) as exc:
-            raise MapError(f"cannot read {path}: {exc}") from None
+        except (OSError, EOFError, zlib.error, ValueError) as exc:
+            raise MapError(
+                f"cannot read {path}: {exc or type(exc).__name__}; the compressed file is corrupt or truncated"
+                if path.name.lower().endswith((".gz", ".bz2"))
+                else f"cannot read {path}: {exc or type(exc).__name__}"
+            ) from None
 
 
 def filter_osm_xml(src: Path, dst: IO[bytes]) -> tuple[int, int, tuple[float, float, float, float] | None]:
@@ -476,24 +481,11 @@ def finish_graph(g: nx.MultiDiGraph, report: BuildReport, area: Area, *, simplif
 
 
 def save_graph(g: nx.MultiDiGraph, out: str | os.PathLike[str]) -> None:
-    """Write ``g`` as graphml atomically (temp file next to ``out``, then renamed)."""
+    """Write ``g`` as graphml atomically (temp file next to ``out``, then renamed; the umask's permissions)."""
     import osmnx as ox
 
-    target = Path(out)
-    if not target.parent.exists():
-        raise MapError(f"cannot write {target}: folder {target.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    os.close(fd)
-    try:
+    with atomic_path(out) as tmp:
         ox.save_graphml(g, tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def source_kind(path: Path) -> str:

@@ -26,7 +26,7 @@ from navpdr.readers.oxford import read_oxford
 from navpdr.readers.phyphox import read_phyphox
 from navpdr.readers.sensorlogger import read_sensorlogger
 from navpdr.readers.shanghai import read_shanghai
-from navpdr.walk import COLUMNS, Walk, read_walk
+from navpdr.walk import COLUMNS, Walk, read_walk, screen_gnss
 
 Reader = Callable[[Path], Walk]
 
@@ -145,7 +145,7 @@ def detect(src: str | Path) -> str:
     Raises :class:`InputError` when ``src`` is missing or empty and :class:`WalkFormatError` when no
     known layout matches.
     """
-    p = require_file(src, "recording")
+    p = require_file(src, "recording", allow_dir=True)
     if p.is_dir() or zipfile.is_zipfile(p) or p.suffix.lower() == ".zip":
         return _detect_container(p)
     return _detect_file(p)
@@ -158,7 +158,7 @@ def read_any(src: str | Path, fmt: str = "auto") -> tuple[Walk, str]:
     one-line message.
     """
     name = None if fmt.strip().lower() == "auto" else canonical(fmt)
-    p = require_file(src, "recording")
+    p = require_file(src, "recording", allow_dir=True)
     if name is None:
         name = detect(p)
     try:
@@ -168,7 +168,7 @@ def read_any(src: str | Path, fmt: str = "auto") -> tuple[Walk, str]:
     except (ValueError, KeyError, IndexError, OSError, UnicodeError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
         detail = " ".join(str(exc).split()) or type(exc).__name__
         raise WalkFormatError(f"{p}: cannot read it as {name} ({detail})") from None
-    return walk, name
+    return screen_gnss(walk), name
 
 
 __all__ = [
