@@ -14,11 +14,12 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import errno
+import math
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from navpdr.errors import ConfigError, InputError
 
@@ -202,3 +203,17 @@ def require_file(
             raise error(f"{what}: the file name is too long") from None
         raise error(f"cannot read {what} {p}: {_reason(exc)}") from None
     return p
+
+
+def json_ready(v: Any) -> Any:
+    """``v`` with nan/inf as None and numpy scalars as Python numbers, dict keys as strings: what every JSON
+    output of navpdr (the CLI's ``--json``, the server's answers) prints."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {str(k): json_ready(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [json_ready(x) for x in v]
+    if hasattr(v, "item") and callable(v.item):  # numpy scalar
+        return json_ready(v.item())
+    return v

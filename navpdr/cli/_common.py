@@ -8,25 +8,15 @@ import math
 import sys
 from typing import Any
 
+from navpdr._io import json_ready
+
 #: The :class:`~navpdr.errors.NavpdrWarning` messages of the running command (set by ``navpdr.cli.run``).
 WARNINGS: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar("navpdr_warnings", default=None)
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    if hasattr(v, "item") and callable(v.item):  # numpy scalar
-        return _clean(v.item())
-    return v
-
-
 def json_text(obj: Any) -> str:
     """``obj`` as the indented UTF-8 JSON text :func:`print_json` prints (nan/inf become null), newline-ended."""
-    return json.dumps(_clean(obj), ensure_ascii=False, indent=2) + "\n"
+    return json.dumps(json_ready(obj), ensure_ascii=False, indent=2) + "\n"
 
 
 def print_json(obj: Any) -> None:

@@ -28,6 +28,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from navpdr._io import json_ready
 from navpdr.errors import NavpdrError
 from navpdr.matching import MatchConfig
 from navpdr.network.walknetwork import WalkNetwork
@@ -86,19 +87,6 @@ class _Entry:
 
     def authorised(self, token: str | None) -> bool:
         return token is not None and hmac.compare_digest(_sha(token), self.row.token_sha256)
-
-
-def _clean(v: Any) -> Any:
-    """JSON-ready: nan/inf -> None, numpy scalars -> Python (as ``navpdr match --json`` prints)."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [_clean(x) for x in v]
-    if hasattr(v, "item") and callable(v.item):
-        return _clean(v.item())
-    return v
 
 
 def _latlon(text: str | None, what: str) -> tuple[float, float]:
@@ -193,7 +181,7 @@ class Server:
             assert walk_body is not None
             walk = parse_batch(walk_body)
         res, _ = match_walk(walk, net, MatchConfig(seed=0), matching_pdr_config("fusion", None, None))
-        out: dict[str, Any] = _clean(res.to_json())
+        out: dict[str, Any] = json_ready(res.to_json())
         return out
 
     # --------------------------------------------------------------------------------------- housekeeping

@@ -119,7 +119,7 @@ def test_a_dropped_websocket_client_does_not_hurt(server: Served, batches: list[
 
 
 def test_whole_walk_match(server: Served, batches: list[bytes]) -> None:
-    from navpdr.cli._common import _clean
+    from navpdr._io import json_ready
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.match import matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
@@ -134,7 +134,7 @@ def test_whole_walk_match(server: Served, batches: list[bytes]) -> None:
     res, _ = match_walk(parse_batch(body), WalkNetwork.load(MAP), MatchConfig(seed=0), matching_pdr_config())
     import json
 
-    assert r.json() == json.loads(json.dumps(_clean(res.to_json())))
+    assert r.json() == json.loads(json.dumps(json_ready(res.to_json())))
     r = httpx.post(server.url + "/v1/match", params={"map": "kusatsu"}, content=b"t,ax\n1,2\n")
     assert r.status_code == 422 and "missing required column" in r.json()["error"]
 

@@ -22,7 +22,7 @@ from .conftest import MAP, WALK, Served, new_session
 @pytest.fixture(scope="module")
 def offline() -> tuple[dict[str, Any], dict[str, Any]]:
     """(navpdr match --online --json, navpdr match --json) of the shipped walk, in-process."""
-    from navpdr.cli._common import _clean
+    from navpdr._io import json_ready
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.online import match_walk_online
@@ -33,7 +33,7 @@ def offline() -> tuple[dict[str, Any], dict[str, Any]]:
     pdr = matching_pdr_config("fusion", None, None)
     on, _ = match_walk_online(w, net, MatchConfig(seed=0), pdr)
     off, _ = match_walk(w, net, MatchConfig(seed=0), pdr)
-    return _clean(on.to_json()), json.loads(json.dumps(_clean(off.to_json())))
+    return json_ready(on.to_json()), json.loads(json.dumps(json_ready(off.to_json())))
 
 
 @pytest.fixture(scope="module")
