@@ -45,6 +45,9 @@ class LocalFrame:
     _inv: Any = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        # plain floats: a numpy scalar's repr (np.float64(…)) would end up in the projection string
+        object.__setattr__(self, "lat0_deg", float(self.lat0_deg))
+        object.__setattr__(self, "lon0_deg", float(self.lon0_deg))
         check_latlon(self.lat0_deg, self.lon0_deg, "frame origin")
         crs = self.crs
         object.__setattr__(self, "_fwd", Transformer.from_crs("EPSG:4326", crs, always_xy=True))

@@ -42,3 +42,13 @@ def test_bearing_and_angle_difference() -> None:
 def test_bad_origin_is_rejected() -> None:
     with pytest.raises(InputError, match="latitude"):
         LocalFrame(91.0, 0.0)
+
+
+def test_a_frame_from_numpy_scalars_works_as_from_floats() -> None:
+    import numpy as np
+
+    from navpdr.geo import LocalFrame
+
+    a = LocalFrame(np.float64(34.982), np.float64(135.964))
+    b = LocalFrame(34.982, 135.964)
+    assert type(a.lat0_deg) is float and a.to_enu(35.0, 136.0) == b.to_enu(35.0, 136.0)
