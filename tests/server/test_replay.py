@@ -9,6 +9,7 @@ exactly.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import threading
 from typing import Any
@@ -50,7 +51,8 @@ def replayed(server: Served, batches: list[bytes]) -> dict[str, Any]:
     sid, auth = new_session(server.url, destination=dest)
     token = auth["Authorization"].split()[1]
     pushed: list[dict[str, Any]] = []
-    ws = connect(f"ws://127.0.0.1:{server.port}/v1/sessions/{sid}/stream?token={token}")
+    stack = contextlib.ExitStack()  # the stream stays open for the whole replay, closed at the end
+    ws = stack.enter_context(connect(f"ws://127.0.0.1:{server.port}/v1/sessions/{sid}/stream?token={token}"))
 
     def listen() -> None:
         try:
@@ -81,6 +83,7 @@ def replayed(server: Served, batches: list[bytes]) -> dict[str, Any]:
         deleted = c.delete(f"/v1/sessions/{sid}")
         after = c.get(f"/v1/sessions/{sid}")
     th.join(timeout=10)
+    stack.close()
     return {"states": states, "pushed": pushed, "get": got, "deleted": deleted, "after": after, "view": view_data,
             "shot": shot, "sid": sid}  # fmt: skip
 
