@@ -13,9 +13,7 @@ from navpdr.cli._progress import progress
 from navpdr.cli.app import app
 
 if TYPE_CHECKING:
-    from navpdr.matching import MatchConfig, MatchResult
-    from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.walk import Walk
+    from navpdr.matching import MatchConfig
 
 
 @app.command("match")
@@ -157,7 +155,11 @@ def match_cmd(
         net = WalkNetwork.load(map_path)
         step("dead-reckoning and matching")
         if start is not None:
-            res = _match_from_start(w, net, cfg, start, start_heading, step_length, online)
+            from navpdr.matching.start import match_from_start, parse_lat_lon
+
+            lat, lon = parse_lat_lon(start)
+            res = match_from_start(w, net, cfg, lat, lon, start_heading_deg=start_heading,
+                                   step_length_m=step_length, online=online)  # fmt: skip
         elif online:
             from navpdr.matching.online import match_walk_online
 
@@ -191,30 +193,6 @@ def match_cmd(
             f"error vs reference ({res.error_m['steps']} steps): matched p50 {fmt(m['p50'])} m, "
             f"p95 {fmt(m['p95'])} m; raw PDR p50 {fmt(r['p50'])} m, p95 {fmt(r['p95'])} m"
         )
-
-
-def _match_from_start(
-    w: Walk,
-    net: WalkNetwork,
-    cfg: MatchConfig,
-    start: str,
-    start_heading: float | None,
-    step_length: float | None,
-    online: bool,
-) -> MatchResult:
-    """Match a walk that starts at ``start`` = "LAT,LON" without GNSS (:mod:`navpdr.matching.start`)."""
-    from navpdr.matching import error_vs_ref, match_track
-    from navpdr.matching.start import parse_lat_lon, start_track
-
-    lat, lon = parse_lat_lon(start)
-    track = start_track(w, lat, lon, start_heading_deg=start_heading, step_length_m=step_length)
-    if online:
-        from navpdr.matching.online import match_track_online
-
-        res, _wall, _cpu = match_track_online(track, net, w.gnss, cfg)
-    else:
-        res = match_track(track, net, w.gnss, cfg)
-    return res if w.ref is None else replace(res, error_m=error_vs_ref(res, w.ref))
 
 
 def _with_gait_prior(cfg: MatchConfig, text: str) -> MatchConfig:

@@ -4,7 +4,7 @@ The PDR in front of the matcher learns its step length and walking offset from G
 none. Here the walker says where they start and, optionally, which way they set off and how long their steps
 are, and the fusion PDR's GNSS-free stages dead-reckon from there:
 
-* steps: the robust detector (:func:`navpdr.pdr.robust_steps.detect_steps_robust`);
+* steps: the robust detector, less phone handling (:func:`navpdr.pdr.fusion.walked_steps`);
 * heading, with ``start_heading_deg`` (the direction the walker sets off in, degrees from true north) and a
   gyroscope: the gyro's heading changes (:func:`navpdr.pdr.attitude.attitude_track` with the magnetometer
   switched off), turned so that the first :data:`START_HEADING_STEPS` steps point that way. Indoors, where
@@ -24,18 +24,21 @@ nothing but the steps and the map.
 from __future__ import annotations
 
 import math
-from datetime import UTC, datetime
-from typing import Any
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
+from navpdr.pdr.step_models import DEFAULT_STEP_LENGTH_M
 from navpdr.track import Track
 from navpdr.walk import Stream, Walk
 
-#: Step length (metres) used when the walker does not give one: a typical adult walking step.
-DEFAULT_STEP_LENGTH_M = 0.7
+if TYPE_CHECKING:
+    from navpdr.matching.config import MatchConfig
+    from navpdr.matching.network import MatchNetwork
+    from navpdr.matching.result import MatchResult
 #: Steps over which ``start_heading_deg`` is taken to hold (the walker sets off straight).
 START_HEADING_STEPS = 8
 
@@ -62,9 +65,8 @@ def start_track(
 ) -> Track:
     """Dead-reckon ``walk`` without GNSS from the start point (degrees), see the module docstring."""
     from navpdr.pdr.attitude import attitude_track
-    from navpdr.pdr.declination import wmm_field
-    from navpdr.pdr.fusion import ATT_RATE_HZ, DEFAULT_OPTIONS, calibrate_magnetometer
-    from navpdr.pdr.robust_steps import RobustStepConfig, detect_steps_robust
+    from navpdr.pdr.declination import UNDATED_EPOCH, wmm_field
+    from navpdr.pdr.fusion import ATT_RATE_HZ, DEFAULT_OPTIONS, calibrate_magnetometer, walked_steps
     from navpdr.pdr.run import declared_mag_window
 
     length = DEFAULT_STEP_LENGTH_M if step_length_m is None else float(step_length_m)
@@ -76,7 +78,7 @@ def start_track(
         raise ConfigError(f"the start accuracy must be a positive number of metres, got {start_acc_m}")
     if walk.mag is None or len(walk.mag) == 0:
         raise CalibrationError("the walk has no magnetometer samples; PDR needs mx, my, mz for heading")
-    steps = detect_steps_robust(walk.acc, RobustStepConfig())
+    steps = walked_steps(walk)
     if steps.count < 2:
         raise CalibrationError("fewer than two steps detected; is this a walk?")
 
@@ -91,7 +93,7 @@ def start_track(
 
         att = attitude_track(walk.acc, walk.mag, walk.gyro, no_mag, ATT_RATE_HZ, tau_s, start_s=t_walk)
     else:
-        when = walk.start_time or datetime.now(tz=UTC)
+        when = walk.start_time or UNDATED_EPOCH  # a fixed date: the same walk, the same headings
         decl_east, incl_deg, field_ut, _ = wmm_field(lat_deg, lon_deg, when)
         declared = declared_mag_window(walk)
         whole = (float(walk.mag.t_s[0]), float(walk.mag.t_s[-1]) + 1e-9)
@@ -130,3 +132,31 @@ def start_track(
         start_acc_m,
         info,
     )
+
+
+def match_from_start(
+    walk: Walk,
+    network: MatchNetwork,
+    config: MatchConfig,
+    lat_deg: float,
+    lon_deg: float,
+    *,
+    start_heading_deg: float | None = None,
+    step_length_m: float | None = None,
+    online: bool = False,
+) -> MatchResult:
+    """Match ``walk`` from the start point (degrees) without GNSS: :func:`start_track`, then the offline matcher
+    (or the online one), with the match's confidence and warnings and its error vs ``ref_*`` when present."""
+    from navpdr.matching.confidence import assess
+    from navpdr.matching.match import error_vs_ref, match_track
+    from navpdr.matching.online import match_track_online
+
+    track = start_track(walk, lat_deg, lon_deg, start_heading_deg=start_heading_deg, step_length_m=step_length_m)
+    if online:
+        res = match_track_online(track, network, walk.gnss, config)[0]
+    else:
+        res = match_track(track, network, walk.gnss, config)
+    verdict = assess(res, None, gnss_until_s=None)
+    res = replace(res, confidence=verdict.confidence, warnings=verdict.warnings)
+    return res if walk.ref is None else replace(res, error_m=error_vs_ref(res, walk.ref))
+
