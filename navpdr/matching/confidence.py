@@ -50,7 +50,7 @@ class Assessment:
     warnings: tuple[str, ...]
 
 
-def heading_check_failed(pdr_collection: dict[str, Any] | None) -> dict[str, Any] | None:
+def heading_unverified(pdr_collection: dict[str, Any] | None) -> dict[str, Any] | None:
     """The PDR's heading check (its JSON) from ``PdrResult.collection`` when it failed or was undetermined; None
     when it passed or did not run (no gyro, or no magnetometer in use)."""
     check = (pdr_collection or {}).get("heading_check")
@@ -60,7 +60,7 @@ def heading_check_failed(pdr_collection: dict[str, Any] | None) -> dict[str, Any
 def widen_for_pdr(config: MatchConfig, pdr_collection: dict[str, Any] | None) -> tuple[MatchConfig, bool]:
     """(config, widened): the heading likelihood and bias prior made :data:`WIDEN_FACTOR` wider when the PDR's
     heading check failed (its headings are less to be trusted), else ``config`` unchanged."""
-    if heading_check_failed(pdr_collection) is None:
+    if heading_unverified(pdr_collection) is None:
         return config, False
     return (
         replace(
@@ -94,7 +94,7 @@ def assess(
     """Confidence and warnings of ``result`` (see the module docstring); ``pdr_collection`` is the PDR's
     ``collection`` table, ``gnss_until_s`` the time of the last GNSS fix (seconds)."""
     warnings: list[str] = []
-    check = heading_check_failed(pdr_collection)
+    check = heading_unverified(pdr_collection)
     if check is not None and check.get("verdict") == "fail":
         warnings.append(
             f"PDR heading check failed (fused vs magnetometer p95 {check.get('p95_deg')}°): the heading prior was "

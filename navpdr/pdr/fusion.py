@@ -68,7 +68,7 @@ import numpy as np
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
-from navpdr.pdr.activity import detect_activity
+from navpdr.pdr.activity import Activity, detect_activity
 from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.checks import MAX_P95_DEG, HeadingCheck, heading_check
 from navpdr.pdr.declination import UNDATED_EPOCH, Declination, wmm_field
@@ -143,10 +143,11 @@ DEFAULT_OPTIONS: dict[str, Any] = {
 }
 
 
-def walked_steps(walk: Walk) -> RobustSteps:
-    """The robust detector's steps less those inside sustained phone handling (:mod:`navpdr.pdr.activity`)."""
+def walked_steps(walk: Walk, activity: Activity | None = None) -> RobustSteps:
+    """The robust detector's steps less those inside sustained phone handling (``activity``, detected from the
+    walk when not given: :mod:`navpdr.pdr.activity`)."""
     steps = detect_steps_robust(walk.acc, RobustStepConfig())
-    keep = ~detect_activity(walk.acc).sustained(steps.t_s)
+    keep = ~(activity or detect_activity(walk.acc)).sustained(steps.t_s)
     return replace(steps, t_s=steps.t_s[keep], prominence_ms2=steps.prominence_ms2[keep])
 
 
@@ -507,7 +508,8 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     """Dead-reckon ``walk`` with the fusion pipeline (see the module docstring), stage by stage."""
     st = _setting(walk, config)
     t_c0, t_c1 = st.window
-    steps = walked_steps(walk)
+    activity = detect_activity(walk.acc)
+    steps = walked_steps(walk, activity)
     if steps.count < 2:
         raise CalibrationError("fewer than two steps detected; is this a walk?")
     mag = _magnetometer(st)
@@ -542,7 +544,6 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     )  # fmt: skip
     error, reference, ref_path = track_error(walk, track, t_c1)
 
-    activity = detect_activity(walk.acc)
     # the paper's tables, filled from this pipeline where they apply
     cal_sel = (steps.t_s >= t_c0) & (steps.t_s < t_c1)
     cal_t = steps.t_s[cal_sel]
