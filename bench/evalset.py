@@ -56,7 +56,7 @@ STRESS_MID_ATTITUDE_SHARE = 0.5
 
 #: ``--stress-only`` groups: which drawn options each keeps (the others stay at their defaults).
 STRESS_GROUPS: dict[str, tuple[str, ...]] = {
-    "gyro": ("gyro_bias_dps",),
+    "gyro": ("gyro_bias_dps", "gyro_scale_error"),
     "handling": ("calibration_declared", "calibration_s", "handling_start_s", "handling_end_s"),
     "gait": ("step_l0_m", "step_l1_m_per_hz"),
     "gnss": ("gnss_lag_s", "gnss_smoothing_s"),
@@ -73,7 +73,8 @@ def stress_options(seed: int, attitude: str) -> dict[str, Any]:
     pocket (U(2, 5) s) before it and putting it away (U(2, 5) s) after the walk; a gait slope L1 U(−0.2, 0.4)
     m/Hz at a mean step of :data:`STRESS_MEAN_STEP_M`; GNSS fixes U(0.5, 2) s late and low-passed over U(5, 20)
     s; magnetic disturbances × 3; and in :data:`STRESS_MID_ATTITUDE_SHARE` of the walks another posture than
-    ``attitude`` for U(15, 30) % of the walking time, starting U(20, 55) % of the way."""
+    ``attitude`` for U(15, 30) % of the walking time, starting U(20, 55) % of the way; a gyro scale error
+    U(−0.04, 0.04) per axis (drawn last, so the earlier draws are those of the set without it)."""
     rng = np.random.default_rng([seed, STRESS_TAG])
     l1 = round(float(rng.uniform(-0.2, 0.4)), 3)
     opts: dict[str, Any] = {
@@ -96,6 +97,7 @@ def stress_options(seed: int, attitude: str) -> dict[str, Any]:
     if mid_on:
         opts["attitude_mid"] = mid
         opts["attitude_mid_span"] = span
+    opts["gyro_scale_error"] = tuple(round(float(v), 4) for v in rng.uniform(-0.04, 0.04, 3))
     return opts
 
 

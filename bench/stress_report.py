@@ -43,7 +43,9 @@ def split_by(walks: list[dict[str, Any]], key: str) -> tuple[str, list[dict[str,
 
     def value(w: dict[str, Any]) -> float:
         v = w["stress"].get(key)
-        if key == "gyro_bias_dps":
+        if v is None:  # a set drawn before the option existed
+            return 0.0
+        if key in ("gyro_bias_dps", "gyro_scale_error"):
             return float(np.max(np.abs(v)))
         return float(v)
 
@@ -107,8 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in failed:
         print(f"  failed {name}")
     print("pooled edge share (mean of walks, %) split by each stress option: one side / the other")
-    for key in ("attitude_mid", "gyro_bias_dps", "step_l1_m_per_hz", "gnss_lag_s", "gnss_smoothing_s",
-                "handling_start_s", "handling_end_s", "calibration_s"):  # fmt: skip
+    for key in ("attitude_mid", "gyro_bias_dps", "gyro_scale_error", "step_l1_m_per_hz", "gnss_lag_s",
+                "gnss_smoothing_s", "handling_start_s", "handling_end_s", "calibration_s"):  # fmt: skip
         label, one, other = split_by(walks, key)
 
         def mean(ws: list[dict[str, Any]], k: str) -> float:

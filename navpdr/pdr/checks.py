@@ -32,6 +32,10 @@ SMOOTH_S = 20.0
 MAX_P95_DEG = 12.0
 #: Fewer straight-walking seconds than this leave the check undetermined.
 MIN_STRAIGHT_S = 30.0
+#: A failed check resting on at least this many independent smoothing windows (``SMOOTH_S`` each) of clean
+#: straight walking is persistent: a magnetic disturbance is tied to a place and lasts metres, a gyro error
+#: follows the walker everywhere. Fewer windows make the p95 little more than their maximum.
+PERSISTENT_WINDOWS = 10
 
 
 @dataclass(frozen=True)
@@ -49,6 +53,17 @@ class HeadingCheck:
     def failed(self) -> bool:
         """The check ran and the fused heading left the magnetometer."""
         return self.verdict == "fail"
+
+    @property
+    def windows(self) -> float:
+        """Independent smoothing windows of straight walking the check rests on."""
+        return self.straight_s / SMOOTH_S
+
+    @property
+    def persistent(self) -> bool:
+        """The check failed over at least :data:`PERSISTENT_WINDOWS` windows: the fused heading left the
+        magnetometer all over the walk, not at a few disturbed places."""
+        return self.failed and self.windows >= PERSISTENT_WINDOWS
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary."""

@@ -48,7 +48,10 @@ at least one real walk (``python -m bench.gyro_bias_eval --real``);
 drift); ``fallback_max_disturbed`` the largest share of disturbed magnetometer samples (the gate,
 :mod:`navpdr.pdr.gating`) at which a failed heading self-check falls back on the magnetometer leading
 (:data:`FALLBACK_TIME_CONSTANT_S`; 0.25: above it the failed check may be the magnetometer's fault, not the
-gyro's, and the fused heading is kept and the check reported — the matcher then widens its heading prior).
+gyro's, and the fused heading is kept and the check reported — the matcher then widens its heading prior —
+unless the failure is persistent, :attr:`~navpdr.pdr.checks.HeadingCheck.persistent`: seen over at least
+:data:`~navpdr.pdr.checks.PERSISTENT_WINDOWS` independent windows of clean straight walking, which local
+disturbances cannot explain but a gyro scale or bias error can).
 
 Stages, each a function: :func:`_setting` (windows, origin, WMM), :func:`_magnetometer`, :func:`_heading` (with
 :func:`navpdr.pdr.checks.heading_check`), :func:`_walking_offset`, :func:`_step_lengths`. Every learned
@@ -424,7 +427,7 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
     disturbed = float(1.0 - clean[walking].mean()) if walking.any() else 1.0
     if not (
         check.failed
-        and disturbed <= float(opts["fallback_max_disturbed"])
+        and (disturbed <= float(opts["fallback_max_disturbed"]) or check.persistent)
         and float(opts["time_constant_s"]) > FALLBACK_TIME_CONSTANT_S
     ):
         return _Heading(att, check, None, None, gate)
@@ -434,6 +437,8 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
         "reason": f"heading check failed (smoothed fused − magnetometer p95 {check.p95_deg:.1f}° > {MAX_P95_DEG:g}°)",
         "time_constant_s": FALLBACK_TIME_CONSTANT_S,
         "disturbed_share": round(disturbed, 3),
+        "evidence_windows": round(check.windows, 1),
+        "persistent": check.persistent,
     }
     after = heading_check(att.t_s, att.heading_deg, att.mag_azimuth_deg, walking, clean)
     return _Heading(att, after, check, fallback, gate)

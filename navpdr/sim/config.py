@@ -39,6 +39,8 @@ class SimConfig:
     Stress options (every default off, so a walk without them is byte for byte what it was before they
     existed; :data:`STRESS_FIELDS`):
     ``gyro_bias_dps`` (x, y, z) degrees per second added to the drawn gyroscope bias (device axes);
+    ``gyro_scale_error`` (x, y, z) fractions: each gyroscope axis reads (1 + e) times the true rate (a MEMS
+    gyro's sensitivity tolerance, ±1–3 % in datasheets; a turn of 90° reads 90° × (1 + e));
     ``calibration_declared`` False leaves ``mag_calibration_s`` out of the walk's header (the figure-eight still
     happens, as a real user's recording would not say so);
     ``handling_start_s`` seconds of taking the phone out of a pocket and raising it before the figure-eight,
@@ -73,6 +75,7 @@ class SimConfig:
     gnss_dropouts_per_min: float = 0.5
     t0_unix_s: float = DEFAULT_T0_UNIX_S
     gyro_bias_dps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
     calibration_declared: bool = True
     handling_start_s: float = 0.0
     handling_end_s: float = 0.0
@@ -128,6 +131,9 @@ class SimConfig:
         need(math.isfinite(self.t0_unix_s) and self.t0_unix_s > 0, "t0_unix_s must be a positive Unix time")
         need(len(self.gyro_bias_dps) == 3 and all(math.isfinite(v) and abs(v) <= 5.0 for v in self.gyro_bias_dps),
              f"gyro_bias_dps must be three values within ±5 °/s, got {self.gyro_bias_dps!r}")  # fmt: skip
+        need(len(self.gyro_scale_error) == 3
+             and all(math.isfinite(v) and abs(v) <= 0.2 for v in self.gyro_scale_error),
+             f"gyro_scale_error must be three fractions within ±0.2, got {self.gyro_scale_error!r}")  # fmt: skip
         need(isinstance(self.calibration_declared, bool), "calibration_declared must be True or False")
         for name in ("handling_start_s", "handling_end_s"):
             v = getattr(self, name)
@@ -157,7 +163,7 @@ class SimConfig:
 
 #: Options of the stress set (:mod:`bench.evalset` ``--stress``); each defaults to off.
 STRESS_FIELDS: tuple[str, ...] = (
-    "gyro_bias_dps", "calibration_declared", "handling_start_s", "handling_end_s", "gnss_lag_s",
+    "gyro_bias_dps", "gyro_scale_error", "calibration_declared", "handling_start_s", "handling_end_s", "gnss_lag_s",
     "gnss_smoothing_s", "attitude_mid", "attitude_mid_span",
 )  # fmt: skip
 _STRESS_DEFAULTS: dict[str, Any] = {k: v for k, v in asdict(SimConfig()).items() if k in STRESS_FIELDS}

@@ -177,7 +177,7 @@ def simulate(
         errs = replace(errs, gyro_bias=errs.gyro_bias + np.radians(np.asarray(config.gyro_bias_dps, dtype=float)))
     noise = rngs["noise"]
     acc = accelerometer(rot, acc_world, errs, noise)
-    gyro = gyroscope(omega, errs, noise)
+    gyro = gyroscope(omega * (1.0 + np.asarray(config.gyro_scale_error, dtype=float)), errs, noise)
 
     # ---- magnetometer: Earth field + disturbances along the walked path
     lat0, lon0 = route.frame.to_latlon(route.xy_m[0, 0], route.xy_m[0, 1])
@@ -299,6 +299,8 @@ def _stress_info(config: SimConfig, gait: Gait, end_t0_s: float) -> dict[str, ob
         out["attitude_mid_s"] = [round(a, 3), round(b, 3)]
     if any(config.gyro_bias_dps):
         out["gyro_bias_dps"] = [round(v, 4) for v in config.gyro_bias_dps]
+    if any(config.gyro_scale_error):
+        out["gyro_scale_error"] = [round(v, 4) for v in config.gyro_scale_error]
     if config.gnss_lag_s or config.gnss_smoothing_s:
         out["gnss_lag_s"] = config.gnss_lag_s
         out["gnss_smoothing_s"] = config.gnss_smoothing_s

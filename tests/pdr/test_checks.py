@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from navpdr.pdr.checks import MAX_P95_DEG, MIN_STRAIGHT_S, heading_check
+from navpdr.pdr.checks import MAX_P95_DEG, MIN_STRAIGHT_S, PERSISTENT_WINDOWS, SMOOTH_S, heading_check
 from navpdr.pdr.step_models import DEFAULT_STEP_LENGTH_M, StepFeatures, default_step_model
 
 
@@ -28,6 +28,20 @@ def test_heading_check_fails_on_a_gyro_bias_lag() -> None:
     fused = mag + 0.4 * 60.0  # 0.4 °/s × 60 s
     c = heading_check(t, fused, mag, np.ones(t.size, bool))
     assert c.failed and c.p95_deg == pytest.approx(24.0, abs=0.01) and c.p95_deg > MAX_P95_DEG
+
+
+def test_a_failure_is_persistent_only_over_enough_independent_windows() -> None:
+    # the same 24° lag over 150 s and over 300 s of straight walking: 7.5 and 15 smoothing windows
+    for seconds, persistent in ((150.0, False), (300.0, True)):
+        t = _grid(seconds)
+        c = heading_check(t, np.full(t.size, 69.0), np.full(t.size, 45.0), np.ones(t.size, bool))
+        assert c.failed
+        assert c.windows == pytest.approx(seconds / SMOOTH_S, rel=1e-9)
+        assert c.persistent is persistent
+    assert PERSISTENT_WINDOWS * SMOOTH_S == 200.0
+    # a passing check is never persistent, however long
+    t = _grid(600.0)
+    assert not heading_check(t, np.full(t.size, 45.0), np.full(t.size, 45.0), np.ones(t.size, bool)).persistent
 
 
 def test_heading_check_undetermined_without_straight_walking() -> None:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from navpdr.errors import ConfigError
+from navpdr.pdr.fusion import DEFAULT_OPTIONS
 from navpdr.pdr.run import PdrConfig, run
 from navpdr.walk import Walk
 
@@ -165,3 +166,19 @@ def test_without_a_magnetometer_the_gyro_carries_the_heading_and_gnss_fixes_it()
     assert float(np.median(np.abs(angle_diff_deg(r.track.heading_deg, true[k])))) < 10.0
     with pytest.raises(CalibrationError, match="neither magnetometer nor gyroscope"):
         run(replace(walk, gyro=None), PdrConfig(method="fusion"))
+
+
+def test_a_persistent_heading_failure_falls_back_though_the_gate_calls_the_magnetometer_disturbed(
+    shared_data: Path,
+) -> None:
+    # an independent simulator's walk (not navpdr's): its gyro carries the fused heading 20-30° off the
+    # magnetometer for minutes while the disturbance gate marks a third of the samples disturbed
+    from navpdr.walk import read_walk
+
+    walk = read_walk(shared_data / "sim-independent" / "kyoto-station-104.csv")
+    r = run(replace(walk, ref=None, ref_steps_t_s=None), PdrConfig(method="fusion"))
+    c = r.collection
+    first, fb = c["heading_check_first"], c["heading_fallback"]
+    assert first["verdict"] == "fail" and first["straight_s"] >= 200.0
+    assert fb["persistent"] is True and fb["disturbed_share"] > DEFAULT_OPTIONS["fallback_max_disturbed"]
+    assert c["heading_check"]["p95_deg"] < first["p95_deg"]
