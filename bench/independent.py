@@ -6,8 +6,11 @@ and pooled: share of steps on the right edge, decision precision / recall, posit
 match carries a warning (every walk under 80 % on the right edge must). These walks come from a simulator that
 is not navpdr's; they find failure classes and are never used to choose a default.
 
-Run: ``python -m bench.independent [--data ../shared/data] [--jobs 2] [--pdr fusion|paper] [--seed 0]``.
-Figures go to stdout and to ``bench/out/independent-<pdr>.json``.
+Run: ``python -m bench.independent [--data ../shared/data] [--jobs 2] [--pdr fusion|paper] [--seed 0]
+[--seeds N]``. With ``--seeds N`` the matcher runs with seeds ``seed .. seed + N - 1`` and the table ends with
+each seed's pooled line and their mean and range: on twelve walks one walk's swing moves the pooled figures
+by a point, so a change is judged on several seeds. Figures go to stdout and to
+``bench/out/independent-<pdr>.json``.
 """
 
 from __future__ import annotations
@@ -97,18 +100,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
-    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--pdr", default="fusion", choices=["fusion", "paper"], help="the PDR method behind the matcher")
-    ap.add_argument("--seed", type=int, default=0, help="matcher seed")
-    args = ap.parse_args()
-    todo = jobs(args.data, args.seed)
-    if not todo:
-        raise SystemExit(f"no walks in {args.data / 'sim-independent'}")
-    with ProcessPoolExecutor(args.jobs, initializer=_init, initargs=(args.pdr,)) as ex:
-        rows = list(ex.map(_one, todo))
+def _table(rows: list[dict[str, Any]]) -> None:
     head = f"{'walk':<20} {'edge %':>7} {'P %':>6} {'R %':>6} {'p50 m':>7} {'p95 m':>7} {'raw p95':>8} {'conf':>5}"
     head += "  warnings"
     print(head)
@@ -119,16 +111,58 @@ def main() -> None:
             f"{r['walk']:<20} {100 * r['edge']:7.1f} {100 * r['precision']:6.1f} {100 * r['recall']:6.1f} "
             f"{r['p50_m']:7.2f} {r['p95_m']:7.2f} {r['raw_p95_m']:8.1f} {conf:>5}  {'; '.join(r['warnings'])[:80]}"
         )
-    s = summarise(rows)
-    print(
-        f"\n{s['walks']} walks, PDR {args.pdr}, seed {args.seed}: edge {100 * s['edge_mean']:.1f} %, "
+
+
+def _line(s: dict[str, Any], label: str) -> str:
+    return (
+        f"{s['walks']} walks, {label}: edge {100 * s['edge_mean']:.1f} %, "
         f"P {100 * s['precision']:.1f} % / R {100 * s['recall']:.1f} %, median walk p95 "
         f"{s['median_walk_p95_m']:.2f} m; "
         f"walks under 80 %: {s['walks_under_80']}, of them warned: {s['walks_under_80_warned']}"
     )
+
+
+def _over_seeds(per_seed: list[dict[str, Any]]) -> dict[str, Any]:
+    """Mean and (min, max) over seeds of each pooled figure."""
+    keys = ("edge_mean", "precision", "recall", "median_walk_p95_m")
+    return {k: {"mean": statistics.fmean(s[k] for s in per_seed), "range": [min(s[k] for s in per_seed),
+                max(s[k] for s in per_seed)]} for k in keys}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--pdr", default="fusion", choices=["fusion", "paper"], help="the PDR method behind the matcher")
+    ap.add_argument("--seed", type=int, default=0, help="matcher seed (the first one with --seeds)")
+    ap.add_argument("--seeds", type=int, default=1, help="how many matcher seeds to run, from --seed on")
+    args = ap.parse_args()
+    seeds = list(range(args.seed, args.seed + max(1, args.seeds)))
+    if not jobs(args.data, args.seed):
+        raise SystemExit(f"no walks in {args.data / 'sim-independent'}")
+    runs: list[tuple[int, list[dict[str, Any]], dict[str, Any]]] = []
+    with ProcessPoolExecutor(args.jobs, initializer=_init, initargs=(args.pdr,)) as ex:
+        for seed in seeds:
+            rows = list(ex.map(_one, jobs(args.data, seed)))
+            runs.append((seed, rows, summarise(rows)))
+    _table(runs[0][1])
+    print()
+    for seed, _rows, s in runs:
+        print(_line(s, f"PDR {args.pdr}, seed {seed}"))
+    result: dict[str, Any] = {"summary": runs[0][2], "walks": runs[0][1]}
+    if len(runs) > 1:
+        agg = _over_seeds([s for _seed, _rows, s in runs])
+        result["seeds"] = {"seeds": seeds, "per_seed": [s for _seed, _rows, s in runs], "over_seeds": agg}
+        print(
+            f"over {len(runs)} seeds, mean (min-max): edge {100 * agg['edge_mean']['mean']:.1f} % "
+            f"({100 * agg['edge_mean']['range'][0]:.1f}-{100 * agg['edge_mean']['range'][1]:.1f}), "
+            f"P {100 * agg['precision']['mean']:.1f} %, R {100 * agg['recall']['mean']:.1f} %, "
+            f"median walk p95 {agg['median_walk_p95_m']['mean']:.2f} m "
+            f"({agg['median_walk_p95_m']['range'][0]:.2f}-{agg['median_walk_p95_m']['range'][1]:.2f})"
+        )
     out = ROOT / "bench" / "out" / f"independent-{args.pdr}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"summary": s, "walks": rows}, indent=1), encoding="utf-8")
+    out.write_text(json.dumps(result, indent=1), encoding="utf-8")
 
 
 if __name__ == "__main__":

@@ -158,23 +158,25 @@ def gyro_bias_rad_s(
     gyro_rad_s: FloatArray,
     acc_ms2: FloatArray,
     still_std_ms2: float = 0.15,
-    up: FloatArray | None = None,
     mag_ut: FloatArray | None = None,
 ) -> FloatArray:
-    """Gyro bias (3,) rad/s from still spells (:func:`still_spells`, uniform grid ``t_s``); zeros when the phone
-    is never still (most phones deliver a calibrated gyro anyway).
+    """Gyro bias (3,) rad/s from still spells (:func:`still_spells`, uniform grid ``t_s``, ``acc_ms2`` the raw
+    accelerometer on it); zeros when the phone is never still (most phones deliver a calibrated gyro anyway).
 
     A "still" phone in a standing walker's hand still turns slowly (a hand drifting by a few degrees over a pause
-    reads like a bias of 0.5°/s, which a 60-s fusion turns into a 30° heading error), so with ``up`` (unit, device
-    axes) and the calibrated field ``mag_ut`` on the same grid each spell's true rotation
-    (:func:`reference_rate_rad_s`) is subtracted from its mean gyro rate; the spells are combined weighted by
-    their length. Without them: the median rate over the spells (the phone assumed not to turn)."""
+    reads like a bias of 0.5°/s, which a 60-s fusion turns into a 30° heading error), so with the calibrated
+    field ``mag_ut`` on the same grid each spell's true rotation (:func:`reference_rate_rad_s`) is subtracted
+    from its mean gyro rate; the spells are combined weighted by their length. Gravity for that rotation is the
+    accelerometer's own direction: a still phone reads gravity alone, while a low-passed gravity still lags a
+    phone that has just been put down or waved (read as a rotation of 1-2°/s on the spell after a
+    figure-eight). Without ``mag_ut``: the median rate over the spells (the phone assumed not to turn)."""
     spells = still_spells(t_s, gyro_rad_s, acc_ms2, still_std_ms2)
     if not spells:
         return np.zeros(3)
-    if up is None or mag_ut is None:
+    if mag_ut is None:
         idx = np.concatenate([np.arange(i0, i1) for i0, i1 in spells])
         return np.asarray(np.median(gyro_rad_s[idx], axis=0), dtype=np.float64)
+    up = acc_ms2 / np.maximum(np.linalg.norm(acc_ms2, axis=1, keepdims=True), 1e-9)
     est = np.array(
         [
             gyro_rad_s[i0:i1].mean(axis=0) - reference_rate_rad_s(t_s[i0:i1], up[i0:i1], mag_ut[i0:i1])
@@ -257,7 +259,9 @@ def fuse_heading_deg(
 class AttitudeTrack:
     """Device heading on a uniform grid: ``t_s`` seconds, ``heading_deg`` clockwise from magnetic north of the
     device ``axis`` (fused or magnetic only), ``mag_azimuth_deg`` the tilt-compensated magnetometer azimuth,
-    ``up`` (n, 3) device up vectors, ``trusted`` where the magnetometer was used, ``fused`` whether a gyro was."""
+    ``up`` (n, 3) device up vectors, ``trusted`` where the magnetometer was used, ``fused`` whether a gyro was;
+    ``yaw_bias`` the yaw-rate bias fitted against reference headings and ``still_bias_rad_s`` (3,) the gyro bias
+    measured on still spells (device axes; zeros when the phone was never still), both removed from the gyro."""
 
     t_s: FloatArray
     heading_deg: FloatArray
@@ -267,6 +271,7 @@ class AttitudeTrack:
     axis: FloatArray
     fused: bool
     yaw_bias: YawBias | None = None
+    still_bias_rad_s: FloatArray | None = None
 
     @property
     def yaw_bias_rad_s(self) -> float:
@@ -286,6 +291,8 @@ class AttitudeTrack:
             "fused_gyro": self.fused,
             "yaw_bias_deg_s": round(math.degrees(self.yaw_bias_rad_s), 4),
             "yaw_bias_fit": None if self.yaw_bias is None else self.yaw_bias.to_json(),
+            "still_bias_deg_s": None if self.still_bias_rad_s is None
+            else [round(math.degrees(float(v)), 4) for v in self.still_bias_rad_s],
             "mag_trusted_share": float(self.trusted.mean()) if self.trusted.size else math.nan,
         }
 
@@ -413,7 +420,8 @@ def attitude_track(
     if gyro is None or len(gyro) < 2:
         return AttitudeTrack(t, z, z, up, trusted, ax, False)
     w = gyro.interp(t)
-    w = w - gyro_bias_rad_s(t, w, acc.interp(t), up=up, mag_ut=m)
+    still_bias = gyro_bias_rad_s(t, w, acc.interp(t), mag_ut=m)
+    w = w - still_bias
     rate = yaw_rate_rad_s(w, up)
     yaw_bias: YawBias | None = None
     if bias_reference is not None:
@@ -435,4 +443,4 @@ def attitude_track(
             track_bias=track_bias,
             bias_time_constant_s=bias_time_constant_s,
         )
-    return AttitudeTrack(t, psi, z, up, trusted, ax, True, yaw_bias)
+    return AttitudeTrack(t, psi, z, up, trusted, ax, True, yaw_bias, still_bias)

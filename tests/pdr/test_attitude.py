@@ -190,7 +190,7 @@ def test_still_spell_bias_subtracts_the_rotation_the_magnetometer_sees() -> None
     assert still_spells(t, w, acc) == [(50, 351)]
     # the rotation from gravity and field: −0.7°/s of heading = +0.7°/s counter-clockwise about up (= z, flat)
     np.testing.assert_allclose(np.degrees(reference_rate_rad_s(t, up, mag)), [0.0, 0.0, 0.7], atol=1e-3)
-    np.testing.assert_allclose(gyro_bias_rad_s(t, w, acc, up=up, mag_ut=mag), bias, atol=2e-5)
+    np.testing.assert_allclose(gyro_bias_rad_s(t, w, acc, mag_ut=mag), bias, atol=2e-5)
     # without the reference the turning hand is taken for bias (0.7°/s = 0.0122 rad/s on z)
     naive = gyro_bias_rad_s(t, w, acc)
     assert naive[2] == pytest.approx(bias[2] + np.radians(0.7), abs=1e-5)
@@ -203,17 +203,17 @@ def test_still_spell_reference_rate_of_a_tilted_phone_is_about_up() -> None:
     t, w, acc, up, mag = _slowly_turning_still_phone(bias, turn_deg_s=0.5, pitch_deg=40.0)
     ref = reference_rate_rad_s(t, up, mag)
     np.testing.assert_allclose(ref, np.radians(-0.5) * up.mean(axis=0), atol=2e-5)
-    np.testing.assert_allclose(gyro_bias_rad_s(t, w, acc, up=up, mag_ut=mag), bias, atol=3e-5)
+    np.testing.assert_allclose(gyro_bias_rad_s(t, w, acc, mag_ut=mag), bias, atol=3e-5)
 
 
 def test_short_or_moving_spells_give_no_bias() -> None:
     from navpdr.pdr.attitude import gyro_bias_rad_s
 
-    t, w, acc, up, mag = _slowly_turning_still_phone(np.array([0.0, 0.0, 0.01]), 0.0, seconds=2.5)
-    assert np.all(gyro_bias_rad_s(t, w, acc, up=up, mag_ut=mag) == 0.0)  # 1.5 s after trimming: under 2 s
-    t, w, acc, up, mag = _slowly_turning_still_phone(np.array([0.0, 0.0, 0.01]), 0.0)
+    t, w, acc, _up, mag = _slowly_turning_still_phone(np.array([0.0, 0.0, 0.01]), 0.0, seconds=2.5)
+    assert np.all(gyro_bias_rad_s(t, w, acc, mag_ut=mag) == 0.0)  # 1.5 s after trimming: under 2 s
+    t, w, acc, _up, mag = _slowly_turning_still_phone(np.array([0.0, 0.0, 0.01]), 0.0)
     walking = acc + np.column_stack([np.zeros((t.size, 2)), 2.0 * np.sin(2 * np.pi * 1.9 * t)])
-    assert np.all(gyro_bias_rad_s(t, w, walking, up=up, mag_ut=mag) == 0.0)
+    assert np.all(gyro_bias_rad_s(t, w, walking, mag_ut=mag) == 0.0)
 
 
 def test_yaw_bias_parts_must_agree() -> None:

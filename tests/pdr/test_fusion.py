@@ -182,3 +182,19 @@ def test_a_persistent_heading_failure_falls_back_though_the_gate_calls_the_magne
     assert first["verdict"] == "fail" and first["straight_s"] >= 200.0
     assert fb["persistent"] is True and fb["disturbed_share"] > DEFAULT_OPTIONS["fallback_max_disturbed"]
     assert c["heading_check"]["p95_deg"] < first["p95_deg"]
+
+
+def test_the_still_spell_after_a_figure_eight_measures_the_gyro_bias(shared_data: Path) -> None:
+    # the phone is put down after an undeclared figure-eight: a low-passed gravity still turns there and was
+    # read as a 1.4°/s rotation (a bias 1.2°/s off on z); the accelerometer's own direction measures it
+    import json
+
+    from navpdr.walk import read_walk
+
+    folder = shared_data / "sim-independent"
+    for name in ("kusatsu-104", "kyoto-station-103"):
+        walk = read_walk(folder / f"{name}.csv")
+        true_deg_s = np.degrees(json.loads((folder / f"{name}.truth.json").read_text())["params"]["gyro_bias"])
+        r = run(replace(walk, ref=None, ref_steps_t_s=None), PdrConfig(method="fusion"))
+        still = np.asarray(r.collection["attitude"]["still_bias_deg_s"])
+        np.testing.assert_allclose(still, true_deg_s, atol=0.25)
