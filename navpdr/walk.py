@@ -448,7 +448,9 @@ def _bad_cell(path: Path, skip: int, df: pd.DataFrame, col: str) -> WalkFormatEr
 
 
 def read_walk(path: str | os.PathLike[str]) -> Walk:
-    """Read a walk CSV (see the module docstring), validating columns, values, timestamps and units."""
+    """Read a walk CSV (see the module docstring), validating columns, values, timestamps and units; GNSS fixes
+    that cannot be real are dropped (:func:`screen_gnss`), and latitude and longitude that look swapped against
+    the walk's magnetic field are warned about (:func:`navpdr.pdr.fieldcheck.screen_swapped_latlon`)."""
     p = require_file(path, "walk file")
     meta, skip = _read_header(p)
     try:
@@ -513,7 +515,11 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
         check_units(walk)
     except WalkFormatError as exc:
         raise WalkFormatError(f"{p}: {exc}") from None
-    return screen_gnss(walk)
+    walk = screen_gnss(walk)
+    from navpdr.pdr.fieldcheck import screen_swapped_latlon
+
+    screen_swapped_latlon(walk)
+    return walk
 
 
 def _group_rows(p: Path, skip: int, data: dict[str, FloatArray], group: str) -> npt.NDArray[np.bool_] | None:

@@ -10,6 +10,7 @@ import typer
 
 from navpdr._io import check_outputs
 from navpdr.cli.app import app
+from navpdr.pdr.fieldcheck import screen_swapped_latlon
 from navpdr.readers import format_names, read_any
 from navpdr.walk import write_walk
 
@@ -25,6 +26,8 @@ def import_cmd(
     """Convert a recording to the walk format (units, Android axes); 'auto' detects the format."""
     check_outputs(("--output", out), inputs=(src,))
     walk, name = read_any(src, fmt)
+    if name != "walk":  # read_walk has judged a walk file already
+        screen_swapped_latlon(walk)
     write_walk(walk, out)
     if fmt.strip().lower() == "auto":
         print(f"navpdr: detected format {name} for {src}", file=sys.stderr)
