@@ -66,16 +66,40 @@ def measure(dataset: str, src: Path) -> dict[str, Any]:
         return row
     lat, lon = float(np.median(pos.lat_deg)), float(np.median(pos.lon_deg))
     when = walk.start_time or UNDATED_EPOCH
-    _, inc, _, h = wmm_field(lat, lon, when)
-    row.update(lat=lat, lon=lon, wmm_h_ut=h, wmm_dip_deg=inc, e=math.log(f.h_ut / h))
+    dec, inc, f_ut, h = wmm_field(lat, lon, when)
+    row.update(lat=lat, lon=lon, wmm_h_ut=h, wmm_dip_deg=inc, wmm_f_ut=f_ut, wmm_decl_deg=dec)
+    row.update(e=math.log(f.h_ut / h), circle_dip_deg=math.degrees(math.atan2(f.vertical_ut, f.h_ut)))
+    row.update(other_signals(walk))
     if abs(lon) <= 90.0:
-        _, inc_s, _, h_s = wmm_field(lon, lat, when)
-        row.update(swapped_h_ut=h_s, swapped_dip_deg=inc_s, e_swapped=math.log(f.h_ut / h_s))
+        dec_s, inc_s, f_s, h_s = wmm_field(lon, lat, when)
+        row.update(swapped_h_ut=h_s, swapped_dip_deg=inc_s, swapped_f_ut=f_s, swapped_decl_deg=dec_s)
+        row.update(e_swapped=math.log(f.h_ut / h_s))
         if walk.gnss is not None:
             for tag, w in (("correct", walk), ("swapped", swapped(walk))):
                 fit = fieldcheck.place_fit(w)
                 row[f"warns_{tag}"] = bool(fit is not None and fit.swapped)
     return row
+
+
+def other_signals(walk: Walk) -> dict[str, float]:
+    """The signals left unused: an unconstrained sphere fit's radius and median dip (degrees, positive down),
+    and the dip of the circle fit's own vertical part (:attr:`~navpdr.pdr.fieldcheck.HorizontalField.vertical_ut`)."""
+    from navpdr.errors import NavpdrError
+    from navpdr.pdr.attitude import gravity_up
+    from navpdr.pdr.calibration import fit_sphere
+    from navpdr.pdr.magcal import decimate_index
+
+    mag = walk.mag
+    assert mag is not None
+    idx = decimate_index(mag.t_s, fieldcheck.FIT_RATE_HZ)
+    m, up = mag.xyz[idx], gravity_up(walk.acc, mag.t_s[idx])
+    try:
+        fit = fit_sphere(m)
+    except NavpdrError:
+        return {}
+    h = m - fit.offset_ut
+    dip = np.degrees(np.arcsin(np.clip(-(h * up).sum(axis=1) / np.linalg.norm(h, axis=1), -1.0, 1.0)))
+    return {"sphere_f_ut": fit.radius_ut, "sphere_dip_deg": float(np.median(dip))}
 
 
 def tolerance(rows: list[dict[str, Any]]) -> float:
@@ -123,6 +147,23 @@ def report(rows: list[dict[str, Any]]) -> dict[str, Any]:
                    "swappable": len(swappable), "false_warnings": false, "detected": found}  # fmt: skip
         print(f"{d:9} {tol:9.3f} {len(det):>4} of {held[d]['walks']:<3} {len(swappable):>9} {false:>14} "
               f"{found:>4} of {len(swappable)}")  # fmt: skip
+    print("\nsignals left unused (determined walks with a swapped place on the globe):")
+    print(f"{'dataset':9} {'WMM dip':>7} {'swap dip':>8} {'circle dip':>10} {'sphere dip':>11} {'sphere F':>9} "
+          f"{'WMM F':>6} {'decl':>5} {'swap decl':>9}")  # fmt: skip
+    for d in datasets:
+        sel = [r for r in rows if r["dataset"] == d and "e_swapped" in r and r["field"]["determined"]]
+        if not sel:
+            continue
+
+        def rng(key: str, sel: list[dict[str, Any]] = sel) -> str:
+            v = [r[key] for r in sel if key in r]
+            return (
+                "-" if not v else f"{min(v):.0f}" if round(min(v)) == round(max(v)) else f"{min(v):.0f}..{max(v):.0f}"
+            )
+
+        print(f"{d:9} {rng('wmm_dip_deg'):>7} {rng('swapped_dip_deg'):>8} {rng('circle_dip_deg'):>10} "
+              f"{rng('sphere_dip_deg'):>11} {rng('sphere_f_ut'):>9} {rng('wmm_f_ut'):>6} {rng('wmm_decl_deg'):>5} "
+              f"{rng('swapped_decl_deg'):>9}")  # fmt: skip
     code = [r for r in rows if "warns_correct" in r]
     summary["held_out"] = held
     summary["shipped"] = {"correct_walks": len(code), "false_warnings": sum(r["warns_correct"] for r in code),
