@@ -9,6 +9,8 @@ from datetime import UTC, datetime
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from navpdr.errors import NavpdrWarning
 from navpdr.pdr import fieldcheck
@@ -102,3 +104,30 @@ def test_a_phone_reading_within_the_tolerance_of_its_place_does_not_warn() -> No
     for scale in (1.0 / 1.3, 1.3):
         fit = fieldcheck.place_fit(turning_walk(scale=scale))
         assert fit is not None and not fit.swapped, scale
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    mag_scale=st.sampled_from([0.0, 1e-3, 1.0, 57.3, 1e3]),
+    gyro_scale=st.sampled_from([0.0, -1.0, 1.0, 57.3]),
+    offset=st.floats(-1e4, 1e4),
+    keep=st.floats(0.05, 1.0),
+    constant=st.booleans(),
+)
+def test_odd_walks_are_judged_or_left_alone_never_raise(
+    mag_scale: float, gyro_scale: float, offset: float, keep: float, constant: bool
+) -> None:
+    """Scaled, offset, frozen or cut magnetometers and gyroscopes give a finite H or no judgement, never an error."""
+    w = turning_walk(duration_s=60.0, corners=4)
+    assert w.mag is not None and w.gyro is not None
+    n = max(2, int(len(w.mag) * keep))
+    xyz = w.mag.xyz[:n] * mag_scale + offset
+    if constant:
+        xyz = np.repeat(xyz[:1], n, axis=0)
+    odd = replace(w, mag=Stream(w.mag.t_s[:n], xyz, "mag"), gyro=Stream(w.gyro.t_s, w.gyro.xyz * gyro_scale, "gyro"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        f = fieldcheck.horizontal_field(odd)
+        fit = fieldcheck.place_fit(odd)
+    assert f is None or (math.isfinite(f.h_ut) and f.h_ut >= 0)
+    assert fit is None or isinstance(fit.swapped, bool)
