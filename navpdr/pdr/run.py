@@ -63,6 +63,10 @@ DEFAULT_CALIBRATE_FRACTION = 0.5
 ORIGIN_MAX_ACC_M = 20.0
 #: Steps detected this long before the start of walking still count (the walking test lags the first step), s.
 WALK_START_SLACK_S = 0.5
+#: The walking span starts with the first (and ends with the last) run of gait-like |A| at least this long,
+#: seconds (about five steps, the robust detector's shortest run): a second of lifting the phone before a
+#: calibration figure-eight, cut short by the handling, is not the start of the walk.
+MIN_WALK_RUN_S = 3.0
 #: Shortest calibration window accepted, seconds.
 MIN_CALIBRATION_S = 5.0
 
@@ -270,15 +274,23 @@ def detector_signal(walk: Walk, config: PdrConfig) -> tuple[FloatArray, FloatArr
     return acc.t_s, magnitude(acc.xyz)
 
 
-def calibration_window(walk: Walk, config: PdrConfig) -> tuple[tuple[float, float], tuple[float, float]]:
+def calibration_window(
+    walk: Walk, config: PdrConfig, allow_standing: bool = False
+) -> tuple[tuple[float, float], tuple[float, float]]:
     """((t_c0, t_c1), (walk_start, walk_end)) in seconds; :class:`ConfigError` when the window is empty or off
     the walk, :class:`CalibrationError` when nobody walks.
 
     Without ``calibrate_until_s`` the window ends ``calibrate_fraction`` of the walking time after walking starts,
     or at the last GNSS fix when GNSS is lost before that. Phone handling (:mod:`navpdr.pdr.activity`, e.g. a
-    calibration figure-eight) is not walking: the span starts after it."""
+    calibration figure-eight) is not walking: the span starts after it. With ``allow_standing`` (a method whose
+    every learned estimate has a fallback) a ``calibrate_until_s`` before walking starts is accepted: the window
+    is then the :data:`MIN_CALIBRATION_S` seconds of standing before it, in which no step length or walking
+    offset can be learned (:func:`standing_window`)."""
     activity = detect_activity(walk.acc)
-    span = walking_span(walk.acc.t_s, walk.acc.norm, config.walk_std_ms2, exclude=activity.handling(walk.acc.t_s))
+    span = walking_span(
+        walk.acc.t_s, walk.acc.norm, config.walk_std_ms2, exclude=activity.handling(walk.acc.t_s),
+        min_run_s=MIN_WALK_RUN_S,
+    )  # fmt: skip
     if span is None:
         raise CalibrationError("no walking found: |A| never varies like a gait; is this a walk?")
     w0, w1 = span
@@ -292,6 +304,8 @@ def calibration_window(walk: Walk, config: PdrConfig) -> tuple[tuple[float, floa
             raise ConfigError(
                 f"--calibrate-until {t1:g} s is outside the walk (it ends at {walk.t_end_s:.1f} s); give less"
             )
+        if t1 <= w0 + MIN_CALIBRATION_S and allow_standing and t1 - MIN_CALIBRATION_S >= walk.t_start_s:
+            return (t1 - MIN_CALIBRATION_S, t1), (w0, w1)
         if t1 <= w0 + MIN_CALIBRATION_S:
             raise ConfigError(
                 f"calibration window is empty: walking starts at {w0:.1f} s, --calibrate-until {t1:g} s leaves less "
@@ -300,6 +314,12 @@ def calibration_window(walk: Walk, config: PdrConfig) -> tuple[tuple[float, floa
     if t1 - w0 < MIN_CALIBRATION_S:
         raise CalibrationError(f"the walking part ({w0:.1f}-{w1:.1f} s) is too short to calibrate on")
     return (w0, t1), (w0, w1)
+
+
+def standing_window(window_s: tuple[float, float], span_s: tuple[float, float]) -> bool:
+    """Whether the calibration window ``window_s`` ends before walking (``span_s``) has started (seconds): the
+    walker stood through it (see :func:`calibration_window`'s ``allow_standing``)."""
+    return window_s[1] <= span_s[0] + MIN_CALIBRATION_S
 
 
 def learn_and_detect(walk: Walk, config: PdrConfig, window_s: tuple[float, float]) -> tuple[StepModel, StepDetection]:

@@ -93,11 +93,15 @@ def walking_span(
     std_ms2: float = WALK_STD_MS2,
     window_s: float = WALK_WINDOW_S,
     exclude: npt.ArrayLike | None = None,
+    min_run_s: float = 0.0,
 ) -> tuple[float, float] | None:
     """(first, last) time in seconds where the moving σ of |A| exceeds ``std_ms2``; None when it never does.
 
     ``exclude`` (bool per sample) marks samples that are not walking whatever |A| does, e.g. phone handling
-    (:mod:`navpdr.pdr.activity`): a calibration figure-eight shakes |A| as much as a gait.
+    (:mod:`navpdr.pdr.activity`): a calibration figure-eight shakes |A| as much as a gait. With ``min_run_s``
+    the span runs from the first to the last run of moving samples that lasts at least that long (seconds):
+    the second of lifting the phone before a calibration figure-eight is not a walk; when no run is that long,
+    from the first to the last moving sample.
 
     Not part of the study: used only to place the default calibration window on the walking part of a
     recording (e.g. ETH's walk starts after ~196 s of standing).
@@ -109,6 +113,12 @@ def walking_span(
     if not moving.any():
         return None
     idx = np.flatnonzero(moving)
+    if min_run_s > 0:
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], moving.astype(np.int8), [0]])))
+        starts, ends = edges[::2], edges[1::2] - 1  # inclusive sample indices of each run
+        long = t[ends] - t[starts] >= min_run_s
+        if long.any():
+            return float(t[starts[long][0]]), float(t[ends[long][-1]])
     return float(t[idx[0]]), float(t[idx[-1]])
 
 
