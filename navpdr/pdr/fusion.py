@@ -85,6 +85,7 @@ from navpdr.pdr.run import (
     first_step_after_s,
     register_method,
     resolve_declination,
+    standing_window,
     track_error,
     track_origin,
 )
@@ -286,6 +287,7 @@ class _Setting:
     decl_east: float
     incl_deg: float
     field_ut: float
+    activity: Activity
 
     @property
     def gnss(self) -> Positions:
@@ -327,7 +329,7 @@ def _setting(walk: Walk, config: PdrConfig) -> _Setting:
         )
     if walk.gnss is None or len(walk.gnss) < 2:
         raise CalibrationError("the walk has no GNSS fixes; PDR needs GNSS during calibration for step length")
-    window, span = calibration_window(walk, config)
+    window, span = calibration_window(walk, config, allow_standing=True)
     i0 = track_origin(walk.gnss, window, config)
     lat0, lon0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0])
     decl_east, incl_deg, field_ut, _ = wmm_field(lat0, lon0, walk.start_time or UNDATED_EPOCH)
@@ -335,7 +337,8 @@ def _setting(walk: Walk, config: PdrConfig) -> _Setting:
     if config.declination != "wmm":  # a fixed value or the GSI grid, as for the paper method
         decl = resolve_declination(config, lat0, lon0, walk)
         decl_east = decl.east_deg
-    return _Setting(walk, config, opts, window, span, i0, LocalFrame(lat0, lon0), decl, decl_east, incl_deg, field_ut)
+    return _Setting(walk, config, opts, window, span, i0, LocalFrame(lat0, lon0), decl, decl_east, incl_deg, field_ut,
+                    detect_activity(walk.acc))  # fmt: skip
 
 
 def _magnetometer(st: _Setting) -> _Magnetometer:
@@ -504,24 +507,38 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
     return slm, slm.predict(feats), note, lag
 
 
+def _true_heading(att: AttitudeTrack, decl_east: float) -> Any:
+    """A function of times ``t`` (s, array) giving the true device heading of ``att`` there (degrees)."""
+    unwrapped = np.unwrap(np.radians((att.heading_deg + decl_east) % 360.0))
+
+    def heading_at(t: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+        return np.asarray(np.degrees(np.interp(t, att.t_s, unwrapped)) % 360.0)
+
+    return heading_at
+
+
 def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     """Dead-reckon ``walk`` with the fusion pipeline (see the module docstring), stage by stage."""
     st = _setting(walk, config)
     t_c0, t_c1 = st.window
-    activity = detect_activity(walk.acc)
+    activity = st.activity
     steps = walked_steps(walk, activity)
     if steps.count < 2:
         raise CalibrationError("fewer than two steps detected; is this a walk?")
     mag = _magnetometer(st)
     hd = _heading(st, mag)
+    heading_at = _true_heading(hd.att, st.decl_east)
+    offset, offset_note, axis = _walking_offset(st, mag, hd.att, heading_at)
+    if not mag.use and mag.calibrated is not None and (offset is None or not offset.applied):
+        # no calibration determined and no GNSS course to fix the gyro's heading: a gyro heading alone would be
+        # relative (0° at the start), so the magnetometer as recorded anchors it (a hard iron left in it errs
+        # by a few degrees on a phone that calibrates itself, by up to asin(|b| / B_h) on one that does not)
+        mag = replace(mag, use=True, notes=[*mag.notes, "no calibration determined and the walking offset does not fix "
+                                            "the gyro's heading: the magnetometer as recorded anchors it"])  # fmt: skip
+        hd = _heading(st, mag)
+        heading_at = _true_heading(hd.att, st.decl_east)
+        offset, offset_note, axis = _walking_offset(st, mag, hd.att, heading_at)
     att = hd.att
-    unwrapped = np.unwrap(np.radians((att.heading_deg + st.decl_east) % 360.0))
-
-    def heading_at(t: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
-        """True device heading (degrees) at times ``t``."""
-        return np.asarray(np.degrees(np.interp(t, att.t_s, unwrapped)) % 360.0)
-
-    offset, offset_note, axis = _walking_offset(st, mag, att, heading_at)
     if mag.calibrated is None and (offset is None or not offset.applied):
         raise CalibrationError(
             "the walk has no magnetometer and the GNSS course of the calibration window does not fix the gyro's "
@@ -560,6 +577,8 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         truth = int(((walk.ref_steps_t_s >= t_c0) & (walk.ref_steps_t_s < t_c1)).sum())
     collection: dict[str, Any] = {
         "duration_s": round(t_c1 - t_c0, 3),
+        # the walker stood through the window (walking starts after calibrate_until_s): nothing learned from GNSS
+        "calibration_standing": standing_window(st.window, st.span),
         "steps": int(cal_sel.sum()),
         "steps_truth": truth,
         "mean_acc_ms2": _r(float(a.mean())) if a.size else None,
