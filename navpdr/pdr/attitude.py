@@ -194,6 +194,7 @@ def fuse_heading_deg(
     initial_deg: float | None = None,
     track_bias: bool = True,
     bias_time_constant_s: float | None = None,
+    restart: BoolArray | None = None,
 ) -> FloatArray:
     """Complementary filter on a uniform grid: gyro-integrated heading corrected towards the magnetic azimuth.
 
@@ -206,7 +207,10 @@ def fuse_heading_deg(
     while the drift rate is learned over the slower τb. Without ``initial_deg``, K1 is never below
     Δt/(trusted time so far), so the filter starts as a running mean of the offset and forgets a bad start
     quickly. Degrees in, degrees out ([0, 360)); ``yaw_rate`` rad/s clockwise positive. ``initial_deg`` starts
-    the filter (default: the mean azimuth of the first two trusted seconds).
+    the filter (default: the mean azimuth of the first two trusted seconds). ``restart`` (bool per sample) marks
+    where the filter forgets the integrated gyro as at a start without ``initial_deg`` (the gain starts again
+    as a running mean of the offset, the drift rate at 0): after phone handling, whose tilting makes the
+    integrated yaw meaningless.
     """
     n = t_s.size
     if not (mag_azimuth_deg.shape == yaw_rate.shape == (n,)):
@@ -239,10 +243,13 @@ def fuse_heading_deg(
         wb = 1.0 / bias_time_constant_s
         k1, k2 = ((w + wb) * dt).tolist(), (w * wb * dt).tolist()
     dl, okl, dtl = d.tolist(), ok.tolist(), dt.tolist()
+    rl = np.zeros(n, dtype=bool).tolist() if restart is None else np.asarray(restart, dtype=bool).tolist()
     slope = 0.0
     # trusted time so far: without a given start the gain begins as a running mean and settles at Δt/τ
     seen_s = math.inf if initial_deg is not None else 0.0
     for k in range(n):  # scalar recursion: offset and drift-rate state carry
+        if rl[k]:
+            seen_s, slope = 0.0, 0.0
         o += slope * dtl[k]
         if okl[k]:
             seen_s += dtl[k]
@@ -374,6 +381,7 @@ def attitude_track(
     bias_time_constant_s: float | None = None,
     bias_trusted_fn: Any = None,
     bias_parts: int = 1,
+    restart_s: tuple[float, ...] = (),
 ) -> AttitudeTrack:
     """Heading of a device axis over the walk from accelerometer (m/s²), calibrated magnetometer (µT) and gyro.
 
@@ -388,7 +396,9 @@ def attitude_track(
     :func:`yaw_bias_from_reference`); ``track_bias`` also tracks it
     inside the filter (see :func:`fuse_heading_deg`; ``bias_time_constant_s`` its drift-rate time constant).
     With ``start_s`` (e.g. the start of walking) the filter starts there — before it the heading is the
-    magnetic azimuth — so phone waving before a walk (a figure-eight) cannot seed it.
+    magnetic azimuth — so phone waving before a walk (a figure-eight) cannot seed it; at each of ``restart_s``
+    (e.g. the end of a phone handling) it forgets the integrated gyro and starts again (see
+    :func:`fuse_heading_deg`).
     """
     if mag_cal_ut is None:  # gyro only: a relative heading, 0 at the start (the caller fixes its offset)
         if gyro is None or len(gyro) < 2:
@@ -434,5 +444,14 @@ def attitude_track(
             time_constant_s,
             track_bias=track_bias,
             bias_time_constant_s=bias_time_constant_s,
+            restart=_marks(t[i0:], restart_s),
         )
     return AttitudeTrack(t, psi, z, up, trusted, ax, True, yaw_bias)
+
+
+def _marks(t_s: FloatArray, at_s: tuple[float, ...]) -> BoolArray:
+    """True at the first grid sample at or after each time of ``at_s`` inside the grid ``t_s`` (seconds)."""
+    out = np.zeros(t_s.size, dtype=bool)
+    idx = np.searchsorted(t_s, np.asarray(at_s, dtype=np.float64))
+    out[idx[(idx > 0) & (idx < t_s.size)]] = True
+    return out

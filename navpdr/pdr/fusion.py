@@ -68,7 +68,7 @@ import numpy as np
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
-from navpdr.pdr.activity import Activity, detect_activity
+from navpdr.pdr.activity import SUSTAINED_HANDLING_S, Activity, detect_activity
 from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.checks import MAX_P95_DEG, HeadingCheck, heading_check
 from navpdr.pdr.declination import UNDATED_EPOCH, Declination, wmm_field
@@ -401,6 +401,8 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
         ok = undisturbed(t_s, up, m)
         return ok if opts["gating"] or not mag.use else np.ones(t_s.size, dtype=bool)
 
+    # sustained phone handling tilts the phone through tens of degrees: the integrated yaw means nothing after it
+    restart_s = tuple(b for a, b in st.activity.handling_s if b - a >= SUSTAINED_HANDLING_S)
     bias_ref = None
     if opts["gyro_bias"] == "gnss" or mag.calibrated is None:  # without a magnetometer GNSS is the only reference
         t_ref, course, steady = straight_course(st.gnss, st.window, st.frame)
@@ -414,6 +416,7 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
             bias_reference=bias_ref, start_s=st.window[0],
             bias_time_constant_s=float(opts["bias_time_constant_s"]) or None,
             bias_trusted_fn=undisturbed, bias_parts=BIAS_PARTS if opts["gyro_bias"] == "walk" else 1,
+            restart_s=restart_s,
         )  # fmt: skip
 
     att = fuse(float(opts["time_constant_s"]))
