@@ -3,8 +3,12 @@
 Datasets (every real recording with a position reference): ``bjtu`` (2 walks), ``ethz`` (1), ``shanghai`` (3),
 each scored as the p95 error after the calibration window (the first 40 % of walking) against the phone's GNSS,
 in % of the GNSS path walked after it; ``ipin2023`` (28 trials), scored as the 75th-percentile error at the
-surveyed POSI points (origin = the first POSI, as in ``bench.pdr_compare``) in % of the POSI path. A dataset's
-score is the median over its walks; a walk the setting cannot run counts as 100 %.
+surveyed POSI points (origin = the first POSI, as in ``bench.pdr_compare``) in % of the POSI path; ``ipin21``
+(1 indoor walk, no GNSS), its per-step truth over the first 40 % of the walk given as 1-Hz GNSS and the p95
+error against that truth after it, in % of the truth's path. Aymdi (a distance and a step count, no positions)
+and Oxford (accelerometer only, step counts) have no position reference and are not scored. A dataset's
+score is the median over its walks; a walk the setting cannot run counts as 100 %. (Fusion against the paper
+method and a plain baseline on the same walks: ``python -m bench.pdr_baseline``.)
 
 For every candidate setting of :data:`GRID` each dataset is scored. Then for each dataset D the setting with
 the lowest mean *relative* score over the other datasets is chosen (each dataset's score divided by its best
@@ -24,6 +28,7 @@ import json
 import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -34,9 +39,11 @@ from navpdr.errors import NavpdrError
 from navpdr.geo import LocalFrame
 from navpdr.pdr import PdrConfig, run
 from navpdr.pdr.fusion import DEFAULT_OPTIONS
-from navpdr.pdr.run import position_errors
+from navpdr.pdr.run import position_errors, track_error
 from navpdr.pdr.step_length import path_length_m
 from navpdr.readers import read_any
+from navpdr.track import Track
+from navpdr.walk import Positions, Walk
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Candidate fusion settings: the fusion time constant, and how disturbed the magnetometer may be for a failed
@@ -45,6 +52,8 @@ ROOT = Path(__file__).resolve().parents[1]
 GRID: dict[str, tuple[Any, ...]] = {"time_constant_s": (15.0, 30.0, 60.0, 120.0), "fallback_max_disturbed": (0.25, 1.0)}
 #: Score of a walk the setting cannot run, %.
 FAILED_PCT = 100.0
+#: Accuracy given to the IPIN 2021 pseudo-GNSS fixes taken from its per-step truth, metres.
+PSEUDO_GNSS_ACC_M = 3.0
 
 
 def settings() -> list[dict[str, Any]]:
@@ -61,29 +70,64 @@ def walks(data: Path) -> list[tuple[str, str]]:
     """(dataset, path) of every scored walk."""
     out = [(_dataset(rel) if "/" in rel else rel, str(data / "walks" / rel)) for rel in OUTDOOR]
     out += [("ipin2023", str(p)) for p in sorted((data / "walks" / "ipin2023").glob("*.txt"))]
+    if (data / "walks" / "ipin21").is_dir():
+        out.append(("ipin21", str(data / "walks" / "ipin21")))
     return out
+
+
+def _ipin21_walk(walk: Walk) -> tuple[Walk, float]:
+    """The IPIN 2021 walk with its per-step truth of the first :data:`CAL_FRACTION` of the walk as 1-Hz GNSS
+    (accuracy :data:`PSEUDO_GNSS_ACC_M`), and the time that pseudo-GNSS ends (the end of calibration)."""
+    assert walk.ref is not None
+    ref = walk.ref
+    t1 = float(ref.t_s[0] + CAL_FRACTION * (ref.t_s[-1] - ref.t_s[0]))
+    tg = np.arange(float(ref.t_s[0]), t1 + 1e-9, 1.0)
+    lat, lon = np.interp(tg, ref.t_s, ref.lat_deg), np.interp(tg, ref.t_s, ref.lon_deg)
+    return replace(walk, gnss=Positions(tg, lat, lon, np.full(tg.size, PSEUDO_GNSS_ACC_M), "gnss")), t1
+
+
+def setup(dataset: str, walk: Walk, opts: dict[str, Any] | None = None) -> tuple[Walk, PdrConfig] | None:
+    """(the walk to run, the fusion config) of the protocol for ``dataset`` (module docstring); None when the
+    walk has no reference to be scored against."""
+    if dataset == "ipin2023":
+        if walk.ref is None or len(walk.ref) < 3 or walk.gnss is None:
+            return None
+        w2, t_p = _ipin_walk(walk)
+        return w2, PdrConfig(method="fusion", calibrate_until_s=t_p, options=opts or {})
+    if dataset == "ipin21":
+        if walk.ref is None or len(walk.ref) < 10:
+            return None
+        w2, t1 = _ipin21_walk(walk)
+        return w2, PdrConfig(method="fusion", calibrate_until_s=t1, options=opts or {})
+    return walk, PdrConfig(method="fusion", calibrate_fraction=CAL_FRACTION, options=opts or {})
+
+
+def score_track(dataset: str, walk: Walk, track: Track, t_until_s: float) -> float:
+    """The protocol's error % of ``track`` dead-reckoned on ``walk`` (its reference; calibration ended at
+    ``t_until_s``): p75 at the POSI points for IPIN 2023, else p95 against the reference (per-step truth for
+    IPIN 2021, GNSS after ``t_until_s`` for the outdoor walks), in % of the reference path."""
+    if dataset == "ipin2023":
+        assert walk.ref is not None
+        ref = walk.ref.window(track.t0_s + 1e-9, math.inf)
+        frame: LocalFrame = track.frame
+        e, n = frame.to_enu(ref.lat_deg, ref.lon_deg)
+        p75 = float(np.percentile(position_errors(track, ref.t_s, e, n), 75))
+        path_m = path_length_m(walk.ref)[0]
+        return 100.0 * p75 / path_m if path_m > 0 else FAILED_PCT
+    err, _, path = track_error(walk, track, t_until_s)
+    return FAILED_PCT if err is None or not path else 100.0 * err["p95"] / path
 
 
 def score_walk(job: tuple[str, str, dict[str, Any]]) -> float:
     """One walk's error % under one setting (see the module docstring)."""
     dataset, path, opts = job
     walk, _ = read_any(Path(path))
+    todo = setup(dataset, walk, opts)
+    if todo is None:
+        return math.nan
     try:
-        if dataset != "ipin2023":
-            r = run(walk, PdrConfig(method="fusion", calibrate_fraction=CAL_FRACTION, options=opts))
-            if r.error_m is None or not r.reference_path_m:
-                return FAILED_PCT
-            return 100.0 * r.error_m["p95"] / r.reference_path_m
-        if walk.ref is None or len(walk.ref) < 3 or walk.gnss is None:
-            return math.nan
-        w2, t_p = _ipin_walk(walk)
-        r = run(w2, PdrConfig(method="fusion", calibrate_until_s=t_p, options=opts))
-        ref = walk.ref.window(r.track.t0_s + 1e-9, math.inf)
-        frame: LocalFrame = r.track.frame
-        e, n = frame.to_enu(ref.lat_deg, ref.lon_deg)
-        p75 = float(np.percentile(position_errors(r.track, ref.t_s, e, n), 75))
-        path_m = path_length_m(walk.ref)[0]
-        return 100.0 * p75 / path_m if path_m > 0 else FAILED_PCT
+        r = run(*todo)
+        return score_track(dataset, walk, r.track, r.calibration_window_s[1])
     except NavpdrError:
         return FAILED_PCT
 
