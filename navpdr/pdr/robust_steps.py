@@ -21,7 +21,9 @@ box-averaged onto a uniform time base (``rate_hz``, which also anti-aliases high
    prominence (putting the phone in place and taking it out, a bag swinging on after the walker stops:
    slower, weaker bumps that chain onto the gait), then the run length is checked; a run whose median
    interval exceeds ``max_run_interval_s`` (regular but slower than any gait: waving the phone in a
-   figure-eight, rocking it) is dropped whole.
+   figure-eight, rocking it) is dropped whole;
+7. weak runs: a run whose median prominence is below ``weak_run_frac`` × the median prominence of all the
+   runs' steps is dropped (fidgeting through a long stop, which the ±2-s adaptive threshold cannot see).
 
 Standing still gives no peak above ``min_prominence_ms2`` and no run, hence 0 steps.
 """
@@ -62,6 +64,7 @@ class RobustStepConfig:
     gap_fill_tol: float = 0.25
     edge_trim_ratio: float = 1.5
     edge_prom_frac: float = 0.25
+    weak_run_frac: float = 0.25
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and 0 < self.highpass_hz < self.lowpass_hz < self.rate_hz / 2):
@@ -72,6 +75,8 @@ class RobustStepConfig:
             raise ConfigError("robust steps: prominence thresholds must be >= 0 and rel_prominence < 1")
         if not (0 < self.double_peak_frac < 1) or self.max_interval_ratio <= 1 or self.min_run_steps < 1:
             raise ConfigError("robust steps: need 0 < double_peak_frac < 1, max_interval_ratio > 1, min_run_steps >= 1")
+        if not 0 <= self.weak_run_frac < 1:
+            raise ConfigError("robust steps: need 0 <= weak_run_frac < 1 (0: off)")
         if not (1 < self.gap_fill_ratio < 2 and 0 <= self.gap_fill_tol < 0.5 and self.edge_trim_ratio > 1):
             raise ConfigError(
                 "robust steps: need 1 < gap_fill_ratio < 2, 0 <= gap_fill_tol < 0.5 (0: off), edge_trim_ratio > 1"
@@ -232,6 +237,19 @@ def _trim_edges(
     return out
 
 
+def _strong_runs(
+    labels: npt.NDArray[np.intp], prom: FloatArray, runs: npt.NDArray[np.intp], frac: float
+) -> npt.NDArray[np.intp]:
+    """The runs of ``runs`` whose median prominence is at least ``frac`` × the median prominence of all their
+    steps (m/s²): fidgeting while standing at an exhibit chains into regular "runs" of bumps a tenth as strong as
+    the walk's steps (IPIN 2023: 0.3-0.8 against 2.4-4.6 m/s²), the local adaptive threshold cannot see it over a
+    long stop. One recording keeps one placement, so the ratio holds for soft and hard steps alike."""
+    if frac <= 0 or runs.size < 2:
+        return runs
+    ref = float(np.median(prom[np.isin(labels, runs)]))
+    return np.asarray([r for r in runs if float(np.median(prom[labels == r])) >= frac * ref], dtype=np.intp)
+
+
 def detect_steps_robust(acc: Stream, config: RobustStepConfig | None = None) -> RobustSteps:
     """Detect steps in an accelerometer stream (m/s², any device axes and placement); see the module doc."""
     cfg = config or RobustStepConfig()
@@ -254,7 +272,7 @@ def detect_steps_robust(acc: Stream, config: RobustStepConfig | None = None) -> 
     t_steps = tg[p]
     labels = _trim_edges(t_steps, prom, _run_labels(t_steps, cfg), cfg)
     good = np.flatnonzero(np.bincount(labels) >= cfg.min_run_steps)
-    good = good[good > 0]
+    good = _strong_runs(labels, prom, good[good > 0], cfg.weak_run_frac)
     mask = np.isin(labels, good)
     bouts = int(good.size)
     t_steps, prom = t_steps[mask], prom[mask]
