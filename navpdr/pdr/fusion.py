@@ -485,6 +485,14 @@ def _walking_offset(
     return offset, note, axis
 
 
+def _measuring_fixes(gnss: Positions, max_acc_m: float) -> Positions:
+    """The fixes of ``gnss`` whose reported accuracy is within ``max_acc_m`` metres (unknown counts as good)."""
+    if gnss.acc_m is None:
+        return gnss
+    keep = ~(gnss.acc_m > max_acc_m)
+    return Positions(gnss.t_s[keep], gnss.lat_deg[keep], gnss.lon_deg[keep], gnss.acc_m[keep], gnss.name)
+
+
 def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, Any, str, GnssDelay]:
     """(model, per-step lengths m, note, GNSS delay): the model with the best cross-validated error against GNSS
     (moved back by its delay behind the steps when that is determined, :func:`gnss_delay_s`), or the default
@@ -493,8 +501,16 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
     feats = step_features(steps.t_s, t_sig, x_sig)
     models = MODELS if st.opts["step_model"] == "auto" else (str(st.opts["step_model"]),)
     note = ""
-    lag = gnss_delay_s(steps.t_s, st.gnss, st.window, st.frame)
-    gnss = delayed(st.gnss, lag.delay_s)
+    # a fix whose reported accuracy is worse than the origin's limit cannot measure a path of a few metres
+    # (indoors a phone's GNSS wanders tens of metres: IPIN 2023 reports 33 m and "walks" 92 m in 60 s)
+    good = _measuring_fixes(st.gnss, st.config.origin_max_acc_m)
+    if len(good.window(*st.window)) < 2:
+        slm = default_step_model()
+        note = (f"step length not determined (fewer than two GNSS fixes within {st.config.origin_max_acc_m:g} m "
+                f"in the calibration window); using the default {DEFAULT_STEP_LENGTH_M:g} m")  # fmt: skip
+        return slm, slm.predict(feats), note, GnssDelay(0.0, math.nan, math.nan, False)
+    lag = gnss_delay_s(steps.t_s, good, st.window, st.frame)
+    gnss = delayed(good, lag.delay_s)
     # the delayed track's last fix ends the window: the steps after it have no GNSS to be measured by
     window = (st.window[0], min(st.window[1], float(gnss.t_s[-1])))
     try:
