@@ -10,7 +10,8 @@ Per step k (the interval from the previous step to step k; the first step uses t
 Fitting: the calibration window is cut into segments of about ``segment_s`` seconds; each segment's GNSS
 distance D_s (path length of the GNSS track smoothed over 3 s and sampled at 1 Hz, metres) must equal the
 sum of its predicted step lengths. The free parameters come from linear least squares over segments. The
-model used is the one with the smallest leave-one-segment-out RMS error (metres per segment). A linear fit
+model used is the one with the smallest leave-one-segment-out RMS error (metres per segment); with no model
+left out on a segment (the steps fall in as few segments as a model has parameters) none is determined. A linear fit
 whose slope |β| exceeds :data:`MAX_LINEAR_SLOPE_M_PER_HZ` is not a candidate: it is fitted to GNSS noise over a
 narrow cadence range (a 48-s window gave β = −12 m/Hz, steps swinging over 0.2–1.5 m), not to a gait.
 """
@@ -282,6 +283,9 @@ def fit_step_length(
         raise CalibrationError("the calibration window has too few segments with steps to fit a step-length model")
     best = min(results, key=lambda k: results[k][1] if math.isfinite(results[k][1]) else results[k][2] + 1e9)
     params, cv, fit_rmse = results[best]
+    if not math.isfinite(cv):  # a model fitted on as many segments as it has parameters is not checked by any
+        raise CalibrationError("the steps of the calibration window fall in too few segments to cross-validate a "
+                               "step-length model")  # fmt: skip
     fitted = np.clip(_design(best, fsel) @ params, *STEP_RANGE_M)
     return StepLengthModel(
         best, params, cv, {k: v[1] for k, v in results.items()}, nseg, fit_rmse,

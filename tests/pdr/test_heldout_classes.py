@@ -115,3 +115,44 @@ def test_ipin_trial_whose_magnetometer_fits_are_all_refused_is_anchored_on_it(sh
     assert isinstance(mag, dict) and mag["fit"] is None
     assert any("as recorded anchors it" in n for n in mag["notes"])
     assert pct < 20.0  # measured 9.8 %
+
+
+def test_gnss_fixes_too_inaccurate_to_measure_a_path_do_not_fit_the_step_length() -> None:
+    from dataclasses import replace
+
+    walk = synthetic_walk()
+    assert walk.gnss is not None
+    good = run(walk, PdrConfig(method="fusion"))
+    assert good.collection["step_length_note"] == ""
+    g = walk.gnss
+    vague = replace(walk, gnss=type(g)(g.t_s, g.lat_deg, g.lon_deg, np.full(len(g), 35.0), "gnss"))
+    r = run(vague, PdrConfig(method="fusion"))
+    assert "fewer than two GNSS fixes within 20 m" in r.collection["step_length_note"]
+    assert r.collection["step_length_model"]["params"] == [0.7]
+
+
+def test_ipin_trial_whose_indoor_gnss_reports_33_m_keeps_the_default_step(shared_data: Path) -> None:
+    # its indoor GNSS "walked" 92 m in the 60 s before the first POSI and fitted 0.94-m steps: 47 % of the path
+    pct, c = _ipin_pct(shared_data, "21_repetition04")
+    assert "not determined" in str(c["step_length_note"])
+    assert pct < 30.0
+
+
+def test_fidgeting_through_a_long_stop_is_not_counted_as_steps() -> None:
+    from navpdr.pdr.robust_steps import RobustStepConfig, detect_steps_robust
+
+    rate = 50.0
+    t = np.arange(0.0, 60.0, 1.0 / rate)
+    rng = np.random.default_rng(3)
+    a = np.full(t.size, 9.80665) + rng.normal(0.0, 0.02, t.size)
+    walking = (t < 20.0) | (t >= 40.0)
+    a[walking] += 3.0 * np.sin(2 * np.pi * 1.8 * t[walking])  # steps of about 6 m/s² peak to peak
+    stop = ~walking
+    a[stop] += 0.35 * np.sin(2 * np.pi * 1.4 * t[stop])  # swaying at an exhibit: regular, a tenth as strong
+    acc = Stream(t, np.column_stack([np.zeros(t.size), np.zeros(t.size), a]), "acc")
+    steps = detect_steps_robust(acc)
+    old = detect_steps_robust(acc, RobustStepConfig(weak_run_frac=0.0))
+    in_stop = (steps.t_s > 21.0) & (steps.t_s < 39.0)
+    assert int(((old.t_s > 21.0) & (old.t_s < 39.0)).sum()) > 15  # the ±2-s adaptive threshold let them through
+    assert int(in_stop.sum()) == 0
+    assert abs(steps.count - 2 * 20 * 1.8) <= 4

@@ -106,3 +106,14 @@ def test_gnss_delay_behind_the_steps_is_found_from_the_onset_of_walking(lag_s: f
     d = gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
     assert d.used == (lag_s > 0) and d.delay_s == pytest.approx(lag_s, abs=0.5)
     assert delayed(gnss, d.delay_s).t_s[0] == pytest.approx(-d.delay_s)
+
+
+def test_a_fit_on_one_segment_with_steps_is_not_determined() -> None:
+    # IPIN 2023: a walker who stands most of the calibration window steps in one 10-s segment only; a constant
+    # fitted to that segment alone is checked by no left-out segment (its GNSS "walked" 984 m in 60 s)
+    feats = _features(np.full(14, 1.8))  # 7.8 s of steps, then standing
+    gnss = _gnss_along(feats.t_s, np.full(14, 0.7))
+    gnss = Positions(np.append(gnss.t_s, 60.0), np.append(gnss.lat_deg, gnss.lat_deg[-1]),
+                     np.append(gnss.lon_deg, gnss.lon_deg[-1]))  # fmt: skip
+    with pytest.raises(CalibrationError, match="too few segments to cross-validate"):
+        fit_step_length(feats, gnss, (0.0, 60.0), LocalFrame(LAT0, LON0))
