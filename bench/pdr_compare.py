@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
 
@@ -181,7 +181,14 @@ def outdoor(data: Path) -> None:
         print(f"{m:<7} median {np.nanmedian(pct[m]):5.2f} %  worst {np.nanmax(pct[m]):6.2f} %")
     worse = [n for n, a, b in zip(OUTDOOR, pct["paper"], pct["fusion"], strict=True) if not b <= a]
     print(f"walks where fusion is worse than paper: {worse or 'none'}")
+    print(f"walks where fusion is worse than paper by more than 20 %: {_worse_by(OUTDOOR, pct) or 'none'}")
     print()
+
+
+def _worse_by(names: Sequence[str], res: dict[str, list[float]], margin: float = 1.2) -> list[str]:
+    """The walks where fusion's error exceeds ``margin`` × paper's (walks paper cannot run are not compared)."""
+    return [n for n, a, b in zip(names, res["paper"], res["fusion"], strict=True)
+            if math.isfinite(a) and not b <= margin * a]  # fmt: skip
 
 
 def magcal(data: Path) -> None:
@@ -274,10 +281,12 @@ def ipin(data: Path) -> None:
     print("== IPIN 2023: 75th-percentile error at POSI points (origin = first POSI) ==")
     print(f"{'trial':<46} {'POSI':>4} {'paper p75 m':>11} {'fusion p75 m':>12}")
     res: dict[str, list[float]] = {m: [] for m in METHODS}
+    names: list[str] = []
     for p in sorted((data / "walks" / "ipin2023").glob("*.txt")):
         walk, _ = read_any(p)
         if walk.ref is None or len(walk.ref) < 3 or walk.gnss is None:
             continue
+        names.append(p.stem)
         w2, t_p = _ipin_walk(walk)
         row = []
         for m in METHODS:
@@ -296,6 +305,7 @@ def ipin(data: Path) -> None:
         a = np.asarray(res[m])
         print(f"{m:<7} trials ok {np.isfinite(a).sum()}/{a.size}  median of p75 {np.nanmedian(a):6.1f} m  "
               f"mean {np.nanmean(a):6.1f} m")  # fmt: skip
+    print(f"trials where fusion is worse than paper by more than 20 %: {_worse_by(names, res) or 'none'}")
     print()
 
 
