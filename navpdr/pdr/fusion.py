@@ -71,7 +71,7 @@ import numpy as np
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
-from navpdr.pdr.activity import Activity, detect_activity
+from navpdr.pdr.activity import SUSTAINED_HANDLING_S, Activity, detect_activity
 from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
 from navpdr.pdr.checks import MAX_P95_DEG, HeadingCheck, heading_check
 from navpdr.pdr.declination import UNDATED_EPOCH, Declination, wmm_field
@@ -88,6 +88,7 @@ from navpdr.pdr.run import (
     first_step_after_s,
     register_method,
     resolve_declination,
+    standing_window,
     track_error,
     track_origin,
 )
@@ -289,6 +290,7 @@ class _Setting:
     decl_east: float
     incl_deg: float
     field_ut: float
+    activity: Activity
 
     @property
     def gnss(self) -> Positions:
@@ -330,7 +332,7 @@ def _setting(walk: Walk, config: PdrConfig) -> _Setting:
         )
     if walk.gnss is None or len(walk.gnss) < 2:
         raise CalibrationError("the walk has no GNSS fixes; PDR needs GNSS during calibration for step length")
-    window, span = calibration_window(walk, config)
+    window, span = calibration_window(walk, config, allow_standing=True)
     i0 = track_origin(walk.gnss, window, config)
     lat0, lon0 = float(walk.gnss.lat_deg[i0]), float(walk.gnss.lon_deg[i0])
     decl_east, incl_deg, field_ut, _ = wmm_field(lat0, lon0, walk.start_time or UNDATED_EPOCH)
@@ -338,7 +340,8 @@ def _setting(walk: Walk, config: PdrConfig) -> _Setting:
     if config.declination != "wmm":  # a fixed value or the GSI grid, as for the paper method
         decl = resolve_declination(config, lat0, lon0, walk)
         decl_east = decl.east_deg
-    return _Setting(walk, config, opts, window, span, i0, LocalFrame(lat0, lon0), decl, decl_east, incl_deg, field_ut)
+    return _Setting(walk, config, opts, window, span, i0, LocalFrame(lat0, lon0), decl, decl_east, incl_deg, field_ut,
+                    detect_activity(walk.acc))  # fmt: skip
 
 
 def _magnetometer(st: _Setting) -> _Magnetometer:
@@ -401,6 +404,8 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
         ok = undisturbed(t_s, up, m)
         return ok if opts["gating"] or not mag.use else np.ones(t_s.size, dtype=bool)
 
+    # sustained phone handling tilts the phone through tens of degrees: the integrated yaw means nothing after it
+    restart_s = tuple(b for a, b in st.activity.handling_s if b - a >= SUSTAINED_HANDLING_S)
     bias_ref = None
     if opts["gyro_bias"] == "gnss" or mag.calibrated is None:  # without a magnetometer GNSS is the only reference
         t_ref, course, steady = straight_course(st.gnss, st.window, st.frame)
@@ -414,6 +419,7 @@ def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
             bias_reference=bias_ref, start_s=st.window[0],
             bias_time_constant_s=float(opts["bias_time_constant_s"]) or None,
             bias_trusted_fn=undisturbed, bias_parts=BIAS_PARTS if opts["gyro_bias"] == "walk" else 1,
+            restart_s=restart_s,
         )  # fmt: skip
 
     att = fuse(float(opts["time_constant_s"]))
@@ -484,6 +490,14 @@ def _walking_offset(
     return offset, note, axis
 
 
+def _measuring_fixes(gnss: Positions, max_acc_m: float) -> Positions:
+    """The fixes of ``gnss`` whose reported accuracy is within ``max_acc_m`` metres (unknown counts as good)."""
+    if gnss.acc_m is None:
+        return gnss
+    keep = ~(gnss.acc_m > max_acc_m)
+    return Positions(gnss.t_s[keep], gnss.lat_deg[keep], gnss.lon_deg[keep], gnss.acc_m[keep], gnss.name)
+
+
 def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, Any, str, GnssDelay]:
     """(model, per-step lengths m, note, GNSS delay): the model with the best cross-validated error against GNSS
     (moved back by its delay behind the steps when that is determined, :func:`gnss_delay_s`), or the default
@@ -492,8 +506,16 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
     feats = step_features(steps.t_s, t_sig, x_sig)
     models = MODELS if st.opts["step_model"] == "auto" else (str(st.opts["step_model"]),)
     note = ""
-    lag = gnss_delay_s(steps.t_s, st.gnss, st.window, st.frame)
-    gnss = delayed(st.gnss, lag.delay_s)
+    # a fix whose reported accuracy is worse than the origin's limit cannot measure a path of a few metres
+    # (indoors a phone's GNSS wanders tens of metres: IPIN 2023 reports 33 m and "walks" 92 m in 60 s)
+    good = _measuring_fixes(st.gnss, st.config.origin_max_acc_m)
+    if len(good.window(*st.window)) < 2:
+        slm = default_step_model()
+        note = (f"step length not determined (fewer than two GNSS fixes within {st.config.origin_max_acc_m:g} m "
+                f"in the calibration window); using the default {DEFAULT_STEP_LENGTH_M:g} m")  # fmt: skip
+        return slm, slm.predict(feats), note, GnssDelay(0.0, math.nan, math.nan, False)
+    lag = gnss_delay_s(steps.t_s, good, st.window, st.frame)
+    gnss = delayed(good, lag.delay_s)
     # the delayed track's last fix ends the window: the steps after it have no GNSS to be measured by
     window = (st.window[0], min(st.window[1], float(gnss.t_s[-1])))
     try:
@@ -509,24 +531,38 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
     return slm, slm.predict(feats), note, lag
 
 
+def _true_heading(att: AttitudeTrack, decl_east: float) -> Any:
+    """A function of times ``t`` (s, array) giving the true device heading of ``att`` there (degrees)."""
+    unwrapped = np.unwrap(np.radians((att.heading_deg + decl_east) % 360.0))
+
+    def heading_at(t: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
+        return np.asarray(np.degrees(np.interp(t, att.t_s, unwrapped)) % 360.0)
+
+    return heading_at
+
+
 def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     """Dead-reckon ``walk`` with the fusion pipeline (see the module docstring), stage by stage."""
     st = _setting(walk, config)
     t_c0, t_c1 = st.window
-    activity = detect_activity(walk.acc)
+    activity = st.activity
     steps = walked_steps(walk, activity)
     if steps.count < 2:
         raise CalibrationError("fewer than two steps detected; is this a walk?")
     mag = _magnetometer(st)
     hd = _heading(st, mag)
+    heading_at = _true_heading(hd.att, st.decl_east)
+    offset, offset_note, axis = _walking_offset(st, mag, hd.att, heading_at)
+    if not mag.use and mag.calibrated is not None and (offset is None or not offset.applied):
+        # no calibration determined and no GNSS course to fix the gyro's heading: a gyro heading alone would be
+        # relative (0° at the start), so the magnetometer as recorded anchors it (a hard iron left in it errs
+        # by a few degrees on a phone that calibrates itself, by up to asin(|b| / B_h) on one that does not)
+        mag = replace(mag, use=True, notes=[*mag.notes, "no calibration determined and the walking offset does not fix "
+                                            "the gyro's heading: the magnetometer as recorded anchors it"])  # fmt: skip
+        hd = _heading(st, mag)
+        heading_at = _true_heading(hd.att, st.decl_east)
+        offset, offset_note, axis = _walking_offset(st, mag, hd.att, heading_at)
     att = hd.att
-    unwrapped = np.unwrap(np.radians((att.heading_deg + st.decl_east) % 360.0))
-
-    def heading_at(t: np.ndarray) -> np.ndarray:  # type: ignore[type-arg]
-        """True device heading (degrees) at times ``t``."""
-        return np.asarray(np.degrees(np.interp(t, att.t_s, unwrapped)) % 360.0)
-
-    offset, offset_note, axis = _walking_offset(st, mag, att, heading_at)
     if mag.calibrated is None and (offset is None or not offset.applied):
         raise CalibrationError(
             "the walk has no magnetometer and the GNSS course of the calibration window does not fix the gyro's "
@@ -565,6 +601,8 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
         truth = int(((walk.ref_steps_t_s >= t_c0) & (walk.ref_steps_t_s < t_c1)).sum())
     collection: dict[str, Any] = {
         "duration_s": round(t_c1 - t_c0, 3),
+        # the walker stood through the window (walking starts after calibrate_until_s): nothing learned from GNSS
+        "calibration_standing": standing_window(st.window, st.span),
         "steps": int(cal_sel.sum()),
         "steps_truth": truth,
         "mean_acc_ms2": _r(float(a.mean())) if a.size else None,
