@@ -66,11 +66,10 @@ def write_geojson(result: MatchResult, path: str | os.PathLike[str]) -> None:
 
 
 def _map_lines(network: Any, bbox_xy: tuple[float, float, float, float]) -> list[np.ndarray]:
-    """Edge polylines (frame metres) intersecting the box (xmin, ymin, xmax, ymax)."""
-    import shapely
-
-    box = shapely.box(*bbox_xy)
-    idx = network._tree.query(box) if hasattr(network, "_tree") else np.arange(len(network.edge_geoms))
+    """Edge polylines (frame metres) near the box (xmin, ymin, xmax, ymax): the network's
+    ``edges_in_box`` when it has one (a :class:`~navpdr.network.walknetwork.WalkNetwork`), else every edge."""
+    in_box = getattr(network, "edges_in_box", None)
+    idx = in_box(bbox_xy) if in_box is not None else np.arange(len(network.edge_geoms))
     return [np.asarray(network.edge_geoms[int(i)].coords)[:, :2] for i in np.asarray(idx)]
 
 

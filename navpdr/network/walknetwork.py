@@ -517,6 +517,11 @@ class WalkNetwork:
         order = np.lexsort((ei, dist, pi))
         return pi[order].astype(np.int64), ei[order].astype(np.int64), dist[order]
 
+    def edges_in_box(self, bbox_xy: tuple[float, float, float, float]) -> IntArray:
+        """Indices of the edges whose bounding boxes meet the box (xmin, ymin, xmax, ymax) in frame metres, in
+        the spatial index's order (a candidate set: an edge may pass beside the box without entering it)."""
+        return np.asarray(self._tree.query(shapely.box(*bbox_xy)), dtype=np.int64)
+
     def locate(self, xy: npt.ArrayLike, edge_idx: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Project points onto given edges: (offset in metres along the edge from u, distance in metres)."""
         pts = shapely.points(_as_xy(xy))

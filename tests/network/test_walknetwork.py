@@ -166,6 +166,18 @@ def test_empty_queries(graph: nx.MultiDiGraph) -> None:
         net.nearest_edges(np.zeros((3, 3)))
 
 
+def test_edges_in_box_is_the_brute_force_bounding_box_test(graph: nx.MultiDiGraph) -> None:
+    net = WalkNetwork.from_graph(graph, frame=FRAME)
+    bounds = shapely.bounds(net.edge_geoms)  # (E, 4) xmin, ymin, xmax, ymax
+    for box in [(-10.0, -10.0, 10.0, 10.0), (40.0, 30.0, 60.0, 45.0), (150.0, 50.0, 250.0, 150.0), (500.0, 0, 600, 1)]:
+        x_meets = (bounds[:, 0] <= box[2]) & (bounds[:, 2] >= box[0])
+        meets = x_meets & (bounds[:, 1] <= box[3]) & (bounds[:, 3] >= box[1])
+        got = net.edges_in_box(box)
+        assert got.dtype == np.int64
+        assert sorted(got.tolist()) == np.flatnonzero(meets).tolist()
+    assert net.edges_in_box((500.0, 0.0, 600.0, 1.0)).shape == (0,)
+
+
 def test_load_round_trip_through_graphml(tmp_path: Path, graph: nx.MultiDiGraph) -> None:
     import osmnx as ox
 
