@@ -123,6 +123,103 @@ def _step_emissions(
 
 
 @nb.njit(cache=True)
+def _bearing_runs(cos_b: Any, sin_b: Any) -> Any:
+    """(n,) int: the run of equal path bearing each cell is in (0, 1, … along the path), the input of the
+    heading term."""
+    n = cos_b.size
+    run_of = np.zeros(n, np.int64)
+    for i in range(1, n):
+        same = cos_b[i] == cos_b[i - 1] and sin_b[i] == sin_b[i - 1]
+        run_of[i] = run_of[i - 1] if same else run_of[i - 1] + 1
+    return run_of
+
+
+@nb.njit(cache=True)
+def _trim(row: Any, a: int, b: int, mx: float) -> tuple[int, int]:
+    """Cells ``a..b-1`` of ``row`` without the ends below ``BAND_EPS · mx`` (at least one cell kept)."""
+    while a < b - 1 and row[a] < BAND_EPS * mx:
+        a += 1
+    while b > a + 1 and row[b - 1] < BAND_EPS * mx:
+        b -= 1
+    return a, b
+
+
+@nb.njit(cache=True)
+def _start_row(alpha0: Any, buf: Any) -> tuple[int, int]:
+    """Row 0: the start prior ``alpha0`` trimmed to its band ``a..b-1`` and normalised into ``buf[0 : b - a]``."""
+    a, b = _trim(alpha0, 0, alpha0.size, alpha0.max())
+    tot = 0.0
+    for i in range(a, b):
+        tot += alpha0[i]
+    for i in range(a, b):
+        buf[i - a] = alpha0[i] / tot
+    return a, b
+
+
+@nb.njit(cache=True)
+def _predict(pred: Any, buf: Any, o: int, a: int, b: int, kern_k: Any) -> int:
+    """The move of one step: ``pred[t]`` = Σ_i ``kern_k[t − i]`` p_i over the previous row's band (cells
+    ``a..b-1``, probabilities at ``buf[o:]``), moves past the last cell absorbed onto it; returns the end
+    ``c_hi`` of the cells written (``pred[a:c_hi]``)."""
+    n = pred.size
+    w_len = kern_k.size
+    last = n - 1
+    c_hi: int = min(b + w_len - 1, n)
+    for i in range(a, c_hi):
+        pred[i] = 0.0
+    # pred[t] = sum over i ascending of w_(t-i) p_i: offsets in descending order keep that order per cell
+    for j in range(w_len - 1, -1, -1):
+        wj = kern_k[j]
+        if wj > 0.0:
+            pv = pred[a + j :]  # views and 0-based loops: no negative-index wraparound, vectorised
+            bv = buf[o:]
+            for i in range(min(b, last - j) - a):  # targets before the last cell
+                pv[i] += wj * bv[i]
+    if b + w_len - 2 >= last:  # the last cell: moves onto and past it, (i, j) in the textbook order
+        v = 0.0
+        for i in range(max(a, last - w_len + 1), b):
+            p = buf[o + i - a]
+            if p == 0.0:
+                continue
+            for j in range(last - i, w_len):
+                wj = kern_k[j]
+                if wj > 0.0:
+                    v += wj * p
+        pred[last] = v
+    return c_hi
+
+
+@nb.njit(cache=True)
+def _weigh(pred: Any, em: Any, a: int, c_hi: int) -> tuple[float, float]:
+    """``pred[a:c_hi]`` *= ``em[a:c_hi]`` in place; returns their sum and largest value."""
+    tot = 0.0
+    mx = 0.0
+    pv = pred[a:]
+    ev = em[a:]
+    for i in range(c_hi - a):
+        v = pv[i] * ev[i]
+        pv[i] = v
+        tot += v
+        if v > mx:
+            mx = v
+    return tot, mx
+
+
+@nb.njit(cache=True)
+def _store_row(buf: Any, ebuf: Any, o: int, pred: Any, em: Any, na: int, nb_: int, scale: float) -> tuple[Any, Any]:
+    """Row cells ``na..nb_-1`` (``pred`` times ``scale``, and their emissions ``em``) written at ``buf[o:]`` and
+    ``ebuf[o:]``, both grown as needed; returns the (possibly new) buffers."""
+    need = o + (nb_ - na)
+    buf = _grow(buf, o, need)
+    ebuf = _grow(ebuf, o, need)
+    bv, ebv, pv, ev = buf[o:], ebuf[o:], pred[na:], em[na:]
+    for i in range(nb_ - na):
+        bv[i] = pv[i] * scale
+        ebv[i] = ev[i]
+    return buf, ebuf
+
+
+@nb.njit(cache=True)
 def _forward(
     s_m: Any,
     cos_b: Any,
@@ -144,104 +241,47 @@ def _forward(
 ) -> tuple[Any, Any, Any, Any, Any, float]:
     """The forward pass of :func:`forward_backward`: the normalised forward probabilities of every row's band
     (``buf``, row k at ``start[k] : start[k + 1]``, cells ``lo[k] .. hi[k] - 1``), the emissions in the same
-    layout (``ebuf``) and the evidence (log)."""
+    layout (``ebuf``) and the evidence (log). Per step: move (:func:`_predict`), weigh by the emissions
+    (:func:`_step_emissions`, :func:`_weigh`), trim to the band and normalise (:func:`_trim`,
+    :func:`_store_row`); a step nothing explains gives a uniform row, as the unbanded form would."""
     n = s_m.size
     k_steps = want_rad.size
-    w_len = kern.shape[1]
     cw = np.cos(want_rad)
     sw = np.sin(want_rad)
-    run_of = np.zeros(n, np.int64)  # runs of cells with the same path bearing (the heading term's input)
-    for i in range(1, n):
-        same = cos_b[i] == cos_b[i - 1] and sin_b[i] == sin_b[i - 1]
-        run_of[i] = run_of[i - 1] if same else run_of[i - 1] + 1
+    run_of = _bearing_runs(cos_b, sin_b)
     lo = np.zeros(k_steps + 1, np.int64)
     hi = np.zeros(k_steps + 1, np.int64)  # band of row k: cells lo[k] .. hi[k] - 1
     start = np.zeros(k_steps + 2, np.int64)  # row k's band at buf[start[k] : start[k + 1]] (and its emissions)
     buf = np.empty(max(4 * n, 1024), np.float64)  # forward probabilities, row by row over the bands
     ebuf = np.empty(buf.size, np.float64)  # emissions, same layout (row 0: unused)
-    # row 0: the start prior, trimmed to its band
-    mx = alpha0.max()
-    a, b = 0, n
-    while a < n - 1 and alpha0[a] < BAND_EPS * mx:
-        a += 1
-    while b > a + 1 and alpha0[b - 1] < BAND_EPS * mx:
-        b -= 1
-    tot = 0.0
-    for i in range(a, b):
-        tot += alpha0[i]
-    for i in range(a, b):
-        buf[i - a] = alpha0[i] / tot
+    a, b = _start_row(alpha0, buf)
     lo[0], hi[0], start[1] = a, b, b - a
     pred = np.zeros(n)
     em = np.zeros(n)
     evidence = 0.0
-    last = n - 1
     for k in range(1, k_steps + 1):
-        a, b = lo[k - 1], hi[k - 1]
-        o = start[k - 1]
-        c_hi = min(b + w_len - 1, n)
-        for i in range(a, c_hi):
-            pred[i] = 0.0
-        # pred[t] = sum over i ascending of w_(t-i) p_i: offsets in descending order keep that order per cell
-        for j in range(w_len - 1, -1, -1):
-            wj = kern[k - 1, j]
-            if wj > 0.0:
-                pv = pred[a + j :]  # views and 0-based loops: no negative-index wraparound, vectorised
-                bv = buf[o:]
-                for i in range(min(b, last - j) - a):  # targets before the last cell
-                    pv[i] += wj * bv[i]
-        if b + w_len - 2 >= last:  # the last cell: moves onto and past it, (i, j) in the textbook order
-            v = 0.0
-            for i in range(max(a, last - w_len + 1), b):
-                p = buf[o + i - a]
-                if p == 0.0:
-                    continue
-                for j in range(last - i, w_len):
-                    wj = kern[k - 1, j]
-                    if wj > 0.0:
-                        v += wj * p
-            pred[last] = v
+        a = lo[k - 1]
+        c_hi = _predict(pred, buf, start[k - 1], a, hi[k - 1], kern[k - 1])
         _step_emissions(
             a, c_hi, k - 1, em, run_of, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig,
             gnss_floor, guide, guide_sig, pause_lik, pause_row,
         )  # fmt: skip
-        tot = 0.0
-        mx = 0.0
-        pv = pred[a:]
-        ev = em[a:]
-        for i in range(c_hi - a):
-            v = pv[i] * ev[i]
-            pv[i] = v
-            tot += v
-            if v > mx:
-                mx = v
+        tot, mx = _weigh(pred, em, a, c_hi)
         if tot > 0.0 and math.isfinite(tot):
             evidence += math.log(tot)
-            na, nb_ = a, c_hi
-            while na < nb_ - 1 and pred[na] < BAND_EPS * mx:
-                na += 1
-            while nb_ > na + 1 and pred[nb_ - 1] < BAND_EPS * mx:
-                nb_ -= 1
+            na, nb_ = _trim(pred, a, c_hi, mx)
             scale = 1.0 / tot
         else:  # nothing explains this step: a uniform row (as the unbanded form)
             evidence += math.log(1e-300)
             na, nb_ = 0, n
-            for i in range(n):
-                pred[i] = 1.0
+            pred[:] = 1.0
             scale = 1.0 / n
             _step_emissions(
                 0, n, k - 1, em, run_of, s_m, cos_b, sin_b, xy, cw, sw, kappa, floor, fix_x, fix_y, fix_sig,
                 gnss_floor, guide, guide_sig, pause_lik, pause_row,
             )  # fmt: skip
-        o = start[k]
-        need = o + (nb_ - na)
-        buf = _grow(buf, o, need)
-        ebuf = _grow(ebuf, o, need)
-        bv, ebv, pv, ev = buf[o:], ebuf[o:], pred[na:], em[na:]
-        for i in range(nb_ - na):
-            bv[i] = pv[i] * scale
-            ebv[i] = ev[i]
-        lo[k], hi[k], start[k + 1] = na, nb_, need
+        buf, ebuf = _store_row(buf, ebuf, start[k], pred, em, na, nb_, scale)
+        lo[k], hi[k], start[k + 1] = na, nb_, start[k] + (nb_ - na)
     return buf, ebuf, lo, hi, start, evidence
 
 
