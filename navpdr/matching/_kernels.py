@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from navpdr.matching.pauses import pause_floor
+from navpdr.network import polyline
 
 if TYPE_CHECKING:
     from navpdr.matching.config import MatchConfig
@@ -302,36 +303,23 @@ def _arrival_deg(cum: Any, base: Any, fv1: Any, ls1: Any, travel: Any, e: int, d
     return float(travel[3 * j + de])
 
 
+_after_one = nb.njit(cache=True)(polyline.after_one)
+_lerp_one = nb.njit(cache=True)(polyline.lerp_one)
+
+
 @nb.njit(cache=True)
 def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[int, float]:
-    """(j, g): g = global distance of offset ``off`` on edge ``e``; j = 1 + the segment start vertex, i.e.
-    ``clip(searchsorted(cum, g, 'right'), first_v + 1, last_seg + 1)`` (cum is non-decreasing)."""
+    """(j, g): g = global distance (metres) of offset ``off`` on edge ``e``; j = 1 + the segment start vertex,
+    :func:`navpdr.network.polyline.after_one` within the edge's own vertices ``fv1[e] .. ls1[e]``."""
     g = base[e] + off
-    lo, hi = fv1[e], ls1[e]
-    if g != g:  # NaN sorts last
-        return hi, g
-    # the first j in [lo, hi) with cum[j] > g, else hi: bisection, then a short linear finish
-    while hi - lo > 8:
-        mid = (lo + hi) // 2
-        if cum[mid] <= g:
-            lo = mid + 1
-        else:
-            hi = mid
-    j = lo
-    while j < hi and cum[j] <= g:
-        j += 1
-    return j, g
+    return _after_one(cum, fv1[e], ls1[e], g), g
 
 
 @nb.njit(cache=True)
 def _xy(cum: Any, vx: Any, vy: Any, j: int, g: float) -> tuple[float, float]:
-    """Point at global distance ``g`` on the segment starting at vertex ``j - 1`` (as MatchGraph.point)."""
-    i = j - 1
-    nxt = min(i + 1, cum.size - 1)
-    span = cum[nxt] - cum[i]
-    f = (g - cum[i]) / span if span > 0 else 0.0
-    f = min(max(f, 0.0), 1.0)
-    return vx[i] + f * (vx[nxt] - vx[i]), vy[i] + f * (vy[nxt] - vy[i])
+    """Point (metres) at global distance ``g`` on the segment starting at vertex ``j - 1``
+    (:func:`navpdr.network.polyline.lerp_one`)."""
+    return _lerp_one(cum, vx, vy, j - 1, g)
 
 
 @nb.njit(cache=True)

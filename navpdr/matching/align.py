@@ -45,6 +45,7 @@ from navpdr.matching import _align_kernel
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.pauses import pause_likelihood
+from navpdr.network.polyline import after_many
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -95,8 +96,7 @@ class PathLine:
     def stay_of(self, arc_m: npt.ArrayLike) -> IntArray:
         """Index of the stay holding each arc position (at a boundary: the later stay)."""
         s = np.asarray(arc_m, dtype=np.float64)
-        i = np.searchsorted(self.arc0_m, s, side="right") - 1
-        return np.clip(i, 0, self.edge.size - 1).astype(np.int64)
+        return (after_many(self.arc0_m, s, 1, self.edge.size) - 1).astype(np.int64)
 
     def locate(self, g: MatchGraph, arc_m: npt.ArrayLike) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
         """(stay, edge, dir, offset from u in metres) of arc positions ``arc_m`` (clipped to the path)."""

@@ -8,7 +8,8 @@ far too slow, so every edge geometry is flattened once into one concatenated pol
   ``[edge_base_m[e], edge_base_m[e] + edge_length_m[e]]``;
 * one segment per consecutive vertex pair, with its bearing (degrees clockwise from north, u -> v).
 
-A position (edge, offset from u) then costs one ``searchsorted`` into the global cumulative table.
+A position (edge, offset from u) then costs one ``searchsorted`` into the global cumulative table
+(:mod:`navpdr.network.polyline`, the rule every layer places positions by).
 Adjacency is a padded (nodes, max degree) table of incident edges, the direction of travel leaving the node
 along each (+1 = u -> v, −1 = v -> u) and the initial bearing of that departure.
 """
@@ -20,6 +21,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from navpdr.network.polyline import after_many, lerp_many
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -138,6 +141,8 @@ class MatchGraph:
         ends, edges, dirs = ends[order], edges[order], dirs[order]
         start = np.concatenate([[0], np.cumsum(degree)[:-1]])
         slot = np.arange(ends.size) - start[ends]
+        object.__setattr__(self, "_first_v1", self.edge_first_v + 1)
+        object.__setattr__(self, "_last_seg1", self.edge_last_seg + 1)
         adj_edge = np.full((self.n_nodes, d_max), -1, dtype=np.int64)
         adj_dir = np.zeros((self.n_nodes, d_max), dtype=np.int64)
         adj_brg = np.zeros((self.n_nodes, d_max))
@@ -157,8 +162,6 @@ class MatchGraph:
         object.__setattr__(self, "adj_dir", adj_dir)
         object.__setattr__(self, "adj_bearing_deg", adj_brg)
         object.__setattr__(self, "degree", degree)
-        object.__setattr__(self, "_first_v1", self.edge_first_v + 1)
-        object.__setattr__(self, "_last_seg1", self.edge_last_seg + 1)
         return self
 
     # ------------------------------------------------------------------ vectorised geometry
@@ -173,23 +176,14 @@ class MatchGraph:
         """Segment start vertex and global distance of offsets ``off`` already within [0, length] on ``e``."""
         g = self.edge_base_m.take(e)
         g += off
-        i = np.searchsorted(self.cum_m, g, side="right")
+        i = after_many(self.cum_m, g, self._first_v1.take(e), self._last_seg1.take(e))
         i -= 1
-        # stay on the edge's own segments (its last vertex and the next edge's first share a distance)
-        np.maximum(i, self.edge_first_v.take(e), out=i)
-        np.minimum(i, self.edge_last_seg.take(e), out=i)
         return i, g
 
     def point(self, edge: npt.ArrayLike, offset_m: npt.ArrayLike) -> FloatArray:
         """(m, 2) east/north metres of the points at ``offset_m`` from u along ``edge``."""
         i, g = self._vertex(edge, offset_m)
-        nxt = np.minimum(i + 1, self.cum_m.size - 1)
-        span = self.cum_m[nxt] - self.cum_m[i]
-        f = np.where(span > 0, (g - self.cum_m[i]) / np.where(span > 0, span, 1.0), 0.0)
-        f = np.clip(f, 0.0, 1.0)
-        x = self.vx_m[i] + f * (self.vx_m[nxt] - self.vx_m[i])
-        y = self.vy_m[i] + f * (self.vy_m[nxt] - self.vy_m[i])
-        return np.column_stack([x, y])
+        return lerp_many(self.cum_m, self.vx_m, self.vy_m, i, g)
 
     def bearing(self, edge: npt.ArrayLike, offset_m: npt.ArrayLike) -> FloatArray:
         """Bearing (degrees from north) of the u -> v direction of ``edge`` at ``offset_m``."""
@@ -202,10 +196,7 @@ class MatchGraph:
         Offsets must already lie within [0, edge length] (or be NaN), as the filter's do after a move."""
         g = self.edge_base_m.take(edge)
         g += offset_m
-        # j = i + 1 for the segment start vertex i of :meth:`_segment`, clipped to the edge's own segments
-        j = np.searchsorted(self.cum_m, g, side="right")
-        np.maximum(j, self._first_v1.take(edge), out=j)
-        np.minimum(j, self._last_seg1.take(edge), out=j)
+        j = after_many(self.cum_m, g, self._first_v1.take(edge), self._last_seg1.take(edge))  # i + 1 of _segment
         j *= 3
         j += direction
         return self.travel_deg.take(j)

@@ -49,6 +49,7 @@ from navpdr.matching.graph import MatchGraph
 from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.pauses import pause_rows
 from navpdr.matching.result import MatchResult
+from navpdr.network.polyline import after_many
 from navpdr.track import Track
 from navpdr.walk import Positions, Walk
 
@@ -392,7 +393,7 @@ def extract(
         arc = _aligned(track, network, g, pline, bias, scale, arc, cfg, gnss)
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)
-    r = np.clip(np.searchsorted(arc_l, arc, side="right") - 1, 0, k_steps)
+    r = after_many(arc_l, arc, 1, k_steps + 1) - 1
     r1 = np.minimum(r + 1, k_steps)
     rstar = np.maximum.accumulate(np.where(np.abs(arc_l[r1] - arc) < np.abs(arc - arc_l[r]), r1, r))
     support = _support(hist, lin, cfg.confidence_lag_steps)[rstar]

@@ -31,6 +31,7 @@ from shapely.geometry import LineString
 from navpdr._io import require_file
 from navpdr.errors import MapError
 from navpdr.geo import LocalFrame, bearing_deg, check_latlon
+from navpdr.network.polyline import after_many
 
 if TYPE_CHECKING:
     from navpdr.matching.graph import MatchGraph
@@ -543,8 +544,7 @@ class WalkNetwork:
         e = np.atleast_1d(np.asarray(edge_idx, dtype=np.int64))
         off = np.clip(np.broadcast_to(np.asarray(offset_m, dtype=float), e.shape), 0.0, self.edge_length_m[e])
         g = self._edge_base[e] + off
-        s = np.searchsorted(self._seg_end_cum, g, side="right")
-        s = np.clip(s, self._seg_first[e], self._seg_last[e])
+        s = after_many(self._seg_end_cum, g, self._seg_first[e], self._seg_last[e])
         return np.asarray(self._seg_brg[s], dtype=float)
 
     def outgoing_bearing_deg(self, edge: int, node: int, lookahead_m: float = INTERSECTION_LOOKAHEAD_M) -> float:
