@@ -236,12 +236,13 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start, n_seeds, oracle = job
     from navpdr.matching import MatchConfig
 
-    given = {k: _typed(getattr(MatchConfig(), k), v) for k, v in (kv.split("=") for kv in overrides.split(",") if kv)}
+    default = MatchConfig().flat()
+    given = {k: _typed(default[k], v) for k, v in (kv.split("=") for kv in overrides.split(",") if kv)}
     o_name, o_sd = parse_oracle(oracle) if oracle else ("", 0.0)
     oracle_cfg = {"scale": ORACLE_SCALE_CONFIG, "length": ORACLE_LENGTH_CONFIG}.get(o_name, {})
     if o_name == "calibrated":
         oracle_cfg = {"scale_init_sigma": o_sd}
-    cfg = MatchConfig(**{**oracle_cfg, **given})  # --config overrides the oracle's settings
+    cfg = MatchConfig().updated(**{**oracle_cfg, **given})  # --config overrides the oracle's settings
     if map_path not in _NET:
         _NET[map_path] = WalkNetwork.load(ROOT / map_path)
     net = _NET[map_path]

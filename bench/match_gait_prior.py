@@ -64,17 +64,12 @@ def _jobs(set_dir: Path, rows: list[dict[str, str]], overrides: str, seeds: int 
 def prior_overrides(mean: float, sd: float) -> str:
     """The ``MatchConfig`` overrides (key=value,…) that :func:`navpdr.matching.gait.with_gait_prior` makes
     for the prior N(mean, sd) per Hz: the bench tests what the library and ``navpdr match --gait-prior`` run."""
-    from dataclasses import fields
-
     from navpdr.matching import MatchConfig
     from navpdr.matching.gait import with_gait_prior
 
-    base, cfg = MatchConfig(), with_gait_prior(MatchConfig(), mean, sd)
-    changed = [f.name for f in fields(cfg) if getattr(cfg, f.name) != getattr(base, f.name)]
-    return ",".join(
-        f"{k}={str(getattr(cfg, k)).lower() if isinstance(getattr(cfg, k), bool) else repr(getattr(cfg, k))}"
-        for k in changed
-    )
+    base, cfg = MatchConfig().flat(), with_gait_prior(MatchConfig(), mean, sd).flat()
+    changed = [k for k, v in cfg.items() if v != base[k]]
+    return ",".join(f"{k}={str(cfg[k]).lower() if isinstance(cfg[k], bool) else repr(cfg[k])}" for k in changed)
 
 
 def true_gait_slope(row: tuple[str, dict[str, str]]) -> float | None:
@@ -142,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     if not train or not all(test.values()):
         print("match_gait_prior: need training and test walks on every map; lower --train", file=sys.stderr)
         return 2
-    prior_sd = MatchConfig().gait_init_sigma
+    prior_sd = MatchConfig().motion.gait_init_sigma
     print(f"match_gait_prior  set {a.set.name}: {len(train)} training walks, {sum(map(len, test.values()))} test walks")
     if a.prior:
         mu, sd = (float(v) for v in a.prior.split(","))

@@ -85,8 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     pdr = run(walk, matching_pdr_config(a.method))
     track = pdr.track
     t0 = time.perf_counter()
-    over = {k: _typed(getattr(MatchConfig(), k), v) for k, v in (kv.split("=") for kv in a.config.split(",") if kv)}
-    cfg = MatchConfig(**over)
+    default = MatchConfig().flat()
+    over = {k: _typed(default[k], v) for k, v in (kv.split("=") for kv in a.config.split(",") if kv)}
+    cfg = MatchConfig().updated(**over)
     res = match_track(track, net, walk.gnss, cfg)
     dt = time.perf_counter() - t0
     err = error_vs_ref(res, ref)

@@ -108,7 +108,7 @@ def measure(map_name: str, minutes_list: list[int]) -> dict[str, Any]:
     floor_cmd = [sys.executable, "-c", floor_code, map_path]
     floor = _child(floor_cmd)
     per_ps = history_bytes_per_particle_step()
-    particles = MatchConfig().n_particles
+    particles = MatchConfig().particles.n_particles
     rows = []
     for m in minutes_list:
         walk = walk_file(map_name, m)

@@ -54,14 +54,13 @@ MAPS = {
 
 
 def match_all_runs(track: Any, net: Any, gnss: Any, cfg: Any) -> Any:
-    """The offline rule the online session mirrors when it runs ``cfg.max_runs`` filters: ``match_track``
+    """The offline rule the online session mirrors when it runs ``cfg.runs.max_runs`` filters: ``match_track``
     with ``min_runs`` raised to ``max_runs`` (every run made, the highest evidence kept, the later of equal
     ones; ``info["run_kept"]`` says which)."""
-    from dataclasses import replace
 
     from navpdr.matching import match_track
 
-    return match_track(track, net, gnss, replace(cfg, min_runs=cfg.max_runs))
+    return match_track(track, net, gnss, cfg.updated(min_runs=cfg.runs.max_runs))
 
 
 def warm_kernels(net: Any) -> None:
@@ -76,7 +75,7 @@ def warm_kernels(net: Any) -> None:
     frame = LocalFrame(float(lat[0]), float(lon[0]))
     t = np.arange(1, 21) * 0.5
     track = Track.from_steps(t, np.full(20, 0.7), np.zeros(20), frame, 0.0, 5.0)
-    cfg = MatchConfig(n_particles=10, max_runs=1)
+    cfg = MatchConfig().updated(n_particles=10, max_runs=1)
     match_track(track, net, None, cfg)
     match_track_online(track, net, None, cfg)
 
@@ -178,7 +177,7 @@ def measure_map(
         graph_of(net)  # builds the network's MatchGraph and caches it on the network
     rss_map = peak_rss_mib() - rss0
     warm_kernels(net)
-    cfg = MatchConfig() if particles is None else MatchConfig(n_particles=particles)
+    cfg = MatchConfig() if particles is None else MatchConfig().updated(n_particles=particles)
     res: dict[str, dict[str, Any]] = {
         k: {"wall_s": 0.0, "cpu_s": 0.0, "pairs": []} for k in ("offline", "offline_all_runs", "gnss_free", "online")
     }
@@ -278,7 +277,7 @@ def measure_map(
         "walks": len(rows),
         "steps": steps,
         "failures": failures,
-        "particles": cfg.n_particles,
+        "particles": cfg.particles.n_particles,
         "map_load_s": round(t_load["wall_s"], 3),
         "map_index_s": round(t_index["wall_s"], 3),
         "map_load_rss_mib": round(rss_map, 1),
@@ -505,7 +504,7 @@ def main(argv: list[str] | None = None) -> int:
         "--online-runs",
         type=int,
         default=None,
-        help="filter runs of the online session (default: as many of MatchConfig.max_runs as "
+        help="filter runs of the online session (default: as many of MatchConfig.runs.max_runs as "
         "the online particle budget allows, three at 2000 particles)",
     )
     ap.add_argument("--online-choose", choices=("rerun", "best"), default=None, help="the session's run choice")

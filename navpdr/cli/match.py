@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -30,7 +29,7 @@ def match_cmd(
         typer.Option(
             "--particles",
             max=200_000,
-            help="Number of particles, 10..200000 (default: the library's MatchConfig.n_particles).",
+            help="Number of particles, 10..200000 (default: the library's MatchConfig.particles.n_particles).",
         ),
     ] = None,
     runs: Annotated[
@@ -39,7 +38,7 @@ def match_cmd(
             "--runs",
             max=20,
             help="Filter runs made, 1..20 (seeds SEED, SEED+1, …), the one with the best evidence kept (default: the "
-            "library's MatchConfig.min_runs, 3; 1 is about three times faster and less accurate).",
+            "library's MatchConfig.runs.min_runs, 3; 1 is about three times faster and less accurate).",
         ),
     ] = None,
     seed: Annotated[
@@ -86,7 +85,7 @@ def match_cmd(
         typer.Option(
             "--pause-share",
             help="Share of the walker's pauses (gaps over 2 s between steps) made just before an intersection, "
-            "0..1 (default: the library's MatchConfig.pause_node_share, 0.5); 0 turns the pause cue off.",
+            "0..1 (default: the library's MatchConfig.pauses.pause_node_share, 0.5); 0 turns the pause cue off.",
         ),
     ] = None,
     corner_radius: Annotated[
@@ -94,7 +93,8 @@ def match_cmd(
         typer.Option(
             "--corner-radius",
             help="Radius (metres, 0..10) on which the walker rounds the bends the path makes at a node, e.g. 1.5 "
-            "on an indoor corridor graph (default: the library's MatchConfig.corner_radius_m, 0: corners as drawn).",
+            "on an indoor corridor graph (default: the library's MatchConfig.corners.corner_radius_m, 0: corners as "
+            "drawn).",
         ),
     ] = None,
     start: Annotated[
@@ -131,15 +131,15 @@ def match_cmd(
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.walk import read_walk
 
-    cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(n_particles=particles, seed=seed)
+    cfg = MatchConfig(seed=seed) if particles is None else MatchConfig(seed=seed).updated(n_particles=particles)
     if gait_prior is not None:
         cfg = _with_gait_prior(cfg, gait_prior)
     if pause_share is not None:
-        cfg = replace(cfg, pause_node_share=pause_share)
+        cfg = cfg.updated(pause_node_share=pause_share)
     if runs is not None:
-        cfg = replace(cfg, min_runs=runs, max_runs=max(runs, cfg.max_runs))
+        cfg = cfg.updated(min_runs=runs, max_runs=max(runs, cfg.runs.max_runs))
     if corner_radius is not None:
-        cfg = replace(cfg, corner_radius_m=corner_radius)
+        cfg = cfg.updated(corner_radius_m=corner_radius)
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)

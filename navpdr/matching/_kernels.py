@@ -2,7 +2,8 @@
 
 These kernels fuse the whole update of :mod:`navpdr.matching.filter` (resampling, drift, move, node exits,
 heading, GNSS and pause likelihood) into one loop over particles; its model parameters come as one
-:class:`KernelParams` built from the :class:`~navpdr.matching.config.MatchConfig` by :func:`params`.
+:class:`KernelParams` built by :func:`params`, each part of the :class:`~navpdr.matching.config.MatchConfig`
+giving its own entries.
 
 Randomness: every filter owns a xoshiro256++ generator (four uint64 words in a small array it holds;
 normals by the ziggurat method); nothing is shared between filters, so two filters with the same seed
@@ -34,7 +35,6 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from navpdr.matching.pauses import pause_floor
 from navpdr.network import polyline
 
 if TYPE_CHECKING:
@@ -67,7 +67,7 @@ class KernelParams(NamedTuple):
     ``scale_hi``, ``gait_max`` (per Hz) bounds; ``step_noise`` relative noise of each step length;
     ``uturn_mid`` per-step probability of turning back mid-edge, ``uturn`` prior of turning back at a node,
     ``turn_floor`` least share of any exit; ``relock_lik``, ``relock_steps``, ``relock_share`` the re-lock
-    (see :class:`~navpdr.matching.config.MatchConfig`); ``off_floor``, ``gnss_floor`` likelihood floors;
+    (see :class:`~navpdr.matching.config.Heading`); ``off_floor``, ``gnss_floor`` likelihood floors;
     ``pause_sigma`` and ``pause_before`` (metres), ``pause_floor`` of the pause likelihood (nan: cue off);
     ``corner_r`` (metres) the radius walkers round bends on (0: corners as drawn).
     """
@@ -101,35 +101,14 @@ class KernelParams(NamedTuple):
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
-    """The kernels' parameters from a :class:`MatchConfig` (κ in 1/rad², the rest as configured)."""
-    return KernelParams(
-        k_head=1.0 / math.radians(cfg.heading_sigma_deg) ** 2,
-        k_turn=1.0 / math.radians(cfg.turn_sigma_deg) ** 2,
-        ess_min=cfg.resample_ess * n_particles,
-        rough_scale=cfg.rough_scale,
-        rough_bias=cfg.rough_bias_deg,
-        rough_off=cfg.rough_offset_m,
-        bias_walk=cfg.bias_walk_deg,
-        bias_max=cfg.bias_max_deg,
-        scale_walk=cfg.scale_walk,
-        scale_lo=float(scale_lo),
-        scale_hi=float(scale_hi),
-        step_noise=cfg.step_noise,
-        uturn_mid=cfg.uturn_mid_prob,
-        uturn=cfg.uturn_prob,
-        turn_floor=cfg.turn_floor,
-        relock_lik=cfg.relock_lik,
-        relock_steps=float(cfg.relock_steps),
-        relock_share=cfg.relock_share,
-        off_floor=cfg.offgraph_floor,
-        gnss_floor=cfg.gnss_floor,
-        rough_gait=cfg.rough_gait,
-        gait_max=cfg.gait_max,
-        pause_sigma=cfg.pause_sigma_m,
-        pause_before=cfg.pause_before_m,
-        pause_floor=pause_floor(cfg.pause_node_share, cfg.pause_sigma_m),
-        corner_r=cfg.corner_radius_m,
-    )
+    """The kernels' parameters: each part of ``cfg`` gives its own entries (:meth:`Part.kernel
+    <navpdr.matching.config.Part.kernel>`; κ in 1/rad², the rest as configured), plus this filter's
+    resampling threshold ``ess_min`` (particles) and step-scale bounds."""
+    entries: dict[str, float] = {}
+    for part in cfg.parts().values():
+        entries.update(part.kernel())
+    ess_min = cfg.particles.resample_ess * n_particles
+    return KernelParams(ess_min=ess_min, scale_lo=float(scale_lo), scale_hi=float(scale_hi), **entries)
 
 
 _PACKS: weakref.WeakKeyDictionary[Any, tuple[FloatArray, IntArray, IntArray]] = weakref.WeakKeyDictionary()

@@ -44,7 +44,7 @@ class Crossing(NamedTuple):
 @dataclass(frozen=True)
 class Fixes:
     """The GNSS fixes a walk's matching uses (those after the track's start, up to its last step, with
-    accuracy at most ``MatchConfig.gnss_max_acc_m``), in time order.
+    accuracy at most ``MatchConfig.gnss.gnss_max_acc_m``), in time order.
 
     ``step`` (K,) index into the fixes of the fix used at each step, −1 none (the last fix of a step wins);
     ``xy`` (F, 2) network frame metres; ``sigma_m`` (F,) accuracy floored at ``gnss_min_sigma_m``;
@@ -69,8 +69,8 @@ def usable_fixes(
         empty = np.zeros(0)
         return empty, empty, empty, empty
     assert gnss.acc_m is not None
-    acc = np.where(np.isfinite(gnss.acc_m), gnss.acc_m, cfg.gnss_default_acc_m)
-    use = (gnss.t_s > track.t0_s) & (gnss.t_s <= track.t_s[-1]) & (acc <= cfg.gnss_max_acc_m)
+    acc = np.where(np.isfinite(gnss.acc_m), gnss.acc_m, cfg.gnss.gnss_default_acc_m)
+    use = (gnss.t_s > track.t0_s) & (gnss.t_s <= track.t_s[-1]) & (acc <= cfg.gnss.gnss_max_acc_m)
     return gnss.t_s[use], gnss.lat_deg[use], gnss.lon_deg[use], acc[use]
 
 
@@ -82,7 +82,7 @@ def fixes_per_step(track: Track, gnss: Positions | None, network: MatchNetwork, 
         empty = np.zeros(0)
         return Fixes(np.full(len(track), -1, dtype=np.int64), np.zeros((0, 2)), empty, empty, empty, empty)
     xy = network.from_latlon(lat, lon)
-    sigma = np.maximum(acc, cfg.gnss_min_sigma_m)
+    sigma = np.maximum(acc, cfg.gnss.gnss_min_sigma_m)
     step = np.searchsorted(track.t_s, t, side="left")  # step k with t_{k-1} < t_fix <= t_k
     per_step = np.full(len(track), -1, dtype=np.int64)
     per_step[step] = np.arange(t.size)  # the last fix of a step wins
@@ -95,7 +95,7 @@ def step_scale_centre(step_length_m: Sequence[float] | FloatArray, cfg: MatchCon
     med = float(np.median(step_length_m)) if len(step_length_m) else 0.0
     if med <= 0:
         return 1.0
-    return float(np.clip(med, cfg.gait_step_min_m, cfg.gait_step_max_m) / med)
+    return float(np.clip(med, cfg.motion.gait_step_min_m, cfg.motion.gait_step_max_m) / med)
 
 
 def circular_mean_deg(sin_sum: FloatArray, cos_sum: FloatArray) -> FloatArray:

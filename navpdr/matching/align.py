@@ -2,7 +2,7 @@
 
 The particle filter chooses the path (the edge sequence walked); where along it a step is placed is then a
 one-dimensional problem. The path is unrolled into arc length s (metres from its start) and a hidden Markov
-model over a grid of s (spacing ``MatchConfig.align_grid_m``) is solved by forward–backward:
+model over a grid of s (spacing ``MatchConfig.alignment.align_grid_m``) is solved by forward–backward:
 
 * transition s_k = s_{k−1} + c_k·L_k·(1 + ε), c_k the filter's smoothed step scale, L_k the PDR step
   length (metres), ε ~ N(0, ``align_step_noise``) plus ``align_step_sigma_m`` of absolute noise (never
@@ -22,7 +22,7 @@ model over a grid of s (spacing ``MatchConfig.align_grid_m``) is solved by forwa
   along the path (pedestrians mostly stop at crossings; see :func:`navpdr.matching.pauses.pause_likelihood`);
 * prior on s_0 a Gaussian around the filter's smoothed start.
 
-With ``MatchConfig.corner_radius_m`` > 0 the walker rounds the path's bends, so the grid and the moves are
+With ``MatchConfig.corners.corner_radius_m`` > 0 the walker rounds the path's bends, so the grid and the moves are
 in the distance walked w, each bend's cut shed between its tangent points (:func:`walked_arc_knots`), and
 the emissions are read at the path's arc s(w).
 
@@ -177,18 +177,18 @@ class AlignParams:
         """The alignment parameters of ``cfg`` (its ``align_*``, ``offgraph_floor``, ``gnss_floor``,
         ``pause_*`` and ``corner_radius_m``)."""
         return cls(
-            grid_m=cfg.align_grid_m,
-            step_noise=cfg.align_step_noise,
-            step_sigma_m=cfg.align_step_sigma_m,
-            heading_sigma_deg=cfg.align_heading_sigma_deg,
-            floor=cfg.offgraph_floor,
-            gnss_floor=cfg.gnss_floor,
-            slip=cfg.align_slip,
-            guide_sigma_m=cfg.align_guide_sigma_m,
-            refit=cfg.align_refit,
-            gait_prior=(cfg.align_gait_mean, cfg.align_gait_sigma),
-            pause=(cfg.pause_before_m, cfg.pause_sigma_m, cfg.pause_node_share),
-            corner_radius_m=cfg.corner_radius_m,
+            grid_m=cfg.alignment.align_grid_m,
+            step_noise=cfg.alignment.align_step_noise,
+            step_sigma_m=cfg.alignment.align_step_sigma_m,
+            heading_sigma_deg=cfg.alignment.align_heading_sigma_deg,
+            floor=cfg.heading.offgraph_floor,
+            gnss_floor=cfg.gnss.gnss_floor,
+            slip=cfg.alignment.align_slip,
+            guide_sigma_m=cfg.alignment.align_guide_sigma_m,
+            refit=cfg.alignment.align_refit,
+            gait_prior=(cfg.alignment.align_gait_mean, cfg.alignment.align_gait_sigma),
+            pause=(cfg.pauses.pause_before_m, cfg.pauses.pause_sigma_m, cfg.pauses.pause_node_share),
+            corner_radius_m=cfg.corners.corner_radius_m,
         )
 
 

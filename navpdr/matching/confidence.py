@@ -19,7 +19,7 @@ Four signals, each from what the match and the PDR already carry:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -63,11 +63,10 @@ def widen_for_pdr(config: MatchConfig, pdr_collection: dict[str, Any] | None) ->
     if heading_unverified(pdr_collection) is None:
         return config, False
     return (
-        replace(
-            config,
-            heading_sigma_deg=config.heading_sigma_deg * WIDEN_FACTOR,
-            align_heading_sigma_deg=config.align_heading_sigma_deg * WIDEN_FACTOR,
-            bias_init_sigma_deg=config.bias_init_sigma_deg * WIDEN_FACTOR,
+        config.updated(
+            heading_sigma_deg=config.heading.heading_sigma_deg * WIDEN_FACTOR,
+            align_heading_sigma_deg=config.alignment.align_heading_sigma_deg * WIDEN_FACTOR,
+            bias_init_sigma_deg=config.heading.bias_init_sigma_deg * WIDEN_FACTOR,
         ),
         True,
     )

@@ -136,11 +136,11 @@ class FilterRun:
     def __init__(self, g: MatchGraph, config: MatchConfig, start: FilterStart, n_rows: int, pooled: bool) -> None:
         self.config = config
         self.pf = ParticleFilter(g, config, start.xy, start.acc_m, start.scale_centre)
-        self.hist = History.empty(n_rows, config.n_particles, pooled=pooled)
+        self.hist = History.empty(n_rows, config.particles.n_particles, pooled=pooled)
         self.n_rows = n_rows
         self.rows = 1  # rows filled
         self.loglik_sum = 0.0  # sum of the log mean likelihood of the steps so far (summed in step order)
-        self.pf.record(self.hist, 0, np.arange(config.n_particles), 0.0)
+        self.pf.record(self.hist, 0, np.arange(config.particles.n_particles), 0.0)
 
     def step(self, s: StepInput) -> None:
         """Advance the filter by one step and record its row."""
@@ -161,7 +161,7 @@ class FilterRun:
 def rerun_wanted(run: int, best_evidence: float, cfg: MatchConfig) -> bool:
     """Whether run ``run`` (>= 1) is made, given the best evidence of the runs before it: the first
     ``min_runs`` always, more while the best so far is below ``rerun_below_loglik`` (it lost the walk)."""
-    return run < cfg.min_runs or best_evidence < cfg.rerun_below_loglik
+    return run < cfg.runs.min_runs or best_evidence < cfg.runs.rerun_below_loglik
 
 
 def choose_run(evidence: Sequence[float], cfg: MatchConfig, rule: str = "rerun") -> int:
@@ -185,7 +185,7 @@ def choose_run(evidence: Sequence[float], cfg: MatchConfig, rule: str = "rerun")
 
 def lost_steps(loglik: FloatArray, cfg: MatchConfig) -> int:
     """Steps whose log mean likelihood says no hypothesis explained them (below log 3 × ``offgraph_floor``)."""
-    return int(np.sum(np.asarray(loglik) < math.log(cfg.offgraph_floor * LOST_FLOOR_FACTOR)))
+    return int(np.sum(np.asarray(loglik) < math.log(cfg.heading.offgraph_floor * LOST_FLOOR_FACTOR)))
 
 
 # ------------------------------------------------------------------------------------------ decisions
@@ -247,9 +247,9 @@ def gait_slope(t_s: npt.ArrayLike, step_scale: FloatArray, cfg: MatchConfig) -> 
     causal cadence; None when the cadence hardly varied (standard deviation under 0.02 Hz), there are fewer
     than 10 steps or the model is off."""
     t = np.asarray(t_s, dtype=np.float64)
-    if cfg.gait_init_sigma <= 0 or t.size < 10:
+    if cfg.motion.gait_init_sigma <= 0 or t.size < 10:
         return None
-    x = cadence_deviation_hz(t, cfg.cadence_ref_hz, cfg.cadence_window_steps)
+    x = cadence_deviation_hz(t, cfg.motion.cadence_ref_hz, cfg.motion.cadence_window_steps)
     if float(np.std(x)) < 0.02:
         return None
     slope, intercept = np.polyfit(x, np.asarray(step_scale, dtype=np.float64), 1)
@@ -292,7 +292,7 @@ def assemble_result(
     gs = gait_slope(t_s, scale, cfg)
     common: dict[str, object] = {
         "steps": k,
-        "particles": cfg.n_particles,
+        "particles": cfg.particles.n_particles,
         "seed": cfg.seed,
         "distance_m": round(float(walk.walked_m[-1]), 1),
         "unexplained_steps": lost_steps(walk.loglik, cfg),

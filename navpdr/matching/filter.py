@@ -21,14 +21,14 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
 2. drift b and s; move s·L_k·(1 + noise) along the edge; past an edge end, choose the next edge among the
    node's incident edges with probability ∝ prior · (floor + von Mises agreement of the exit bearing with
    the corrected look-ahead heading ψ̄_k − b), the prior of turning back being small (but 1 at a dead end);
-   repeat for short edges; rarely turn back mid-edge; with ``MatchConfig.corner_radius_m`` > 0 the walker
+   repeat for short edges; rarely turn back mid-edge; with ``MatchConfig.corners.corner_radius_m`` > 0 the walker
    rounds the bend of each node crossed and so moves on the cut of that corner further
    (:func:`navpdr.matching._kernels.corner_cut_m`);
 3. weight by floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b) − bearing of the particle's travel
    direction, and, with a good GNSS fix z, by floor + exp(−|ν|²/2S), ν = z − position − b_gnss the
    innovation against the particle's estimate b_gnss of the slow GNSS error (a Kalman mean per particle,
    Rao-Blackwellised: the variance P and so S = P + σ_white² and the gain P/S are common to all particles;
-   ``MatchConfig.gnss_bias_share`` = 0 gives the independent-fix weight floor + exp(−d²/2σ²)).
+   ``MatchConfig.gnss.gnss_bias_share`` = 0 gives the independent-fix weight floor + exp(−d²/2σ²)).
 4. where the walker stood still after the step (the next step came more than ``pause_min_s`` later), by
    the pause likelihood (floor + exp(−x²/2σ²)) / (1 + floor), x the particle's distance from the point
    ``pause_before_m`` before the intersection (node of degree ≥ 3) at either end of its edge: pedestrians
@@ -243,9 +243,9 @@ class ParticleFilter:
         self.g = graph
         self.cfg = config
         self.rng = np.random.default_rng(config.seed)
-        n = config.n_particles
-        sigma = max(float(start_sigma_m), 1.0) if math.isfinite(start_sigma_m) else config.start_sigma_m
-        radius = max(config.init_radius_min_m, 3.0 * sigma)
+        n = config.particles.n_particles
+        sigma = max(float(start_sigma_m), 1.0) if math.isfinite(start_sigma_m) else config.particles.start_sigma_m
+        radius = max(config.particles.init_radius_min_m, 3.0 * sigma)
         e, off, dist = graph.sample_near(np.asarray(start_xy, dtype=np.float64), radius)
         if e.size == 0:
             raise MatchError(
@@ -256,8 +256,8 @@ class ParticleFilter:
         pick = self._systematic(prior / prior.sum(), n)
         edge = e[pick].astype(np.int64)
         jitter = self.rng.uniform(-0.5, 0.5, n)
-        self.scale_lo = config.scale_min * scale_centre
-        self.scale_hi = config.scale_max * scale_centre
+        self.scale_lo = config.motion.scale_min * scale_centre
+        self.scale_hi = config.motion.scale_max * scale_centre
         #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight, gait slope
         #: per Hz, effective scale of the last step, GNSS error mean east/north m), (9, P)
         self._fs: FloatArray = np.zeros((_k.N_FLOAT_ROWS, n))
@@ -267,18 +267,19 @@ class ParticleFilter:
         st[_k.EDGE] = edge
         fs[_k.OFF] = np.clip(off[pick] + jitter, 0.0, graph.edge_length_m[edge])
         st[_k.DIR] = np.where(self.rng.random(n) < 0.5, 1, -1)
+        heading, motion = config.heading, config.motion
         fs[_k.BIAS] = np.clip(
-            self.rng.normal(0.0, config.bias_init_sigma_deg, n), -config.bias_max_deg, config.bias_max_deg
+            self.rng.normal(0.0, heading.bias_init_sigma_deg, n), -heading.bias_max_deg, heading.bias_max_deg
         )
-        if config.scale_prior == "uniform":
+        if motion.scale_prior == "uniform":
             fs[_k.SCALE] = self.rng.uniform(self.scale_lo, self.scale_hi, n)
         else:
             fs[_k.SCALE] = np.clip(
-                scale_centre * (1.0 + self.rng.normal(0.0, config.scale_init_sigma, n)), self.scale_lo, self.scale_hi
+                scale_centre * (1.0 + self.rng.normal(0.0, motion.scale_init_sigma, n)), self.scale_lo, self.scale_hi
             )
-        if config.gait_init_sigma > 0:
-            gait = self.rng.normal(config.gait_init_mean, config.gait_init_sigma, n)
-            fs[_k.GAIT] = np.clip(gait, -config.gait_max, config.gait_max)
+        if motion.gait_init_sigma > 0:
+            gait = self.rng.normal(motion.gait_init_mean, motion.gait_init_sigma, n)
+            fs[_k.GAIT] = np.clip(gait, -motion.gait_max, motion.gait_max)
         fs[_k.EFF] = fs[_k.SCALE]
         fs[_k.W] = 1.0 / n
         st[_k.VIA] = -1
@@ -287,7 +288,7 @@ class ParticleFilter:
         self._rs = _k.seed_state(int(self.rng.integers(0, 2**63 - 1)))  # the kernel's own generator
         self._gf, self._gi, self._dims = _k.pack_graph(graph)
         self._par = _k.params(config, n, self.scale_lo, self.scale_hi)
-        self._cadence = CadenceTracker(config.cadence_ref_hz, config.cadence_window_steps)
+        self._cadence = CadenceTracker(config.motion.cadence_ref_hz, config.motion.cadence_window_steps)
         self._gnss_var_m2 = math.nan  # per-axis variance of the slow GNSS error estimate (nan: no fix yet)
         self._gnss_t_s = math.nan  # time of the last fix used
 
@@ -440,13 +441,13 @@ class ParticleFilter:
         constant ``gnss_bias_tau_s``: between fixes Δt apart the means decay by φ = exp(−Δt/τ) and the
         variance becomes φ²P + (1 − φ²)σ_b²; the first fix starts from P = σ_b², b = 0. A fix without a time
         counts as independent (variance σ², no gain) and leaves the state as it was."""
-        share = self.cfg.gnss_bias_share
+        share = self.cfg.gnss.gnss_bias_share
         var_slow = share * sigma_m * sigma_m
         var_white = (1.0 - share) * sigma_m * sigma_m
         if t_s is None or not math.isfinite(t_s):
             return sigma_m * sigma_m, 0.0, 0.0  # no time: an independent fix
         if math.isfinite(self._gnss_var_m2) and math.isfinite(self._gnss_t_s):
-            phi = math.exp(-max(float(t_s) - self._gnss_t_s, 0.0) / self.cfg.gnss_bias_tau_s)
+            phi = math.exp(-max(float(t_s) - self._gnss_t_s, 0.0) / self.cfg.gnss.gnss_bias_tau_s)
             prior = phi * phi * self._gnss_var_m2 + (1.0 - phi * phi) * var_slow
         else:
             phi, prior = 0.0, var_slow

@@ -13,7 +13,7 @@ too) and by the offline alignment's scale refit (``align_refit``, ``align_gait_m
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,8 +46,7 @@ def with_gait_prior(cfg: MatchConfig, mean_per_hz: float, sd_per_hz: float) -> M
     """``cfg`` with the gait prior N(mean, sd) per Hz as the filter's prior and the alignment refit's
     (``align_refit`` on). ConfigError (from :class:`MatchConfig`) for sd <= 0 or a mean beyond ±``gait_max``."""
     mean, sd = float(mean_per_hz), float(sd_per_hz)
-    return replace(
-        cfg,
+    return cfg.updated(
         gait_init_mean=mean,
         gait_init_sigma=sd,
         align_refit=True,
@@ -78,17 +77,17 @@ def learn_gait_prior(
     if len(walks) < 2:
         raise MatchError(f"a gait prior needs at least two walks, got {len(walks)}; give more walks")
     cfg = config if config is not None else MatchConfig()
-    if cfg.gait_init_sigma <= 0:
+    if cfg.motion.gait_init_sigma <= 0:
         raise MatchError("the gait model is off (gait_init_sigma = 0): nothing to learn a gait prior from")
-    mu, means = cfg.gait_init_mean, []
+    mu, means = cfg.motion.gait_init_mean, []
     for r in range(1, rounds + 1):
         est = []
         for i, (track, network, gnss) in enumerate(walks, 1):
             if progress is not None:
                 progress(r, i)
-            res = match_track(track, network, gnss, replace(cfg, gait_init_mean=mu))
+            res = match_track(track, network, gnss, cfg.updated(gait_init_mean=mu))
             est.append(res.info.get("gait_slope_per_hz"))
         mean, sd, count = pool_gait_slopes(est)
-        mu = float(np.clip(mean, -cfg.gait_max, cfg.gait_max))
+        mu = float(np.clip(mean, -cfg.motion.gait_max, cfg.motion.gait_max))
         means.append(mu)
     return GaitPrior(mu, sd, count, tuple(means))

@@ -79,7 +79,7 @@ def check_coverage(track: Track, gnss: Positions | None, network: MatchNetwork, 
     s, w, n, e = network.bbox_latlon
     where = f"the map covers {s:.4f}..{n:.4f} N, {w:.4f}..{e:.4f} E"
     _, d0 = network.nearest_edges(network.from_latlon([lat0], [lon0]))
-    start_acc = track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.start_sigma_m
+    start_acc = track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.particles.start_sigma_m
     if float(d0[0]) > COVER_MARGIN_M + 3.0 * start_acc:
         dist = float(d0[0])
         far = f"{dist / 1000:.1f} km" if dist >= 2000 else f"{dist:.0f} m"
@@ -118,7 +118,7 @@ def offline_inputs(track: Track, network: MatchNetwork, gnss: Positions | None, 
     """Every step of ``track`` as the filter update takes it (the whole walk known: the look-ahead of the last
     steps uses the headings that exist), with the GNSS fixes :func:`fixes_per_step` assigns."""
     fixes = fixes_per_step(track, gnss, network, cfg)
-    feed = StepFeed(cfg.lookahead_steps, cfg.pause_min_s)
+    feed = StepFeed(cfg.motion.lookahead_steps, cfg.pauses.pause_min_s)
     steps = zip(
         track.t_s.tolist(), track.step_length_m.tolist(), track.heading_deg.tolist(), fixes.step.tolist(), strict=True
     )
@@ -351,16 +351,16 @@ def _aligned(
         bias[1:],
         scale[1:],
         float(guide_arc[0]),
-        max(track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.start_sigma_m, 3.0),
+        max(track.start_acc_m if math.isfinite(track.start_acc_m) else cfg.particles.start_sigma_m, 3.0),
         AlignParams.from_config(cfg),
         fix_step=None if fixes is None else fixes.step,
         fix_xy=None if fixes is None else fixes.xy,
         fix_sigma_m=None if fixes is None else fixes.sigma_m,
         guide_arc_m=guide_arc,
-        cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.cadence_ref_hz, cfg.cadence_window_steps)
-        if cfg.align_refit
+        cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.motion.cadence_ref_hz, cfg.motion.cadence_window_steps)
+        if cfg.alignment.align_refit
         else None,
-        pause_row=pause_rows(track.t_s, cfg.pause_min_s),
+        pause_row=pause_rows(track.t_s, cfg.pauses.pause_min_s),
     )
 
 
@@ -389,14 +389,14 @@ def extract(
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     dist_s, bias, scale = _smooth(hist, lin)
     arc = np.interp(dist_s, dist_l, arc_l)
-    if cfg.align:
+    if cfg.alignment.align:
         arc = _aligned(track, network, g, pline, bias, scale, arc, cfg, gnss)
     _, e, d, off = pline.locate(g, arc)
     # the lineage row nearest along the path to each step (for the support of its edge)
     r = after_many(arc_l, arc, 1, k_steps + 1) - 1
     r1 = np.minimum(r + 1, k_steps)
     rstar = np.maximum.accumulate(np.where(np.abs(arc_l[r1] - arc) < np.abs(arc - arc_l[r]), r1, r))
-    support = _support(hist, lin, cfg.confidence_lag_steps)[rstar]
+    support = _support(hist, lin, cfg.runs.confidence_lag_steps)[rstar]
     lat, lon = network.to_latlon(g.point(e, off))
     t_rows = np.concatenate([[track.t0_s], track.t_s])
     walked = arc - arc[0]
@@ -407,7 +407,7 @@ def extract(
     decisions = [
         turn_decision(
             network, g, c, float(t_rows[c.row]), c.row,
-            _decision_confidence(hist, at_filter.row, c.node, c.onto_edge, cfg.confidence_lag_steps),
+            _decision_confidence(hist, at_filter.row, c.node, c.onto_edge, cfg.runs.confidence_lag_steps),
         )
         for c, at_filter in zip(placed, crossings, strict=True)
         if is_decision(g, c.node, float(walked[c.row]))
@@ -434,7 +434,7 @@ def match_track(
 ) -> MatchResult:
     """Match a PDR ``track`` (with optional GNSS fixes, used while ``acc_m`` is good) onto ``network``.
 
-    The filter runs ``MatchConfig.min_runs`` times (runs :meth:`MatchConfig.for_run`), then again while the
+    The filter runs ``MatchConfig.runs.min_runs`` times (runs :meth:`MatchConfig.for_run`), then again while the
     best evidence (mean log-likelihood per step) says it lost the walk, up to ``max_runs``; the run
     :func:`~navpdr.matching.core.choose_run` picks (the highest evidence, the last of equal ones) is
     decoded with the whole walk's hindsight."""
@@ -445,7 +445,7 @@ def match_track(
     inputs = offline_inputs(track, network, gnss, cfg)
     kept: FilterRun | None = None
     evidence: list[float] = []
-    for r in range(cfg.max_runs):
+    for r in range(cfg.runs.max_runs):
         if r > 0 and not rerun_wanted(r, max(evidence), cfg):
             break
         run = _run(g, start, inputs, cfg.for_run(r))

@@ -11,7 +11,7 @@ and reports each step once it is ``lag_steps`` steps old:
   share its edge and direction (the offline genealogical smoother, with ``s`` rows of hindsight instead of
   the whole walk).
 
-Several filter runs (``runs``, default ``MatchConfig.max_runs`` within a latency budget of
+Several filter runs (``runs``, default ``MatchConfig.runs.max_runs`` within a latency budget of
 :data:`ONLINE_PARTICLE_BUDGET` particles per push; seeds ``seed`` .. ``seed + runs − 1``)
 run side by side from the start, and every answer comes from the run offline matching would keep, judged
 on the evidence so far (mean log-likelihood per step): the best of the first ``min_runs`` runs while it
@@ -136,9 +136,9 @@ class _Emitted:
 
 
 def default_runs(cfg: MatchConfig) -> int:
-    """Filter runs a session runs side by side by default: ``cfg.max_runs``, fewer when that many runs of
-    ``cfg.n_particles`` exceed :data:`ONLINE_PARTICLE_BUDGET` particles per push (at least one)."""
-    return max(1, min(cfg.max_runs, ONLINE_PARTICLE_BUDGET // cfg.n_particles))
+    """Filter runs a session runs side by side by default: ``cfg.runs.max_runs``, fewer when that many runs of
+    ``cfg.particles.n_particles`` exceed :data:`ONLINE_PARTICLE_BUDGET` particles per push (at least one)."""
+    return max(1, min(cfg.runs.max_runs, ONLINE_PARTICLE_BUDGET // cfg.particles.n_particles))
 
 
 class MatchSession:
@@ -146,11 +146,11 @@ class MatchSession:
 
     ``start_lat_deg``/``start_lon_deg`` where the PDR track starts (its start fix, see
     ``PdrConfig.track_start``), reached at ``t0_s`` seconds, with accuracy ``start_acc_m`` (nan: unknown,
-    ``config.start_sigma_m`` is used);
+    ``config.particles.start_sigma_m`` is used);
     ``lag_steps`` 0..3 steps between a step arriving and its answer (below 2 the exit choice sees fewer
     future headings than offline matching does); ``step_scale_centre`` the centre of the step-scale prior
     (None: from the median PDR step length of the first steps, as the offline matcher does over the walk);
-    ``runs`` filter runs side by side (None: :func:`default_runs`: ``config.max_runs`` within a latency
+    ``runs`` filter runs side by side (None: :func:`default_runs`: ``config.runs.max_runs`` within a latency
     budget of :data:`ONLINE_PARTICLE_BUDGET` particles per push); ``choose`` which answers: "rerun"
     (offline matching's re-run rule on the evidence so far) or "best" (the highest evidence so far).
 
@@ -198,7 +198,7 @@ class MatchSession:
         self.start_acc_m = float(start_acc_m)
         self.lag_steps = lag_steps
         #: how many headings the exit choice averages (offline: ``lookahead_steps``), and the smoothing lag
-        self.n_ahead = min(self.cfg.lookahead_steps, lag_steps + 1)
+        self.n_ahead = min(self.cfg.motion.lookahead_steps, lag_steps + 1)
         self.smooth_lag = lag_steps - (self.n_ahead - 1)
         self._scale_centre = step_scale_centre
         self._labels: list[str] = list(network.edge_label)
@@ -206,7 +206,7 @@ class MatchSession:
         self._ring_rows = self.smooth_lag + CONFIDENCE_WINDOW_STEPS + 2
         self._runs: list[FilterRun] = []  # started once the first look-ahead is complete
         self._run = 0  # the run reported from (highest evidence at the last answer)
-        self._feed = StepFeed(self.n_ahead, self.cfg.pause_min_s)  # every step pushed
+        self._feed = StepFeed(self.n_ahead, self.cfg.pauses.pause_min_s)  # every step pushed
         self._walked: list[float] = [0.0]  # cumulative PDR step length, metres (row k: after k steps)
         self._out = _Emitted()
         self._finished = False
@@ -273,11 +273,11 @@ class MatchSession:
     ) -> tuple[FloatArray, float] | None:
         if lat is None or lon is None or not (math.isfinite(lat) and math.isfinite(lon)):
             return None
-        a = float(acc) if acc is not None and math.isfinite(acc) else self.cfg.gnss_default_acc_m
-        if a > self.cfg.gnss_max_acc_m or t_s <= self.t0_s:
+        a = float(acc) if acc is not None and math.isfinite(acc) else self.cfg.gnss.gnss_default_acc_m
+        if a > self.cfg.gnss.gnss_max_acc_m or t_s <= self.t0_s:
             return None
         xy = np.asarray(self.network.from_latlon([float(lat)], [float(lon)])[0], dtype=np.float64)
-        return xy, max(a, self.cfg.gnss_min_sigma_m)
+        return xy, max(a, self.cfg.gnss.gnss_min_sigma_m)
 
     @property
     def _ring(self) -> History:

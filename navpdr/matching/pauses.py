@@ -1,7 +1,7 @@
 """The pause cue: a walker who stands still has mostly stopped at a crossing (a traffic light, a kerb, a look
 before crossing), so a pause tells where along a street they are, as a turn does.
 
-* :func:`pause_rows` which steps a pause follows (the next step came more than ``MatchConfig.pause_min_s``
+* :func:`pause_rows` which steps a pause follows (the next step came more than ``MatchConfig.pauses.pause_min_s``
   seconds later) — the one rule the filter (offline and online) and the alignment share;
 * :func:`pause_floor` the odds of a pause anywhere else, from the prior share of pauses made at an
   intersection;

@@ -44,11 +44,11 @@ def test_scale_oracle_counts_only_truth_steps_within_the_track_span() -> None:
 
 
 def test_oracle_configs_are_valid_and_fix_the_scale() -> None:
-    cfg = MatchConfig(**ORACLE_SCALE_CONFIG)
-    assert cfg.scale_init_sigma == 0.0 and cfg.scale_walk == 0.0 and cfg.rough_scale == 0.0
-    assert cfg.gait_init_sigma == MatchConfig().gait_init_sigma
-    cfg = MatchConfig(**ORACLE_LENGTH_CONFIG)
-    assert cfg.scale_init_sigma == 0.0 and cfg.gait_init_sigma == 0.0
+    cfg = MatchConfig().updated(**ORACLE_SCALE_CONFIG)
+    assert cfg.motion.scale_init_sigma == 0.0 and cfg.motion.scale_walk == 0.0 and cfg.particles.rough_scale == 0.0
+    assert cfg.motion.gait_init_sigma == MatchConfig().motion.gait_init_sigma
+    cfg = MatchConfig().updated(**ORACLE_LENGTH_CONFIG)
+    assert cfg.motion.scale_init_sigma == 0.0 and cfg.motion.gait_init_sigma == 0.0
 
 
 def test_length_oracle_gives_each_pdr_step_the_true_distance_covered_in_it() -> None:

@@ -109,8 +109,8 @@ def test_fixes_are_filtered_and_assigned_to_their_steps() -> None:
     fixes = fixes_per_step(track, Positions(t, lat, lon, acc), net, cfg)
     np.testing.assert_array_equal(fixes.step, [-1, 1, 2, -1])
     np.testing.assert_array_equal(fixes.lat_deg, lat[[1, 2, 4]])
-    np.testing.assert_array_equal(fixes.acc_m, [2.0, 8.0, cfg.gnss_default_acc_m])
-    np.testing.assert_array_equal(fixes.sigma_m, [cfg.gnss_min_sigma_m, 8.0, cfg.gnss_default_acc_m])
+    np.testing.assert_array_equal(fixes.acc_m, [2.0, 8.0, cfg.gnss.gnss_default_acc_m])
+    np.testing.assert_array_equal(fixes.sigma_m, [cfg.gnss.gnss_min_sigma_m, 8.0, cfg.gnss.gnss_default_acc_m])
     np.testing.assert_allclose(fixes.xy, net.from_latlon(lat[[1, 2, 4]], lon[[1, 2, 4]]))
     t_u, lat_u, _lon_u, acc_u = usable_fixes(track, Positions(t, lat, lon, acc), cfg)
     np.testing.assert_array_equal(t_u, [1.5, 1.9, 3.0])
@@ -124,7 +124,7 @@ def test_fixes_are_filtered_and_assigned_to_their_steps() -> None:
 def test_step_scale_centre_moves_the_median_into_the_human_range() -> None:
     cfg = MatchConfig()
     assert step_scale_centre([0.7, 0.6, 0.8], cfg) == 1.0
-    assert step_scale_centre([0.25, 0.25, 0.3], cfg) == pytest.approx(cfg.gait_step_min_m / 0.25)
-    assert step_scale_centre([1.8], cfg) == pytest.approx(cfg.gait_step_max_m / 1.8)
+    assert step_scale_centre([0.25, 0.25, 0.3], cfg) == pytest.approx(cfg.motion.gait_step_min_m / 0.25)
+    assert step_scale_centre([1.8], cfg) == pytest.approx(cfg.motion.gait_step_max_m / 1.8)
     assert step_scale_centre([], cfg) == 1.0
     assert step_scale_centre([0.0, 0.0], cfg) == 1.0

@@ -20,7 +20,7 @@ from navpdr.matching.pauses import pause_likelihood
 
 #: The alignment as the tests exercise it: the matcher's model without slips (a path walked exactly), no leash
 #: and no pause cue unless a test asks for them.
-PARAMS = AlignParams.from_config(MatchConfig(align_slip=0.0, align_guide_sigma_m=0.0, pause_node_share=0.0))
+PARAMS = AlignParams.from_config(MatchConfig().updated(align_slip=0.0, align_guide_sigma_m=0.0, pause_node_share=0.0))
 
 
 def l_graph() -> MatchGraph:

@@ -60,8 +60,8 @@ def test_widen_for_pdr_only_when_the_check_failed() -> None:
     same, widened = widen_for_pdr(cfg, PASSED)
     assert same is cfg and not widened
     wide, widened = widen_for_pdr(cfg, FAILED)
-    assert widened and wide.heading_sigma_deg == pytest.approx(cfg.heading_sigma_deg * WIDEN_FACTOR)
-    assert wide.bias_init_sigma_deg == pytest.approx(cfg.bias_init_sigma_deg * WIDEN_FACTOR)
+    assert widened and wide.heading.heading_sigma_deg == pytest.approx(cfg.heading.heading_sigma_deg * WIDEN_FACTOR)
+    assert wide.heading.bias_init_sigma_deg == pytest.approx(cfg.heading.bias_init_sigma_deg * WIDEN_FACTOR)
 
 
 def test_an_unverified_heading_and_a_posture_change_are_warned(l_walk) -> None:  # type: ignore[no-untyped-def]

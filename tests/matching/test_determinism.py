@@ -24,7 +24,7 @@ from navpdr.network.walknetwork import WalkNetwork
 from navpdr.walk import read_walk
 
 walk = read_walk(sys.argv[1])
-cfg = MatchConfig(n_particles=200, min_runs=3, max_runs=3)
+cfg = MatchConfig().updated(n_particles=200, min_runs=3, max_runs=3)
 res, track = match_walk(walk, WalkNetwork.load(sys.argv[2]), cfg)
 sys.stdout.write(json.dumps({"match": res.to_json(), "heading_deg": track.heading_deg.tolist()}))
 """
@@ -74,7 +74,7 @@ def test_same_bytes_on_threads_and_after_other_walks() -> None:
         walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track,
         walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=8.0, scale_err=0.1).track,
     ]
-    cfg = MatchConfig(n_particles=200, min_runs=3, max_runs=3)
+    cfg = MatchConfig().updated(n_particles=200, min_runs=3, max_runs=3)
 
     def one(i: int) -> bytes:
         return json.dumps(match_track(walks[i], net, None, cfg).to_json()).encode()

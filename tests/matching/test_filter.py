@@ -28,8 +28,8 @@ def g(net) -> MatchGraph:  # type: ignore[no-untyped-def]
 
 def run(g: MatchGraph, cfg: MatchConfig, track, start_xy, fixes=None) -> History:  # type: ignore[no-untyped-def]
     pf = ParticleFilter(g, cfg, start_xy, 5.0)
-    hist = History.empty(len(track) + 1, cfg.n_particles)
-    pf.record(hist, 0, np.arange(cfg.n_particles), 0.0)
+    hist = History.empty(len(track) + 1, cfg.particles.n_particles)
+    pf.record(hist, 0, np.arange(cfg.particles.n_particles), 0.0)
     for k in range(len(track)):
         fix = (fixes or {}).get(k)
         if fix is not None:
@@ -119,7 +119,7 @@ def reference_crossings(mg: MatchGraph, cfg: MatchConfig, e, off, d, h, u01):  #
     """The node-exit rule written with numpy (the pre-kernel vectorised form), with the draws supplied."""
     e, off, d = e.copy(), off.copy(), d.copy()
     via = np.full(e.size, -1, dtype=np.int64)
-    kt = 1.0 / math.radians(cfg.turn_sigma_deg) ** 2
+    kt = 1.0 / math.radians(cfg.motion.turn_sigma_deg) ** 2
     length = mg.edge_length_m
     i = np.flatnonzero((off > length[e]) | (off < 0.0))
     hop = 0
@@ -128,20 +128,20 @@ def reference_crossings(mg: MatchGraph, cfg: MatchConfig, e, off, d, h, u01):  #
         rem = np.where(d[i] > 0, off[i] - length[e[i]], -off[i])
         cand, cdir = mg.adj_edge[node], mg.adj_dir[node]
         diff = mg.adj_bearing_deg[node] - h[i][:, None]
-        agree = cfg.turn_floor + np.exp(kt * (np.cos(np.radians(diff)) - 1.0))
+        agree = cfg.motion.turn_floor + np.exp(kt * (np.cos(np.radians(diff)) - 1.0))
         back = (cand == e[i][:, None]) & (cdir == -d[i][:, None])
-        wt = np.where(cand >= 0, np.where(back, cfg.uturn_prob, 1.0) * agree, 0.0)
+        wt = np.where(cand >= 0, np.where(back, cfg.motion.uturn_prob, 1.0) * agree, 0.0)
         cum = np.cumsum(wt, axis=1)
         u = u01[i, hop] * cum[:, -1]
         slot = np.minimum((cum < u[:, None]).sum(axis=1), mg.adj_edge.shape[1] - 1)
-        if cfg.corner_radius_m > 0:  # the walker rounds the bend: r (2 tan(θ/2) − θ) further on the graph
+        if cfg.corners.corner_radius_m > 0:  # the walker rounds the bend: r (2 tan(θ/2) − θ) further on the graph
             e_new = cand[np.arange(i.size), slot]
             arrive = mg.travel_bearing(e[i], np.where(d[i] > 0, length[e[i]], 0.0), d[i])
             turn = np.abs((mg.adj_bearing_deg[node, slot] - arrive + 180.0) % 360.0 - 180.0)
             t = np.radians(np.minimum(turn, K.CORNER_MAX_DEG))
             half = K.CORNER_HALF_SHARE * np.minimum(length[e[i]], length[e_new])
             with np.errstate(divide="ignore"):
-                r = np.minimum(cfg.corner_radius_m, half / np.tan(0.5 * t))
+                r = np.minimum(cfg.corners.corner_radius_m, half / np.tan(0.5 * t))
             rem = rem + np.where((turn > 0) & (turn <= K.CORNER_BACK_DEG), r * (2 * np.tan(0.5 * t) - t), 0.0)
         e[i], d[i] = cand[np.arange(i.size), slot], cdir[np.arange(i.size), slot]
         off[i] = np.where(d[i] > 0, rem, length[e[i]] - rem)
@@ -153,7 +153,7 @@ def reference_crossings(mg: MatchGraph, cfg: MatchConfig, e, off, d, h, u01):  #
 
 @pytest.mark.parametrize("corner_m", [0.0, 4.0])
 def test_node_crossings_follow_the_numpy_rule(g: MatchGraph, corner_m: float) -> None:
-    cfg = MatchConfig(corner_radius_m=corner_m)
+    cfg = MatchConfig().updated(corner_radius_m=corner_m)
     gf, gi, dims = K.pack_graph(g)
     par = K.params(cfg, 100, 0.75, 1.35)
     rng = np.random.default_rng(5)
@@ -194,14 +194,14 @@ def test_corner_cut_is_the_tangent_minus_the_arc(turn_deg: float, radius_m: floa
 def test_same_seed_same_history_and_filters_do_not_share_a_stream(net, g) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=5.0, scale_err=0.05).track
     xy = start_of(net, tr)
-    cfg = MatchConfig(n_particles=200)
+    cfg = MatchConfig().updated(n_particles=200)
     a = run(g, cfg, tr, xy)
     b = run(g, cfg, tr, xy)
     for name in ("edge", "off_m", "dir", "via", "bias_deg", "scale", "dist_m", "weight", "parent", "loglik"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     # interleaved with a filter of another seed, step for step: still the same history
     p1 = ParticleFilter(g, cfg, xy, 5.0)
-    p2 = ParticleFilter(g, MatchConfig(n_particles=200, seed=1), xy, 5.0)
+    p2 = ParticleFilter(g, MatchConfig().updated(n_particles=200, seed=1), xy, 5.0)
     for k in range(len(tr)):
         p1.step(float(tr.step_length_m[k]), float(tr.heading_deg[k]), 0.0)
         p2.step(float(tr.step_length_m[k]), float(tr.heading_deg[k]), 0.0)
@@ -211,7 +211,7 @@ def test_same_seed_same_history_and_filters_do_not_share_a_stream(net, g) -> Non
 
 def test_particles_stay_on_their_edges_and_weights_stay_normalised(net, g) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(0, 0), node(0, 3), node(3, 3), node(3, 1)], bias_deg=12.0, scale_err=-0.1).track
-    cfg = MatchConfig(n_particles=300)
+    cfg = MatchConfig().updated(n_particles=300)
     pf = ParticleFilter(g, cfg, start_of(net, tr), 5.0)
     resampled = 0
     for k in range(len(tr)):
@@ -220,10 +220,10 @@ def test_particles_stay_on_their_edges_and_weights_stay_normalised(net, g) -> No
         assert set(np.unique(pf.dir).tolist()) <= {-1, 1}
         assert pf.weights.sum() == pytest.approx(1.0, abs=1e-12) and np.all(pf.weights >= 0)
         assert math.isfinite(ll) and ll <= 0.0
-        if not np.array_equal(parent, np.arange(cfg.n_particles)):
+        if not np.array_equal(parent, np.arange(cfg.particles.n_particles)):
             resampled += 1
             assert np.all(np.diff(parent) >= 0)  # systematic resampling keeps the order
-            assert np.all((parent >= 0) & (parent < cfg.n_particles))
+            assert np.all((parent >= 0) & (parent < cfg.particles.n_particles))
     assert resampled > 10
 
 
@@ -246,7 +246,7 @@ def test_a_straight_walk_along_one_street_keeps_the_particles_on_it(net, g) -> N
 def test_a_gnss_fix_pulls_the_particles(net, g) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(1, 0), node(1, 4)]).track
     xy = start_of(net, tr)
-    cfg = MatchConfig(start_sigma_m=40.0, init_radius_min_m=60.0)
+    cfg = MatchConfig().updated(start_sigma_m=40.0, init_radius_min_m=60.0)
     true_xy = net.node_xy[net.node_index(node(1, 0))]
     spread = []
     for with_fix in (False, True):
@@ -261,7 +261,7 @@ def test_a_gnss_fix_pulls_the_particles(net, g) -> None:  # type: ignore[no-unty
 
 
 def test_the_slow_gnss_error_follows_a_gauss_markov_model(net, g) -> None:  # type: ignore[no-untyped-def]
-    cfg = MatchConfig(gnss_bias_share=0.8, gnss_bias_tau_s=50.0)
+    cfg = MatchConfig().updated(gnss_bias_share=0.8, gnss_bias_tau_s=50.0)
     pf = ParticleFilter(g, cfg, start_of(net, walk_path(net, [node(1, 0), node(1, 4)]).track), 5.0)
     # first fix (σ 4 m): prior P = 0.8·16, S = P + 0.2·16 = σ², gain 0.8, nothing to decay
     s1, k1, phi1 = pf._gnss_update(4.0, 10.0)
@@ -274,7 +274,8 @@ def test_the_slow_gnss_error_follows_a_gauss_markov_model(net, g) -> None:  # ty
     assert (s2, k2, phi2) == pytest.approx((prior + 3.2, prior / (prior + 3.2), phi))
     # without a time a fix is independent; with share 0 every fix is
     assert pf._gnss_update(4.0, None) == (16.0, 0.0, 0.0)
-    pf0 = ParticleFilter(g, MatchConfig(gnss_bias_share=0.0), start_of(net, walk_path(net, [node(1, 0)]).track), 5.0)
+    start = start_of(net, walk_path(net, [node(1, 0)]).track)
+    pf0 = ParticleFilter(g, MatchConfig().updated(gnss_bias_share=0.0), start, 5.0)
     assert pf0._gnss_update(4.0, 1.0) == pytest.approx((16.0, 0.0, 0.0))
     assert pf0._gnss_update(4.0, 2.0) == pytest.approx((16.0, 0.0, math.exp(-1.0 / 60.0)))
 
@@ -286,7 +287,7 @@ def test_a_steady_gnss_error_is_not_followed_fix_after_fix(net, g, seed: int) ->
     xy0 = start_of(net, tr.track)
     err = []
     for share in (0.0, 0.8):
-        pf = ParticleFilter(g, MatchConfig(seed=seed, gnss_bias_share=share), xy0, 5.0)
+        pf = ParticleFilter(g, MatchConfig().updated(seed=seed, gnss_bias_share=share), xy0, 5.0)
         for k in range(60):
             fix = tr.xy[k] + np.array([0.0, 8.0])
             pf.step(float(tr.track.step_length_m[k]), float(tr.track.heading_deg[k]), 0.0, fix, 4.0,

@@ -28,16 +28,17 @@ def test_learning_refuses_what_it_cannot_learn_from() -> None:
     with pytest.raises(MatchError, match="at least two walks"):
         learn_gait_prior([(track, None, None)])  # type: ignore[list-item]
     with pytest.raises(MatchError, match="gait model is off"):
-        learn_gait_prior([(track, None, None)] * 2, MatchConfig(gait_init_sigma=0.0))  # type: ignore[list-item]
+        learn_gait_prior([(track, None, None)] * 2, MatchConfig().updated(gait_init_sigma=0.0))  # type: ignore[list-item]
     with pytest.raises(ConfigError, match="rounds"):
         learn_gait_prior([(track, None, None)] * 2, rounds=0)  # type: ignore[list-item]
 
 
 def test_a_prior_configures_the_filter_and_the_refit() -> None:
     cfg = GaitPrior(0.31, 0.12, 40, (0.22, 0.3, 0.31)).config(MatchConfig(seed=4))
-    assert (cfg.gait_init_mean, cfg.gait_init_sigma) == (0.31, 0.12)
-    assert (cfg.align_refit, cfg.align_gait_mean, cfg.align_gait_sigma, cfg.seed) == (True, 0.31, 0.12, 4)
-    assert np.isclose(MatchConfig().gait_init_mean, 0.0)  # the defaults are untouched
+    assert (cfg.motion.gait_init_mean, cfg.motion.gait_init_sigma) == (0.31, 0.12)
+    al = cfg.alignment
+    assert (al.align_refit, al.align_gait_mean, al.align_gait_sigma, cfg.seed) == (True, 0.31, 0.12, 4)
+    assert np.isclose(MatchConfig().motion.gait_init_mean, 0.0)  # the defaults are untouched
 
 
 def test_a_prior_out_of_range_is_refused() -> None:

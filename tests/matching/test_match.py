@@ -116,7 +116,7 @@ def test_a_pause_at_a_crossing_pins_a_long_straight(online: bool) -> None:
     path = [node(1, 0), node(1, 1), node(5, 1)]
     kw = {"scale_err": 0.05, "start_acc_m": 3.0}
     paused = walk_path(net, path, pause_at_step=456, pause_s=8.0, **kw)
-    cue_off = MatchConfig(pause_node_share=0.0)
+    cue_off = MatchConfig().updated(pause_node_share=0.0)
 
     def match(track, config=None):  # type: ignore[no-untyped-def]
         return match_track_online(track, net, config=config)[0] if online else match_track(track, net, config=config)
@@ -154,7 +154,7 @@ def test_a_cadence_dependent_step_length_is_learned(net) -> None:  # type: ignor
     path = [node(0, 0), node(1, 0), node(1, 1), node(2, 1), node(2, 2), node(3, 2), node(3, 3), node(4, 3), node(4, 4)]
     tr = walk_path(net, path, cadence_hz=(1.5, 2.1, 230))
     res = match_track(tr.track, net)
-    off = match_track(tr.track, net, config=MatchConfig(gait_init_sigma=0.0, rough_gait=0.0))
+    off = match_track(tr.track, net, config=MatchConfig().updated(gait_init_sigma=0.0, rough_gait=0.0))
     # true slope: 0.26 / (0.33 + 0.26 × 1.8) = 0.326 per Hz
     assert res.info["gait_slope_per_hz"] == pytest.approx(0.326, abs=0.05)
     assert off.info["gait_slope_per_hz"] is None
@@ -178,28 +178,29 @@ def test_a_step_length_far_off_is_found_by_the_wide_rerun(net) -> None:  # type:
     err = position_error_m(net, res.lat_deg, res.lon_deg, tr)
     assert np.percentile(err, 95) < 5.0
     wide, second = MatchConfig().for_run(1), MatchConfig().for_run(2)
-    assert (wide.seed, wide.scale_min, wide.scale_max, wide.scale_init_sigma) == (1, 0.6, 1.7, 0.25)
-    assert (second.seed, second.scale_max) == (2, 1.35) and MatchConfig().for_run(0) == MatchConfig()
+    wm = wide.motion
+    assert (wide.seed, wm.scale_min, wm.scale_max, wm.scale_init_sigma) == (1, 0.6, 1.7, 0.25)
+    assert (second.seed, second.motion.scale_max) == (2, 1.35) and MatchConfig().for_run(0) == MatchConfig()
 
 
 def test_the_best_of_min_runs_runs_is_kept(net) -> None:  # type: ignore[no-untyped-def]
     # min_runs runs always (their evidence differs by luck), the last of the highest evidence kept; with one
     # run a good walk is not run again, a walk the run cannot explain is (up to max_runs)
     tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
-    cfg = MatchConfig(n_particles=200)
+    cfg = MatchConfig().updated(n_particles=200)
     res = match_track(tr, net, config=cfg)
     ev = res.info["evidence_per_step"]
-    assert cfg.min_runs == 3 and res.info["runs"] == len(ev) == 3
+    assert cfg.runs.min_runs == 3 and res.info["runs"] == len(ev) == 3
     kept = res.info["run_kept"]
     assert ev[kept] == max(ev) and all(e < max(ev) for e in ev[kept + 1 :])  # the last of the highest
     hist, _g = run_filter(tr, net, None, cfg.for_run(kept))
     assert round(float(np.mean(hist.loglik[1:])), 4) == max(ev)
-    assert match_track(tr, net, config=replace(cfg, min_runs=1)).info["runs"] == 1
-    lost = replace(cfg, min_runs=1, max_runs=2, rerun_below_loglik=0.0)  # every run looks lost
+    assert match_track(tr, net, config=cfg.updated(min_runs=1)).info["runs"] == 1
+    lost = cfg.updated(min_runs=1, max_runs=2, rerun_below_loglik=0.0)  # every run looks lost
     assert match_track(tr, net, config=lost).info["runs"] == 2
-    assert match_track(tr, net, config=replace(cfg, max_runs=1)).info["runs"] == 1  # max_runs caps min_runs
+    assert match_track(tr, net, config=cfg.updated(max_runs=1)).info["runs"] == 1  # max_runs caps min_runs
     with pytest.raises(ConfigError, match="min_runs"):
-        MatchConfig(min_runs=0)
+        MatchConfig().updated(min_runs=0)
 
 
 def test_a_start_20_m_off_the_truth(net) -> None:  # type: ignore[no-untyped-def]
@@ -268,36 +269,55 @@ def test_a_walk_leaving_the_map_is_refused(net) -> None:  # type: ignore[no-unty
 
 def test_config_is_validated() -> None:
     with pytest.raises(ConfigError, match="n_particles"):
-        MatchConfig(n_particles=1)
+        MatchConfig().updated(n_particles=1)
     with pytest.raises(ConfigError, match="scale_min"):
-        MatchConfig(scale_min=1.2)
+        MatchConfig().updated(scale_min=1.2)
     with pytest.raises(ConfigError):
-        MatchConfig(heading_sigma_deg=float("nan"))
+        MatchConfig().updated(heading_sigma_deg=float("nan"))
     with pytest.raises(ConfigError, match="gait_init_mean"):
-        MatchConfig(gait_init_mean=1.0)
+        MatchConfig().updated(gait_init_mean=1.0)
     with pytest.raises(ConfigError, match="align_gait_sigma"):
-        MatchConfig(align_gait_sigma=0.0)
+        MatchConfig().updated(align_gait_sigma=0.0)
     with pytest.raises(ConfigError, match="pause_node_share"):
-        MatchConfig(pause_node_share=1.0)
+        MatchConfig().updated(pause_node_share=1.0)
     with pytest.raises(ConfigError, match="pause_min_s"):
-        MatchConfig(pause_min_s=0.0)
+        MatchConfig().updated(pause_min_s=0.0)
     with pytest.raises(ConfigError, match="pause_sigma_m"):
-        MatchConfig(pause_sigma_m=0.0)
+        MatchConfig().updated(pause_sigma_m=0.0)
 
 
 def test_config_is_in_parts_that_validate_and_print_themselves() -> None:
-    from dataclasses import fields
-
-    from navpdr.matching.config import PARTS
+    from navpdr.matching.config import PARTS, Corners, Motion, Particles
 
     named = [name for names in PARTS.values() for name in names]
-    assert sorted(named) == sorted(f.name for f in fields(MatchConfig))  # every field in exactly one part
-    cfg = MatchConfig(corner_radius_m=1.5)
+    assert len(named) == len(set(named))  # every field in exactly one part
+    cfg = MatchConfig(seed=2, corners=Corners(corner_radius_m=1.5))
     parts = cfg.parts()
-    assert list(parts) == list(PARTS) and parts["corners"] == {"corner_radius_m": 1.5}
-    assert "corners: corner_radius_m=1.5" in str(cfg).splitlines()
-    assert replace(cfg, seed=3).parts()["particles"]["seed"] == 3  # still a plain frozen dataclass
+    assert list(parts) == list(PARTS) and parts["corners"].values() == {"corner_radius_m": 1.5}
+    assert str(cfg).splitlines()[:1] == ["seed=2"] and "corners: corner_radius_m=1.5" in str(cfg).splitlines()
+    assert replace(cfg, seed=3).seed == 3 and replace(cfg, seed=3).corners is cfg.corners  # plain frozen dataclasses
+    # updated() changes named fields in their own parts and leaves the other parts as they were
+    tweaked = cfg.updated(n_particles=500, scale_min=0.6, seed=5)
+    assert tweaked.particles == Particles(n_particles=500) and tweaked.motion == Motion(scale_min=0.6)
+    assert tweaked.seed == 5 and tweaked.corners is cfg.corners and tweaked.heading is cfg.heading
+    flat = tweaked.flat()
+    assert next(iter(flat)) == "seed" and flat["n_particles"] == 500 and len(flat) == len(named) + 1
+    assert MatchConfig.part_of("gnss_floor") == "gnss" and MatchConfig.part_of("seed") == ""
+    with pytest.raises(ConfigError, match="no field"):
+        cfg.updated(no_such_field=1)
+    with pytest.raises(ConfigError, match=r"\(motion\): need 0 < scale_min"):
+        Motion(scale_min=1.1)  # a part validates itself, without a MatchConfig
+    with pytest.raises(ConfigError, match=r"\(motion\): must be a Motion"):
+        MatchConfig(motion=Particles())  # type: ignore[arg-type]
+    # each part hands the kernels its own entries; together they are the whole KernelParams
+    from navpdr.matching._kernels import KernelParams, params
+
+    owned = [k for p in cfg.parts().values() for k in p.kernel()]
+    assert len(owned) == len(set(owned))
+    assert set(owned) | {"ess_min", "scale_lo", "scale_hi"} == set(KernelParams._fields)
+    par = params(cfg.updated(heading_sigma_deg=10.0), 100, 0.8, 1.2)
+    assert par.k_head == pytest.approx(1.0 / np.radians(10.0) ** 2) and par.ess_min == 50.0 and par.corner_r == 1.5
     with pytest.raises(ConfigError, match=r"\(gnss\): gnss_floor"):
-        MatchConfig(gnss_floor=0.0)
+        MatchConfig().updated(gnss_floor=0.0)
     with pytest.raises(ConfigError, match=r"\(heading\): need 0 < relock_lik"):
-        MatchConfig(relock_lik=1.5)
+        MatchConfig().updated(relock_lik=1.5)

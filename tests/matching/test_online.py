@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -59,7 +58,7 @@ def test_the_particles_are_those_of_the_offline_filter(net) -> None:  # type: ig
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=8.0, scale_err=0.1).track
     lat_all, lon_all = tr.latlon()  # the PDR positions as "fixes": biased, but all the test needs is fixes
     gnss = Positions(tr.t_s[:30] - 0.01, lat_all[:30], lon_all[:30], np.full(30, 4.0))
-    cfg = MatchConfig(n_particles=300, min_runs=1, max_runs=1)
+    cfg = MatchConfig().updated(n_particles=300, min_runs=1, max_runs=1)
     s = session_for(net, tr, config=cfg)
     _feed_all(s, tr, gnss)
     online, offline = s.result(tr), match_track(tr, net, gnss, cfg)
@@ -67,7 +66,7 @@ def test_the_particles_are_those_of_the_offline_filter(net) -> None:  # type: ig
     assert online.info["evidence_per_step"] == offline.info["evidence_per_step"]
     assert online.info["unexplained_steps"] == offline.info["unexplained_steps"]
     # a different seed gives other particles, so other evidence (the comparison can tell)
-    other = match_track(tr, net, gnss, MatchConfig(n_particles=300, min_runs=1, max_runs=1, seed=7))
+    other = match_track(tr, net, gnss, MatchConfig().updated(n_particles=300, min_runs=1, max_runs=1, seed=7))
     assert other.info["evidence_per_step"] != offline.info["evidence_per_step"]
 
 
@@ -78,13 +77,13 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
     tr = walk_path(net, [node(0, 1), node(2, 1), node(2, 3)], bias_deg=-6.0, scale_err=0.05).track
     # rerun_below_loglik 0: every run looks lost, so offline runs all three and keeps the best; -5: none does
     for threshold in (0.0, -5.0):
-        cfg = MatchConfig(n_particles=200, min_runs=1, max_runs=3, rerun_below_loglik=threshold)
+        cfg = MatchConfig().updated(n_particles=200, min_runs=1, max_runs=3, rerun_below_loglik=threshold)
         sessions = {c: session_for(net, tr, config=cfg, choose=c) for c in ("rerun", "best")}
         for s in sessions.values():
             _feed_all(s, tr)
         res = sessions["rerun"].result(tr)
         off = match_track(tr, net, None, cfg)
-        every = match_track(tr, net, None, replace(cfg, min_runs=3)).info["evidence_per_step"]  # all three runs
+        every = match_track(tr, net, None, cfg.updated(min_runs=3)).info["evidence_per_step"]  # all three runs
         assert res.info["evidence_per_step"] == every
         assert off.info["evidence_per_step"] == every[: off.info["runs"]]
         assert off.info["runs"] == (3 if threshold == 0.0 else 1)
@@ -93,16 +92,16 @@ def test_runs_side_by_side_are_the_offline_reruns_and_offline_s_choice_reports(n
         assert every[best] == max(every) and best == max(r for r, e in enumerate(every) if e == max(every))
         assert res.info["online"]["runs"] == 3
     # with the default min_runs (3) offline keeps the best of three, and so does a session running three
-    cfg = MatchConfig(n_particles=200, max_runs=3)
+    cfg = MatchConfig().updated(n_particles=200, max_runs=3)
     s = session_for(net, tr, config=cfg)
     for k in range(len(tr)):
         s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
     s.finish()
     assert s.result(tr).info["run_reported_last"] == match_track(tr, net, None, cfg).info["run_kept"]
     # by default as many runs as max_runs allows within the particle budget per push, at least one
-    assert session_for(net, tr, config=MatchConfig(n_particles=600, max_runs=4)).runs == 4
-    assert session_for(net, tr, config=MatchConfig(n_particles=2000, max_runs=4)).runs == 3
-    assert session_for(net, tr, config=MatchConfig(n_particles=5000, max_runs=4)).runs == 1
+    assert session_for(net, tr, config=MatchConfig().updated(n_particles=600, max_runs=4)).runs == 4
+    assert session_for(net, tr, config=MatchConfig().updated(n_particles=2000, max_runs=4)).runs == 3
+    assert session_for(net, tr, config=MatchConfig().updated(n_particles=5000, max_runs=4)).runs == 1
     with pytest.raises(ConfigError):
         session_for(net, tr, runs=0)
     with pytest.raises(ConfigError):
@@ -140,14 +139,14 @@ def test_l_turn_online_agrees_with_offline(net) -> None:  # type: ignore[no-unty
     ambiguous walk that one run in ~3 matches onto the wrong block — a matching accuracy question, not
     online vs offline.) One filter run online and offline: the same particles."""
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=10.0, scale_err=-0.1).track
-    off = match_track(tr, net, None, MatchConfig(min_runs=1, max_runs=1))
+    off = match_track(tr, net, None, MatchConfig().updated(min_runs=1, max_runs=1))
     on, latency, cpu = match_track_online(tr, net, runs=1)
     assert len(on) == len(off) == len(tr)
     assert latency.shape == cpu.shape == (len(tr),) and np.all(latency > 0) and np.all(cpu >= 0)
     assert streets(on) == streets(off) == ["col 1", "row 2"]
     bounds = np.array([p.step_from for p in off.path[1:]])  # steps where offline enters a new edge
     walked = np.cumsum(tr.step_length_m)
-    spread = MatchConfig().scale_init_sigma
+    spread = MatchConfig().motion.scale_init_sigma
     for k in np.flatnonzero(on.edge != off.edge):  # 0-based index of step k + 1
         near = int(np.min(np.abs(bounds - (k + 1))))
         assert near * 0.7 <= spread * walked[k] + 2.0, f"step {k + 1} disagrees {near} steps from a node"
@@ -210,7 +209,7 @@ def test_the_reported_hypothesis_is_the_weight_mode_or_a_close_continuation(net)
     from navpdr.matching._path import edge_head
 
     tr = walk_path(net, [node(1, 0), node(1, 3)]).track
-    s = session_for(net, tr, config=MatchConfig(n_particles=200))
+    s = session_for(net, tr, config=MatchConfig().updated(n_particles=200))
     for k in range(20):
         s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
     g, pe, pd = s.g, s._out.edge[-1], s._out.dir[-1]
