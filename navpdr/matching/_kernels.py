@@ -301,8 +301,31 @@ def _xy(cum: Any, vx: Any, vy: Any, j: int, g: float) -> tuple[float, float]:
     return _lerp_one(cum, vx, vy, j - 1, g)
 
 
+class GraphViews(NamedTuple):
+    """Named views into the packed graph of :func:`pack_graph` (what :func:`_views` returns; numba builds it
+    as a tuple of array views): edge ``length`` and ``base`` distance (E, metres), vertex cumulative distance
+    ``cum``, east ``vx`` and north ``vy`` (V, metres), the ``travel`` bearing table (3V + 2, degrees), the
+    departure bearings ``adj_brg`` (N·D, degrees); edge ends ``eu``, ``ev``, first vertex + 1 ``fv1`` and last
+    segment + 1 ``ls1`` (E), incident edge ``adj_e`` (N·D, −1 padding) and leaving direction ``adj_d``."""
+
+    length: Any
+    base: Any
+    cum: Any
+    vx: Any
+    vy: Any
+    travel: Any
+    adj_brg: Any
+    eu: Any
+    ev: Any
+    fv1: Any
+    ls1: Any
+    adj_e: Any
+    adj_d: Any
+
+
 @nb.njit(cache=True)
-def _views(gf: Any, gi: Any, dims: Any) -> Any:
+def _views(gf: Any, gi: Any, dims: Any) -> GraphViews:
+    """The :class:`GraphViews` of the packed graph ``gf``, ``gi``, ``dims`` (no copies)."""
     n_e, n_v, n_n, d = dims[0], dims[1], dims[2], dims[3]
     a = 0
     length = gf[a : a + n_e]
@@ -330,14 +353,14 @@ def _views(gf: Any, gi: Any, dims: Any) -> Any:
     adj_e = gi[b : b + n_n * d]
     b += n_n * d
     adj_d = gi[b : b + n_n * d]
-    return length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d
+    return GraphViews(length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d)
 
 
 @nb.njit(cache=True)
 def travel_bearing(gf: Any, gi: Any, dims: Any, edge: Any, off: Any, direction: Any) -> Any:
     """(m,) travel bearing, degrees, as :meth:`MatchGraph.travel_bearing` (offsets within their edge)."""
     v = _views(gf, gi, dims)
-    base, cum, travel, fv1, ls1 = v[1], v[2], v[5], v[9], v[10]
+    base, cum, travel, fv1, ls1 = v.base, v.cum, v.travel, v.fv1, v.ls1
     out = np.empty(edge.size)
     for i in range(edge.size):
         j, _g = _seg1(cum, base, fv1, ls1, edge[i], off[i])
@@ -349,7 +372,7 @@ def travel_bearing(gf: Any, gi: Any, dims: Any, edge: Any, off: Any, direction: 
 def point(gf: Any, gi: Any, dims: Any, edge: Any, off: Any) -> Any:
     """(m, 2) east/north metres, as :meth:`MatchGraph.point` (offsets clipped to their edge first)."""
     v = _views(gf, gi, dims)
-    length, base, cum, vx, vy, fv1, ls1 = v[0], v[1], v[2], v[3], v[4], v[9], v[10]
+    length, base, cum, vx, vy, fv1, ls1 = v.length, v.base, v.cum, v.vx, v.vy, v.fv1, v.ls1
     out = np.empty((edge.size, 2))
     for i in range(edge.size):
         e = edge[i]
@@ -390,8 +413,8 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
     ``h`` (ahead − bias, degrees) and given uniforms ``u01`` (P, MAX_HOPS): (edge, off, dir, via) — the
     filter's crossing rule with its draws supplied (for tests against a reference)."""
     v = _views(gf, gi, dims)
-    length, base, cum, travel = v[0], v[1], v[2], v[5]
-    adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = v[6], v[7], v[8], v[9], v[10], v[11], v[12]
+    length, base, cum, travel = v.length, v.base, v.cum, v.travel
+    adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = v.adj_brg, v.eu, v.ev, v.fv1, v.ls1, v.adj_e, v.adj_d
     n, d = edge.size, dims[3]
     radius = par.corner_r
     scratch = np.empty(d)
@@ -528,7 +551,9 @@ def _cross_nodes(
     the exit rule (:func:`_exit_slot`, look-ahead heading ``h`` = ahead − bias) with the uniform ``u0`` for the
     first node and fresh draws after it; with ``par.corner_r`` > 0 the walker rounds each bend, so moves on
     by its cut (added to ``dist``, metres walked). Returns (edge, dir, offset, last node crossed, dist)."""
-    length, base, cum, _vx, _vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
+    gv = _views(gf, gi, dims)
+    length, base, cum, travel, adj_brg = gv.length, gv.base, gv.cum, gv.travel, gv.adj_brg
+    eu, ev, fv1, ls1, adj_e, adj_d = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e, gv.adj_d
     d = dims[3]
     radius = par.corner_r
     ln = length[e]
@@ -577,7 +602,7 @@ def _move(
     store its travel bearing in ``trav`` and its heading agreement in ``vm``; returns the weighted mean
     agreement (how well the particles explain the PDR heading)."""
     v_ = _views(gf, gi, dims)
-    length, base, cum, travel, fv1, ls1 = v_[0], v_[1], v_[2], v_[5], v_[9], v_[10]
+    length, base, cum, travel, fv1, ls1 = v_.length, v_.base, v_.cum, v_.travel, v_.fv1, v_.ls1
     n, d = fs.shape[1], dims[3]
     off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
     gait, eff = fs[GAIT], fs[EFF]
@@ -662,7 +687,9 @@ def _weigh(
 ) -> float:
     """4. Weigh every particle by its heading agreement ``vm`` (with the off-graph floor), the GNSS fix and
     the pause cue; normalise the weights; returns the log of the weighted mean likelihood."""
-    length, base, cum, vx, vy, _travel, _adj_brg, eu, ev, fv1, ls1, adj_e, _adj_d = _views(gf, gi, dims)
+    gv = _views(gf, gi, dims)
+    length, base, cum, vx, vy = gv.length, gv.base, gv.cum, gv.vx, gv.vy
+    eu, ev, fv1, ls1, adj_e = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e
     n, d = fs.shape[1], dims[3]
     off, w, gbx, gby = fs[OFF], fs[W], fs[GBX], fs[GBY]
     edge, dr = st[EDGE], st[DIR]

@@ -392,8 +392,8 @@ class MatchSession:
         direction, or an exit of the node ahead) holds at least ``KEEP_SHARE`` of the mode's weight — so
         the report walks the graph instead of flickering between hypotheses of similar weight.
 
-        Ties go to the smallest key. The weight per key is one ``bincount`` over all keys (2 per edge; no
-        sort of the P particles' keys: ~0.1 ms less per answer at 2000 particles)."""
+        Ties go to the smallest key. The weight per key is one ``bincount`` over all keys (2 per edge), with
+        no sort of the P particles' keys."""
         mass = np.bincount(key, weights=w, minlength=2 * self.g.n_edges)
         mode = int(np.argmax(mass))
         out, g = self._out, self.g
