@@ -23,7 +23,7 @@ import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -33,6 +33,7 @@ from navpdr.errors import InputError
 from navpdr.geo import haversine_m
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 #: Largest time difference (seconds) between a matched and a true decision at the same node to pair them.
 DECISION_WINDOW_S = 20.0
@@ -189,16 +190,64 @@ class ScoreReport:
         return d
 
 
-def score_detail(
-    match: Mapping[str, Any], truth: Mapping[str, Any], name: str, since_s: float | None = None
-) -> tuple[
-    WalkScore, FloatArray, FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], tuple[int, int, int], FloatArray
-]:
-    """Score one walk with the arrays behind it, for pooling: (score, matched errors m, raw PDR errors m,
-    edge correct per step, street correct per step, (correct, matched, true) decision counts, time s of each
-    scored step); only what lies at or after ``since_s`` seconds when given."""
-    m = _steps(match, f"match {name}")
-    tr = _steps(truth, f"truth {name}")
+class WalkDetail(NamedTuple):
+    """One walk's score with the arrays behind it, for pooling: the :class:`WalkScore`; per scored step the
+    matched and raw PDR position errors (metres), whether the edge and the street are right, and the time
+    (s); the decision counts (correct, matched, true)."""
+
+    score: WalkScore
+    error_m: FloatArray
+    raw_error_m: FloatArray
+    edge_ok: npt.NDArray[np.bool_]
+    street_ok: npt.NDArray[np.bool_]
+    decisions: tuple[int, int, int]
+    t_s: FloatArray
+
+
+def _nearest_true(t_match: FloatArray, t_true: FloatArray) -> IntArray:
+    """Index of the true step nearest in time to each matched step (times in seconds, ascending)."""
+    j = np.clip(np.searchsorted(t_true, t_match), 1, max(t_true.size - 1, 1))
+    j = np.where(
+        (j > 0)
+        & (np.abs(t_true[np.maximum(j - 1, 0)] - t_match) <= np.abs(t_true[np.minimum(j, t_true.size - 1)] - t_match)),
+        j - 1,
+        j,
+    )
+    return np.asarray(np.clip(j, 0, t_true.size - 1), dtype=np.int64)
+
+
+def _raw_errors(
+    match: Mapping[str, Any], name: str, within: npt.NDArray[np.bool_], lat: FloatArray, lon: FloatArray
+) -> FloatArray:
+    """Raw PDR position error (metres) of the scored steps against the true ``lat``/``lon`` (degrees), when
+    every match row carries ``raw_lat``/``raw_lon`` (else empty)."""
+    mrows = _rows(match, f"match {name}")
+    if not all("raw_lat" in r and "raw_lon" in r for r in mrows):
+        return np.zeros(0)
+    order = np.argsort([float(r["t"] if "t" in r else r["t_s"]) for r in mrows], kind="stable")
+    rl = np.array([float(mrows[i]["raw_lat"]) for i in order])
+    rn = np.array([float(mrows[i]["raw_lon"]) for i in order])
+    return np.asarray(haversine_m(rl[within], rn[within], lat, lon), dtype=np.float64)
+
+
+def _correct_decisions(pred: Sequence[tuple[float, int, str]], true: Sequence[tuple[float, int, str]]) -> int:
+    """Matched decisions (time s, node, turn) paired one to one, greedily in their order, with an unused
+    true decision at the same node with the same turn within ``DECISION_WINDOW_S`` (the nearest in time)."""
+    used = [False] * len(true)
+    correct = 0
+    for tp, node, turn in pred:
+        best, best_dt = -1, DECISION_WINDOW_S
+        for i, (tt, tn_, tturn) in enumerate(true):
+            if not used[i] and tn_ == node and tturn == turn and abs(tt - tp) <= best_dt:
+                best, best_dt = i, abs(tt - tp)
+        if best >= 0:
+            used[best] = True
+            correct += 1
+    return correct
+
+
+def _check_same_walk(m: _Steps, tr: _Steps, truth: Mapping[str, Any], name: str) -> None:
+    """InputError unless the truth has decisions and spans the match's time."""
     if not isinstance(truth.get("decisions"), list):
         raise InputError(
             f"truth {name} has no 'decisions' list, so turn decisions cannot be scored; give the truth JSON "
@@ -209,16 +258,19 @@ def score_detail(
             f"match {name} spans {m.t[0]:.1f}-{m.t[-1]:.1f} s and its truth {tr.t[0]:.1f}-{tr.t[-1]:.1f} s: "
             "they are not of the same walk"
         )
+
+
+def score_detail(
+    match: Mapping[str, Any], truth: Mapping[str, Any], name: str, since_s: float | None = None
+) -> WalkDetail:
+    """Score one walk with the arrays behind it (:class:`WalkDetail`); only what lies at or after ``since_s``
+    seconds when given."""
+    m = _steps(match, f"match {name}")
+    tr = _steps(truth, f"truth {name}")
+    _check_same_walk(m, tr, truth, name)
     lo_t = m.t[0] - 2.0 * float(np.median(np.diff(m.t))) if m.t.size > 1 else m.t[0] - 1.0
     hi_t = m.t[-1]
-    # the true step nearest in time to each matched step
-    j = np.clip(np.searchsorted(tr.t, m.t), 1, max(tr.t.size - 1, 1))
-    j = np.where(
-        (j > 0) & (np.abs(tr.t[np.maximum(j - 1, 0)] - m.t) <= np.abs(tr.t[np.minimum(j, tr.t.size - 1)] - m.t)),
-        j - 1,
-        j,
-    )
-    j = np.clip(j, 0, tr.t.size - 1)
+    j = _nearest_true(m.t, tr.t)
     within = (m.t >= tr.t[0]) & (m.t <= tr.t[-1])
     if since_s is not None:
         within &= m.t >= since_s
@@ -237,26 +289,10 @@ def score_detail(
             f"{err.size} steps): they come from different walks or maps, or one has lat/lon swapped; "
             "score a match against the truth of the walk it matched"
         )
-    raw = np.zeros(0)
-    mrows = _rows(match, f"match {name}")
-    if all("raw_lat" in r and "raw_lon" in r for r in mrows):
-        order = np.argsort([float(r["t"] if "t" in r else r["t_s"]) for r in mrows], kind="stable")
-        rl = np.array([float(mrows[i]["raw_lat"]) for i in order])
-        rn = np.array([float(mrows[i]["raw_lon"]) for i in order])
-        raw = haversine_m(rl[within], rn[within], tl, tn)
-    # decisions
+    raw = _raw_errors(match, name, within, tl, tn)
     pred = [d for d in _decisions(match, f"match {name}") if since_s is None or d[0] >= since_s]
     true = [d for d in _decisions(truth, f"truth {name}") if lo_t <= d[0] <= hi_t]
-    used = [False] * len(true)
-    correct = 0
-    for tp, node, turn in pred:
-        best, best_dt = -1, DECISION_WINDOW_S
-        for i, (tt, tn_, tturn) in enumerate(true):
-            if not used[i] and tn_ == node and tturn == turn and abs(tt - tp) <= best_dt:
-                best, best_dt = i, abs(tt - tp)
-        if best >= 0:
-            used[best] = True
-            correct += 1
+    correct = _correct_decisions(pred, true)
 
     def pct(x: FloatArray, q: float) -> float:
         return float(np.percentile(x, q)) if x.size else math.nan
@@ -278,7 +314,7 @@ def score_detail(
         raw_error_p50_m=pct(raw, 50),
         raw_error_p95_m=pct(raw, 95),
     )
-    return ws, err, raw, edge_ok, street_ok, (correct, len(pred), len(true)), m.t[within]
+    return WalkDetail(ws, err, raw, edge_ok, street_ok, (correct, len(pred), len(true)), m.t[within])
 
 
 def score_walk(
@@ -286,7 +322,7 @@ def score_walk(
 ) -> WalkScore:
     """Score one walk: ``match`` as printed by ``navpdr match --json``, ``truth`` the simulator's truth
     (from ``since_s`` seconds on when given)."""
-    return score_detail(match, truth, name, since_s)[0]
+    return score_detail(match, truth, name, since_s).score
 
 
 def score_many(
@@ -301,12 +337,13 @@ def score_many(
     street: list[npt.NDArray[np.bool_]] = []
     c = p = t = 0
     for name, match, truth in pairs:
-        ws, err, raw, eo, so, (cc, pp, tt), _t = score_detail(match, truth, name, since_s)
-        walks.append(ws)
-        errs.append(err)
-        raws.append(raw)
-        edge.append(eo)
-        street.append(so)
+        d = score_detail(match, truth, name, since_s)
+        walks.append(d.score)
+        errs.append(d.error_m)
+        raws.append(d.raw_error_m)
+        edge.append(d.edge_ok)
+        street.append(d.street_ok)
+        cc, pp, tt = d.decisions
         c, p, t = c + cc, p + pp, t + tt
     return pooled(walks, errs, raws, edge, street, (c, p, t))
 

@@ -87,5 +87,5 @@ def test_since_scores_only_what_comes_after(matched_walk) -> None:  # type: igno
     assert score_walk(bad, truth).precision < 1.0
     assert score_walk(bad, truth, since_s=since).precision == after.precision
     assert score_many([("a", m, truth)], since_s=since).steps == after.steps
-    t_scored = score_detail(m, truth, "a", since_s=since)[6]
+    t_scored = score_detail(m, truth, "a", since_s=since).t_s
     assert t_scored.size == after.steps and t_scored.min() >= since
