@@ -2,7 +2,8 @@
 
 These kernels fuse the whole update of :mod:`navpdr.matching.filter` (resampling, drift, move, node exits,
 heading, GNSS and pause likelihood) into one loop over particles; its model parameters come as one
-:class:`KernelParams` built from the :class:`~navpdr.matching.config.MatchConfig` by :func:`params`.
+:class:`KernelParams` built by :func:`params`, each part of the :class:`~navpdr.matching.config.MatchConfig`
+giving its own entries.
 
 Randomness: every filter owns a xoshiro256++ generator (four uint64 words in a small array it holds;
 normals by the ziggurat method); nothing is shared between filters, so two filters with the same seed
@@ -34,7 +35,7 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
-from navpdr.matching.pauses import pause_floor
+from navpdr.network import polyline
 
 if TYPE_CHECKING:
     from navpdr.matching.config import MatchConfig
@@ -66,7 +67,7 @@ class KernelParams(NamedTuple):
     ``scale_hi``, ``gait_max`` (per Hz) bounds; ``step_noise`` relative noise of each step length;
     ``uturn_mid`` per-step probability of turning back mid-edge, ``uturn`` prior of turning back at a node,
     ``turn_floor`` least share of any exit; ``relock_lik``, ``relock_steps``, ``relock_share`` the re-lock
-    (see :class:`~navpdr.matching.config.MatchConfig`); ``off_floor``, ``gnss_floor`` likelihood floors;
+    (see :class:`~navpdr.matching.config.Heading`); ``off_floor``, ``gnss_floor`` likelihood floors;
     ``pause_sigma`` and ``pause_before`` (metres), ``pause_floor`` of the pause likelihood (nan: cue off);
     ``corner_r`` (metres) the radius walkers round bends on (0: corners as drawn).
     """
@@ -100,35 +101,14 @@ class KernelParams(NamedTuple):
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
-    """The kernels' parameters from a :class:`MatchConfig` (κ in 1/rad², the rest as configured)."""
-    return KernelParams(
-        k_head=1.0 / math.radians(cfg.heading_sigma_deg) ** 2,
-        k_turn=1.0 / math.radians(cfg.turn_sigma_deg) ** 2,
-        ess_min=cfg.resample_ess * n_particles,
-        rough_scale=cfg.rough_scale,
-        rough_bias=cfg.rough_bias_deg,
-        rough_off=cfg.rough_offset_m,
-        bias_walk=cfg.bias_walk_deg,
-        bias_max=cfg.bias_max_deg,
-        scale_walk=cfg.scale_walk,
-        scale_lo=float(scale_lo),
-        scale_hi=float(scale_hi),
-        step_noise=cfg.step_noise,
-        uturn_mid=cfg.uturn_mid_prob,
-        uturn=cfg.uturn_prob,
-        turn_floor=cfg.turn_floor,
-        relock_lik=cfg.relock_lik,
-        relock_steps=float(cfg.relock_steps),
-        relock_share=cfg.relock_share,
-        off_floor=cfg.offgraph_floor,
-        gnss_floor=cfg.gnss_floor,
-        rough_gait=cfg.rough_gait,
-        gait_max=cfg.gait_max,
-        pause_sigma=cfg.pause_sigma_m,
-        pause_before=cfg.pause_before_m,
-        pause_floor=pause_floor(cfg.pause_node_share, cfg.pause_sigma_m),
-        corner_r=cfg.corner_radius_m,
-    )
+    """The kernels' parameters: each part of ``cfg`` gives its own entries (:meth:`Part.kernel
+    <navpdr.matching.config.Part.kernel>`; κ in 1/rad², the rest as configured), plus this filter's
+    resampling threshold ``ess_min`` (particles) and step-scale bounds."""
+    entries: dict[str, float] = {}
+    for part in cfg.parts().values():
+        entries.update(part.kernel())
+    ess_min = cfg.particles.resample_ess * n_particles
+    return KernelParams(ess_min=ess_min, scale_lo=float(scale_lo), scale_hi=float(scale_hi), **entries)
 
 
 _PACKS: weakref.WeakKeyDictionary[Any, tuple[FloatArray, IntArray, IntArray]] = weakref.WeakKeyDictionary()
@@ -302,40 +282,50 @@ def _arrival_deg(cum: Any, base: Any, fv1: Any, ls1: Any, travel: Any, e: int, d
     return float(travel[3 * j + de])
 
 
+_after_one = nb.njit(cache=True)(polyline.after_one)
+_lerp_one = nb.njit(cache=True)(polyline.lerp_one)
+
+
 @nb.njit(cache=True)
 def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[int, float]:
-    """(j, g): g = global distance of offset ``off`` on edge ``e``; j = 1 + the segment start vertex, i.e.
-    ``clip(searchsorted(cum, g, 'right'), first_v + 1, last_seg + 1)`` (cum is non-decreasing)."""
+    """(j, g): g = global distance (metres) of offset ``off`` on edge ``e``; j = 1 + the segment start vertex,
+    :func:`navpdr.network.polyline.after_one` within the edge's own vertices ``fv1[e] .. ls1[e]``."""
     g = base[e] + off
-    lo, hi = fv1[e], ls1[e]
-    if g != g:  # NaN sorts last
-        return hi, g
-    # the first j in [lo, hi) with cum[j] > g, else hi: bisection, then a short linear finish
-    while hi - lo > 8:
-        mid = (lo + hi) // 2
-        if cum[mid] <= g:
-            lo = mid + 1
-        else:
-            hi = mid
-    j = lo
-    while j < hi and cum[j] <= g:
-        j += 1
-    return j, g
+    return _after_one(cum, fv1[e], ls1[e], g), g
 
 
 @nb.njit(cache=True)
 def _xy(cum: Any, vx: Any, vy: Any, j: int, g: float) -> tuple[float, float]:
-    """Point at global distance ``g`` on the segment starting at vertex ``j - 1`` (as MatchGraph.point)."""
-    i = j - 1
-    nxt = min(i + 1, cum.size - 1)
-    span = cum[nxt] - cum[i]
-    f = (g - cum[i]) / span if span > 0 else 0.0
-    f = min(max(f, 0.0), 1.0)
-    return vx[i] + f * (vx[nxt] - vx[i]), vy[i] + f * (vy[nxt] - vy[i])
+    """Point (metres) at global distance ``g`` on the segment starting at vertex ``j - 1``
+    (:func:`navpdr.network.polyline.lerp_one`)."""
+    return _lerp_one(cum, vx, vy, j - 1, g)
+
+
+class GraphViews(NamedTuple):
+    """Named views into the packed graph of :func:`pack_graph` (what :func:`_views` returns; numba builds it
+    as a tuple of array views): edge ``length`` and ``base`` distance (E, metres), vertex cumulative distance
+    ``cum``, east ``vx`` and north ``vy`` (V, metres), the ``travel`` bearing table (3V + 2, degrees), the
+    departure bearings ``adj_brg`` (N·D, degrees); edge ends ``eu``, ``ev``, first vertex + 1 ``fv1`` and last
+    segment + 1 ``ls1`` (E), incident edge ``adj_e`` (N·D, −1 padding) and leaving direction ``adj_d``."""
+
+    length: Any
+    base: Any
+    cum: Any
+    vx: Any
+    vy: Any
+    travel: Any
+    adj_brg: Any
+    eu: Any
+    ev: Any
+    fv1: Any
+    ls1: Any
+    adj_e: Any
+    adj_d: Any
 
 
 @nb.njit(cache=True)
-def _views(gf: Any, gi: Any, dims: Any) -> Any:
+def _views(gf: Any, gi: Any, dims: Any) -> GraphViews:
+    """The :class:`GraphViews` of the packed graph ``gf``, ``gi``, ``dims`` (no copies)."""
     n_e, n_v, n_n, d = dims[0], dims[1], dims[2], dims[3]
     a = 0
     length = gf[a : a + n_e]
@@ -363,14 +353,14 @@ def _views(gf: Any, gi: Any, dims: Any) -> Any:
     adj_e = gi[b : b + n_n * d]
     b += n_n * d
     adj_d = gi[b : b + n_n * d]
-    return length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d
+    return GraphViews(length, base, cum, vx, vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d)
 
 
 @nb.njit(cache=True)
 def travel_bearing(gf: Any, gi: Any, dims: Any, edge: Any, off: Any, direction: Any) -> Any:
     """(m,) travel bearing, degrees, as :meth:`MatchGraph.travel_bearing` (offsets within their edge)."""
     v = _views(gf, gi, dims)
-    base, cum, travel, fv1, ls1 = v[1], v[2], v[5], v[9], v[10]
+    base, cum, travel, fv1, ls1 = v.base, v.cum, v.travel, v.fv1, v.ls1
     out = np.empty(edge.size)
     for i in range(edge.size):
         j, _g = _seg1(cum, base, fv1, ls1, edge[i], off[i])
@@ -382,7 +372,7 @@ def travel_bearing(gf: Any, gi: Any, dims: Any, edge: Any, off: Any, direction: 
 def point(gf: Any, gi: Any, dims: Any, edge: Any, off: Any) -> Any:
     """(m, 2) east/north metres, as :meth:`MatchGraph.point` (offsets clipped to their edge first)."""
     v = _views(gf, gi, dims)
-    length, base, cum, vx, vy, fv1, ls1 = v[0], v[1], v[2], v[3], v[4], v[9], v[10]
+    length, base, cum, vx, vy, fv1, ls1 = v.length, v.base, v.cum, v.vx, v.vy, v.fv1, v.ls1
     out = np.empty((edge.size, 2))
     for i in range(edge.size):
         e = edge[i]
@@ -423,8 +413,8 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
     ``h`` (ahead − bias, degrees) and given uniforms ``u01`` (P, MAX_HOPS): (edge, off, dir, via) — the
     filter's crossing rule with its draws supplied (for tests against a reference)."""
     v = _views(gf, gi, dims)
-    length, base, cum, travel = v[0], v[1], v[2], v[5]
-    adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = v[6], v[7], v[8], v[9], v[10], v[11], v[12]
+    length, base, cum, travel = v.length, v.base, v.cum, v.travel
+    adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = v.adj_brg, v.eu, v.ev, v.fv1, v.ls1, v.adj_e, v.adj_d
     n, d = edge.size, dims[3]
     radius = par.corner_r
     scratch = np.empty(d)
@@ -561,7 +551,9 @@ def _cross_nodes(
     the exit rule (:func:`_exit_slot`, look-ahead heading ``h`` = ahead − bias) with the uniform ``u0`` for the
     first node and fresh draws after it; with ``par.corner_r`` > 0 the walker rounds each bend, so moves on
     by its cut (added to ``dist``, metres walked). Returns (edge, dir, offset, last node crossed, dist)."""
-    length, base, cum, _vx, _vy, travel, adj_brg, eu, ev, fv1, ls1, adj_e, adj_d = _views(gf, gi, dims)
+    gv = _views(gf, gi, dims)
+    length, base, cum, travel, adj_brg = gv.length, gv.base, gv.cum, gv.travel, gv.adj_brg
+    eu, ev, fv1, ls1, adj_e, adj_d = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e, gv.adj_d
     d = dims[3]
     radius = par.corner_r
     ln = length[e]
@@ -610,7 +602,7 @@ def _move(
     store its travel bearing in ``trav`` and its heading agreement in ``vm``; returns the weighted mean
     agreement (how well the particles explain the PDR heading)."""
     v_ = _views(gf, gi, dims)
-    length, base, cum, travel, fv1, ls1 = v_[0], v_[1], v_[2], v_[5], v_[9], v_[10]
+    length, base, cum, travel, fv1, ls1 = v_.length, v_.base, v_.cum, v_.travel, v_.fv1, v_.ls1
     n, d = fs.shape[1], dims[3]
     off, bias, scale, dist, w = fs[OFF], fs[BIAS], fs[SCALE], fs[DIST], fs[W]
     gait, eff = fs[GAIT], fs[EFF]
@@ -695,7 +687,9 @@ def _weigh(
 ) -> float:
     """4. Weigh every particle by its heading agreement ``vm`` (with the off-graph floor), the GNSS fix and
     the pause cue; normalise the weights; returns the log of the weighted mean likelihood."""
-    length, base, cum, vx, vy, _travel, _adj_brg, eu, ev, fv1, ls1, adj_e, _adj_d = _views(gf, gi, dims)
+    gv = _views(gf, gi, dims)
+    length, base, cum, vx, vy = gv.length, gv.base, gv.cum, gv.vx, gv.vy
+    eu, ev, fv1, ls1, adj_e = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e
     n, d = fs.shape[1], dims[3]
     off, w, gbx, gby = fs[OFF], fs[W], fs[GBX], fs[GBY]
     edge, dr = st[EDGE], st[DIR]
