@@ -46,6 +46,7 @@ from navpdr.matching.core import (
 from navpdr.matching.core import gait_slope as gait_slope
 from navpdr.matching.filter import History, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
+from navpdr.matching.history import PrunedHistory, PrunedRun
 from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.pauses import pause_rows
 from navpdr.matching.result import MatchResult
@@ -167,40 +168,53 @@ def _decision_confidence(hist: History, row: int, node: int, onto_edge: int, lag
     return exit_share(hist, range(r, lo - 1, -1), r, node, onto_edge)
 
 
-def _smooth(hist: History, lin: IntArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _smooth(
+    hist: History | PrunedHistory, lin: IntArray | None, e_lin: IntArray, d_lin: IntArray, lin0: tuple[float, float]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Genealogical smoother: per row, the final-weighted mean, over the ancestors of the final particles that
-    walked the lineage's path, of the position along the path (distance walked plus the start's offset from
-    the lineage's start), of the bias and of the scale.
+    walked the lineage's path (its edge ``e_lin`` and direction ``d_lin`` per row), of the position along the
+    path (distance walked plus the start's offset from the lineage's start), of the bias and of the scale.
+    ``lin``: the lineage's particle per row (a full history; None for a :class:`PrunedHistory`); ``lin0`` its
+    offset (metres) and direction at row 0.
 
     Where nothing constrains the walk (no turn, no fix) weights stay even, resampling is rare and many
     ancestors survive, so the estimate is the posterior mean instead of one random particle's guess; where
     a turn or fix resolved it, the ancestry has collapsed onto the hypotheses that explain it.
     """
-    n_rows, n_p = hist.edge.shape
-    w = hist.weight[-1].astype(np.float64)
     from navpdr.matching import _kernels
 
-    anc = _kernels.ancestry(hist.parent)  # (rows, P): ancestor at each row of every final particle
-    a0 = anc[0]
+    n_rows = e_lin.size
     # the final particles that walked the lineage's path: on its edge and direction at the start and in the
     # middle of its every stay on an edge (so hypotheses along other routes do not mix into the average)
-    rows_all = np.arange(n_rows)
-    e_lin = hist.edge[rows_all, lin]
-    d_lin = hist.dir[rows_all, lin]
     change = np.flatnonzero((e_lin[1:] != e_lin[:-1]) | (d_lin[1:] != d_lin[:-1])) + 1
     starts = np.concatenate([[0], change])
     ends = np.concatenate([change, [n_rows]])
     check = np.unique(np.concatenate([[0, n_rows - 1], (starts + ends - 1) // 2]))
-    on_path = (hist.edge[check[:, None], anc[check]] == e_lin[check][:, None]) & (
-        hist.dir[check[:, None], anc[check]] == d_lin[check][:, None]
-    )
-    same = on_path.all(axis=0)
+    if isinstance(hist, PrunedHistory):
+        w = hist.final_weights().astype(np.float64)
+        sweeps = hist.ancestry_sweeps()
+        same, off0 = sweeps.on_path(check, e_lin, d_lin)
+        best = int(np.argmax(hist.final_weights()))
+    else:
+        assert lin is not None
+        w = hist.weight[-1].astype(np.float64)
+        anc = _kernels.ancestry(hist.parent)  # (rows, P): ancestor at each row of every final particle
+        on_path = (hist.edge[check[:, None], anc[check]] == e_lin[check][:, None]) & (
+            hist.dir[check[:, None], anc[check]] == d_lin[check][:, None]
+        )
+        same = on_path.all(axis=0)
+        off0 = hist.off_m[0, anc[0]]
+        best = int(np.flatnonzero(anc[-1] == lin[-1])[0])
+    n_p = w.size
     ws = np.where(same, w, 0.0)
     if ws.sum() <= 0:
-        ws = (np.arange(n_p) == int(np.flatnonzero(anc[-1] == lin[-1])[0])).astype(np.float64)
+        ws = (np.arange(n_p) == best).astype(np.float64)
     ws = ws / ws.sum()
-    start = (hist.off_m[0, a0].astype(np.float64) - float(hist.off_m[0, lin[0]])) * float(hist.dir[0, lin[0]])
-    arc, bias, scale = _kernels.ancestry_means(anc, ws, hist.dist_m, hist.bias_deg, hist.scale, start)
+    start = (off0.astype(np.float64) - lin0[0]) * lin0[1]
+    if isinstance(hist, PrunedHistory):
+        arc, bias, scale = sweeps.means(ws, start)
+    else:
+        arc, bias, scale = _kernels.ancestry_means(anc, ws, hist.dist_m, hist.bias_deg, hist.scale, start)
     return np.maximum.accumulate(arc), bias, scale
 
 
@@ -366,27 +380,50 @@ def _aligned(
 def extract(
     track: Track,
     network: MatchNetwork,
-    hist: History,
+    hist: History | PrunedRun,
     g: MatchGraph,
     config: MatchConfig | None = None,
     gnss: Positions | None = None,
 ) -> MatchResult:
     """Back-track the best final particle into the path walked; place every step along it (the alignment of
-    :mod:`navpdr.matching.align`, or the smoothed distance walked); positions and turn decisions."""
+    :mod:`navpdr.matching.align`, or the smoothed distance walked); positions and turn decisions. ``hist``: a
+    run's full :class:`History`, or a :class:`PrunedRun` (the same result from its pruned rows)."""
     cfg = config or MatchConfig()
     k_steps = len(track)
-    best = int(np.argmax(hist.weight[-1]))
-    lin = hist.lineage(best)
-    rows = np.arange(k_steps + 1)
-    e_l = hist.edge[rows, lin].astype(np.int64)
-    d_l = hist.dir[rows, lin].astype(np.int64)
-    off_l = hist.off_m[rows, lin].astype(np.float64)
-    via = hist.via[rows, lin].astype(np.int64)
-    dist_l = hist.dist_m[rows, lin].astype(np.float64)
+    lag = cfg.confidence_lag_steps
+    rows_of: History | PrunedHistory
+    if isinstance(hist, PrunedRun):
+        run, rows_of = hist, hist.hist
+        lf = rows_of.lineage(int(np.argmax(rows_of.final_weights())))
+        e_l, d_l, off_l = lf["edge"].astype(np.int64), lf["dir"].astype(np.int64), lf["off_m"].astype(np.float64)
+        via, dist_l = lf["via"].astype(np.int64), lf["dist_m"].astype(np.float64)
+        support_rows: FloatArray = lf["support"]
+        lin: IntArray | None = None
+        loglik = np.asarray(rows_of.loglik)
+
+        def confidence(row: int, node: int, onto_edge: int) -> float:
+            r = min(row + lag, k_steps)
+            return run.exit_share(r, max(row - CONFIDENCE_WINDOW_STEPS, 1), node, onto_edge)
+    else:
+        full, rows_of = hist, hist
+        lin = full.lineage(int(np.argmax(full.weight[-1])))
+        rows = np.arange(k_steps + 1)
+        e_l = full.edge[rows, lin].astype(np.int64)
+        d_l = full.dir[rows, lin].astype(np.int64)
+        off_l = full.off_m[rows, lin].astype(np.float64)
+        via = full.via[rows, lin].astype(np.int64)
+        dist_l = full.dist_m[rows, lin].astype(np.float64)
+        support_rows = _support(full, lin, lag)
+        loglik = full.loglik
+
+        def confidence(row: int, node: int, onto_edge: int) -> float:
+            return _decision_confidence(full, row, node, onto_edge, lag)
+
     pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via)
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
-    dist_s, bias, scale = _smooth(hist, lin)
+    lin0 = (float(np.float32(off_l[0])), float(d_l[0]))
+    dist_s, bias, scale = _smooth(rows_of, lin, e_l, d_l, lin0)
     arc = np.interp(dist_s, dist_l, arc_l)
     if cfg.align:
         arc = _aligned(track, network, g, pline, bias, scale, arc, cfg, gnss)
@@ -395,7 +432,7 @@ def extract(
     r = np.clip(np.searchsorted(arc_l, arc, side="right") - 1, 0, k_steps)
     r1 = np.minimum(r + 1, k_steps)
     rstar = np.maximum.accumulate(np.where(np.abs(arc_l[r1] - arc) < np.abs(arc - arc_l[r]), r1, r))
-    support = _support(hist, lin, cfg.confidence_lag_steps)[rstar]
+    support = support_rows[rstar]
     lat, lon = network.to_latlon(g.point(e, off))
     t_rows = np.concatenate([[track.t0_s], track.t_s])
     walked = arc - arc[0]
@@ -406,7 +443,7 @@ def extract(
     decisions = [
         turn_decision(
             network, g, c, float(t_rows[c.row]), c.row,
-            _decision_confidence(hist, at_filter.row, c.node, c.onto_edge, cfg.confidence_lag_steps),
+            confidence(at_filter.row, c.node, c.onto_edge),
         )
         for c, at_filter in zip(placed, crossings, strict=True)
         if is_decision(g, c.node, float(walked[c.row]))
@@ -421,7 +458,7 @@ def extract(
         scale=scale,
         support=support,
         walked_m=walked,
-        loglik=hist.loglik[1:],
+        loglik=loglik[1:],
         crossings=placed,
         decisions=decisions,
     )
@@ -442,21 +479,21 @@ def match_track(
     g = graph_of(network)
     start = filter_start(track, network, cfg)
     inputs = offline_inputs(track, network, gnss, cfg)
-    kept: FilterRun | None = None
+    kept: PrunedRun | None = None
     evidence: list[float] = []
     for r in range(cfg.max_runs):
         if r > 0 and not rerun_wanted(r, max(evidence), cfg):
             break
-        run = _run(g, start, inputs, cfg.for_run(r))
+        run = PrunedRun(g, cfg.for_run(r), start, inputs).run()  # rows pruned to the reachable ancestry
         evidence.append(run.evidence)
         drop = kept if choose_run(evidence, cfg) == r else run
         kept = run if drop is kept else kept
         if drop is not None:
-            drop.hist.release()  # the run not kept: its arrays serve the next run
-        del run, drop  # (or are freed now when the pool is full: at most two histories alive at once)
+            drop.release()  # the run not kept
+        del run, drop  # at most two runs' rows alive at once
     assert kept is not None
-    res = extract(track, network, kept.hist, g, cfg, gnss)
-    kept.hist.release()
+    res = extract(track, network, kept, g, cfg, gnss)
+    kept.release()
     res.info["runs"] = len(evidence)
     res.info["evidence_per_step"] = [round(e, 4) for e in evidence]
     res.info["run_kept"] = choose_run(evidence, cfg)

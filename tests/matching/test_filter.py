@@ -299,20 +299,25 @@ def test_a_steady_gnss_error_is_not_followed_fix_after_fix(net, g, seed: int) ->
     assert err[1] < min(6.8, err[0] - 1.0)
 
 
-def test_pooled_histories_give_the_same_match(net) -> None:  # type: ignore[no-untyped-def]
+def test_pooled_histories_give_the_same_history(net) -> None:  # type: ignore[no-untyped-def]
     from navpdr.matching import match_track
     from navpdr.matching.filter import _pool, clear_history_pool
+    from navpdr.matching.match import run_filter
 
     clear_history_pool()
     short = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)]).track
     long = walk_path(net, [node(0, 0), node(2, 0), node(2, 2), node(4, 2)], bias_deg=10.0).track
-    fresh = match_track(long, net)  # buffers new, then released to the pool
-    assert 1 <= len(_pool()) <= 2
-    match_track(short, net)  # reuses them: stale rows beyond the short walk's
-    again = match_track(long, net)
-    np.testing.assert_array_equal(again.lat_deg, fresh.lat_deg)
-    np.testing.assert_array_equal(again.edge, fresh.edge)
-    assert again.decisions == fresh.decisions
+    fresh, _g = run_filter(long, net)  # buffers new
+    fresh_edge, fresh_off = fresh.edge.copy(), fresh.off_m.copy()
+    fresh.release()
+    assert len(_pool()) == 1
+    run_filter(short, net)[0].release()  # reuses them: stale rows beyond the short walk's
+    again, _g = run_filter(long, net)
+    np.testing.assert_array_equal(again.edge, fresh_edge)
+    np.testing.assert_array_equal(again.off_m, fresh_off)
+    clear_history_pool()
+    match_track(long, net)  # offline matching keeps pruned rows (navpdr.matching.history), never pooled ones
+    assert len(_pool()) == 0
     hist = History.empty(3, 4, pooled=True)
     assert hist.edge.shape == (3, 4) and hist.via.dtype == np.int32
     clear_history_pool()
