@@ -43,7 +43,7 @@ def _root(
 
 #: Modules under navpdr.cli that register commands on ``app`` when imported.
 COMMAND_MODULES: tuple[str, ...] = (
-    "info", "track", "importer", "map", "match", "simulate", "route", "serve", "batch",
+    "info", "track", "importer", "map", "match", "simulate", "route", "serve", "batch", "warmup",
 )  # fmt: skip
 
 _loaded = False

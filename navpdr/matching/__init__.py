@@ -1,5 +1,10 @@
 """The map matcher: PDR tracks onto walk graphs — streets walked, positions and turn decisions."""
 
+from navpdr.matching._numba_cache import ensure_cache_dir
+
+ensure_cache_dir()  # before any kernel is compiled: a read-only install still caches them somewhere
+
+# ruff: noqa: E402
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.match import error_vs_ref, match_track, match_walk
 from navpdr.matching.network import MatchNetwork

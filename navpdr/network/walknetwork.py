@@ -204,9 +204,8 @@ class WalkNetwork:
     # ------------------------------------------------------------------ construction
     @classmethod
     def load(cls, path: str | os.PathLike[str], frame: LocalFrame | None = None) -> WalkNetwork:
-        """Read a graphml walk graph (``osmnx.load_graphml``); :class:`MapError` when missing or not a graph."""
-        import osmnx as ox
-
+        """Read a graphml walk graph (``osmnx.load_graphml``); :class:`MapError` when missing or not a graph.
+        An osmnx-written file is read directly, without importing osmnx (≈ 47 MiB of imports)."""
         p = require_file(path, "map file", MapError)
         if p.is_dir():
             raise MapError(f"map file {p} is a folder; give a .graphml file (e.g. maps/kyoto-station.graphml)")
@@ -224,6 +223,8 @@ class WalkNetwork:
                     "rebuild it with `navpdr map build`"
                 ) from None
             return self
+        import osmnx as ox
+
         try:
             graph = ox.load_graphml(p)
         except Exception as exc:
