@@ -8,9 +8,10 @@ walk is matched by ``navpdr match WALK --map MAP --json`` as a fresh process on 
 beside the walk); the process's peak resident memory is its ``ru_maxrss`` from ``os.wait4``, so it counts
 everything: the interpreter, the imports, the map, the PDR, every filter run and the JSON. Beside it: a
 fresh process that only imports the matcher and loads the map (the floor every walk pays), the least-squares
-line through the points (MiB per minute walked, and what it gives for 60 min), and the filter history's
-share of it: steps × particles × bytes per particle-step of the history, twice (``match_track`` keeps at
-most two histories alive, the best run's and the current run's).
+line through the points (MiB per minute walked, and what it gives for 60 min), and what two full filter
+histories of the walk would take: steps × particles × bytes per particle-step, twice (what ``match_track``
+kept alive before it pruned its histories, :mod:`navpdr.matching.history`). ``navpdr warmup`` runs first
+(not measured), so no walk's figure includes numba compiling.
 """
 
 from __future__ import annotations
@@ -106,6 +107,7 @@ def measure(map_name: str, minutes_list: list[int]) -> dict[str, Any]:
         "from navpdr.network.walknetwork import WalkNetwork; WalkNetwork.load(sys.argv[1])"
     )
     floor_cmd = [sys.executable, "-c", floor_code, map_path]
+    _child([*NAVPDR, "warmup"])  # numba's cache filled: no walk below pays the compiling
     floor = _child(floor_cmd)
     per_ps = history_bytes_per_particle_step()
     particles = MatchConfig().n_particles
@@ -145,12 +147,12 @@ def report(r: dict[str, Any]) -> str:
     lines = [f"peak RSS of `navpdr match --json` (whole process, one core), {r['map']}, {r['particles']} particles"]
     f = r["floor_imports_and_map"]
     lines.append(f"  floor (python, imports, map loaded): {f['peak_rss_mib']:.0f} MiB")
-    lines.append("  minutes  steps  runs   wall s   cpu s   peak RSS MiB   MiB/min   2 histories MiB")
+    lines.append("  minutes  steps  runs   wall s   cpu s   peak RSS MiB   MiB/min   2 full histories MiB")
     for w in r["walks"]:
         hist = f"{w['history_two_mib']:>10.0f}" if "history_two_mib" in w else "         -"
         lines.append(
             f"  {w['minutes']:>7.1f} {w['steps']:>6} {w['runs']!s:>5} {w['wall_s']:>8.1f} {w['cpu_s']:>7.1f} "
-            f"{w['peak_rss_mib']:>14.0f} {w['peak_rss_mib'] / w['minutes']:>9.1f}       {hist}"
+            f"{w['peak_rss_mib']:>14.0f} {w['peak_rss_mib'] / w['minutes']:>9.1f}            {hist}"
         )
     if r["fit"]:
         fit = r["fit"]
@@ -160,8 +162,8 @@ def report(r: dict[str, Any]) -> str:
         )
     if r["history_bytes_per_particle_step"]:
         lines.append(
-            f"  filter history: {r['history_bytes_per_particle_step']} B per particle-step x {r['particles']} "
-            "particles, at most two alive (the best run's and the current one)"
+            f"  a full filter history: {r['history_bytes_per_particle_step']} B per particle-step x {r['particles']} "
+            "particles (the matcher keeps pruned ones: navpdr.matching.history)"
         )
     m = r["machine"]
     lines.append(f"  machine: {m['cpu']}, {m['cores']} cores, load {m['load_avg_1min']} (shared with other work)")

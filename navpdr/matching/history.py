@@ -177,7 +177,7 @@ class _Snapshot:
     """The filter's whole state after a row (enough to go on from it bit for bit)."""
 
     fs: FloatArray
-    st: IntArray
+    st: npt.NDArray[np.int32]
     ctr: IntArray
     rs: npt.NDArray[np.uint64]
     cadence: Any
@@ -186,13 +186,15 @@ class _Snapshot:
 
     @classmethod
     def of(cls, pf: ParticleFilter) -> _Snapshot:
-        return cls(pf._fs.copy(), pf._st.copy(), pf._ctr.copy(), pf._rs.copy(), copy.deepcopy(pf._cadence),
+        """``pf``'s state (the int rows as int32: edges, nodes and particle indices fit)."""
+        return cls(pf._fs.copy(), pf._st.astype(np.int32), pf._ctr.copy(), pf._rs.copy(), copy.deepcopy(pf._cadence),
                    pf._gnss_var_m2, pf._gnss_t_s)  # fmt: skip
 
     def restore(self, pf: ParticleFilter) -> ParticleFilter:
         """A copy of ``pf`` (same graph and parameters) in this state."""
         out = copy.copy(pf)
-        out._fs, out._st, out._ctr, out._rs = self.fs.copy(), self.st.copy(), self.ctr.copy(), self.rs.copy()
+        out._fs, out._ctr, out._rs = self.fs.copy(), self.ctr.copy(), self.rs.copy()
+        out._st = self.st.astype(np.int64)
         out._cadence = copy.deepcopy(self.cadence)
         out._gnss_var_m2, out._gnss_t_s = self.gnss_var_m2, self.gnss_t_s
         return out
@@ -245,10 +247,14 @@ class PrunedHistory:
             self._compact(self.n_w - self.window)
 
     def finish(self) -> None:
-        """The run has ended: the support of the last L rows (read L rows later, or at the last row)."""
+        """The run has ended: the support of the last L rows (read L rows later, or at the last row); the
+        compact arrays are cut to their contents."""
         w = self.w
         for k in range(max(self.n_w - self.lag, 0), self.n_w):
             _row_support(w.parent, w.edge, w.dir, w.weight, self.w_sup, k, self.n_w - 1, self._acc)
+        n = int(self.row_start[self.first_w])
+        self.c = {name: arr[:n].copy() for name, arr in self.c.items()}
+        self.row_start = self.row_start[: self.first_w + 1].copy()
         self.finished = True
 
     def _compact(self, n_move: int) -> None:
