@@ -172,6 +172,39 @@ def _last_alive(last_orig: Any, n_last: int, alive_c: Any, base: int) -> int:
     return m
 
 
+@nb.njit(cache=True)
+def _append_rows(
+    keep: Any, w_edge: Any, w_off: Any, w_dir: Any, w_via: Any, w_bias: Any, w_scale: Any, w_dist: Any,
+    w_parent: Any, w_sup: Any, edge: Any, off: Any, direction: Any, via: Any, bias: Any, scale: Any, dist: Any,
+    parent: Any, sup: Any, row_start: Any, n_rows: int, at: int, last_orig: Any, n_last: int,
+) -> int:  # fmt: skip
+    """Append window rows 0..len(keep)-1 after compact row ``n_rows`` − 1 from entry ``at``: the entries where
+    ``keep``, parents made local (the first row's through ``last_orig``); ``last_orig`` becomes the last
+    appended row's particle indices; returns their count."""
+    n_p = keep.shape[1]
+    lmap = np.full(n_p, -1, np.int64)
+    for t in range(n_last):
+        lmap[last_orig[t]] = t
+    for q in range(keep.shape[0]):
+        row_start[n_rows + q] = at
+        n = 0
+        for i in range(n_p):
+            if keep[q, i]:
+                edge[at], off[at], direction[at], via[at] = w_edge[q, i], w_off[q, i], w_dir[q, i], w_via[q, i]
+                bias[at], scale[at], dist[at], sup[at] = w_bias[q, i], w_scale[q, i], w_dist[q, i], w_sup[q, i]
+                parent[at] = lmap[w_parent[q, i]] if n_rows + q > 0 else 0
+                last_orig[n] = i
+                n += 1
+                at += 1
+        for i in range(n_p):
+            lmap[i] = -1
+        for t in range(n):
+            lmap[last_orig[t]] = t
+        n_last = n
+    row_start[n_rows + keep.shape[0]] = at
+    return n_last
+
+
 @dataclass(eq=False)
 class _Snapshot:
     """The filter's whole state after a row (enough to go on from it bit for bit)."""
@@ -302,27 +335,11 @@ class PrunedHistory:
     def _append(self, keep: npt.NDArray[np.bool_], total: int) -> None:
         """Append the window rows 0..len(keep)-1, their entries where ``keep``, parents made local."""
         w, c = self.w, self.c
-        n_rows = self.first_w
-        lmap = np.full(self.n_p, -1, np.int64)
-        lmap[self.last_orig[: self.n_last]] = np.arange(self.n_last)
-        at = total
-        for q in range(keep.shape[0]):
-            idx = np.flatnonzero(keep[q])
-            n = idx.size
-            self.row_start[n_rows + q] = at
-            for name, _ in _COMPACT:
-                if name == "support":
-                    c[name][at : at + n] = self.w_sup[q, idx]
-                elif name == "parent":
-                    c[name][at : at + n] = lmap[w.parent[q, idx]] if n_rows + q > 0 else 0
-                else:
-                    c[name][at : at + n] = getattr(w, name)[q, idx]
-            lmap = np.full(self.n_p, -1, np.int64)
-            lmap[idx] = np.arange(n)
-            at += n
-            self.last_orig[:n] = idx
-            self.n_last = n
-        self.row_start[n_rows + keep.shape[0]] = at
+        self.n_last = _append_rows(
+            keep, w.edge, w.off_m, w.dir, w.via, w.bias_deg, w.scale, w.dist_m, w.parent, self.w_sup,
+            c["edge"], c["off_m"], c["dir"], c["via"], c["bias_deg"], c["scale"], c["dist_m"], c["parent"],
+            c["support"], self.row_start, self.first_w, total, self.last_orig, self.n_last,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------------------ reading (after finish)
     def final_weights(self) -> npt.NDArray[np.float32]:
