@@ -3,8 +3,9 @@
     python -m bench.cold_start [--walk routes/kusatsu-bkc-walk.csv] [--map maps/kusatsu.graphml] [--json]
 
 Every measurement is a fresh process on one core (wall and CPU seconds and peak RSS from ``os.wait4``) whose
-numba cache (``NUMBA_CACHE_DIR``) and Python bytecode cache (``PYTHONPYCACHEPREFIX``) start as empty temporary
-folders — a fresh install — and are then kept for the next process of the same scenario:
+numba cache (``NUMBA_CACHE_DIR``) starts as an empty temporary folder — a fresh install — and is then kept for
+the next process of the same scenario (Python's own bytecode caches are left as they are: pip writes those of
+the dependencies at install):
 
 * ``cold``: ``navpdr match WALK --map MAP --json`` with empty caches (it compiles every kernel), then the same
   again (``warm``: everything cached; the reference);
@@ -52,11 +53,10 @@ def _child(cmd: list[str], env: dict[str, str], cwd: Path = ROOT) -> dict[str, f
 
 
 def _fresh(tmp: Path, name: str) -> dict[str, str]:
-    """Empty numba and bytecode caches for scenario ``name``."""
-    d = tmp / name
-    (d / "numba").mkdir(parents=True)
-    (d / "pyc").mkdir()
-    return {"NUMBA_CACHE_DIR": str(d / "numba"), "PYTHONPYCACHEPREFIX": str(d / "pyc")}
+    """An empty numba cache for scenario ``name``."""
+    d = tmp / name / "numba"
+    d.mkdir(parents=True)
+    return {"NUMBA_CACHE_DIR": str(d)}
 
 
 def _edited_copy(tmp: Path) -> Path:
@@ -98,7 +98,7 @@ def measure(walk: str, map_path: str) -> dict[str, Any]:
 
 def report(r: dict[str, Any]) -> str:
     lines = [f"cold start of `navpdr match {r['walk']} --map {r['map']} --json` (fresh process, one core)"]
-    lines.append("  run                              wall s   cpu s   peak RSS MiB   cpu over warm s")
+    lines.append("  run                                  wall s   cpu s   peak RSS MiB   cpu over warm s")
     rows = (
         ("cold", "first match, empty caches"), ("warm", "the same again (cached)"),
         ("warmup", "navpdr warmup, empty caches"), ("first_after_warmup", "first match after the warm-up"),
@@ -109,7 +109,7 @@ def report(r: dict[str, Any]) -> str:
         m = r[key]
         over = r["compile_cpu_s"].get(key)
         extra = f"{over:>15.2f}" if over is not None else ""
-        lines.append(f"  {label:<32} {m['wall_s']:>6.1f} {m['cpu_s']:>7.1f} {m['peak_rss_mib']:>14.0f}{extra}")
+        lines.append(f"  {label:<36} {m['wall_s']:>6.1f} {m['cpu_s']:>7.1f} {m['peak_rss_mib']:>14.0f}{extra}")
     lines.append(
         f"  compiling in the first match: {r['compile_cpu_s']['cold']:.1f} s CPU without the warm-up, "
         f"{r['compile_cpu_s']['first_after_warmup']:.1f} s after it (target {r['target_s']:g} s)"

@@ -8,7 +8,7 @@ from navpdr.cli.app import app
 @app.command("warmup")
 def warmup_cmd() -> None:
     """Compile the matcher's numba kernels into numba's cache, so that no match pays the compiling (about
-    16 s of CPU on a fresh install or after the matcher's code changed; seconds when the cache is full)."""
+    30 s of CPU on a fresh install or after the matcher's code changed; seconds when the cache is full)."""
     from navpdr.matching.warmup import warm_up
 
     r = warm_up()

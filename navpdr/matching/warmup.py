@@ -4,12 +4,13 @@ The kernels (:mod:`navpdr.matching._kernels`, :mod:`navpdr.matching._align_kerne
 :mod:`navpdr.matching.history`) are ``numba.njit(cache=True)``: compiled on their first call and written to
 numba's cache, from which every later process loads them. :func:`warm_up` makes those first calls — a short
 synthetic walk round a small grid of streets, matched offline (full and pruned histories) and online — so
-that the compiling (about 16 s of CPU) happens once, at install (``navpdr warmup``, which the README's install
-command and ``.ci/run`` run), instead of in a user's first match.
+that the compiling (about 30 s of CPU on a loaded 2-core machine) happens once, at install (``navpdr
+warmup``, which the README's install command and ``.ci/run`` run), instead of in a user's first match.
 
-Where the cache lives is numba's choice: ``__pycache__`` beside the kernels' source when that folder is
-writable, else the user's cache folder (``~/.cache/numba``), or ``NUMBA_CACHE_DIR`` when set. An entry is
-keyed by the source file's path and modification time, so changing a kernel's module recompiles it once.
+Where the cache lives is numba's choice: ``NUMBA_CACHE_DIR`` when set, else ``__pycache__`` beside the
+kernels' source when that folder is writable, else the user's cache folder (``~/.cache/numba``), else (a
+read-only install) a temporary folder (:mod:`navpdr.matching._numba_cache`). An entry is keyed by the source
+file's path, modification time and size, so changing a kernel's module recompiles it once.
 """
 
 from __future__ import annotations
