@@ -9,6 +9,7 @@ in distance (scale error < 3e-5) and the forward/inverse round trip is exact to 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,6 +36,15 @@ def check_latlon(lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, what: str = "po
         raise InputError(f"{what}: longitude {lon[np.abs(lon).argmax()]:.6g} is outside [-180, 180] degrees")
 
 
+def _tmerc_params(crs: CRS) -> str:
+    """The frame's ``+proj=tmerc ...`` parameters as PROJ writes them (its own number formatting), without
+    the CRS-only ``+units``, ``+no_defs`` and ``+type``."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "you will likely lose important projection information"
+        text = crs.to_proj4()
+    return " ".join(p for p in text.split() if not p.startswith(("+units", "+no_defs", "+type")))
+
+
 @dataclass(frozen=True)
 class LocalFrame:
     """A local metric frame: east ``e_m`` and north ``n_m`` in metres from (``lat0_deg``, ``lon0_deg``)."""
@@ -49,9 +59,14 @@ class LocalFrame:
         object.__setattr__(self, "lat0_deg", float(self.lat0_deg))
         object.__setattr__(self, "lon0_deg", float(self.lon0_deg))
         check_latlon(self.lat0_deg, self.lon0_deg, "frame origin")
-        crs = self.crs
-        object.__setattr__(self, "_fwd", Transformer.from_crs("EPSG:4326", crs, always_xy=True))
-        object.__setattr__(self, "_inv", Transformer.from_crs(crs, "EPSG:4326", always_xy=True))
+        tmerc = _tmerc_params(self.crs)
+        # the pipelines Transformer.from_crs("EPSG:4326", crs, always_xy=True) and its inverse resolve to
+        # (same definitions, bit-identical results; tests/test_geo.py), built directly: ~0.4 ms instead of
+        # ~40 ms of CPU looking operations up in the PROJ database, once per live session's start
+        object.__setattr__(self, "_fwd", Transformer.from_pipeline(
+            f"+proj=pipeline +step +proj=unitconvert +xy_in=deg +xy_out=rad +step {tmerc}"))  # fmt: skip
+        object.__setattr__(self, "_inv", Transformer.from_pipeline(
+            f"+proj=pipeline +step +inv {tmerc} +step +proj=unitconvert +xy_in=rad +xy_out=deg"))  # fmt: skip
 
     @property
     def crs(self) -> CRS:

@@ -52,3 +52,28 @@ def test_a_frame_from_numpy_scalars_works_as_from_floats() -> None:
     a = LocalFrame(np.float64(34.982), np.float64(135.964))
     b = LocalFrame(34.982, 135.964)
     assert type(a.lat0_deg) is float and a.to_enu(35.0, 136.0) == b.to_enu(35.0, 136.0)
+
+
+def test_local_frame_pipelines_equal_the_crs_transformers() -> None:
+    """LocalFrame builds its transformers from PROJ pipelines: the same definitions and bit-identical results
+    as Transformer.from_crs between EPSG:4326 and the frame's CRS (what it used before), at many origins."""
+    import numpy as np
+    from pyproj import Transformer
+
+    rng = np.random.default_rng(7)
+    for k in range(40):
+        lat0, lon0 = float(rng.uniform(-80, 80)), float(rng.uniform(-180, 180))
+        if k % 2:
+            lat0, lon0 = round(lat0, 5), round(lon0, 5)
+        frame = LocalFrame(lat0, lon0)
+        fwd = Transformer.from_crs("EPSG:4326", frame.crs, always_xy=True)
+        inv = Transformer.from_crs(frame.crs, "EPSG:4326", always_xy=True)
+        assert frame._fwd.definition == fwd.definition and frame._inv.definition == inv.definition
+        lat = lat0 + rng.uniform(-0.05, 0.05, 200)
+        lon = lon0 + rng.uniform(-0.05, 0.05, 200)
+        e, n = frame.to_enu(lat, lon)
+        e2, n2 = fwd.transform(lon, lat)
+        assert np.array_equal(e, e2) and np.array_equal(n, n2)
+        la, lo = frame.to_latlon(e, n)
+        lo2, la2 = inv.transform(e, n)
+        assert np.array_equal(la, la2) and np.array_equal(lo, lo2)
