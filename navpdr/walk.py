@@ -417,21 +417,27 @@ def screen_gnss(walk: Walk) -> Walk:
 
 
 def _read_header(path: Path) -> tuple[dict[str, str], int]:
-    meta: dict[str, str] = {}
-    n = 0
+    lines: list[str] = []
     with open(path, encoding="utf-8-sig", errors="replace") as fh:
         for line in fh:
             if not line.startswith("#"):
                 break
-            n += 1
-            body = line[1:].strip()
-            key, sep, value = body.partition(":")
-            if sep and key.strip() and " " not in key.strip():
-                k = key.strip()
-                meta[k] = f"{meta[k]}; {value.strip()}" if k in meta else value.strip()
-            elif body:
-                meta["note"] = f"{meta['note']}; {body}" if "note" in meta else body
-    return meta, n
+            lines.append(line)
+    return _parse_header(lines), len(lines)
+
+
+def _parse_header(lines: list[str]) -> dict[str, str]:
+    """The ``# key: value`` metadata lines (others are notes)."""
+    meta: dict[str, str] = {}
+    for line in lines:
+        body = line[1:].strip()
+        key, sep, value = body.partition(":")
+        if sep and key.strip() and " " not in key.strip():
+            k = key.strip()
+            meta[k] = f"{meta[k]}; {value.strip()}" if k in meta else value.strip()
+        elif body:
+            meta["note"] = f"{meta['note']}; {body}" if "note" in meta else body
+    return meta
 
 
 def _bad_cell(path: Path, skip: int, df: pd.DataFrame, col: str) -> WalkFormatError:
@@ -464,18 +470,28 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
         raise WalkFormatError(f"{p}: not a readable CSV ({first})") from None
     cols = [str(c).strip() for c in df.columns]
     df.columns = cols
+    _check_columns(p, cols, df.empty)
+    for c in cols:
+        if not pd.api.types.is_numeric_dtype(df[c]):
+            raise _bad_cell(p, skip, df, c)
+    data = {c: df[c].to_numpy(dtype=np.float64) for c in cols}
+    return _walk_from_data(p, skip, data, meta)
+
+
+def _check_columns(p: Path | str, cols: list[str], empty: bool) -> None:
     unknown = [c for c in cols if c not in COLUMNS]
     if unknown:
         raise WalkFormatError(f"{p}: unknown column(s) {', '.join(unknown)}; the walk format has {','.join(COLUMNS)}")
     missing = [c for c in ("t", *GROUPS["acc"]) if c not in cols]
     if missing:
         raise WalkFormatError(f"{p}: missing required column(s) {', '.join(missing)}")
-    if df.empty:
+    if empty:
         raise WalkFormatError(f"{p}: header but no data rows")
-    for c in cols:
-        if not pd.api.types.is_numeric_dtype(df[c]):
-            raise _bad_cell(p, skip, df, c)
-    data = {c: df[c].to_numpy(dtype=np.float64) for c in cols}
+
+
+def _walk_from_data(p: Path | str, skip: int, data: dict[str, FloatArray], meta: dict[str, str]) -> Walk:
+    """The checks of :func:`read_walk` after parsing (values, times, groups, units, GNSS screening) and the Walk;
+    ``p`` names the source in the messages, ``skip`` the lines before the header row."""
     for c, v in data.items():
         if np.any(np.isinf(v)):
             i = int(np.argmax(np.isinf(v)))
@@ -516,7 +532,47 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
     return screen_gnss(walk)
 
 
-def _group_rows(p: Path, skip: int, data: dict[str, FloatArray], group: str) -> npt.NDArray[np.bool_] | None:
+def walk_from_text(text: str, name: str = "batch") -> Walk | None:
+    """A walk-format CSV held in memory (a server's batch) as a Walk, with :func:`read_walk`'s checks and
+    messages (``name`` in place of a path), parsed without pandas; None when the text is anything but plain
+    comma-separated numbers and empty cells under one header row (quotes, ragged or non-numeric rows, a
+    NaN or inf cell, no data rows): :func:`read_walk` then gives its verdict. A quick path only: where it
+    answers, it answers exactly as :func:`read_walk` would (``tests/test_walk.py``)."""
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    if not text.isascii() or "\r" in text.replace("\r\n", "\n"):
+        return None  # what pandas splits or reads differently from Python (lone CR, non-ASCII digits)
+    lines = text.replace("\r\n", "\n").split("\n")
+    skip, meta = 0, {}
+    while skip < len(lines) and lines[skip].startswith("#"):
+        skip += 1
+    if skip:
+        meta = _parse_header(lines[:skip])
+    if skip >= len(lines) or '"' in text:
+        return None
+    cols = [c.strip() for c in lines[skip].split(",")]
+    rows = [r for r in lines[skip + 1 :] if r.strip()]
+    if any("_" in r for r in rows):
+        return None  # Python reads 1_000 as a number, pandas does not
+    if not rows or len(set(cols)) != len(cols) or not all(cols):
+        return None
+    n = len(cols)
+    if any(r.count(",") != n - 1 for r in rows):
+        return None  # short rows (pandas pads them) or long ones (pandas refuses them)
+    cells = [x.strip() for r in rows for x in r.split(",")]
+    try:
+        flat = np.array([float(x) if x else math.nan for x in cells], dtype=np.float64)
+    except ValueError:
+        return None
+    table = flat.reshape(len(rows), n)
+    empty = np.fromiter((not x for x in cells), dtype=bool, count=len(cells)).reshape(len(rows), n)
+    if not np.all(np.isfinite(table) | empty):
+        return None  # a NaN or inf written out: read_walk's message names it
+    _check_columns(name, cols, False)
+    return _walk_from_data(name, skip, {c: np.ascontiguousarray(table[:, k]) for k, c in enumerate(cols)}, meta)
+
+
+def _group_rows(p: Path | str, skip: int, data: dict[str, FloatArray], group: str) -> npt.NDArray[np.bool_] | None:
     cols = GROUPS[group]
     present = [c for c in cols if c in data]
     if not present:
@@ -531,7 +587,7 @@ def _group_rows(p: Path, skip: int, data: dict[str, FloatArray], group: str) -> 
     return np.asarray(filled.all(axis=0))
 
 
-def _walk_from_columns(p: Path, skip: int, data: dict[str, FloatArray], meta: dict[str, str]) -> Walk:
+def _walk_from_columns(p: Path | str, skip: int, data: dict[str, FloatArray], meta: dict[str, str]) -> Walk:
     t = data["t"]
     rows = {g: _group_rows(p, skip, data, g) for g in GROUPS}
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,11 +27,11 @@ from navpdr.errors import InputError, NavpdrError, WalkFormatError
 from navpdr.geo import LocalFrame
 from navpdr.matching import MatchConfig
 from navpdr.matching.online import MatchSession, OnlineStep
-from navpdr.navigation.guidance import Guidance, Guide
+from navpdr.navigation.guidance import Guidance, Guide, Posterior
 from navpdr.navigation.route import RoutePoint, plan_route, snap
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.pdr.stream import StreamPdr, StreamStep
-from navpdr.walk import Positions, Stream, Walk, read_walk
+from navpdr.walk import Positions, Stream, Walk, read_walk, walk_from_text
 
 #: Where batches are parsed (a RAM disk when there is one).
 _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
@@ -38,9 +39,27 @@ _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK
 
 def parse_batch(body: bytes) -> Walk:
     """One batch of walk-format CSV (header row first, optional ``#`` metadata lines) as a Walk; WalkFormatError
-    with what is wrong (the messages name the batch, not a file)."""
+    with what is wrong (the messages name the batch, not a file). Plain numeric batches are read in memory
+    (:func:`navpdr.walk.walk_from_text`), anything else by :func:`navpdr.walk.read_walk`: the same rows and
+    the same messages either way."""
     if not body.strip():
         raise WalkFormatError("empty batch: send walk-format CSV rows with the header row")
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError:
+        text = None
+    if text is not None:
+        try:
+            walk = walk_from_text(text, "batch")  # plain numbers: parsed in memory, ~10x faster than pandas
+        except NavpdrError as exc:
+            raise WalkFormatError(str(exc)) from None
+        if walk is not None:
+            return walk
+    return _read_batch_file(body)
+
+
+def _read_batch_file(body: bytes) -> Walk:
+    """:func:`parse_batch` through a temporary file and :func:`navpdr.walk.read_walk` (any CSV pandas reads)."""
     fd, name = tempfile.mkstemp(suffix=".csv", dir=_TMP)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -119,6 +138,8 @@ class LiveSession:
         self._raw_en = (0.0, 0.0)
         self._frame: LocalFrame | None = None
         self.has_mag = True
+        self._match_s = 0.0
+        self.timing: dict[str, float] = {}
 
     # ---------------------------------------------------------------------------------------- input
     def check(self, batch: Walk) -> None:
@@ -149,12 +170,23 @@ class LiveSession:
             g = batch.gnss
             assert g.acc_m is not None
             self.last_fix = (float(g.t_s[-1]), float(g.lat_deg[-1]), float(g.lon_deg[-1]), float(g.acc_m[-1]))
+        t0, self._match_s = time.perf_counter(), 0.0
         for step in self.pdr.feed(batch):
             self._step(step)
+        total = time.perf_counter() - t0
         self.seq = seq
+        #: wall seconds of the last batch's stream PDR and of its matching and guidance (for Server-Timing)
+        self.timing = {"pdr": total - self._match_s, "match": self._match_s}
         return self.state()
 
     def _step(self, step: StreamStep) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._match_step(step)
+        finally:
+            self._match_s += time.perf_counter() - t0
+
+    def _match_step(self, step: StreamStep) -> None:
         assert self.pdr is not None
         self.steps += 1
         if self.match is None:
@@ -177,10 +209,14 @@ class LiveSession:
                 answers = self.match.push(step.t_s, step.length_m, step.heading_deg)
         except InputError:
             return
+        post = None
+        if answers and self.dest is not None:
+            _, edge, off, w = self.match.posterior()
+            post = Posterior(edge, off, w)
         for a in answers:
-            self._answer(a)
+            self._answer(a, post)
 
-    def _answer(self, a: OnlineStep) -> None:
+    def _answer(self, a: OnlineStep, post: Posterior | None = None) -> None:
         self.last = a
         self.matched.append((a.lat_deg, a.lon_deg))
         self.decisions.extend(d.to_json() for d in a.decisions)
@@ -192,7 +228,7 @@ class LiveSession:
                 self.guide = Guide(self.network, plan_route(self.network, here, self.dest))
             except NavpdrError:
                 return
-        self.guidance = self.guide.update(a.edge, a.offset_m, a.support)
+        self.guidance = self.guide.update(a.edge, a.offset_m, a.support, post)
 
     # ---------------------------------------------------------------------------------------- output
     def state(self) -> dict[str, Any]:

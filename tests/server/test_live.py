@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from .conftest import MAP
+
+if TYPE_CHECKING:
+    from navpdr.walk import Walk
 
 
 def test_replay_is_deterministic(batches: list[bytes]) -> None:
@@ -17,3 +22,81 @@ def test_replay_is_deterministic(batches: list[bytes]) -> None:
         states.append([live.feed(seq, b) for seq, b in enumerate(parts)])
         assert live.pdr is not None and live.pdr.frozen and live.pdr.cal.fits >= 5
     assert states[0] == states[1]
+
+
+def _same_walk(a: Walk, b: Walk) -> bool:
+    """Every array bit for bit (NaN equal to NaN) and the metadata."""
+    import numpy as np
+
+    for g in ("acc", "gyro", "mag"):
+        x, y = getattr(a, g), getattr(b, g)
+        if (x is None) != (y is None):
+            return False
+        if x is not None and not (np.array_equal(x.t_s, y.t_s) and np.array_equal(x.xyz, y.xyz)):
+            return False
+    for g in ("gnss", "ref"):
+        p, q = getattr(a, g), getattr(b, g)
+        if (p is None) != (q is None):
+            return False
+        fields = ("t_s", "lat_deg", "lon_deg", "acc_m")
+        if p is not None and not all(np.array_equal(getattr(p, k), getattr(q, k), equal_nan=True) for k in fields):
+            return False
+    sa, sb = a.ref_steps_t_s, b.ref_steps_t_s
+    same_steps = (sa is None) == (sb is None) and (sa is None or sb is None or np.array_equal(sa, sb))
+    return bool(same_steps and a.meta == b.meta)
+
+
+def test_batch_parser_reads_the_same_rows_as_read_walk(batches: list[bytes]) -> None:
+    """The in-memory batch parser gives exactly read_walk's walk (every array bit for bit, the metadata) on
+    every batch of the shipped walk, and parse_batch takes that quick path for them."""
+    from navpdr.server.live import _read_batch_file
+    from navpdr.walk import walk_from_text
+
+    for body in batches:
+        quick = walk_from_text(body.decode())
+        assert quick is not None
+        assert _same_walk(quick, _read_batch_file(body))
+
+
+def test_batch_parser_refuses_as_read_walk_does(batches: list[bytes]) -> None:
+    """Malformed batches: parse_batch's message is read_walk's (through a file), word for word, whether the
+    quick parser judged the batch itself or handed it on; odd but valid CSV (quotes, CRLF, spaces, short
+    rows) reads the same rows both ways."""
+    import pytest
+
+    from navpdr.errors import WalkFormatError
+    from navpdr.server.live import _read_batch_file, parse_batch
+    from navpdr.walk import walk_from_text
+
+    good = batches[5].decode()
+    lines = good.split("\n")
+    k = next(i for i, line in enumerate(lines) if line.startswith("t,"))
+    hdr, rows = lines[k], [r for r in lines[k + 1 :] if r]
+    bad = [
+        hdr + "\n",  # no data rows
+        hdr.replace("ax", "bx") + "\n" + "\n".join(rows),  # unknown column
+        hdr.replace(",ax", "") + "\n",  # missing column
+        "\n".join([hdr, rows[1], rows[0], *rows[2:]]),  # time goes back
+        "\n".join([hdr, rows[0].replace(rows[0].split(",")[1], "abc", 1), *rows[1:]]),  # non-numeric
+        "\n".join([hdr, rows[0].replace(rows[0].split(",")[1], "nan", 1), *rows[1:]]),  # a written NaN
+        "\n".join([hdr, rows[0].replace(rows[0].split(",")[1], "inf", 1), *rows[1:]]),  # inf
+        "\n".join([hdr, rows[0].replace(rows[0].split(",")[1], "5000", 1), *rows[1:]]),  # beyond a phone's range
+        "\n".join([hdr, ",".join(rows[0].split(",")[:2] + [""] + rows[0].split(",")[3:]), *rows[1:]]),  # part of acc
+        "\n".join([hdr, rows[0] + ",1", *rows[1:]]),  # a row too long
+        "\n".join([hdr, rows[0].replace(rows[0].split(",")[1], "1_0", 1), *rows[1:]]),  # Python-only number
+    ]
+    for text in bad:
+        with pytest.raises(WalkFormatError) as slow:
+            _read_batch_file(text.encode())
+        with pytest.raises(WalkFormatError) as fast:
+            parse_batch(text.encode())
+        assert str(fast.value) == str(slow.value), text[:200]
+    odd = [
+        good.replace("\n", "\r\n"),
+        "\n".join([hdr, *(r.replace(",", ", ") for r in rows)]),
+        "\n".join([hdr, f'"{rows[0].split(",")[0]}",' + ",".join(rows[0].split(",")[1:]), *rows[1:]]),
+        "\n".join([hdr, *rows, ""]) + "\n\n",
+    ]
+    for text in odd:
+        assert _same_walk(parse_batch(text.encode()), _read_batch_file(text.encode()))
+    assert walk_from_text(odd[2]) is None  # quotes: handed to read_walk
