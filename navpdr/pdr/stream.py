@@ -432,6 +432,23 @@ class _Snapshot:
 _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="navpdr-stream-fit")
 
 
+def _gnss_step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray, prev_m: float) -> float:
+    """One step length (metres, rounded to 1 mm): the GNSS path from the first to the last step (positions
+    interpolated at those times, the fixes between them in order) over the step intervals in between. Only the
+    walking span counts: the standing before the first step (a figure-eight) and after the last step is left
+    out, so it does not dilute the speed. ``prev_m`` when the path is under 5 m."""
+    e, n = frame.to_enu(fixes.lat_deg, fixes.lon_deg)
+    t = np.asarray(fixes.t_s, dtype=np.float64)
+    a, b = float(steps[0]), float(steps[-1])
+    inner = (t > a) & (t < b)
+    te = np.r_[a, t[inner], b]
+    path_e, path_n = np.interp(te, t, e), np.interp(te, t, n)
+    path = float(np.hypot(np.diff(path_e), np.diff(path_n)).sum())
+    if path <= 5.0 or b <= a:
+        return prev_m
+    return round(path / (steps.size - 1), 3)
+
+
 def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]:
     """A new calibration (hard iron, walking offset, step length) and forward axis from ``snap``; what cannot
     be fitted keeps its value in ``prev``."""
@@ -441,11 +458,7 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
     t0, t1 = float(fixes.t_s[0]), float(fixes.t_s[-1])
     steps = [t for t in snap.step_t if t0 <= t <= t1]
     if len(fixes) >= 2 and len(steps) >= 10:
-        e, n = frame.to_enu(fixes.lat_deg, fixes.lon_deg)
-        path = float(np.hypot(np.diff(e), np.diff(n)).sum())
-        span = steps[-1] - steps[0]
-        if path > 5.0 and span > 0 and t1 > t0:  # GNSS speed over the steps' time span, per step
-            cal.step_length_m = round(path / (t1 - t0) * span / (len(steps) - 1), 3)
+        cal.step_length_m = _gnss_step_length(fixes, frame, np.asarray(steps), prev.step_length_m)
     if snap.t.size < 20:
         return cal, fwd
     t, m, up = snap.t, snap.mag, snap.up
