@@ -476,6 +476,18 @@ class MatchSession:
         rows_down = [self._row(k) for k in range(top, lo - 1, -1)]
         return exit_share(self._ring, rows_down, self._row(top), node, onto_edge)
 
+    # ------------------------------------------------------------------------------------- posterior (hook)
+    def posterior(self) -> tuple[int, IntArray, FloatArray, FloatArray]:
+        """The newest filter row of the run answered from (a read-only view for guidance, issue 21):
+        ``(step, edge, offset_m, weight)``, the 1-based step of that row (0 before any filter step; it is
+        ``lookahead_steps`` − 1 steps behind the last push, ahead of the smoothed answers), and per particle
+        its WalkNetwork edge index, metres from the edge's u end and normalised weight (sums to 1)."""
+        if not self._runs:
+            return 0, np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        h = self._runs[self._choose_run()].hist
+        r = self._row(self._rows - 1)
+        return self._rows - 1, h.edge[r].astype(np.int64), h.off_m[r].astype(np.float64), h.weight[r].astype(np.float64)
+
     # ---------------------------------------------------------------------------------------- result
     def result(self, raw: Track | None = None) -> MatchResult:
         """Everything reported so far as a :class:`MatchResult` (call after :meth:`finish` for the whole
