@@ -7,9 +7,13 @@ along it, support) one step at a time:
   its edge at or after the progress so far (so a route passing an edge twice is followed in order);
 * ``next``: the first instruction beyond the progress, with the distance to it and its text
   (``in 40 m turn left onto 五条通``); past the last one, ``arrive`` at the destination;
-* ``off_route``: the matched edge is not on the route (beyond ``off_route_grace_m`` of it), with support at
-  least ``min_support``, for ``off_route_steps`` (5) steps in a row; the guide then re-plans from the matched
-  position to the same destination (``reroutes`` counts it) and ``off_route`` is true on that answer;
+* ``off_route``: given the filter's posterior (:class:`Posterior`: every particle's edge, offset and weight,
+  newer than the smoothed answer), at least ``off_route_mass`` of its weight lies off the route (on an edge
+  not on it, farther than ``off_route_grace_m`` from a route node) for ``off_route_steps`` steps in a row; the
+  guide then re-plans to the same destination from the heaviest off-route edge (its particles' weighted mean
+  offset), ``reroutes`` counts it and ``off_route`` is true on that answer. Without a posterior: the matched
+  edge itself is off the route with support at least ``min_support`` for ``off_route_steps`` steps in a row,
+  re-planned from the matched position;
 * ``arrived``: within ``arrive_radius_m`` (10 m) of the destination (its point on the graph), along the route
   or in a straight line; it stays true;
 * ``remaining_m``: metres along the route still to walk.
@@ -21,6 +25,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
+
 from navpdr.errors import ConfigError
 from navpdr.navigation.route import Route, RoutePoint, instruction_text, plan_route, say_distance
 from navpdr.network.walknetwork import WalkNetwork
@@ -31,22 +38,37 @@ class GuideConfig:
     """Guidance thresholds. ``off_route_steps`` consecutive confident off-route steps before re-routing;
     ``min_support`` the matcher support (0..1) that counts as confident; ``arrive_radius_m`` metres;
     ``off_route_grace_m`` metres past a route node on an edge off the route that still count as on it (the
-    matcher's position runs a little past a node before it follows the turn)."""
+    matcher's position runs a little past a node before it follows the turn); ``off_route_mass`` the share
+    (0..1) of posterior weight off the route that counts as an off-route step when a posterior is given."""
 
-    off_route_steps: int = 5
+    # off_route_steps, off_route_grace_m and off_route_mass: chosen with ``python -m bench.guidance_eval --seed 1
+    # --tune`` (simulated shortest-route and detour walks; reported on the --seed 0 set, docs/server.md)
+    off_route_steps: int = 4
     min_support: float = 0.6
     arrive_radius_m: float = 10.0
-    off_route_grace_m: float = 3.0
+    off_route_grace_m: float = 1.0
+    off_route_mass: float = 0.9
 
     def __post_init__(self) -> None:
         if not (isinstance(self.off_route_steps, int) and self.off_route_steps >= 1):
             raise ConfigError(f"off_route_steps must be a whole number >= 1, got {self.off_route_steps!r}")
-        if not 0.0 <= self.min_support <= 1.0:
-            raise ConfigError(f"min_support must be within 0..1, got {self.min_support!r}")
+        for name in ("min_support", "off_route_mass"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
         for name in ("arrive_radius_m", "off_route_grace_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Posterior:
+    """The matcher's particles at one filter step: ``edge`` (P,) WalkNetwork edge indices, ``offset_m`` (P,)
+    metres from each edge's u end, ``weight`` (P,) normalised weights (see ``MatchSession.posterior``)."""
+
+    edge: npt.NDArray[np.int64]
+    offset_m: npt.NDArray[np.float64]
+    weight: npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -87,6 +109,7 @@ class Guide:
         self.arrived = False
         dxy = network.interpolate([route.end.edge], [route.end.offset_m])[0]
         self._dest_xy = (float(dxy[0]), float(dxy[1]))
+        self._masks: tuple[Route, npt.NDArray[np.bool_], npt.NDArray[np.bool_]] | None = None
 
     def _on_route(self, edge: int, offset_m: float) -> float | None:
         """Progress (metres) of the point on the route, or None off it (with the grace past route nodes)."""
@@ -101,21 +124,61 @@ class Guide:
                 return max(self.progress_m, self.route.edge_start_m[k + 1])
         return None
 
-    def update(self, edge: int, offset_m: float, support: float = 1.0) -> Guidance:
-        """The guidance at the matched point ``offset_m`` metres along ``edge`` (from its u end), which the
-        matcher supports with ``support`` (0..1)."""
-        rerouted = False
-        p = self._on_route(edge, offset_m)
-        if p is None:
-            self.off_steps = self.off_steps + 1 if support >= self.cfg.min_support else 0
-            if self.off_steps >= self.cfg.off_route_steps and not self.arrived:
-                here = self._point(edge, offset_m)
-                self.route = plan_route(self.network, here, self.route.end)
-                self.progress_m, self.off_steps = 0.0, 0
-                self.reroutes += 1
-                rerouted = True
+    def off_route_share(self, post: Posterior) -> tuple[float, tuple[int, float] | None]:
+        """Share of ``post``'s weight off the current route and, when any, the heaviest off-route edge with
+        its particles' weighted mean offset (metres from u): where a re-plan starts."""
+        on_edge, on_node = self._route_masks()
+        net, grace = self.network, self.cfg.off_route_grace_m
+        e = post.edge
+        near_u = on_node[net.edge_u[e]] & (post.offset_m <= grace)
+        near_v = on_node[net.edge_v[e]] & (net.edge_length_m[e] - post.offset_m <= grace)
+        off = ~(on_edge[e] | near_u | near_v)
+        share = float(post.weight[off].sum())
+        if share <= 0.0:
+            return 0.0, None
+        mass = np.bincount(e[off], weights=post.weight[off], minlength=on_edge.size)
+        top = int(np.argmax(mass))
+        sel = off & (e == top)
+        offset = float(np.dot(post.weight[sel], post.offset_m[sel]) / max(float(post.weight[sel].sum()), 1e-300))
+        return share, (top, offset)
+
+    def _route_masks(self) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """(edges on the current route, nodes on it) as boolean masks over the network; cached per route."""
+        if self._masks is None or self._masks[0] is not self.route:
+            net = self.network
+            on_edge = np.zeros(len(net.edge_u), dtype=bool)
+            on_edge[list(self.route.edges)] = True
+            on_node = np.zeros(len(net.node_ids), dtype=bool)
+            on_node[list(self.route.nodes)] = True
+            self._masks = (self.route, on_edge, on_node)
+        return self._masks[1], self._masks[2]
+
+    def _off_step(self, edge: int, offset_m: float, support: float, post: Posterior | None) -> RoutePoint | None:
+        """Count this step towards off-route; the point to re-plan from once ``off_route_steps`` in a row."""
+        if post is not None and post.edge.size:
+            share, where = self.off_route_share(post)
+            off = share >= self.cfg.off_route_mass and where is not None
         else:
-            self.off_steps = 0
+            where = None if self._on_route(edge, offset_m) is not None else (edge, offset_m)
+            off = where is not None and support >= self.cfg.min_support
+        self.off_steps = self.off_steps + 1 if off else 0
+        if self.off_steps < self.cfg.off_route_steps or self.arrived or where is None:
+            return None
+        return self._point(*where)
+
+    def update(self, edge: int, offset_m: float, support: float = 1.0, posterior: Posterior | None = None) -> Guidance:
+        """The guidance at the matched point ``offset_m`` metres along ``edge`` (from its u end), which the
+        matcher supports with ``support`` (0..1); ``posterior`` the filter's particles at its newest step
+        (off-route is then judged on them, see the module docstring)."""
+        rerouted = False
+        here = self._off_step(edge, offset_m, support, posterior)
+        if here is not None:
+            self.route = plan_route(self.network, here, self.route.end)
+            self.progress_m, self.off_steps = 0.0, 0
+            self.reroutes += 1
+            rerouted = True
+        p = self._on_route(edge, offset_m)
+        if p is not None:
             self.progress_m = max(self.progress_m, p)
         remaining = max(self.route.distance_m - self.progress_m, 0.0)
         xy = self.network.interpolate([edge], [offset_m])[0]
