@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
 from fastapi import FastAPI, Request, Response, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
@@ -35,6 +36,7 @@ from navpdr.network.walknetwork import WalkNetwork
 from navpdr.server.live import LiveSession, merge_walks, parse_batch
 from navpdr.server.store import SessionRow, Store
 from navpdr.server.view import VIEW_HTML
+from navpdr.walk import Positions, Stream, Walk
 
 log = logging.getLogger("navpdr.server")
 T = TypeVar("T")
@@ -119,6 +121,25 @@ class Server:
                 state = LiveSession(row.id, self.maps[row.map], row.destination).state()
             self.sessions[row.id] = _Entry(row, row.next_seq, state, last_seen_s=row.last_seen_s)
 
+    def warm(self) -> None:
+        """One short synthetic session per map (8 s of a walker bobbing at 1.8 Hz, GNSS at the map's first
+        node): loads the matcher's compiled kernels, PROJ and the PDR's filters before the first real session,
+        so its first batches do not pay for them (0.2-0.7 s once per process)."""
+        rate, dur = 50.0, 8.0
+        t = np.arange(0.0, dur, 1.0 / rate)
+        acc = np.stack([0.3 * np.ones_like(t), 0.2 * np.ones_like(t), 9.81 + 2.0 * np.sin(2 * np.pi * 1.8 * t)], 1)
+        mag = np.tile([0.0, 30.0, -35.0], (t.size, 1))
+        for name, net in self.maps.items():
+            la, lo = net.to_latlon(net.node_xy[:1])
+            fixes = np.arange(0.0, dur, 1.0)
+            gnss = Positions(fixes, np.full(fixes.size, float(la[0])), np.full(fixes.size, float(lo[0])),
+                             np.full(fixes.size, 5.0), "gnss")  # fmt: skip
+            walk = Walk(acc=Stream(t, acc, "acc"), gyro=Stream(t, np.zeros_like(acc), "gyro"),
+                        mag=Stream(t, mag, "mag"), gnss=gnss)  # fmt: skip
+            live = LiveSession(f"warm-{name}", net, None, self.match_config)
+            for k in range(int(dur)):
+                live.feed(k, walk.window(float(k), float(k + 1)))
+
     async def run(self, fn: Callable[..., T], *args: Any) -> T:
         """``fn(*args)`` in the thread pool."""
         return await asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
@@ -150,27 +171,33 @@ class Server:
             live.feed(seq, batch)
         return live
 
-    def take_batch(self, e: _Entry, seq: int, body: bytes) -> tuple[dict[str, Any], float, float]:
-        """Parse, check, feed, store: (the new state, wall and thread-CPU seconds it took). WalkFormatError
-        before anything changed."""
+    def take_batch(self, e: _Entry, seq: int, body: bytes) -> tuple[dict[str, Any], dict[str, float]]:
+        """Parse, check, feed, store: (the new state, its timings in seconds: ``work`` and ``cpu`` the wall and
+        thread-CPU time of it all, ``rebuild``, ``parse``, ``pdr``, ``match`` (with guidance) and ``store``
+        wall). WalkFormatError before anything changed."""
         t0, c0 = time.perf_counter(), time.thread_time()
         if e.live is None:
             e.live = self.rebuild(e)
+        t1 = time.perf_counter()
         batch = parse_batch(body)
         e.live.check(batch)
+        t2 = time.perf_counter()
         try:
             state = e.live.feed(seq, batch)
+            t3 = time.perf_counter()
             self.store.add_batch(e.row.id, seq, body, state)
         except BaseException:
             e.live = None  # rebuilt from the store on the next batch: the session is as before this one
             raise
-        return state, time.perf_counter() - t0, time.thread_time() - c0
+        t4 = time.perf_counter()
+        timing = {"work": t4 - t0, "cpu": time.thread_time() - c0, "rebuild": t1 - t0, "parse": t2 - t1,
+                  **e.live.timing, "store": t4 - t3}  # fmt: skip
+        return state, timing
 
     def match_whole(self, net: WalkNetwork, walk_body: bytes | None, sid: str | None) -> dict[str, Any]:
         """``navpdr match --json`` of a walk (a body, or a session's stored batches)."""
         from navpdr.matching import match_walk
         from navpdr.matching.match import matching_pdr_config
-        from navpdr.walk import Walk
 
         if sid is not None:
             parts = [parse_batch(b) for _, b in self.store.batches(sid)]
@@ -237,6 +264,7 @@ def create_app(cfg: ServerConfig) -> FastAPI:
                 except Exception:  # keep sweeping
                     log.exception("idle sweep failed")
 
+        await server.run(server.warm)
         task = asyncio.create_task(sweep())
         yield
         task.cancel()
@@ -316,6 +344,7 @@ def create_app(cfg: ServerConfig) -> FastAPI:
             raise ApiError(422, f"seq must be the batch number, a whole number >= 0 (got {raw_seq!r})")
         seq = int(raw_seq)
         body = await _body(request, MAX_BATCH_BYTES)
+        arrived = time.perf_counter()
         async with e.lock:
             if sid not in server.sessions:
                 raise ApiError(410, f"session {sid} is closed")
@@ -326,9 +355,13 @@ def create_app(cfg: ServerConfig) -> FastAPI:
                 return old
             if seq > e.next_seq:
                 raise ApiError(409, f"batch {seq} leaves a gap: send batch {e.next_seq} first", expected_seq=e.next_seq)
-            state, wall_s, cpu_s = await server.run(server.take_batch, e, seq, body)
+            queued = time.perf_counter()
+            state, timing = await server.run(server.take_batch, e, seq, body)
             e.next_seq, e.state = seq + 1, state
-            response.headers["Server-Timing"] = f"work;dur={1e3 * wall_s:.2f}, cpu;dur={1e3 * cpu_s:.2f}"
+            # wait: behind this session's previous batch (its lock); queue: for a worker thread and back
+            timing["wait"] = queued - arrived
+            timing["queue"] = time.perf_counter() - queued - timing["work"]
+            response.headers["Server-Timing"] = ", ".join(f"{k};dur={1e3 * v:.2f}" for k, v in timing.items())
             _broadcast(e, state)
         return state
 
