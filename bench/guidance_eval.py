@@ -1,122 +1,408 @@
-"""Route guidance on simulated walks: instructions announced before their node, off-route alarms.
+"""Route guidance: instructions announced before their node, off-route alarms, on shortest-route walks.
 
-``python -m bench.guidance_eval [--data ../shared/data] [--only TEXT]``: every simulated walk with a truth
-JSON (the shipped ``routes/`` walk and ``../shared/data/sim-independent``) is replayed in 1 s batches through
-a :class:`navpdr.server.live.LiveSession` (stream PDR, online matcher, guide) with the destination at the
-walk's last true position. The simulators' routes are not all shortest paths, so the first planned route is
-the walked one on some walks and not on others:
+``python -m bench.guidance_eval [--walks 40] [--detours 20] [--seed 0] [--jobs 2] [--map M] [--independent]``
 
-* where it is, it counts the true decision nodes the walker passed that were announced (the guide's
-  ``next``) before the matcher placed the walker past them (the state whose decisions first hold the node),
-  and any ``off_route`` alarm, which is then false;
-* where it is not, the walker leaves the planned route: it counts the true steps from the first true step
-  on an edge off the route to the first ``off_route`` alarm (the issue's target: within 10 steps).
+The evaluation the issue asks for (issue 21): on every shipped map, walks simulated by ``navpdr.sim`` along
+the *shortest* route between two random nodes (so the first planned route is the walked one), GNSS lost after
+60 s as in the evaluation set, phone attitudes flat / tilted / pocket in turn, replayed in 1 s batches
+through a :class:`navpdr.server.live.LiveSession` (stream PDR, online matcher, guide) with the destination at
+the route's last node:
 
-Prints one line per walk and the totals.
+* ``--walks`` per map follow the route to the end (300-500 m): every ``off_route`` alarm is false;
+* ``--detours`` per map follow a 400-700 m route to a decision node at least 120 m along, take another exit
+  there (at least 30° off the route's) and go on for 80 m without touching the route again: the delay is
+  the true steps from the first step past that node to the step whose answer raised ``off_route`` (and, with
+  the 1 s batching, to the end of the batch that carried it); an alarm before the detour is false.
+
+Announced: of the route's instructions whose node the walker reaches (true time), the share that some
+answer named as ``next`` before that time (answers are dated by the PDR step that produced them). Nodes
+reached before the first guidance answer (the first metres of the walk) are counted apart.
+
+Walk i of map m uses seed ``SEED_BASE[m] + 1000·seed + i`` (followed) and ``... + 500 + i`` (detours), so
+``--seed 1`` is another set (the one the guide's constants were chosen on; ``--seed 0`` reports).
+``--independent``: the old check on ``../shared/data/sim-independent`` (their routes are not shortest paths).
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
-from dataclasses import dataclass
+import math
+import subprocess
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
+import networkx as nx
+import numpy as np
+
+from navpdr.errors import NavpdrError
+from navpdr.navigation.guidance import Guide, GuideConfig, Posterior
+from navpdr.navigation.route import Route
 from navpdr.network.walknetwork import WalkNetwork
+from navpdr.pdr.stream import StreamStep
 from navpdr.server.live import LiveSession, parse_batch
 from navpdr.server.replay import split_batches
+from navpdr.walk import write_walk
 
 ROOT = Path(__file__).resolve().parents[1]
+MAPS = ("kusatsu", "kyoto-station", "hieizan")
+SEED_BASE = {"kusatsu": 40_000, "kyoto-station": 50_000, "hieizan": 60_000}
+ATTITUDES = ("flat", "tilted", "pocket")
+GNSS_UNTIL_S = 60.0
+#: A detour's exit differs from the route's by at least this much (degrees).
+DETOUR_MIN_ANGLE_DEG = 30.0
+DETOUR_AFTER_M = 120.0
+DETOUR_OFF_M = 80.0
+_NETS: dict[str, WalkNetwork] = {}
+
+
+def _net(name: str) -> WalkNetwork:
+    if name not in _NETS:
+        _NETS[name] = WalkNetwork.load(ROOT / "maps" / f"{name}.graphml")
+    return _NETS[name]
+
+
+# ------------------------------------------------------------------------------------------------ routes
+def _shortest(net: WalkNetwork, rng: np.random.Generator, lo_m: float, hi_m: float) -> list[int]:
+    """Node indices of the shortest path between a random node and a random node lo_m..hi_m away from it."""
+    g = net.nx_graph()
+    deg = net.degree()
+    for _ in range(200):
+        a = int(rng.integers(net.n_nodes))
+        if deg[a] < 1:
+            continue
+        dist = nx.single_source_dijkstra_path_length(g, a, cutoff=hi_m, weight="length")
+        far = sorted(n for n, d in dist.items() if d >= lo_m)
+        if far:
+            b = int(far[int(rng.integers(len(far)))])
+            return [int(x) for x in nx.dijkstra_path(g, a, b, weight="length")]
+    raise NavpdrError("no route of that length found")
+
+
+def _detour(net: WalkNetwork, path: list[int], rng: np.random.Generator) -> tuple[list[int], int] | None:
+    """The path up to a decision node >= DETOUR_AFTER_M along, then another exit and DETOUR_OFF_M metres
+    that never touch the path again; (nodes, index of the detour node) or None."""
+    inter = net.intersections()
+    edges = net.path_edges(path)
+    along = np.r_[0.0, np.cumsum(net.edge_length_m[edges])]
+    on = set(path)
+    cands = [i for i in range(1, len(path) - 1) if path[i] in inter and DETOUR_AFTER_M <= along[i] <= along[-1] - 60]
+    rng.shuffle(cands)
+    for i in cands:
+        n = path[i]
+        out_b = net.outgoing_bearing_deg(edges[i], n)
+        alts = [
+            (k, b)
+            for k, b in inter[n]
+            if k not in (edges[i - 1], edges[i])
+            and abs((b - out_b + 180) % 360 - 180) >= DETOUR_MIN_ANGLE_DEG
+            and net.other_end(k, n) not in on
+        ]
+        if not alts:
+            continue
+        k, b = alts[int(rng.integers(len(alts)))]
+        nodes, used, heading, walked = [*path[: i + 1]], {k}, b, 0.0
+        cur = n
+        while walked < DETOUR_OFF_M:
+            nxt = net.other_end(k, cur)
+            if nxt in on:
+                break
+            nodes.append(nxt)
+            walked += float(net.edge_length_m[k])
+            heading = (net.outgoing_bearing_deg(k, nxt) + 180.0) % 360.0
+            opts = [(int(e), net.outgoing_bearing_deg(int(e), nxt)) for e in net.incident_edges(nxt)]
+            opts = [(e, bb) for e, bb in opts if e not in used and net.other_end(e, nxt) not in on]
+            if not opts:
+                break
+            k = min(opts, key=lambda o: abs((o[1] - heading + 180) % 360 - 180))[0]
+            used.add(k)
+            cur = nxt
+        if walked >= DETOUR_OFF_M:
+            return nodes, i
+    return None
+
+
+# ------------------------------------------------------------------------------------------------ replay
+class _Recorder(LiveSession):
+    """A live session that dates every answer by the PDR step that produced it (the bench's clock)."""
+
+    def __init__(self, *a: Any, keep: bool = False, **k: Any) -> None:
+        super().__init__(*a, **k)
+        self.keep = keep
+        self.first_route: Route | None = None
+        self.kept: list[tuple[float, int, float, float, Posterior | None]] = []  # (t, edge, offset, support, post)
+        self.t_push = math.nan
+        self.answers: list[tuple[float, dict[str, Any] | None, bool]] = []  # (t, next, off_route)
+        self.where: list[tuple[float, float, float]] = []  # (t of the step answered, lat, lon)
+
+    def _match_step(self, step: StreamStep) -> None:
+        self.t_push = step.t_s
+        super()._match_step(step)
+
+    def _answer(self, a: Any, post: Any = None) -> None:
+        had = self.guide is not None
+        super()._answer(a, post)
+        if not had and self.guide is not None:
+            self.first_route = self.guide.route
+        if self.keep and self.first_route is not None:
+            self.kept.append((self.t_push, a.edge, a.offset_m, a.support, post))
+        self.where.append((a.t_s, a.lat_deg, a.lon_deg))
+        g = self.guidance
+        if g is not None:
+            self.answers.append((self.t_push, g.next, g.off_route))
 
 
 @dataclass
 class Outcome:
-    """One walk's guidance: true decision nodes passed and announced before passing, off_route alarms, whether
-    the first planned route is the walked one, and (when the walker leaves it) the true steps from leaving it
-    to the first alarm."""
+    """One walk: instructions reached / announced before (and reached before any answer), false alarms,
+    reroutes, and for a detour the steps from leaving the route to the alarm (pipeline, and to the end of
+    the batch); None when no alarm came."""
 
-    passed: int
-    early: int
-    alarms: int
-    same: bool
-    off_latency_steps: int | None
+    kind: str
+    map: str
+    seed: int
+    reached: int = 0
+    early: int = 0
+    before_guidance: int = 0
+    false_alarms: int = 0
+    reroutes: int = 0
+    delay_steps: int | None = None
+    delay_batch_steps: int | None = None
+    late_nodes: list[int] = field(default_factory=list)
+    #: --tune: (off_route_grace_m, off_route_steps, off_route_mass) -> first alarm: "false", steps, or "none"
+    tune: dict[str, str] = field(default_factory=dict)
+    attitude: str = ""
+    #: the matcher's answers against the truth before any detour: p50 / p95 error (m), share within 10 m
+    err_p50_m: float = math.nan
+    err_p95_m: float = math.nan
+    within_10m: float = math.nan
 
 
-def evaluate(walk_csv: Path, truth_json: Path) -> Outcome:
-    """Replay ``walk_csv`` through a live session with its last true position as the destination."""
-    truth = json.loads(truth_json.read_text())
-    name = Path(str(truth["map"])).stem  # "maps/kusatsu.graphml" or "kusatsu"
-    net = WalkNetwork.load(ROOT / "maps" / f"{name}.graphml")
-    steps = truth["steps"]
-    live = LiveSession("eval", net, (float(steps[-1]["lat"]), float(steps[-1]["lon"])))
-    passed_at: dict[int, int] = {}
-    announced_at: dict[int, int] = {}
-    alarm_t: list[float] = []
-    first_route: list[int] | None = None
-    route_t = 0.0
-    for seq, body in enumerate(split_batches(walk_csv.read_text())):
+#: --tune: the guide settings tried (grace metres, steps in a row, posterior share off the route).
+TUNE_GRID = [(g, n, m) for g in (1.0, 2.0, 3.0) for n in (3, 4, 5) for m in (0.5, 0.7, 0.9)]
+
+
+def _tune(o: Outcome, live: _Recorder, net: WalkNetwork, steps: Any, t_leave: float) -> None:
+    """For each TUNE_GRID setting, the first alarm a guide with it raises on the recorded answers."""
+    if live.first_route is None:
+        return
+    for grace, n, mass in TUNE_GRID:
+        cfg = GuideConfig(off_route_steps=n, off_route_grace_m=grace, off_route_mass=mass)
+        guide = Guide(net, live.first_route, cfg)
+        res = "none"
+        for t, e, off, sup, post in live.kept:
+            if guide.update(e, off, sup, post).off_route:
+                res = "false" if t < t_leave else str(sum(1 for s in steps if t_leave <= float(s.t) <= t + 1e-9))
+                break
+        o.tune[f"{grace:g}/{n}/{mass:g}"] = res
+
+
+def run_walk(job: tuple[str, str, int, bool]) -> Outcome:
+    """Simulate and replay one walk (``kind`` "follow" or "detour")."""
+    from navpdr.sim import SimConfig, simulate
+    from navpdr.sim.route import route_from_nodes
+
+    kind, name, seed, tune = job
+    net = _net(name)
+    rng = np.random.default_rng([seed, 0x6775_6964])
+    if kind == "follow":
+        planned = _shortest(net, rng, 300.0, 500.0)
+        walked, leave_i = planned, None
+    else:
+        for _ in range(50):
+            planned = _shortest(net, rng, 400.0, 700.0)
+            got = _detour(net, planned, rng)
+            if got is not None:
+                break
+        else:
+            raise NavpdrError(f"no detour found for seed {seed}")
+        walked, leave_i = got
+    cfg = SimConfig(seed=seed, attitude=ATTITUDES[seed % 3], gnss_until_s=GNSS_UNTIL_S)  # type: ignore[arg-type]
+    sim = simulate(net, cfg, route=route_from_nodes(net, walked), map_name=name)
+    dest = planned[-1]
+    la, lo = net.to_latlon(net.node_xy[[dest]])
+    live = _Recorder("eval", net, (float(la[0]), float(lo[0])), keep=tune)
+    import tempfile
+
+    with tempfile.NamedTemporaryFile(suffix=".csv") as f:
+        write_walk(sim.walk, f.name)
+        text = Path(f.name).read_text()
+    batch_end: list[float] = []
+    for seq, body in enumerate(split_batches(text)):
+        n0 = len(live.answers)
         st = live.feed(seq, parse_batch(body))
-        g = st["guidance"]
-        if live.guide is not None and first_route is None:
-            first_route = [int(net.node_ids[n]) for n in live.guide.route.nodes]
-            route_t = float(st["t_s"])
-        if g is not None:
-            if g["off_route"]:
-                alarm_t.append(float(st["t_s"]))
-            if g["next"] is not None and g["next"]["node"] is not None:
-                announced_at.setdefault(int(g["next"]["node"]), seq)
-        for d in st["decisions"]:
-            passed_at.setdefault(int(d["node"]), seq)
-    true_nodes = [int(d["node"]) for d in truth["decisions"]]
-    passed = [n for n in true_nodes if n in passed_at]
-    early = [n for n in passed if n in announced_at and announced_at[n] < passed_at[n]]
-    walked = [int(n) for n in truth.get("route_nodes") or truth.get("route", {}).get("nodes", [])]
-    route = first_route or []
-    same = (
-        bool(route)
-        and any(walked[i : i + len(route)] == route for i in range(len(walked)))
-        and (len(route) >= len(walked) - 2)
+        batch_end += [float(st["t_s"])] * (len(live.answers) - n0)
+    out = Outcome(kind, name, seed, attitude=cfg.attitude)
+    return _score(out, live, batch_end, sim.truth, net, [int(e) for e in sim.route.edges], leave_i)
+
+
+def _score(o: Outcome, live: _Recorder, batch_end: list[float], truth: Any, net: WalkNetwork,
+           walked_edges: list[int], leave_i: int | None) -> Outcome:  # fmt: skip
+    steps = truth.steps
+    t_leave = math.inf
+    if leave_i is not None:  # the first true step on an edge the route to the detour node did not walk
+        on = {int(e) for e in walked_edges[:leave_i]}
+        t_leave = next(float(s.t) for s in steps if int(s.edge) not in on)
+    alarms = [(t, b) for (t, _, off), b in zip(live.answers, batch_end, strict=True) if off]
+    o.false_alarms = sum(1 for t, _ in alarms if t < t_leave)
+    _errors(o, live, steps, net, t_leave)
+    _tune(o, live, net, steps, t_leave)
+    o.reroutes = live.guide.reroutes if live.guide is not None else 0
+    later = [(t, b) for t, b in alarms if t >= t_leave]
+    if leave_i is not None and later:
+        t_a, t_b = later[0]
+        o.delay_steps = sum(1 for s in steps if t_leave <= float(s.t) <= t_a + 1e-9)
+        o.delay_batch_steps = sum(1 for s in steps if t_leave <= float(s.t) <= t_b + 1e-9)
+    if live.guide is None:
+        return o
+    first = live.answers[0][0] if live.answers else math.inf
+    route_nodes = set(live.guide.route.nodes) if o.reroutes == 0 else None
+    named: dict[int, float] = {}
+    for t, nxt, _ in live.answers:
+        if nxt is not None and nxt.get("node") is not None:
+            named.setdefault(int(nxt["node"]), t)
+    ids = net.node_ids
+    for d in truth.decisions:
+        if float(d.t) >= t_leave:
+            break
+        idx = int(np.flatnonzero(ids == int(d.node))[0])
+        if route_nodes is not None and idx not in route_nodes:
+            continue
+        if float(d.t) < first:
+            o.before_guidance += 1
+            continue
+        o.reached += 1
+        if named.get(int(d.node), math.inf) < float(d.t):
+            o.early += 1
+        else:
+            o.late_nodes.append(int(d.node))
+    return o
+
+
+def _errors(o: Outcome, live: _Recorder, steps: Any, net: WalkNetwork, t_leave: float) -> None:
+    """The matcher's position error at each answer (against the true step nearest in time), before t_leave."""
+    rows = [(t, la, lo) for t, la, lo in live.where if t < t_leave]
+    if not rows:
+        return
+    ts = np.array([float(s.t) for s in steps])
+    txy = net.from_latlon([float(s.lat) for s in steps], [float(s.lon) for s in steps])
+    t, la, lo = (np.array(c) for c in zip(*rows, strict=True))
+    k = np.clip(np.searchsorted(ts, t), 0, len(ts) - 1)
+    err = np.hypot(*(net.from_latlon(la, lo) - txy[k]).T)
+    o.err_p50_m, o.err_p95_m = float(np.percentile(err, 50)), float(np.percentile(err, 95))
+    o.within_10m = float(np.mean(err <= 10.0))
+
+
+# ------------------------------------------------------------------------------------------------ report
+def _pct(a: int, b: int) -> str:
+    return f"{100 * a / b:.1f} %" if b else "-"
+
+
+def report(rows: list[Outcome]) -> None:
+    """The totals per kind, and overall."""
+    fol = [o for o in rows if o.kind == "follow"]
+    det = [o for o in rows if o.kind == "detour"]
+    reached = sum(o.reached for o in rows)
+    early = sum(o.early for o in rows)
+    print(f"announced before the node: {early} of {reached} instructions reached ({_pct(early, reached)}); "
+          f"{sum(o.before_guidance for o in rows)} more reached before the first guidance answer")  # fmt: skip
+    tracked = [o for o in fol if o.err_p95_m <= 10.0]
+    tclean = sum(1 for o in tracked if o.false_alarms == 0)
+    clean = sum(1 for o in fol if o.false_alarms == 0)
+    print(f"followed walks: {len(fol)}, no false off_route on {clean} ({_pct(clean, len(fol))}); "
+          f"false alarms {sum(o.false_alarms for o in fol)}")  # fmt: skip
+    print(
+        f"  of them, walks the live matcher tracked (answers' p95 error <= 10 m): {len(tracked)}, no false "
+        f"off_route on {tclean} ({_pct(tclean, len(tracked))})"
     )
-    latency = None
-    if route and not same:  # the first true step on an edge off the planned route, then the first alarm
-        on = {frozenset(p) for p in itertools.pairwise(route)}
-        ends = set(route[:1] + route[-1:])
-        t_off = next((float(s["t"]) for s in steps if float(s["t"]) > route_t and frozenset((s["u"], s["v"])) not in on
-                      and not ({s["u"], s["v"]} & ends)), None)  # fmt: skip
-        if t_off is not None:
-            later = [t for t in alarm_t if t >= t_off]
-            if later:
-                latency = sum(1 for s in steps if t_off <= float(s["t"]) <= later[0])
-    return Outcome(len(passed), len(early), len(alarm_t), same, latency)
+    d = sorted(o.delay_steps for o in det if o.delay_steps is not None)
+    db = sorted(o.delay_batch_steps for o in det if o.delay_batch_steps is not None)
+    pre = sum(1 for o in det if o.false_alarms)
+    dt = [o for o in det if o.err_p95_m <= 10.0]
+    dtd = [o.delay_steps for o in dt if o.delay_steps is not None and not o.false_alarms]
+    print(f"detour walks: {len(det)}, alarm raised on {len(d)}, within 10 steps on {sum(1 for x in d if x <= 10)} "
+          f"({_pct(sum(1 for x in d if x <= 10), len(det))}); a false alarm before the detour on {pre}")  # fmt: skip
+    print(
+        f"  of them, tracked by the live matcher to the detour: {len(dt)}, alarmed within 10 steps (and no false "
+        f"alarm before) on {sum(1 for x in dtd if x <= 10)} (delays {sorted(dtd)})"
+    )
+    for att in ATTITUDES:
+        sub = [o for o in rows if o.attitude == att and math.isfinite(o.err_p50_m)]
+        if sub:
+            print(f"  matcher vs truth before any detour, {att} ({len(sub)} walks): median walk p50 "
+                  f"{np.median([o.err_p50_m for o in sub]):.1f} m, p95 {np.median([o.err_p95_m for o in sub]):.1f} m; "
+                  f"walks with every answer within 10 m {sum(1 for o in sub if o.within_10m == 1.0)}")  # fmt: skip
+    if d:
+        q = np.percentile(d, [50, 90, 100])
+        qb = np.percentile(db, [50, 90, 100])
+        print(f"  delay in true steps from leaving to the alarm: p50 {q[0]:.0f}, p90 {q[1]:.0f}, max {q[2]:.0f} "
+              f"(to the end of its 1 s batch: p50 {qb[0]:.0f}, p90 {qb[1]:.0f}, max {qb[2]:.0f}); "
+              f"all: {d}")  # fmt: skip
+
+
+def report_tune(rows: list[Outcome]) -> None:
+    """Per TUNE_GRID setting: followed walks without a false alarm, detours caught within 10 steps."""
+    fol = [o for o in rows if o.kind == "follow"]
+    det = [o for o in rows if o.kind == "detour"]
+    print("grace m / steps / mass: followed walks without a false alarm; detours alarmed within 10 steps, median delay")
+    for key in rows[0].tune if rows else []:
+        clean = sum(1 for o in fol if o.tune.get(key) == "none")
+        d = [int(o.tune[key]) for o in det if o.tune.get(key, "none") not in ("none", "false")]
+        med = f"{np.median(d):.0f}" if d else "-"
+        print(f"  {key:<12} {clean}/{len(fol)}  {sum(1 for x in d if x <= 10)}/{len(det)}  {med}")
+
+
+def _independent(data: Path) -> None:
+    """The old check on the independent simulator's walks (their routes are not shortest paths)."""
+    for w in sorted((data / "sim-independent").glob("*.csv")):
+        tj = w.with_name(w.name.removesuffix(".csv") + ".truth.json")
+        truth = json.loads(tj.read_text())
+        net = _net(Path(str(truth["map"])).stem)
+        last = truth["steps"][-1]
+        live = _Recorder("eval", net, (float(last["lat"]), float(last["lon"])))
+        for seq, body in enumerate(split_batches(w.read_text())):
+            live.feed(seq, parse_batch(body))
+        alarms = [t for t, _, off in live.answers if off]
+        print(f"{w.name:<26} off_route alarms {len(alarms):2d}, first at {alarms[0] if alarms else '-'} s")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--walks", type=int, default=40, help="followed walks per map")
+    ap.add_argument("--detours", type=int, default=20, help="detour walks per map")
+    ap.add_argument("--seed", type=int, default=0, help="which set (0 reports; 1 chose the constants)")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--map", action="append", choices=MAPS, help="only these maps (default: all three)")
+    ap.add_argument("--tune", action="store_true", help="also try TUNE_GRID's guide settings (to the first alarm)")
+    ap.add_argument("--json", type=Path, help="write every walk's outcome here")
+    ap.add_argument("--independent", action="store_true", help="the old check on ../shared/data/sim-independent")
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
-    ap.add_argument("--only", default="")
     args = ap.parse_args()
-    walks = [ROOT / "routes" / "kusatsu-bkc-walk.csv", *sorted((args.data / "sim-independent").glob("*.csv"))]
-    rows: list[tuple[str, Outcome]] = []
-    for w in walks:
-        tj = w.with_name(w.name.removesuffix(".csv") + ".truth.json")
-        if args.only not in w.name or not tj.is_file():
-            continue
-        o = evaluate(w, tj)
-        rows.append((w.name, o))
-        steps = "-" if o.off_latency_steps is None else str(o.off_latency_steps)
-        print(f"{w.name:<26} planned = walked {o.same!s:<5}  decision nodes passed {o.passed:3d}, announced "
-              f"before {o.early:3d}  off_route alarms {o.alarms:2d}  steps from leaving the route to the alarm "
-              f"{steps}")  # fmt: skip
-    same = [o for _, o in rows if o.same]
-    left = [o for _, o in rows if not o.same]
-    print(f"planned route = walked route on {len(same)} walks: {sum(o.early for o in same)} of "
-          f"{sum(o.passed for o in same)} passed decision nodes announced before, a false off_route on "
-          f"{sum(1 for o in same if o.alarms)} walks")  # fmt: skip
-    lat = [o.off_latency_steps for o in left if o.off_latency_steps is not None]
-    print(f"walker leaves the planned route on {len(left)} walks: alarm within 10 steps on "
-          f"{sum(1 for x in lat if x <= 10)}, later on {sum(1 for x in lat if x > 10)}, never on {len(left) - len(lat)}"
-          f" (steps: {sorted(lat)})")  # fmt: skip
+    if args.independent:
+        _independent(args.data)
+        return
+    if not (0 <= args.walks <= 500 and 0 <= args.detours <= 500 and 1 <= args.jobs <= 8):
+        raise SystemExit("bench.guidance_eval: keep it bounded: walks, detours 0..500 per map, jobs 1..8")
+    maps = args.map or list(MAPS)
+    jobs = [(k, m, SEED_BASE[m] + 1000 * args.seed + off + i, args.tune) for m in maps
+            for k, n, off in (("follow", args.walks, 0), ("detour", args.detours, 500)) for i in range(n)]  # fmt: skip
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()  # fmt: skip
+    print(f"guidance on simulated shortest-route walks: maps {', '.join(maps)}, {args.walks} followed + "
+          f"{args.detours} detour walks per map, set --seed {args.seed}, commit {commit}")  # fmt: skip
+    with ProcessPoolExecutor(args.jobs) as ex:
+        rows = list(ex.map(run_walk, jobs))
+    for m in maps:
+        print(f"-- {m}")
+        report([o for o in rows if o.map == m])
+    print("-- all maps")
+    report(rows)
+    if args.tune:
+        report_tune(rows)
+    if args.json:
+        args.json.write_text(json.dumps([asdict(o) for o in rows], indent=1))
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ start, one ``--batch-s`` batch per ``--batch-s`` seconds of wall time, for ``--d
 at most duration / batch_s batches per session, and a 60 s timeout per request).
 
 Reports the latency per batch (client wall time of the POST, p50/p99/max), the server's own work per batch
-(its ``Server-Timing`` header: wall and thread CPU), errors (anything but 200; a batch is resent once after a
+(its ``Server-Timing`` header: wall and thread CPU, and each stage: waiting, queueing for a worker, parsing,
+PDR, matching, storing), errors (anything but 200; a batch is resent once after a
 dropped connection, which its seq makes safe, and counted), batches that could not be sent on time, the
 server's CPU (user + system seconds over the run, as a share of one core and per session), its memory
 (resident set before the sessions and at the end, the difference per session) and the machine's load
@@ -47,6 +48,7 @@ class Tally:
     seq: list[int] = field(default_factory=list)
     work_ms: list[float] = field(default_factory=list)
     cpu_ms: list[float] = field(default_factory=list)
+    stages_ms: dict[str, list[float]] = field(default_factory=dict)  # every Server-Timing entry, per batch
     errors: list[str] = field(default_factory=list)
     late: int = 0
     retries: int = 0
@@ -116,6 +118,8 @@ async def replay(
             if "work" in timing:
                 tally.work_ms.append(float(timing["work"]))
                 tally.cpu_ms.append(float(timing["cpu"]))
+                for k, v in timing.items():
+                    tally.stages_ms.setdefault(k, []).append(float(v))
     except httpx.HTTPError as exc:
         tally.errors.append(f"{type(exc).__name__}: {exc}")
 
@@ -185,6 +189,14 @@ def main() -> None:
         print(f"server work per batch (parse, PDR, match, store): wall p50 {np.percentile(w, 50):.1f} ms, "
               f"p99 {np.percentile(w, 99):.1f} ms; thread CPU p50 {np.percentile(c, 50):.1f} ms, "
               f"p99 {np.percentile(c, 99):.1f} ms")  # fmt: skip
+    if tally.stages_ms:
+        print(
+            "server-side stages per batch, wall ms p50 / p99 / max (wait: behind the session's previous batch; "
+            "queue: for a worker thread and the event loop; rebuild, parse, pdr, match, store: the work):"
+        )
+        for k, v in tally.stages_ms.items():
+            a = np.array(v)
+            print(f"  {k:<8} {np.percentile(a, 50):7.2f} / {np.percentile(a, 99):7.2f} / {a.max():7.1f}")
     print(f"latency per batch: p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
           f"max {ms.max():.1f} ms")  # fmt: skip
     print(f"server CPU {cpu:.1f} s over {wall:.1f} s = {100 * cpu / wall:.0f} % of one core, "
