@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from navpdr.errors import ConfigError
-from navpdr.navigation.guidance import Guide, GuideConfig
+from navpdr.navigation.guidance import Guide, GuideConfig, Posterior
 from navpdr.navigation.route import route
 
 from .routenets import at, latlon, network
@@ -49,16 +49,16 @@ def test_progress_does_not_run_back() -> None:
     assert a.progress_m == pytest.approx(40.0)
 
 
-def test_off_route_after_five_confident_steps_then_rerouted() -> None:
+def test_off_route_after_four_confident_steps_then_rerouted() -> None:
     net, g = _guide()
     g.update(*at(net, 95, 0))
-    answers = [g.update(*at(net, 100 + 5 * k, 0), support=0.9) for k in range(1, 6)]  # east past B, off route
-    assert [a.off_route for a in answers] == [False, False, False, False, True]
+    answers = [g.update(*at(net, 100 + 5 * k, 0), support=0.9) for k in range(1, 5)]  # east past B, off route
+    assert [a.off_route for a in answers] == [False, False, False, True]
     new = g.route
-    assert new.distance_m == pytest.approx(25 + 100 + 50)  # back to B, then north: shorter than via C, F
-    assert answers[-1].reroutes == 1 and answers[-1].remaining_m == pytest.approx(175.0)
+    assert new.distance_m == pytest.approx(20 + 100 + 50)  # back to B, then north: shorter than via C, F
+    assert answers[-1].reroutes == 1 and answers[-1].remaining_m == pytest.approx(170.0)
     assert [(i.turn, i.onto_street) for i in new.instructions] == [("right", "五条通"), ("right", "Top St")]
-    a = g.update(*at(net, 120, 0))
+    a = g.update(*at(net, 115, 0))
     assert not a.off_route and a.progress_m == pytest.approx(5.0)
 
 
@@ -68,7 +68,7 @@ def test_unconfident_or_just_past_the_node_is_not_off_route() -> None:
     assert not any(g.update(*at(net, 100 + 5 * k, 0), support=0.3).off_route for k in range(1, 10))
     net, g = _guide()
     g.update(*at(net, 99, 0))
-    a = [g.update(*at(net, 102, 0)) for _ in range(8)]  # 2 m past B on East St: within the 3 m grace
+    a = [g.update(*at(net, 100.8, 0)) for _ in range(8)]  # 0.8 m past B on East St: within the 1 m grace
     assert not any(x.off_route for x in a) and a[-1].progress_m == pytest.approx(80.0)
 
 
@@ -86,3 +86,38 @@ def test_config_validated() -> None:
         GuideConfig(off_route_steps=0)
     with pytest.raises(ConfigError):
         GuideConfig(min_support=1.5)
+
+
+def _posterior(net: object, points: list[tuple[float, float]], weights: list[float]) -> Posterior:
+    import numpy as np
+
+    where = [at(net, e, n) for e, n in points]  # type: ignore[arg-type]
+    return Posterior(np.array([w[0] for w in where], dtype=np.int64), np.array([w[1] for w in where]),
+                     np.asarray(weights, dtype=np.float64))  # fmt: skip
+
+
+def test_off_route_share_of_the_posterior() -> None:
+    net, g = _guide()
+    share, where = g.off_route_share(_posterior(net, [(50, 0), (100, 40)], [0.5, 0.5]))  # both on the route
+    assert share == 0.0 and where is None
+    share, where = g.off_route_share(_posterior(net, [(100.5, 0), (100, -0.5)], [0.5, 0.5]))  # within the grace
+    assert share == 0.0
+    share, where = g.off_route_share(_posterior(net, [(100, 40), (130, 0), (140, 0), (100, -20)], [0.1, 0.3, 0.4, 0.2]))
+    east = at(net, 130, 0)[0]
+    assert share == pytest.approx(0.9) and where is not None and where[0] == east
+    assert where[1] == pytest.approx((0.3 * at(net, 130, 0)[1] + 0.4 * at(net, 140, 0)[1]) / 0.7)
+
+
+def test_off_route_from_the_posterior_while_the_answer_is_still_on_the_route() -> None:
+    """The smoothed answer lags at B on the route; the posterior already holds the walker east of B: the
+    alarm comes after off_route_steps such posteriors, re-planned from the posterior's off-route edge."""
+    net, g = _guide()
+    g.update(*at(net, 95, 0))
+    on = at(net, 99, 0)
+    answers = [g.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.95, 0.05])) for k in range(1, 5)]
+    assert [a.off_route for a in answers] == [False, False, False, True]
+    assert g.route.start.edge == at(net, 112, 0)[0] and g.route.start.offset_m == pytest.approx(at(net, 112, 0)[1])
+    g2 = _guide()[1]
+    g2.update(*at(net, 95, 0))
+    mixed = [g2.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.85, 0.15])) for k in range(1, 9)]
+    assert not any(a.off_route for a in mixed)  # under 90 % of the weight off the route: no alarm
