@@ -186,7 +186,7 @@ TUNE_GRID = [(g, n, m) for g in (1.0, 2.0, 3.0) for n in (3, 4, 5) for m in (0.5
 
 def _tune(o: Outcome, live: _Recorder, net: WalkNetwork, steps: Any, t_leave: float) -> None:
     """For each TUNE_GRID setting, the first alarm a guide with it raises on the recorded answers."""
-    if live.first_route is None:
+    if live.first_route is None or not live.keep:
         return
     for grace, n, mass in TUNE_GRID:
         cfg = GuideConfig(off_route_steps=n, off_route_grace_m=grace, off_route_mass=mass)
