@@ -171,7 +171,7 @@ class Outcome:
     delay_steps: int | None = None
     delay_batch_steps: int | None = None
     late_nodes: list[int] = field(default_factory=list)
-    #: --tune: (off_route_grace_m, off_route_steps, off_route_mass) -> first alarm: "false", steps, or "none"
+    #: --tune: "grace/steps/mass/settle" -> the first alarm: "false", the delay in steps, or "none"
     tune: dict[str, str] = field(default_factory=dict)
     attitude: str = ""
     #: the matcher's answers against the truth before any detour: p50 / p95 error (m), share within 10 m
@@ -180,23 +180,25 @@ class Outcome:
     within_10m: float = math.nan
 
 
-#: --tune: the guide settings tried (grace metres, steps in a row, posterior share off the route).
-TUNE_GRID = [(g, n, m) for g in (1.0, 2.0, 3.0) for n in (3, 4, 5) for m in (0.5, 0.7, 0.9)]
+#: --tune: the guide settings tried (grace metres, steps in a row, posterior share off the route, settle steps).
+TUNE_GRID = [(g, n, m, w) for g in (1.0, 2.0, 3.0) for n in (3, 4, 5) for m in (0.5, 0.7, 0.9) for w in (0, 20)]
 
 
 def _tune(o: Outcome, live: _Recorder, net: WalkNetwork, steps: Any, t_leave: float) -> None:
     """For each TUNE_GRID setting, the first alarm a guide with it raises on the recorded answers."""
     if live.first_route is None or not live.keep:
         return
-    for grace, n, mass in TUNE_GRID:
-        cfg = GuideConfig(off_route_steps=n, off_route_grace_m=grace, off_route_mass=mass)
+    for grace, n, mass, settle in TUNE_GRID:
+        cfg = GuideConfig(
+            off_route_steps=n, off_route_grace_m=grace, off_route_mass=mass, off_route_settle_steps=settle
+        )
         guide = Guide(net, live.first_route, cfg)
         res = "none"
         for t, e, off, sup, post in live.kept:
             if guide.update(e, off, sup, post).off_route:
                 res = "false" if t < t_leave else str(sum(1 for s in steps if t_leave <= float(s.t) <= t + 1e-9))
                 break
-        o.tune[f"{grace:g}/{n}/{mass:g}"] = res
+        o.tune[f"{grace:g}/{n}/{mass:g}/{settle}"] = res
 
 
 def run_walk(job: tuple[str, str, int, bool]) -> Outcome:
@@ -346,7 +348,10 @@ def report_tune(rows: list[Outcome]) -> None:
     """Per TUNE_GRID setting: followed walks without a false alarm, detours caught within 10 steps."""
     fol = [o for o in rows if o.kind == "follow"]
     det = [o for o in rows if o.kind == "detour"]
-    print("grace m / steps / mass: followed walks without a false alarm; detours alarmed within 10 steps, median delay")
+    print(
+        "grace m / steps / mass / settle steps: followed walks without a false alarm; detours alarmed within "
+        "10 steps, median delay"
+    )
     for key in rows[0].tune if rows else []:
         clean = sum(1 for o in fol if o.tune.get(key) == "none")
         d = [int(o.tune[key]) for o in det if o.tune.get(key, "none") not in ("none", "false")]

@@ -39,7 +39,9 @@ class GuideConfig:
     ``min_support`` the matcher support (0..1) that counts as confident; ``arrive_radius_m`` metres;
     ``off_route_grace_m`` metres past a route node on an edge off the route that still count as on it (the
     matcher's position runs a little past a node before it follows the turn); ``off_route_mass`` the share
-    (0..1) of posterior weight off the route that counts as an off-route step when a posterior is given."""
+    (0..1) of posterior weight off the route that counts as an off-route step when a posterior is given;
+    ``off_route_settle_steps`` answers on the first route (not a re-planned one) before off-route is judged
+    (the matcher's first placements, while the PDR heading is not yet calibrated, may take a wrong exit)."""
 
     # off_route_steps, off_route_grace_m and off_route_mass: chosen with ``python -m bench.guidance_eval --seed 1
     # --tune`` (simulated shortest-route and detour walks; reported on the --seed 0 set, docs/server.md)
@@ -48,10 +50,15 @@ class GuideConfig:
     arrive_radius_m: float = 10.0
     off_route_grace_m: float = 1.0
     off_route_mass: float = 0.9
+    off_route_settle_steps: int = 0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.off_route_steps, int) and self.off_route_steps >= 1):
             raise ConfigError(f"off_route_steps must be a whole number >= 1, got {self.off_route_steps!r}")
+        if not (isinstance(self.off_route_settle_steps, int) and self.off_route_settle_steps >= 0):
+            raise ConfigError(
+                f"off_route_settle_steps must be a whole number >= 0, got {self.off_route_settle_steps!r}"
+            )
         for name in ("min_support", "off_route_mass"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
@@ -105,6 +112,7 @@ class Guide:
         self.cfg = config or GuideConfig()
         self.progress_m = 0.0
         self.off_steps = 0
+        self.answers = 0  # updates so far
         self.reroutes = 0
         self.arrived = False
         dxy = network.interpolate([route.end.edge], [route.end.offset_m])[0]
@@ -155,6 +163,9 @@ class Guide:
 
     def _off_step(self, edge: int, offset_m: float, support: float, post: Posterior | None) -> RoutePoint | None:
         """Count this step towards off-route; the point to re-plan from once ``off_route_steps`` in a row."""
+        self.answers += 1
+        if self.reroutes == 0 and self.answers <= self.cfg.off_route_settle_steps:
+            return None
         if post is not None and post.edge.size:
             share, where = self.off_route_share(post)
             off = share >= self.cfg.off_route_mass and where is not None

@@ -86,6 +86,17 @@ def test_config_validated() -> None:
         GuideConfig(off_route_steps=0)
     with pytest.raises(ConfigError):
         GuideConfig(min_support=1.5)
+    with pytest.raises(ConfigError):
+        GuideConfig(off_route_mass=-0.1)
+    with pytest.raises(ConfigError):
+        GuideConfig(off_route_settle_steps=-1)
+
+
+def test_no_off_route_judged_while_settling_on_the_first_route() -> None:
+    net, g = _guide()
+    g = Guide(net, g.route, GuideConfig(off_route_settle_steps=6))
+    answers = [g.update(*at(net, 100 + 5 * k, 0), support=0.9) for k in range(1, 11)]  # off route from the start
+    assert [a.off_route for a in answers].index(True) == 6 + 4 - 1  # 6 answers settling, then 4 in a row
 
 
 def _posterior(net: object, points: list[tuple[float, float]], weights: list[float]) -> Posterior:
