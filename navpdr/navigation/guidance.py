@@ -43,14 +43,15 @@ class GuideConfig:
     ``off_route_settle_steps`` answers on the first route (not a re-planned one) before off-route is judged
     (the matcher's first placements, while the PDR heading is not yet calibrated, may take a wrong exit)."""
 
-    # off_route_steps, off_route_grace_m and off_route_mass: chosen with ``python -m bench.guidance_eval --seed 1
-    # --tune`` (simulated shortest-route and detour walks; reported on the --seed 0 set, docs/server.md)
+    # off_route_steps, off_route_grace_m, off_route_mass and off_route_settle_steps: chosen with
+    # ``python -m bench.guidance_eval --seed 1 --tune`` (simulated shortest-route and detour walks; reported on
+    # the --seed 0 set, docs/server.md)
     off_route_steps: int = 4
     min_support: float = 0.6
     arrive_radius_m: float = 10.0
     off_route_grace_m: float = 1.0
     off_route_mass: float = 0.9
-    off_route_settle_steps: int = 0
+    off_route_settle_steps: int = 20
 
     def __post_init__(self) -> None:
         if not (isinstance(self.off_route_steps, int) and self.off_route_steps >= 1):

@@ -12,8 +12,10 @@ from .routenets import at, latlon, network
 
 
 def _guide() -> tuple[object, Guide]:
+    """The route on the hand-made graph, judged off-route from the first answer (the settling period of the
+    default config has its own test)."""
     net = network()
-    return net, Guide(net, route(net, latlon(20, 0), latlon(150, 100)))
+    return net, Guide(net, route(net, latlon(20, 0), latlon(150, 100)), GuideConfig(off_route_settle_steps=0))
 
 
 def test_next_instruction_distance_and_text_while_walking() -> None:
@@ -95,6 +97,7 @@ def test_config_validated() -> None:
 def test_no_off_route_judged_while_settling_on_the_first_route() -> None:
     net, g = _guide()
     g = Guide(net, g.route, GuideConfig(off_route_settle_steps=6))
+    assert GuideConfig().off_route_settle_steps == 20
     answers = [g.update(*at(net, 100 + 5 * k, 0), support=0.9) for k in range(1, 11)]  # off route from the start
     assert [a.off_route for a in answers].index(True) == 6 + 4 - 1  # 6 answers settling, then 4 in a row
 
