@@ -171,8 +171,10 @@ def main() -> None:
                 raise SystemExit(f"bench.serve_load: warm-up failed: {warm.errors[:3]}")
             load0 = os.getloadavg()[0]
             rss0, cpu0, wall0 = _rss_mb(proc.pid), _cpu_s(proc.pid), time.perf_counter()
+            client0 = time.process_time()
             tally = asyncio.run(run_load(url, items, args.sessions, n, args.batch_s))
             wall, cpu = time.perf_counter() - wall0, _cpu_s(proc.pid) - cpu0
+            client = time.process_time() - client0
             rss1, load1 = _rss_mb(proc.pid), os.getloadavg()[0]
         finally:
             proc.terminate()
@@ -201,6 +203,14 @@ def main() -> None:
           f"max {ms.max():.1f} ms")  # fmt: skip
     print(f"server CPU {cpu:.1f} s over {wall:.1f} s = {100 * cpu / wall:.0f} % of one core, "
           f"{100 * cpu / wall / args.sessions:.2f} % per session")  # fmt: skip
+    print(f"load generator (this process) CPU {client:.1f} s = {100 * client / wall:.0f} % of one core")
+    if "queue" in tally.stages_ms:
+        inside = np.array(tally.stages_ms["wait"]) + np.array(tally.stages_ms["queue"]) + np.array(tally.work_ms)
+        print(
+            f"inside the handler (wait + queue + work): p50 {np.percentile(inside, 50):.1f} ms, p99 "
+            f"{np.percentile(inside, 99):.1f} ms; the rest of the latency is HTTP on the server's event loop and "
+            "the load generator's own loop"
+        )
     print(f"server memory: {rss0:.0f} MB before the sessions, {rss1:.0f} MB with them, "
           f"{(rss1 - rss0) / args.sessions:.2f} MB per session")  # fmt: skip
     steady = ms[np.array(tally.seq) >= 10] if len(tally.seq) == ms.size else np.zeros(0)
