@@ -50,7 +50,7 @@ def parse_batch(body: bytes) -> Walk:
         text = None
     if text is not None:
         try:
-            walk = walk_from_text(text, "batch")  # plain numbers: parsed in memory, ~10x faster than pandas
+            walk = walk_from_text(text, "batch")  # plain numbers: in memory, about half read_walk's CPU
         except NavpdrError as exc:
             raise WalkFormatError(str(exc)) from None
         if walk is not None:
