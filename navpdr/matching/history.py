@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from navpdr.matching import _kernels as _k
-from navpdr.matching.filter import History, ParticleFilter
+from navpdr.matching.filter import _FIELDS, History, ParticleFilter
 
 if TYPE_CHECKING:
     from navpdr.matching.config import MatchConfig
@@ -48,19 +48,11 @@ IntArray = npt.NDArray[np.int64]
 COMPACT_EVERY = 64
 #: Steps between checkpoints of the filter's state (the rows around a decision are recomputed from one).
 CHECKPOINT_EVERY = 64
-#: The compact store's fields and dtypes (``parent``: index into the previous row's entries; ``support``: the
-#: lag-L support of the entry's edge and direction, float64 as ``match._support`` sums it).
-_COMPACT: tuple[tuple[str, type], ...] = (
-    ("edge", np.int32),
-    ("off_m", np.float32),
-    ("dir", np.int8),
-    ("via", np.int32),
-    ("bias_deg", np.float32),
-    ("scale", np.float32),
-    ("dist_m", np.float32),
-    ("parent", np.int32),
-    ("support", np.float64),
-)
+#: The compact store's fields and dtypes: the full history's but the weight (``parent``: index into the previous
+#: row's entries), and ``support``: the lag-L support of the entry's edge and direction, float64 as
+#: ``match._support`` sums it.
+_COMPACT: tuple[tuple[str, type], ...] = (*_FIELDS[:7], ("parent", np.int32), ("support", np.float64))
+assert [name for name, _ in _FIELDS[:7]] == ["edge", "off_m", "dir", "via", "bias_deg", "scale", "dist_m"]
 
 
 # ------------------------------------------------------------------------------------------ kernels
