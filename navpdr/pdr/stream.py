@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Any
 
 import numpy as np
@@ -45,10 +45,10 @@ from scipy import ndimage, signal
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
 from navpdr.pdr.attitude import azimuth_of_axis_deg, forward_axis, yaw_rate_rad_s
-from navpdr.pdr.declination import wmm_field
+from navpdr.pdr.declination import UNDATED_EPOCH, wmm_field
 from navpdr.pdr.magcal import MagFit, fit_hard_iron_heading, fit_magnetometer
 from navpdr.pdr.walking_direction import gnss_course_deg, learn_heading_offset
-from navpdr.walk import Positions, Walk
+from navpdr.walk import Positions, Stream, Walk
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -144,11 +144,13 @@ class _Calibration:
 
 class StreamPdr:
     """Feed walk batches with :meth:`feed` (a :class:`~navpdr.walk.Walk` per batch, in time order); each call
-    returns the steps decided with those samples. ``start_time`` dates the walk for the WMM (default: now)."""
+    returns the steps decided with those samples. ``start_time`` dates the walk for the WMM; an undated walk
+    is taken at :data:`~navpdr.pdr.declination.UNDATED_EPOCH`, as the batch PDR takes it (not today's date,
+    which would make the same samples give other headings on another day, or after a restart)."""
 
     def __init__(self, config: StreamPdrConfig | None = None, start_time: datetime | None = None) -> None:
         self.cfg = c = config or StreamPdrConfig()
-        self.start_time = start_time or datetime.now(tz=UTC)
+        self.start_time = start_time or UNDATED_EPOCH
         self._dt = 1.0 / c.rate_hz
         self._sos_g = signal.butter(2, c.gravity_cutoff_hz / (c.rate_hz / 2), output="sos")
         self._sos_b = signal.butter(2, [c.band_hz[0] / (c.rate_hz / 2), c.band_hz[1] / (c.rate_hz / 2)], "band",
@@ -308,24 +310,12 @@ class StreamPdr:
         self._psi += math.radians((a_new - a_old + 180.0) % 360.0 - 180.0)
 
     def _gyro_at(self, batch: Walk, tg: FloatArray) -> FloatArray | None:
-        if batch.gyro is not None and len(batch.gyro) and self._last_gyro is None:
-            self._last_gyro = (float(batch.gyro.t_s[0]), batch.gyro.xyz[0].copy())
-        if self._last_gyro is None:
-            return None
-        tm, xm = np.r_[self._last_gyro[0]], self._last_gyro[1][None, :]
-        if batch.gyro is not None and len(batch.gyro):
-            tm, xm = np.r_[tm, batch.gyro.t_s], np.vstack([xm, batch.gyro.xyz])
-            self._last_gyro = (float(tm[-1]), xm[-1].copy())
-        return np.stack([np.interp(tg, tm, xm[:, k]) for k in range(3)], axis=1)
+        out, self._last_gyro = _carried(self._last_gyro, batch.gyro, tg)
+        return out
 
     def _mag_at(self, batch: Walk, tg: FloatArray) -> FloatArray | None:
-        if self._last_mag is None:
-            return None
-        tm, xm = np.r_[self._last_mag[0]], self._last_mag[1][None, :]
-        if batch.mag is not None and len(batch.mag):
-            tm, xm = np.r_[tm, batch.mag.t_s], np.vstack([xm, batch.mag.xyz])
-            self._last_mag = (float(tm[-1]), xm[-1].copy())
-        return np.stack([np.interp(tg, tm, xm[:, k]) for k in range(3)], axis=1)
+        out, self._last_mag = _carried(self._last_mag, batch.mag, tg)
+        return out
 
     def _peaks(self) -> list[StreamStep]:
         w, bt, bv = self._w, self._bt, self._bv
@@ -430,6 +420,22 @@ class _Snapshot:
 
 #: Refits run here, beside the feeding (two at a time for all the PDRs of a process).
 _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="navpdr-stream-fit")
+
+
+def _carried(
+    last: tuple[float, FloatArray] | None, stream: Stream | None, tg: FloatArray
+) -> tuple[FloatArray | None, tuple[float, FloatArray] | None]:
+    """(n, 3) samples of ``stream`` (device axes) interpolated at the grid times ``tg`` (seconds), continuing from
+    ``last`` (time, sample) of the batches before, and the new last sample; None until a first sample came."""
+    if last is None and stream is not None and len(stream):
+        last = (float(stream.t_s[0]), stream.xyz[0].copy())
+    if last is None:
+        return None, None
+    tm, xm = np.r_[last[0]], last[1][None, :]
+    if stream is not None and len(stream):
+        tm, xm = np.r_[tm, stream.t_s], np.vstack([xm, stream.xyz])
+        last = (float(tm[-1]), xm[-1].copy())
+    return np.stack([np.interp(tg, tm, xm[:, k]) for k in range(3)], axis=1), last
 
 
 def _gnss_step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray, prev_m: float) -> float:

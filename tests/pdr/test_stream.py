@@ -83,3 +83,17 @@ def test_config_validated() -> None:
         StreamPdrConfig(peak_window_s=0.6)
     with pytest.raises(ConfigError):
         StreamPdrConfig(band_hz=(3.0, 1.0))
+
+
+def test_an_undated_walk_is_taken_at_the_fixed_epoch_as_the_batch_pdr_takes_it(walk: Walk) -> None:
+    # today's date would give other headings for the same samples on another day or after a server restart
+    from dataclasses import replace
+
+    from navpdr.pdr.declination import UNDATED_EPOCH
+
+    assert StreamPdr().start_time == UNDATED_EPOCH
+    meta = {k: v for k, v in walk.meta.items() if k not in ("t0_unix_s", "date")}
+    undated = replace(walk, meta=meta)
+    assert undated.start_time is None
+    dated = stream_walk(replace(walk, meta={**meta, "t0_unix_s": str(UNDATED_EPOCH.timestamp())}))
+    assert [s.heading_deg for s in stream_walk(undated)] == [s.heading_deg for s in dated]
