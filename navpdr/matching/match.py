@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -63,7 +63,8 @@ COVER_MARGIN_M = 100.0
 PDR_DRIFT_ALLOWANCE = 0.35
 #: How many steps before a decision the confidence looks for particles passing the same node.
 CONFIDENCE_WINDOW_STEPS = 40
-#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut.
+#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut
+#: unless the PDR's headings show them walked (:func:`_spur_walked`).
 SPUR_M = 15.0
 #: A walk is refused as "leaving the map" when more than this share of its PDR steps or good fixes is off.
 OFF_MAP_SHARE = 0.2
@@ -279,9 +280,56 @@ def _lineage_stays(
     return stays, crossings, stay_of_row
 
 
-def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> dict[int, tuple[int, bool]]:
+class SpurEvidence(NamedTuple):
+    """What judges an out-and-back of a lineage: the PDR heading of each lineage row (degrees from north; row 0,
+    the start, nan), the lineage's heading bias per row (degrees, PDR − true) and the filter's heading
+    likelihood, floor + (1 − floor)·exp(κ (cos Δ − 1)) (``kappa`` 1/rad², ``floor`` 0..1)."""
+
+    heading_deg: FloatArray
+    bias_deg: FloatArray
+    kappa: float
+    floor: float
+
+    @classmethod
+    def of(cls, track: Track, bias_deg: FloatArray, cfg: MatchConfig) -> SpurEvidence:
+        """The evidence of a lineage of ``track`` (rows 0..K) with the lineage's ``bias_deg`` per row."""
+        heading = np.concatenate([[np.nan], np.asarray(track.heading_deg, dtype=np.float64)])
+        kappa = 1.0 / math.radians(cfg.heading.heading_sigma_deg) ** 2
+        return cls(heading, np.asarray(bias_deg, dtype=np.float64), kappa, cfg.heading.offgraph_floor)
+
+
+def _spur_walked(
+    g: MatchGraph, ev: SpurEvidence, rows: IntArray, rows_at: tuple[IntArray, IntArray, FloatArray], after: _Stay
+) -> bool:
+    """Whether the PDR headings of ``rows`` (the lineage rows on an out-and-back, at edge, dir, offset
+    ``rows_at``) are better explained, under the filter's heading likelihood, by walking it (each row's own
+    travel bearing) than by the path with it cut, which places those rows at the start of stay ``after``
+    (so judges them by its bearing there): a walker's real out-and-back shows as the PDR's own turn into it
+    and back, a hypothesis wiggling at a node or mid-edge does not."""
+    keep = np.isfinite(ev.heading_deg[rows])
+    rows = rows[keep]
+    if rows.size == 0:
+        return False
+    own = g.travel_bearing(rows_at[0][keep], rows_at[2][keep], rows_at[1][keep])
+    alt = g.travel_bearing(np.array([after.edge]), np.array([after.off_from]), np.array([after.dir]))
+    h = ev.heading_deg[rows] - ev.bias_deg[rows]
+
+    def loglik(bearing: FloatArray) -> float:
+        agree = np.exp(ev.kappa * (np.cos(np.radians(h - bearing)) - 1.0))
+        return float(np.log(ev.floor + (1.0 - ev.floor) * agree).sum())
+
+    return loglik(own) > loglik(alt)
+
+
+def _cut_spurs(
+    g: MatchGraph,
+    stays: list[_Stay],
+    crossings: list[Crossing],
+    walked: Callable[[_Stay, _Stay, _Stay], bool] | None = None,
+) -> dict[int, tuple[int, bool]]:
     """Cut, in place, out-and-back excursions shorter than ``SPUR_M`` that turn at no dead end (a hypothesis
-    wiggling at a node or mid-edge, which no walker does). Returns the aliases of the removed stays: stay
+    wiggling at a node or mid-edge, which no walker does) unless ``walked(out, back, after)`` (the stays)
+    says the walker made it (:func:`_spur_walked`). Returns the aliases of the removed stays: stay
     id -> (stay id, True: at that stay's start | False: at the row's own offset on it)."""
     alias: dict[int, tuple[int, bool]] = {}
     i = 1
@@ -291,7 +339,8 @@ def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> 
         at_head = abs(s0.off_to - _head_off(g, s0.edge, s0.dir)) < 1e-6
         turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
         short = s1.edge == s0.edge and s1.dir == -s0.dir and max(out_m, back_m) < SPUR_M
-        if not short or (turn_node >= 0 and g.degree[turn_node] <= 1):
+        dead_end = turn_node >= 0 and g.degree[turn_node] <= 1
+        if not short or dead_end or (walked is not None and walked(s0, s1, s2)):
             i += 1
             continue
         c_in, c_back = crossings[i - 1], crossings[i + 1]
@@ -317,15 +366,29 @@ def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> 
 
 
 def lineage_path(
-    network: MatchNetwork, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
+    network: MatchNetwork,
+    g: MatchGraph,
+    e_l: IntArray,
+    d_l: IntArray,
+    off_l: FloatArray,
+    via: IntArray,
+    evidence: SpurEvidence | None = None,
 ) -> tuple[PathLine, list[Crossing], FloatArray]:
     """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
     :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
     crossings between consecutive stays (crossing j starts stay j + 1; its ``row`` is the lineage row)
     and each row's arc position along the path (metres, non-decreasing). Short out-and-back excursions are
-    cut (:func:`_cut_spurs`)."""
+    cut (:func:`_cut_spurs`), but with ``evidence`` not those the PDR's headings show walked."""
     stays, crossings, stay_of_row = _lineage_stays(network, g, e_l, d_l, off_l, via)
-    alias = _cut_spurs(g, stays, crossings)
+    walked = None
+    if evidence is not None:
+        ev = evidence
+
+        def walked(s0: _Stay, s1: _Stay, after: _Stay) -> bool:
+            rows = np.flatnonzero((stay_of_row == s0.sid) | (stay_of_row == s1.sid))
+            return _spur_walked(g, ev, rows, (e_l[rows], d_l[rows], off_l[rows]), after)
+
+    alias = _cut_spurs(g, stays, crossings, walked)
     path = PathLine.from_stays(
         [t.edge for t in stays], [t.dir for t in stays], [t.off_from for t in stays], [t.off_to for t in stays]
     )
@@ -398,6 +461,7 @@ def extract(
         lf = rows_of.lineage(int(np.argmax(rows_of.final_weights())))
         e_l, d_l, off_l = lf["edge"].astype(np.int64), lf["dir"].astype(np.int64), lf["off_m"].astype(np.float64)
         via, dist_l = lf["via"].astype(np.int64), lf["dist_m"].astype(np.float64)
+        bias_l = lf["bias_deg"].astype(np.float64)
         support_rows: FloatArray = lf["support"]
         lin: IntArray | None = None
         loglik = np.asarray(rows_of.loglik)
@@ -414,13 +478,15 @@ def extract(
         off_l = full.off_m[rows, lin].astype(np.float64)
         via = full.via[rows, lin].astype(np.int64)
         dist_l = full.dist_m[rows, lin].astype(np.float64)
+        bias_l = full.bias_deg[rows, lin].astype(np.float64)
         support_rows = _support(full, lin, lag)
         loglik = full.loglik
 
         def confidence(row: int, node: int, onto_edge: int) -> float:
             return _decision_confidence(full, row, node, onto_edge, lag)
 
-    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via)
+    evidence = SpurEvidence.of(track, bias_l, cfg)
+    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via, evidence)
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     lin0 = (float(np.float32(off_l[0])), float(d_l[0]))

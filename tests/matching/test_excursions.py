@@ -1,0 +1,98 @@
+"""Short out-and-back excursions (issue 20): a walker turns into a short side way, turns back at its far
+intersection and comes out again. The filter follows them; the decoder keeps those the PDR's own headings
+show walked and still cuts a hypothesis wiggling at a node (match.lineage_path, _cut_spurs)."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from navpdr.geo import LocalFrame
+from navpdr.matching import MatchConfig
+from navpdr.matching.graph import MatchGraph
+from navpdr.matching.match import SpurEvidence, lineage_path, match_walk
+from navpdr.network.walknetwork import WalkNetwork
+from tests.matching.nets import LAT0, LON0
+
+#: Nodes (east, north) metres: a street W–A–E, a 10-m side way north from A to C, and two ways on from C.
+SPUR_XY = {1: (0.0, 0.0), 2: (120.0, 0.0), 3: (240.0, 0.0), 4: (120.0, 10.0), 5: (60.0, 70.0), 6: (180.0, 70.0)}
+SPUR_EDGES = ((1, 2), (2, 3), (2, 4), (4, 5), (4, 6))
+
+
+def spur_network() -> WalkNetwork:
+    """:data:`SPUR_XY` as an osmnx-style walk graph (both directions, named ways)."""
+    frame = LocalFrame(LAT0, LON0)
+    g = nx.MultiDiGraph()
+    g.graph["crs"] = "epsg:4326"
+    for n, (e, north) in SPUR_XY.items():
+        lat, lon = frame.to_latlon(e, north)
+        g.add_node(n, y=float(lat), x=float(lon))
+    for a, b in SPUR_EDGES:
+        for u, v in ((a, b), (b, a)):
+            g.add_edge(u, v, highway="footway", osmid=10 * a + b, name=f"way {a}-{b}")
+    return WalkNetwork.from_graph(g)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def excursion():  # type: ignore[no-untyped-def]
+    from navpdr.sim import SimConfig, simulate
+    from navpdr.sim.route import route_from_nodes
+
+    net = spur_network()
+    nodes = [net.node_index(n) for n in (1, 2, 4, 2, 3)]  # east, left into the side way, back at C, left
+    sim = simulate(net, SimConfig(seed=3, gnss_until_s=60.0, pause_prob=0.0), route=route_from_nodes(net, nodes))
+    return net, sim
+
+
+def test_a_10_m_excursion_to_an_intersection_gives_its_three_decisions(excursion) -> None:  # type: ignore[no-untyped-def]
+    net, sim = excursion
+    true = [(d.node, d.turn) for d in sim.truth.decisions]
+    assert true == [(2, "left"), (4, "u_turn"), (2, "left")]
+    res, _track = match_walk(sim.walk, net, MatchConfig(seed=0))
+    got = [(d.node, d.turn) for d in res.decisions]
+    assert got == true
+    # each within a few seconds of the walker's
+    for d, t in zip(res.decisions, sim.truth.decisions, strict=True):
+        assert abs(d.t - t.t) < 3.0
+
+
+def l_graph() -> MatchGraph:
+    """Nodes (0, 0), (100, 0), (100, 100), (100, -10) m: edge 0 east to node 1, edge 1 north from it, edge 2 a
+    10-m stub south from it (node 1 has degree 3)."""
+    xy = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [100.0, -10.0]])
+    u, v = np.array([0, 1, 1]), np.array([1, 2, 3])
+    return MatchGraph.from_polylines(xy, u, v, [xy[[a, b]] for a, b in zip(u, v, strict=True)])
+
+
+def lineage_into_the_stub() -> tuple[np.ndarray, ...]:
+    """A lineage east along edge 0, 6 m into the stub (edge 2) and back (via node 1 both ways), then north."""
+    e = [0] * 100 + [2] * 9 + [2] * 9 + [1] * 40
+    d = [1] * 100 + [1] * 9 + [-1] * 9 + [1] * 40
+    off = list(np.arange(100.0)) + list(0.7 * np.arange(1, 10)) + list(6.3 - 0.7 * np.arange(1, 10))
+    off += list(0.7 * np.arange(1, 41))
+    via = [-1] * 100 + [1] + [-1] * 17 + [1] + [-1] * 39
+    return tuple(np.array(x) for x in (e, d, off, via))
+
+
+@pytest.mark.parametrize("walked", [False, True])
+def test_the_pdr_headings_decide_whether_a_short_out_and_back_is_kept(walked: bool) -> None:
+    g = l_graph()
+    e, d, off, via = lineage_into_the_stub()
+    rows = e.size
+    # the PDR: east, then (walked) south into the stub and north out of it, or (a wiggle of the hypothesis)
+    # straight on north from the node; then north
+    heading = np.full(rows - 1, 90.0)
+    heading[99:] = 0.0
+    if walked:
+        heading[99:108] = 180.0
+    ev = SpurEvidence(np.concatenate([[np.nan], heading]), np.zeros(rows), 1.0 / np.radians(14.0) ** 2, 0.02)
+    path, crossings, arc = lineage_path(None, g, e, d, off, via, ev)
+    if walked:
+        assert path.edge.tolist() == [0, 2, 2, 1] and [c.node for c in crossings] == [1, -1, 1]
+    else:
+        assert path.edge.tolist() == [0, 1] and [c.node for c in crossings] == [1]
+    assert np.all(np.diff(arc) >= 0)
+    # without evidence the old rule: every short out-and-back at no dead end is cut
+    path0, _c, _a = lineage_path(None, g, e, d, off, via)
+    assert path0.edge.tolist() == [0, 1]
