@@ -63,8 +63,8 @@ COVER_MARGIN_M = 100.0
 PDR_DRIFT_ALLOWANCE = 0.35
 #: How many steps before a decision the confidence looks for particles passing the same node.
 CONFIDENCE_WINDOW_STEPS = 40
-#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut
-#: unless the PDR's headings show them walked (:func:`_spur_walked`).
+#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut,
+#: unless they turn back at a node and the PDR's headings show them walked (:func:`_cut_spurs`).
 SPUR_M = 15.0
 #: A walk is refused as "leaving the map" when more than this share of its PDR steps or good fixes is off.
 OFF_MAP_SHARE = 0.2
@@ -328,9 +328,12 @@ def _cut_spurs(
     walked: Callable[[_Stay, _Stay, _Stay], bool] | None = None,
 ) -> dict[int, tuple[int, bool]]:
     """Cut, in place, out-and-back excursions shorter than ``SPUR_M`` that turn at no dead end (a hypothesis
-    wiggling at a node or mid-edge, which no walker does) unless ``walked(out, back, after)`` (the stays)
-    says the walker made it (:func:`_spur_walked`). Returns the aliases of the removed stays: stay
-    id -> (stay id, True: at that stay's start | False: at the row's own offset on it)."""
+    wiggling at a node or mid-edge, which no walker does), except one that turns back at the far node of
+    its edge when ``walked(out, back, after)`` (the stays) says the walker made it (:func:`_spur_walked`):
+    a short side way walked to its end and back is a path of its own, with a decision at both ends, while
+    a turn back mid-edge a few metres past a node cannot be told, along the street, from one at that node.
+    Returns the aliases of the removed stays: stay id -> (stay id, True: at that stay's start | False: at
+    the row's own offset on it)."""
     alias: dict[int, tuple[int, bool]] = {}
     i = 1
     while i + 2 < len(stays):
@@ -340,7 +343,8 @@ def _cut_spurs(
         turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
         short = s1.edge == s0.edge and s1.dir == -s0.dir and max(out_m, back_m) < SPUR_M
         dead_end = turn_node >= 0 and g.degree[turn_node] <= 1
-        if not short or dead_end or (walked is not None and walked(s0, s1, s2)):
+        kept = turn_node >= 0 and walked is not None and walked(s0, s1, s2)  # out to the far node and back
+        if not short or dead_end or kept:
             i += 1
             continue
         c_in, c_back = crossings[i - 1], crossings[i + 1]
@@ -378,7 +382,8 @@ def lineage_path(
     :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
     crossings between consecutive stays (crossing j starts stay j + 1; its ``row`` is the lineage row)
     and each row's arc position along the path (metres, non-decreasing). Short out-and-back excursions are
-    cut (:func:`_cut_spurs`), but with ``evidence`` not those the PDR's headings show walked."""
+    cut (:func:`_cut_spurs`), but with ``evidence`` not those to a node and back the PDR's headings show
+    walked."""
     stays, crossings, stay_of_row = _lineage_stays(network, g, e_l, d_l, off_l, via)
     walked = None
     if evidence is not None:

@@ -57,40 +57,51 @@ def test_a_10_m_excursion_to_an_intersection_gives_its_three_decisions(excursion
         assert abs(d.t - t.t) < 3.0
 
 
-def l_graph() -> MatchGraph:
-    """Nodes (0, 0), (100, 0), (100, 100), (100, -10) m: edge 0 east to node 1, edge 1 north from it, edge 2 a
-    10-m stub south from it (node 1 has degree 3)."""
-    xy = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [100.0, -10.0]])
-    u, v = np.array([0, 1, 1]), np.array([1, 2, 3])
+def stub_graph() -> MatchGraph:
+    """Nodes (0, 0), (100, 0), (100, 100), (100, -10), (60, -50), (140, -50) m: edge 0 east to node 1, edge 1
+    north from it, edge 2 a 10-m side way south from it to node 3, edges 3 and 4 on from node 3 (nodes 1 and
+    3 have degree 3)."""
+    xy = np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [100.0, -10.0], [60.0, -50.0], [140.0, -50.0]])
+    u, v = np.array([0, 1, 1, 3, 3]), np.array([1, 2, 3, 4, 5])
     return MatchGraph.from_polylines(xy, u, v, [xy[[a, b]] for a, b in zip(u, v, strict=True)])
 
 
-def lineage_into_the_stub() -> tuple[np.ndarray, ...]:
-    """A lineage east along edge 0, 6 m into the stub (edge 2) and back (via node 1 both ways), then north."""
-    e = [0] * 100 + [2] * 9 + [2] * 9 + [1] * 40
-    d = [1] * 100 + [1] * 9 + [-1] * 9 + [1] * 40
-    off = list(np.arange(100.0)) + list(0.7 * np.arange(1, 10)) + list(6.3 - 0.7 * np.arange(1, 10))
-    off += list(0.7 * np.arange(1, 41))
-    via = [-1] * 100 + [1] + [-1] * 17 + [1] + [-1] * 39
+def lineage_into_the_side_way(to_node: bool) -> tuple[np.ndarray, ...]:
+    """A lineage east along edge 0, into the side way (edge 2) and back via node 1, then north along edge 1:
+    out to its far node 3 and back through it (``to_node``), or turning back mid-edge 6.3 m in."""
+    n_in = 15 if to_node else 9
+    out = list(10.0 / n_in * np.arange(1, n_in + 1)) if to_node else list(0.7 * np.arange(1, 10))
+    top = out[-1]
+    back = list(top - (top / n_in) * np.arange(1, n_in + 1))
+    e = [0] * 100 + [2] * (2 * n_in) + [1] * 40
+    d = [1] * 100 + [1] * n_in + [-1] * n_in + [1] * 40
+    off = list(np.arange(100.0)) + out + back + list(0.7 * np.arange(1, 41))
+    turn = [3] if to_node else [-1]  # the far node crossed (a u-turn there), or a flip mid-edge
+    via = [-1] * 100 + [1] + [-1] * (n_in - 1) + turn + [-1] * (n_in - 1) + [1] + [-1] * 39
+    if to_node:
+        off[100 + n_in - 1] = 10.0
     return tuple(np.array(x) for x in (e, d, off, via))
 
 
-@pytest.mark.parametrize("walked", [False, True])
-def test_the_pdr_headings_decide_whether_a_short_out_and_back_is_kept(walked: bool) -> None:
-    g = l_graph()
-    e, d, off, via = lineage_into_the_stub()
+@pytest.mark.parametrize(("to_node", "walked"), [(True, True), (True, False), (False, True)])
+def test_the_pdr_headings_decide_whether_a_short_side_way_walked_to_its_end_is_kept(
+    to_node: bool, walked: bool
+) -> None:
+    g = stub_graph()
+    e, d, off, via = lineage_into_the_side_way(to_node)
     rows = e.size
-    # the PDR: east, then (walked) south into the stub and north out of it, or (a wiggle of the hypothesis)
-    # straight on north from the node; then north
+    n_in = (rows - 140) // 2
+    # the PDR: east, then (walked) south into the side way and north out of it, or (a wiggle of the
+    # hypothesis) straight on north from the node; then north
     heading = np.full(rows - 1, 90.0)
     heading[99:] = 0.0
     if walked:
-        heading[99:108] = 180.0
+        heading[99 : 99 + n_in] = 180.0
     ev = SpurEvidence(np.concatenate([[np.nan], heading]), np.zeros(rows), 1.0 / np.radians(14.0) ** 2, 0.02)
     path, crossings, arc = lineage_path(None, g, e, d, off, via, ev)
-    if walked:
-        assert path.edge.tolist() == [0, 2, 2, 1] and [c.node for c in crossings] == [1, -1, 1]
-    else:
+    if to_node and walked:
+        assert path.edge.tolist() == [0, 2, 2, 1] and [c.node for c in crossings] == [1, 3, 1]
+    else:  # a wiggle, or a turn back mid-edge a few metres past the node: cut to one crossing at node 1
         assert path.edge.tolist() == [0, 1] and [c.node for c in crossings] == [1]
     assert np.all(np.diff(arc) >= 0)
     # without evidence the old rule: every short out-and-back at no dead end is cut
