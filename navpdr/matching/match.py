@@ -299,26 +299,31 @@ class SpurEvidence(NamedTuple):
 
 
 def _spur_walked(
-    g: MatchGraph, ev: SpurEvidence, rows: IntArray, rows_at: tuple[IntArray, IntArray, FloatArray], after: _Stay
+    g: MatchGraph, ev: SpurEvidence, legs: list[IntArray], rows_at: tuple[IntArray, IntArray, FloatArray], after: _Stay
 ) -> bool:
-    """Whether the PDR headings of ``rows`` (the lineage rows on an out-and-back, at edge, dir, offset
-    ``rows_at``) are better explained, under the filter's heading likelihood, by walking it (each row's own
-    travel bearing) than by the path with it cut, which places those rows at the start of stay ``after``
-    (so judges them by its bearing there): a walker's real out-and-back shows as the PDR's own turn into it
-    and back, a hypothesis wiggling at a node or mid-edge does not."""
-    keep = np.isfinite(ev.heading_deg[rows])
-    rows = rows[keep]
-    if rows.size == 0:
-        return False
-    own = g.travel_bearing(rows_at[0][keep], rows_at[2][keep], rows_at[1][keep])
-    alt = g.travel_bearing(np.array([after.edge]), np.array([after.off_from]), np.array([after.dir]))
-    h = ev.heading_deg[rows] - ev.bias_deg[rows]
-
-    def loglik(bearing: FloatArray) -> float:
-        agree = np.exp(ev.kappa * (np.cos(np.radians(h - bearing)) - 1.0))
-        return float(np.log(ev.floor + (1.0 - ev.floor) * agree).sum())
-
-    return loglik(own) > loglik(alt)
+    """Whether the PDR's headings show an out-and-back of a lineage walked, under the filter's heading
+    likelihood: its rows out (``legs[0]``) better explained by walking out (each row's own travel bearing)
+    than by the path with it cut, which places them at the start of stay ``after`` (so judges them by its
+    bearing there), and its rows back (``legs[1]``) better explained by walking back than by going on out —
+    the PDR's own turn into it and its own reversal. A hypothesis wiggling at a node fails the first, one a
+    lost match lays over a turn the walker made elsewhere the second. ``rows_at``: edge, dir and offset of
+    every lineage row; a leg without rows is not judged, but one must be."""
+    cut = g.travel_bearing(np.array([after.edge]), np.array([after.off_from]), np.array([after.dir]))
+    seen = False
+    for k, rows in enumerate(legs):
+        rows = rows[np.isfinite(ev.heading_deg[rows])]
+        if rows.size == 0:
+            continue
+        seen = True
+        own = g.travel_bearing(rows_at[0][rows], rows_at[2][rows], rows_at[1][rows])
+        alt = cut if k == 0 else own + 180.0
+        h = ev.heading_deg[rows] - ev.bias_deg[rows]
+        lik_own, lik_alt = (
+            ev.floor + (1.0 - ev.floor) * np.exp(ev.kappa * (np.cos(np.radians(h - b)) - 1.0)) for b in (own, alt)
+        )
+        if float(np.log(lik_own).sum()) <= float(np.log(lik_alt).sum()):
+            return False
+    return seen
 
 
 def _cut_spurs(
@@ -390,8 +395,8 @@ def lineage_path(
         ev = evidence
 
         def walked(s0: _Stay, s1: _Stay, after: _Stay) -> bool:
-            rows = np.flatnonzero((stay_of_row == s0.sid) | (stay_of_row == s1.sid))
-            return _spur_walked(g, ev, rows, (e_l[rows], d_l[rows], off_l[rows]), after)
+            legs = [np.flatnonzero(stay_of_row == s.sid) for s in (s0, s1)]
+            return _spur_walked(g, ev, legs, (e_l, d_l, off_l), after)
 
     alias = _cut_spurs(g, stays, crossings, walked)
     path = PathLine.from_stays(

@@ -83,25 +83,26 @@ def lineage_into_the_side_way(to_node: bool) -> tuple[np.ndarray, ...]:
     return tuple(np.array(x) for x in (e, d, off, via))
 
 
-@pytest.mark.parametrize(("to_node", "walked"), [(True, True), (True, False), (False, True)])
-def test_the_pdr_headings_decide_whether_a_short_side_way_walked_to_its_end_is_kept(
-    to_node: bool, walked: bool
-) -> None:
+@pytest.mark.parametrize(
+    ("to_node", "pdr"), [(True, "walked"), (True, "straight on"), (True, "turned away"), (False, "walked")]
+)
+def test_the_pdr_headings_decide_whether_a_short_side_way_walked_to_its_end_is_kept(to_node: bool, pdr: str) -> None:
     g = stub_graph()
     e, d, off, via = lineage_into_the_side_way(to_node)
     rows = e.size
     n_in = (rows - 140) // 2
-    # the PDR: east, then (walked) south into the side way and north out of it, or (a wiggle of the
-    # hypothesis) straight on north from the node; then north
+    # the PDR after 99 steps east: "walked" south into the side way and north out of it; "straight on" north
+    # from the node (a wiggle of the hypothesis); "turned away" south and on south (the walker turned there
+    # and did not come back: the way back does not fit); then north
     heading = np.full(rows - 1, 90.0)
     heading[99:] = 0.0
-    if walked:
-        heading[99 : 99 + n_in] = 180.0
+    if pdr != "straight on":
+        heading[99 : 99 + (n_in if pdr == "walked" else 2 * n_in)] = 180.0
     ev = SpurEvidence(np.concatenate([[np.nan], heading]), np.zeros(rows), 1.0 / np.radians(14.0) ** 2, 0.02)
     path, crossings, arc = lineage_path(None, g, e, d, off, via, ev)
-    if to_node and walked:
+    if to_node and pdr == "walked":
         assert path.edge.tolist() == [0, 2, 2, 1] and [c.node for c in crossings] == [1, 3, 1]
-    else:  # a wiggle, or a turn back mid-edge a few metres past the node: cut to one crossing at node 1
+    else:  # a wiggle, a turn the way back does not fit, or a turn back mid-edge past the node: cut
         assert path.edge.tolist() == [0, 1] and [c.node for c in crossings] == [1]
     assert np.all(np.diff(arc) >= 0)
     # without evidence the old rule: every short out-and-back at no dead end is cut
