@@ -495,8 +495,7 @@ def extract(
         def confidence(row: int, node: int, onto_edge: int) -> float:
             return _decision_confidence(full, row, node, onto_edge, lag)
 
-    evidence = SpurEvidence.of(track, bias_l, cfg)
-    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via, evidence)
+    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via, SpurEvidence.of(track, bias_l, cfg))
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     lin0 = (float(np.float32(off_l[0])), float(d_l[0]))
