@@ -5,18 +5,19 @@ same pooled figures), pairs matched and true decisions as ``navpdr score`` does 
 within 20 s, greedily), and gives every missed true decision and every false matched decision a class from
 what the match and the truth did around it:
 
+* ``excursion < 3 m`` / ``3-15 m`` / ``15-60 m`` — the node is on an out-and-back of the true route (nodes
+  a, b, a: the turn in at a, the turn back at b, the turn out at a) of that many metres walked out and back
+  (``EXCURSION_M`` at most; under ``SHORT_EXCURSION_M`` the PDR cannot show it);
 * ``class boundary`` — a matched decision at the same node within 20 s with another class, the two angles
   within 20° of each other (a turn drawn 58° in one and 62° in the other: a scoring artefact);
 * ``wrong exit`` — a matched decision at the same node within 20 s, another class, angles further apart;
 * ``lag > 20 s`` — a matched decision at the same node and class, more than 20 s from the true one;
-* ``u-turn`` — the true decision is a u-turn at a node, or the false one a u-turn the walker did not make;
-* ``excursion`` — the true route leaves the node and comes back to it within ``EXCURSION_M`` metres walked
-  (an out-and-back: the turn in, the u-turn, the turn out);
-* ``close nodes`` — another intersection of the true (or matched) route lies within ``CLOSE_M`` metres of the
-  node: two decisions a few metres apart that the match splits or merges differently;
-* ``parallel way`` — around the decision the match is on another edge, within ``PARALLEL_M`` of the truth
-  and near its bearing;
-* ``off route`` — around the decision the match is on another edge and further off (lost);
+* ``u-turn`` — a u-turn at a node (on no excursion);
+* ``close nodes`` — another decision node of the truth or the match lies within ``CLOSE_M`` metres of the
+  node and 20 s: two decisions a few metres apart that the match splits or merges differently;
+* ``parallel way`` — around the decision (± ``AROUND_S``) the match is mostly on another edge, within
+  ``PARALLEL_M`` of the truth;
+* ``off route`` — the same, further off (lost);
 * ``PDR heading`` — the raw PDR's turn across the decision differs from the true turn by over 45°;
 * ``other``.
 
@@ -53,7 +54,7 @@ EXCURSION_M = 60.0
 SHORT_EXCURSION_M = 3.0
 #: Another intersection of the route within this distance (metres) of the node: "close nodes".
 CLOSE_M = 12.0
-#: A matched edge within this distance (metres) of the truth and 30° of its bearing: "parallel way".
+#: A match on another edge within this distance (metres) of the truth: "parallel way".
 PARALLEL_M = 25.0
 #: Two angles within this (degrees) across a class boundary: "class boundary".
 BOUNDARY_DEG = 20.0
