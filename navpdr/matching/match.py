@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -63,7 +63,8 @@ COVER_MARGIN_M = 100.0
 PDR_DRIFT_ALLOWANCE = 0.35
 #: How many steps before a decision the confidence looks for particles passing the same node.
 CONFIDENCE_WINDOW_STEPS = 40
-#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut.
+#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut,
+#: unless they turn back at a node and the PDR's headings show them walked (:func:`_cut_spurs`).
 SPUR_M = 15.0
 #: A walk is refused as "leaving the map" when more than this share of its PDR steps or good fixes is off.
 OFF_MAP_SHARE = 0.2
@@ -279,10 +280,65 @@ def _lineage_stays(
     return stays, crossings, stay_of_row
 
 
-def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> dict[int, tuple[int, bool]]:
+class SpurEvidence(NamedTuple):
+    """What judges an out-and-back of a lineage: the PDR heading of each lineage row (degrees from north; row 0,
+    the start, nan), the lineage's heading bias per row (degrees, PDR − true) and the filter's heading
+    likelihood, floor + (1 − floor)·exp(κ (cos Δ − 1)) (``kappa`` 1/rad², ``floor`` 0..1)."""
+
+    heading_deg: FloatArray
+    bias_deg: FloatArray
+    kappa: float
+    floor: float
+
+    @classmethod
+    def of(cls, track: Track, bias_deg: FloatArray, cfg: MatchConfig) -> SpurEvidence:
+        """The evidence of a lineage of ``track`` (rows 0..K) with the lineage's ``bias_deg`` per row."""
+        heading = np.concatenate([[np.nan], np.asarray(track.heading_deg, dtype=np.float64)])
+        kappa = 1.0 / math.radians(cfg.heading.heading_sigma_deg) ** 2
+        return cls(heading, np.asarray(bias_deg, dtype=np.float64), kappa, cfg.heading.offgraph_floor)
+
+
+def _spur_walked(
+    g: MatchGraph, ev: SpurEvidence, legs: list[IntArray], rows_at: tuple[IntArray, IntArray, FloatArray], after: _Stay
+) -> bool:
+    """Whether the PDR's headings show an out-and-back of a lineage walked, under the filter's heading
+    likelihood: its rows out (``legs[0]``) better explained by walking out (each row's own travel bearing)
+    than by the path with it cut, which places them at the start of stay ``after`` (so judges them by its
+    bearing there), and its rows back (``legs[1]``) better explained by walking back than by going on out —
+    the PDR's own turn into it and its own reversal. A hypothesis wiggling at a node fails the first, one a
+    lost match lays over a turn the walker made elsewhere the second. ``rows_at``: edge, dir and offset of
+    every lineage row; a leg without rows is not judged, but one must be."""
+    cut = g.travel_bearing(np.array([after.edge]), np.array([after.off_from]), np.array([after.dir]))
+    seen = False
+    for k, rows in enumerate(legs):
+        rows = rows[np.isfinite(ev.heading_deg[rows])]
+        if rows.size == 0:
+            continue
+        seen = True
+        own = g.travel_bearing(rows_at[0][rows], rows_at[2][rows], rows_at[1][rows])
+        alt = cut if k == 0 else own + 180.0
+        h = ev.heading_deg[rows] - ev.bias_deg[rows]
+        lik_own, lik_alt = (
+            ev.floor + (1.0 - ev.floor) * np.exp(ev.kappa * (np.cos(np.radians(h - b)) - 1.0)) for b in (own, alt)
+        )
+        if float(np.log(lik_own).sum()) <= float(np.log(lik_alt).sum()):
+            return False
+    return seen
+
+
+def _cut_spurs(
+    g: MatchGraph,
+    stays: list[_Stay],
+    crossings: list[Crossing],
+    walked: Callable[[_Stay, _Stay, _Stay], bool] | None = None,
+) -> dict[int, tuple[int, bool]]:
     """Cut, in place, out-and-back excursions shorter than ``SPUR_M`` that turn at no dead end (a hypothesis
-    wiggling at a node or mid-edge, which no walker does). Returns the aliases of the removed stays: stay
-    id -> (stay id, True: at that stay's start | False: at the row's own offset on it)."""
+    wiggling at a node or mid-edge, which no walker does), except one that turns back at the far node of
+    its edge when ``walked(out, back, after)`` (the stays) says the walker made it (:func:`_spur_walked`):
+    a short side way walked to its end and back is a path of its own, with a decision at both ends, while
+    a turn back mid-edge a few metres past a node cannot be told, along the street, from one at that node.
+    Returns the aliases of the removed stays: stay id -> (stay id, True: at that stay's start | False: at
+    the row's own offset on it)."""
     alias: dict[int, tuple[int, bool]] = {}
     i = 1
     while i + 2 < len(stays):
@@ -291,7 +347,9 @@ def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> 
         at_head = abs(s0.off_to - _head_off(g, s0.edge, s0.dir)) < 1e-6
         turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
         short = s1.edge == s0.edge and s1.dir == -s0.dir and max(out_m, back_m) < SPUR_M
-        if not short or (turn_node >= 0 and g.degree[turn_node] <= 1):
+        dead_end = turn_node >= 0 and g.degree[turn_node] <= 1
+        kept = turn_node >= 0 and walked is not None and walked(s0, s1, s2)  # out to the far node and back
+        if not short or dead_end or kept:
             i += 1
             continue
         c_in, c_back = crossings[i - 1], crossings[i + 1]
@@ -317,15 +375,30 @@ def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> 
 
 
 def lineage_path(
-    network: MatchNetwork, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
+    network: MatchNetwork,
+    g: MatchGraph,
+    e_l: IntArray,
+    d_l: IntArray,
+    off_l: FloatArray,
+    via: IntArray,
+    evidence: SpurEvidence | None = None,
 ) -> tuple[PathLine, list[Crossing], FloatArray]:
     """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
     :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
     crossings between consecutive stays (crossing j starts stay j + 1; its ``row`` is the lineage row)
     and each row's arc position along the path (metres, non-decreasing). Short out-and-back excursions are
-    cut (:func:`_cut_spurs`)."""
+    cut (:func:`_cut_spurs`), but with ``evidence`` not those to a node and back the PDR's headings show
+    walked."""
     stays, crossings, stay_of_row = _lineage_stays(network, g, e_l, d_l, off_l, via)
-    alias = _cut_spurs(g, stays, crossings)
+    walked = None
+    if evidence is not None:
+        ev = evidence
+
+        def walked(s0: _Stay, s1: _Stay, after: _Stay) -> bool:
+            legs = [np.flatnonzero(stay_of_row == s.sid) for s in (s0, s1)]
+            return _spur_walked(g, ev, legs, (e_l, d_l, off_l), after)
+
+    alias = _cut_spurs(g, stays, crossings, walked)
     path = PathLine.from_stays(
         [t.edge for t in stays], [t.dir for t in stays], [t.off_from for t in stays], [t.off_to for t in stays]
     )
@@ -398,6 +471,7 @@ def extract(
         lf = rows_of.lineage(int(np.argmax(rows_of.final_weights())))
         e_l, d_l, off_l = lf["edge"].astype(np.int64), lf["dir"].astype(np.int64), lf["off_m"].astype(np.float64)
         via, dist_l = lf["via"].astype(np.int64), lf["dist_m"].astype(np.float64)
+        bias_l = lf["bias_deg"].astype(np.float64)
         support_rows: FloatArray = lf["support"]
         lin: IntArray | None = None
         loglik = np.asarray(rows_of.loglik)
@@ -414,13 +488,14 @@ def extract(
         off_l = full.off_m[rows, lin].astype(np.float64)
         via = full.via[rows, lin].astype(np.int64)
         dist_l = full.dist_m[rows, lin].astype(np.float64)
+        bias_l = full.bias_deg[rows, lin].astype(np.float64)
         support_rows = _support(full, lin, lag)
         loglik = full.loglik
 
         def confidence(row: int, node: int, onto_edge: int) -> float:
             return _decision_confidence(full, row, node, onto_edge, lag)
 
-    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via)
+    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via, SpurEvidence.of(track, bias_l, cfg))
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     lin0 = (float(np.float32(off_l[0])), float(d_l[0]))
