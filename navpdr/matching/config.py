@@ -65,10 +65,15 @@ class Particles(Part):
     1993) by ``rough_scale`` (step scale), ``rough_bias_deg``, ``rough_offset_m`` and ``rough_gait`` (per Hz)
     standard deviations, so a collapse at a turn does not leave only identical hypotheses;
     ``start_sigma_m`` start uncertainty (metres) when the track gives none; ``init_radius_min_m`` the least
-    radius around the start searched for edges (the search radius is max(this, 3 σ_start))."""
+    radius around the start searched for edges (the search radius is max(this, 3 σ_start)). ``model``
+    "sampled": every particle draws its step scale, heading bias and offset; "marginal": each particle
+    carries Gaussians over them updated in closed form (Rao-Blackwellised, :mod:`navpdr.matching._rb_kernels`),
+    only the edges taken are sampled, so far fewer particles are needed (the roughening of scale, bias and
+    offset is then unused: copies share their parent's Gaussians)."""
 
     NAME: ClassVar[str] = "particles"
     n_particles: int = 2000
+    model: str = "sampled"
     resample_ess: float = 0.5
     rough_scale: float = 0.003
     rough_bias_deg: float = 1.0
@@ -84,6 +89,7 @@ class Particles(Part):
         rough = min(self.rough_scale, self.rough_bias_deg, self.rough_offset_m, self.rough_gait)
         need(rough >= 0, msg="roughening must be >= 0")
         need(self.start_sigma_m > 0 and self.init_radius_min_m > 0, msg="start sigma and radius must be positive")
+        need(self.model in ("sampled", "marginal"), msg=f"model must be 'sampled' or 'marginal', got {self.model!r}")
 
     def kernel(self) -> dict[str, float]:
         return {
