@@ -44,7 +44,7 @@ def _one(job: tuple[str, str, str, int]) -> dict[str, Any]:
     net = WalkNetwork.load(map_path)
     t0 = time.perf_counter()
     pdr = matching_pdr_config(_PDR)
-    res, _track = match_walk(blind, net, MatchConfig(seed=seed), pdr)
+    res, _track = match_walk(blind, net, MatchConfig().updated(**_CONFIG, seed=seed), pdr)
     secs = time.perf_counter() - t0
     match = res.to_json()
     truth = json.loads(Path(truth_path).read_text(encoding="utf-8"))
@@ -68,9 +68,27 @@ def _one(job: tuple[str, str, str, int]) -> dict[str, Any]:
 _PDR = "fusion"
 
 
-def _init(pdr: str) -> None:
-    global _PDR
+#: MatchConfig overrides of every match (``--config``).
+_CONFIG: dict[str, Any] = {}
+
+
+def _init(pdr: str, config: str = "") -> None:
+    global _PDR, _CONFIG
     _PDR = pdr
+    _CONFIG = parse_config(config)
+
+
+def parse_config(text: str) -> dict[str, Any]:
+    """``key=value,key=value`` MatchConfig overrides, each value typed as its field's default."""
+    from navpdr.matching import MatchConfig
+
+    default = MatchConfig().flat()
+    out: dict[str, Any] = {}
+    for kv in (t for t in text.split(",") if t):
+        k, v = kv.split("=", 1)
+        d: Any = default[k]
+        out[k] = v.strip().lower() in ("1", "true", "yes") if isinstance(d, bool) else type(d)(v)
+    return out
 
 
 def jobs(data: Path, seed: int) -> list[tuple[str, str, str, int]]:
@@ -136,12 +154,13 @@ def main() -> None:
     ap.add_argument("--pdr", default="fusion", choices=["fusion", "paper"], help="the PDR method behind the matcher")
     ap.add_argument("--seed", type=int, default=0, help="matcher seed (the first one with --seeds)")
     ap.add_argument("--seeds", type=int, default=1, help="how many matcher seeds to run, from --seed on")
+    ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     args = ap.parse_args()
     seeds = list(range(args.seed, args.seed + max(1, args.seeds)))
     if not jobs(args.data, args.seed):
         raise SystemExit(f"no walks in {args.data / 'sim-independent'}")
     runs: list[tuple[int, list[dict[str, Any]], dict[str, Any]]] = []
-    with ProcessPoolExecutor(args.jobs, initializer=_init, initargs=(args.pdr,)) as ex:
+    with ProcessPoolExecutor(args.jobs, initializer=_init, initargs=(args.pdr, args.config)) as ex:
         for seed in seeds:
             rows = list(ex.map(_one, jobs(args.data, seed)))
             runs.append((seed, rows, summarise(rows)))
@@ -160,7 +179,8 @@ def main() -> None:
             f"median walk p95 {agg['median_walk_p95_m']['mean']:.2f} m "
             f"({agg['median_walk_p95_m']['range'][0]:.2f}-{agg['median_walk_p95_m']['range'][1]:.2f})"
         )
-    out = ROOT / "bench" / "out" / f"independent-{args.pdr}.json"
+    tag = "".join(f"-{kv.replace('=', '')}" for kv in args.config.split(",") if kv)
+    out = ROOT / "bench" / "out" / f"independent-{args.pdr}{tag}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1), encoding="utf-8")
 

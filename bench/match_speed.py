@@ -75,7 +75,7 @@ def warm_kernels(net: Any) -> None:
     frame = LocalFrame(float(lat[0]), float(lon[0]))
     t = np.arange(1, 21) * 0.5
     track = Track.from_steps(t, np.full(20, 0.7), np.zeros(20), frame, 0.0, 5.0)
-    cfg = MatchConfig().updated(n_particles=10, max_runs=1)
+    cfg = MatchConfig().updated(**{**OVERRIDES, "n_particles": 10, "max_runs": 1})
     match_track(track, net, None, cfg)
     match_track_online(track, net, None, cfg)
 
@@ -141,6 +141,10 @@ def _pct(x: np.ndarray, q: float) -> float:
     return round(float(np.percentile(x, q)) * 1e3, 4) if x.size else float("nan")
 
 
+#: MatchConfig overrides of every match (``--config key=value,…``).
+OVERRIDES: dict[str, Any] = {}
+
+
 def measure_map(
     name: str,
     n_walks: int,
@@ -177,7 +181,8 @@ def measure_map(
         graph_of(net)  # builds the network's MatchGraph and caches it on the network
     rss_map = peak_rss_mib() - rss0
     warm_kernels(net)
-    cfg = MatchConfig() if particles is None else MatchConfig().updated(n_particles=particles)
+    cfg = MatchConfig().updated(**OVERRIDES)
+    cfg = cfg if particles is None else cfg.updated(n_particles=particles)
     res: dict[str, dict[str, Any]] = {
         k: {"wall_s": 0.0, "cpu_s": 0.0, "pairs": []} for k in ("offline", "offline_all_runs", "gnss_free", "online")
     }
@@ -411,10 +416,10 @@ def measure_hour() -> dict[str, Any]:
     track = run(walk, matching_pdr_config()).track
     rss_before = peak_rss_mib()
     with timed() as t:
-        match_track(track, net, walk.gnss, MatchConfig())
+        match_track(track, net, walk.gnss, MatchConfig().updated(**OVERRIDES))
     rss_after = peak_rss_mib()
     tracemalloc.start()
-    match_track(track, net, walk.gnss, MatchConfig())
+    match_track(track, net, walk.gnss, MatchConfig().updated(**OVERRIDES))
     _, traced = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     # the PDR track holds about half the true steps of this walk; a track of every true step (from the
@@ -430,10 +435,10 @@ def measure_hour() -> dict[str, Any]:
         walk.ref.t_s[1:], np.hypot(de, dn), np.degrees(np.arctan2(de, dn)), frame, float(walk.ref.t_s[0]), 5.0
     )
     with timed() as t_full:
-        match_track(full, net, None, MatchConfig())
+        match_track(full, net, None, MatchConfig().updated(**OVERRIDES))
     rss_full = peak_rss_mib()
     tracemalloc.start()
-    match_track(full, net, None, MatchConfig())
+    match_track(full, net, None, MatchConfig().updated(**OVERRIDES))
     _, traced_full = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     return {
@@ -500,6 +505,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evalset", type=Path, default=EVALSET, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--particles", type=int, default=None, help="particles (default: MatchConfig's, 2000)")
+    ap.add_argument("--config", default="", help="MatchConfig overrides of every match: key=value,key=value")
     ap.add_argument(
         "--online-runs",
         type=int,
@@ -525,6 +531,9 @@ def main(argv: list[str] | None = None) -> int:
         "(the rule the online session mirrors) and the online agreement with it",
     )
     a = ap.parse_args(argv)
+    from bench.independent import parse_config
+
+    OVERRIDES.update(parse_config(a.config))
     if a.profile:
         print(profile_map(a.map or "kusatsu", a.walks, a.evalset))
         return 0
