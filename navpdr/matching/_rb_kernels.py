@@ -62,6 +62,9 @@ N_INT_ROWS = 5
 NEAR_SD = 3.0
 #: Crossing probabilities this close to 1 count as 1 (the hazard's denominator).
 TINY_P = 1e-9
+#: The likelihood of a hypothesis the model rules out (a crossing with an impossible scale), kept above 0 so
+#: that a filter with nothing else left is still defined.
+IMPOSSIBLE = 1e-12
 #: Least offset variance (m²): keeps the 2 × 2 covariance positive definite after a sharp update.
 MIN_VAR_M2 = 1e-4
 _RAD2DEG2 = (180.0 / math.pi) ** 2
@@ -74,6 +77,60 @@ _INV_SQRT2PI = 1.0 / math.sqrt(2.0 * math.pi)
 def _cdf(z: float) -> float:
     """Standard normal CDF."""
     return 0.5 * math.erfc(-z / _SQRT2)
+
+
+@nb.njit(cache=True)
+def _pdf(z: float) -> float:
+    """Standard normal density."""
+    return math.exp(-0.5 * z * z) * _INV_SQRT2PI
+
+
+@nb.njit(cache=True)
+def interval_moments(mu: float, sd: float, a: float, b: float) -> tuple[float, float, float]:
+    """(mass, mean, second moment) of N(``mu``, ``sd``²) on [``a``, ``b``] (either may be infinite); the
+    moments are of the normal restricted to the interval (its mean at the interval's middle when the mass
+    underflows)."""
+    al, be = (a - mu) / sd, (b - mu) / sd
+    fa = 0.0 if a == -math.inf else _pdf(al)
+    fb = 0.0 if b == math.inf else _pdf(be)
+    z = _cdf(be) - _cdf(al)
+    if z < 1e-300:
+        m = 0.5 * (max(a, mu - 10.0 * sd) + min(b, mu + 10.0 * sd))
+        return 0.0, m, m * m
+    ta = al * fa if a != -math.inf else 0.0
+    tb = be * fb if b != math.inf else 0.0
+    r = (fa - fb) / z
+    mean = mu + sd * r
+    var = sd * sd * max(1.0 + (ta - tb) / z - r * r, 0.0)
+    return z, mean, var + mean * mean
+
+
+@nb.njit(cache=True)
+def segment_posterior(
+    cum: Any, base0: float, j_lo: int, j_hi: int, travel: Any, de: int, mu: float, var: float, psi_b: float,
+    s_var: float, norm: float, floor: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """Moment-matched posterior of an along-edge offset N(``mu``, ``var``) (metres from the edge's u end,
+    ``base0`` its global distance) given a heading whose likelihood depends on the polyline segment the
+    offset falls on: segment j (``j_lo`` .. ``j_hi``, spanning global distances cum[j − 1] .. cum[j], the
+    first and last extended to ±∞) has bearing ``travel[3j + de]`` (walked in direction ``de``) and
+    likelihood f + (1 − f)·``norm``·exp(−r²/2·``s_var``), r = ``psi_b`` − bearing. Returns (the heading's
+    marginal likelihood, posterior mean, variance)."""
+    sd = math.sqrt(var)
+    tot = m1 = m2 = 0.0
+    for j in range(j_lo, j_hi + 1):
+        a = -math.inf if j == j_lo else cum[j - 1] - base0
+        b = math.inf if j == j_hi else cum[j] - base0
+        z, mean, second = interval_moments(mu, sd, a, b)
+        r = _wrap(psi_b - travel[3 * j + de])
+        w = z * (floor + (1.0 - floor) * norm * math.exp(-0.5 * r * r / s_var))
+        tot += w
+        m1 += w * mean
+        m2 += w * second
+    if tot <= 0.0:
+        return 0.0, mu, var
+    mean = m1 / tot
+    return tot, mean, max(m2 / tot - mean * mean, MIN_VAR_M2)
 
 
 @nb.njit(cache=True)
@@ -238,6 +295,33 @@ def _predict(fs: Any, i: int, de: int, a: float, par: Any) -> None:
 
 
 @nb.njit(cache=True)
+def _along_edge(fs: Any, i: int, gv: Any, e: int, de: int, psi_b: float, var_r: float, floor: float, par: Any) -> float:
+    """Where particle ``i``'s offset Gaussian (±4 σ, within its edge) spans polyline segments of different
+    bearings, update it (and the scale by correlation) by the heading (:func:`segment_posterior`) and
+    return the heading's likelihood; −1 on a single segment (nothing to learn along the edge)."""
+    ln, mo, poo = gv.length[e], fs[MO, i], fs[POO, i]
+    sd = math.sqrt(poo)
+    lo, hi = max(mo - 4.0 * sd, 0.0), min(mo + 4.0 * sd, ln)
+    if hi <= lo:
+        return -1.0
+    j_lo, _g0 = _k._seg1(gv.cum, gv.base, gv.fv1, gv.ls1, e, lo)
+    j_hi, _g1 = _k._seg1(gv.cum, gv.base, gv.fv1, gv.ls1, e, hi)
+    if j_lo == j_hi:
+        return -1.0
+    s_var = var_r + fs[PB, i]
+    lik, m, v = segment_posterior(
+        gv.cum, gv.base[e], j_lo, j_hi, gv.travel, de, mo, poo, psi_b, s_var, math.sqrt(var_r / s_var), floor
+    )
+    if lik <= 0.0:
+        return -1.0
+    mo2, ms, poo2, pos, pss = condition_on_offset(mo, fs[SCALE, i], poo, fs[POS, i], fs[PSS, i], m, v)
+    fs[DIST, i] += de * (mo2 - mo)
+    fs[MO, i], fs[POO, i], fs[POS, i], fs[PSS, i] = mo2, poo2, pos, pss
+    fs[SCALE, i] = min(max(ms, par.scale_lo), par.scale_hi)
+    return lik
+
+
+@nb.njit(cache=True)
 def _particle(
     fs: Any, st: Any, i: int, gv: Any, d: int, par: Any, rs: Any,
     length_m: float, psi: float, ahead: float, cad: float, u: Any, var_r: float,
@@ -267,19 +351,23 @@ def _particle(
     x0, sd0 = de * (fs[MO, i] - end), math.sqrt(fs[POO, i])
     step_m = length_m * g * fs[SCALE, i]
     _predict(fs, i, de, length_m * g, par)
+    m_b, p_b, floor = fs[BIAS, i], fs[PB, i], par.off_floor
+    l_seg = _along_edge(fs, i, gv, e, de, psi - m_b, var_r, floor, par)
     x, sd = de * (fs[MO, i] - end), math.sqrt(fs[POO, i])
     jj, _g = _k._seg1(gv.cum, gv.base, gv.fv1, gv.ls1, e, min(max(fs[MO, i], 0.0), ln))
     tb = gv.travel[3 * jj + de]
-    m_b, p_b, floor = fs[BIAS, i], fs[PB, i], par.off_floor
     node = gv.ev[e] if de > 0 else gv.eu[e]
     l_b, _g_b, mb_new, pb_new = bias_update(m_b, p_b, _wrap(psi - m_b - tb), var_r, floor)
+    if l_seg >= 0.0:  # a bent edge: the heading's likelihood over the segments the offset may be on
+        l_b = l_seg
     lik, crossed = l_b, False
     if x > -NEAR_SD * sd:  # the node ahead is within reach
         if st[NXT, i] < 0:
             st[NXT, i] = _prior_exit(gv, d, node, e, de, u[1], par)
         brg = gv.adj_brg[node * d + st[NXT, i]]
         l_a, _g_a, mb_x, pb_x = bias_update(m_b, p_b, _wrap(psi - m_b - brg), var_r, floor)
-        if abs(_wrap(brg - tb)) <= TURN_SD * math.sqrt(var_r):  # on about straight: cross at the mean
+        back = gv.adj_e[node * d + st[NXT, i]] == e and gv.adj_d[node * d + st[NXT, i]] == -de
+        if back or abs(_wrap(brg - tb)) <= TURN_SD * math.sqrt(var_r):  # on about straight (or back): at the mean
             pa = _cdf(x / sd)
             lik = (1.0 - pa) * l_b + pa * l_a
             crossed = x > 0.0
@@ -310,7 +398,7 @@ def _particle(
         fs[BIAS, i], fs[PB, i] = min(max(mb_new, -par.bias_max), par.bias_max), pb_new
     fs[OFF, i] = min(max(fs[MO, i], 0.0), gv.length[st[EDGE, i]])
     fs[EFF, i] = fs[SCALE, i] * g
-    lik *= turn_back
+    lik = max(lik * turn_back, IMPOSSIBLE)
     return (lik - floor) / (1.0 - floor), tb
 
 
