@@ -465,7 +465,7 @@ def measure_hour() -> dict[str, Any]:
 
 def profile_map(name: str, n_walks: int, evalset: Path = EVALSET) -> str:
     """cProfile of offline matching (``match_track`` with GNSS) over the first walks; the top entries."""
-    from navpdr.matching import match_track
+    from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.match import matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import run
@@ -479,11 +479,12 @@ def profile_map(name: str, n_walks: int, evalset: Path = EVALSET) -> str:
     for r in rows:
         walk = read_walk(evalset / r["walk"])
         work.append((run(walk, matching_pdr_config()).track, walk.gnss))
-    match_track(work[0][0], net, work[0][1])  # warm caches (MatchGraph, nx graph)
+    cfg = MatchConfig().updated(**OVERRIDES)
+    match_track(work[0][0], net, work[0][1], cfg)  # warm caches (MatchGraph, nx graph) and kernels
     prof = cProfile.Profile()
     prof.enable()
     for track, gnss in work:
-        match_track(track, net, gnss)
+        match_track(track, net, gnss, cfg)
     prof.disable()
     buf = io.StringIO()
     st = pstats.Stats(prof, stream=buf)

@@ -299,6 +299,8 @@ def _along_edge(fs: Any, i: int, gv: Any, e: int, de: int, psi_b: float, var_r: 
     """Where particle ``i``'s offset Gaussian (±4 σ, within its edge) spans polyline segments of different
     bearings, update it (and the scale by correlation) by the heading (:func:`segment_posterior`) and
     return the heading's likelihood; −1 on a single segment (nothing to learn along the edge)."""
+    if gv.fv1[e] == gv.ls1[e]:
+        return -1.0  # one segment
     ln, mo, poo = gv.length[e], fs[MO, i], fs[POO, i]
     sd = math.sqrt(poo)
     lo, hi = max(mo - 4.0 * sd, 0.0), min(mo + 4.0 * sd, ln)
@@ -331,9 +333,15 @@ def _particle(
     agreement of the particle's mixture, travel bearing on its edge before any crossing)."""
     e, de = st[EDGE, i], st[DIR, i]
     turn_back = 1.0  # proposal correction of the mid-edge turn back
-    if par.uturn_mid > 0.0:  # drawn from its posterior given this step's heading (prior × likelihood)
-        jj, _g = _k._seg1(gv.cum, gv.base, gv.fv1, gv.ls1, e, min(max(fs[MO, i], 0.0), gv.length[e]))
-        l_f = bias_update(fs[BIAS, i], fs[PB, i], _wrap(psi - fs[BIAS, i] - gv.travel[3 * jj + de]), var_r, 0.0)[0]
+    jj, _g = _k._seg1(gv.cum, gv.base, gv.fv1, gv.ls1, e, min(max(fs[MO, i], 0.0), gv.length[e]))
+    r_f = _wrap(psi - fs[BIAS, i] - gv.travel[3 * jj + de])
+    if abs(r_f) <= 90.0:  # the heading is forward: the prior is as good a proposal (and cheaper)
+        if u[0] < par.uturn_mid:
+            de = -de
+            st[DIR, i] = de
+            st[NXT, i] = -1
+    elif par.uturn_mid > 0.0:  # drawn from its posterior given this step's heading (prior × likelihood)
+        l_f = bias_update(fs[BIAS, i], fs[PB, i], r_f, var_r, 0.0)[0]
         l_r = bias_update(fs[BIAS, i], fs[PB, i], _wrap(psi - fs[BIAS, i] - gv.travel[3 * jj - de]), var_r, 0.0)[0]
         l_f, l_r = l_f + par.off_floor, l_r + par.off_floor
         mix = (1.0 - par.uturn_mid) * l_f + par.uturn_mid * l_r
