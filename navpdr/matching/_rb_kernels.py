@@ -335,12 +335,7 @@ def _particle(
     turn_back = 1.0  # proposal correction of the mid-edge turn back
     jj, _g = _k._seg1(gv.cum, gv.base, gv.fv1, gv.ls1, e, min(max(fs[MO, i], 0.0), gv.length[e]))
     r_f = _wrap(psi - fs[BIAS, i] - gv.travel[3 * jj + de])
-    if abs(r_f) <= 90.0:  # the heading is forward: the prior is as good a proposal (and cheaper)
-        if u[0] < par.uturn_mid:
-            de = -de
-            st[DIR, i] = de
-            st[NXT, i] = -1
-    elif par.uturn_mid > 0.0:  # drawn from its posterior given this step's heading (prior × likelihood)
+    if par.uturn_mid > 0.0:  # drawn from its posterior given this step's heading (prior × likelihood)
         l_f = bias_update(fs[BIAS, i], fs[PB, i], r_f, var_r, 0.0)[0]
         l_r = bias_update(fs[BIAS, i], fs[PB, i], _wrap(psi - fs[BIAS, i] - gv.travel[3 * jj - de]), var_r, 0.0)[0]
         l_f, l_r = l_f + par.off_floor, l_r + par.off_floor
