@@ -41,6 +41,10 @@ back-track the lineage of the best final particle — a smoothed, graph-consiste
 
 The update itself is a numba kernel (:mod:`navpdr.matching._kernels`): one loop over the particles per step,
 since a per-particle model with node crossings does not vectorise into a few array operations.
+
+This is the "sampled" model (``MatchConfig.particles.model``, the default). The "marginal" model
+(:mod:`navpdr.matching._rb_kernels`) keeps per particle Gaussians over offset and scale and over the bias,
+updated in closed form, and samples only the edges taken (docs/matcher.md, "The marginal filter model").
 """
 
 from __future__ import annotations
@@ -264,7 +268,8 @@ class ParticleFilter:
         #: per Hz, effective scale of the last step, GNSS error mean east/north m), (9, P); the marginal
         #: model's means there and its variances after them (:mod:`navpdr.matching._rb_kernels`), (13, P)
         self._fs: FloatArray = np.zeros((_rb.N_FLOAT_ROWS if self.marginal else _k.N_FLOAT_ROWS, n))
-        #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P)
+        #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P);
+        #: the marginal model's exit drawn at the node ahead after them, (5, P)
         self._st: IntArray = np.zeros((_rb.N_INT_ROWS if self.marginal else 4, n), dtype=np.int64)
         fs, st = self._fs, self._st
         st[_k.EDGE] = edge
