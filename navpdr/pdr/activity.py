@@ -16,11 +16,13 @@ magnetometer calibration wants: it is offered to the fit when the walk declares 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy import signal
 
 from navpdr.pdr.attitude import gravity_up, uniform_grid
 from navpdr.walk import Stream
@@ -134,7 +136,11 @@ def _spread_deg(acc: Stream, span: tuple[float, float]) -> float:
     t = uniform_grid(span[0], span[1], RATE_HZ)
     if t.size < 3:
         return 0.0
-    up = gravity_up(acc, t, TILT_CUTOFF_HZ)
+    return cone_spread_deg(gravity_up(acc, t, TILT_CUTOFF_HZ))
+
+
+def cone_spread_deg(up: FloatArray) -> float:
+    """RMS angle (degrees) of unit vectors ``up`` (n, 3) from their mean direction."""
     m = up.mean(axis=0)
     m /= max(float(np.linalg.norm(m)), 1e-12)
     return float(np.sqrt((np.degrees(np.arccos(np.clip(up @ m, -1.0, 1.0))) ** 2).mean()))
@@ -168,3 +174,100 @@ def detect_activity(acc: Stream) -> Activity:
         rotation = max(fit, key=lambda s: s[1] - s[0])
     changes = tuple(s for s in spans if _posture_changed(acc, s))
     return Activity(tuple(spans), rotation, changes)
+
+
+class HandlingMonitor:
+    """The handling rule of :func:`detect_activity` fed causally, in time order, in batches of any size.
+
+    Gravity-up is the accelerometer through a *causal* 2nd-order Butterworth low-pass at :data:`TILT_CUTOFF_HZ`
+    on a :data:`RATE_HZ` grid (the batch rule's filter is zero-phase); every :data:`HOP_S` a window of the last
+    :data:`WINDOW_S` seconds is judged with the same threshold (:data:`HANDLING_TILT_DEG`), and hot windows
+    closer than :data:`MERGE_GAP_S` merge into spans. A span is open while its windows stay hot; it closes
+    once a window clear of it has ended :data:`MERGE_GAP_S` later. ``spans`` are the closed spans (seconds,
+    with their :func:`cone_spread_deg`), :meth:`handling_at` whether a time was handling as judged by a given
+    time. The grid is indexed from the first sample, so the spans do
+    not depend on the batching."""
+
+    def __init__(self) -> None:
+        self._t0 = math.nan
+        self._k = 0  # index of the next RATE_HZ grid sample
+        self._judged = 0  # windows ending at grid indices up to here were judged
+        self._sos = signal.butter(2, TILT_CUTOFF_HZ / (RATE_HZ / 2), output="sos")
+        self._zi: FloatArray | None = None
+        self._n_win, self._hop = round(WINDOW_S * RATE_HZ), round(HOP_S * RATE_HZ)
+        self._t = np.zeros(0)  # the tail of the grid kept for the windows: times s, unit up (n, 3)
+        self._up = np.zeros((0, 3))
+        self._open: list[float] | None = None  # [start, end] of the span being built
+        self._open_up: list[FloatArray] = []
+        self.spans: list[tuple[float, float, float]] = []  # closed (start s, end s, spread deg)
+        self.latest_s = -math.inf  # end of the latest judged window
+        self._hot = False  # whether that window was hot
+        self._recent: list[tuple[float, float, bool]] = []  # the latest windows judged: start s, end s, hot
+
+    def feed(self, t_s: FloatArray, acc_ms2: FloatArray) -> list[tuple[float, float, float]]:
+        """Take accelerometer samples (uniformly spaced or not, m/s², device axes) interpolated at the grid
+        (``t_s`` increasing, ``acc_ms2`` (n, 3)); return the spans closed meanwhile."""
+        if t_s.size == 0:
+            return []
+        if math.isnan(self._t0):
+            self._t0 = float(t_s[0])
+        k_end = math.floor((float(t_s[-1]) - self._t0) * RATE_HZ + 1e-9) + 1
+        if k_end <= self._k:
+            return []
+        tg = self._t0 + np.arange(self._k, k_end) / RATE_HZ
+        self._k = k_end
+        a = np.stack([np.interp(tg, t_s, acc_ms2[:, j]) for j in range(3)], axis=1)
+        if self._zi is None:
+            self._zi = np.stack([signal.sosfilt_zi(self._sos) * a[0, j] for j in range(3)], axis=-1)
+        g, self._zi = signal.sosfilt(self._sos, a, axis=0, zi=self._zi)
+        up = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-9)
+        first = self._k - tg.size - self._t.size  # grid index of the kept tail's first sample
+        self._t, self._up = np.r_[self._t, tg], np.vstack([self._up, up])
+        closed: list[tuple[float, float, float]] = []
+        lo = max(first + self._n_win, self._judged + 1)
+        ends = [e for e in range(lo, self._k + 1) if (e - self._n_win) % self._hop == 0]
+        self._judged = self._k
+        for e in ends:  # windows [e - n_win, e) in grid indices, starting on the hop grid as the batch rule's
+            win = self._up[e - self._n_win - first : e - first]
+            closed += self._judge(self._t[e - self._n_win - first : e - first], win)
+        keep = max(0, self._t.size - self._n_win)
+        self._t, self._up = self._t[keep:], self._up[keep:]
+        return closed
+
+    def _judge(self, tw: FloatArray, win: FloatArray) -> list[tuple[float, float, float]]:
+        """Judge the window of grid times ``tw`` and up vectors ``win``; return the span it closes, if any."""
+        t_a, t_b = float(tw[0]), float(tw[-1])
+        hot = cone_spread_deg(win) > HANDLING_TILT_DEG
+        self.latest_s, self._hot = t_b, hot
+        self._recent.append((t_a, t_b, hot))
+        del self._recent[:-40]
+        out: list[tuple[float, float, float]] = []
+        if self._open is not None and t_a - self._open[1] > MERGE_GAP_S:  # no later window can merge with it
+            out.append((self._open[0], self._open[1], cone_spread_deg(np.vstack(self._open_up))))
+            self.spans.append(out[-1])
+            self._open, self._open_up = None, []
+        if hot:
+            if self._open is None:
+                self._open, self._open_up = [t_a, t_b], [win]
+            else:
+                self._open_up.append(win[tw > self._open[1]])
+                self._open[1] = t_b
+        return out
+
+    def handling_at(self, t_s: float, by_s: float) -> bool:
+        """Whether ``t_s`` (seconds) is handling as judged by ``by_s`` (the windows ended by then): it falls in a
+        hot window, or the latest window is hot (the phone is being handled). Independent of the batching."""
+        known = [w for w in self._recent if w[1] <= by_s]
+        if known and known[-1][2]:
+            return True
+        return any(hot and a <= t_s <= b for a, b, hot in known)
+
+    @property
+    def handling_now(self) -> bool:
+        """The latest window was hot (a span is open)."""
+        return self._open is not None
+
+    def rotation(self) -> tuple[float, float] | None:
+        """The longest closed span fit for a magnetometer calibration (as :attr:`Activity.rotation_s`)."""
+        fit = [(a, b) for a, b, sp in self.spans if b - a >= MIN_ROTATION_S and sp >= MIN_ROTATION_SPREAD_DEG]
+        return max(fit, key=lambda s: s[1] - s[0]) if fit else None

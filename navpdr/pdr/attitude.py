@@ -176,6 +176,16 @@ def gyro_bias_rad_s(
     if mag_ut is None:
         idx = np.concatenate([np.arange(i0, i1) for i0, i1 in spells])
         return np.asarray(np.median(gyro_rad_s[idx], axis=0), dtype=np.float64)
+    est, n = spell_biases(t_s, gyro_rad_s, acc_ms2, mag_ut, spells)
+    return np.asarray((n[:, None] * est).sum(axis=0) / n.sum(), dtype=np.float64)
+
+
+def spell_biases(
+    t_s: FloatArray, gyro_rad_s: FloatArray, acc_ms2: FloatArray, mag_ut: FloatArray, spells: list[tuple[int, int]]
+) -> tuple[FloatArray, FloatArray]:
+    """Per still spell (index ranges of :func:`still_spells`) the gyro bias (k, 3) rad/s — its mean rate less the
+    rotation gravity and the calibrated field show (:func:`reference_rate_rad_s`) — and its length in samples
+    (k,): :func:`gyro_bias_rad_s` weights them by length; the stream PDR sums them as spells come."""
     up = acc_ms2 / np.maximum(np.linalg.norm(acc_ms2, axis=1, keepdims=True), 1e-9)
     est = np.array(
         [
@@ -184,7 +194,7 @@ def gyro_bias_rad_s(
         ]
     )
     n = np.array([i1 - i0 for i0, i1 in spells], dtype=np.float64)
-    return np.asarray((n[:, None] * est).sum(axis=0) / n.sum(), dtype=np.float64)
+    return est, n
 
 
 def fuse_heading_deg(
@@ -244,22 +254,81 @@ def fuse_heading_deg(
     else:  # overdamped: poles 1/τ (heading) and 1/τb (drift rate)
         wb = 1.0 / bias_time_constant_s
         k1, k2 = ((w + wb) * dt).tolist(), (w * wb * dt).tolist()
-    dl, okl, dtl = d.tolist(), ok.tolist(), dt.tolist()
     rl = np.zeros(n, dtype=bool).tolist() if restart is None else np.asarray(restart, dtype=bool).tolist()
-    slope = 0.0
     # trusted time so far: without a given start the gain begins as a running mean and settles at Δt/τ
-    seen_s = math.inf if initial_deg is not None else 0.0
-    for k in range(n):  # scalar recursion: offset and drift-rate state carry
-        if rl[k]:
-            seen_s, slope = 0.0, 0.0
-        o += slope * dtl[k]
-        if okl[k]:
-            seen_s += dtl[k]
-            e = dl[k] - o
-            o += min(max(k1[k], dtl[k] / max(seen_s, 1e-9)), 1.0) * e
-            slope += k2[k] * e
-        out[k] = o
+    rec = _OffsetRecursion(o, math.inf if initial_deg is not None else 0.0)
+    out[:] = rec.run(d.tolist(), ok.tolist(), dt.tolist(), rl, k1, k2)
     return np.asarray((gyro_deg + out) % 360.0, dtype=np.float64)
+
+
+@dataclass
+class _OffsetRecursion:
+    """The state of :func:`fuse_heading_deg`'s recursion: offset ``o`` (degrees) of the fused heading from the
+    integrated gyro, drift rate ``slope`` (°/s) and trusted time ``seen_s`` since the (re)start (seconds)."""
+
+    o: float
+    seen_s: float
+    slope: float = 0.0
+
+    def run(self, dl: list[float], okl: list[bool], dtl: list[float], rl: list[bool], k1: list[float],
+            k2: list[float]) -> list[float]:  # fmt: skip
+        """Advance over samples (unwrapped azimuth − gyro ``dl``, trusted, Δt s, restart, gains); the offsets."""
+        o, slope, seen_s = self.o, self.slope, self.seen_s
+        out = [0.0] * len(dl)
+        for k in range(len(dl)):  # scalar recursion: offset and drift-rate state carry
+            if rl[k]:
+                seen_s, slope = 0.0, 0.0
+            o += slope * dtl[k]
+            if okl[k]:
+                seen_s += dtl[k]
+                e = dl[k] - o
+                o += min(max(k1[k], dtl[k] / max(seen_s, 1e-9)), 1.0) * e
+                slope += k2[k] * e
+            out[k] = o
+        self.o, self.slope, self.seen_s = o, slope, seen_s
+        return out
+
+
+class HeadingFuser:
+    """:func:`fuse_heading_deg` (first-order, ``track_bias=False``, as the fusion PDR runs it) fed causally on a
+    uniform grid of step ``dt_s`` seconds, in batches of any size: the same recursion, its state carried. It
+    starts as at a start without ``initial_deg`` (a running mean of azimuth − gyro). ``time_constant_s`` may be
+    changed between batches (the heading check's fallback); :meth:`shift` moves the heading (a recalibration)."""
+
+    def __init__(self, time_constant_s: float, dt_s: float) -> None:
+        if not (time_constant_s > 0 and dt_s > 0):
+            raise ConfigError("heading fuser: time constant and grid step must be positive")
+        self.time_constant_s, self.dt_s = time_constant_s, dt_s
+        self._gyro_deg = 0.0  # integrated gyro heading so far (unwrapped), degrees
+        self._d_last = math.nan  # the latest unwrapped azimuth − gyro, degrees
+        self._rec: _OffsetRecursion | None = None
+
+    def feed(self, mag_azimuth_deg: FloatArray, yaw_rate: FloatArray, restart: BoolArray | None = None) -> FloatArray:
+        """Fused heading (degrees [0, 360)) at the next grid samples from the magnetic azimuth (degrees) and the
+        yaw rate (rad/s clockwise) there; ``restart`` marks where the integrated gyro is forgotten."""
+        n = mag_azimuth_deg.size
+        if n == 0:
+            return np.zeros(0)
+        gyro = np.cumsum(np.r_[self._gyro_deg, np.degrees(yaw_rate) * self.dt_s])[1:]
+        self._gyro_deg = float(gyro[-1])
+        raw = mag_azimuth_deg - gyro
+        if math.isnan(self._d_last):
+            self._d_last = float(raw[0])
+        d = np.unwrap(np.r_[self._d_last, raw], period=360.0)[1:]
+        self._d_last = float(d[-1])
+        if self._rec is None:
+            self._rec = _OffsetRecursion(float(d[0]), 0.0)
+        dtl = [self.dt_s] * n
+        k1 = [self.dt_s / self.time_constant_s] * n
+        rl = [False] * n if restart is None else np.asarray(restart, dtype=bool).tolist()
+        out = np.asarray(self._rec.run(d.tolist(), [True] * n, dtl, rl, k1, [0.0] * n))
+        return np.asarray((gyro + out) % 360.0, dtype=np.float64)
+
+    def shift(self, deg: float) -> None:
+        """Move the fused heading by ``deg`` degrees from the next sample on."""
+        if self._rec is not None:
+            self._rec.o += deg
+            self._d_last += deg
 
 
 @dataclass

@@ -471,23 +471,34 @@ def _walking_offset(
         axis = walking_axis(st.walk.acc.interp(att.t_s[k]), att.up[k], att.axis, ATT_RATE_HZ)
     except CalibrationError as exc:
         note = (note + "; " if note else "") + str(exc)
-    if offset is not None and not offset.determined:
+    if offset is not None:
+        note = judge_offset(offset, mag.rotation_calibrated, axis) or note
+    return offset, note, axis
+
+
+def judge_offset(offset: HeadingOffset, rotation_calibrated: bool, axis: WalkingAxis | None) -> str:
+    """The walking-offset rule: set ``offset.applied`` and return why it is not applied ('' when it is). Not
+    applied when not determined (standard error above :data:`~navpdr.pdr.walking_direction.MAX_OFFSET_SE_DEG`),
+    nor when it is weak evidence (under :data:`MIN_OFFSET_EVIDENCE_S` of course, within
+    :data:`MAX_DROPPED_OFFSET_DEG`) for a phone calibrated on a rotation whose walking ``axis`` says it points
+    forward. The batch PDR judges its calibration window's offset with it, the stream PDR every refit's."""
+    if not offset.determined:
         offset.applied = False
-        note = (
+        return (
             f"offset {offset.offset_deg:+.1f}° not applied: its standard error {offset.standard_error_deg:.0f}° "
             f"exceeds {MAX_OFFSET_SE_DEG:g}° (spread {offset.spread_deg:.0f}° over {offset.samples} course samples)"
         )
-    elif (
-        offset is not None and mag.rotation_calibrated and axis is not None and axis.pointing_forward
+    if (
+        rotation_calibrated and axis is not None and axis.pointing_forward
         and abs(offset.offset_deg) <= MAX_DROPPED_OFFSET_DEG and offset.samples * 0.5 < MIN_OFFSET_EVIDENCE_S
     ):  # fmt: skip
         offset.applied = False
-        note = (
+        return (
             f"offset {offset.offset_deg:+.1f}° not applied: it rests on {offset.samples * 0.5:.0f} s of GNSS "
             f"course (< {MIN_OFFSET_EVIDENCE_S:g} s), the magnetometer was calibrated on a rotation and the phone "
             f"points along the walking axis ({axis.angle_deg:+.1f}°)"
         )
-    return offset, note, axis
+    return ""
 
 
 def _measuring_fixes(gnss: Positions, max_acc_m: float) -> Positions:

@@ -1,8 +1,7 @@
 """A causal (streaming) PDR: raw sensor rows in, in time order and in batches of any size; steps out.
 
-This is the simpler causal PDR of the navigation backend, not a streaming form of the batch ``fusion``
-method (which looks at the whole walk: zero-phase filters, a gyro-fused heading, a yaw-bias slope over the
-walk, a cross-validated step-length model). Every stage here uses only the samples received so far:
+It runs the batch ``fusion`` PDR's own stages (:mod:`navpdr.pdr.fusion`) on the samples received so far,
+each in a causal form kept beside its batch form (one rule, two feeds):
 
 1. the accelerometer is linearly interpolated onto a ``rate_hz`` (50 Hz) grid as samples arrive;
 2. gravity: a causal 2nd-order Butterworth low-pass (``gravity_cutoff_hz``) of the three axes → unit "up";
@@ -10,24 +9,42 @@ walk, a cross-validated step-length model). Every stage here uses only the sampl
    ``peak_window_s`` on both sides, above max(``min_peak_ms2``, ``rel_peak`` × the running RMS of the band
    signal over ``rms_window_s``), at least ``min_step_interval_s`` after the previous step. It is decided
    ``peak_window_s`` (0.2 s) after the peak, so every step is out within 0.5 s of its footfall;
-4. heading: the tilt-compensated magnetic azimuth of the device's forward axis
-   (:func:`navpdr.pdr.attitude.azimuth_of_axis_deg`, :func:`~navpdr.pdr.attitude.forward_axis`) with the
-   hard iron removed, averaged over the step (circular mean), plus the WMM declination (east positive) and
-   the walking offset (phone direction vs walking direction);
-5. calibration while GNSS is good (fixes with accuracy ≤ ``gnss_good_acc_m``): every ``refit_every_s`` the
-   hard iron is refitted on the magnetometer received since the start of walking —
-   :func:`navpdr.pdr.magcal.fit_hard_iron_heading` with the GNSS course as the heading reference (as
-   ``fusion``), else the WMM-constrained :func:`navpdr.pdr.magcal.fit_magnetometer` — the walking offset is
-   learned against the GNSS course (:func:`navpdr.pdr.walking_direction.learn_heading_offset`, unless the
-   heading fit gave it) and the step length is the GNSS path length over the steps counted meanwhile.
-   When no good fix has come for ``gnss_lost_s`` the calibration is refitted a last time and **frozen**.
+4. phone handling (:class:`navpdr.pdr.activity.HandlingMonitor`, the tilt rule of
+   :func:`~navpdr.pdr.activity.detect_activity` fed causally): a step that falls in a handling window judged
+   by its decision time, or is decided while the phone is being handled, is not a step (a figure-eight, taking
+   the phone out of a pocket). A closed handling span of at least
+   :data:`~navpdr.pdr.activity.SUSTAINED_HANDLING_S` restarts the heading filter, as in ``fusion``;
+5. heading: the tilt-compensated magnetic azimuth of the device's forward axis
+   (:func:`~navpdr.pdr.attitude.azimuth_of_axis_deg`, :func:`~navpdr.pdr.attitude.forward_axis`), calibrated,
+   fused with the gyro's yaw rate less its still-spell bias (:func:`~navpdr.pdr.attitude.gyro_bias_rad_s`)
+   by fusion's complementary filter fed causally (:class:`~navpdr.pdr.attitude.HeadingFuser`, τ =
+   ``gyro_time_constant_s``, 60 s as ``fusion``), averaged over the step (circular mean), plus the WMM
+   declination (east positive) and the walking offset when it is applied;
+6. the heading check (:func:`navpdr.pdr.checks.heading_check`) on the fused and magnetic headings of the last
+   ``check_span_s`` of walking, every ``refit_every_s``: when it fails, with the magnetometer undisturbed
+   (:func:`~navpdr.pdr.gating.magnetic_gate`, share ≤ fusion's ``fallback_max_disturbed``) or the failure
+   persistent, the filter falls back on :data:`~navpdr.pdr.fusion.FALLBACK_TIME_CONSTANT_S` from then on;
+7. calibration while GNSS is good (fixes with accuracy ≤ ``gnss_good_acc_m``), refitted every
+   ``refit_every_s`` on the material since the start: the magnetometer as ``fusion`` chains it — a rotation
+   found by the handling monitor (the undeclared figure-eight) first
+   (:func:`~navpdr.pdr.magcal.fit_magnetometer`), else the hard iron referenced to the GNSS course
+   (:func:`~navpdr.pdr.magcal.fit_hard_iron_heading`), else the WMM/ellipsoid fit on everything so far; the
+   still-spell gyro bias; the walking offset against the GNSS course
+   (:func:`~navpdr.pdr.walking_direction.learn_heading_offset`), applied by fusion's rule
+   (:func:`navpdr.pdr.fusion.judge_offset`: not when not determined, nor weak evidence for a phone calibrated on
+   a rotation that points along its walking axis); one step length, fusion's fit of the matcher's
+   ``constant`` model (GNSS delay, 10-s segments), kept only within :data:`~navpdr.pdr.fusion.PLAUSIBLE_STEP_M`.
+   When no good fix has come for ``gnss_lost_s`` the calibration is refitted a last time and **frozen**; a
+   good fix after that (the end of a dropout) starts the learning again.
    A refit runs in a background thread on a copy of the material and is used from ``fit_delay_s`` (2 s) of
    samples later on (waiting for it if need be), so its cost stays off the feeding and the result does not
-   depend on timing: the same samples give the same steps, whatever the batching or the machine's load.
+   depend on timing or the machine's load. The 50 Hz material of the gyro bias, the rotation fit and the
+   walking axis is kept for the first ``buffer_s`` seconds only (memory per session).
    Before the first fit the magnetometer is used as recorded and the step length is ``default_step_length_m``.
 
-Steps already given out are never revised. Units: seconds (the walk's time base), metres, µT, degrees
-clockwise from true north.
+The steps do not depend on the batching (the grids are indexed from the first sample); the calibration is
+refitted at batch ends, so headings may differ slightly. Steps already given out are never revised. Units:
+seconds (the walk's time base), metres, µT, degrees clockwise from true north.
 """
 
 from __future__ import annotations
@@ -44,10 +61,30 @@ from scipy import ndimage, signal
 
 from navpdr.errors import CalibrationError, ConfigError
 from navpdr.geo import LocalFrame
-from navpdr.pdr.attitude import azimuth_of_axis_deg, forward_axis, yaw_rate_rad_s
+from navpdr.pdr.activity import (
+    HOP_S,
+    MIN_ROTATION_S,
+    MIN_ROTATION_SPREAD_DEG,
+    SUSTAINED_HANDLING_S,
+    HandlingMonitor,
+)
+from navpdr.pdr.attitude import (
+    FUSION_TIME_CONSTANT_S,
+    HeadingFuser,
+    azimuth_of_axis_deg,
+    forward_axis,
+    gravity_up,
+    spell_biases,
+    still_spells,
+    yaw_rate_rad_s,
+)
+from navpdr.pdr.checks import heading_check
 from navpdr.pdr.declination import UNDATED_EPOCH, wmm_field
+from navpdr.pdr.fusion import DEFAULT_OPTIONS, FALLBACK_TIME_CONSTANT_S, PLAUSIBLE_STEP_M, judge_offset
+from navpdr.pdr.gating import magnetic_gate
 from navpdr.pdr.magcal import MagFit, fit_hard_iron_heading, fit_magnetometer
-from navpdr.pdr.walking_direction import gnss_course_deg, learn_heading_offset
+from navpdr.pdr.step_models import StepFeatures, delayed, fit_step_length, gnss_delay_s
+from navpdr.pdr.walking_direction import WalkingAxis, gnss_course_deg, learn_heading_offset, walking_axis
 from navpdr.walk import Positions, Stream, Walk
 
 FloatArray = npt.NDArray[np.float64]
@@ -97,7 +134,9 @@ class StreamPdrConfig:
     default_step_length_m: float = 0.7
     cal_rate_hz: float = 5.0
     fit_delay_s: float = 2.0
-    gyro_time_constant_s: float = 20.0
+    gyro_time_constant_s: float = FUSION_TIME_CONSTANT_S
+    check_span_s: float = 600.0
+    buffer_s: float = 30.0
 
     def __post_init__(self) -> None:
         lo, hi = self.band_hz
@@ -108,7 +147,7 @@ class StreamPdrConfig:
                 "stream PDR: need 0 < peak_window_s <= 0.3 s (steps out within 0.5 s) and an interval > 0"
             )
         for name in ("min_peak_ms2", "rel_peak", "rms_window_s", "gnss_good_acc_m", "gnss_lost_s", "refit_every_s",
-                     "default_step_length_m", "cal_rate_hz"):  # fmt: skip
+                     "default_step_length_m", "cal_rate_hz", "check_span_s", "buffer_s"):  # fmt: skip
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"stream PDR: {name} must be a positive number, got {getattr(self, name)!r}")
         if not (math.isfinite(self.gyro_time_constant_s) and self.gyro_time_constant_s >= 0):
@@ -135,11 +174,40 @@ class StreamStep:
 
 @dataclass
 class _Calibration:
+    """What the refits learned: the magnetometer fit (and the rotation span it came from), the walking offset
+    applied (0 when not) and as learned, the step length, refits made, notes."""
+
     fit: MagFit | None = None
     offset_deg: float = 0.0
     step_length_m: float = math.nan
     fits: int = 0
     notes: list[str] = field(default_factory=list)
+    rotation: tuple[float, float] | None = None
+    offset_learned_deg: float | None = None
+
+
+class _Buffer:
+    """The 50 Hz material of the last ``limit_s`` seconds: grid times, raw acc, up, gyro and raw mag (NaN where
+    a stream has not started), appended batch by batch."""
+
+    def __init__(self, limit_s: float) -> None:
+        self.limit_s = limit_s
+        self.parts: list[FloatArray] = []  # (n, 13): t, acc, up, gyro, mag
+
+    def add(self, tg: FloatArray, a: FloatArray, up: FloatArray, gyro: FloatArray | None,
+            mag: FloatArray | None) -> None:  # fmt: skip
+        """Append a batch's grid samples and forget those older than ``limit_s``."""
+        if tg.size == 0:
+            return
+        nan = np.full((tg.size, 3), np.nan)
+        self.parts.append(np.column_stack([tg, a, up, nan if gyro is None else gyro, nan if mag is None else mag]))
+        while len(self.parts) > 1 and self.parts[0][-1, 0] < tg[-1] - self.limit_s:
+            del self.parts[0]
+
+    def rows(self, since_s: float = -math.inf) -> FloatArray:
+        """The rows at or after ``since_s`` (seconds), (n, 13)."""
+        r = np.vstack(self.parts) if self.parts else np.zeros((0, 13))
+        return r[r[:, 0] >= since_s]
 
 
 class StreamPdr:
@@ -166,11 +234,18 @@ class StreamPdr:
         self._last_mag: tuple[float, FloatArray] | None = None
         self._last_gyro: tuple[float, FloatArray] | None = None
         self._mag_last: tuple[FloatArray, FloatArray] | None = None  # the latest grid (raw mag, up)
-        self._psi = math.nan  # fused device heading, radians (magnetic, the hard iron removed)
-        self._gyro_bias = 0.0  # rad/s
+        self._fuser: HeadingFuser | None = None
         self._fwd_old = np.array([0.0, 1.0, 0.0])
         self._up = np.array([0.0, 0.0, 1.0])
         self._fwd = np.array([0.0, 1.0, 0.0])
+        self.handling = HandlingMonitor()
+        self._buf = _Buffer(c.buffer_s)
+        self._rot: tuple[tuple[float, float], FloatArray] | None = None  # the rotation span and its 50 Hz rows
+        # the still-spell gyro bias: length-weighted sum of the spells' biases, their samples, counted up to
+        self._bias_sum, self._bias_n, self._bias_upto = np.zeros(3), 0.0, -math.inf
+        self._next_bias = math.nan
+        #: the still-spell gyro bias removed (rad/s, device axes)
+        self.gyro_bias = np.zeros(3)
         # the tail of the band signal kept for the peak test: grid times, values, thresholds, heading sin/cos
         self._bt = np.zeros(0)
         self._bv = np.zeros(0)
@@ -179,12 +254,19 @@ class StreamPdr:
         self._hc = np.zeros(0)
         self._scanned = -math.inf  # grid times up to here were tested for peaks
         self._last_step = -math.inf
-        self._acc_s, self._acc_c = 0.0, 0.0  # heading sin/cos sums since the last step
+        self._last_peak = -math.inf  # the latest peak, kept or not (the interval rule)
         # calibration material while not frozen: 5 Hz (t, raw mag, up), good fixes, step times
         self._cal_t: list[float] = []
         self._cal_m: list[FloatArray] = []
         self._cal_up: list[FloatArray] = []
+        self._cal_d: list[float] = []
         self._cal_next = -math.inf
+        # the heading check's material (5 Hz, the last check_span_s): t, fused and magnetic device heading, a
+        # step in the last 2 s, calibrated mag, up
+        self._chk: list[FloatArray] = []
+        self._chk_next = -math.inf
+        self._next_check = math.nan
+        self.check: dict[str, Any] | None = None  # the latest heading check and whether it fell back
         self._fix_t: list[float] = []
         self._fix_lat: list[float] = []
         self._fix_lon: list[float] = []
@@ -202,6 +284,7 @@ class StreamPdr:
         self._decl_east = 0.0
         self._field: tuple[float, float] | None = None  # WMM intensity µT, inclination deg
         self.steps_out = 0
+        self.dropped_handling = 0  # peaks dropped as phone handling
         self.t_s = -math.inf  # the latest sample time fed
 
     # ------------------------------------------------------------------------------------------ feeding
@@ -215,14 +298,51 @@ class StreamPdr:
         out = self._grid(batch)
         self.t_s = max(self.t_s, batch.t_end_s)
         self._maybe_calibrate()
+        self._maybe_bias()
+        self._maybe_check()
         return out
+
+    def _keep_rotation(self, closed: list[tuple[float, float, float]]) -> None:
+        """Keep the rows of the longest closed handling span fit for a magnetometer calibration (as
+        :attr:`~navpdr.pdr.activity.Activity.rotation_s`), widened by a hop of the tilt rule on each side: the
+        causal low-pass judges the span ~0.3-0.5 s late."""
+        for a, b, spread in closed:
+            long = b - a >= MIN_ROTATION_S and spread >= MIN_ROTATION_SPREAD_DEG
+            if long and (self._rot is None or b - a > self._rot[0][1] - self._rot[0][0]) and not self.frozen:
+                rows = self._buf.rows(a - HOP_S)
+                self._rot = ((a, b), rows[rows[:, 0] <= b + HOP_S])
+
+    def _maybe_bias(self) -> None:
+        """Every ``refit_every_s`` (GNSS or not): the still spells completed in the buffer since the last look
+        (:func:`~navpdr.pdr.attitude.still_spells`) add their gyro bias (:func:`~navpdr.pdr.attitude.spell_biases`,
+        against the calibrated field) to the length-weighted mean that the heading filter removes."""
+        if math.isnan(self._next_bias):
+            self._next_bias = self.t_s + self.cfg.refit_every_s
+        if self.t_s < self._next_bias or self.cal.fit is None:
+            return
+        self._next_bias = self.t_s + self.cfg.refit_every_s
+        rows = self._buf.rows(self._bias_upto)
+        if rows.shape[0] < 2 * self.cfg.rate_hz or not np.isfinite(rows[:, 7:13]).all():
+            return
+        spells = [(i0, i1) for i0, i1 in still_spells(rows[:, 0], rows[:, 7:10], rows[:, 1:4])
+                  if i0 > 0 and rows[i1 - 1, 0] < rows[-1, 0] - 1.0]  # fmt: skip  (whole spells only)
+        if not spells:
+            return
+        est, n = spell_biases(rows[:, 0], rows[:, 7:10], rows[:, 1:4], self.cal.fit.apply(rows[:, 10:13]), spells)
+        self._bias_sum = self._bias_sum + (n[:, None] * est).sum(axis=0)
+        self._bias_n += float(n.sum())
+        self._bias_upto = float(rows[spells[-1][1], 0])
+        self.gyro_bias = np.round(self._bias_sum / self._bias_n, 6)
 
     def _take_fixes(self, g: Positions) -> None:
         assert g.acc_m is not None
         for t, la, lo, a in zip(g.t_s.tolist(), g.lat_deg.tolist(), g.lon_deg.tolist(), g.acc_m.tolist(), strict=True):
             good = not math.isfinite(a) or a <= self.cfg.gnss_good_acc_m
-            if not good or self.frozen:
+            if not good:
                 continue
+            if self.frozen:  # GNSS is back: learn again (a dropout of a few seconds must not end the learning)
+                self.frozen = False
+                self._next_fit = t + self.cfg.refit_every_s
             if self.frame is None:
                 self.frame = _TangentFrame(la, lo)
                 self.first_fix = (t, la, lo, a)
@@ -257,57 +377,55 @@ class StreamPdr:
         g, self._zi_g = signal.sosfilt(self._sos_g, a, axis=0, zi=self._zi_g)
         up = g / np.maximum(np.linalg.norm(g, axis=1, keepdims=True), 1e-9)
         self._up = up[-1]
+        closed = self.handling.feed(tg, a)
         mag = self._mag_at(batch, tg)
         b, self._zi_b = signal.sosfilt(self._sos_b, np.linalg.norm(a, axis=1), zi=self._zi_b)
         # running mean square (an exponential window) → threshold per sample
-        ms = signal.lfilter(
+        msq, _ = signal.lfilter(
             [self._rms_alpha], [1.0, self._rms_alpha - 1.0], b * b, zi=[self._ms * (1 - self._rms_alpha)]
         )
-        msq, zf = ms
         self._ms = float(msq[-1])
-        del zf
         thr = np.maximum(self.cfg.min_peak_ms2, self.cfg.rel_peak * np.sqrt(msq))
         gyro = self._gyro_at(batch, tg)
+        self._buf.add(tg, a, up, gyro, mag)
+        self._keep_rotation(closed)
         if mag is not None:
-            self._collect(tg, mag, up)
             m_cal = mag if self.cal.fit is None else self.cal.fit.apply(mag)
-            az = np.radians(azimuth_of_axis_deg(up, m_cal, self._fwd))
+            az = azimuth_of_axis_deg(up, m_cal, self._fwd)
             self._mag_last = (mag[-1].copy(), up[-1].copy())
+            psi = az
             if gyro is not None and self.cfg.gyro_time_constant_s > 0:
-                az = self._fuse(az, yaw_rate_rad_s(gyro, up))
-            hs, hc = np.sin(az), np.cos(az)
+                psi = self._fuse(tg, az, yaw_rate_rad_s(gyro - self.gyro_bias, up), closed)
+            self._collect(tg, mag, up, psi - az)
+            self._collect_check(tg, psi, az, m_cal, up)
+            hs, hc = np.sin(np.radians(psi)), np.cos(np.radians(psi))
         else:
             hs, hc = np.zeros(n), np.zeros(n)
         self._bt, self._bv = np.r_[self._bt, tg], np.r_[self._bv, b]
         self._thr, self._hs, self._hc = np.r_[self._thr, thr], np.r_[self._hs, hs], np.r_[self._hc, hc]
         return self._peaks()
 
-    def _fuse(self, az: FloatArray, yaw_rate: FloatArray) -> FloatArray:
-        """Heading (radians, per grid sample) of a critically damped complementary filter: the gyro's yaw
-        rate less its estimated bias, pulled towards the magnetometer azimuth ``az`` with time constant τ."""
-        tau = self.cfg.gyro_time_constant_s
-        kp, ki, dt = 2.0 / tau, 1.0 / (tau * tau), self._dt
-        psi, bias = self._psi, self._gyro_bias
-        out = np.empty_like(az)
-        for k, (m, w) in enumerate(zip(az.tolist(), yaw_rate.tolist(), strict=True)):
-            if math.isnan(psi):
-                psi = m
-            e = (m - psi + math.pi) % (2.0 * math.pi) - math.pi
-            bias -= ki * e * dt
-            psi += (w - bias + kp * e) * dt
-            out[k] = psi
-        self._psi, self._gyro_bias = psi, bias
-        return out
+    def _fuse(self, tg: FloatArray, az: FloatArray, yaw_rate: FloatArray,
+              closed: list[tuple[float, float, float]]) -> FloatArray:  # fmt: skip
+        """The fused device heading (degrees) at the grid samples ``tg``: fusion's filter fed causally,
+        restarted at the first sample after each sustained handling span closed in this batch."""
+        if self._fuser is None:
+            self._fuser = HeadingFuser(self.cfg.gyro_time_constant_s, self._dt)
+        restart = np.zeros(tg.size, dtype=bool)
+        for a, b, _ in closed:
+            if b - a >= SUSTAINED_HANDLING_S:
+                restart[min(int(np.searchsorted(tg, self.handling.latest_s)), tg.size - 1)] = True
+        return self._fuser.feed(az, yaw_rate, restart)
 
     def _recalibrated(self, old: MagFit | None) -> None:
         """A new magnetometer calibration moves the azimuth: move the fused heading by as much (the change at
         the latest sample) instead of letting the filter crawl there over τ."""
-        if self._mag_last is None or math.isnan(self._psi):
+        if self._mag_last is None or self._fuser is None:
             return
         m, up = self._mag_last[0][None, :], self._mag_last[1][None, :]
         a_old = azimuth_of_axis_deg(up, m if old is None else old.apply(m), self._fwd_old)[0]
         a_new = azimuth_of_axis_deg(up, m if self.cal.fit is None else self.cal.fit.apply(m), self._fwd)[0]
-        self._psi += math.radians((a_new - a_old + 180.0) % 360.0 - 180.0)
+        self._fuser.shift((a_new - a_old + 180.0) % 360.0 - 180.0)
 
     def _gyro_at(self, batch: Walk, tg: FloatArray) -> FloatArray | None:
         out, self._last_gyro = _carried(self._last_gyro, batch.gyro, tg)
@@ -325,15 +443,19 @@ class StreamPdr:
         local_max = ndimage.maximum_filter1d(bv, size=2 * w + 1, mode="nearest")
         idx = np.arange(w, bt.size - w)
         cand = idx[(bt[idx] > self._scanned) & (bv[idx] >= local_max[idx]) & (bv[idx] > self._thr[idx])]
-        start = 0
         for i in cand.tolist():
             t = float(bt[i])
-            if t - self._last_step < self.cfg.min_step_interval_s:
+            if t - self._last_peak < self.cfg.min_step_interval_s:
                 continue
-            j = int(np.searchsorted(bt, self._last_step, side="right")) if math.isfinite(self._last_step) else start
+            self._last_peak = t
+            decided = float(bt[i + w])
+            if self.handling.handling_at(t, decided):  # waving or pocketing the phone is not walking
+                self.dropped_handling += 1
+                continue
+            j = int(np.searchsorted(bt, self._last_step, side="right")) if math.isfinite(self._last_step) else 0
             j = max(j, i - int(2.0 * self.cfg.rate_hz))  # the step's heading: samples since the last step, ≤ 2 s
             s, c = float(self._hs[j : i + 1].sum()), float(self._hc[j : i + 1].sum())
-            out.append(self._step(t, s, c, float(bt[i + w])))
+            out.append(self._step(t, s, c, decided))
             self._last_step = t
         self._scanned = float(bt[bt.size - w - 1])
         keep = max(0, bt.size - int(2.5 * self.cfg.rate_hz))  # enough for the window and a step's heading
@@ -344,15 +466,53 @@ class StreamPdr:
     def _step(self, t: float, s: float, c: float, decided: float) -> StreamStep:
         device = math.degrees(math.atan2(s, c)) if (s or c) else 0.0
         heading = (device + self._decl_east + self.cal.offset_deg) % 360.0
-        if not self.frozen:
-            self._step_t.append(t)
+        self._step_t.append(t)  # all of them: a GNSS gap's steps count in the path across it
         length = self.cal.step_length_m if math.isfinite(self.cal.step_length_m) else self.cfg.default_step_length_m
         fix, self._pending_fix = self._pending_fix, None
         self.steps_out += 1
         return StreamStep(t, length, heading, decided, self.frozen, fix)
 
+    # -------------------------------------------------------------------------------------- heading check
+    def _collect_check(self, tg: FloatArray, psi: FloatArray, az: FloatArray, m: FloatArray, up: FloatArray) -> None:
+        """Keep the heading check's 5 Hz material (grid-indexed, so independent of the batching)."""
+        step = max(1, round(self.cfg.rate_hz / self.cfg.cal_rate_hz))
+        k0 = self._k_next - tg.size
+        sel = np.flatnonzero((np.arange(k0, self._k_next) % step) == 0)
+        if sel.size == 0:
+            return
+        walking = np.asarray([t - self._last_step < 2.0 for t in tg[sel]], dtype=np.float64)
+        self._chk.append(np.column_stack([tg[sel], psi[sel], az[sel], walking, m[sel], up[sel]]))
+        if math.isnan(self._next_check):
+            self._next_check = float(tg[0]) + self.cfg.refit_every_s
+
+    def _maybe_check(self) -> None:
+        """Every ``refit_every_s``: fusion's heading check on the last ``check_span_s``; when it fails on an
+        undisturbed magnetometer (or persistently), the filter falls back on FALLBACK_TIME_CONSTANT_S."""
+        fz = self._fuser
+        if fz is None or not self._chk or self.t_s < self._next_check or self._field is None or self.cal.fit is None:
+            return
+        self._next_check = self.t_s + self.cfg.refit_every_s
+        rows = np.vstack(self._chk)
+        rows = rows[rows[:, 0] >= self.t_s - self.cfg.check_span_s]
+        self._chk = [rows]
+        t, walking = rows[:, 0], rows[:, 3] > 0.5
+        if t.size < 3:
+            return
+        clean = magnetic_gate(t, rows[:, 4:7], rows[:, 7:10], *self._field).trusted
+        chk = heading_check(t, rows[:, 1], rows[:, 2], walking, clean)
+        disturbed = float(1.0 - clean[walking].mean()) if walking.any() else 1.0
+        fell = (
+            chk.failed and (disturbed <= float(DEFAULT_OPTIONS["fallback_max_disturbed"]) or chk.persistent)
+            and fz.time_constant_s > FALLBACK_TIME_CONSTANT_S
+        )  # fmt: skip
+        if fell:
+            fz.time_constant_s = FALLBACK_TIME_CONSTANT_S
+        self.check = {**chk.to_json(), "disturbed_share": round(disturbed, 3), "time_constant_s": fz.time_constant_s}
+
     # -------------------------------------------------------------------------------------- calibration
-    def _collect(self, tg: FloatArray, mag: FloatArray, up: FloatArray) -> None:
+    def _collect(self, tg: FloatArray, mag: FloatArray, up: FloatArray, fused_less_mag: FloatArray) -> None:
+        """Keep the calibration material at ``cal_rate_hz``: raw mag, up, and fused − magnetic heading (degrees:
+        the gyro's part, which a refit adds to the recalibrated azimuth to learn the offset on the fused heading)."""
         if self.frozen:
             return
         for k in range(tg.size):
@@ -360,6 +520,7 @@ class StreamPdr:
                 self._cal_t.append(float(tg[k]))
                 self._cal_m.append(mag[k].copy())
                 self._cal_up.append(up[k].copy())
+                self._cal_d.append(float(fused_less_mag[k]))
                 self._cal_next = float(tg[k]) + 1.0 / self.cfg.cal_rate_hz
 
     def _maybe_calibrate(self) -> None:
@@ -371,13 +532,15 @@ class StreamPdr:
         if self.frozen or self.frame is None:
             return
         lost = self.t_s - self._fix_t[-1] >= self.cfg.gnss_lost_s
-        if (lost or self.t_s >= self._next_fit) and self._job is None:
+        if self._job is not None:
+            return
+        if lost or self.t_s >= self._next_fit:
             snap = _Snapshot(
                 self.frame, self._field or (math.nan, math.nan), self._decl_east, self._fwd,
                 Positions(np.array(self._fix_t), np.array(self._fix_lat), np.array(self._fix_lon),
                           np.array(self._fix_acc)),
                 list(self._step_t), np.array(self._cal_t), np.array(self._cal_m).reshape(-1, 3),
-                np.array(self._cal_up).reshape(-1, 3), self.cfg,
+                np.array(self._cal_up).reshape(-1, 3), self.cfg, self._rot, self._buf.rows(), np.array(self._cal_d),
             )  # fmt: skip
             self._job = _POOL.submit(_fit, snap, self.cal)
             self._job_apply_s = self.t_s + self.cfg.fit_delay_s
@@ -386,7 +549,6 @@ class StreamPdr:
                 self._maybe_calibrate()
         if lost:
             self.frozen = True
-            self._cal_t, self._cal_m, self._cal_up = [], [], []
 
     def to_json(self) -> dict[str, Any]:
         """The calibration state: ``frozen``, ``fits`` made, the magnetometer fit, walking offset and step length."""
@@ -396,8 +558,13 @@ class StreamPdr:
             "fits": c.fits,
             "magnetometer": None if c.fit is None else c.fit.kind,
             "walking_offset_deg": round(c.offset_deg, 2),
+            "walking_offset_learned_deg": None if c.offset_learned_deg is None else round(c.offset_learned_deg, 2),
+            "rotation_s": None if c.rotation is None else [round(v, 2) for v in c.rotation],
+            "gyro_bias_deg_s": [round(math.degrees(float(v)), 4) for v in self.gyro_bias],
             "step_length_m": None if not math.isfinite(c.step_length_m) else round(c.step_length_m, 3),
             "steps": self.steps_out,
+            "dropped_handling": self.dropped_handling,
+            "heading_check": self.check,
             "notes": list(c.notes),
         }
 
@@ -416,6 +583,9 @@ class _Snapshot:
     mag: FloatArray
     up: FloatArray
     cfg: StreamPdrConfig
+    rotation: tuple[tuple[float, float], FloatArray] | None  # a span fit for a magnetometer calibration, its rows
+    rows: FloatArray  # the 50 Hz buffer: t, acc, up, gyro, mag (see _Buffer)
+    fused_less_mag: FloatArray  # fused − magnetic device heading at t (degrees)
 
 
 #: Refits run here, beside the feeding (two at a time for all the PDRs of a process).
@@ -438,40 +608,101 @@ def _carried(
     return np.stack([np.interp(tg, tm, xm[:, k]) for k in range(3)], axis=1), last
 
 
-def _gnss_step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray, prev_m: float) -> float:
-    """One step length (metres, rounded to 1 mm): the GNSS path from the first to the last step (positions
-    interpolated at those times, the fixes between them in order) over the step intervals in between. Only the
-    walking span counts: the standing before the first step (a figure-eight) and after the last step is left
-    out, so it does not dilute the speed. ``prev_m`` when the path is under 5 m."""
-    e, n = frame.to_enu(fixes.lat_deg, fixes.lon_deg)
-    t = np.asarray(fixes.t_s, dtype=np.float64)
-    a, b = float(steps[0]), float(steps[-1])
-    inner = (t > a) & (t < b)
-    te = np.r_[a, t[inner], b]
-    path_e, path_n = np.interp(te, t, e), np.interp(te, t, n)
-    path = float(np.hypot(np.diff(path_e), np.diff(path_n)).sum())
-    if path <= 5.0 or b <= a:
-        return prev_m
-    return round(path / (steps.size - 1), 3)
+def _step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray) -> float:
+    """One step length (metres, rounded to 1 mm) as fusion fits the matcher's ``constant`` model: GNSS moved back
+    by its delay behind the steps (:func:`~navpdr.pdr.step_models.gnss_delay_s`), fitted on 10-s segments from
+    the first step to the last fix (:func:`~navpdr.pdr.step_models.fit_step_length`) and refused outside
+    :data:`~navpdr.pdr.fusion.PLAUSIBLE_STEP_M`; :class:`CalibrationError` when not determined."""
+    window = (float(steps[0]), float(fixes.t_s[-1]))
+    lag = gnss_delay_s(steps, fixes, window, frame)
+    gnss = delayed(fixes, lag.delay_s)
+    window = (window[0], min(window[1], float(gnss.t_s[-1])))
+    iv = np.diff(steps, prepend=steps[0] - float(np.median(np.diff(steps))))
+    z = np.zeros(steps.size)
+    slm = fit_step_length(StepFeatures(steps, iv, 1.0 / np.maximum(iv, 1e-3), z, z), gnss, window, frame,
+                          ("constant",))  # fmt: skip
+    length = float(slm.params[0])
+    lo, hi = PLAUSIBLE_STEP_M
+    if not lo <= length <= hi:
+        raise CalibrationError(f"the fitted step, {length:.2f} m, is not a walking step ({lo:g}-{hi:g} m)")
+    return round(length, 3)
 
 
 def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]:
-    """A new calibration (hard iron, walking offset, step length) and forward axis from ``snap``; what cannot
-    be fitted keeps its value in ``prev``."""
-    cal = _Calibration(prev.fit, prev.offset_deg, prev.step_length_m, prev.fits + 1, list(prev.notes))
+    """A new calibration (magnetometer, still-spell gyro bias, walking offset, step length) and forward axis from
+    ``snap``, chained as ``fusion`` chains them; what cannot be fitted keeps its value in ``prev``."""
+    cal = _Calibration(prev.fit, prev.offset_deg, prev.step_length_m, prev.fits + 1, list(prev.notes), prev.rotation,
+                       prev.offset_learned_deg)  # fmt: skip
     fwd = snap.fwd
     fixes, frame = snap.fixes, snap.frame
     t0, t1 = float(fixes.t_s[0]), float(fixes.t_s[-1])
-    steps = [t for t in snap.step_t if t0 <= t <= t1]
-    if len(fixes) >= 2 and len(steps) >= 10:
-        cal.step_length_m = _gnss_step_length(fixes, frame, np.asarray(steps), prev.step_length_m)
+    steps = np.asarray([t for t in snap.step_t if t0 <= t <= t1])
+    if len(fixes) >= 2 and steps.size >= 10:
+        try:
+            cal.step_length_m = _step_length(fixes, frame, steps)
+        except CalibrationError as exc:
+            cal.notes.append(f"step length not determined: {exc}")
     if snap.t.size < 20:
         return cal, fwd
     t, m, up = snap.t, snap.mag, snap.up
-    fwd = forward_axis(up)
+    walking = t >= (snap.rotation[0][1] if snap.rotation is not None else -math.inf)
+    fwd = forward_axis(up[walking] if walking.sum() >= 20 else up)
+    _fit_magnetometer(snap, cal, fwd)
+    if cal.fit is not None:
+        # rounded (0.01 µT, 1e-4 of soft iron, below, 0.01° and 1 mm): the fits' linear algebra and least
+        # squares, run in a thread beside other work, differ from run to run by up to ~1e-6, and a replay of the
+        # same samples (a restarted server) must give the same steps
+        cal.fit = replace(cal.fit, offset_ut=np.round(cal.fit.offset_ut, 2), soft_iron=np.round(cal.fit.soft_iron, 4))
+    rows = snap.rows
+    axis: WalkingAxis | None = None
+    if len(fixes) >= 3:
+        mc = m if cal.fit is None else cal.fit.apply(m)
+        # the fused heading, as fusion learns it: the recalibrated azimuth plus what the gyro made of it
+        device = (azimuth_of_axis_deg(up, mc, fwd) + snap.fused_less_mag + snap.decl_east) % 360.0
+        try:
+            learned = learn_heading_offset(t[walking], device[walking], fixes, frame)
+        except CalibrationError as exc:
+            cal.notes.append(f"walking offset refused: {exc}")
+            cal.offset_deg, cal.offset_learned_deg = 0.0, None
+        else:
+            span = rows[rows[:, 0] >= max(t0, float(t[walking][0]) if walking.any() else t0)]
+            try:
+                axis = walking_axis(span[:, 1:4], span[:, 4:7], fwd, snap.cfg.rate_hz)
+            except CalibrationError:
+                axis = None
+            note = judge_offset(learned, cal.rotation is not None, axis)
+            if note:
+                cal.notes.append(note)
+            cal.offset_learned_deg = round(float(learned.offset_deg), 2)
+            cal.offset_deg = cal.offset_learned_deg if learned.applied else 0.0
+    del cal.notes[:-5]
+    return cal, fwd
+
+
+def _fit_magnetometer(snap: _Snapshot, cal: _Calibration, fwd: FloatArray) -> None:
+    """The magnetometer fit, fusion's chain on the material so far: a rotation (kept once fitted), else the
+    hard iron referenced to the GNSS course, else the WMM/ellipsoid fit; refusals go to ``cal.notes``."""
     field_ut, incl = snap.field
-    fit: MagFit | None = None
-    offset: float | None = None
+    rows = snap.rows
+    if snap.rotation is not None and snap.rotation[0] != cal.rotation:
+        (a, b), rows = snap.rotation
+        k = np.isfinite(rows[:, 10])
+        try:
+            if k.sum() < 20:
+                raise CalibrationError("too few magnetometer samples in it")
+            # the span is over: gravity from the zero-phase low-pass over it, as fusion's fit on a window (the
+            # causal low-pass lags a waved phone by tens of degrees)
+            tk = rows[k, 0]
+            up = gravity_up(Stream(tk, rows[k, 1:4], "acc"), tk)
+            cal.fit = fit_magnetometer(tk, rows[k, 10:13], up, field_ut, incl, source="stream PDR, rotation")
+            cal.rotation = snap.rotation[0]
+            return
+        except CalibrationError as exc:
+            cal.notes.append(f"rotation {a:.0f}-{b:.0f} s refused: {exc}")
+    if cal.rotation is not None:
+        return
+    t, m, up, fixes, frame = snap.t, snap.mag, snap.up, snap.fixes, snap.frame
+    t0, t1 = float(fixes.t_s[0]), float(fixes.t_s[-1])
     if len(fixes) >= 5:
         course, disp = gnss_course_deg(fixes, t, frame)
         ca, _ = gnss_course_deg(fixes, t - 1.5, frame)
@@ -482,34 +713,18 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
             idx = np.flatnonzero(steady)
             idx = idx[np.linspace(0, idx.size - 1, min(idx.size, MAX_FIT_SAMPLES)).round().astype(int)]
             try:
-                fit, offset = fit_hard_iron_heading(
+                cal.fit, _ = fit_hard_iron_heading(
                     m[idx], up[idx], fwd, course[idx], field_ut, incl, snap.decl_east,
                     source="stream PDR, GNSS heading",
                 )  # fmt: skip
+                return
             except CalibrationError as exc:
                 cal.notes.append(f"GNSS-heading fit refused: {exc}")
-    if fit is None:
-        try:
-            rate = min(snap.cfg.cal_rate_hz, 2 * MAX_FIT_SAMPLES / max(float(t[-1] - t[0]), 1.0))
-            fit = fit_magnetometer(t, m, up, field_ut, incl, source="stream PDR", fit_rate_hz=rate)
-        except CalibrationError as exc:
-            cal.notes.append(f"magnetometer fit refused: {exc}")
-    if fit is not None:
-        # rounded (0.01 µT, 1e-4 of soft iron, below, 0.01° and 1 mm): the fits' linear algebra and least
-        # squares, run in a thread beside other work, differ from run to run by up to ~1e-6, and a replay of the
-        # same samples (a restarted server) must give the same steps
-        cal.fit = replace(fit, offset_ut=np.round(fit.offset_ut, 2), soft_iron=np.round(fit.soft_iron, 4))
-    if offset is None and len(fixes) >= 3:
-        mc = m if cal.fit is None else cal.fit.apply(m)
-        device = (azimuth_of_axis_deg(up, mc, fwd) + snap.decl_east) % 360.0
-        try:
-            offset = learn_heading_offset(t, device, fixes, frame).offset_deg
-        except CalibrationError as exc:
-            cal.notes.append(f"walking offset refused: {exc}")
-    if offset is not None:
-        cal.offset_deg = round(float(offset), 2)
-    del cal.notes[:-5]
-    return cal, fwd
+    try:
+        rate = min(snap.cfg.cal_rate_hz, 2 * MAX_FIT_SAMPLES / max(float(t[-1] - t[0]), 1.0))
+        cal.fit = fit_magnetometer(t, m, up, field_ut, incl, source="stream PDR", fit_rate_hz=rate)
+    except CalibrationError as exc:
+        cal.notes.append(f"magnetometer fit refused: {exc}")
 
 
 def stream_walk(walk: Walk, batch_s: float = 1.0, config: StreamPdrConfig | None = None) -> list[StreamStep]:
