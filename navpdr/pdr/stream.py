@@ -82,9 +82,15 @@ from navpdr.pdr.checks import heading_check
 from navpdr.pdr.declination import UNDATED_EPOCH, wmm_field
 from navpdr.pdr.fusion import DEFAULT_OPTIONS, FALLBACK_TIME_CONSTANT_S, PLAUSIBLE_STEP_M, judge_offset
 from navpdr.pdr.gating import magnetic_gate
-from navpdr.pdr.magcal import MagFit, fit_hard_iron_heading, fit_magnetometer
+from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
 from navpdr.pdr.step_models import StepFeatures, delayed, fit_step_length, gnss_delay_s
-from navpdr.pdr.walking_direction import WalkingAxis, gnss_course_deg, learn_heading_offset, walking_axis
+from navpdr.pdr.walking_direction import (
+    COURSE_SAMPLE_S,
+    WalkingAxis,
+    gnss_course_deg,
+    learn_heading_offset,
+    walking_axis,
+)
 from navpdr.walk import Positions, Stream, Walk
 
 FloatArray = npt.NDArray[np.float64]
@@ -659,8 +665,11 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
         mc = m if cal.fit is None else cal.fit.apply(m)
         # the fused heading, as fusion learns it: the recalibrated azimuth plus what the gyro made of it
         device = (azimuth_of_axis_deg(up, mc, fwd) + snap.fused_less_mag + snap.decl_east) % 360.0
+        # on fusion's 0.5-s course grid (COURSE_SAMPLE_S): its evidence rules count samples at that spacing
+        k = np.flatnonzero(walking)
+        k = k[decimate_index(t[k], 1.0 / COURSE_SAMPLE_S)]
         try:
-            learned = learn_heading_offset(t[walking], device[walking], fixes, frame)
+            learned = learn_heading_offset(t[k], device[k], fixes, frame)
         except CalibrationError as exc:
             cal.notes.append(f"walking offset refused: {exc}")
             cal.offset_deg, cal.offset_learned_deg = 0.0, None

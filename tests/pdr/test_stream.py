@@ -1,5 +1,6 @@
 """The causal stream PDR: steps within 0.5 s, independent of the batching, calibration frozen at GNSS loss,
-and close to the batch fusion PDR on the shipped simulated walk."""
+close to the batch fusion PDR on the shipped simulated walk; no steps in a figure-eight or while the phone is
+taken out of a pocket, and a heading after GNSS loss close to the truth (simulated walks)."""
 
 from __future__ import annotations
 
@@ -33,9 +34,11 @@ def test_steps_are_out_within_half_a_second_and_counted(walk: Walk) -> None:
     assert np.median(nearest) < 0.1
 
 
-def test_batching_does_not_change_the_steps(walk: Walk) -> None:
-    a, b = stream_walk(walk, 1.0), stream_walk(walk, 0.37)
-    assert [s.t_s for s in a] == [s.t_s for s in b]  # the detector's state carries across batches exactly
+@pytest.mark.parametrize("batch_s", [0.3, 7.0])
+def test_batching_does_not_change_the_steps(walk: Walk, batch_s: float) -> None:
+    a, b = stream_walk(walk, 1.0), stream_walk(walk, batch_s)
+    # the detector's, the handling monitor's and the filters' states carry across batches exactly
+    assert len(a) > 100 and [s.t_s for s in a] == [s.t_s for s in b]
     d = np.abs((np.array([s.heading_deg for s in a]) - [s.heading_deg for s in b] + 180) % 360 - 180)
     assert np.median(d) < 1.0  # refits fall at batch ends, so the calibration differs a little
 
@@ -97,3 +100,75 @@ def test_an_undated_walk_is_taken_at_the_fixed_epoch_as_the_batch_pdr_takes_it(w
     assert undated.start_time is None
     dated = stream_walk(replace(walk, meta={**meta, "t0_unix_s": str(UNDATED_EPOCH.timestamp())}))
     assert [s.heading_deg for s in stream_walk(undated)] == [s.heading_deg for s in dated]
+
+
+# ------------------------------------------------------------------------------------- simulated walks
+def _sim(seed: int, **kw: object) -> tuple[Walk, np.ndarray, np.ndarray]:  # type: ignore[type-arg]
+    """A simulated walk on the shipped Kusatsu map, its true step times and walking directions (degrees)."""
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.sim import SimConfig, simulate
+
+    path = ROUTE.parents[1] / "maps" / "kusatsu.graphml"
+    if not path.is_file():
+        pytest.skip("maps/kusatsu.graphml is not in the checkout")
+    sim = simulate(WalkNetwork.load(path), SimConfig(seed=seed, **kw), map_name="kusatsu")  # type: ignore[arg-type]
+    return sim.walk, np.array([s.t for s in sim.truth.steps]), np.array([s.heading_deg for s in sim.truth.steps])
+
+
+@pytest.fixture(scope="module")
+def figure_eight() -> tuple[Walk, np.ndarray, np.ndarray]:  # type: ignore[type-arg]
+    # an undeclared 10-s figure-eight before walking, GNSS lost after 60 s
+    return _sim(3, length_m=350.0, calibration_s=10.0, calibration_declared=False, gnss_until_s=60.0)
+
+
+def test_a_figure_eight_at_the_start_gives_no_steps(figure_eight: tuple[Walk, np.ndarray, np.ndarray]) -> None:  # type: ignore[type-arg]
+    walk, t_true, _ = figure_eight
+    assert "mag_calibration_s" not in walk.meta
+    steps = stream_walk(walk, 1.0)
+    t = np.array([s.t_s for s in steps])
+    assert t_true[0] > 10.0
+    assert (t < t_true[0] - 0.5).sum() == 0  # the waving (0-10 s) and the standing after it: not walked
+    assert abs(len(steps) - t_true.size) <= 0.01 * t_true.size + 2
+
+
+def test_steps_are_out_within_half_a_second_of_the_footfall(figure_eight: tuple[Walk, np.ndarray, np.ndarray]) -> None:  # type: ignore[type-arg]
+    walk, t_true, _ = figure_eight
+    steps = stream_walk(walk, 1.0)
+    t = np.array([s.t_s for s in steps])
+    decided = np.array([s.decided_s for s in steps])
+    k = np.abs(t[:, None] - t_true[None, :]).argmin(axis=1)  # the footfall each step stands for
+    paired = np.abs(t - t_true[k]) < 0.3
+    assert paired.mean() > 0.98
+    assert np.all(decided[paired] - t_true[k][paired] <= 0.5)
+    assert np.all(decided - t <= 0.5)
+
+
+def test_heading_after_gnss_loss_close_to_the_truth(figure_eight: tuple[Walk, np.ndarray, np.ndarray]) -> None:  # type: ignore[type-arg]
+    walk, t_true, h_true = figure_eight
+    pdr = StreamPdr(start_time=walk.start_time)
+    steps = []
+    t = walk.t_start_s
+    while t <= walk.t_end_s:
+        steps += pdr.feed(walk.window(t, t + 1.0))
+        t += 1.0
+    assert pdr.frozen and pdr.cal.rotation is not None  # the magnetometer fitted on the detected figure-eight
+    ts, hs = np.array([s.t_s for s in steps]), np.array([s.heading_deg for s in steps])
+    after = ts > 65.0
+    k = np.abs(ts[after][:, None] - t_true[None, :]).argmin(axis=1)
+    d = np.abs((hs[after] - h_true[k] + 180) % 360 - 180)
+    assert after.sum() > 200
+    assert np.median(d) < 10.0 and np.percentile(d, 95) < 20.0  # the batch fusion PDR: 6.7 / 13.0°
+
+
+def test_a_pocketed_start_gives_no_steps_while_the_phone_comes_out() -> None:
+    # the phone taken out of a pocket and raised (4 s) before the figure-eight, then carried in a pocket
+    walk, t_true, h_true = _sim(5, length_m=300.0, attitude="pocket", handling_start_s=4.0, gnss_until_s=60.0)
+    steps = stream_walk(walk, 1.0)
+    t = np.array([s.t_s for s in steps])
+    assert (t < t_true[0] - 0.5).sum() == 0
+    assert abs(len(steps) - t_true.size) <= 0.02 * t_true.size + 2
+    k = np.abs(t[:, None] - t_true[None, :]).argmin(axis=1)
+    d = np.abs((np.array([s.heading_deg for s in steps]) - h_true[k] + 180) % 360 - 180)[t > 65.0]
+    # a pocket phone's walking offset is learned from ~45 s of GNSS and its thigh swings the heading by ±8° step to
+    # step; here the rotation fit is refused (intensity-only hard iron): 22° at the median (the batch PDR: 108°)
+    assert np.median(d) < 30.0
