@@ -293,7 +293,7 @@ class HeadingFuser:
     """:func:`fuse_heading_deg` (first-order, ``track_bias=False``, as the fusion PDR runs it) fed causally on a
     uniform grid of step ``dt_s`` seconds, in batches of any size: the same recursion, its state carried. It
     starts as at a start without ``initial_deg`` (a running mean of azimuth − gyro). ``time_constant_s`` may be
-    changed between batches (the heading check's fallback); :meth:`shift` moves the heading (a recalibration)."""
+    changed between batches (the heading check's fallback); :meth:`restart` restarts it (a recalibration)."""
 
     def __init__(self, time_constant_s: float, dt_s: float) -> None:
         if not (time_constant_s > 0 and dt_s > 0):
@@ -324,11 +324,10 @@ class HeadingFuser:
         out = np.asarray(self._rec.run(d.tolist(), [True] * n, dtl, rl, k1, [0.0] * n))
         return np.asarray((gyro + out) % 360.0, dtype=np.float64)
 
-    def shift(self, deg: float) -> None:
-        """Move the fused heading by ``deg`` degrees from the next sample on."""
+    def restart(self) -> None:
+        """Forget the integrated gyro from the next sample on, as ``restart`` does (a new calibration)."""
         if self._rec is not None:
-            self._rec.o += deg
-            self._d_last += deg
+            self._rec.seen_s, self._rec.slope = 0.0, 0.0
 
 
 @dataclass

@@ -265,7 +265,6 @@ class StreamPdr:
         self._cal_t: list[float] = []
         self._cal_m: list[FloatArray] = []
         self._cal_up: list[FloatArray] = []
-        self._cal_d: list[float] = []
         self._cal_next = -math.inf
         # the heading check's material (5 Hz, the last check_span_s): t, fused and magnetic device heading, a
         # step in the last 2 s, calibrated mag, up
@@ -402,7 +401,7 @@ class StreamPdr:
             psi = az
             if gyro is not None and self.cfg.gyro_time_constant_s > 0:
                 psi = self._fuse(tg, az, yaw_rate_rad_s(gyro - self.gyro_bias, up), closed)
-            self._collect(tg, mag, up, psi - az)
+            self._collect(tg, mag, up)
             self._collect_check(tg, psi, az, m_cal, up)
             hs, hc = np.sin(np.radians(psi)), np.cos(np.radians(psi))
         else:
@@ -424,14 +423,10 @@ class StreamPdr:
         return self._fuser.feed(az, yaw_rate, restart)
 
     def _recalibrated(self, old: MagFit | None) -> None:
-        """A new magnetometer calibration moves the azimuth: move the fused heading by as much (the change at
-        the latest sample) instead of letting the filter crawl there over τ."""
-        if self._mag_last is None or self._fuser is None:
-            return
-        m, up = self._mag_last[0][None, :], self._mag_last[1][None, :]
-        a_old = azimuth_of_axis_deg(up, m if old is None else old.apply(m), self._fwd_old)[0]
-        a_new = azimuth_of_axis_deg(up, m if self.cal.fit is None else self.cal.fit.apply(m), self._fwd)[0]
-        self._fuser.shift((a_new - a_old + 180.0) % 360.0 - 180.0)
+        """A new magnetometer calibration moves the azimuth, by an amount that depends on the heading: the filter
+        restarts (a running mean of azimuth − gyro under the new calibration) instead of crawling there over τ."""
+        if self._fuser is not None and (old is not self.cal.fit or self._fwd is not self._fwd_old):
+            self._fuser.restart()
 
     def _gyro_at(self, batch: Walk, tg: FloatArray) -> FloatArray | None:
         out, self._last_gyro = _carried(self._last_gyro, batch.gyro, tg)
@@ -516,9 +511,8 @@ class StreamPdr:
         self.check = {**chk.to_json(), "disturbed_share": round(disturbed, 3), "time_constant_s": fz.time_constant_s}
 
     # -------------------------------------------------------------------------------------- calibration
-    def _collect(self, tg: FloatArray, mag: FloatArray, up: FloatArray, fused_less_mag: FloatArray) -> None:
-        """Keep the calibration material at ``cal_rate_hz``: raw mag, up, and fused − magnetic heading (degrees:
-        the gyro's part, which a refit adds to the recalibrated azimuth to learn the offset on the fused heading)."""
+    def _collect(self, tg: FloatArray, mag: FloatArray, up: FloatArray) -> None:
+        """Keep the calibration material at ``cal_rate_hz``: raw mag and up."""
         if self.frozen:
             return
         for k in range(tg.size):
@@ -526,7 +520,6 @@ class StreamPdr:
                 self._cal_t.append(float(tg[k]))
                 self._cal_m.append(mag[k].copy())
                 self._cal_up.append(up[k].copy())
-                self._cal_d.append(float(fused_less_mag[k]))
                 self._cal_next = float(tg[k]) + 1.0 / self.cfg.cal_rate_hz
 
     def _maybe_calibrate(self) -> None:
@@ -546,7 +539,7 @@ class StreamPdr:
                 Positions(np.array(self._fix_t), np.array(self._fix_lat), np.array(self._fix_lon),
                           np.array(self._fix_acc)),
                 list(self._step_t), np.array(self._cal_t), np.array(self._cal_m).reshape(-1, 3),
-                np.array(self._cal_up).reshape(-1, 3), self.cfg, self._rot, self._buf.rows(), np.array(self._cal_d),
+                np.array(self._cal_up).reshape(-1, 3), self.cfg, self._rot, self._buf.rows(),
             )  # fmt: skip
             self._job = _POOL.submit(_fit, snap, self.cal)
             self._job_apply_s = self.t_s + self.cfg.fit_delay_s
@@ -591,7 +584,6 @@ class _Snapshot:
     cfg: StreamPdrConfig
     rotation: tuple[tuple[float, float], FloatArray] | None  # a span fit for a magnetometer calibration, its rows
     rows: FloatArray  # the 50 Hz buffer: t, acc, up, gyro, mag (see _Buffer)
-    fused_less_mag: FloatArray  # fused − magnetic device heading at t (degrees)
 
 
 #: Refits run here, beside the feeding (two at a time for all the PDRs of a process).
@@ -651,7 +643,11 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
     if snap.t.size < 20:
         return cal, fwd
     t, m, up = snap.t, snap.mag, snap.up
-    walking = t >= (snap.rotation[0][1] if snap.rotation is not None else -math.inf)
+    # walking starts at the first step after the rotation (the figure-eight): as fusion's calibration window, the
+    # standing before it (GNSS wandering about a still walker) is not course evidence
+    after = snap.rotation[0][1] if snap.rotation is not None else -math.inf
+    first = next((x for x in snap.step_t if x >= after), math.inf)
+    walking = t >= first
     fwd = forward_axis(up[walking] if walking.sum() >= 20 else up)
     _fit_magnetometer(snap, cal, fwd)
     if cal.fit is not None:
@@ -663,8 +659,9 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
     axis: WalkingAxis | None = None
     if len(fixes) >= 3:
         mc = m if cal.fit is None else cal.fit.apply(m)
-        # the fused heading, as fusion learns it: the recalibrated azimuth plus what the gyro made of it
-        device = (azimuth_of_axis_deg(up, mc, fwd) + snap.fused_less_mag + snap.decl_east) % 360.0
+        # the recalibrated magnetic azimuth (fusion learns it on its fused heading; the stream's, filtered under
+        # the calibrations so far, spreads 4x wider against the GNSS course: 19 against 4.5° on a walk looked at)
+        device = (azimuth_of_axis_deg(up, mc, fwd) + snap.decl_east) % 360.0
         # on fusion's 0.5-s course grid (COURSE_SAMPLE_S): its evidence rules count samples at that spacing
         k = np.flatnonzero(walking)
         k = k[decimate_index(t[k], 1.0 / COURSE_SAMPLE_S)]
