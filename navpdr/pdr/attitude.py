@@ -290,15 +290,16 @@ class _OffsetRecursion:
 
 
 class HeadingFuser:
-    """:func:`fuse_heading_deg` (first-order, ``track_bias=False``, as the fusion PDR runs it) fed causally on a
-    uniform grid of step ``dt_s`` seconds, in batches of any size: the same recursion, its state carried. It
-    starts as at a start without ``initial_deg`` (a running mean of azimuth − gyro). ``time_constant_s`` may be
-    changed between batches (the heading check's fallback); :meth:`restart` restarts it (a recalibration)."""
+    """:func:`fuse_heading_deg` fed causally on a uniform grid of step ``dt_s`` seconds, in batches of any size:
+    the same recursion, its state carried; first order as the fusion PDR runs it by default, or with
+    ``track_bias`` its drift rate tracked, critically damped at τ (fusion's ``gyro_bias="track"``). It starts as
+    at a start without ``initial_deg`` (a running mean of azimuth − gyro). ``time_constant_s`` may be changed
+    between batches (the heading check's fallback); :meth:`restart` restarts it (a recalibration)."""
 
-    def __init__(self, time_constant_s: float, dt_s: float) -> None:
+    def __init__(self, time_constant_s: float, dt_s: float, track_bias: bool = False) -> None:
         if not (time_constant_s > 0 and dt_s > 0):
             raise ConfigError("heading fuser: time constant and grid step must be positive")
-        self.time_constant_s, self.dt_s = time_constant_s, dt_s
+        self.time_constant_s, self.dt_s, self.track_bias = time_constant_s, dt_s, track_bias
         self._gyro_deg = 0.0  # integrated gyro heading so far (unwrapped), degrees
         self._d_last = math.nan  # the latest unwrapped azimuth − gyro, degrees
         self._rec: _OffsetRecursion | None = None
@@ -319,9 +320,13 @@ class HeadingFuser:
         if self._rec is None:
             self._rec = _OffsetRecursion(float(d[0]), 0.0)
         dtl = [self.dt_s] * n
-        k1 = [self.dt_s / self.time_constant_s] * n
+        w = 1.0 / self.time_constant_s
+        if self.track_bias:  # critically damped at ω = 1/τ, as fuse_heading_deg
+            k1, k2 = [2.0 * w * self.dt_s] * n, [w * w * self.dt_s] * n
+        else:
+            k1, k2 = [w * self.dt_s] * n, [0.0] * n
         rl = [False] * n if restart is None else np.asarray(restart, dtype=bool).tolist()
-        out = np.asarray(self._rec.run(d.tolist(), [True] * n, dtl, rl, k1, [0.0] * n))
+        out = np.asarray(self._rec.run(d.tolist(), [True] * n, dtl, rl, k1, k2))
         return np.asarray((gyro + out) % 360.0, dtype=np.float64)
 
     def restart(self) -> None:

@@ -142,6 +142,7 @@ class StreamPdrConfig:
     fit_delay_s: float = 2.0
     gyro_time_constant_s: float = FUSION_TIME_CONSTANT_S
     check_span_s: float = 600.0
+    track_bias: bool = True
     buffer_s: float = 30.0
 
     def __post_init__(self) -> None:
@@ -415,7 +416,7 @@ class StreamPdr:
         """The fused device heading (degrees) at the grid samples ``tg``: fusion's filter fed causally,
         restarted at the first sample after each sustained handling span closed in this batch."""
         if self._fuser is None:
-            self._fuser = HeadingFuser(self.cfg.gyro_time_constant_s, self._dt)
+            self._fuser = HeadingFuser(self.cfg.gyro_time_constant_s, self._dt, self.cfg.track_bias)
         restart = np.zeros(tg.size, dtype=bool)
         for a, b, _ in closed:
             if b - a >= SUSTAINED_HANDLING_S:
