@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -19,15 +19,7 @@ import numpy.typing as npt
 
 from navpdr.errors import MatchError
 from navpdr.geo import haversine_m
-from navpdr.matching._path import (
-    Crossing,
-    bridge_crossings,
-    edge_head,
-    edge_tail,
-    exit_share,
-    fixes_per_step,
-    step_scale_centre,
-)
+from navpdr.matching._path import Crossing, exit_share, fixes_per_step, step_scale_centre
 from navpdr.matching.align import AlignParams, PathLine, align
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.core import START_SETTLE_M as START_SETTLE_M
@@ -44,6 +36,7 @@ from navpdr.matching.core import (
     turn_decision,
 )
 from navpdr.matching.core import gait_slope as gait_slope
+from navpdr.matching.crossings import CrossingBuilder
 from navpdr.matching.filter import History, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.history import PrunedHistory, PrunedRun
@@ -63,8 +56,6 @@ COVER_MARGIN_M = 100.0
 PDR_DRIFT_ALLOWANCE = 0.35
 #: How many steps before a decision the confidence looks for particles passing the same node.
 CONFIDENCE_WINDOW_STEPS = 40
-#: Out-and-back excursions of the chosen path shorter than this (metres) that turn at no dead end are cut.
-SPUR_M = 15.0
 #: A walk is refused as "leaving the map" when more than this share of its PDR steps or good fixes is off.
 OFF_MAP_SHARE = 0.2
 
@@ -219,128 +210,27 @@ def _smooth(
     return np.maximum.accumulate(arc), bias, scale
 
 
-@dataclass
-class _Stay:
-    """A stay of a lineage on one edge: walked ``dir`` (±1) from offset ``off_from`` to ``off_to`` (metres
-    from the edge's u end); ``sid`` its id (kept when stays before it are cut)."""
-
-    edge: int
-    dir: int
-    off_from: float
-    off_to: float
-    sid: int
-
-
-def _tail_off(g: MatchGraph, e: int, d: int) -> float:
-    return 0.0 if d > 0 else float(g.edge_length_m[e])
-
-
-def _head_off(g: MatchGraph, e: int, d: int) -> float:
-    return float(g.edge_length_m[e]) if d > 0 else 0.0
-
-
-def _lineage_stays(
-    network: MatchNetwork, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
-) -> tuple[list[_Stay], list[Crossing], IntArray]:
-    """The stays of a lineage and the crossings between them (crossing j starts stay j + 1), and the stay id
-    of each row. A step that turned back mid-edge and then crossed the node behind is a turn-back then a
-    crossing (the filter flips before moving); several nodes within one step are bridged by a path."""
-    stays = [_Stay(int(e_l[0]), int(d_l[0]), _tail_off(g, int(e_l[0]), int(d_l[0])), 0.0, 0)]
-    crossings: list[Crossing] = []
-    stay_of_row = np.zeros(e_l.size, dtype=np.int64)
-
-    def start_stay(c: Crossing, off_from: float) -> None:
-        crossings.append(c)
-        stays.append(_Stay(c.onto_edge, c.onto_dir, off_from, 0.0, len(stays)))
-
-    changed = np.flatnonzero((via[1:] >= 0) | (e_l[1:] != e_l[:-1]) | (d_l[1:] != d_l[:-1])) + 1
-    for row in changed.tolist():
-        pe, pd, ne, nd, v = int(e_l[row - 1]), int(d_l[row - 1]), int(e_l[row]), int(d_l[row]), int(via[row])
-        here = float(off_l[row - 1])
-        if v >= 0 and edge_head(g, pe, pd) != v and edge_tail(g, pe, pd) == v:
-            stays[-1].off_to = here  # turned back mid-edge, then crossed the node behind
-            start_stay(Crossing(row, -1, pe, pd, pe, -pd), here)
-            pd = -pd
-        if v < 0:  # turned back mid-edge: a new stay from where it stood
-            stays[-1].off_to = here
-            start_stay(Crossing(row, -1, pe, pd, ne, nd), here if ne == pe else _tail_off(g, ne, nd))
-        else:
-            exit_node = edge_head(g, pe, pd)
-            cs = (
-                [Crossing(row, v, pe, pd, ne, nd)]
-                if exit_node == v
-                else bridge_crossings(network, g, row, exit_node, v, pe, pd, ne, nd)
-            )
-            for c in cs:
-                stays[-1].off_to = _head_off(g, c.from_edge, c.from_dir)
-                start_stay(c, _tail_off(g, c.onto_edge, c.onto_dir))
-        stay_of_row[row:] = len(stays) - 1
-    stays[-1].off_to = _head_off(g, stays[-1].edge, stays[-1].dir)
-    return stays, crossings, stay_of_row
-
-
-def _cut_spurs(g: MatchGraph, stays: list[_Stay], crossings: list[Crossing]) -> dict[int, tuple[int, bool]]:
-    """Cut, in place, out-and-back excursions shorter than ``SPUR_M`` that turn at no dead end (a hypothesis
-    wiggling at a node or mid-edge, which no walker does). Returns the aliases of the removed stays: stay
-    id -> (stay id, True: at that stay's start | False: at the row's own offset on it)."""
-    alias: dict[int, tuple[int, bool]] = {}
-    i = 1
-    while i + 2 < len(stays):
-        s0, s1, s2 = stays[i], stays[i + 1], stays[i + 2]
-        out_m, back_m = s0.dir * (s0.off_to - s0.off_from), s1.dir * (s1.off_to - s1.off_from)
-        at_head = abs(s0.off_to - _head_off(g, s0.edge, s0.dir)) < 1e-6
-        turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
-        short = s1.edge == s0.edge and s1.dir == -s0.dir and max(out_m, back_m) < SPUR_M
-        if not short or (turn_node >= 0 and g.degree[turn_node] <= 1):
-            i += 1
-            continue
-        c_in, c_back = crossings[i - 1], crossings[i + 1]
-        prev = stays[i - 1]
-        if c_in.node >= 0 and c_back.node == c_in.node:  # node A -> out -> back to A: join at A
-            crossings[i - 1 : i + 2] = [Crossing(c_in.row, c_in.node, prev.edge, prev.dir, s2.edge, s2.dir)]
-            alias[s0.sid] = alias[s1.sid] = (s2.sid, True)
-            del stays[i : i + 2]
-        elif c_in.node < 0 and c_back.node < 0 and s2.edge == s0.edge:  # flip, flip back: one stay
-            if prev.edge != s0.edge or prev.dir != s2.dir:
-                i += 1
-                continue
-            prev.off_to = s2.off_to
-            for st in (s0, s1, s2):
-                alias[st.sid] = (prev.sid, False)
-            del crossings[i - 1 : i + 2]
-            del stays[i : i + 3]
-        else:
-            i += 1
-            continue
-        i = max(i - 1, 1)
-    return alias
-
-
 def lineage_path(
-    network: MatchNetwork, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
+    network: MatchNetwork | None, g: MatchGraph, e_l: IntArray, d_l: IntArray, off_l: FloatArray, via: IntArray
 ) -> tuple[PathLine, list[Crossing], FloatArray]:
     """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
     :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
     crossings between consecutive stays (crossing j starts stay j + 1; its ``row`` is the lineage row)
-    and each row's arc position along the path (metres, non-decreasing). Short out-and-back excursions are
-    cut (:func:`_cut_spurs`)."""
-    stays, crossings, stay_of_row = _lineage_stays(network, g, e_l, d_l, off_l, via)
-    alias = _cut_spurs(g, stays, crossings)
+    and each row's arc position along the path (metres, non-decreasing). The stays and crossings are the
+    :class:`~navpdr.matching.crossings.CrossingBuilder`'s, fed every row (the online session feeds it the
+    rows it reports), short out-and-back excursions cut."""
+    b = CrossingBuilder(network, g, int(e_l[0]), int(d_l[0]), float(off_l[0]))
+    b.feed_many(e_l, d_l, off_l, via)
+    stays = b.flush()
     path = PathLine.from_stays(
         [t.edge for t in stays], [t.dir for t in stays], [t.off_from for t in stays], [t.off_to for t in stays]
     )
     index = {t.sid: j for j, t in enumerate(stays)}
-    arc = np.zeros(e_l.size)
-    for sid in np.unique(stay_of_row).tolist():
-        rows = np.flatnonzero(stay_of_row == sid)
-        tgt, at_start = sid, False
-        while tgt in alias:
-            tgt, flag = alias[tgt]
-            at_start = at_start or flag
-        j = index[tgt]
-        rel = np.zeros(rows.size) if at_start else path.dir[j] * (off_l[rows] - path.off0_m[j])
-        arc[rows] = path.arc0_m[j] + np.clip(rel, 0.0, path.length_m[j])
-    return path, crossings, np.maximum.accumulate(arc)
+    placed = b.row_stays()
+    j = np.array([index[s] for s in placed[:, 0].tolist()], dtype=np.int64)
+    rel = np.where(placed[:, 1] > 0, 0.0, path.dir[j] * (off_l - path.off0_m[j]))
+    arc = path.arc0_m[j] + np.clip(rel, 0.0, path.length_m[j])
+    return path, b.crossings, np.maximum.accumulate(arc)
 
 
 def _aligned(

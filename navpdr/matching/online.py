@@ -40,15 +40,7 @@ import numpy.typing as npt
 
 from navpdr.errors import ConfigError, InputError
 from navpdr.geo import LocalFrame
-from navpdr.matching._path import (
-    Crossing,
-    bridge_crossings,
-    edge_head,
-    edge_tail,
-    exit_share,
-    fixes_per_step,
-    step_scale_centre,
-)
+from navpdr.matching._path import Crossing, edge_head, exit_share, fixes_per_step, step_scale_centre
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.core import (
     DecodedWalk,
@@ -60,6 +52,7 @@ from navpdr.matching.core import (
     is_decision,
     turn_decision,
 )
+from navpdr.matching.crossings import CrossingBuilder
 from navpdr.matching.filter import History
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.match import CONFIDENCE_WINDOW_STEPS, check_coverage
@@ -79,8 +72,6 @@ MAX_LAG_STEPS = 3
 ONLINE_PARTICLE_BUDGET = 6000
 #: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
 KEEP_SHARE = 0.5
-#: Largest straight-line distance (metres) between two nodes passed within one step that is bridged by a path.
-BRIDGE_MAX_M = 30.0
 
 
 @dataclass(frozen=True)
@@ -131,8 +122,6 @@ class _Emitted:
     lon: list[float] = field(default_factory=list)
     loglik: list[float] = field(default_factory=list)
     run: list[int] = field(default_factory=list)  # the filter run each row was reported from
-    crossings: list[Crossing] = field(default_factory=list)
-    decisions: list[TurnDecision] = field(default_factory=list)
 
 
 def default_runs(cfg: MatchConfig) -> int:
@@ -209,6 +198,9 @@ class MatchSession:
         self._feed = StepFeed(self.n_ahead, self.cfg.pauses.pause_min_s)  # every step pushed
         self._walked: list[float] = [0.0]  # cumulative PDR step length, metres (row k: after k steps)
         self._out = _Emitted()
+        self._builder: CrossingBuilder | None = None  # the crossings of the reported rows (from row 0 on)
+        self._dec: list[TurnDecision | None] = []  # per crossing of the builder: its decision, or None
+        self._dec_of: list[Crossing] = []  # the crossings those are of
         self._finished = False
 
     # ------------------------------------------------------------------------------------- feeding
@@ -348,8 +340,10 @@ class MatchSession:
         xy = g.point(np.array([e]), np.array([off]))
         lat, lon = self.network.to_latlon(xy)
         decisions: list[TurnDecision] = []
-        if j > 0:
-            decisions = self._crossings(j, top, e, d, via)
+        if j == 0:
+            self._builder = CrossingBuilder(self.network, g, e, d, off)
+        else:
+            decisions = self._crossings(j, top, e, d, off, via)
         out.edge.append(e)
         out.dir.append(d)
         out.off.append(off)
@@ -413,58 +407,33 @@ class MatchSession:
                 return int(allowed[i])
         return mode
 
-    def _crossings(self, j: int, top: int, e: int, d: int, via: int) -> list[TurnDecision]:
-        """Nodes passed between the previous reported row and row ``j``; the decisions among them.
+    def _crossings(self, j: int, top: int, e: int, d: int, off: float, via: int) -> list[TurnDecision]:
+        """Feed reported row ``j`` to the crossings builder (offline's, :mod:`~navpdr.matching.crossings`);
+        the decisions among the crossings it added or revised. Those it revised away (a premature crossing
+        undone, an exit revised, a spur cut) leave :meth:`result`'s decisions; a kept one keeps its own."""
+        b = self._builder
+        assert b is not None
+        lo = b.feed(j, e, d, off, via)
+        old = dict(zip(self._dec_of[lo:], self._dec[lo:], strict=True))
+        fresh: list[TurnDecision] = []
+        decs: list[TurnDecision | None] = []
+        for c in b.crossings[lo:]:
+            x = old[c] if c in old else self._decision(c, top)
+            if x is not None and c not in old:
+                fresh.append(x)
+            decs.append(x)
+        self._dec_of[lo:] = b.crossings[lo:]
+        self._dec[lo:] = decs
+        return fresh
 
-        Along the graph this is the offline extraction's rule (a node crossed, or a short chain of nodes
-        within one step). When the reported hypothesis jumps (the filter changed its mind), the walk
-        enters the new edge at its tail; when that is the node of the previous decision, that decision is
-        revised (re-issued with the new exit) instead of inventing a second one."""
-        out, g = self._out, self.g
-        pe, pd = out.edge[-1], out.dir[-1]
-        if e == pe and d == pd:  # still (or, for this particle, just now) on the reported edge
-            return []
-        last = out.crossings[-1] if out.crossings else None
-        if last is not None and last.node >= 0 and (last.from_edge, last.from_dir) == (e, d) and via < 0:
-            # back on the edge before the last node passed: that crossing was premature; undo it
-            self._undo_last_crossing()
-            return []
-        new: list[Crossing] = []
-        exit_node = edge_head(g, pe, pd)
-        tail = edge_tail(g, e, d)
-        if via < 0 and e == pe:  # turned back mid-edge: no node
-            new.append(Crossing(j, -1, pe, pd, e, d))
-        elif tail == exit_node:  # along the graph through the node ahead
-            new.append(Crossing(j, tail, pe, pd, e, d))
-        elif via >= 0 and self._near(exit_node, via):  # several short edges within one step
-            new.extend(bridge_crossings(self.network, g, j, exit_node, via, pe, pd, e, d))
-        elif last is not None and last.node == tail and last.node >= 0:
-            # a revised exit at the last node passed: replace that crossing (and its decision)
-            self._undo_last_crossing()
-            new.append(last._replace(onto_edge=e, onto_dir=d))
-        else:  # re-acquired elsewhere: enter the new edge at its tail
-            new.append(Crossing(j, tail, pe, pd, e, d))
-        out.crossings.extend(new)
-        decisions: list[TurnDecision] = []
-        scale = out.scale[-1] if out.scale else 1.0
-        for c in new:
-            if not is_decision(g, c.node, self._walked[c.row] * scale) or not self._incident(c.from_edge, c.node):
-                continue  # (as offline: a node at the start is no decision)
-            conf = self._confidence(c.row, top, c.node, c.onto_edge)
-            decisions.append(turn_decision(self.network, g, c, self._feed.t_s[c.row - 1], c.row, conf))
-        out.decisions.extend(decisions)
-        return decisions
-
-    def _undo_last_crossing(self) -> None:
-        """Drop the last crossing reported, and its decision if it made one."""
-        out = self._out
-        c = out.crossings.pop()
-        if out.decisions and out.decisions[-1].step == c.row and out.decisions[-1].node == int(self._ids[c.node]):
-            out.decisions.pop()
-
-    def _near(self, a: int, b: int) -> bool:
-        """Nodes close enough (straight line) to be bridged by a shortest path within one step's travel."""
-        return bool(np.hypot(*(self.g.node_xy[a] - self.g.node_xy[b])) <= BRIDGE_MAX_M)
+    def _decision(self, c: Crossing, top: int) -> TurnDecision | None:
+        """The turn decision of crossing ``c`` (None when it is none; as offline: a node at the start is
+        none), its confidence read at row ``top``."""
+        scale = self._out.scale[-1] if self._out.scale else 1.0
+        if not is_decision(self.g, c.node, self._walked[c.row] * scale) or not self._incident(c.from_edge, c.node):
+            return None
+        conf = self._confidence(c.row, top, c.node, c.onto_edge)
+        return turn_decision(self.network, self.g, c, self._feed.t_s[c.row - 1], c.row, conf)
 
     def _incident(self, edge: int, node: int) -> bool:
         return bool(int(self.g.edge_u[edge]) == node or int(self.g.edge_v[edge]) == node)
@@ -515,8 +484,8 @@ class MatchSession:
             support=np.array(out.support),
             walked_m=walked,
             loglik=np.array(out.loglik[1:]),
-            crossings=list(out.crossings),
-            decisions=list(out.decisions),
+            crossings=list(self._builder.crossings) if self._builder is not None else [],
+            decisions=[x for x in self._dec if x is not None],
         )
         info: dict[str, object] = {
             "online": {"lag_steps": self.lag_steps, "smoothing_lag_steps": self.smooth_lag, "runs": self.runs},
