@@ -64,11 +64,11 @@ from navpdr.walk import Positions, Walk
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Default (and largest) lag, in steps, between a step arriving and its answer.
+#: Default lag, in steps, between a step arriving and its answer (a longer one smooths over more rows, and the
+#: ring of rows kept per run grows with it; a lag covering the whole walk answers everything at the end).
 DEFAULT_LAG_STEPS = 3
-MAX_LAG_STEPS = 3
-#: Particles stepped per push (all runs together): the budget that keeps a push's p99 latency under 2 ms on
-#: one core (measured by ``bench.match_speed``; figures in bench/README.md and docs/matcher-core.md).
+#: Particles stepped per push, all runs together: :func:`default_runs` fits the session's runs into it (what a
+#: push costs at this budget: ``bench.match_speed``, docs/benchmarks.md "Speed and the online matcher").
 ONLINE_PARTICLE_BUDGET = 6000
 #: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
 KEEP_SHARE = 0.5
@@ -136,7 +136,7 @@ class MatchSession:
     ``start_lat_deg``/``start_lon_deg`` where the PDR track starts (its start fix, see
     ``PdrConfig.track_start``), reached at ``t0_s`` seconds, with accuracy ``start_acc_m`` (nan: unknown,
     ``config.particles.start_sigma_m`` is used);
-    ``lag_steps`` 0..3 steps between a step arriving and its answer (below 2 the exit choice sees fewer
+    ``lag_steps`` (>= 0) steps between a step arriving and its answer (below 2 the exit choice sees fewer
     future headings than offline matching does); ``step_scale_centre`` the centre of the step-scale prior
     (None: from the median PDR step length of the first steps, as the offline matcher does over the walk);
     ``runs`` filter runs side by side (None: :func:`default_runs`: ``config.runs.max_runs`` within a latency
@@ -164,8 +164,8 @@ class MatchSession:
     ) -> None:
         if choose not in ("rerun", "best"):
             raise ConfigError(f"online choose must be 'rerun' or 'best', got {choose!r}")
-        if not (isinstance(lag_steps, int) and 0 <= lag_steps <= MAX_LAG_STEPS):
-            raise ConfigError(f"online lag must be 0..{MAX_LAG_STEPS} steps, got {lag_steps!r}")
+        if not (isinstance(lag_steps, int) and lag_steps >= 0):
+            raise ConfigError(f"online lag must be a whole number of steps >= 0, got {lag_steps!r}")
         if step_scale_centre is not None and not (math.isfinite(step_scale_centre) and step_scale_centre > 0):
             raise ConfigError(f"step_scale_centre must be a positive number, got {step_scale_centre!r}")
         self.network = network

@@ -260,7 +260,7 @@ def test_simulated_walk_online_agrees_with_offline(hieizan_sim) -> None:  # type
 def test_bad_input(net) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(0, 1), node(2, 1)]).track
     with pytest.raises(ConfigError, match="lag"):
-        session_for(net, tr, lag_steps=4)
+        session_for(net, tr, lag_steps=-1)
     with pytest.raises(ConfigError, match="step_scale_centre"):
         session_for(net, tr, step_scale_centre=0.0)
     s = session_for(net, tr)
@@ -292,3 +292,28 @@ def test_cli_match_online(cli, hieizan_sim, tmp_path) -> None:  # type: ignore[n
     assert code == 0, err
     doc = json.loads(out)
     assert doc["info"]["online"]["lag_steps"] == 3 and len(doc["positions"]) == doc["info"]["steps"]
+
+
+def test_a_session_with_the_whole_walk_as_lag_decides_as_offline(net) -> None:  # type: ignore[no-untyped-def]
+    """Offline matching is the session decoded with hindsight: one filter run (the same particles) and a
+    lag covering the walk (every row answered at the end, from the final particles), and the session's
+    decisions and path are offline's. (Where offline's alignment places a crossing, its step, and the row a
+    decision's confidence is read at, differ by construction: offline re-times along the path.)"""
+    cfg = MatchConfig().updated(n_particles=500, min_runs=1, max_runs=1)
+    for nodes, bias in (
+        ([node(0, 1), node(2, 1), node(2, 3), node(4, 3)], 6.0),
+        ([node(1, 0), node(1, 2), node(3, 2)], -8.0),
+    ):
+        tr = walk_path(net, nodes, bias_deg=bias, scale_err=0.05).track
+        s = session_for(net, tr, config=cfg, runs=1, lag_steps=len(tr))
+        _feed_all(s, tr)
+        on, off = s.result(tr), match_track(tr, net, None, cfg)
+
+        def turns(res):  # type: ignore[no-untyped-def]
+            return [(d.node, d.turn, d.angle_deg, d.from_street, d.onto_street) for d in res.decisions]
+
+        assert len(off.decisions) >= len(nodes) - 2
+        assert turns(on) == turns(off)
+        assert [(p.edge, p.from_node, p.to_node) for p in on.path] == [
+            (p.edge, p.from_node, p.to_node) for p in off.path
+        ]
