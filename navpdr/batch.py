@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from navpdr._io import atomic_write, require_file
-from navpdr.errors import ConfigError, InputError, MapError, NavpdrError
+from navpdr.errors import ConfigError, InputError, MapError, NavpdrError, collect_warnings
 
 #: Columns of ``summary.csv``: the walk's name (its file name without ``.csv``), its matched steps, the
 #: distinct streets of its path, its turn decisions, the JSON's ``confidence`` and ``warnings`` when it has
@@ -111,13 +111,17 @@ def map_loads() -> int:
 def match_json(walk_path: str | os.PathLike[str], network: Any, seed: int = 0) -> str:
     """The text ``navpdr match WALK --map MAP --json --seed SEED`` prints for ``walk_path`` on ``network``:
     the default PDR (:func:`navpdr.matching.match.matching_pdr_config`) and ``MatchConfig(seed=seed)``."""
-    from navpdr.cli._common import json_text
+    from navpdr.cli._common import json_text, warning_list
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.match import matching_pdr_config
     from navpdr.walk import read_walk
 
-    res, _track = match_walk(read_walk(walk_path), network, MatchConfig(seed=seed), matching_pdr_config())
-    return json_text(res.to_json())
+    with collect_warnings() as found:  # the input's warnings, as navpdr match collects them
+        res, _track = match_walk(read_walk(walk_path), network, MatchConfig(seed=seed), matching_pdr_config())
+    doc = res.to_json()
+    if found:
+        doc = {**doc, "warnings": warning_list(found, doc.get("warnings"))}
+    return json_text(doc)
 
 
 def one_line(exc: BaseException) -> str:

@@ -6,6 +6,7 @@ import contextvars
 import json
 import math
 import sys
+from collections.abc import Sequence
 from typing import Any
 
 from navpdr._io import json_ready
@@ -26,8 +27,15 @@ def print_json(obj: Any) -> None:
     list, before any of its own (a match's)."""
     found = WARNINGS.get()
     if found and isinstance(obj, dict):
-        obj = {**obj, "warnings": list(found) + list(obj.get("warnings") or [])}
+        obj = {**obj, "warnings": warning_list(found, obj.get("warnings"))}
     sys.stdout.write(json_text(obj))
+
+
+def warning_list(found: Sequence[str] | None, own: Sequence[str] | None) -> list[str]:
+    """The one list of a command's warnings, as its ``--json`` and its text output show them: the input
+    warnings ``found`` (:func:`navpdr.errors.collect_warnings`; each also on a ``navpdr: warning:`` line on
+    stderr), then the result's ``own`` (a match's)."""
+    return list(found or []) + list(own or [])
 
 
 def fmt(v: float | None, digits: int = 2) -> str:

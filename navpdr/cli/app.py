@@ -5,14 +5,13 @@ from __future__ import annotations
 import importlib
 import re
 import sys
-import warnings
 from collections.abc import Sequence
 
 import typer
 from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 
 from navpdr.cli._common import WARNINGS
-from navpdr.errors import NavpdrError, NavpdrWarning
+from navpdr.errors import NavpdrError, collect_warnings
 
 app = typer.Typer(
     name="navpdr",
@@ -88,15 +87,7 @@ def run(argv: Sequence[str] | None = None) -> int:
     collected: list[str] = []
     token = WARNINGS.set(collected)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            warnings.simplefilter("always", NavpdrWarning)
-
-            def show(message: Warning | str, category: type[Warning], *_a: object, **_k: object) -> None:
-                if issubclass(category, NavpdrWarning) and _one_line(str(message)) not in collected:
-                    collected.append(_one_line(str(message)))
-
-            warnings.showwarning = show
+        with collect_warnings(collected):
             _load_commands()
             rv = app(args=args, prog_name="navpdr", standalone_mode=False)
     except NoArgsIsHelpError as exc:

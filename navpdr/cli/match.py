@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from navpdr.cli._common import MAX_SEED, finite, fmt, print_json
+from navpdr.cli._common import MAX_SEED, WARNINGS, finite, fmt, print_json, warning_list
 from navpdr.cli._progress import progress
 from navpdr.cli.app import app
 
@@ -180,9 +180,10 @@ def match_cmd(
         f"matched {len(res)} steps on {len(res.path)} edges, {len(res.decisions)} intersections passed; "
         f"heading bias {res.heading_bias_deg:+.1f}°, step scale {res.scale:.3f}"
     )
+    shown = warning_list(WARNINGS.get(), res.warnings)  # as --json lists them: the input's, then the match's
     if res.confidence is not None:
-        print(f"confidence {res.confidence:.2f}" + ("" if res.warnings else "; no warnings"))
-    for warning in res.warnings:
+        print(f"confidence {res.confidence:.2f}" + ("" if shown else "; no warnings"))
+    for warning in shown:
         print(f"warning: {warning}")
     if online:
         o, lat = res.info["online"], res.info["online"]["latency_ms"]

@@ -180,3 +180,36 @@ def test_bad_inputs_give_one_line_errors(cli, sim_walk, tmp_path) -> None:  # ty
     (tmp_path / "bad.json").write_text("[1, 2]", encoding="utf-8")
     code, _, err = cli("score", tmp_path / "bad.json", truth)
     assert code == 2 and "JSON object" in err
+
+
+def test_input_and_match_warnings_are_one_list_in_text_json_and_batch(cli, sim_walk, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A walk with a doubtful input (a GNSS fix at 0,0, dropped): the text output's ``warning:`` lines, the
+    ``--json`` ``warnings`` and ``navpdr batch``'s JSON carry the same list, the input's warning first; the
+    input's warning is also the one ``navpdr: warning:`` line on stderr."""
+    import dataclasses
+
+    import numpy as np
+
+    from navpdr import batch
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.walk import Positions, read_walk, write_walk
+
+    walk, _ = sim_walk
+    w = read_walk(walk)
+    assert w.gnss is not None
+    lat, lon = w.gnss.lat_deg.copy(), w.gnss.lon_deg.copy()
+    lat[3], lon[3] = 0.0, 0.0
+    bad = tmp_path / "bad-fix.csv"
+    write_walk(dataclasses.replace(w, gnss=Positions(w.gnss.t_s, lat, lon, w.gnss.acc_m, w.gnss.name)), bad)
+    code, out, err = cli("match", bad, "--map", MAP)
+    assert code == 0, err
+    stderr = [ln.removeprefix("navpdr: warning: ") for ln in err.strip().splitlines()]
+    assert len(stderr) == 1 and stderr[0].startswith("dropped 1 of ")
+    text = [ln.removeprefix("warning: ") for ln in out.splitlines() if ln.startswith("warning: ")]
+    code, out, err = cli("match", bad, "--map", MAP, "--json")
+    assert code == 0, err
+    listed = json.loads(out)["warnings"]
+    assert listed == text and listed[0] == stderr[0]
+    # the batch worker's JSON is the CLI's, byte for byte, input warning included
+    assert batch.match_json(bad, WalkNetwork.load(MAP), seed=0) == out
+    assert np.isfinite(json.loads(out)["confidence"])
