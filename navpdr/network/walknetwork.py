@@ -174,6 +174,58 @@ def _read_osmnx_graphml(
     return nodes, np.array(ys), np.array(xs), directed, graph_attrs
 
 
+def _undirected_edges(
+    ui: IntArray, vi: IntArray, geometry: list[Any], lat: FloatArray, lon: FloatArray
+) -> tuple[IntArray, npt.NDArray[np.object_]]:
+    """Collapse directed edges (node indices ``ui`` -> ``vi``, lon/lat ``geometry`` or None: straight) into
+    undirected ones: the indices of the directed edges kept (the first of each way, in order) and their
+    geometries. Each directed edge is keyed by its end nodes and the midpoint of its geometry taken in a
+    canonical direction (lower node index first; loops: lexicographically smaller second vertex first), so
+    the two directions of one way -- exact reverses of each other -- give bit-identical keys."""
+    geoms_arr = np.empty(len(geometry), dtype=object)
+    geoms_arr[:] = geometry
+    has = np.array([isinstance(g, LineString) and not g.is_empty for g in geoms_arr], dtype=bool)
+    if not has.all():  # straight edges: a two-point line between the end nodes
+        a, b = ui[~has], vi[~has]
+        geoms_arr[~has] = shapely.linestrings(
+            np.stack([np.column_stack([lon[a], lat[a]]), np.column_stack([lon[b], lat[b]])], axis=1)
+        )
+    canon = geoms_arr.copy()
+    rev = ui > vi
+    canon[rev] = shapely.reverse(geoms_arr[rev])
+    for k in np.flatnonzero(ui == vi):
+        c = shapely.get_coordinates(geoms_arr[k])
+        if len(c) > 2 and tuple(c[-2]) < tuple(c[1]):
+            canon[k] = shapely.reverse(geoms_arr[k])
+    mid = shapely.get_coordinates(shapely.line_interpolate_point(canon, 0.5, normalized=True))
+    mid_key = np.round(mid * 1e7).astype(np.int64)
+    lo, hi = np.minimum(ui, vi), np.maximum(ui, vi)
+    keys = np.column_stack([lo, hi, mid_key])
+    _, first = np.unique(keys, axis=0, return_index=True)
+    keep = np.sort(first)
+    return keep, geoms_arr[keep]
+
+
+def _oriented_coords(
+    geoms: npt.NDArray[np.object_], edge_u: IntArray, edge_v: IntArray, lat: FloatArray, lon: FloatArray
+) -> tuple[FloatArray, IntArray]:
+    """The lon/lat vertices of every edge's geometry (and the edge of each), each edge's oriented u -> v
+    (its first vertex nearer node u than its last; loops as given)."""
+    coords, cidx = shapely.get_coordinates(geoms, return_index=True)
+    starts = np.searchsorted(cidx, np.arange(edge_u.size))
+    ends = np.r_[starts[1:], len(cidx)] - 1
+    first_c, last_c = coords[starts], coords[ends]
+    pu = np.column_stack([lon[edge_u], lat[edge_u]])
+    flip = np.sum((first_c - pu) ** 2, axis=1) > np.sum((last_c - pu) ** 2, axis=1)
+    flip &= edge_u != edge_v
+    if np.any(flip):
+        order = np.arange(len(cidx))
+        for k in np.flatnonzero(flip):
+            order[starts[k] : ends[k] + 1] = order[starts[k] : ends[k] + 1][::-1]
+        coords = coords[order]
+    return coords, cidx
+
+
 class WalkNetwork:
     """An undirected walk graph in a local metric frame (navpdr.geo.LocalFrame, metres) with an STRtree index.
 
@@ -279,7 +331,35 @@ class WalkNetwork:
         source: str,
     ) -> None:
         """Index nodes (lat/lon degrees) and directed edges (u, v, key, attrs with an optional lon/lat
-        ``geometry`` LineString), in the order osmnx's graph iterates them."""
+        ``geometry`` LineString), in the order osmnx's graph iterates them: the nodes, the directed edges
+        collapsed into undirected ones, their geometry oriented u -> v and put into the metric frame, the
+        per-segment arrays, the OSM attributes and labels, the topology."""
+        self._index_nodes(nodes, lat, lon, directed, source)
+        ui = np.array([self._node_pos[u] for u, _, _, _ in directed], dtype=np.int64)
+        vi = np.array([self._node_pos[v] for _, v, _, _ in directed], dtype=np.int64)
+        keep, geoms_kept = _undirected_edges(ui, vi, [d.get("geometry") for _, _, _, d in directed], lat, lon)
+        self.edge_u = ui[keep]
+        self.edge_v = vi[keep]
+        coords, cidx = _oriented_coords(geoms_kept, self.edge_u, self.edge_v, lat, lon)
+        cxy, cidx = self._metric_geometry(lat, lon, coords, cidx, frame)
+        self._segments(cxy, cidx)
+        self._attributes([directed[k] for k in keep])
+        self._topology(len(nodes))
+
+        from navpdr.network.labels import street_labels
+
+        self.edge_label = street_labels(self)
+
+    def _index_nodes(
+        self,
+        nodes: list[Hashable],
+        lat: FloatArray,
+        lon: FloatArray,
+        directed: list[tuple[Hashable, Hashable, Any, dict[str, Any]]],
+        source: str,
+    ) -> None:
+        """Check the node coordinates, number the nodes (OSM ids when integer) and check that every edge
+        refers to defined nodes (:class:`MapError` otherwise)."""
         try:
             check_latlon(lat, lon, f"{source} node coordinates")
         except Exception as exc:
@@ -298,53 +378,14 @@ class WalkNetwork:
                         "rebuild the map with `navpdr map build`"
                     )
 
-        # --- collapse the directed edges into undirected ones -------------------------------------------
-        ui = np.array([self._node_pos[u] for u, _, _, _ in directed], dtype=np.int64)
-        vi = np.array([self._node_pos[v] for _, v, _, _ in directed], dtype=np.int64)
-        geoms_arr = np.empty(len(directed), dtype=object)
-        geoms_arr[:] = [d.get("geometry") for _, _, _, d in directed]
-        has = np.array([isinstance(g, LineString) and not g.is_empty for g in geoms_arr], dtype=bool)
-        if not has.all():  # straight edges: a two-point line between the end nodes
-            a, b = ui[~has], vi[~has]
-            geoms_arr[~has] = shapely.linestrings(
-                np.stack([np.column_stack([lon[a], lat[a]]), np.column_stack([lon[b], lat[b]])], axis=1)
-            )
-        # key each directed edge by its end nodes and the midpoint of its geometry taken in a canonical
-        # direction (lower node index first; loops: lexicographically smaller second vertex first), so the
-        # two directions of one way -- exact reverses of each other -- give bit-identical keys
-        canon = geoms_arr.copy()
-        rev = ui > vi
-        canon[rev] = shapely.reverse(geoms_arr[rev])
-        for k in np.flatnonzero(ui == vi):
-            c = shapely.get_coordinates(geoms_arr[k])
-            if len(c) > 2 and tuple(c[-2]) < tuple(c[1]):
-                canon[k] = shapely.reverse(geoms_arr[k])
-        mid = shapely.get_coordinates(shapely.line_interpolate_point(canon, 0.5, normalized=True))
-        mid_key = np.round(mid * 1e7).astype(np.int64)
-        lo, hi = np.minimum(ui, vi), np.maximum(ui, vi)
-        keys = np.column_stack([lo, hi, mid_key])
-        _, first = np.unique(keys, axis=0, return_index=True)
-        keep = np.sort(first)
-        self.edge_u = ui[keep]
-        self.edge_v = vi[keep]
-        kept = [directed[k] for k in keep]
-        geoms_kept = geoms_arr[keep]
-
-        # orient every geometry u -> v (first coordinate nearer u than v)
-        coords, cidx = shapely.get_coordinates(geoms_kept, return_index=True)
-        starts = np.searchsorted(cidx, np.arange(len(keep)))
-        ends = np.r_[starts[1:], len(cidx)] - 1
-        first_c, last_c = coords[starts], coords[ends]
-        pu = np.column_stack([lon[self.edge_u], lat[self.edge_u]])
-        flip = np.sum((first_c - pu) ** 2, axis=1) > np.sum((last_c - pu) ** 2, axis=1)
-        flip &= self.edge_u != self.edge_v
-        if np.any(flip):
-            order = np.arange(len(cidx))
-            for k in np.flatnonzero(flip):
-                order[starts[k] : ends[k] + 1] = order[starts[k] : ends[k] + 1][::-1]
-            coords = coords[order]
-
-        # --- frame and metric geometry ------------------------------------------------------------------
+    def _metric_geometry(
+        self, lat: FloatArray, lon: FloatArray, coords: FloatArray, cidx: IntArray, frame: LocalFrame | None
+    ) -> tuple[FloatArray, IntArray]:
+        """The bounding box, the frame (``frame``, or one centred on the box), node positions and edge
+        geometries and lengths in it (metres east/north), from the edges' lon/lat vertices ``coords`` (edge
+        ``cidx`` each); consecutive duplicate vertices dropped, at least two per edge. Returns the vertices
+        (metres) and their edge indices."""
+        n_edges = self.edge_u.size
         south, north = float(min(lat.min(), coords[:, 1].min())), float(max(lat.max(), coords[:, 1].max()))
         west, east = float(min(lon.min(), coords[:, 0].min())), float(max(lon.max(), coords[:, 0].max()))
         self.bbox_latlon = (south, west, north, east)
@@ -358,7 +399,7 @@ class WalkNetwork:
         dup = np.r_[False, same_edge & np.all(cxy[1:] == cxy[:-1], axis=1)]
         cxy, cidx = cxy[~dup], cidx[~dup]
         # guarantee two points per edge
-        counts = np.bincount(cidx, minlength=len(keep))
+        counts = np.bincount(cidx, minlength=n_edges)
         if np.any(counts < 2):
             single = np.flatnonzero(counts < 2)
             cxy = np.vstack([cxy, cxy[np.searchsorted(cidx, single)]])
@@ -367,8 +408,12 @@ class WalkNetwork:
             cxy, cidx = cxy[order2], cidx[order2]
         self.edge_geoms = shapely.linestrings(cxy, indices=cidx)
         self.edge_length_m = np.asarray(shapely.length(self.edge_geoms), dtype=float)
+        return cxy, cidx
 
-        # per-segment arrays for bearings: segments i -> i+1 within one edge
+    def _segments(self, cxy: FloatArray, cidx: IntArray) -> None:
+        """Per-segment arrays for bearings and positions (segments i -> i+1 within one edge; a zero-length
+        segment takes its edge's chord bearing)."""
+        n_edges = self.edge_u.size
         seg_ok = cidx[1:] == cidx[:-1]
         seg_start = np.flatnonzero(seg_ok)
         dseg = cxy[seg_start + 1] - cxy[seg_start]
@@ -381,33 +426,32 @@ class WalkNetwork:
         seg_brg[zero] = chord_brg[seg_edge[zero]]
         self._seg_edge = seg_edge
         self._seg_brg = seg_brg
-        self._seg_first = np.searchsorted(seg_edge, np.arange(len(keep)))
-        self._seg_last = np.searchsorted(seg_edge, np.arange(len(keep)), side="right") - 1
+        self._seg_first = np.searchsorted(seg_edge, np.arange(n_edges))
+        self._seg_last = np.searchsorted(seg_edge, np.arange(n_edges), side="right") - 1
         cum = np.cumsum(seg_len)
         self._seg_end_cum = cum  # global cumulative length at the end of each segment
         self._edge_base = np.r_[0.0, cum][self._seg_first]  # global cumulative length at each edge's start
 
-        # --- attributes and labels ------------------------------------------------------------------------
+    def _attributes(self, kept: list[tuple[Hashable, Hashable, Any, dict[str, Any]]]) -> None:
+        """The OSM attributes of the kept edges: name, highway, footway (merged: "a;b"), smallest osmid."""
         self.edge_name = [_first_str(d.get("name"), join=" / ") for _, _, _, d in kept]
         self.edge_highway = [_first_str(d.get("highway")) for _, _, _, d in kept]
-        self.edge_footway = [_first_str(d.get("footway"), join=";") for _, _, _, d in kept]  # merged: "a;b"
+        self.edge_footway = [_first_str(d.get("footway"), join=";") for _, _, _, d in kept]
         osm = [_min_int(d.get("osmid", d.get("line_id"))) for _, _, _, d in kept]
         self.edge_osmid = np.array([-1 if o is None else o for o in osm], dtype=np.int64)
 
-        # --- topology --------------------------------------------------------------------------------------
+    def _topology(self, n_nodes: int) -> None:
+        """Node -> incident edges (CSR: ``_inc_ptr``, ``_inc_edges``, ``_inc_at_v``) and the spatial index."""
+        n_edges = self.edge_u.size
         ends_all = np.r_[self.edge_u, self.edge_v]
-        edge_of = np.r_[np.arange(len(keep)), np.arange(len(keep))]
+        edge_of = np.r_[np.arange(n_edges), np.arange(n_edges)]
         order3 = np.argsort(ends_all, kind="stable")
         self._inc_edges = edge_of[order3]
-        self._inc_at_v = order3 >= len(keep)  # this incidence is the edge's v end
-        self._inc_ptr = np.searchsorted(ends_all[order3], np.arange(len(nodes) + 1))
+        self._inc_at_v = order3 >= n_edges  # this incidence is the edge's v end
+        self._inc_ptr = np.searchsorted(ends_all[order3], np.arange(n_nodes + 1))
         self._tree = STRtree(self.edge_geoms)
         self._nxg: nx.Graph | None = None
         self._match_graph: MatchGraph | None = None
-
-        from navpdr.network.labels import street_labels
-
-        self.edge_label = street_labels(self)
 
     @property
     def graph(self) -> nx.MultiDiGraph:
