@@ -16,6 +16,7 @@ import numpy.typing as npt
 
 from navpdr.errors import ConfigError, MapError
 from navpdr.geo import LocalFrame, angle_diff_deg, bearing_deg
+from navpdr.network.polyline import after_many
 
 if TYPE_CHECKING:
     from navpdr.network.walknetwork import WalkNetwork
@@ -71,12 +72,15 @@ class Route:
         return float(self.s_m[-1])
 
     def segment_at(self, s_m: npt.ArrayLike) -> IntArray:
-        """(m,) index of the polyline segment containing each arc length (clamped to the route)."""
+        """(m,) index of the polyline segment containing each arc length (clamped to the route): the network's
+        one polyline rule (:func:`navpdr.network.polyline.after_many` on the vertices' arc lengths, minus 1)."""
         s = np.asarray(s_m, dtype=float)
-        return np.clip(np.searchsorted(self.s_m, s, side="right") - 1, 0, len(self.s_m) - 2).astype(np.int64)
+        return np.asarray(after_many(self.s_m, s, 1, len(self.s_m) - 1) - 1, dtype=np.int64)
 
     def point_at(self, s_m: npt.ArrayLike) -> FloatArray:
-        """(m, 2) points at arc lengths ``s_m`` metres (clamped to the route)."""
+        """(m, 2) points at arc lengths ``s_m`` metres (clamped to the route). ``np.interp`` on the same
+        segments as :meth:`segment_at` (not :func:`~navpdr.network.polyline.lerp_many`, whose arithmetic
+        differs in the last bit: every simulated walk, and the evaluation set's hashes, would change)."""
         s = np.clip(np.asarray(s_m, dtype=float), 0.0, self.length_m)
         return np.column_stack([np.interp(s, self.s_m, self.xy_m[:, 0]), np.interp(s, self.s_m, self.xy_m[:, 1])])
 
