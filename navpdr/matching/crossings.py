@@ -9,8 +9,10 @@ and a row (``e``, ``d``, ``via``):
 
 1. on the same edge and direction: nothing, unless ``e`` is a loop (``H`` is its own tail) and the move
    crossed ``H``: once round the loop, through its node;
-2. back on the edge and direction the last crossing left, with no node crossed: that crossing was
-   premature (the hypothesis reached the node early, or a dead end's forced U-turn came early): undone;
+2. back on the edge and direction the last crossing left, with no node crossed, when that crossing went
+   onto another edge or was a dead end's forced U-turn: it was premature (the hypothesis reached the node
+   early, or turned at the dead end early): undone (a U-turn at a junction, then a turn-back, is a wiggle
+   the spur cut judges);
 3. the same edge the other way with no node crossed: a turn-back mid-edge (node −1); entered at its tail
    ``via`` = the node behind: a turn-back, then that crossing;
 4. entered at its tail ``H``: one crossing at ``H``, whatever node the move crossed last;
@@ -137,7 +139,7 @@ class CrossingBuilder:
                 self._cross(Crossing(row, via, pe, pd, e, d))
             return
         prev = self.crossings[-1] if self.crossings else None
-        if via < 0 and prev is not None and prev.node >= 0 and (prev.from_edge, prev.from_dir) == (e, d):
+        if via < 0 and prev is not None and (prev.from_edge, prev.from_dir) == (e, d) and self._undoable(prev):
             self._undo()  # 2. the last crossing was premature
             return
         if via < 0 and e == pe:  # 3. turned back mid-edge
@@ -156,6 +158,11 @@ class CrossingBuilder:
             self._cross(prev._replace(onto_edge=e, onto_dir=d))
         else:  # 6. re-acquired elsewhere: entered at its tail
             self._cross(Crossing(row, tail, pe, pd, e, d))
+
+    def _undoable(self, c: Crossing) -> bool:
+        """Whether crossing ``c`` can have been premature: through a node onto another edge, or a dead end's
+        forced U-turn. A U-turn at a junction followed by a turn-back is a wiggle, left to the spur cut."""
+        return c.node >= 0 and (c.onto_edge != c.from_edge or int(self.g.degree[c.node]) <= 1)
 
     def _near(self, a: int, b: int) -> bool:
         """Nodes close enough (straight line) to be bridged by a shortest path within one step's travel."""

@@ -157,3 +157,13 @@ def test_feed_says_from_which_crossing_on_things_changed(net: WalkNetwork) -> No
     assert builder.feed(1, *r1) == 0 and len(builder.crossings) == 1  # crossing 0 is new
     assert builder.feed(2, *r2) == 0 and builder.crossings == []  # crossing 0 is gone
     assert builder.feed(3, *at(net, a, b, 19.8)) == 0  # nothing changed: the end of the list
+
+
+def test_a_u_turn_at_a_junction_then_a_turn_back_is_not_undone(net: WalkNetwork) -> None:
+    """Unlike a dead end's forced U-turn, a U-turn at a junction followed by a turn-back mid-edge is kept for
+    the spur cut to judge: the node was reached (here the out-and-back is longer than SPUR_M, so it stays)."""
+    a, b = node(0, 0), node(1, 0)
+    rows = [at(net, a, b, 2.0), at(net, a, b, 19.8), at(net, b, a, 0.3, via=b), at(net, b, a, 18.0)]
+    rows += [at(net, a, b, 2.5)]
+    _, got = build(net, rows)
+    assert got == [(2, b, *way(net, b, a)), (4, -1, *way(net, a, b))]
