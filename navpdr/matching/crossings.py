@@ -10,9 +10,8 @@ and a row (``e``, ``d``, ``via``):
 1. on the same edge and direction: nothing, unless ``e`` is a loop (``H`` is its own tail) and the move
    crossed ``H``: once round the loop, through its node;
 2. back on the edge and direction the last crossing left, with no node crossed, when that crossing went
-   onto another edge or was a dead end's forced U-turn: it was premature (the hypothesis reached the node
-   early, or turned at the dead end early): undone (a U-turn at a junction, then a turn-back, is a wiggle
-   the spur cut judges);
+   onto another edge: it was premature (the hypothesis reached the node early): undone (a U-turn, at a
+   junction or a dead end, then a turn-back is kept: the node was reached);
 3. the same edge the other way with no node crossed: a turn-back mid-edge (node −1); entered at its tail
    ``via`` = the node behind: a turn-back, then that crossing;
 4. entered at its tail ``H``: one crossing at ``H``, whatever node the move crossed last;
@@ -160,9 +159,10 @@ class CrossingBuilder:
             self._cross(Crossing(row, tail, pe, pd, e, d))
 
     def _undoable(self, c: Crossing) -> bool:
-        """Whether crossing ``c`` can have been premature: through a node onto another edge, or a dead end's
-        forced U-turn. A U-turn at a junction followed by a turn-back is a wiggle, left to the spur cut."""
-        return c.node >= 0 and (c.onto_edge != c.from_edge or int(self.g.degree[c.node]) <= 1)
+        """Whether crossing ``c`` can have been premature: through a node onto another edge. A U-turn (at a
+        junction or a dead end) followed by a turn-back is kept: the node was reached, and what follows is
+        the spur cut's to judge (which keeps any excursion that turned at a dead end)."""
+        return c.node >= 0 and c.onto_edge != c.from_edge
 
     def _near(self, a: int, b: int) -> bool:
         """Nodes close enough (straight line) to be bridged by a shortest path within one step's travel."""

@@ -110,17 +110,15 @@ def test_several_nodes_within_a_step_are_bridged_when_near(net: WalkNetwork) -> 
     assert got == [(1, far, *way(net, far, onto))]
 
 
-def test_a_turn_back_after_a_dead_end_u_turn_undoes_it(net: WalkNetwork) -> None:
-    """Back the first way mid-edge right after the dead end's U-turn: the U-turn was premature (undone), and
-    the walker reaches the dead end once."""
+def test_a_turn_back_after_a_dead_end_u_turn_keeps_it(net: WalkNetwork) -> None:
+    """Back the first way mid-edge right after the dead end's U-turn: the dead end was reached, so the U-turn
+    stays (it is not undone as a premature crossing); the short wiggle after it, back to the dead end, is cut
+    by the spur rule into one visit."""
     n, x = node(0, 1), DEAD_END
     rows = [at(net, n, x, 2.0), at(net, n, x, 9.6), at(net, x, n, 0.3, via=x), at(net, n, x, 9.4)]
     rows += [at(net, x, n, 0.5, via=x), at(net, x, n, 6.0), at(net, n, node(1, 1), 0.5, via=n)]
-    b, got = build(net, rows)
-    assert got == [(4, x, *way(net, x, n)), (6, n, *way(net, n, node(1, 1)))]
-    # the undone U-turn's row is placed on the stay that went on, at its own offset
-    sid, at_start = b.row_stays()[2]
-    assert sid == b.stays[0].sid and not at_start
+    _, got = build(net, rows)
+    assert got == [(2, x, *way(net, x, n)), (6, n, *way(net, n, node(1, 1)))]
 
 
 def test_a_premature_crossing_is_undone_and_a_revised_exit_reissued(net: WalkNetwork) -> None:
