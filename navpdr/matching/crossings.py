@@ -25,8 +25,8 @@ teleporting mid-edge). A lineage of the filter never jumps (every change of edge
 of the edge entered, within one step's travel), so offline meets rules 1–5 only; the session's reported
 rows jump whenever the filter changes its mind.
 
-Out-and-back excursions shorter than :data:`SPUR_M` that turn at no dead end are cut as soon as the stay
-after them begins (:meth:`CrossingBuilder._cut_spurs`; the scan resumes where it stopped, so cutting while
+Out-and-back excursions shorter than :data:`SPUR_M` that turn mid-edge or at a junction are cut as soon as
+the stay after them begins (:meth:`CrossingBuilder._cut_spurs`; the scan resumes where it stopped, so cutting while
 feeding is the same as cutting once at the end). Frames and units: offsets metres from the edge's u end;
 graph indices are :class:`MatchGraph` node and edge indices; a direction is +1 (u → v) or −1 (v → u).
 """
@@ -45,7 +45,8 @@ from navpdr.matching.network import MatchNetwork
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Out-and-back excursions of the decoded path shorter than this (metres) that turn at no dead end are cut.
+#: Out-and-back excursions of the decoded path shorter than this (metres) that turn mid-edge or at a junction
+#: (a node of degree >= 3) are cut.
 SPUR_M = 15.0
 #: Largest straight-line distance (metres) between two nodes passed within one step that is bridged by a path.
 BRIDGE_MAX_M = 30.0
@@ -194,9 +195,11 @@ class CrossingBuilder:
         self._scan = max(1, min(self._scan, len(self.stays) - 2))
 
     def _cut_spurs(self) -> None:
-        """Cut out-and-back excursions shorter than :data:`SPUR_M` that turn at no dead end (a hypothesis
-        wiggling at a node or mid-edge, which no walker does), scanning on from where the last scan stopped
-        (a triple of stays is judged once the third has begun, and nothing it reads changes after that)."""
+        """Cut out-and-back excursions shorter than :data:`SPUR_M` that turn mid-edge or at a junction (a
+        hypothesis wiggling at a node or mid-edge, which no walker does), scanning on from where the last scan
+        stopped (a triple of stays is judged once the third has begun, and nothing it reads changes after
+        that). One that turns through a node of degree 1 or 2 is kept: a lineage turns there only at a dead
+        end, and a reported row does so only when the turn was beyond the node, out of the report's sight."""
         g, stays, crossings, i = self.g, self.stays, self.crossings, self._scan
         while i + 2 < len(stays):
             s0, s1, s2 = stays[i], stays[i + 1], stays[i + 2]
@@ -204,7 +207,7 @@ class CrossingBuilder:
             at_head = abs(s0.off_to - head_off(g, s0.edge, s0.dir)) < 1e-6
             turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
             short = s1.edge == s0.edge and s1.dir == -s0.dir and max(out_m, back_m) < SPUR_M
-            if not short or (turn_node >= 0 and g.degree[turn_node] <= 1):
+            if not short or (turn_node >= 0 and g.degree[turn_node] <= 2):
                 i += 1
                 continue
             c_in, c_back = crossings[i - 1], crossings[i + 1]

@@ -2,7 +2,7 @@
 two forms (offline: every row at once, then flush; online: one row at a time) giving the same crossings.
 
 The network: a 3 × 3 grid of 20 m blocks (nodes.node(i, j)), a 40 m loop way leaving and rejoining node
-(2, 1), and a 10 m dead-end spur west of node (0, 1).
+(2, 1), and a dead-end spur west of node (0, 1): 6 m to a bend (a node of degree 2), 4 m on to the dead end.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from navpdr.matching.network import graph_of
 from navpdr.network.walknetwork import WalkNetwork
 from tests.matching.nets import _FRAME, grid_graph, node
 
-DEAD_END = 999
+DEAD_END, BEND = 999, 998
 Row = tuple[int, int, float, int]
 
 
@@ -27,10 +27,12 @@ def net() -> WalkNetwork:
     loop = [(40.0, 20.0), (50.0, 20.0), (50.0, 30.0), (40.0, 30.0), (40.0, 20.0)]
     lonlat = [(lon, lat) for lat, lon in (_FRAME.to_latlon(x, y) for x, y in loop)]
     g.add_edge(node(2, 1), node(2, 1), highway="footway", osmid=9, name="loop", geometry=LineString(lonlat))
-    lat, lon = _FRAME.to_latlon(-10.0, 20.0)
-    g.add_node(DEAD_END, y=float(lat), x=float(lon))
-    for a, b in ((node(0, 1), DEAD_END), (DEAD_END, node(0, 1))):
+    for n, x_m in ((BEND, -6.0), (DEAD_END, -10.0)):
+        lat, lon = _FRAME.to_latlon(x_m, 20.0)
+        g.add_node(n, y=float(lat), x=float(lon))
+    for a, b in ((node(0, 1), BEND), (BEND, DEAD_END)):
         g.add_edge(a, b, highway="footway", osmid=8, name="spur")
+        g.add_edge(b, a, highway="footway", osmid=8, name="spur")
     return WalkNetwork.from_graph(g)  # type: ignore[arg-type]
 
 
@@ -114,11 +116,27 @@ def test_a_turn_back_after_a_dead_end_u_turn_keeps_it(net: WalkNetwork) -> None:
     """Back the first way mid-edge right after the dead end's U-turn: the dead end was reached, so the U-turn
     stays (it is not undone as a premature crossing); the short wiggle after it, back to the dead end, is cut
     by the spur rule into one visit."""
-    n, x = node(0, 1), DEAD_END
-    rows = [at(net, n, x, 2.0), at(net, n, x, 9.6), at(net, x, n, 0.3, via=x), at(net, n, x, 9.4)]
-    rows += [at(net, x, n, 0.5, via=x), at(net, x, n, 6.0), at(net, n, node(1, 1), 0.5, via=n)]
+    n, x = BEND, DEAD_END
+    rows = [at(net, n, x, 1.0), at(net, n, x, 3.6), at(net, x, n, 0.3, via=x), at(net, n, x, 3.4)]
+    rows += [at(net, x, n, 0.5, via=x), at(net, x, n, 3.0), at(net, n, node(0, 1), 0.5, via=n)]
     _, got = build(net, rows)
-    assert got == [(2, x, *way(net, x, n)), (6, n, *way(net, n, node(1, 1)))]
+    assert got == [(2, x, *way(net, x, n)), (6, n, *way(net, n, node(0, 1)))]
+
+
+def test_a_turn_through_a_bend_is_no_wiggle(net: WalkNetwork) -> None:
+    """A reported U-turn through a node of degree 2 (the turn was at the dead end beyond it, out of the
+    report's sight): the short out-and-back is kept; turning back mid-edge instead, it is cut (a wiggle)."""
+    a, j = node(1, 1), node(0, 1)
+    rows = [at(net, a, j, 18.0), at(net, j, BEND, 0.5, via=j), at(net, j, BEND, 5.8), at(net, BEND, j, 0.3, via=BEND)]
+    rows += [at(net, BEND, j, 5.8), at(net, j, node(0, 2), 0.5, via=j)]
+    _, got = build(net, rows)
+    onto = way(net, j, node(0, 2))
+    assert got == [(1, j, *way(net, j, BEND)), (3, BEND, *way(net, BEND, j)), (5, j, *onto)]
+    # out of the junction j towards (0, 0), back mid-edge after 5.8 m: cut, joined at j
+    rows = [at(net, a, j, 10.0), at(net, j, node(0, 0), 0.5, via=j), at(net, j, node(0, 0), 5.8)]
+    rows += [at(net, node(0, 0), j, 14.5), at(net, j, node(0, 2), 0.5, via=j)]
+    _, got = build(net, rows)
+    assert got == [(1, j, *onto)]
 
 
 def test_a_premature_crossing_is_undone_and_a_revised_exit_reissued(net: WalkNetwork) -> None:
