@@ -56,13 +56,15 @@ BRIDGE_MAX_M = 30.0
 class Stay:
     """A stay of the decoded walk on one edge: walked ``dir`` (±1) from offset ``off_from`` to ``off_to``
     (metres from the edge's u end; ``off_to`` is final once the next stay begins, or at the flush);
-    ``sid`` its id (kept when stays before it are cut)."""
+    ``sid`` its id (kept when stays before it are cut); ``beyond_m`` how far the out-and-back excursions cut
+    at its end reached past it (metres), so that a long excursion is not cut one short edge at a time."""
 
     edge: int
     dir: int
     off_from: float
     off_to: float
     sid: int
+    beyond_m: float = 0.0  # how far (metres) the excursions cut at its end reached past it
 
 
 def tail_off(g: MatchGraph, e: int, d: int) -> float:
@@ -199,14 +201,17 @@ class CrossingBuilder:
         hypothesis wiggling at a node or mid-edge, which no walker does), scanning on from where the last scan
         stopped (a triple of stays is judged once the third has begun, and nothing it reads changes after
         that). One that turns through a node of degree 1 or 2 is kept: a lineage turns there only at a dead
-        end, and a reported row does so only when the turn was beyond the node, out of the report's sight."""
+        end, and a reported row does so only when the turn was beyond the node, out of the report's sight.
+        An excursion's reach includes the ones already cut beyond its turn (a 30 m out-and-back over three
+        10 m edges is no wiggle)."""
         g, stays, crossings, i = self.g, self.stays, self.crossings, self._scan
         while i + 2 < len(stays):
             s0, s1, s2 = stays[i], stays[i + 1], stays[i + 2]
             out_m, back_m = s0.dir * (s0.off_to - s0.off_from), s1.dir * (s1.off_to - s1.off_from)
+            reach_m = max(out_m, back_m) + s0.beyond_m  # with the excursions already cut beyond its turn
             at_head = abs(s0.off_to - head_off(g, s0.edge, s0.dir)) < 1e-6
             turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
-            short = s1.edge == s0.edge and s1.dir == -s0.dir and max(out_m, back_m) < SPUR_M
+            short = s1.edge == s0.edge and s1.dir == -s0.dir and reach_m < SPUR_M
             if not short or (turn_node >= 0 and g.degree[turn_node] <= 2):
                 i += 1
                 continue
@@ -215,12 +220,13 @@ class CrossingBuilder:
             if c_in.node >= 0 and c_back.node == c_in.node:  # node A -> out -> back to A: join at A
                 crossings[i - 1 : i + 2] = [Crossing(c_in.row, c_in.node, prev.edge, prev.dir, s2.edge, s2.dir)]
                 self.alias[s0.sid] = self.alias[s1.sid] = (s2.sid, True)
+                prev.beyond_m = max(prev.beyond_m, reach_m)
                 del stays[i : i + 2]
             elif c_in.node < 0 and c_back.node < 0 and s2.edge == s0.edge:  # flip, flip back: one stay
                 if prev.edge != s0.edge or prev.dir != s2.dir:
                     i += 1
                     continue
-                prev.off_to = s2.off_to
+                prev.off_to, prev.beyond_m = s2.off_to, s2.beyond_m
                 for st in (s0, s1, s2):
                     self.alias[st.sid] = (prev.sid, False)
                 del crossings[i - 1 : i + 2]

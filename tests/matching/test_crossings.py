@@ -183,3 +183,20 @@ def test_a_u_turn_at_a_junction_then_a_turn_back_is_not_undone(net: WalkNetwork)
     rows += [at(net, a, b, 2.5)]
     _, got = build(net, rows)
     assert got == [(2, b, *way(net, b, a)), (4, -1, *way(net, a, b))]
+
+
+@pytest.mark.parametrize(("block_m", "kept"), [(6.0, False), (10.0, True)])
+def test_an_out_and_back_over_several_edges_is_judged_by_its_whole_reach(block_m: float, kept: bool) -> None:
+    """Out of junction (1, 0), on through junction (2, 0), back mid-edge 80 % along the next block: the inner
+    wiggle is cut at (2, 0), then the whole excursion is judged by its reach, one block plus the part cut
+    (6 + 4.8 m < SPUR_M: cut, joined at (1, 0); 10 + 8 m > SPUR_M: kept, a U-turn at (2, 0))."""
+    from tests.matching.nets import grid_network
+
+    comb = grid_network(nx_=4, ny=2, spacing_m=block_m)
+    a, b, c, d = node(0, 0), node(1, 0), node(2, 0), node(3, 0)
+    far = 0.8 * block_m
+    rows = [at(comb, a, b, 1.0), at(comb, b, c, 0.2, via=b), at(comb, c, d, 0.2, via=c), at(comb, c, d, far)]
+    rows += [at(comb, d, c, block_m - far + 0.3), at(comb, c, b, 0.2, via=c), at(comb, b, node(1, 1), 0.2, via=b)]
+    _, got = build(comb, rows)
+    onto = way(comb, b, node(1, 1))
+    assert got == ([(1, b, *way(comb, b, c)), (2, c, *way(comb, c, b)), (6, b, *onto)] if kept else [(1, b, *onto)])
