@@ -7,13 +7,18 @@ Per walk: whether the turn decisions (node, turn, angle) and the path (edge, fro
 are offline's, and the share of steps on offline's edge. The walks: the demo walk and the 12 walks of
 ``../shared/data/sim-independent`` (blind, as ``navpdr match`` matches them), default PDR, seed 0.
 
-Run: ``python -m bench.match_hindsight [--data ../shared/data] [--seed 0] [--walks N]`` (the first N
-independent walks; default all 12). A walk the shared data does not have is skipped, saying so.
+With ``--rules`` it also counts which rule of :class:`~navpdr.matching.crossings.CrossingBuilder` (the
+numbered cases of its module docstring) each row that changes the stay hits, offline (the kept lineage's
+rows) and online (the rows a lag-3 session reports), over all walks: what the two paths meet.
+
+Run: ``python -m bench.match_hindsight [--data ../shared/data] [--seed 0] [--walks N] [--rules]`` (the
+first N independent walks; default all 12). A walk the shared data does not have is skipped, saying so.
 """
 
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -21,6 +26,48 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+#: Rows per rule, per decoder (filled with ``--rules``), and the decoder being run.
+RULES: dict[str, Counter[str]] = {"offline": Counter(), "whole": Counter(), "online": Counter()}
+_DECODER = ["offline"]
+
+
+def _rule(b: Any, e: int, d: int, via: int) -> str:
+    """The case of the builder's rule a row (edge, dir, node crossed) hits, given the builder's state."""
+    from navpdr.matching._path import edge_head, edge_tail
+
+    g, last = b.g, b.stays[-1]
+    ahead, behind, tail = edge_head(g, last.edge, last.dir), edge_tail(g, last.edge, last.dir), edge_tail(g, e, d)
+    prev = b.crossings[-1] if b.crossings else None
+    if (e, d) == (last.edge, last.dir):
+        return "1 a loop round its node" if via == ahead == tail else "1 same edge and way, a node crossed: nothing"
+    if via < 0 and prev is not None and (prev.from_edge, prev.from_dir) == (e, d) and b._undoable(prev):
+        return "2 undone (a dead end's U-turn)" if prev.onto_edge == prev.from_edge else "2 undone (premature)"
+    if via < 0 and e == last.edge:
+        return "3 turn-back"
+    if via >= 0 and via == tail and via == behind != ahead:
+        return "3 turn-back, then the node behind"
+    if tail == ahead:
+        return "4 the node ahead" + ("" if via == ahead else " (a jump)")
+    if via >= 0 and via == tail and b._near(ahead, via):
+        return "5 bridged"
+    if prev is not None and prev.node >= 0 and prev.node == tail:
+        return "6 revised exit"
+    return "6 re-acquired"
+
+
+def count_rules() -> None:
+    """Wrap the builder's per-row rule so that every row it judges is counted in :data:`RULES`."""
+    from navpdr.matching.crossings import CrossingBuilder
+
+    judge = CrossingBuilder._row
+
+    def counted(self: Any, row: int, e: int, d: int, via: int) -> None:
+        RULES[_DECODER[0]][_rule(self, e, d, via)] += 1
+        judge(self, row, e, d, via)
+
+    CrossingBuilder._row = counted  # type: ignore[method-assign]
 
 
 def _turns(res: Any) -> list[tuple[int, str, float]]:
@@ -44,9 +91,11 @@ def compare(walk_path: Path, map_path: Path, seed: int) -> dict[str, Any]:
     net = WalkNetwork.load(map_path)
     track = run(walk, matching_pdr_config()).track
     cfg = MatchConfig(seed=seed).updated(min_runs=1, max_runs=1)
+    _DECODER[0] = "offline"
     off = match_track(track, net, walk.gnss, cfg)
     row: dict[str, Any] = {"walk": walk_path.stem, "steps": len(track), "decisions": len(off.decisions)}
     for name, lag in (("whole", len(track)), ("lag3", 3)):
+        _DECODER[0] = "online" if lag == 3 else "whole"
         on, _wall, _cpu = match_track_online(track, net, walk.gnss, cfg, lag_steps=lag, runs=1)
         row[name] = {
             "decisions_equal": _turns(on) == _turns(off),
@@ -62,7 +111,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
     ap.add_argument("--seed", type=int, default=0, help="matcher seed")
     ap.add_argument("--walks", type=int, default=12, help="the first N independent walks")
+    ap.add_argument("--rules", action="store_true", help="count the rows per rule of the crossings builder")
     a = ap.parse_args(argv)
+    if a.rules:
+        count_rules()
     jobs = [(ROOT / "routes" / "kusatsu-bkc-walk.csv", ROOT / "maps" / "kusatsu.graphml")]
     folder = a.data / "sim-independent"
     if folder.is_dir():
@@ -87,6 +139,12 @@ def main(argv: list[str] | None = None) -> None:
         path = sum(r[name]["path_equal"] for r in rows)
         edge = float(np.mean([r[name]["edge_agreement"] for r in rows]))
         print(f"{name}: decisions equal on {dec} of {len(rows)} walks, path on {path}; edge {100 * edge:.2f} %")
+
+    if a.rules:
+        for decoder in ("offline", "online"):
+            print(f"rows per rule, {decoder}{' (lag 3)' if decoder == 'online' else ''}:")
+            for rule, n in sorted(RULES[decoder].items()):
+                print(f"  {n:6d}  {rule}")
 
 
 if __name__ == "__main__":
