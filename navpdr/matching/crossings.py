@@ -200,8 +200,9 @@ class CrossingBuilder:
         """Cut out-and-back excursions shorter than :data:`SPUR_M` that turn mid-edge or at a junction (a
         hypothesis wiggling at a node or mid-edge, which no walker does), scanning on from where the last scan
         stopped (a triple of stays is judged once the third has begun, and nothing it reads changes after
-        that). One that turns through a node of degree 1 or 2 is kept: a lineage turns there only at a dead
-        end, and a reported row does so only when the turn was beyond the node, out of the report's sight.
+        that). One that turns through a node of degree 1 or 2 is kept: no exit was in doubt there, so it is a
+        turn (the filter's U-turn at a node, or a dead end's), or for the session's reported rows a turn
+        beyond the node, out of the lag's sight.
         An excursion's reach includes the ones already cut beyond its turn (a 30 m out-and-back over three
         10 m edges is no wiggle)."""
         g, stays, crossings, i = self.g, self.stays, self.crossings, self._scan
