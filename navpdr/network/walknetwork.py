@@ -174,6 +174,49 @@ def _read_osmnx_graphml(
     return nodes, np.array(ys), np.array(xs), directed, graph_attrs
 
 
+def _geographic(
+    graph_attrs: dict[str, Any],
+    lat: FloatArray,
+    lon: FloatArray,
+    directed: list[tuple[Hashable, Hashable, Any, dict[str, Any]]],
+    source: str,
+) -> tuple[FloatArray, FloatArray, list[tuple[Hashable, Hashable, Any, dict[str, Any]]]]:
+    """Node latitudes/longitudes (degrees) and edges with lon/lat geometry, from a graph that may be
+    projected: ``osmnx.project_graph`` keeps node ``y``/``x`` and edge ``geometry`` in the ``crs`` graph
+    attribute's units (e.g. UTM metres). A geographic or absent ``crs`` returns the inputs unchanged; a
+    projected one is transformed to WGS-84 (the edges' ``length`` stays metres)."""
+    crs_text = graph_attrs.get("crs")
+    if not crs_text:
+        return lat, lon, directed
+    from pyproj import CRS, Transformer
+    from pyproj.exceptions import CRSError
+
+    try:
+        crs = CRS.from_user_input(crs_text)
+    except CRSError:
+        raise MapError(
+            f"{source}: its crs {str(crs_text)[:60]!r} is not a CRS pyproj knows; save the graph in WGS-84 "
+            "(osmnx.project_graph(G, to_latlong=True)) or rebuild it with `navpdr map build`"
+        ) from None
+    if crs.is_geographic:
+        return lat, lon, directed
+    to_wgs = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    lon2, lat2 = to_wgs.transform(lon, lat)
+
+    def lonlat(xy: FloatArray) -> FloatArray:
+        return np.column_stack(to_wgs.transform(xy[:, 0], xy[:, 1]))
+
+    out = []
+    for u, v, k, d in directed:
+        g = d.get("geometry")
+        if isinstance(g, LineString) and not g.is_empty:
+            d = {**d, "geometry": shapely.transform(g, lonlat)}
+        out.append((u, v, k, d))
+    graph_attrs["crs"] = "epsg:4326"
+    graph_attrs["projected_from"] = crs.to_string()
+    return np.asarray(lat2, dtype=np.float64), np.asarray(lon2, dtype=np.float64), out
+
+
 class WalkNetwork:
     """An undirected walk graph in a local metric frame (navpdr.geo.LocalFrame, metres) with an STRtree index.
 
@@ -216,8 +259,9 @@ class WalkNetwork:
             self._graph = None
             self._graph_path = p
             self.graph_attrs = fast[4]
+            lat, lon, directed = _geographic(self.graph_attrs, fast[1], fast[2], fast[3], str(p))
             try:
-                self._build(fast[0], fast[1], fast[2], fast[3], frame, str(p))
+                self._build(fast[0], lat, lon, directed, frame, str(p))
             except (KeyError, IndexError, TypeError, ValueError, shapely.errors.GEOSException) as exc:
                 raise MapError(
                     f"{p} is not a consistent walk graph ({type(exc).__name__}: {str(exc)[:120]}); "
@@ -267,6 +311,7 @@ class WalkNetwork:
             if graph.is_multigraph()
             else [(u, v, 0, d) for u, v, d in graph.edges(data=True)]
         )
+        lat, lon, directed = _geographic(self.graph_attrs, lat, lon, directed, source)
         self._build(nodes, lat, lon, directed, frame, source)
 
     def _build(
@@ -411,8 +456,8 @@ class WalkNetwork:
 
     @property
     def graph(self) -> nx.MultiDiGraph:
-        """The graph as loaded (WGS-84, osmnx attributes); read with ``osmnx.load_graphml`` on first use
-        when the network came from :meth:`load` (the index itself is built without it)."""
+        """The graph as loaded (osmnx attributes, in its own ``crs``; the index is WGS-84 either way), read
+        with ``osmnx.load_graphml`` on first use when the network came from :meth:`load`."""
         if self._graph is None:
             import osmnx as ox
 

@@ -309,3 +309,31 @@ def test_loop_leaves_a_node_twice() -> None:
     c = net.node_index(1)
     # the ring leaves north along its first side and east along its last one (10 m look-ahead either way)
     assert [(int(net.edge_osmid[k]), round(b, 6)) for k, b in inter[c]] == [(1, 0.0), (1, 90.0), (2, 270.0)]
+
+
+def test_a_projected_graph_is_read_in_wgs84(tmp_path: Path) -> None:
+    """osmnx.project_graph keeps x/y and geometry in metres of its crs (UTM here): the network is the same."""
+    import osmnx as ox
+
+    graph = make_graph()
+    graph.graph["crs"] = "epsg:4326"
+    projected = ox.project_graph(graph)
+    assert not ox.projection.is_projected("epsg:4326") and ox.projection.is_projected(projected.graph["crs"])
+    path = tmp_path / "utm.graphml"
+    ox.save_graphml(projected, path)
+    ref = WalkNetwork.from_graph(graph, frame=FRAME)
+    for net in (WalkNetwork.load(path, frame=FRAME), WalkNetwork.from_graph(projected, frame=FRAME)):
+        a, b = np.argsort(net.node_ids), np.argsort(ref.node_ids)  # projecting may reorder the nodes
+        np.testing.assert_array_equal(net.node_ids[a], ref.node_ids[b])
+        np.testing.assert_allclose(net.node_xy[a], ref.node_xy[b], atol=1e-6)
+        np.testing.assert_allclose(np.sort(net.edge_length_m), np.sort(ref.edge_length_m), atol=1e-6)
+        assert sorted(net.edge_label) == sorted(ref.edge_label)
+        assert net.graph_attrs["crs"] == "epsg:4326"
+        assert net.graph_attrs["projected_from"].upper().startswith("EPSG:326")
+
+
+def test_an_unknown_crs_is_refused_with_the_fix(tmp_path: Path) -> None:
+    graph = make_graph()
+    graph.graph["crs"] = "not a crs"
+    with pytest.raises(MapError, match=r"crs 'not a crs' is not a CRS pyproj knows; save the graph in WGS-84"):
+        WalkNetwork.from_graph(graph)
