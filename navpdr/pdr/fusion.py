@@ -132,6 +132,9 @@ FALLBACK_TIME_CONSTANT_S = 15.0
 #: A fitted step length whose median over the calibration steps falls outside this range (metres) is not a
 #: walking step and is not used: adults walk with steps of about 0.5-0.9 m.
 PLAUSIBLE_STEP_M = (0.40, 1.10)
+#: A span handled (:mod:`navpdr.pdr.activity`) for less than this share of its magnetometer samples is fitted as
+#: carried, not waved: its gravity is reliable, so a fit that drops the dip is not tried on it.
+STEADY_MAX_HANDLED = 0.5
 GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -176,10 +179,16 @@ def _options(config: PdrConfig) -> dict[str, Any]:
 
 
 def calibrate_magnetometer(
-    walk: Walk, window_s: tuple[float, float], field_ut: float, incl_deg: float, mode: str
+    walk: Walk,
+    window_s: tuple[float, float],
+    field_ut: float,
+    incl_deg: float,
+    mode: str,
+    activity: Activity | None = None,
 ) -> tuple[MagFit | None, list[str]]:
     """The magnetometer fit per ``mode`` and the reasons of any refusal (fits are tried in order; a refused fit
-    is reported, never used)."""
+    is reported, never used). With ``activity``, a span handled for less than :data:`STEADY_MAX_HANDLED` of its
+    samples is fitted as carried, not waved (``fit_magnetometer(steady=True)``)."""
     assert walk.mag is not None
     notes: list[str] = []
     # "window": the calibration window; "before": everything recorded before its end (incl. a figure-eight
@@ -194,8 +203,9 @@ def calibrate_magnetometer(
             continue
         u = _up_at(walk.acc, m.t_s)
         what = {before: "until calibration end", window_s: "calibration window"}.get((t0, t1), "whole walk")
+        steady = activity is not None and float(activity.handling(m.t_s).mean()) < STEADY_MAX_HANDLED
         try:
-            return fit_magnetometer(m.t_s, m.xyz, u, field_ut, incl_deg, source=what), notes
+            return fit_magnetometer(m.t_s, m.xyz, u, field_ut, incl_deg, source=what, steady=steady), notes
         except CalibrationError as exc:
             notes.append(f"{what} refused: {exc}")
     return None, notes
@@ -374,7 +384,7 @@ def _magnetometer(st: _Setting) -> _Magnetometer:
             notes.append(f"GNSS-heading calibration refused: {exc}")
         mode = "auto" if mode == "auto_gnss" else "none"
     if fit is None:
-        fit, more = calibrate_magnetometer(walk, st.window, st.field_ut, st.incl_deg, mode)
+        fit, more = calibrate_magnetometer(walk, st.window, st.field_ut, st.incl_deg, mode, st.activity)
         notes += more
     calibrated = Stream(walk.mag.t_s, walk.mag.xyz if fit is None else fit.apply(walk.mag.xyz), "mag")
     has_gyro = bool(st.opts["gyro"]) and walk.gyro is not None

@@ -328,6 +328,7 @@ def fit_magnetometer(
     inclination_deg: float,
     source: str = "",
     fit_rate_hz: float = FIT_RATE_HZ,
+    steady: bool = False,
 ) -> MagFit:
     """The best determined calibration of a magnetometer record: the ellipsoid when the readings cover enough
     directions, else the WMM-constrained hard iron, and for waved readings (direction spread ≥ MIN_SPREAD) whose
@@ -335,6 +336,9 @@ def fit_magnetometer(
     :class:`CalibrationError` when none is determined.
 
     ``t_s`` seconds, ``mag_ut`` (n, 3) raw µT and ``up`` (n, 3) unit up, device axes; decimated to ``fit_rate_hz``.
+    ``steady``: the phone was carried, not handled (:mod:`navpdr.pdr.activity`), so its gravity is reliable and
+    readings spread by a swinging leg or arm are not waving: the intensity-only fit, which would drop the dip
+    constraint that refused the WMM fit, is not tried.
     """
     idx = decimate_index(t_s, fit_rate_hz)
     m, u = _check_inputs(np.asarray(mag_ut, dtype=np.float64)[idx], np.asarray(up, dtype=np.float64)[idx])
@@ -351,6 +355,10 @@ def fit_magnetometer(
     except CalibrationError as exc:
         if not waved:
             raise
+        if steady:
+            raise CalibrationError(
+                f"{exc}; the phone was carried, not waved, so the intensity-only fit (which drops the dip) is not tried"
+            ) from None
         notes.append(f"WMM hard iron refused: {exc}")
         fit = fit_hard_iron_wmm(m, u, field_ut, inclination_deg, source=source, use_dip=False)
     fit.notes.extend(notes)

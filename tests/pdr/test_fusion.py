@@ -198,3 +198,26 @@ def test_the_still_spell_after_a_figure_eight_measures_the_gyro_bias(shared_data
         r = run(replace(walk, ref=None, ref_steps_t_s=None), PdrConfig(method="fusion"))
         still = np.asarray(r.collection["attitude"]["still_bias_deg_s"])
         np.testing.assert_allclose(still, true_deg_s, atol=0.25)
+
+
+def test_a_pocket_walk_whose_magnetometer_fits_are_refused_is_not_steered_by_a_dip_free_fit() -> None:
+    """A simulated pocket walk (phone out of the pocket for 4 s, a declared figure-eight, GNSS lost at 60 s) whose
+    figure-eight and GNSS-heading fits are refused: the calibration window's readings are spread by the thigh,
+    the WMM fit is refused on its dip, and the intensity-only fit (dip 87° off) steered the heading 108° off at
+    the median after GNSS loss. Carried steadily, that fit is not tried and a later fit of the chain is used."""
+    from navpdr.matching.match import matching_pdr_config
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.sim import SimConfig, simulate
+
+    path = Path(__file__).resolve().parents[2] / "maps" / "kusatsu.graphml"
+    if not path.is_file():
+        pytest.skip("maps/kusatsu.graphml is not in the checkout")
+    cfg = SimConfig(seed=5, length_m=300.0, attitude="pocket", handling_start_s=4.0, gnss_until_s=60.0)
+    sim = simulate(WalkNetwork.load(path), cfg, map_name="kusatsu")
+    res = run(sim.walk, matching_pdr_config())
+    assert res.collection["magnetometer"]["fit"]["kind"] != "intensity_hard_iron"
+    t_true = np.array([s.t for s in sim.truth.steps])
+    h_true = np.array([s.heading_deg for s in sim.truth.steps])
+    k = np.abs(res.track.t_s[:, None] - t_true[None, :]).argmin(axis=1)
+    err = np.abs((res.track.heading_deg - h_true[k] + 180.0) % 360.0 - 180.0)
+    assert np.median(err[res.track.t_s > 65.0]) < 15.0

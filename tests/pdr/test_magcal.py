@@ -148,6 +148,14 @@ def test_waved_phone_with_wrong_gravity_falls_back_on_the_intensity_only_hard_ir
     assert any("WMM hard iron refused" in n for n in fit.notes)
 
 
+def test_a_phone_carried_steadily_never_uses_the_intensity_only_fit() -> None:
+    # the same spread readings from a phone carried, not handled (a swinging leg, not a figure-eight): its gravity
+    # is right, so a WMM fit refused on the dip is not rescued by dropping the dip
+    t, mag, up = _waved()
+    with pytest.raises(CalibrationError, match="carried, not waved"):
+        fit_magnetometer(t, mag, up, F_UT, INCL_DEG, steady=True)
+
+
 def test_flat_walk_never_uses_the_intensity_only_fit() -> None:
     mag, up = _walk(np.full(300, 40.0) + np.random.default_rng(1).normal(0, 0.3, 300))
     with pytest.raises(CalibrationError, match="not determined"):
