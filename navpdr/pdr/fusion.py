@@ -99,7 +99,6 @@ from navpdr.pdr.step_models import (
     GnssDelay,
     StepLengthModel,
     default_step_model,
-    delayed,
     fit_step_length,
     gnss_delay_s,
     step_features,
@@ -536,7 +535,7 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
                 f"in the calibration window); using the default {DEFAULT_STEP_LENGTH_M:g} m")  # fmt: skip
         return slm, slm.predict(feats), note, GnssDelay(0.0, math.nan, math.nan, False)
     lag = gnss_delay_s(steps.t_s, good, st.window, st.frame)
-    gnss = delayed(good, lag.delay_s)
+    gnss = lag.undo(good, st.frame)
     # the delayed track's last fix ends the window: the steps after it have no GNSS to be measured by
     window = (st.window[0], min(st.window[1], float(gnss.t_s[-1])))
     try:

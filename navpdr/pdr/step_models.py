@@ -170,34 +170,71 @@ MAX_GNSS_DELAY_S = 25.0
 MIN_DELAY_GAIN = 0.5
 
 
+#: Largest position-filter time constant searched, seconds (a first-order low-pass of the receiver's track).
+MAX_GNSS_SMOOTHING_S = 25.0
+
+
 @dataclass(frozen=True)
 class GnssDelay:
-    """How far the GNSS track runs behind the steps: ``delay_s`` (0 when not determined), the RMS residuals
-    (metres) of the cumulative path against the cumulative steps with it and with none, and ``used``."""
+    """How the GNSS track follows the steps: ``delay_s`` behind them (0 when not determined) and, beyond a plain
+    delay, a first-order low-pass of time constant ``smoothing_s`` (0: none); the RMS residuals (metres) of
+    the cumulative path against the cumulative steps with the model, with none, and with the best plain delay;
+    ``used``."""
 
     delay_s: float
     residual_m: float
     residual_none_m: float
     used: bool
+    smoothing_s: float = 0.0
+    residual_delay_m: float = math.nan
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary."""
-        return {"delay_s": self.delay_s, "residual_m": round(self.residual_m, 2),
-                "residual_none_m": round(self.residual_none_m, 2), "used": self.used}  # fmt: skip
+        out = {"delay_s": self.delay_s, "residual_m": round(self.residual_m, 2),
+               "residual_none_m": round(self.residual_none_m, 2), "used": self.used}  # fmt: skip
+        if self.smoothing_s > 0:
+            out |= {"smoothing_s": self.smoothing_s, "residual_delay_m": round(self.residual_delay_m, 2)}
+        return out
+
+    def undo(self, gnss: Positions, frame: LocalFrame) -> Positions:
+        """``gnss`` as the walker was: moved ``delay_s`` earlier and, with a low-pass, unfiltered (x = y + τ·dy/dt
+        in the ``frame``'s metres, the exact inverse of a first-order low-pass of time constant τ)."""
+        moved = delayed(gnss, self.delay_s)
+        if self.smoothing_s <= 0 or len(moved) < 3:
+            return moved
+        e, n = frame.to_enu(moved.lat_deg, moved.lon_deg)
+        e = e + self.smoothing_s * np.gradient(e, moved.t_s)
+        n = n + self.smoothing_s * np.gradient(n, moved.t_s)
+        lat, lon = frame.to_latlon(e, n)
+        return Positions(moved.t_s, lat, lon, moved.acc_m, moved.name)
 
 
-def gnss_delay_s(
-    step_t_s: FloatArray, gnss: Positions, window_s: tuple[float, float], frame: LocalFrame
-) -> GnssDelay:
-    """The delay d (seconds) with which the GNSS track follows the steps over the calibration window.
+def _low_passed(x: FloatArray, tau_s: float, dt_s: float) -> FloatArray:
+    """A first-order low-pass (time constant ``tau_s``) of the rows of ``x`` sampled every ``dt_s``, from 0."""
+    if tau_s <= 0:
+        return x
+    a = math.exp(-dt_s / tau_s)
+    out = np.empty_like(x)
+    acc = np.zeros(x.shape[:-1])
+    for k in range(x.shape[-1]):  # a recursion: one pass over the ~60 grid points, all delays at once
+        acc = a * acc + (1.0 - a) * x[..., k]
+        out[..., k] = acc
+    return out
 
-    A phone's position filter (a low-pass of time constant τ) lags a walker moving at a steady pace by τ, as a
-    plain reporting lag does: the GNSS path walked since the window started, P(t), is then the steps' distance
-    d seconds earlier, L·N(t − d), with N the steps counted since the start and L the step length. Both curves
-    start at 0 where walking starts, so the onset of walking (and any pause) pins d. d is searched on a 0.5-s
-    grid up to :data:`MAX_GNSS_DELAY_S` with L fitted for each; it is used only when its RMS residual is below
-    :data:`MIN_DELAY_GAIN` × that of no delay, else 0. Without a delay model a lagging GNSS makes every step
-    short by L·d / (window length)."""
+
+def gnss_delay_s(step_t_s: FloatArray, gnss: Positions, window_s: tuple[float, float], frame: LocalFrame) -> GnssDelay:
+    """How the GNSS track follows the steps over the calibration window: a delay d (seconds) and, when it
+    explains the path much better, a first-order low-pass τ (seconds) of the receiver's position filter.
+
+    A plain reporting lag shifts the track: the GNSS path walked since the window started, P(t), is the steps'
+    distance d seconds earlier, L·N(t − d), with N the steps counted since the start and L the step length. A
+    position filter also smooths it: P(t) = L·LP_τ[N(· − d)](t), which starts slower than the steps from a
+    standing start (a plain delay fitted to it leaves the step length short by about τ / window). Both curves
+    start at 0 where walking starts, so the onset of walking (and any pause) pins d and τ. d is searched on a
+    0.5-s grid up to :data:`MAX_GNSS_DELAY_S` and τ on a 1-s grid up to :data:`MAX_GNSS_SMOOTHING_S`, with L
+    fitted for each. A delay is used only when its RMS residual is below :data:`MIN_DELAY_GAIN` × that of no
+    delay, and a low-pass only when it is below that × the better of no delay and the best plain delay (the
+    simpler model is each one's fallback)."""
     t0, t1 = window_s
     g = gnss.window(t0 - 2.0, t1 + 1e-9)
     t = np.arange(t0, t1, 1.0)
@@ -212,21 +249,26 @@ def gnss_delay_s(
     path = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(eg), np.diff(ng)))])
     steps = np.asarray(step_t_s, dtype=np.float64)
     steps = steps[(steps >= t0) & (steps < t1)]
-
-    def residual(d: float) -> float:
-        counted = np.searchsorted(steps, t - d).astype(np.float64)  # steps taken by t − d
-        den = float(counted @ counted)
-        if den <= 0:
-            return math.inf
-        length = float(counted @ path) / den
-        return float(np.sqrt(np.mean((path - length * counted) ** 2)))
-
     delays = np.arange(0.0, MAX_GNSS_DELAY_S + 1e-9, 0.5)
-    res = np.array([residual(float(d)) for d in delays])  # a few dozen vectorised fits
+    counted = np.searchsorted(steps, t[None, :] - delays[:, None]).astype(np.float64)  # steps taken by t − d
+
+    def residuals(model: FloatArray) -> FloatArray:
+        den = np.einsum("ij,ij->i", model, model)
+        length = np.where(den > 0, model @ path / np.where(den > 0, den, 1.0), 0.0)
+        res = np.sqrt(np.mean((path[None, :] - length[:, None] * model) ** 2, axis=1))
+        return np.asarray(np.where(den > 0, res, math.inf), dtype=np.float64)
+
+    res = residuals(counted)  # plain delays
     best = int(np.argmin(res))
     none = float(res[0])
     used = bool(best > 0 and res[best] < MIN_DELAY_GAIN * none)
-    return GnssDelay(float(delays[best]) if used else 0.0, float(res[best]), none, used)
+    simpler = GnssDelay(float(delays[best]) if used else 0.0, float(res[best]), none, used)
+    taus = np.arange(1.0, MAX_GNSS_SMOOTHING_S + 1e-9, 1.0)
+    lp = np.array([residuals(_low_passed(counted, float(tau), 1.0)) for tau in taus])  # (tau, delay)
+    i, j = np.unravel_index(int(np.argmin(lp)), lp.shape)
+    if not lp[i, j] < MIN_DELAY_GAIN * min(none, float(res[best])):
+        return simpler
+    return GnssDelay(float(delays[j]), float(lp[i, j]), none, True, float(taus[i]), float(res[best]))
 
 
 def delayed(gnss: Positions, delay_s: float) -> Positions:

@@ -83,7 +83,7 @@ from navpdr.pdr.declination import UNDATED_EPOCH, wmm_field
 from navpdr.pdr.fusion import DEFAULT_OPTIONS, FALLBACK_TIME_CONSTANT_S, PLAUSIBLE_STEP_M, judge_offset
 from navpdr.pdr.gating import magnetic_gate
 from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
-from navpdr.pdr.step_models import StepFeatures, delayed, fit_step_length, gnss_delay_s
+from navpdr.pdr.step_models import StepFeatures, fit_step_length, gnss_delay_s
 from navpdr.pdr.walking_direction import (
     COURSE_SAMPLE_S,
     WalkingAxis,
@@ -614,7 +614,7 @@ def _step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray) -> floa
     :data:`~navpdr.pdr.fusion.PLAUSIBLE_STEP_M`; :class:`CalibrationError` when not determined."""
     window = (float(steps[0]), float(fixes.t_s[-1]))
     lag = gnss_delay_s(steps, fixes, window, frame)
-    gnss = delayed(fixes, lag.delay_s)
+    gnss = lag.undo(fixes, frame)
     window = (window[0], min(window[1], float(gnss.t_s[-1])))
     iv = np.diff(steps, prepend=steps[0] - float(np.median(np.diff(steps))))
     z = np.zeros(steps.size)

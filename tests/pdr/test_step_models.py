@@ -108,6 +108,29 @@ def test_gnss_delay_behind_the_steps_is_found_from_the_onset_of_walking(lag_s: f
     assert delayed(gnss, d.delay_s).t_s[0] == pytest.approx(-d.delay_s)
 
 
+def test_a_low_passed_gnss_track_is_found_and_unfiltered() -> None:
+    # a receiver whose position filter is a first-order low-pass of 12 s: a plain delay fitted to it leaves the
+    # walk's start too slow (the step length short); the low-pass is found and undone
+    from navpdr.geo import LocalFrame
+    from navpdr.pdr.step_models import _low_passed, gnss_delay_s
+    from navpdr.walk import Positions
+
+    frame = LocalFrame(34.982, 135.964)
+    steps = np.arange(5.0, 70.0, 0.5)
+    t = np.arange(0.0, 70.0, 1.0)
+    north = _low_passed(0.7 * np.searchsorted(steps, t).astype(float)[None, :], 12.0, 1.0)[0]
+    lat, lon = frame.to_latlon(np.zeros(t.size), north)
+    gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
+    d = gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
+    assert d.used and d.smoothing_s == pytest.approx(12.0, abs=1.0) and d.delay_s == pytest.approx(0.0, abs=1.0)
+    assert d.residual_m < 0.5 * d.residual_delay_m  # it explains the path far better than any plain delay
+    undone = d.undo(gnss, frame)
+    _, n = frame.to_enu(undone.lat_deg, undone.lon_deg)
+    walked = np.interp(60.0, t, n) - np.interp(20.0, t, n)  # 80 steps of 0.7 m
+    assert walked == pytest.approx(56.0, rel=0.05)
+    assert "smoothing_s" in d.to_json()
+
+
 def test_a_fit_on_one_segment_with_steps_is_not_determined() -> None:
     # IPIN 2023: a walker who stands most of the calibration window steps in one 10-s segment only; a constant
     # fitted to that segment alone is checked by no left-out segment (its GNSS "walked" 984 m in 60 s)
