@@ -27,7 +27,13 @@ def serve_cmd(
     max_sessions: Annotated[
         int, typer.Option("--max-sessions", help="Open sessions at most; a new one beyond is refused with 503.")
     ] = 1000,
-    workers: Annotated[int, typer.Option("--workers", help="Threads for parsing, PDR and matching.")] = 2,
+    workers: Annotated[
+        int | None,
+        typer.Option(
+            "--workers",
+            help="Worker processes holding the live sessions (parsing, PDR, matching); default: the CPUs.",
+        ),
+    ] = None,
 ) -> None:
     """Serve live navigation sessions, routes and whole-walk matching on MAP(s) (see docs/server.md)."""
     import logging
@@ -46,6 +52,10 @@ def serve_cmd(
         raise ConfigError(f"--port must be 1..65535, got {port}")
     if not idle_timeout > 0:
         raise ConfigError(f"--idle-timeout must be a positive number of seconds, got {idle_timeout}")
+    import os
+
+    if workers is None:
+        workers = len(os.sched_getaffinity(0))
     if max_sessions < 1 or workers < 1:
         raise ConfigError("--max-sessions and --workers must be at least 1")
     logging.basicConfig(level=logging.WARNING, format="navpdr serve: %(levelname)s %(message)s")

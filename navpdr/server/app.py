@@ -1,10 +1,12 @@
 """The HTTP API of ``navpdr serve`` (FastAPI): live sessions, routes, whole-walk matching, the /view page.
 
 JSON everywhere; every error is ``{"error": "<what is wrong>"}`` with a 4xx status (401 token, 404 unknown,
-409 batch gap with ``expected_seq``, 410 closed session, 413 too large, 422 malformed, 503 full). The work
-(parsing, PDR, matching, SQLite) runs in a thread pool, never on the event loop; one session's batches are
-processed one at a time, in order. A batch's answer carries ``Server-Timing: work;dur=MS, cpu;dur=MS`` (wall and
-thread-CPU milliseconds of parsing, PDR, matching and storing it). See docs/server.md for the API table.
+409 batch gap with ``expected_seq``, 410 closed session, 413 too large, 422 malformed, 503 full). A session's
+live work (parsing, PDR, matching, storing its batches) runs in the worker process that owns it
+(:mod:`navpdr.server.shards`), other work (routes, whole-walk matching, SQLite reads) in a thread pool, never
+on the event loop; one session's batches are processed one at a time, in order. A batch's answer carries
+``Server-Timing: work;dur=MS, cpu;dur=MS`` (wall and thread-CPU milliseconds of parsing, PDR, matching and
+storing it). See docs/server.md for the API table.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import hashlib
 import hmac
 import logging
 import math
+import os
 import secrets
 import time
 from collections.abc import AsyncIterator, Callable
@@ -23,7 +26,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-import numpy as np
 from fastapi import FastAPI, Request, Response, WebSocket, WebSocketDisconnect
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
@@ -34,9 +36,10 @@ from navpdr.errors import NavpdrError
 from navpdr.matching import MatchConfig
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.server.live import LiveSession, merge_walks, parse_batch
+from navpdr.server.shards import ShardError, Shards
 from navpdr.server.store import SessionRow, Store
 from navpdr.server.view import VIEW_HTML
-from navpdr.walk import Positions, Stream, Walk
+from navpdr.walk import Walk
 
 log = logging.getLogger("navpdr.server")
 T = TypeVar("T")
@@ -53,13 +56,15 @@ WS_QUEUE = 16
 class ServerConfig:
     """``maps`` name -> graphml path; ``data_dir`` the SQLite folder; ``idle_timeout_s`` after which an
     untouched session is closed (its data kept); ``max_sessions`` open sessions at most (then 503);
-    ``workers`` threads for the work."""
+    ``workers`` worker processes holding the live sessions (default: the CPUs this process may use);
+    ``threads`` for routes, whole-walk matching and store reads."""
 
     maps: dict[str, Path]
     data_dir: Path
     idle_timeout_s: float = 1800.0
     max_sessions: int = 1000
-    workers: int = 2
+    workers: int = field(default_factory=lambda: len(os.sched_getaffinity(0)))
+    threads: int = 2
 
 
 class ApiError(Exception):
@@ -76,13 +81,12 @@ def _sha(token: str) -> str:
 
 @dataclass(eq=False)
 class _Entry:
-    """An open session in memory: its stored row, the live objects (None until needed after a restart), the
-    last state, the lock that orders its batches and its WebSocket clients."""
+    """An open session in memory: its stored row, the last state, the lock that orders its batches and its
+    WebSocket clients (its live objects are in its worker process)."""
 
     row: SessionRow
     next_seq: int
     state: dict[str, Any]
-    live: LiveSession | None = None
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     clients: set[asyncio.Queue[dict[str, Any] | None]] = field(default_factory=set)
     last_seen_s: float = field(default_factory=time.time)
@@ -103,13 +107,14 @@ def _latlon(text: str | None, what: str) -> tuple[float, float]:
 
 
 class Server:
-    """The sessions, maps, store and thread pool behind the app (one per process)."""
+    """The sessions, maps, store, thread pool and worker processes behind the app (one per server)."""
 
     def __init__(self, cfg: ServerConfig) -> None:
         self.cfg = cfg
         self.maps = {name: WalkNetwork.load(path) for name, path in cfg.maps.items()}
         self.store = Store(cfg.data_dir)
-        self.pool = ThreadPoolExecutor(max_workers=cfg.workers, thread_name_prefix="navpdr-work")
+        self.pool = ThreadPoolExecutor(max_workers=cfg.threads, thread_name_prefix="navpdr-work")
+        self.shards = Shards(cfg.workers, cfg.maps, cfg.data_dir)
         self.sessions: dict[str, _Entry] = {}
         self.match_config = MatchConfig()
         for row in self.store.sessions("open"):
@@ -120,25 +125,6 @@ class Server:
             if state is None:
                 state = LiveSession(row.id, self.maps[row.map], row.destination).state()
             self.sessions[row.id] = _Entry(row, row.next_seq, state, last_seen_s=row.last_seen_s)
-
-    def warm(self) -> None:
-        """One short synthetic session per map (8 s of a walker bobbing at 1.8 Hz, GNSS at the map's first
-        node): loads the matcher's compiled kernels, PROJ and the PDR's filters before the first real session,
-        so its first batches do not pay for them (0.2-0.7 s once per process)."""
-        rate, dur = 50.0, 8.0
-        t = np.arange(0.0, dur, 1.0 / rate)
-        acc = np.stack([0.3 * np.ones_like(t), 0.2 * np.ones_like(t), 9.81 + 2.0 * np.sin(2 * np.pi * 1.8 * t)], 1)
-        mag = np.tile([0.0, 30.0, -35.0], (t.size, 1))
-        for name, net in self.maps.items():
-            la, lo = net.to_latlon(net.node_xy[:1])
-            fixes = np.arange(0.0, dur, 1.0)
-            gnss = Positions(fixes, np.full(fixes.size, float(la[0])), np.full(fixes.size, float(lo[0])),
-                             np.full(fixes.size, 5.0), "gnss")  # fmt: skip
-            walk = Walk(acc=Stream(t, acc, "acc"), gyro=Stream(t, np.zeros_like(acc), "gyro"),
-                        mag=Stream(t, mag, "mag"), gnss=gnss)  # fmt: skip
-            live = LiveSession(f"warm-{name}", net, None, self.match_config)
-            for k in range(int(dur)):
-                live.feed(k, walk.window(float(k), float(k + 1)))
 
     async def run(self, fn: Callable[..., T], *args: Any) -> T:
         """``fn(*args)`` in the thread pool."""
@@ -161,38 +147,19 @@ class Server:
             raise ApiError(422, f"unknown map {name!r}; this server has {', '.join(sorted(self.maps))}")
         return self.maps[name]
 
-    # --------------------------------------------------------------------------------------- work (threads)
-    def rebuild(self, e: _Entry) -> LiveSession:
-        """The live session replayed from its stored batches (after a restart, or after an unexpected error)."""
-        live = LiveSession(e.row.id, self.maps[e.row.map], e.row.destination, self.match_config)
-        for seq, body in self.store.batches(e.row.id):
-            batch = parse_batch(body)
-            live.check(batch)
-            live.feed(seq, batch)
-        return live
-
-    def take_batch(self, e: _Entry, seq: int, body: bytes) -> tuple[dict[str, Any], dict[str, float]]:
-        """Parse, check, feed, store: (the new state, its timings in seconds: ``work`` and ``cpu`` the wall and
-        thread-CPU time of it all, ``rebuild``, ``parse``, ``pdr``, ``match`` (with guidance) and ``store``
-        wall). WalkFormatError before anything changed."""
-        t0, c0 = time.perf_counter(), time.thread_time()
-        if e.live is None:
-            e.live = self.rebuild(e)
-        t1 = time.perf_counter()
-        batch = parse_batch(body)
-        e.live.check(batch)
-        t2 = time.perf_counter()
+    # --------------------------------------------------------------------------------------- work (processes)
+    async def shard_call(self, e: _Entry, op: str, *args: Any) -> Any:
+        """``op`` of session ``e`` in the worker process that owns it; ApiError 422 when it failed (the
+        message of a NavpdrError, or the unexpected error's, which the worker logged), 503 when the worker
+        stopped before answering (it is restarted, and the session rebuilt from the store, on the next call)."""
         try:
-            state = e.live.feed(seq, batch)
-            t3 = time.perf_counter()
-            self.store.add_batch(e.row.id, seq, body, state)
-        except BaseException:
-            e.live = None  # rebuilt from the store on the next batch: the session is as before this one
-            raise
-        t4 = time.perf_counter()
-        timing = {"work": t4 - t0, "cpu": time.thread_time() - c0, "rebuild": t1 - t0, "parse": t2 - t1,
-                  **e.live.timing, "store": t4 - t3}  # fmt: skip
-        return state, timing
+            return await self.shards.of(e.row.id).call(op, e.row.id, e.row.map, e.row.destination, *args)
+        except ShardError as exc:
+            if exc.kind == "navpdr":
+                raise ApiError(422, str(exc)) from None
+            if exc.kind == "stopped":
+                raise ApiError(503, "the worker process of this session stopped; send the batch again") from None
+            raise ApiError(422, f"could not process the request ({exc})") from None
 
     def match_whole(self, net: WalkNetwork, walk_body: bytes | None, sid: str | None) -> dict[str, Any]:
         """``navpdr match --json`` of a walk (a body, or a session's stored batches)."""
@@ -219,6 +186,7 @@ class Server:
             if now - e.last_seen_s > self.cfg.idle_timeout_s and not e.lock.locked():
                 self.sessions.pop(sid, None)
                 await self.run(self.store.set_status, sid, "expired")
+                self.shards.of(sid).tell("forget", sid)
                 for q in e.clients:
                     q.put_nowait(None)
 
@@ -264,11 +232,12 @@ def create_app(cfg: ServerConfig) -> FastAPI:
                 except Exception:  # keep sweeping
                     log.exception("idle sweep failed")
 
-        await server.run(server.warm)
+        await server.run(server.shards.wait_ready)  # every worker has its maps and is warm
         task = asyncio.create_task(sweep())
         yield
         task.cancel()
         server.pool.shutdown(wait=False, cancel_futures=True)
+        server.shards.close()
 
     app = FastAPI(title="navpdr", lifespan=lifespan, docs_url=None, redoc_url=None, openapi_url=None)
     app.state.server = server
@@ -330,10 +299,10 @@ def create_app(cfg: ServerConfig) -> FastAPI:
         if len(server.sessions) >= cfg.max_sessions:
             raise ApiError(503, f"the server is full ({cfg.max_sessions} open sessions); try again later")
         sid, token = secrets.token_hex(8), secrets.token_urlsafe(24)
-        live = LiveSession(sid, net, dest, server.match_config)  # refuses a destination off the map
+        state = LiveSession(sid, net, dest, server.match_config).state()  # refuses a destination off the map
         await server.run(server.store.create_session, sid, _sha(token), str(spec["map"]), dest)
         row = SessionRow(sid, _sha(token), str(spec["map"]), dest, "open", time.time(), time.time(), 0)
-        server.sessions[sid] = _Entry(row, 0, live.state(), live=live)
+        server.sessions[sid] = _Entry(row, 0, state)  # its worker builds the live objects at its first batch
         return {"session_id": sid, "token": token}
 
     @app.post("/v1/sessions/{sid}/samples")
@@ -356,9 +325,10 @@ def create_app(cfg: ServerConfig) -> FastAPI:
             if seq > e.next_seq:
                 raise ApiError(409, f"batch {seq} leaves a gap: send batch {e.next_seq} first", expected_seq=e.next_seq)
             queued = time.perf_counter()
-            state, timing = await server.run(server.take_batch, e, seq, body)
+            got: tuple[dict[str, Any], dict[str, float]] = await server.shard_call(e, "batch", seq, body)
+            state, timing = got
             e.next_seq, e.state = seq + 1, state
-            # wait: behind this session's previous batch (its lock); queue: for a worker thread and back
+            # wait: behind this session's previous batch (its lock); queue: to its worker process and back
             timing["wait"] = queued - arrived
             timing["queue"] = time.perf_counter() - queued - timing["work"]
             response.headers["Server-Timing"] = ", ".join(f"{k};dur={1e3 * v:.2f}" for k, v in timing.items())
@@ -375,6 +345,7 @@ def create_app(cfg: ServerConfig) -> FastAPI:
         async with e.lock:
             server.sessions.pop(sid, None)
             await server.run(server.store.set_status, sid, "closed")
+            server.shards.of(sid).tell("forget", sid)
             for q in e.clients:
                 q.put_nowait(None)
         return await server.run(server.match_whole, server.maps[e.row.map], None, sid)
@@ -394,10 +365,8 @@ def create_app(cfg: ServerConfig) -> FastAPI:
     async def view_data(sid: str, request: Request) -> dict[str, Any]:
         e = server.entry(sid, request.query_params.get("token") or _bearer(request))
         async with e.lock:
-            if e.live is None:
-                e.live = await server.run(server.rebuild, e)
-            live = e.live
-            return await server.run(live.view)
+            out: dict[str, Any] = await server.shard_call(e, "view")
+            return out
 
     @app.websocket("/v1/sessions/{sid}/stream")
     async def stream(ws: WebSocket, sid: str) -> None:
