@@ -13,8 +13,9 @@ Reports the latency per batch (client wall time of the POST, p50/p99/max), the s
 (its ``Server-Timing`` header: wall and thread CPU, and each stage: waiting, queueing for a worker, parsing,
 PDR, matching, storing), errors (anything but 200; a batch is resent once after a
 dropped connection, which its seq makes safe, and counted), batches that could not be sent on time, the
-server's CPU (user + system seconds over the run, as a share of one core and per session), its memory
-(resident set before the sessions and at the end, the difference per session) and the machine's load
+server's CPU (user + system seconds over the run of its process and its worker processes, as a share of one
+core and per session), its memory (resident set of them all before the sessions and at the end, the
+difference per session) and the machine's load
 average, since the load generator shares the machine. Linux only (reads /proc).
 """
 
@@ -60,16 +61,34 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def _tree(pid: int) -> list[int]:
+    """``pid`` and its descendants (the server's worker processes)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*/children"):
+            todo += [int(c) for c in task.read_text().split()]
+    return out
+
+
 def _cpu_s(pid: int) -> float:
-    parts = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+    """User + system CPU seconds of ``pid`` and its descendants."""
+    total = 0.0
+    for p in _tree(pid):
+        parts = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+        total += (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+    return total
 
 
 def _rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
+    """Resident set (MB) of ``pid`` and its descendants."""
+    total = 0.0
+    for p in _tree(pid):
+        for line in Path(f"/proc/{p}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                total += int(line.split()[1]) / 1024
+    return total
 
 
 def walks(data: Path) -> list[tuple[str, list[bytes]]]:
@@ -144,7 +163,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=120.0, help="seconds of walk replayed per session")
     ap.add_argument("--batch-s", type=float, default=1.0)
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
-    ap.add_argument("--workers", type=int, default=2, help="the server's --workers")
+    ap.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)), help="the server's --workers")
     args = ap.parse_args()
     if not (1 <= args.sessions <= 200 and 0 < args.duration <= 900 and args.batch_s > 0):
         raise SystemExit("bench.serve_load: keep it bounded: 1..200 sessions, duration up to 900 s")
@@ -194,7 +213,7 @@ def main() -> None:
     if tally.stages_ms:
         print(
             "server-side stages per batch, wall ms p50 / p99 / max (wait: behind the session's previous batch; "
-            "queue: for a worker thread and the event loop; rebuild, parse, pdr, match, store: the work):"
+            "queue: to the worker and back on the event loop; rebuild, parse, pdr, match, store: the work):"
         )
         for k, v in tally.stages_ms.items():
             a = np.array(v)

@@ -37,7 +37,7 @@ from navpdr.matching import MatchConfig
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.server.live import LiveSession, merge_walks, parse_batch
 from navpdr.server.shards import ShardError, Shards
-from navpdr.server.store import SessionRow, Store
+from navpdr.server.store import SessionRow, Store, state_json
 from navpdr.server.view import VIEW_HTML
 from navpdr.walk import Walk
 
@@ -86,9 +86,9 @@ class _Entry:
 
     row: SessionRow
     next_seq: int
-    state: dict[str, Any]
+    state: str  # the last state's JSON text, as answered
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
-    clients: set[asyncio.Queue[dict[str, Any] | None]] = field(default_factory=set)
+    clients: set[asyncio.Queue[str | None]] = field(default_factory=set)
     last_seen_s: float = field(default_factory=time.time)
 
     def authorised(self, token: str | None) -> bool:
@@ -121,9 +121,9 @@ class Server:
             if row.map not in self.maps:
                 log.warning("session %s is on map %s, which this server does not serve: left closed", row.id, row.map)
                 continue
-            state = self.store.batch_state(row.id, row.next_seq - 1) if row.next_seq > 0 else None
+            state = self.store.batch_state_json(row.id, row.next_seq - 1) if row.next_seq > 0 else None
             if state is None:
-                state = LiveSession(row.id, self.maps[row.map], row.destination).state()
+                state = state_json(LiveSession(row.id, self.maps[row.map], row.destination).state())
             self.sessions[row.id] = _Entry(row, row.next_seq, state, last_seen_s=row.last_seen_s)
 
     async def run(self, fn: Callable[..., T], *args: Any) -> T:
@@ -210,7 +210,12 @@ def _bearer(request: Request) -> str | None:
     return token.strip() if scheme.lower() == "bearer" and token.strip() else None
 
 
-def _broadcast(e: _Entry, state: dict[str, Any]) -> None:
+def _json(text: str, headers: dict[str, str] | None = None) -> Response:
+    """An answer whose body is JSON text already made (a state as stored)."""
+    return Response(content=text.encode(), media_type="application/json", headers=headers)
+
+
+def _broadcast(e: _Entry, state: str) -> None:
     for q in list(e.clients):
         if q.full():
             with contextlib.suppress(asyncio.QueueEmpty):
@@ -299,14 +304,16 @@ def create_app(cfg: ServerConfig) -> FastAPI:
         if len(server.sessions) >= cfg.max_sessions:
             raise ApiError(503, f"the server is full ({cfg.max_sessions} open sessions); try again later")
         sid, token = secrets.token_hex(8), secrets.token_urlsafe(24)
-        state = LiveSession(sid, net, dest, server.match_config).state()  # refuses a destination off the map
+        state = state_json(
+            LiveSession(sid, net, dest, server.match_config).state()
+        )  # refuses a destination off the map
         await server.run(server.store.create_session, sid, _sha(token), str(spec["map"]), dest)
         row = SessionRow(sid, _sha(token), str(spec["map"]), dest, "open", time.time(), time.time(), 0)
         server.sessions[sid] = _Entry(row, 0, state)  # its worker builds the live objects at its first batch
         return {"session_id": sid, "token": token}
 
     @app.post("/v1/sessions/{sid}/samples")
-    async def post_samples(sid: str, request: Request, response: Response) -> dict[str, Any]:
+    async def post_samples(sid: str, request: Request) -> Response:
         e = server.entry(sid, _bearer(request))
         raw_seq = request.query_params.get("seq")
         if raw_seq is None or not raw_seq.isdigit():
@@ -318,26 +325,25 @@ def create_app(cfg: ServerConfig) -> FastAPI:
             if sid not in server.sessions:
                 raise ApiError(410, f"session {sid} is closed")
             if seq < e.next_seq:  # a retry: the state answered then, nothing changes
-                old = await server.run(server.store.batch_state, sid, seq)
+                old = await server.run(server.store.batch_state_json, sid, seq)
                 if old is None:
                     raise ApiError(409, f"batch {seq} is unknown", expected_seq=e.next_seq)
-                return old
+                return _json(old)
             if seq > e.next_seq:
                 raise ApiError(409, f"batch {seq} leaves a gap: send batch {e.next_seq} first", expected_seq=e.next_seq)
             queued = time.perf_counter()
-            got: tuple[dict[str, Any], dict[str, float]] = await server.shard_call(e, "batch", seq, body)
+            got: tuple[str, dict[str, float]] = await server.shard_call(e, "batch", seq, body)
             state, timing = got
             e.next_seq, e.state = seq + 1, state
             # wait: behind this session's previous batch (its lock); queue: to its worker process and back
             timing["wait"] = queued - arrived
             timing["queue"] = time.perf_counter() - queued - timing["work"]
-            response.headers["Server-Timing"] = ", ".join(f"{k};dur={1e3 * v:.2f}" for k, v in timing.items())
             _broadcast(e, state)
-        return state
+        return _json(state, {"Server-Timing": ", ".join(f"{k};dur={1e3 * v:.2f}" for k, v in timing.items())})
 
     @app.get("/v1/sessions/{sid}")
-    async def get_session(sid: str, request: Request) -> dict[str, Any]:
-        return server.entry(sid, _bearer(request)).state
+    async def get_session(sid: str, request: Request) -> Response:
+        return _json(server.entry(sid, _bearer(request)).state)
 
     @app.delete("/v1/sessions/{sid}")
     async def delete_session(sid: str, request: Request) -> dict[str, Any]:
@@ -375,10 +381,10 @@ def create_app(cfg: ServerConfig) -> FastAPI:
             await ws.close(code=4401)
             return
         await ws.accept()
-        q: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue(maxsize=WS_QUEUE)
+        q: asyncio.Queue[str | None] = asyncio.Queue(maxsize=WS_QUEUE)
         e.clients.add(q)
         try:
-            await ws.send_json(e.state)
+            await ws.send_text(e.state)
             recv = asyncio.ensure_future(ws.receive())
             while True:
                 get = asyncio.ensure_future(q.get())
@@ -394,7 +400,7 @@ def create_app(cfg: ServerConfig) -> FastAPI:
                     recv.cancel()
                     await ws.close(code=1000)
                     break
-                await ws.send_json(state)
+                await ws.send_text(state)
         except (WebSocketDisconnect, RuntimeError, OSError):
             pass
         finally:

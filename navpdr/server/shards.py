@@ -35,7 +35,7 @@ from navpdr.errors import NavpdrError
 from navpdr.matching import MatchConfig
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.server.live import LiveSession, parse_batch
-from navpdr.server.store import Store
+from navpdr.server.store import Store, state_json
 from navpdr.walk import Positions, Stream, Walk
 
 log = logging.getLogger("navpdr.server")
@@ -100,10 +100,10 @@ class ShardState:
 
     def batch(
         self, sid: str, map_name: str, dest: tuple[float, float] | None, seq: int, body: bytes
-    ) -> tuple[dict[str, Any], dict[str, float]]:
-        """Parse, check, feed, store: (the new state, its timings in seconds: ``work`` and ``cpu`` the wall and
-        thread-CPU time of it all, ``rebuild``, ``parse``, ``pdr``, ``match`` (with guidance) and ``store``
-        wall). NavpdrError (WalkFormatError) before anything changed."""
+    ) -> tuple[str, dict[str, float]]:
+        """Parse, check, feed, store: (the new state's JSON text, as answered and stored, and its timings in
+        seconds: ``work`` and ``cpu`` the wall and thread-CPU time of it all, ``rebuild``, ``parse``, ``pdr``,
+        ``match`` (with guidance) and ``store`` wall). NavpdrError (WalkFormatError) before anything changed."""
         t0, c0 = time.perf_counter(), time.thread_time()
         live = self._session(sid, map_name, dest)
         t1 = time.perf_counter()
@@ -111,7 +111,7 @@ class ShardState:
         live.check(batch)
         t2 = time.perf_counter()
         try:
-            state = live.feed(seq, batch)
+            state = state_json(live.feed(seq, batch))
             t3 = time.perf_counter()
             self.store.add_batch(sid, seq, body, state)
         except BaseException:

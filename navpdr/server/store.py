@@ -40,6 +40,11 @@ CREATE TABLE IF NOT EXISTS batches (
 """
 
 
+def state_json(state: dict[str, Any]) -> str:
+    """A state as the JSON text answered and stored (compact, UTF-8 as is, no NaN: ValueError)."""
+    return json.dumps(state, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
 @dataclass(frozen=True)
 class SessionRow:
     """A stored session (``destination`` (lat, lon) degrees or None)."""
@@ -82,15 +87,17 @@ class Store:
                 (sid, token_sha256, map_name, None if dest is None else json.dumps(list(dest)), now, now),
             )
 
-    def add_batch(self, sid: str, seq: int, body: bytes, state: dict[str, Any]) -> None:
-        """Store batch ``seq`` and the state answered for it, and move the session's next seq on (one transaction)."""
+    def add_batch(self, sid: str, seq: int, body: bytes, state: dict[str, Any] | str) -> None:
+        """Store batch ``seq`` and the state answered for it (a dict, or its JSON text), and move the session's
+        next seq on (one transaction)."""
+        text = state if isinstance(state, str) else state_json(state)
         now = time.time()
         with self._lock:
             self._db.execute("BEGIN IMMEDIATE")
             try:
                 self._db.execute(
                     "INSERT INTO batches (session_id, seq, body, state, received_s) VALUES (?,?,?,?,?)",
-                    (sid, seq, body, json.dumps(state, ensure_ascii=False), now),
+                    (sid, seq, body, text, now),
                 )
                 self._db.execute("UPDATE sessions SET next_seq = ?, last_seen_s = ? WHERE id = ?", (seq + 1, now, sid))
                 self._db.execute("COMMIT")
@@ -100,9 +107,14 @@ class Store:
 
     def batch_state(self, sid: str, seq: int) -> dict[str, Any] | None:
         """The state answered for batch ``seq``, or None."""
+        text = self.batch_state_json(sid, seq)
+        return None if text is None else dict(json.loads(text))
+
+    def batch_state_json(self, sid: str, seq: int) -> str | None:
+        """The state answered for batch ``seq`` as its JSON text, or None."""
         with self._lock:
             row = self._db.execute("SELECT state FROM batches WHERE session_id = ? AND seq = ?", (sid, seq)).fetchone()
-        return None if row is None else dict(json.loads(row[0]))
+        return None if row is None else str(row[0])
 
     def batches(self, sid: str) -> Iterator[tuple[int, bytes]]:
         """Every stored batch of the session, in order: (seq, body)."""

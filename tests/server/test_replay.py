@@ -114,6 +114,22 @@ def test_states_answered_pushed_and_read_agree(replayed: dict[str, Any], batches
                           "decisions", "guidance", "warnings"}  # fmt: skip
 
 
+def test_worker_processes_answer_what_an_in_process_session_does(
+    replayed: dict[str, Any], batches: list[bytes]
+) -> None:
+    """The server's worker process gives, batch for batch, the states a LiveSession fed the same batches in
+    this process gives: sharding the sessions over processes changes nothing."""
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.server.live import LiveSession, parse_batch
+    from navpdr.walk import read_walk
+
+    ref = read_walk(WALK).ref
+    assert ref is not None
+    live = LiveSession(replayed["sid"], WalkNetwork.load(MAP), (float(ref.lat_deg[-1]), float(ref.lon_deg[-1])))
+    here = [json.loads(json.dumps(live.feed(seq, parse_batch(b)))) for seq, b in enumerate(batches)]
+    assert here == replayed["states"]
+
+
 def test_guidance_announces_every_node_before_it_and_arrives(replayed: dict[str, Any]) -> None:
     states = replayed["states"]
     g = [s["guidance"] for s in states if s["guidance"] is not None]

@@ -46,3 +46,51 @@ def test_kill_and_restart_loses_no_accepted_batch(
     finally:
         s.stop()
     assert "Traceback" not in s.errors_logged()
+
+
+def _workers(pid: int) -> list[int]:
+    """The server's worker processes (its children but multiprocessing's resource tracker)."""
+    from pathlib import Path
+
+    kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*/children") for c in task.read_text().split()]
+    return [k for k in kids if b"resource_tracker" not in Path(f"/proc/{k}/cmdline").read_bytes()]
+
+
+def test_a_killed_worker_process_is_replaced_and_the_session_carries_on(
+    tmp_path_factory: pytest.TempPathFactory, batches: list[bytes], needs_files: None
+) -> None:
+    """SIGKILL every worker process mid-walk: the next batch is answered (by a new worker that rebuilds the
+    session from the store), never with a 500, and the session ends as one that was never interrupted."""
+    import os
+    import signal
+    from pathlib import Path
+
+    if not Path("/proc/self/task").is_dir():
+        pytest.skip("needs Linux /proc to find the worker processes")
+    s = Served(tmp_path_factory.mktemp("workers") / "data", "--workers", "2").start()
+    try:
+        assert s.proc is not None
+        a, auth_a = new_session(s.url)
+        b, auth_b = new_session(s.url)
+        with httpx.Client(base_url=s.url, headers=auth_a, timeout=120) as c:
+            for seq in range(40):
+                assert _post(c, a, seq, batches[seq]).status_code == 200
+            old = _workers(s.proc.pid)
+            assert len(old) == 2
+            for pid in old:
+                os.kill(pid, signal.SIGKILL)
+            for seq in range(40, 80):
+                r = _post(c, a, seq, batches[seq])
+                assert r.status_code in (200, 503), r.text
+                if r.status_code == 503:  # the worker stopped while it had this batch: send it again
+                    assert _post(c, a, seq, batches[seq]).status_code == 200
+            after_a = c.get(f"/v1/sessions/{a}").json()
+            assert set(_workers(s.proc.pid)).isdisjoint(old)
+        with httpx.Client(base_url=s.url, headers=auth_b, timeout=120) as c:
+            for seq in range(80):
+                assert _post(c, b, seq, batches[seq]).status_code == 200
+            after_b = c.get(f"/v1/sessions/{b}").json()
+        assert after_a["seq"] == 79 and after_a["steps"] > 50
+        assert {**after_a, "session_id": b} == after_b
+    finally:
+        s.stop()
