@@ -1,6 +1,7 @@
 """Route guidance: instructions announced before their node, off-route alarms, on shortest-route walks.
 
-``python -m bench.guidance_eval [--walks 40] [--detours 20] [--seed 0] [--jobs 2] [--map M] [--independent]``
+``python -m bench.guidance_eval [--walks 40] [--detours 20] [--seed 0] [--jobs 2] [--map M] [--pdr stream|batch]
+[--tune] [--independent]``
 
 The evaluation the issue asks for (issue 21): on every shipped map, walks simulated by ``navpdr.sim`` along
 the *shortest* route between two random nodes (so the first planned route is the walked one), GNSS lost after
@@ -18,6 +19,12 @@ Announced: of the route's instructions whose node the walker reaches (true time)
 answer named as ``next`` before that time (answers are dated by the PDR step that produced them). Nodes
 reached before the first guidance answer (the first metres of the walk) are counted apart.
 
+Late instructions are classified (a false re-plan before the node, the matcher lost, two instructions within
+10 m, named only after the walker reached the node, never named). ``--pdr batch`` feeds the live session the
+batch ``fusion`` PDR's steps instead of its stream PDR's, so the guide's own misses show apart from the
+stream PDR's. ``--tune`` also replays the recorded answers through guides with other settings (off-route,
+and the announcement's ``then_within_m`` / ``announce_ahead_s``).
+
 Walk i of map m uses seed ``SEED_BASE[m] + 1000·seed + i`` (followed) and ``... + 500 + i`` (detours), so
 ``--seed 1`` is another set (the one the guide's constants were chosen on; ``--seed 0`` reports).
 ``--independent``: the old check on ``../shared/data/sim-independent`` (their routes are not shortest paths).
@@ -30,7 +37,7 @@ import json
 import math
 import subprocess
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -125,6 +132,38 @@ def _detour(net: WalkNetwork, path: list[int], rng: np.random.Generator) -> tupl
 
 
 # ------------------------------------------------------------------------------------------------ replay
+class _BatchPdr:
+    """Stands in for a live session's stream PDR (``--pdr batch``): the batch ``fusion`` PDR of the whole walk
+    (what ``navpdr match`` uses), each step given out with the first batch that reaches its time, with the
+    GNSS fix the offline matcher pairs with it. It separates the guide's own misses from the stream PDR's."""
+
+    def __init__(self, walk: Any, net: WalkNetwork, cfg: Any) -> None:
+        from navpdr.matching._path import fixes_per_step
+        from navpdr.matching.match import matching_pdr_config
+        from navpdr.pdr import run
+
+        track = run(walk, matching_pdr_config("fusion", None, None)).track
+        fx = fixes_per_step(track, walk.gnss, net, cfg)
+        self.frame = track.frame
+        self.first_fix = (float(track.t0_s), track.frame.lat0_deg, track.frame.lon0_deg, float(track.start_acc_m))
+        self.frozen = False
+        self.t_s = -math.inf
+        self._steps = [
+            StreamStep(float(t), float(ln), float(h), float(t), False,
+                       None if f < 0 else (float(fx.lat_deg[f]), float(fx.lon_deg[f]), float(fx.acc_m[f])))
+            for t, ln, h, f in zip(track.t_s, track.step_length_m, track.heading_deg, fx.step, strict=True)
+        ]  # fmt: skip
+        self._next = 0
+
+    def feed(self, batch: Any) -> list[StreamStep]:
+        """The steps up to the batch's last sample."""
+        self.t_s = float(batch.t_end_s)
+        k = self._next
+        while self._next < len(self._steps) and self._steps[self._next].t_s <= self.t_s:
+            self._next += 1
+        return self._steps[k : self._next]
+
+
 class _Recorder(LiveSession):
     """A live session that dates every answer by the PDR step that produced it (the bench's clock)."""
 
@@ -132,7 +171,8 @@ class _Recorder(LiveSession):
         super().__init__(*a, **k)
         self.keep = keep
         self.first_route: Route | None = None
-        self.kept: list[tuple[float, int, float, float, Posterior | None]] = []  # (t, edge, offset, support, post)
+        #: (t, edge, offset, support, post, lead_m, speed_mps) of every answer on the first route and after
+        self.kept: list[tuple[float, int, float, float, Posterior | None, float, float]] = []
         self.t_push = math.nan
         self.answers: list[tuple[float, dict[str, Any] | None, bool]] = []  # (t, next, off_route)
         self.where: list[tuple[float, float, float]] = []  # (t of the step answered, lat, lon)
@@ -147,7 +187,7 @@ class _Recorder(LiveSession):
         if not had and self.guide is not None:
             self.first_route = self.guide.route
         if self.keep and self.first_route is not None:
-            self.kept.append((self.t_push, a.edge, a.offset_m, a.support, post))
+            self.kept.append((self.t_push, a.edge, a.offset_m, a.support, post, *self._lead(a.t_s)))
         self.where.append((a.t_s, a.lat_deg, a.lon_deg))
         g = self.guidance
         if g is not None:
@@ -171,6 +211,10 @@ class Outcome:
     delay_steps: int | None = None
     delay_batch_steps: int | None = None
     late_nodes: list[int] = field(default_factory=list)
+    #: every late instruction: node, time, kind (see _classify), gap to the previous one, answer's distance
+    misses: list[dict[str, Any]] = field(default_factory=list)
+    #: --tune: "then_within_m/announce_ahead_s/lag" -> (instructions reached, announced before)
+    tune_announce: dict[str, tuple[int, int]] = field(default_factory=dict)
     #: --tune: "grace/steps/mass/settle" -> the first alarm: "false", the delay in steps, or "none"
     tune: dict[str, str] = field(default_factory=dict)
     attitude: str = ""
@@ -194,19 +238,19 @@ def _tune(o: Outcome, live: _Recorder, net: WalkNetwork, steps: Any, t_leave: fl
         )
         guide = Guide(net, live.first_route, cfg)
         res = "none"
-        for t, e, off, sup, post in live.kept:
+        for t, e, off, sup, post, _, _ in live.kept:
             if guide.update(e, off, sup, post).off_route:
                 res = "false" if t < t_leave else str(sum(1 for s in steps if t_leave <= float(s.t) <= t + 1e-9))
                 break
         o.tune[f"{grace:g}/{n}/{mass:g}/{settle}"] = res
 
 
-def run_walk(job: tuple[str, str, int, bool]) -> Outcome:
-    """Simulate and replay one walk (``kind`` "follow" or "detour")."""
+def run_walk(job: tuple[str, str, int, bool, str]) -> Outcome:
+    """Simulate and replay one walk (``kind`` "follow" or "detour"; ``pdr`` "stream" or "batch")."""
     from navpdr.sim import SimConfig, simulate
     from navpdr.sim.route import route_from_nodes
 
-    kind, name, seed, tune = job
+    kind, name, seed, tune, pdr = job
     net = _net(name)
     rng = np.random.default_rng([seed, 0x6775_6964])
     if kind == "follow":
@@ -226,6 +270,8 @@ def run_walk(job: tuple[str, str, int, bool]) -> Outcome:
     dest = planned[-1]
     la, lo = net.to_latlon(net.node_xy[[dest]])
     live = _Recorder("eval", net, (float(la[0]), float(lo[0])), keep=tune)
+    if pdr == "batch":
+        live.pdr = _BatchPdr(sim.walk, net, live.cfg)  # type: ignore[assignment]
     import tempfile
 
     with tempfile.NamedTemporaryFile(suffix=".csv") as f:
@@ -259,13 +305,30 @@ def _score(o: Outcome, live: _Recorder, batch_end: list[float], truth: Any, net:
         o.delay_batch_steps = sum(1 for s in steps if t_leave <= float(s.t) <= t_b + 1e-9)
     if live.guide is None:
         return o
-    first = live.answers[0][0] if live.answers else math.inf
     route_nodes = set(live.guide.route.nodes) if o.reroutes == 0 else None
+    o.reached, o.early, o.before_guidance, misses = _announced(live.answers, route_nodes, truth, net, t_leave)
+    o.late_nodes = [m["node"] for m in misses]
+    if live.first_route is not None:
+        o.misses = [_classify(m, live, live.first_route, alarms, net) for m in misses]
+    _tune_announce(o, live, truth, net, t_leave)
+    return o
+
+
+def _announced(answers: list[tuple[float, dict[str, Any] | None, bool]], route_nodes: set[int] | None, truth: Any,
+               net: WalkNetwork, t_leave: float) -> tuple[int, int, int, list[dict[str, Any]]]:  # fmt: skip
+    """(instructions reached, of them named by an answer before the walker reached the node, reached before the
+    first answer, the misses: ``{node, index, t}``). An instruction is named by ``next`` or by its ``then``."""
+    first = answers[0][0] if answers else math.inf
     named: dict[int, float] = {}
-    for t, nxt, _ in live.answers:
+    for t, nxt, _ in answers:
         if nxt is not None and nxt.get("node") is not None:
             named.setdefault(int(nxt["node"]), t)
+            then = nxt.get("then")
+            if then is not None:
+                named.setdefault(int(then["node"]), t)
     ids = net.node_ids
+    reached = early = before = 0
+    misses: list[dict[str, Any]] = []
     for d in truth.decisions:
         if float(d.t) >= t_leave:
             break
@@ -273,14 +336,69 @@ def _score(o: Outcome, live: _Recorder, batch_end: list[float], truth: Any, net:
         if route_nodes is not None and idx not in route_nodes:
             continue
         if float(d.t) < first:
-            o.before_guidance += 1
+            before += 1
             continue
-        o.reached += 1
+        reached += 1
         if named.get(int(d.node), math.inf) < float(d.t):
-            o.early += 1
+            early += 1
         else:
-            o.late_nodes.append(int(d.node))
-    return o
+            misses.append({"node": int(d.node), "index": idx, "t": float(d.t),
+                           "named_after_s": named.get(int(d.node), math.inf) - float(d.t)})  # fmt: skip
+    return reached, early, before, misses
+
+
+#: A missed instruction this close (metres along the route) to the one before it counts as "close".
+CLOSE_M = 10.0
+
+
+def _classify(miss: dict[str, Any], live: _Recorder, route: Route, alarms: list[tuple[float, float]],
+              net: WalkNetwork) -> dict[str, Any]:  # fmt: skip
+    """Why an instruction was announced late: ``replan`` (an off_route re-plan before the node), ``lost`` (the
+    answers were > 10 m off the node when the walker reached it), ``close`` (within CLOSE_M of the previous
+    instruction), ``lag`` (named, but only after the walker reached the node), ``never``. With the gap to the
+    previous instruction (m), the answer's distance from the node (m) and how late it was named (s)."""
+    t = miss["t"]
+    gap = math.nan
+    dist = {ins.node: ins.distance_m for ins in route.instructions}
+    if miss["node"] in dist:
+        prev = [ins.distance_m for ins in route.instructions if ins.distance_m < dist[miss["node"]]]
+        gap = dist[miss["node"]] - (prev[-1] if prev else 0.0)
+    near = [(abs(tt - t), la, lo) for tt, la, lo in live.where if tt <= t + 1e-9]
+    off_m = math.nan
+    if near:
+        _, la, lo = min(near)
+        xy = net.from_latlon([la], [lo])[0]
+        off_m = float(np.hypot(*(xy - net.node_xy[miss["index"]])))
+    if any(ta < t for ta, _ in alarms):
+        kind = "replan"
+    elif off_m > 10.0:
+        kind = "lost"
+    elif gap <= CLOSE_M:
+        kind = "close"
+    elif math.isfinite(miss["named_after_s"]):
+        kind = "lag"
+    else:
+        kind = "never"
+    return {**miss, "kind": kind, "gap_m": round(gap, 1), "answer_off_m": round(off_m, 1)}
+
+
+#: --tune-announce: (then_within_m, announce_ahead_s, the matcher's lag counted) tried on the recorded answers.
+ANNOUNCE_GRID = [(w, a, lag) for lag in (False, True) for w in (0.0, 10.0, 20.0, 30.0) for a in (0.0, 1.0, 2.0)]
+
+
+def _tune_announce(o: Outcome, live: _Recorder, truth: Any, net: WalkNetwork, t_leave: float) -> None:
+    """For each ANNOUNCE_GRID setting, (reached, announced before) from a guide replaying the recorded answers."""
+    if live.first_route is None or not live.keep:
+        return
+    for within, ahead, lag in ANNOUNCE_GRID:
+        guide = Guide(net, live.first_route, replace(GuideConfig(), then_within_m=within, announce_ahead_s=ahead))
+        answers = []
+        for t, e, off, sup, post, lead, speed in live.kept:
+            g = guide.update(e, off, sup, post, lead if lag else 0.0, speed)
+            answers.append((t, g.next, g.off_route))
+        nodes = set(guide.route.nodes) if guide.reroutes == 0 else None
+        reached, early, _, _ = _announced(answers, nodes, truth, net, t_leave)
+        o.tune_announce[f"{within:g}/{ahead:g}/{int(lag)}"] = (reached, early)
 
 
 def _errors(o: Outcome, live: _Recorder, steps: Any, net: WalkNetwork, t_leave: float) -> None:
@@ -344,6 +462,28 @@ def report(rows: list[Outcome]) -> None:
               f"all: {d}")  # fmt: skip
 
 
+def report_misses(rows: list[Outcome]) -> None:
+    """The late instructions by kind (see _classify)."""
+    ms = [m for o in rows for m in o.misses]
+    kinds = ("replan", "lost", "close", "lag", "never")
+    counts = {k: sum(1 for m in ms if m["kind"] == k) for k in kinds}
+    print(f"  late instructions by kind: {', '.join(f'{k} {v}' for k, v in counts.items())} "
+          f"(replan: a false off_route re-plan before; lost: the answer > 10 m from the node; close: within "
+          f"{CLOSE_M:g} m of the previous instruction; lag: named only after the walker reached it)")  # fmt: skip
+    lag = sorted(round(m["named_after_s"], 1) for m in ms if m["kind"] == "lag")
+    if lag:
+        print(f"  lag: named this many seconds after the walker reached the node: p50 {np.median(lag):.1f}, all {lag}")
+
+
+def report_tune_announce(rows: list[Outcome]) -> None:
+    """Per ANNOUNCE_GRID setting: instructions announced before their node, on the recorded answers."""
+    print("then_within_m / announce_ahead_s / matcher lag counted: announced before the node (recorded answers)")
+    for key in rows[0].tune_announce if rows else []:
+        reached = sum(o.tune_announce[key][0] for o in rows if key in o.tune_announce)
+        early = sum(o.tune_announce[key][1] for o in rows if key in o.tune_announce)
+        print(f"  {key:<10} {early}/{reached} ({_pct(early, reached)})")
+
+
 def report_tune(rows: list[Outcome]) -> None:
     """Per TUNE_GRID setting: followed walks without a false alarm, detours caught within 10 steps."""
     fol = [o for o in rows if o.kind == "follow"]
@@ -382,6 +522,8 @@ def main() -> None:
     ap.add_argument("--map", action="append", choices=MAPS, help="only these maps (default: all three)")
     ap.add_argument("--tune", action="store_true", help="also try TUNE_GRID's guide settings (to the first alarm)")
     ap.add_argument("--json", type=Path, help="write every walk's outcome here")
+    ap.add_argument("--pdr", choices=("stream", "batch"), default="stream",
+                    help="the live session's PDR: its stream PDR, or the batch fusion PDR's steps")  # fmt: skip
     ap.add_argument("--independent", action="store_true", help="the old check on ../shared/data/sim-independent")
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     args = ap.parse_args()
@@ -391,12 +533,13 @@ def main() -> None:
     if not (0 <= args.walks <= 500 and 0 <= args.detours <= 500 and 1 <= args.jobs <= 8):
         raise SystemExit("bench.guidance_eval: keep it bounded: walks, detours 0..500 per map, jobs 1..8")
     maps = args.map or list(MAPS)
-    jobs = [(k, m, SEED_BASE[m] + 1000 * args.seed + off + i, args.tune) for m in maps
+    jobs = [(k, m, SEED_BASE[m] + 1000 * args.seed + off + i, args.tune, args.pdr) for m in maps
             for k, n, off in (("follow", args.walks, 0), ("detour", args.detours, 500)) for i in range(n)]  # fmt: skip
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()  # fmt: skip
     print(f"guidance on simulated shortest-route walks: maps {', '.join(maps)}, {args.walks} followed + "
-          f"{args.detours} detour walks per map, set --seed {args.seed}, commit {commit}")  # fmt: skip
+          f"{args.detours} detour walks per map, set --seed {args.seed}, --pdr {args.pdr}, "
+          f"commit {commit}")  # fmt: skip
     with ProcessPoolExecutor(args.jobs) as ex:
         rows = list(ex.map(run_walk, jobs))
     for m in maps:
@@ -404,8 +547,10 @@ def main() -> None:
         report([o for o in rows if o.map == m])
     print("-- all maps")
     report(rows)
+    report_misses(rows)
     if args.tune:
         report_tune(rows)
+        report_tune_announce(rows)
     if args.json:
         args.json.write_text(json.dumps([asdict(o) for o in rows], indent=1))
 

@@ -5,8 +5,12 @@ along it, support) one step at a time:
 
 * progress along the route is the matched point's distance from the route start, on the first occurrence of
   its edge at or after the progress so far (so a route passing an edge twice is followed in order);
-* ``next``: the first instruction beyond the progress, with the distance to it and its text
-  (``in 40 m turn left onto 五条通``); past the last one, ``arrive`` at the destination;
+* ``next``: the first instruction beyond the walker's predicted progress (the matched progress plus
+  ``lead_m``, what the walker has walked since the matched step: the matcher answers a few steps late), with
+  the distance to it and its text (``in 40 m turn left onto 五条通``); past the last one, ``arrive`` at the
+  destination. When the instruction after it follows within ``then_within_m`` metres, it is announced with
+  it as ``then`` (``in 40 m turn left onto 五条通, then turn right onto 烏丸通``): a walker would reach it
+  before the next answer had passed the first;
 * ``off_route``: given the filter's posterior (:class:`Posterior`: every particle's edge, offset and weight,
   newer than the smoothed answer), at least ``off_route_mass`` of its weight lies off the route (on an edge
   not on it, farther than ``off_route_grace_m`` from a route node) for ``off_route_steps`` steps in a row; the
@@ -41,7 +45,10 @@ class GuideConfig:
     matcher's position runs a little past a node before it follows the turn); ``off_route_mass`` the share
     (0..1) of posterior weight off the route that counts as an off-route step when a posterior is given;
     ``off_route_settle_steps`` answers on the first route (not a re-planned one) before off-route is judged
-    (the matcher's first placements, while the PDR heading is not yet calibrated, may take a wrong exit)."""
+    (the matcher's first placements, while the PDR heading is not yet calibrated, may take a wrong exit);
+    ``then_within_m`` metres between two instructions within which the second is announced with the first
+    (0: never); ``announce_ahead_s`` seconds of walking (at the walker's recent speed) added to the predicted
+    progress that chooses ``next``, for the time an answer takes to reach the walker and stay on screen."""
 
     # off_route_steps, off_route_grace_m, off_route_mass and off_route_settle_steps: chosen with
     # ``python -m bench.guidance_eval --seed 1 --tune`` (simulated shortest-route and detour walks; reported on
@@ -52,6 +59,9 @@ class GuideConfig:
     off_route_grace_m: float = 1.0
     off_route_mass: float = 0.9
     off_route_settle_steps: int = 20
+    # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune-announce``
+    then_within_m: float = 0.0
+    announce_ahead_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.off_route_steps, int) and self.off_route_steps >= 1):
@@ -63,7 +73,7 @@ class GuideConfig:
         for name in ("min_support", "off_route_mass"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
-        for name in ("arrive_radius_m", "off_route_grace_m"):
+        for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
@@ -178,10 +188,19 @@ class Guide:
             return None
         return self._point(*where)
 
-    def update(self, edge: int, offset_m: float, support: float = 1.0, posterior: Posterior | None = None) -> Guidance:
+    def update(
+        self,
+        edge: int,
+        offset_m: float,
+        support: float = 1.0,
+        posterior: Posterior | None = None,
+        lead_m: float = 0.0,
+        speed_mps: float = 0.0,
+    ) -> Guidance:
         """The guidance at the matched point ``offset_m`` metres along ``edge`` (from its u end), which the
         matcher supports with ``support`` (0..1); ``posterior`` the filter's particles at its newest step
-        (off-route is then judged on them, see the module docstring)."""
+        (off-route is then judged on them, see the module docstring); ``lead_m`` metres the walker has walked
+        since the matched step and ``speed_mps`` their recent walking speed (m/s), for ``next``."""
         rerouted = False
         here = self._off_step(edge, offset_m, support, posterior)
         if here is not None:
@@ -199,8 +218,9 @@ class Guide:
             self.arrived = True
         if self.arrived:
             remaining = 0.0
+        ahead = max(lead_m, 0.0) + self.cfg.announce_ahead_s * max(speed_mps, 0.0)
         return Guidance(
-            next=None if self.arrived else self._next(),
+            next=None if self.arrived else self._next(ahead),
             off_route=rerouted,
             arrived=self.arrived,
             remaining_m=remaining,
@@ -213,20 +233,32 @@ class Guide:
         lat, lon = self.network.to_latlon(xy)
         return RoutePoint(edge, float(offset_m), float(lat[0]), float(lon[0]), 0.0)
 
-    def _next(self) -> dict[str, Any]:
-        for ins in self.route.instructions:
-            if ins.distance_m > self.progress_m:
-                d = ins.distance_m - self.progress_m
+    def _next(self, ahead_m: float = 0.0) -> dict[str, Any]:
+        """The first instruction beyond ``ahead_m`` metres past the progress (``then`` the one after it when
+        within ``then_within_m``), or ``arrive``."""
+        at = self.progress_m + ahead_m
+        ins_all = self.route.instructions
+        for k, ins in enumerate(ins_all):
+            if ins.distance_m > at:
+                d = max(ins.distance_m - self.progress_m - ahead_m, 0.0)
+                text = instruction_text(d, ins.turn, ins.onto_street)
+                then = None
+                if k + 1 < len(ins_all) and ins_all[k + 1].distance_m - ins.distance_m <= self.cfg.then_within_m:
+                    nx = ins_all[k + 1]
+                    then = {"distance_m": round(nx.distance_m - ins.distance_m, 1), "turn": nx.turn,
+                            "onto_street": nx.onto_street, "node": nx.node}  # fmt: skip
+                    text += f", then {instruction_text(0.0, nx.turn, nx.onto_street).removeprefix('now ')}"
                 return {
                     "distance_m": round(d, 1),
                     "turn": ins.turn,
                     "onto_street": ins.onto_street,
-                    "text": instruction_text(d, ins.turn, ins.onto_street),
+                    "text": text,
                     "node": ins.node,
                     "lat": round(ins.lat, 7),
                     "lon": round(ins.lon, 7),
+                    "then": then,
                 }
-        d = max(self.route.distance_m - self.progress_m, 0.0)
+        d = max(self.route.distance_m - self.progress_m - ahead_m, 0.0)
         return {
             "distance_m": round(d, 1),
             "turn": "arrive",
@@ -235,4 +267,5 @@ class Guide:
             "node": None,
             "lat": round(self.route.end.lat, 7),
             "lon": round(self.route.end.lon, 7),
+            "then": None,
         }

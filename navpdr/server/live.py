@@ -33,6 +33,9 @@ from navpdr.network.walknetwork import WalkNetwork
 from navpdr.pdr.stream import StreamPdr, StreamStep
 from navpdr.walk import Positions, Stream, Walk, read_walk, walk_from_text
 
+#: Steps over which the walking speed for the guide's predicted arrival is taken (more than the matcher's lag).
+LEAD_STEPS = 8
+
 #: Where batches are parsed (a RAM disk when there is one).
 _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
 
@@ -140,6 +143,7 @@ class LiveSession:
         self.has_mag = True
         self._match_s = 0.0
         self.timing: dict[str, float] = {}
+        self._pushed: list[tuple[float, float]] = []  # (t_s, length_m) of the last steps given to the matcher
 
     # ---------------------------------------------------------------------------------------- input
     def check(self, batch: Walk) -> None:
@@ -202,6 +206,7 @@ class LiveSession:
         assert self._frame is not None
         la, lo = self._frame.to_latlon(*self._raw_en)
         self.raw.append((float(la), float(lo)))
+        self._pushed = [*self._pushed[-(LEAD_STEPS - 1) :], (step.t_s, step.length_m)]
         try:
             if step.fix is not None:
                 answers = self.match.push(step.t_s, step.length_m, step.heading_deg, *step.fix)
@@ -228,7 +233,18 @@ class LiveSession:
                 self.guide = Guide(self.network, plan_route(self.network, here, self.dest))
             except NavpdrError:
                 return
-        self.guidance = self.guide.update(a.edge, a.offset_m, a.support, post)
+        lead, speed = self._lead(a.t_s)
+        self.guidance = self.guide.update(a.edge, a.offset_m, a.support, post, lead, speed)
+
+    def _lead(self, t_answered_s: float) -> tuple[float, float]:
+        """(metres the PDR has walked since the answered step, the walking speed over the last steps in m/s):
+        how far the walker is probably ahead of the matcher's answer, which comes a few steps late."""
+        lead = sum(length for t, length in self._pushed if t > t_answered_s + 1e-9)
+        if len(self._pushed) < 2:
+            return lead, 0.0
+        span = self._pushed[-1][0] - self._pushed[0][0]
+        walked = sum(length for _, length in self._pushed[1:])
+        return lead, walked / span if span > 0 else 0.0
 
     # ---------------------------------------------------------------------------------------- output
     def state(self) -> dict[str, Any]:

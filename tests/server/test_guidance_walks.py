@@ -15,7 +15,7 @@ def _replay(kind: str, seed: int) -> tuple[object, object]:
 
     if not (ROOT / "maps" / "hieizan.graphml").is_file():
         pytest.skip("maps/hieizan.graphml is not in the checkout")
-    return ge.run_walk((kind, "hieizan", seed, False)), ge
+    return ge.run_walk((kind, "hieizan", seed, False, "stream")), ge
 
 
 def test_detour_raises_off_route_within_10_steps_and_reroutes() -> None:
