@@ -72,10 +72,10 @@ def _tree(pid: int) -> list[int]:
     return out
 
 
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of ``pid`` and its descendants."""
+def _cpu_s(pid: int, tree: bool = True) -> float:
+    """User + system CPU seconds of ``pid`` and (``tree``) its descendants."""
     total = 0.0
-    for p in _tree(pid):
+    for p in _tree(pid) if tree else [pid]:
         parts = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
         total += (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
     return total
@@ -190,9 +190,11 @@ def main() -> None:
                 raise SystemExit(f"bench.serve_load: warm-up failed: {warm.errors[:3]}")
             load0 = os.getloadavg()[0]
             rss0, cpu0, wall0 = _rss_mb(proc.pid), _cpu_s(proc.pid), time.perf_counter()
+            http0 = _cpu_s(proc.pid, tree=False)
             client0 = time.process_time()
             tally = asyncio.run(run_load(url, items, args.sessions, n, args.batch_s))
             wall, cpu = time.perf_counter() - wall0, _cpu_s(proc.pid) - cpu0
+            http = _cpu_s(proc.pid, tree=False) - http0
             client = time.process_time() - client0
             rss1, load1 = _rss_mb(proc.pid), os.getloadavg()[0]
         finally:
@@ -221,7 +223,8 @@ def main() -> None:
     print(f"latency per batch: p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
           f"max {ms.max():.1f} ms")  # fmt: skip
     print(f"server CPU {cpu:.1f} s over {wall:.1f} s = {100 * cpu / wall:.0f} % of one core, "
-          f"{100 * cpu / wall / args.sessions:.2f} % per session")  # fmt: skip
+          f"{100 * cpu / wall / args.sessions:.2f} % per session; of it the HTTP process {http:.1f} s "
+          f"({1e3 * http / max(len(tally.latency_s), 1):.2f} ms per batch)")  # fmt: skip
     print(f"load generator (this process) CPU {client:.1f} s = {100 * client / wall:.0f} % of one core")
     if "queue" in tally.stages_ms:
         inside = np.array(tally.stages_ms["wait"]) + np.array(tally.stages_ms["queue"]) + np.array(tally.work_ms)

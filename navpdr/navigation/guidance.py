@@ -9,8 +9,8 @@ along it, support) one step at a time:
   ``lead_m``, what the walker has walked since the matched step: the matcher answers a few steps late), with
   the distance to it and its text (``in 40 m turn left onto 五条通``); past the last one, ``arrive`` at the
   destination. When the instruction after it follows within ``then_within_m`` metres, it is announced with
-  it as ``then`` (``in 40 m turn left onto 五条通, then turn right onto 烏丸通``): a walker would reach it
-  before the next answer had passed the first;
+  it as ``then`` (``in 40 m turn left onto 五条通, then turn right onto 烏丸通``, or ``then in 15 m …``): a
+  walker would reach it before the next answer had passed the first;
 * ``off_route``: given the filter's posterior (:class:`Posterior`: every particle's edge, offset and weight,
   newer than the smoothed answer), at least ``off_route_mass`` of its weight lies off the route (on an edge
   not on it, farther than ``off_route_grace_m`` from a route node) for ``off_route_steps`` steps in a row; the
@@ -59,9 +59,10 @@ class GuideConfig:
     off_route_grace_m: float = 1.0
     off_route_mass: float = 0.9
     off_route_settle_steps: int = 20
-    # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune-announce``
-    then_within_m: float = 0.0
-    announce_ahead_s: float = 0.0
+    # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
+    # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
+    then_within_m: float = 30.0
+    announce_ahead_s: float = 1.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.off_route_steps, int) and self.off_route_steps >= 1):
@@ -247,7 +248,8 @@ class Guide:
                     nx = ins_all[k + 1]
                     then = {"distance_m": round(nx.distance_m - ins.distance_m, 1), "turn": nx.turn,
                             "onto_street": nx.onto_street, "node": nx.node}  # fmt: skip
-                    text += f", then {instruction_text(0.0, nx.turn, nx.onto_street).removeprefix('now ')}"
+                    gap = nx.distance_m - ins.distance_m
+                    text += f", then {instruction_text(gap, nx.turn, nx.onto_street).removeprefix('now ')}"
                 return {
                     "distance_m": round(d, 1),
                     "turn": ins.turn,
