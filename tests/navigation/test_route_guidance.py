@@ -135,3 +135,30 @@ def test_off_route_from_the_posterior_while_the_answer_is_still_on_the_route() -
     g2.update(*at(net, 95, 0))
     mixed = [g2.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.85, 0.15])) for k in range(1, 9)]
     assert not any(a.off_route for a in mixed)  # under 90 % of the weight off the route: no alarm
+
+
+def test_a_close_following_instruction_is_announced_with_the_next() -> None:
+    """B (turn left) and D (turn right) are 100 m apart: announced together only when then_within_m covers it."""
+    net = network()
+    r = route(net, latlon(20, 0), latlon(150, 100))
+    a = Guide(net, r, GuideConfig(then_within_m=100.0)).update(*at(net, 30, 0))
+    assert a.next is not None and a.next["node"] == 2
+    assert a.next["then"] == {"distance_m": 100.0, "turn": "right", "onto_street": "Top St", "node": 4}
+    assert a.next["text"] == "in 70 m turn left onto 五条通, then in 100 m turn right onto Top St"
+    b = Guide(net, r).update(*at(net, 30, 0))  # the default 30 m: too far apart
+    assert b.next is not None and b.next["then"] is None and b.next["text"] == "in 70 m turn left onto 五条通"
+
+
+def test_next_is_chosen_on_the_predicted_progress() -> None:
+    """The matched point is 10 m before B, the walker (lead_m) 15 m further: B is behind them, D comes next; the
+    walking speed adds announce_ahead_s of walking. The progress itself stays the matched one."""
+    net = network()
+    r = route(net, latlon(20, 0), latlon(150, 100))
+    a = Guide(net, r, GuideConfig(announce_ahead_s=0.0)).update(*at(net, 90, 0), lead_m=15.0, speed_mps=1.5)
+    assert a.progress_m == pytest.approx(70.0)
+    assert a.next is not None and a.next["node"] == 4 and a.next["distance_m"] == pytest.approx(95.0)
+    b = Guide(net, r, GuideConfig(announce_ahead_s=2.0)).update(*at(net, 90, 0), lead_m=5.0, speed_mps=1.5)
+    assert b.next is not None and b.next["node"] == 2 and b.next["distance_m"] == pytest.approx(2.0)  # 5 + 2 × 1.5 m
+    assert b.next["text"] == "now turn left onto 五条通"
+    c = Guide(net, r).update(*at(net, 90, 0))  # no lead: B is still ahead
+    assert c.next is not None and c.next["node"] == 2 and c.next["distance_m"] == pytest.approx(10.0)
