@@ -187,22 +187,24 @@ class Shard:
     def __init__(self, index: int, maps: dict[str, Path], data_dir: Path) -> None:
         self.index, self.maps, self.data_dir = index, maps, data_dir
         self.ready = threading.Event()
+        self.lock = threading.Lock()
+        self.pending: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Future[Any]]] = {}
         self._start()
 
     def _start(self) -> None:
         ctx = multiprocessing.get_context("spawn")
         parent, child = ctx.Pipe()
-        self.proc = ctx.Process(target=worker_main, args=(child, self.maps, self.data_dir),
-                                name=f"navpdr-shard-{self.index}", daemon=True)  # fmt: skip
-        self.proc.start()
+        proc = ctx.Process(target=worker_main, args=(child, self.maps, self.data_dir),
+                           name=f"navpdr-shard-{self.index}", daemon=True)  # fmt: skip
+        proc.start()
         child.close()
-        self.conn = parent
-        self.pending: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Future[Any]]] = {}
-        self.lock = threading.Lock()
-        self.outbox: queue.SimpleQueue[tuple[Any, ...] | None] = queue.SimpleQueue()
-        self.alive = True
-        threading.Thread(target=self._send_loop, args=(parent, self.outbox), daemon=True).start()
-        threading.Thread(target=self._read_loop, args=(parent,), daemon=True).start()
+        outbox: queue.SimpleQueue[tuple[Any, ...] | None] = queue.SimpleQueue()
+        with self.lock:  # a request still waiting on the previous worker will get no answer from it
+            gone = self.pending
+            self.proc, self.conn, self.outbox, self.pending, self.alive = proc, parent, outbox, {}, True
+        _fail(gone)
+        threading.Thread(target=self._send_loop, args=(parent, outbox), daemon=True).start()
+        threading.Thread(target=self._read_loop, args=(parent, proc), daemon=True).start()
 
     def _send_loop(self, conn: multiprocessing.connection.Connection, outbox: queue.SimpleQueue[Any]) -> None:
         while (msg := outbox.get()) is not None:
@@ -211,7 +213,7 @@ class Shard:
             except (OSError, ValueError):
                 return
 
-    def _read_loop(self, conn: multiprocessing.connection.Connection) -> None:
+    def _read_loop(self, conn: multiprocessing.connection.Connection, proc: Any) -> None:
         try:
             while True:
                 msg = conn.recv()
@@ -219,17 +221,18 @@ class Shard:
                     self.ready.set()
                     continue
                 with self.lock:
-                    loop, fut = self.pending.pop(msg[0], (None, None))
+                    loop, fut = self.pending.pop(msg[0], (None, None)) if self.proc is proc else (None, None)
                 if loop is not None and fut is not None:
                     loop.call_soon_threadsafe(_settle, fut, msg)
         except (EOFError, OSError):
             pass
         with self.lock:
+            if self.proc is not proc:  # already replaced (and its requests failed) by _start
+                return
             self.alive = False
             gone, self.pending = self.pending, {}
         self.ready.set()
-        for loop, fut in gone.values():
-            loop.call_soon_threadsafe(_settle, fut, (None, "error", "stopped", "the worker process stopped"))
+        _fail(gone)
 
     async def call(self, op: str, *args: Any) -> Any:
         """Send ``op(*args)`` to the worker and await its result (ShardError when it failed)."""
@@ -259,6 +262,12 @@ class Shard:
             self.proc.terminate()
             self.proc.join(timeout_s)
         self.conn.close()
+
+
+def _fail(pending: dict[int, tuple[asyncio.AbstractEventLoop, asyncio.Future[Any]]]) -> None:
+    """Answer requests whose worker process stopped with ShardError("stopped")."""
+    for loop, fut in pending.values():
+        loop.call_soon_threadsafe(_settle, fut, (None, "error", "stopped", "the worker process stopped"))
 
 
 def _settle(fut: asyncio.Future[Any], msg: tuple[Any, ...]) -> None:
