@@ -13,8 +13,9 @@ Reports the latency per batch (client wall time of the POST, p50/p99/max), the s
 (its ``Server-Timing`` header: wall and thread CPU, and each stage: waiting, queueing for a worker, parsing,
 PDR, matching, storing), errors (anything but 200; a batch is resent once after a
 dropped connection, which its seq makes safe, and counted), batches that could not be sent on time, the
-server's CPU (user + system seconds over the run, as a share of one core and per session), its memory
-(resident set before the sessions and at the end, the difference per session) and the machine's load
+server's CPU (user + system seconds over the run of its process and its worker processes, as a share of one
+core and per session), its memory (resident set of them all before the sessions and at the end, the
+difference per session) and the machine's load
 average, since the load generator shares the machine. Linux only (reads /proc).
 """
 
@@ -60,16 +61,34 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _cpu_s(pid: int) -> float:
-    parts = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+def _tree(pid: int) -> list[int]:
+    """``pid`` and its descendants (the server's worker processes)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*/children"):
+            todo += [int(c) for c in task.read_text().split()]
+    return out
+
+
+def _cpu_s(pid: int, tree: bool = True) -> float:
+    """User + system CPU seconds of ``pid`` and (``tree``) its descendants."""
+    total = 0.0
+    for p in _tree(pid) if tree else [pid]:
+        parts = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+        total += (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+    return total
 
 
 def _rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return float("nan")
+    """Resident set (MB) of ``pid`` and its descendants."""
+    total = 0.0
+    for p in _tree(pid):
+        for line in Path(f"/proc/{p}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                total += int(line.split()[1]) / 1024
+    return total
 
 
 def walks(data: Path) -> list[tuple[str, list[bytes]]]:
@@ -144,7 +163,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=120.0, help="seconds of walk replayed per session")
     ap.add_argument("--batch-s", type=float, default=1.0)
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
-    ap.add_argument("--workers", type=int, default=2, help="the server's --workers")
+    ap.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)), help="the server's --workers")
     args = ap.parse_args()
     if not (1 <= args.sessions <= 200 and 0 < args.duration <= 900 and args.batch_s > 0):
         raise SystemExit("bench.serve_load: keep it bounded: 1..200 sessions, duration up to 900 s")
@@ -171,9 +190,11 @@ def main() -> None:
                 raise SystemExit(f"bench.serve_load: warm-up failed: {warm.errors[:3]}")
             load0 = os.getloadavg()[0]
             rss0, cpu0, wall0 = _rss_mb(proc.pid), _cpu_s(proc.pid), time.perf_counter()
+            http0 = _cpu_s(proc.pid, tree=False)
             client0 = time.process_time()
             tally = asyncio.run(run_load(url, items, args.sessions, n, args.batch_s))
             wall, cpu = time.perf_counter() - wall0, _cpu_s(proc.pid) - cpu0
+            http = _cpu_s(proc.pid, tree=False) - http0
             client = time.process_time() - client0
             rss1, load1 = _rss_mb(proc.pid), os.getloadavg()[0]
         finally:
@@ -194,7 +215,7 @@ def main() -> None:
     if tally.stages_ms:
         print(
             "server-side stages per batch, wall ms p50 / p99 / max (wait: behind the session's previous batch; "
-            "queue: for a worker thread and the event loop; rebuild, parse, pdr, match, store: the work):"
+            "queue: to the worker and back on the event loop; rebuild, parse, pdr, match, store: the work):"
         )
         for k, v in tally.stages_ms.items():
             a = np.array(v)
@@ -202,7 +223,8 @@ def main() -> None:
     print(f"latency per batch: p50 {np.percentile(ms, 50):.1f} ms, p99 {np.percentile(ms, 99):.1f} ms, "
           f"max {ms.max():.1f} ms")  # fmt: skip
     print(f"server CPU {cpu:.1f} s over {wall:.1f} s = {100 * cpu / wall:.0f} % of one core, "
-          f"{100 * cpu / wall / args.sessions:.2f} % per session")  # fmt: skip
+          f"{100 * cpu / wall / args.sessions:.2f} % per session; of it the HTTP process {http:.1f} s "
+          f"({1e3 * http / max(len(tally.latency_s), 1):.2f} ms per batch)")  # fmt: skip
     print(f"load generator (this process) CPU {client:.1f} s = {100 * client / wall:.0f} % of one core")
     if "queue" in tally.stages_ms:
         inside = np.array(tally.stages_ms["wait"]) + np.array(tally.stages_ms["queue"]) + np.array(tally.work_ms)
