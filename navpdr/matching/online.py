@@ -381,31 +381,10 @@ class MatchSession:
         return choose_run([run.evidence for run in self._runs], self.cfg, self.choose)
 
     def _choose(self, key: IntArray, w: FloatArray) -> int:
-        """The (edge, direction) key (edge·2 + [dir > 0]) to report: the posterior mode at the row, unless
-        a hypothesis that continues the previously reported one along the graph (same edge, either
-        direction, or an exit of the node ahead) holds at least ``KEEP_SHARE`` of the mode's weight — so
-        the report walks the graph instead of flickering between hypotheses of similar weight.
-
-        Ties go to the smallest key. The weight per key is one ``bincount`` over all keys (2 per edge), with
-        no sort of the P particles' keys."""
-        mass = np.bincount(key, weights=w, minlength=2 * self.g.n_edges)
-        mode = int(np.argmax(mass))
-        out, g = self._out, self.g
-        if not out.edge:
-            return mode
-        pe, pd = out.edge[-1], out.dir[-1]
-        head = edge_head(g, pe, pd)
-        nxt = g.adj_edge[head]
-        ok = nxt >= 0
-        allowed = np.unique(np.concatenate([[pe * 2 + 1, pe * 2], nxt[ok] * 2 + (g.adj_dir[head][ok] > 0)]))
-        if mode in allowed:
-            return mode
-        held = np.bincount(key, minlength=mass.size)[allowed] > 0  # continuations some particle holds
-        if held.any():
-            i = int(np.argmax(np.where(held, mass[allowed], -1.0)))
-            if mass[allowed[i]] >= KEEP_SHARE * float(mass[mode]):
-                return int(allowed[i])
-        return mode
+        """The key to report (:func:`reported_branch`, after the last reported row, if any)."""
+        out = self._out
+        last = (out.edge[-1], out.dir[-1]) if out.edge else None
+        return reported_branch(self.g, last, key, w)
 
     def _crossings(self, j: int, top: int, e: int, d: int, off: float, via: int) -> list[TurnDecision]:
         """Feed reported row ``j`` to the crossings builder (offline's, :mod:`~navpdr.matching.crossings`);
@@ -570,3 +549,29 @@ def match_walk_online(
         return match_track_online(track, network, walk.gnss, cfg, lag_steps)[0]
 
     return match_walk_with(walk, config, pdr_config, online)
+
+
+def reported_branch(g: MatchGraph, last: tuple[int, int] | None, key: IntArray, w: FloatArray) -> int:
+    """The (edge, direction) key (edge·2 + [dir > 0]) an online answer reports, from the particles' ``key`` and
+    weights ``w`` at its row: the posterior mode, unless a hypothesis that continues the ``last`` reported
+    (edge, direction) along the graph (same edge, either direction, or an exit of the node ahead) holds at
+    least ``KEEP_SHARE`` of the mode's weight — so the report walks the graph instead of flickering between
+    hypotheses of similar weight. Ties go to the smallest key. The weight per key is one ``bincount`` over all
+    keys (2 per edge), with no sort of the P particles' keys."""
+    mass = np.bincount(key, weights=w, minlength=2 * g.n_edges)
+    mode = int(np.argmax(mass))
+    if last is None:
+        return mode
+    pe, pd = last
+    head = edge_head(g, pe, pd)
+    nxt = g.adj_edge[head]
+    ok = nxt >= 0
+    allowed = np.unique(np.concatenate([[pe * 2 + 1, pe * 2], nxt[ok] * 2 + (g.adj_dir[head][ok] > 0)]))
+    if mode in allowed:
+        return mode
+    held = np.bincount(key, minlength=mass.size)[allowed] > 0  # continuations some particle holds
+    if held.any():
+        i = int(np.argmax(np.where(held, mass[allowed], -1.0)))
+        if mass[allowed[i]] >= KEEP_SHARE * float(mass[mode]):
+            return int(allowed[i])
+    return mode

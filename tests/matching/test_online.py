@@ -14,6 +14,7 @@ import pytest
 
 from navpdr.errors import ConfigError, InputError
 from navpdr.matching import MatchConfig, match_track
+from navpdr.matching.graph import MatchGraph
 from navpdr.matching.online import MatchSession, match_track_online
 from navpdr.walk import Positions
 from tests.conftest import ROOT
@@ -180,15 +181,15 @@ def test_answers_carry_street_position_and_turns(net) -> None:  # type: ignore[n
     assert turn[0].to_json()["decisions"][0]["turn"] == "right"
 
 
-def _choose_reference(session: MatchSession, key: np.ndarray, w: np.ndarray) -> int:
-    """The reporting rule as documented, over the keys present (np.unique), for :meth:`MatchSession._choose`."""
+def _choose_reference(g: MatchGraph, last: tuple[int, int], key: np.ndarray, w: np.ndarray) -> int:
+    """The reporting rule as documented, over the keys present (np.unique), for :func:`reported_branch`."""
     from navpdr.matching._path import edge_head
     from navpdr.matching.online import KEEP_SHARE
 
     uniq, inv = np.unique(key, return_inverse=True)
     mass = np.bincount(inv, weights=w)
     mode = int(uniq[int(np.argmax(mass))])
-    g, pe, pd = session.g, session._out.edge[-1], session._out.dir[-1]
+    pe, pd = last
     head = edge_head(g, pe, pd)
     ok = g.adj_edge[head] >= 0
     allowed = {pe * 2, pe * 2 + 1} | set((g.adj_edge[head][ok] * 2 + (g.adj_dir[head][ok] > 0)).tolist())
@@ -205,14 +206,14 @@ def _choose_reference(session: MatchSession, key: np.ndarray, w: np.ndarray) -> 
 def test_the_reported_hypothesis_is_the_weight_mode_or_a_close_continuation(net) -> None:  # type: ignore[no-untyped-def]
     """The branch reported: the (edge, direction) holding the most weight, unless one continuing the last
     answer along the graph holds at least half as much; ties to the smaller key — on random weights over
-    the reported edge, the edges at the node ahead and edges elsewhere, equal to a plain reference."""
+    the last answer's edge, the edges at the node ahead and edges elsewhere, equal to a plain reference."""
     from navpdr.matching._path import edge_head
+    from navpdr.matching.network import graph_of
+    from navpdr.matching.online import reported_branch
 
-    tr = walk_path(net, [node(1, 0), node(1, 3)]).track
-    s = session_for(net, tr, config=MatchConfig().updated(n_particles=200))
-    for k in range(20):
-        s.push(tr.t_s[k], tr.step_length_m[k], tr.heading_deg[k])
-    g, pe, pd = s.g, s._out.edge[-1], s._out.dir[-1]
+    g = graph_of(net)
+    pd = 1
+    pe = next(e for e in range(g.n_edges) if g.degree[edge_head(g, e, pd)] >= 4)  # a last answer before a crossing
     head = edge_head(g, pe, pd)
     ahead = g.adj_edge[head][g.adj_edge[head] >= 0]
     far = np.setdiff1d(np.arange(g.n_edges), np.concatenate([ahead, [pe]]))[:4]
@@ -223,11 +224,13 @@ def test_the_reported_hypothesis_is_the_weight_mode_or_a_close_continuation(net)
         key = rng.choice(pool[rng.permutation(pool.size)[: rng.integers(1, 6)]], 200)
         w = rng.integers(1, 4, 200).astype(np.float64) if trial % 3 == 0 else rng.random(200)  # ties, or not
         w /= w.sum()
-        got = s._choose(key.astype(np.int64), w)
-        assert got == _choose_reference(s, key, w), trial
+        got = reported_branch(g, (pe, pd), key.astype(np.int64), w)
+        assert got == _choose_reference(g, (pe, pd), key, w), trial
         mode_key = int(np.argmax(np.bincount(key, weights=w)))
         kinds.add("mode" if got == mode_key else "continuation")
     assert kinds == {"mode", "continuation"}  # both branches of the rule were exercised
+    key = rng.choice(pool, 200)
+    assert reported_branch(g, None, key, np.full(200, 1 / 200)) == int(np.argmax(np.bincount(key)))  # no answer yet
 
 
 HIEIZAN = ROOT / "maps" / "hieizan.graphml"
