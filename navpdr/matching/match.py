@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -331,6 +331,55 @@ def _aligned(
     )
 
 
+@dataclass(frozen=True)
+class _Lineage:
+    """The kept run's best final particle traced back, one entry per row 0..K: edge, dir (±1), offset (m from
+    u), node crossed (``via``), distance walked (m), heading bias (°), support of its edge; the history the
+    smoother reads (``rows_of``, ``lin`` the full history's particle per row or None for a pruned run), the
+    per-row log-likelihood and ``confidence(row, node, onto_edge)`` of a decision crossed at ``row``."""
+
+    edge: IntArray
+    dir: IntArray
+    off_m: FloatArray
+    via: IntArray
+    dist_m: FloatArray
+    bias_deg: FloatArray
+    support: FloatArray
+    rows_of: History | PrunedHistory
+    lin: IntArray | None
+    loglik: FloatArray
+    confidence: Callable[[int, int, int], float]
+
+
+def _kept_lineage(hist: History | PrunedRun, k_steps: int, lag: int) -> _Lineage:
+    """The lineage of the heaviest final particle of ``hist`` (a full history, or a pruned run's rows)."""
+    if isinstance(hist, PrunedRun):
+        run = hist
+        lf = run.hist.lineage(int(np.argmax(run.hist.final_weights())))
+
+        def exit_share(row: int, node: int, onto_edge: int) -> float:
+            r = min(row + lag, k_steps)
+            return run.exit_share(r, max(row - CONFIDENCE_WINDOW_STEPS, 1), node, onto_edge)
+
+        edge, dir_, via = (lf[k].astype(np.int64) for k in ("edge", "dir", "via"))
+        off, dist, bias = (lf[k].astype(np.float64) for k in ("off_m", "dist_m", "bias_deg"))
+        return _Lineage(edge, dir_, off, via, dist, bias, lf["support"], run.hist, None, np.asarray(run.hist.loglik),
+                        exit_share)  # fmt: skip
+    full = hist
+    lin = full.lineage(int(np.argmax(full.weight[-1])))
+    rows = np.arange(k_steps + 1)
+
+    def confidence(row: int, node: int, onto_edge: int) -> float:
+        return _decision_confidence(full, row, node, onto_edge, lag)
+
+    return _Lineage(
+        full.edge[rows, lin].astype(np.int64), full.dir[rows, lin].astype(np.int64),
+        full.off_m[rows, lin].astype(np.float64), full.via[rows, lin].astype(np.int64),
+        full.dist_m[rows, lin].astype(np.float64), full.bias_deg[rows, lin].astype(np.float64),
+        _support(full, lin, lag), full, lin, full.loglik, confidence,
+    )  # fmt: skip
+
+
 def extract(
     track: Track,
     network: MatchNetwork,
@@ -344,38 +393,10 @@ def extract(
     run's full :class:`History`, or a :class:`PrunedRun` (the same result from its pruned rows)."""
     cfg = config or MatchConfig()
     k_steps = len(track)
-    lag = cfg.runs.confidence_lag_steps
-    rows_of: History | PrunedHistory
-    if isinstance(hist, PrunedRun):
-        run, rows_of = hist, hist.hist
-        lf = rows_of.lineage(int(np.argmax(rows_of.final_weights())))
-        e_l, d_l, off_l = lf["edge"].astype(np.int64), lf["dir"].astype(np.int64), lf["off_m"].astype(np.float64)
-        via, dist_l = lf["via"].astype(np.int64), lf["dist_m"].astype(np.float64)
-        bias_l = lf["bias_deg"].astype(np.float64)
-        support_rows: FloatArray = lf["support"]
-        lin: IntArray | None = None
-        loglik = np.asarray(rows_of.loglik)
-
-        def confidence(row: int, node: int, onto_edge: int) -> float:
-            r = min(row + lag, k_steps)
-            return run.exit_share(r, max(row - CONFIDENCE_WINDOW_STEPS, 1), node, onto_edge)
-    else:
-        full, rows_of = hist, hist
-        lin = full.lineage(int(np.argmax(full.weight[-1])))
-        rows = np.arange(k_steps + 1)
-        e_l = full.edge[rows, lin].astype(np.int64)
-        d_l = full.dir[rows, lin].astype(np.int64)
-        off_l = full.off_m[rows, lin].astype(np.float64)
-        via = full.via[rows, lin].astype(np.int64)
-        dist_l = full.dist_m[rows, lin].astype(np.float64)
-        bias_l = full.bias_deg[rows, lin].astype(np.float64)
-        support_rows = _support(full, lin, lag)
-        loglik = full.loglik
-
-        def confidence(row: int, node: int, onto_edge: int) -> float:
-            return _decision_confidence(full, row, node, onto_edge, lag)
-
-    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via, SpurEvidence.of(track, bias_l, cfg))
+    kept = _kept_lineage(hist, k_steps, cfg.runs.confidence_lag_steps)
+    e_l, d_l, off_l, via, dist_l = kept.edge, kept.dir, kept.off_m, kept.via, kept.dist_m
+    rows_of, lin, support_rows, loglik, confidence = kept.rows_of, kept.lin, kept.support, kept.loglik, kept.confidence
+    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via, SpurEvidence.of(track, kept.bias_deg, cfg))
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     lin0 = (float(np.float32(off_l[0])), float(d_l[0]))
