@@ -87,7 +87,15 @@ class CrossingBuilder:
     end. ``crossings[j]`` starts ``stays[j + 1]`` (its ``row`` the row fed); ``network`` is needed only to
     bridge several nodes within one step (its shortest paths)."""
 
-    def __init__(self, network: MatchNetwork | None, g: MatchGraph, edge0: int, dir0: int, off0: float) -> None:
+    def __init__(
+        self,
+        network: MatchNetwork | None,
+        g: MatchGraph,
+        edge0: int,
+        dir0: int,
+        off0: float,
+        walked: Callable[[Stay, Stay, Stay], bool] | None = None,
+    ) -> None:
         self.network, self.g = network, g
         self.stays = [Stay(int(edge0), int(dir0), tail_off(g, int(edge0), int(dir0)), 0.0, 0)]
         self.crossings: list[Crossing] = []
@@ -100,7 +108,7 @@ class CrossingBuilder:
         self._low = 0  # first crossing index changed since the last feed returned
         #: judge of a short out-and-back to the far node of its edge: ``walked(out, back, after)`` (the stays)
         #: True keeps it (offline: the PDR's headings, :func:`navpdr.matching.match._spur_walked`); None: cut
-        self.walked: Callable[[Stay, Stay, Stay], bool] | None = None
+        self.walked = walked
 
     # ------------------------------------------------------------------------------------ feeding
     def feed(self, row: int, e: int, d: int, off: float, via: int) -> int:

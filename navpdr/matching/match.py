@@ -272,16 +272,15 @@ def lineage_path(
     :class:`~navpdr.matching.crossings.CrossingBuilder`'s, fed every row (the online session feeds it the
     rows it reports), short out-and-back excursions cut; but with ``evidence`` not those to a node and back
     the PDR's headings show walked (:func:`_spur_walked`)."""
-    b = CrossingBuilder(network, g, int(e_l[0]), int(d_l[0]), float(off_l[0]))
-    if evidence is not None:
-        ev = evidence
+    ev = evidence
 
-        def walked(s0: Stay, s1: Stay, after: Stay) -> bool:
-            rows = np.asarray(b.stay_of_row, dtype=np.int64)
-            legs = [np.flatnonzero(rows == s.sid) for s in (s0, s1)]
-            return _spur_walked(g, ev, legs, (e_l, d_l, off_l), after)
+    def walked(s0: Stay, s1: Stay, after: Stay) -> bool:
+        assert ev is not None
+        rows = np.asarray(b.stay_of_row, dtype=np.int64)  # the rows fed so far: s0's and s1's are complete
+        legs = [np.flatnonzero(rows == s.sid) for s in (s0, s1)]
+        return _spur_walked(g, ev, legs, (e_l, d_l, off_l), after)
 
-        b.walked = walked
+    b = CrossingBuilder(network, g, int(e_l[0]), int(d_l[0]), float(off_l[0]), walked if ev is not None else None)
     b.feed_many(e_l, d_l, off_l, via)
     stays = b.flush()
     path = PathLine.from_stays(

@@ -258,12 +258,11 @@ def _geographic(
     def lonlat(xy: FloatArray) -> FloatArray:
         return np.column_stack(to_wgs.transform(xy[:, 0], xy[:, 1]))
 
-    out = []
-    for u, v, k, d in directed:
-        g = d.get("geometry")
-        if isinstance(g, LineString) and not g.is_empty:
-            d = {**d, "geometry": shapely.transform(g, lonlat)}
-        out.append((u, v, k, d))
+    geoms = np.empty(len(directed), dtype=object)
+    geoms[:] = [d.get("geometry") for _, _, _, d in directed]
+    has = np.array([isinstance(g, LineString) and not g.is_empty for g in geoms], dtype=bool)
+    geoms[has] = shapely.transform(geoms[has], lonlat)  # every edge's vertices in one transform
+    out = [(u, v, k, {**d, "geometry": geoms[i]} if has[i] else d) for i, (u, v, k, d) in enumerate(directed)]
     graph_attrs["crs"] = "epsg:4326"
     graph_attrs["projected_from"] = crs.to_string()
     return np.asarray(lat2, dtype=np.float64), np.asarray(lon2, dtype=np.float64), out

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from scipy import signal
 
 from navpdr.errors import CalibrationError
 from navpdr.geo import LocalFrame
@@ -210,16 +211,12 @@ class GnssDelay:
 
 
 def _low_passed(x: FloatArray, tau_s: float, dt_s: float) -> FloatArray:
-    """A first-order low-pass (time constant ``tau_s``) of the rows of ``x`` sampled every ``dt_s``, from 0."""
+    """A first-order low-pass (time constant ``tau_s``) along the last axis of ``x`` sampled every ``dt_s``,
+    from rest: y[k] = a·y[k−1] + (1 − a)·x[k], a = exp(−dt/τ)."""
     if tau_s <= 0:
         return x
     a = math.exp(-dt_s / tau_s)
-    out = np.empty_like(x)
-    acc = np.zeros(x.shape[:-1])
-    for k in range(x.shape[-1]):  # a recursion: one pass over the ~60 grid points, all delays at once
-        acc = a * acc + (1.0 - a) * x[..., k]
-        out[..., k] = acc
-    return out
+    return np.asarray(signal.lfilter([1.0 - a], [1.0, -a], x, axis=-1), dtype=np.float64)
 
 
 def gnss_delay_s(step_t_s: FloatArray, gnss: Positions, window_s: tuple[float, float], frame: LocalFrame) -> GnssDelay:

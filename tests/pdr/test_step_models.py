@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -112,13 +114,17 @@ def test_a_low_passed_gnss_track_is_found_and_unfiltered() -> None:
     # a receiver whose position filter is a first-order low-pass of 12 s: a plain delay fitted to it leaves the
     # walk's start too slow (the step length short); the low-pass is found and undone
     from navpdr.geo import LocalFrame
-    from navpdr.pdr.step_models import _low_passed, gnss_delay_s
+    from navpdr.pdr.step_models import gnss_delay_s
     from navpdr.walk import Positions
 
     frame = LocalFrame(34.982, 135.964)
     steps = np.arange(5.0, 70.0, 0.5)
     t = np.arange(0.0, 70.0, 1.0)
-    north = _low_passed(0.7 * np.searchsorted(steps, t).astype(float)[None, :], 12.0, 1.0)[0]
+    distance = 0.7 * np.searchsorted(steps, t).astype(float)
+    a = math.exp(-1.0 / 12.0)
+    north = np.zeros(t.size)
+    for k in range(t.size):  # the receiver's filter, from rest
+        north[k] = a * (north[k - 1] if k else 0.0) + (1.0 - a) * distance[k]
     lat, lon = frame.to_latlon(np.zeros(t.size), north)
     gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
     d = gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
