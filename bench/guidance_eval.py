@@ -151,6 +151,7 @@ class _BatchPdr:
         self.frame = track.frame
         self.first_fix = (float(track.t0_s), track.frame.lat0_deg, track.frame.lon0_deg, float(track.start_acc_m))
         self.frozen = False
+        self.warnings: list[str] = []
         self.t_s = -math.inf
         self._steps = [
             StreamStep(float(t), float(ln), float(h), float(t), False,

@@ -440,6 +440,139 @@ def swap(seed_set: int, walks: int, jobs: int, only: str) -> None:
         )
 
 
+#: ``--posture-set``: steps right after a posture change whose heading error is reported apart (the carried ones).
+POSTURE_FIRST_STEPS = 20
+
+
+def _live_session(net: Any) -> Any:
+    """A live session (no destination) that keeps its stream PDR's steps and its matched answers as
+    ``navpdr match --json`` rows."""
+    from navpdr.server.live import LiveSession
+
+    class _Live(LiveSession):
+        pdr_steps: list[Any]
+        rows: list[dict[str, Any]]
+
+        def _match_step(self, step: Any) -> None:
+            self.pdr_steps.append(step)
+            super()._match_step(step)
+
+        def _answer(self, a: Any, post: Any = None) -> None:
+            super()._answer(a, post)
+            self.rows.append({"t": a.t_s, "lat": a.lat_deg, "lon": a.lon_deg, "edge": a.edge,
+                              "edge_nodes": list(a.edge_nodes), "street": a.street})  # fmt: skip
+
+    live = _Live("posture", net)
+    live.pdr_steps, live.rows = [], []
+    return live
+
+
+def _segments(ts: np.ndarray, mid: list[float] | None, t_gnss: float) -> dict[str, np.ndarray]:  # type: ignore[type-arg]
+    """Masks of the steps (times ``ts``, s) after GNSS: all; with a mid-walk posture (``mid``: its true start
+    and end), in it, after the return, and the first :data:`POSTURE_FIRST_STEPS` after each of the two changes."""
+    after = ts > t_gnss
+    if not mid:
+        return {"all": after}
+    a, b = mid
+    first = np.zeros(ts.size, dtype=bool)
+    for c in (a, b):
+        first[np.flatnonzero(ts > c)[:POSTURE_FIRST_STEPS]] = True
+    return {"all": after, "mid": after & (ts > a) & (ts < b), "back": after & (ts > b), "first": after & first}
+
+
+def _errors_by_segment(ts: np.ndarray, hs: np.ndarray, truth: tuple[np.ndarray, np.ndarray],  # type: ignore[type-arg]
+                       mid: list[float] | None, t_gnss: float) -> dict[str, list[float]]:  # type: ignore[type-arg]  # fmt: skip
+    """|heading − true bearing| (degrees) of the steps of each :func:`_segments` segment (nearest true step
+    within 0.3 s)."""
+    tt, th = truth
+    k = np.searchsorted(tt, ts).clip(1, tt.size - 1)
+    k = np.where(np.abs(tt[k - 1] - ts) < np.abs(tt[k] - ts), k - 1, k)
+    ok = np.abs(tt[k] - ts) < 0.3
+    d = np.abs((hs - th[k] + 180.0) % 360.0 - 180.0)
+    return {name: d[m & ok].tolist() for name, m in _segments(ts, mid, t_gnss).items()}
+
+
+def posture_walk(path: Path) -> dict[str, Any]:
+    """One walk of a stress set (``bench.evalset --stress``): the stream and batch PDRs' headings against the
+    truth per segment (:func:`_segments`), step counts, and the live session (stream PDR + online matcher, 1 s
+    batches of the walk's CSV) scored against the truth after GNSS (edge and street share, decisions)."""
+    from bench.guidance_eval import _net
+    from navpdr.matching.score import score_detail
+    from navpdr.server.live import parse_batch
+    from navpdr.server.replay import split_batches
+
+    truth = json.loads(path.with_suffix("").with_suffix(".truth.json").read_text())
+    name, t_gnss = Path(truth["map"]).stem, float(truth["gnss_until_s"])
+    st = truth["steps"]
+    ref = (np.array([s["t"] for s in st]), np.array([s["heading_deg"] for s in st]))
+    mid = (truth["info"].get("stress") or {}).get("attitude_mid_s")
+    live = _live_session(_net(name))
+    for seq, body in enumerate(split_batches(path.read_text())):
+        live.feed(seq, parse_batch(body))
+    track = run(read_walk(path), matching_pdr_config()).track
+    ts = np.array([s.t_s for s in live.pdr_steps])
+    hs = np.array([s.heading_deg for s in live.pdr_steps])
+    score = score_detail({"steps": live.rows, "decisions": live.decisions}, truth, path.stem, t_gnss).score
+    return {"name": path.stem, "map": name, "mid": mid, "truth": len(st), "batch": len(track),
+            "stream": len(live.pdr_steps), "warnings": getattr(live.pdr, "warnings", []),
+            "posture_offsets": live.pdr.to_json().get("posture_offsets", []),
+            "stream_err": _errors_by_segment(ts, hs, ref, mid, t_gnss),
+            "batch_err": _errors_by_segment(track.t_s, track.heading_deg, ref, mid, t_gnss),
+            "live": {"edge": score.edge_correct, "street": score.street_correct, "steps": score.steps,
+                     "correct": score.decisions_correct, "matched": score.decisions_matched,
+                     "true": score.decisions_true}}  # fmt: skip
+
+
+def posture_report(rows: list[dict[str, Any]]) -> None:
+    """Per walk and per map (walks with a mid-walk posture and without): step counts, p50 / p95 heading error of
+    each PDR per segment, the live session's edge share and decision precision / recall after GNSS."""
+    for r in rows:
+        e = r["stream_err"]
+        seg = "  ".join(f"{k} {np.median(v):5.1f}/{np.percentile(v, 95):5.1f}" for k, v in e.items() if v)
+        lv = r["live"]
+        print(f"{r['name']:<18} mid {'-' if not r['mid'] else 'yes':<3} steps truth {r['truth']:5d} batch "
+              f"{r['batch']:5d} stream {r['stream']:5d}  stream heading p50/p95 {seg}  live edge "
+              f"{100 * lv['edge']:5.1f} %  dec {lv['correct']}/{lv['matched']}/{lv['true']}  "
+              f"warn {len(r['warnings'])}")  # fmt: skip
+    print(
+        f"{'map':<14} {'walks':<9} {'live edge %':>11} {'dec P/R %':>11}  heading p50/p95 ° stream | batch: "
+        "all · mid · back · first 20"
+    )
+    for m in sorted({r["map"] for r in rows}) + ["all"]:
+        for kind in ("mid", "none"):
+            rs = [r for r in rows if m in ("all", r["map"]) and bool(r["mid"]) == (kind == "mid")]
+            if rs:
+                print(f"{m:<14} {kind + ' ' + str(len(rs)):<9} {_live_pooled(rs)}  {_heading_pooled(rs)}")
+
+
+def _live_pooled(rs: list[dict[str, Any]]) -> str:
+    n = sum(r["live"]["steps"] for r in rs)
+    edge = sum(r["live"]["edge"] * r["live"]["steps"] for r in rs) / max(n, 1)
+    c, p, t = (sum(r["live"][k] for r in rs) for k in ("correct", "matched", "true"))
+    return f"{100 * edge:11.1f} {100 * c / max(p, 1):5.1f}/{100 * c / max(t, 1):5.1f}"
+
+
+def _heading_pooled(rs: list[dict[str, Any]]) -> str:
+    parts = []
+    for seg in ("all", "mid", "back", "first"):
+        q = []
+        for key in ("stream_err", "batch_err"):
+            v = np.concatenate([np.asarray(r[key].get(seg, [])) for r in rs])
+            q.append(f"{np.median(v):.1f}/{np.percentile(v, 95):.1f}" if v.size else "-")
+        parts.append(" | ".join(q))
+    return " · ".join(parts)
+
+
+def posture_set(folder: Path, walks: int, jobs: int) -> None:
+    """:func:`posture_walk` on the first ``walks`` walks per map of a stress set, then :func:`posture_report`."""
+    paths = [p for d in sorted(x for x in folder.iterdir() if x.is_dir()) for p in sorted(d.glob("*.csv"))[:walks]]
+    if not paths:
+        raise SystemExit(f"bench.stream_pdr: no walks in {folder}; run python -m bench.evalset --stress first")
+    with ProcessPoolExecutor(jobs) as ex:
+        rows = list(ex.map(posture_walk, paths))
+    posture_report(rows)
+
+
 def summary(rows: list[dict[str, Any]]) -> None:
     """Per posture: median |step count error| of each PDR, and for the simulated walks the median over walks
     of the p50 and p95 heading error against the truth after GNSS."""
@@ -504,7 +637,13 @@ def main() -> None:
         help="replay guidance set SET's followed walks with the stream's heading / length from batch",
     )
     ap.add_argument("--swap-only", default="", help="--swap: only these walks (map:seed,...)")
+    ap.add_argument("--posture-set", type=Path, default=None, metavar="DIR",
+                    help="a stress set (e.g. bench/out/evalset-stress-posture): per segment around the posture "
+                         "changes, and the live session")  # fmt: skip
     args = ap.parse_args()
+    if args.posture_set is not None:
+        posture_set(args.posture_set, args.walks, args.jobs)
+        return
     if args.swap is not None:
         swap(args.swap, args.walks, args.jobs, args.swap_only)
         return

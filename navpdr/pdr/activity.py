@@ -146,26 +146,32 @@ def cone_spread_deg(up: FloatArray) -> float:
     return float(np.sqrt((np.degrees(np.arccos(np.clip(up @ m, -1.0, 1.0))) ** 2).mean()))
 
 
-def posture_sides(acc: Stream, span: tuple[float, float]) -> tuple[FloatArray, FloatArray] | None:
-    """Mean gravity-up (device axes, not normalised) over the :data:`POSTURE_SIDE_S` before and after ``span``
-    (seconds), or None when either side is off the recording."""
+def posture_sides(
+    acc: Stream, span: tuple[float, float], after_s: float = POSTURE_SIDE_S
+) -> tuple[FloatArray, FloatArray] | None:
+    """Mean gravity-up (device axes, not normalised) over the :data:`POSTURE_SIDE_S` before ``span`` (seconds)
+    and the ``after_s`` after it (:data:`POSTURE_SIDE_S`; a causal caller judges on less), or None when either
+    side is off the recording."""
     a, b = span
-    if a - POSTURE_SIDE_S < acc.t_s[0] or b + POSTURE_SIDE_S > acc.t_s[-1]:
+    if a - POSTURE_SIDE_S < acc.t_s[0] or b + after_s > acc.t_s[-1]:
         return None
     before = gravity_up(acc, uniform_grid(a - POSTURE_SIDE_S, a, RATE_HZ), TILT_CUTOFF_HZ).mean(axis=0)
-    after = gravity_up(acc, uniform_grid(b, b + POSTURE_SIDE_S, RATE_HZ), TILT_CUTOFF_HZ).mean(axis=0)
+    after = gravity_up(acc, uniform_grid(b, b + after_s, RATE_HZ), TILT_CUTOFF_HZ).mean(axis=0)
     return before, after
+
+
+def posture_change_deg(before: FloatArray, after: FloatArray) -> float:
+    """Angle (degrees) between the mean gravity-up vectors ``before`` and ``after`` a handling span
+    (:func:`posture_sides`); the span changed the phone's posture when it is :data:`POSTURE_CHANGE_DEG` or more."""
+    cos = float(before @ after) / max(float(np.linalg.norm(before) * np.linalg.norm(after)), 1e-12)
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
 
 
 def _posture_changed(acc: Stream, span: tuple[float, float]) -> bool:
     """Whether gravity-up sits :data:`POSTURE_CHANGE_DEG` apart on the two sides of ``span``
     (:func:`posture_sides`); False when either side is off the recording."""
     sides = posture_sides(acc, span)
-    if sides is None:
-        return False
-    before, after = sides
-    cos = float(before @ after) / max(float(np.linalg.norm(before) * np.linalg.norm(after)), 1e-12)
-    return bool(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) >= POSTURE_CHANGE_DEG)
+    return sides is not None and posture_change_deg(*sides) >= POSTURE_CHANGE_DEG
 
 
 def detect_activity(acc: Stream) -> Activity:
@@ -271,6 +277,13 @@ class HandlingMonitor:
         if known and known[-1][2]:
             return True
         return any(hot and a <= t_s <= b for a, b, hot in known)
+
+    @property
+    def ended_span(self) -> tuple[float, float] | None:
+        """The open span (start, end seconds) whose handling has ended for now: its latest window is clear (a
+        later hot window within :data:`MERGE_GAP_S` may still extend it); None while the phone is handled or no
+        span is open."""
+        return None if self._open is None or self._hot else (self._open[0], self._open[1])
 
     @property
     def handling_now(self) -> bool:

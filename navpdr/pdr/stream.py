@@ -93,6 +93,7 @@ from navpdr.pdr.fusion import DEFAULT_OPTIONS, FALLBACK_TIME_CONSTANT_S, PLAUSIB
 from navpdr.pdr.gating import magnetic_gate
 from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
 from navpdr.pdr.step_models import StepFeatures, fit_step_length, gnss_delay_s
+from navpdr.pdr.stream_posture import CausalPosture
 from navpdr.pdr.walking_direction import (
     COURSE_SAMPLE_S,
     WalkingAxis,
@@ -261,6 +262,9 @@ class StreamPdr:
         self._fwd = np.array([0.0, 1.0, 0.0])
         self.handling = HandlingMonitor()
         self._buf = _Buffer(c.buffer_s)
+        #: the walking offset across posture changes while the calibration is frozen (stream_posture)
+        self.posture = CausalPosture(self._buf.rows)
+        self._posture_restart_s = math.inf  # grid time of the latest restart for a posture change
         self._rot: tuple[tuple[float, float], FloatArray] | None = None  # the rotation span and its 50 Hz rows
         # the still-spell gyro bias: length-weighted sum of the spells' biases, their samples, counted up to
         self._bias_sum, self._bias_n, self._bias_upto = np.zeros(3), 0.0, -math.inf
@@ -341,6 +345,11 @@ class StreamPdr:
         if len(self._chk) > 1:
             rows = np.vstack(self._chk)
             self._chk = [rows[rows[:, 0] >= self.t_s - self.cfg.check_span_s]]
+
+    @property
+    def warnings(self) -> list[str]:
+        """What the session should warn of: posture changes whose walking offset after them was not determined."""
+        return list(self.posture.warnings)
 
     def buffer_sizes(self) -> dict[str, int]:
         """How much material the session holds: 5 Hz calibration samples, good fixes, step times, heading-check
@@ -443,13 +452,14 @@ class StreamPdr:
         gyro = self._gyro_at(batch, tg)
         self._buf.add(tg, a, up, gyro, mag)
         self._keep_rotation(closed)
+        restart_s = self.posture.on_batch(self.handling.ended_span, self.cal.offset_deg) if self.frozen else None
         if mag is not None:
             m_cal = mag if self.cal.fit is None else self.cal.fit.apply(mag)
             az = azimuth_of_axis_deg(up, m_cal, self._fwd)
             self._mag_last = (mag[-1].copy(), up[-1].copy())
             psi = az
             if gyro is not None and self.cfg.gyro_time_constant_s > 0:
-                psi = self._fuse(tg, az, yaw_rate_rad_s(gyro - self.gyro_bias, up), closed)
+                psi = self._fuse(tg, az, yaw_rate_rad_s(gyro - self.gyro_bias, up), closed, restart_s)
             self._collect(tg, mag, up)
             self._collect_check(tg, psi, az, m_cal, up)
             hs, hc = np.sin(np.radians(psi)), np.cos(np.radians(psi))
@@ -460,15 +470,20 @@ class StreamPdr:
         return self._peaks()
 
     def _fuse(self, tg: FloatArray, az: FloatArray, yaw_rate: FloatArray,
-              closed: list[tuple[float, float, float]]) -> FloatArray:  # fmt: skip
+              closed: list[tuple[float, float, float]], restart_s: float | None = None) -> FloatArray:  # fmt: skip
         """The fused device heading (degrees) at the grid samples ``tg``: fusion's filter fed causally,
-        restarted at the first sample after each sustained handling span closed in this batch."""
+        restarted at the first sample after each sustained handling span closed in this batch, and at
+        ``restart_s`` (seconds: a posture change, known then)."""
         if self._fuser is None:
             self._fuser = HeadingFuser(self.cfg.gyro_time_constant_s, self._dt, self.cfg.track_bias)
         restart = np.zeros(tg.size, dtype=bool)
         for a, b, _ in closed:
             if b - a >= SUSTAINED_HANDLING_S:
                 restart[min(int(np.searchsorted(tg, self.handling.latest_s)), tg.size - 1)] = True
+        if restart_s is not None:
+            k = min(int(np.searchsorted(tg, restart_s - 1e-9)), tg.size - 1)
+            restart[k] = True
+            self._posture_restart_s = float(tg[k])
         return self._fuser.feed(az, yaw_rate, restart)
 
     def _recalibrated(self, old: MagFit | None) -> None:
@@ -504,6 +519,8 @@ class StreamPdr:
                 continue
             j = int(np.searchsorted(bt, self._last_step, side="right")) if math.isfinite(self._last_step) else 0
             j = max(j, i - int(2.0 * self.cfg.rate_hz))  # the step's heading: samples since the last step, ≤ 2 s
+            if self._posture_restart_s <= t:  # and since a posture change restarted the filter
+                j = max(j, int(np.searchsorted(bt, self._posture_restart_s)))
             s, c = float(self._hs[j : i + 1].sum()), float(self._hc[j : i + 1].sum())
             out.append(self._step(t, s, c, decided))
             self._last_step = t
@@ -515,7 +532,7 @@ class StreamPdr:
 
     def _step(self, t: float, s: float, c: float, decided: float) -> StreamStep:
         device = math.degrees(math.atan2(s, c)) if (s or c) else 0.0
-        heading = (device + self._decl_east + self.cal.offset_deg) % 360.0
+        heading = self.posture.heading(t, decided, device + self._decl_east, self.cal.offset_deg)
         self._step_t.append(t)  # all of them: a GNSS gap's steps count in the path across it
         fitted = self.cfg.fit_step_length and math.isfinite(self.cal.step_length_m)
         length = self.cal.step_length_m if fitted else self.cfg.default_step_length_m
@@ -591,6 +608,7 @@ class StreamPdr:
                 old, self._fwd_old = self.cal.fit, self._fwd
                 self.cal, self._fwd = cal, fwd
                 self._recalibrated(old)
+                self.posture.reset()  # a calibration learned against GNSS supersedes the posture offsets
             self._job = None
         if self.frozen or self.frame is None:
             return
@@ -627,12 +645,14 @@ class StreamPdr:
             "magnetometer": None if c.fit is None else c.fit.kind,
             "walking_offset_deg": round(c.offset_deg, 2),
             "walking_offset_learned_deg": None if c.offset_learned_deg is None else round(c.offset_learned_deg, 2),
+            "walking_offset_posture_deg": None if (po := self.posture.offset_deg) is None else round(po, 2),
             "rotation_s": None if c.rotation is None else [round(v, 2) for v in c.rotation],
             "gyro_bias_deg_s": [round(math.degrees(float(v)), 4) for v in self.gyro_bias],
             "step_length_m": None if not math.isfinite(c.step_length_m) else round(c.step_length_m, 3),
             "steps": self.steps_out,
             "dropped_handling": self.dropped_handling,
             "heading_check": self.check,
+            "posture_offsets": [p.to_json() for p in self.posture.records],
             "notes": list(c.notes),
         }
 

@@ -214,7 +214,7 @@ class PostureOffset:
         }
 
 
-def _circular(deg: FloatArray) -> tuple[float, float]:
+def circular_mean_spread(deg: FloatArray) -> tuple[float, float]:
     """(circular mean, circular standard deviation) of angles ``deg``, degrees."""
     z = np.exp(1j * np.radians(deg)).mean()
     r = max(float(abs(z)), 1e-12)
@@ -227,9 +227,11 @@ def _angle_deg(u: FloatArray, v: FloatArray) -> float:
     return math.degrees(math.acos(min(1.0, max(-1.0, c))))
 
 
-def _carried(span: tuple[float, float], t: FloatArray, dev: FloatArray, current: float) -> PostureOffset:
-    """The offset after ``span`` carried across it: the walking direction over the side before (device heading
-    + ``current``) less the device heading over the side after (see :func:`posture_offsets`)."""
+def carried_offset(span: tuple[float, float], t: FloatArray, dev: FloatArray, current: float) -> PostureOffset:
+    """The offset after ``span`` (seconds) carried across it, from steps at ``t`` (seconds) with device headings
+    ``dev`` (degrees, true north): the walking direction over the side before (device heading + ``current``)
+    less the device heading over the side after (see :func:`posture_offsets`; a causal caller passes the steps
+    so far)."""
     a, b = span
     before = (t >= a - POSTURE_SIDE_WALK_S) & (t < a)
     after = (t > b) & (t <= b + POSTURE_SIDE_WALK_S)
@@ -238,13 +240,29 @@ def _carried(span: tuple[float, float], t: FloatArray, dev: FloatArray, current:
         return PostureOffset(span, current, False, n, (math.nan, math.nan),
                              f"fewer than {POSTURE_MIN_STEPS} steps within {POSTURE_SIDE_WALK_S:g} s on a side: "
                              "the offset before is kept")  # fmt: skip
-    walked, s0 = _circular(dev[before] + current)
-    pointed, s1 = _circular(dev[after])
+    walked, s0 = circular_mean_spread(dev[before] + current)
+    pointed, s1 = circular_mean_spread(dev[after])
     if max(s0, s1) > POSTURE_MAX_SPREAD_DEG:
         return PostureOffset(span, current, False, n, (s0, s1),
                              f"the headings beside it spread {max(s0, s1):.0f}° (> {POSTURE_MAX_SPREAD_DEG:g}°: a "
                              "turn through the change): the offset before is kept")  # fmt: skip
     return PostureOffset(span, (walked - pointed + 180.0) % 360.0 - 180.0, True, n, (s0, s1), "carried across")
+
+
+def held_before(
+    span: tuple[float, float], up_after: FloatArray, known: list[tuple[FloatArray, float]], same_posture_deg: float
+) -> PostureOffset | None:
+    """The record of a change ``span`` (seconds) back into a posture held before: the nearest of ``known``
+    (gravity-up in device axes, its offset in degrees) when gravity-up after the change, ``up_after``, is within
+    ``same_posture_deg`` of it; None when the posture is new."""
+    angles = [_angle_deg(up_after, up) for up, _ in known]
+    if not angles:
+        return None
+    j = int(np.argmin(angles))
+    if angles[j] >= same_posture_deg:
+        return None
+    return PostureOffset(span, known[j][1], True, (0, 0), (math.nan, math.nan),
+                         f"back in a posture held before (gravity {angles[j]:.0f}° from it)")  # fmt: skip
 
 
 def posture_offsets(
@@ -278,13 +296,11 @@ def posture_offsets(
         current = float(offsets[k - 1]) if k > 0 else float(offset_deg)
         if not known:
             known.append((up_before, current))
-        angles = [_angle_deg(up_after, up) for up, _ in known]
-        j = int(np.argmin(angles))
-        if angles[j] < same_posture_deg:
-            rec = PostureOffset(span, known[j][1], True, (0, 0), (math.nan, math.nan),
-                                f"back in a posture held before (gravity {angles[j]:.0f}° from it)")  # fmt: skip
+        held = held_before(span, up_after, known, same_posture_deg)
+        if held is not None:
+            rec = held
         else:
-            rec = _carried(span, t, dev, current)
+            rec = carried_offset(span, t, dev, current)
             if rec.determined:
                 known.append((up_after, rec.offset_deg))
         offsets[t > span[1]] = rec.offset_deg

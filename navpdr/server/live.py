@@ -271,6 +271,8 @@ class LiveSession:
             warnings.append("no magnetometer rows: the heading is unknown")
         if self.pdr is not None and self.pdr.frozen:
             warnings.append("GNSS lost: the PDR calibration is frozen")
+        if self.pdr is not None:
+            warnings.extend(self.pdr.warnings)  # a posture change whose walking offset was not determined
         if self.dest is not None and self.guide is None and a is not None:
             warnings.append("no walkable route from here to the destination")
         return {
