@@ -12,7 +12,11 @@ heading error against the true bearing between consecutive true steps, after GNS
 (the shortest route between two random nodes, 300-500 m, GNSS lost after 60 s, the phone flat / tilted /
 pocket in turn) from the set ``--sim-seed`` (default 2: a set neither the guide nor the stream PDR was
 looked at on), each PDR's heading against the true walking direction after GNSS ends. ``--oxford``: step
-counts of both PDRs against the Oxford benchmark's foot-contact truth (accelerometer only). The summary
+counts of both PDRs against the Oxford benchmark's foot-contact truth (accelerometer only).
+``--posture-set DIR`` (e.g. bench/out/evalset-stress-posture, ``--walks`` per map): per walk of a stress set,
+both PDRs' headings against the truth after GNSS in the mid-walk posture, after the return and over the
+first 20 steps after each change, and the walk replayed in 1 s batches into a live session (stream PDR +
+online matcher) scored against the truth after GNSS (docs/server.md, posture changes after GNSS is lost). The summary
 gives both per posture: hand (flat, tilted, Oxford InHand), pocket, swing (SwingingArm), bag (Purse) and
 other (Armband, NeckPouch).
 """
