@@ -231,53 +231,68 @@ RULE_GRID: dict[str, tuple[Any, ...]] = {
 }
 
 
-def shares_on_first_route(w: Walk, cfg: GuideConfig) -> np.ndarray:
-    """The posterior's off-route share at each recorded answer, against the walk's first route."""
-    guide = Guide(_net(w.map), w.rec["first_route"], cfg)
-    seen: dict[int, float] = {}
-    out = []
-    for row in w.rec["kept"]:
-        post = row[4]
-        if id(post) not in seen:
-            seen[id(post)] = guide.off_route_share(post)[0] if post is not None and post.edge.size else 0.0
-        out.append(seen[id(post)])
-    return np.array(out)
+def shares_on_first_route(w: Walk, cfg: GuideConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The posterior's off-route share at each recorded answer, against the walk's first route, and the share of
+    that weight that left at a route node near the walker (``Guide.node_departure_share``): a guide with
+    ``cfg`` that never alarms, replayed (its progress is the progress of any guide up to its first alarm)."""
+    guide = Guide(_net(w.map), w.rec["first_route"], replace(cfg, off_route_settle_steps=10**9))
+    shares, nodes = [], []
+    for _t, e, off, sup, post, lead, speed in w.rec["kept"]:
+        guide.update(e, off, sup, post, lead, speed)
+        has = post is not None and post.edge.size
+        shares.append(guide.shares[-1] if has else 0.0)
+        nodes.append(guide.node_shares[-1] if has else 0.0)
+    return np.array(shares), np.array(nodes)
 
 
-def first_alarm(w: Walk, shares: np.ndarray, cfg: GuideConfig) -> float | None:
+def first_alarm(w: Walk, shares: tuple[np.ndarray, np.ndarray], cfg: GuideConfig) -> float | None:
     """The time of the first answer at which the test fires on the first route (settling answers excepted)."""
-    hist = shares.tolist()
-    keep = max(cfg.off_route_persist_steps, cfg.off_route_streak) + cfg.off_route_onset_answers + 1
+    hist, at_node = shares[0].tolist(), shares[1].tolist()
+    onset = max(cfg.off_route_onset_answers, cfg.off_route_node_onset_answers)
+    keep = max(cfg.off_route_persist_steps, cfg.off_route_streak) + onset + 1
     settle = cfg.off_route_settle_steps
+    low = min(cfg.off_route_mass, cfg.off_route_node_mass)
     for k in range(settle, len(hist)):
-        if hist[k] < cfg.off_route_mass:
+        if hist[k] < low:
             continue  # no streak ends here
         lo = max(k + 1 - keep, 0)
-        if off_route_alarm(hist[lo : k + 1], cfg, max(settle - lo, 0)):
+        if off_route_alarm(hist[lo : k + 1], cfg, max(settle - lo, 0), at_node[lo : k + 1]):
             return float(w.rec["kept"][k][0])
     return None
 
 
-def grid(walks: list[Walk]) -> None:
-    """Per RULE_GRID setting, on the first route: followed walks without a false alarm, detours alarmed within
-    WITHIN steps with no false alarm before, detours never alarmed, the median delay; the best 30 printed by
-    clean + within − never."""
+#: --grid-node: the departure at a route node (i21g), every combination on GuideConfig's other defaults
+#: (``off_route_node_streak`` 0 and ``off_route_node_onset_answers`` 0: as for any departure, the i21e test).
+NODE_GRID: dict[str, tuple[Any, ...]] = {
+    "off_route_node_streak": (0, 1, 2),
+    "off_route_node_mass": (0.8, 0.9, 0.95),
+    "off_route_node_onset_answers": (0, 6, 8),
+    "off_route_node_onset_share": (0.1, 0.3),
+    "off_route_node_share": (0.9,),
+}
+
+
+def grid(walks: list[Walk], space: dict[str, tuple[Any, ...]] | None = None) -> None:
+    """Per setting of ``space`` (default RULE_GRID), on the first route: followed walks without a false alarm,
+    detours alarmed within WITHIN steps with no false alarm before, detours never alarmed, the median delay;
+    the best 30 printed by clean + within − never."""
     import itertools
 
-    keys = list(RULE_GRID)
-    cache: dict[float, list[np.ndarray]] = {}
+    space = RULE_GRID if space is None else space
+    keys = list(space)
+    cache: dict[tuple[float, float], list[tuple[np.ndarray, np.ndarray]]] = {}
     rows = []
-    for values in itertools.product(*RULE_GRID.values()):
+    for values in itertools.product(*space.values()):
         setting = dict(zip(keys, values, strict=True))
-        onset = (setting["off_route_onset_share"], setting["off_route_persist_steps"])
-        if setting["off_route_onset_answers"] == 0 and onset != (RULE_GRID["off_route_onset_share"][0], 0):
-            continue  # the onset settings do nothing then
+        if _idle(setting, space):
+            continue
         cfg = replace(GuideConfig(), **setting)
-        if cfg.off_route_grace_m not in cache:
-            cache[cfg.off_route_grace_m] = [shares_on_first_route(w, cfg) for w in walks]
+        ck = (cfg.off_route_grace_m, cfg.off_route_node_m)
+        if ck not in cache:
+            cache[ck] = [shares_on_first_route(w, cfg) for w in walks]
         clean = quick = never = 0
         delays = []
-        for w, sh in zip(walks, cache[cfg.off_route_grace_m], strict=True):
+        for w, sh in zip(walks, cache[ck], strict=True):
             t = first_alarm(w, sh, cfg)
             false = t is not None and t < w.t_leave
             if w.kind == "follow":
@@ -294,6 +309,16 @@ def grid(walks: list[Walk]) -> None:
     for clean, quick, never, med, setting in sorted(rows, key=lambda r: (-(r[0] + r[1] - r[2]), -r[0], r[3]))[:30]:
         named = " ".join(f"{k.removeprefix('off_route_')}={v}" for k, v in setting.items())
         print(f"  {clean:3d} {quick:3d} {never:3d} {med:4.0f}  {named}")
+
+
+def _idle(setting: dict[str, Any], space: dict[str, tuple[Any, ...]]) -> bool:
+    """Whether ``setting`` repeats another of the grid: the onset's share and persistence without an onset
+    (left at their first values)."""
+    if setting.get("off_route_onset_answers", 1) == 0:
+        onset = (setting["off_route_onset_share"], setting["off_route_persist_steps"])
+        if onset != (space["off_route_onset_share"][0], 0):
+            return True
+    return False
 
 
 def score(walks: list[Walk], cfg: GuideConfig) -> dict[str, Any]:
@@ -324,21 +349,26 @@ def main() -> None:
     ap.add_argument("dirs", type=Path, nargs="+")
     ap.add_argument("--classify", action="store_true")
     ap.add_argument("--grid", action="store_true")
-    ap.add_argument("--rule", choices=("old", "new"), default="new", help="the guide for --classify")
+    ap.add_argument("--grid-node", action="store_true", help="replay NODE_GRID (the departure at a route node)")
+    rules = "old: i21b-i21d; i21e: no departure at a node; new: the default"
+    ap.add_argument("--rule", choices=("old", "i21e", "new"), default="new", help=f"the guide for --classify ({rules})")
     args = ap.parse_args()
     walks = load(args.dirs)
     old = replace(GuideConfig(), off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
-    cfg = old if args.rule == "old" else GuideConfig()
+    i21e = replace(GuideConfig(), off_route_node_mass=0.95, off_route_node_onset_share=0.1)
+    cfg = {"old": old, "i21e": i21e, "new": GuideConfig()}[args.rule]
     r = score(walks, cfg)
     d = r["delays"]
     print(f"{len(walks)} walks; --rule {args.rule}: followed without a false alarm {r['clean']}/{r['followed']}; "
           f"detours alarmed within {WITHIN} steps {r['within']}/{r['detours']} (with no false alarm before "
           f"{r['within_clean']}), never {r['never']}; delay p50 {np.median(d) if d else math.nan:g}, "
           f"all {d}")  # fmt: skip
-    if args.classify and not args.grid:
+    if args.classify and not (args.grid or args.grid_node):
         report_causes(walks, cfg)
     if args.grid:
         grid(walks)
+    if args.grid_node:
+        grid(walks, NODE_GRID)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,9 @@ along it, support) one step at a time:
   ``off_route_grace_m`` from it along the graph) for ``off_route_streak`` answers in a row, *and* just before
   that streak the filter held the walker on the route (at most ``off_route_onset_share`` off it on one of
   the ``off_route_onset_answers`` answers before): the weight moved off the route at once, as it does when a
-  walker takes another exit, not by the slow creep of a filter losing the walker. The guide then re-plans
+  walker takes another exit, not by the slow creep of a filter losing the walker. When the weight left at a
+  route node near the walker onto another edge, the departure is judged with the ``off_route_node_*``
+  settings (a lower share, and a route held by at most ``off_route_node_onset_share`` before). The guide then re-plans
   to the same destination from the heaviest off-route edge (its particles' weighted mean offset),
   ``reroutes`` counts it and ``off_route`` is true on that answer. Without a posterior: the matched edge
   itself is off the route with support at least ``min_support`` for ``off_route_steps`` steps in a row,
@@ -81,7 +83,12 @@ class GuideConfig:
     (the matcher's first placements, while the PDR heading is not yet calibrated, may take a wrong exit);
     ``then_within_m`` metres between two instructions within which the second is announced with the first
     (0: never); ``announce_ahead_s`` seconds of walking (at the walker's recent speed) added to the predicted
-    progress that chooses ``next``, for the time an answer takes to reach the walker and stay on screen."""
+    progress that chooses ``next``, for the time an answer takes to reach the walker and stay on screen.
+    The departure at a route node (:func:`off_route_alarm`'s ``at_node``): ``off_route_node_m`` metres (along
+    the route from the progress to the node, and along the other edge from the node), ``off_route_node_share``
+    the share (0..1) of the off-route weight there, ``off_route_node_mass``, ``off_route_node_streak``,
+    ``off_route_node_onset_answers`` and ``off_route_node_onset_share`` the test's settings for such a
+    departure (0 answers: as for any departure)."""
 
     # off_route_steps, off_route_settle_steps: chosen with ``python -m bench.guidance_eval --seed 1 --tune`` (at
     # i21b); off_route_grace_m, off_route_mass, off_route_streak, off_route_onset_* and off_route_persist_steps
@@ -97,6 +104,16 @@ class GuideConfig:
     off_route_onset_answers: int = 4
     off_route_onset_share: float = 0.1
     off_route_persist_steps: int = 30
+    # the departure at a route node (i21g): chosen with ``python -m bench.offroute_eval --grid-node`` on the --seed 1
+    # and --seed 3 walks (the same score; node_onset_share the middle of the tied 0.3-0.5, node_mass the lower
+    # median delay of the tied 0.9 and 0.95; node_m and node_share made no difference over 10-25 m and 0.8-0.99;
+    # a shorter node streak was faster and cost false alarms; reported on --seed 0 and 2, docs/server.md)
+    off_route_node_m: float = 15.0
+    off_route_node_share: float = 0.9
+    off_route_node_mass: float = 0.9
+    off_route_node_streak: int = 0
+    off_route_node_onset_answers: int = 0
+    off_route_node_onset_share: float = 0.4
     off_route_settle_steps: int = 20
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
@@ -108,20 +125,24 @@ class GuideConfig:
             raise ConfigError(f"off_route_steps must be a whole number >= 1, got {self.off_route_steps!r}")
         if not (isinstance(self.off_route_streak, int) and self.off_route_streak >= 1):
             raise ConfigError(f"off_route_streak must be a whole number >= 1, got {self.off_route_streak!r}")
-        for name in ("off_route_settle_steps", "off_route_onset_answers", "off_route_persist_steps"):
+        for name in ("off_route_settle_steps", "off_route_onset_answers", "off_route_persist_steps",
+                     "off_route_node_streak", "off_route_node_onset_answers"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 0):
                 raise ConfigError(f"{name} must be a whole number >= 0, got {v!r}")
-        for name in ("min_support", "off_route_mass", "off_route_onset_share"):
+        for name in ("min_support", "off_route_mass", "off_route_onset_share", "off_route_node_share",
+                     "off_route_node_mass", "off_route_node_onset_share"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
-        for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s"):
+        for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s", "off_route_node_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
 
 
-def off_route_alarm(shares: Sequence[float], cfg: GuideConfig, first: int = 0) -> bool:
+def off_route_alarm(
+    shares: Sequence[float], cfg: GuideConfig, first: int = 0, at_node: Sequence[float] | None = None
+) -> bool:
     """Whether the off-route test fires on the newest of ``shares`` (the posterior's off-route share at each
     answer on the current route, oldest first): the share has been at least ``off_route_mass`` for the last
     ``off_route_streak`` answers or more (a *streak*), and the walker departed: among the
@@ -129,19 +150,31 @@ def off_route_alarm(shares: Sequence[float], cfg: GuideConfig, first: int = 0) -
     route (the weight moved off a route the filter held, as at a real departure, not by a slow creep of a
     filter that is losing the walker). A streak of ``off_route_persist_steps`` fires without a departure
     (0: never). ``off_route_onset_answers`` 0: the streak alone fires. The streak counts only answers from
-    index ``first`` on (the first route's settling answers are evidence for the onset, not for the streak)."""
+    index ``first`` on (the first route's settling answers are evidence for the onset, not for the streak).
+
+    ``at_node`` (aligned with ``shares``): per answer, the share (0..1) of the off-route weight that left the
+    route at a route node near the walker onto another edge (:meth:`Guide.node_departure_share`). When it is
+    at least ``off_route_node_share`` on each of the last ``off_route_node_streak`` answers (a *departure at
+    a node*), the streak is counted with ``off_route_node_mass`` and needs ``off_route_node_streak`` answers,
+    and the onset is an answer with at most ``off_route_node_onset_share`` off the route among the
+    ``off_route_node_onset_answers`` before the streak (0: as many as for any departure)."""
+    need, mass, onset = cfg.off_route_streak, cfg.off_route_mass, cfg.off_route_onset_answers
+    held = cfg.off_route_onset_share
+    k = cfg.off_route_node_streak or need
+    if at_node is not None and len(at_node) >= k and all(a >= cfg.off_route_node_share for a in at_node[-k:]):
+        need, mass, onset = k, cfg.off_route_node_mass, cfg.off_route_node_onset_answers or onset
+        held = cfg.off_route_node_onset_share
     n = 0
     for s in reversed(shares[first:]):
-        if s < cfg.off_route_mass:
+        if s < mass:
             break
         n += 1
-    if n < cfg.off_route_streak:
+    if n < need:
         return False
-    w = cfg.off_route_onset_answers
-    if w == 0 or (cfg.off_route_persist_steps and n >= cfg.off_route_persist_steps):
+    if onset == 0 or (cfg.off_route_persist_steps and n >= cfg.off_route_persist_steps):
         return True
     end = len(shares) - n
-    return any(s <= cfg.off_route_onset_share for s in shares[max(end - w, 0) : end])
+    return any(s <= held for s in shares[max(end - onset, 0) : end])
 
 
 @dataclass(frozen=True)
@@ -197,6 +230,8 @@ class Guide:
         self._node_dist: tuple[Route, npt.NDArray[np.float64]] | None = None
         #: the posterior's off-route share at the latest answers on the current route (the test's evidence)
         self.shares: list[float] = []
+        #: per answer in ``shares``, the share of its off-route weight that left at a route node near the walker
+        self.node_shares: list[float] = []
         self._first = self.cfg.off_route_settle_steps  # the index in shares from which a streak counts
 
     def _on_route(self, edge: int, offset_m: float) -> float | None:
@@ -216,7 +251,36 @@ class Guide:
         """Share of ``post``'s weight off the current route and, when any, the heaviest off-route edge with
         its particles' weighted mean offset (metres from u): where a re-plan starts. A particle is off the route
         when it is farther than ``off_route_grace_m`` from it along the graph (:meth:`route_distance_m`)."""
-        off = self.route_distance_m(post) > self.cfg.off_route_grace_m
+        return self._off_route_share(post, self.route_distance_m(post) > self.cfg.off_route_grace_m)
+
+    def node_departure_share(self, post: Posterior, off: npt.NDArray[np.bool_] | None = None) -> float:
+        """Of ``post``'s off-route weight (``off``: the off-route particles, default as in
+        :meth:`off_route_share`), the share (0..1; 0 without any) on an edge off the route that ends at a route
+        node within ``off_route_node_m`` metres (along the route) of the progress, at most ``off_route_node_m``
+        metres from that node along the edge: the weight left the route at the node the walker is at, onto
+        another edge."""
+        if off is None:
+            off = self.route_distance_m(post) > self.cfg.off_route_grace_m
+        total = float(post.weight[off].sum())
+        if total <= 0.0:
+            return 0.0
+        near = self._near_nodes()
+        net, e, lim = self.network, post.edge, self.cfg.off_route_node_m
+        at_u = near[net.edge_u[e]] & (post.offset_m <= lim)
+        at_v = near[net.edge_v[e]] & (net.edge_length_m[e] - post.offset_m <= lim)
+        return float(post.weight[off & (at_u | at_v)].sum()) / total
+
+    def _near_nodes(self) -> npt.NDArray[np.bool_]:
+        """Mask over the network's nodes: the route nodes within ``off_route_node_m`` metres (along the route)
+        of the progress."""
+        nodes = np.asarray(self.route.nodes, dtype=np.int64)
+        along = np.asarray(self.route.edge_start_m[1 : len(nodes) + 1], dtype=np.float64)
+        near = np.zeros(len(self.network.node_ids), dtype=bool)
+        near[nodes[np.abs(along - self.progress_m) <= self.cfg.off_route_node_m]] = True
+        return near
+
+    def _off_route_share(self, post: Posterior, off: npt.NDArray[np.bool_]) -> tuple[float, tuple[int, float] | None]:
+        """:meth:`off_route_share` with the off-route particles ``off`` given."""
         share = float(post.weight[off].sum())
         if share <= 0.0:
             return 0.0, None
@@ -259,15 +323,17 @@ class Guide:
             self._node_dist = (self.route, np.asarray(d, dtype=np.float64))
         return self._node_dist[1]
 
-    def _keep_share(self, share: float) -> None:
-        """Append ``share`` to the test's evidence, keeping only the answers the test can still look at."""
+    def _keep_share(self, share: float, node_share: float = 0.0) -> None:
+        """Append ``share`` (and ``node_share``, see :meth:`node_departure_share`) to the test's evidence,
+        keeping only the answers the test can still look at."""
         cfg = self.cfg
         self.shares.append(share)
-        excess = len(self.shares) - (
-            max(cfg.off_route_persist_steps, cfg.off_route_streak) + cfg.off_route_onset_answers + 1
-        )
+        self.node_shares.append(node_share)
+        onset = max(cfg.off_route_onset_answers, cfg.off_route_node_onset_answers)
+        excess = len(self.shares) - (max(cfg.off_route_persist_steps, cfg.off_route_streak) + onset + 1)
         if excess > 0:
             del self.shares[:excess]
+            del self.node_shares[:excess]
             self._first = max(self._first - excess, 0)
 
     def _off_step(self, edge: int, offset_m: float, support: float, post: Posterior | None) -> RoutePoint | None:
@@ -276,9 +342,12 @@ class Guide:
         self.answers += 1
         settling = self.reroutes == 0 and self.answers <= self.cfg.off_route_settle_steps
         if post is not None and post.edge.size:
-            share, where = self.off_route_share(post)
-            self._keep_share(share)
-            if settling or self.arrived or where is None or not off_route_alarm(self.shares, self.cfg, self._first):
+            off = self.route_distance_m(post) > self.cfg.off_route_grace_m
+            share, where = self._off_route_share(post, off)
+            self._keep_share(share, self.node_departure_share(post, off))
+            if settling or self.arrived or where is None:
+                return None
+            if not off_route_alarm(self.shares, self.cfg, self._first, self.node_shares):
                 return None
             return self._point(*where)
         if settling:
@@ -308,7 +377,7 @@ class Guide:
         here = self._off_step(edge, offset_m, support, posterior)
         if here is not None:
             self.route = plan_route(self.network, here, self.route.end)
-            self.progress_m, self.off_steps, self.shares, self._first = 0.0, 0, [], 0
+            self.progress_m, self.off_steps, self.shares, self.node_shares, self._first = 0.0, 0, [], [], 0
             self.reroutes += 1
             rerouted = True
         p = self._on_route(edge, offset_m)

@@ -139,8 +139,12 @@ def test_off_route_from_the_posterior_while_the_answer_is_still_on_the_route() -
     assert g.route.start.edge == at(net, 109, 0)[0] and g.route.start.offset_m == pytest.approx(at(net, 109, 0)[1])
     g2 = _guide()[1]
     g2.update(*on, 0.9, _posterior(net, [(95, 0)], [1.0]))
-    mixed = [g2.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.9, 0.1])) for k in range(1, 9)]
-    assert not any(a.off_route for a in mixed)  # under 95 % of the weight off the route: no alarm
+    mixed = [g2.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.85, 0.15])) for k in range(1, 9)]
+    assert not any(a.off_route for a in mixed)  # under 90 % off the route at B (95 % elsewhere): no alarm
+    g3 = _guide()[1]
+    g3.update(*on, 0.9, _posterior(net, [(95, 0)], [1.0]))
+    at_b = [g3.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.9, 0.1])) for k in range(1, 5)]
+    assert [a.off_route for a in at_b] == [False, False, True, False]  # 90 % left at B: a departure at a node
 
 
 def test_a_close_following_instruction_is_announced_with_the_next() -> None:
@@ -218,3 +222,48 @@ def test_a_momentary_wrong_branch_does_not_alarm_a_real_detour_does() -> None:
     detour = [0.0] * 6 + [0.5, 0.98] + [1.0] * 10
     alarms = _walk_past_b(Guide(net, r, cfg), net, detour)
     assert alarms.index(True) == 7 + cfg.off_route_streak - 1
+
+
+def test_node_departure_share_is_the_weight_that_left_at_the_walkers_route_node() -> None:
+    """The walker at B (progress 79 m, B at 80 m): weight on East St or South St just past B left the route at
+    B; weight on Side St (far from any route node near the walker) did not; weight on the route is not counted."""
+    net, g = _guide()
+    g.update(*at(net, 99, 0))
+    post = _posterior(net, [(104, 0), (100, -6), (200, 50), (60, 0)], [0.3, 0.3, 0.2, 0.2])
+    assert g.node_departure_share(post) == pytest.approx(0.6 / 0.8)
+    assert g.node_departure_share(_posterior(net, [(60, 0)], [1.0])) == 0.0  # nothing off the route
+    far = Guide(net, g.route, replace(g.cfg, off_route_node_m=3.0))
+    far.update(*at(net, 99, 0))
+    assert far.node_departure_share(post) == 0.0  # 4 and 6 m down the branches: beyond 3 m
+
+
+def test_a_slow_departure_at_a_route_node_alarms_a_slow_creep_elsewhere_does_not() -> None:
+    """The failure classes of the i21e test on recorded walks (docs/server.md, i21g), as share sequences:
+    a filter following a detour at the node slowly (kyoto-station 51507: no answer at most 0.1 off the route
+    among the 4 before the streak), a detour after a posterior that held 0.3 of its weight off the route
+    (kusatsu 41502), a lost filter's creep away from any route node (kusatsu 41003)."""
+    node = GuideConfig()
+    i21e = replace(node, off_route_node_mass=0.95, off_route_node_onset_share=0.1)  # as any other departure
+    slow = [0.0, 0.0, 0.0, 0.02, 0.11, 0.41, 0.79, 0.949, 0.98, 1.0, 1.0]
+    assert not off_route_alarm(slow, i21e, at_node=[1.0] * len(slow))
+    assert off_route_alarm(slow, node, at_node=[1.0] * len(slow))
+    assert not off_route_alarm(slow, node, at_node=[0.0] * len(slow))  # not at a node: as i21e
+    held_some = [0.3, 0.31, 0.31, 0.32, 0.3, 0.27, 0.54, 0.96, 1.0, 1.0]
+    assert not off_route_alarm(held_some, i21e, at_node=[1.0] * len(held_some))
+    assert off_route_alarm(held_some, node, at_node=[1.0] * len(held_some))
+    creep = [0.06, 0.11, 0.25, 0.43, 0.57, 0.74, 0.88, 0.94, 0.98, 1.0, 1.0]
+    assert not off_route_alarm(creep, node, at_node=[0.2] * len(creep))
+    assert not off_route_alarm(creep, node, at_node=[1.0] * len(creep))  # at a node too: never held on the route
+
+
+def test_a_departure_at_a_node_needs_fewer_answers() -> None:
+    """With ``off_route_node_streak`` 1 a sharp departure at the walker's route node alarms on its first answer
+    at ``off_route_node_mass``; the same departure mid-edge still needs the full streak; a momentary wrong
+    branch at the node that never reaches the node mass does not alarm."""
+    cfg = replace(GuideConfig(), off_route_node_streak=1, off_route_node_mass=0.95)
+    sharp = [0.0] * 6 + [0.03, 0.68, 0.98]
+    assert off_route_alarm(sharp, cfg, at_node=[1.0] * 9)
+    assert not off_route_alarm(sharp, cfg, at_node=[0.5] * 9) and not off_route_alarm(sharp, cfg)
+    assert off_route_alarm([*sharp, 1.0, 1.0], cfg, at_node=[0.5] * 11)
+    assert not off_route_alarm([0.0] * 6 + [0.6, 0.9], cfg, at_node=[1.0] * 8)
+    assert not off_route_alarm(sharp, cfg, first=len(sharp), at_node=[1.0] * 9)  # still settling
