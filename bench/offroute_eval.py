@@ -272,6 +272,11 @@ NODE_GRID: dict[str, tuple[Any, ...]] = {
 }
 
 
+#: --rule node: the departure at a route node as --grid-node chose it on the --seed 1 and 3 walks (i21g; not the
+#: default: more false alarms on the held-out --seed 0 walks, docs/server.md).
+NODE_RULE = replace(GuideConfig(), off_route_node_mass=0.9, off_route_node_onset_share=0.4)
+
+
 def grid(walks: list[Walk], space: dict[str, tuple[Any, ...]] | None = None) -> None:
     """Per setting of ``space`` (default RULE_GRID), on the first route: followed walks without a false alarm,
     detours alarmed within WITHIN steps with no false alarm before, detours never alarmed, the median delay;
@@ -350,13 +355,12 @@ def main() -> None:
     ap.add_argument("--classify", action="store_true")
     ap.add_argument("--grid", action="store_true")
     ap.add_argument("--grid-node", action="store_true", help="replay NODE_GRID (the departure at a route node)")
-    rules = "old: i21b-i21d; i21e: no departure at a node; new: the default"
-    ap.add_argument("--rule", choices=("old", "i21e", "new"), default="new", help=f"the guide for --classify ({rules})")
+    rules = "old: i21b-i21d; new: the default (i21e's test); node: i21g's departure at a node, not the default"
+    ap.add_argument("--rule", choices=("old", "new", "node"), default="new", help=f"the guide for --classify ({rules})")
     args = ap.parse_args()
     walks = load(args.dirs)
     old = replace(GuideConfig(), off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
-    i21e = replace(GuideConfig(), off_route_node_mass=0.95, off_route_node_onset_share=0.1)
-    cfg = {"old": old, "i21e": i21e, "new": GuideConfig()}[args.rule]
+    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE}[args.rule]
     r = score(walks, cfg)
     d = r["delays"]
     print(f"{len(walks)} walks; --rule {args.rule}: followed without a false alarm {r['clean']}/{r['followed']}; "

@@ -18,8 +18,8 @@ along it, support) one step at a time:
   that streak the filter held the walker on the route (at most ``off_route_onset_share`` off it on one of
   the ``off_route_onset_answers`` answers before): the weight moved off the route at once, as it does when a
   walker takes another exit, not by the slow creep of a filter losing the walker. When the weight left at a
-  route node near the walker onto another edge, the departure is judged with the ``off_route_node_*``
-  settings (a lower share, and a route held by at most ``off_route_node_onset_share`` before). The guide then re-plans
+  route node near the walker onto another edge, the departure can be judged with settings of its own
+  (``off_route_node_*``; by default the same as any departure's). The guide then re-plans
   to the same destination from the heaviest off-route edge (its particles' weighted mean offset),
   ``reroutes`` counts it and ``off_route`` is true on that answer. Without a posterior: the matched edge
   itself is off the route with support at least ``min_support`` for ``off_route_steps`` steps in a row,
@@ -104,16 +104,16 @@ class GuideConfig:
     off_route_onset_answers: int = 4
     off_route_onset_share: float = 0.1
     off_route_persist_steps: int = 30
-    # the departure at a route node (i21g): chosen with ``python -m bench.offroute_eval --grid-node`` on the --seed 1
-    # and --seed 3 walks (the same score; node_onset_share the middle of the tied 0.3-0.5, node_mass the lower
-    # median delay of the tied 0.9 and 0.95; node_m and node_share made no difference over 10-25 m and 0.8-0.99;
-    # a shorter node streak was faster and cost false alarms; reported on --seed 0 and 2, docs/server.md)
+    # the departure at a route node (i21g): the defaults make it the same test as any departure (i21e). The settings
+    # chosen with ``python -m bench.offroute_eval --grid-node`` on the --seed 1 and 3 walks (node_mass 0.9,
+    # node_onset_share 0.4: more detours within 10 steps there at no cost) raised more false alarms on the held-out
+    # --seed 0 walks (junction lag), so they are not the default (docs/server.md, i21g)
     off_route_node_m: float = 15.0
     off_route_node_share: float = 0.9
-    off_route_node_mass: float = 0.9
+    off_route_node_mass: float = 0.95
     off_route_node_streak: int = 0
     off_route_node_onset_answers: int = 0
-    off_route_node_onset_share: float = 0.4
+    off_route_node_onset_share: float = 0.1
     off_route_settle_steps: int = 20
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)

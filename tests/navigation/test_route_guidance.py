@@ -139,12 +139,13 @@ def test_off_route_from_the_posterior_while_the_answer_is_still_on_the_route() -
     assert g.route.start.edge == at(net, 109, 0)[0] and g.route.start.offset_m == pytest.approx(at(net, 109, 0)[1])
     g2 = _guide()[1]
     g2.update(*on, 0.9, _posterior(net, [(95, 0)], [1.0]))
-    mixed = [g2.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.85, 0.15])) for k in range(1, 9)]
-    assert not any(a.off_route for a in mixed)  # under 90 % off the route at B (95 % elsewhere): no alarm
-    g3 = _guide()[1]
+    mixed = [g2.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.9, 0.1])) for k in range(1, 9)]
+    assert not any(a.off_route for a in mixed)  # under 95 % of the weight off the route: no alarm
+    node = replace(g2.cfg, off_route_node_mass=0.9)  # a departure at a node judged at 90 %
+    g3 = Guide(net, g2.route, node)
     g3.update(*on, 0.9, _posterior(net, [(95, 0)], [1.0]))
     at_b = [g3.update(*on, 0.9, _posterior(net, [(100 + 3 * k, 0), (99, 0)], [0.9, 0.1])) for k in range(1, 5)]
-    assert [a.off_route for a in at_b] == [False, False, True, False]  # 90 % left at B: a departure at a node
+    assert [a.off_route for a in at_b] == [False, False, True, False]  # 90 % left at B, 3 answers: the alarm
 
 
 def test_a_close_following_instruction_is_announced_with_the_next() -> None:
@@ -242,8 +243,8 @@ def test_a_slow_departure_at_a_route_node_alarms_a_slow_creep_elsewhere_does_not
     a filter following a detour at the node slowly (kyoto-station 51507: no answer at most 0.1 off the route
     among the 4 before the streak), a detour after a posterior that held 0.3 of its weight off the route
     (kusatsu 41502), a lost filter's creep away from any route node (kusatsu 41003)."""
-    node = GuideConfig()
-    i21e = replace(node, off_route_node_mass=0.95, off_route_node_onset_share=0.1)  # as any other departure
+    i21e = GuideConfig()  # the default: a departure at a node is judged as any other
+    node = replace(i21e, off_route_node_mass=0.9, off_route_node_onset_share=0.4)  # bench.offroute_eval's NODE_RULE
     slow = [0.0, 0.0, 0.0, 0.02, 0.11, 0.41, 0.79, 0.949, 0.98, 1.0, 1.0]
     assert not off_route_alarm(slow, i21e, at_node=[1.0] * len(slow))
     assert off_route_alarm(slow, node, at_node=[1.0] * len(slow))
