@@ -342,9 +342,9 @@ class Guide:
         self.answers += 1
         settling = self.reroutes == 0 and self.answers <= self.cfg.off_route_settle_steps
         if post is not None and post.edge.size:
-            off = self.route_distance_m(post) > self.cfg.off_route_grace_m
-            share, where = self._off_route_share(post, off)
-            self._keep_share(share, self.node_departure_share(post, off))
+            off_mask = self.route_distance_m(post) > self.cfg.off_route_grace_m
+            share, where = self._off_route_share(post, off_mask)
+            self._keep_share(share, self.node_departure_share(post, off_mask))
             if settling or self.arrived or where is None:
                 return None
             if not off_route_alarm(self.shares, self.cfg, self._first, self.node_shares):
