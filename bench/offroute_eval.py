@@ -1,6 +1,6 @@
 """Off-route alarms on recorded guidance walks: why each false or late alarm happened, and other rules replayed.
 
-``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid]``
+``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--rule old|new|node]``
 
 Each DIR holds the walks ``python -m bench.guidance_eval --record DIR`` pickled (every answer on the first route
 with the filter's posterior, compacted per 0.25 m of edge, and the walk's truth). The guide does not feed back
@@ -23,7 +23,9 @@ than 10 true steps after leaving the route) or never, with the guide given by ``
 
 ``--grid`` replays RULE_GRID (the hypothesis test's settings, see ``GuideConfig``) on the first route and
 prints the best settings by followed walks without a false alarm + detours alarmed within 10 steps (and no
-false alarm before) − detours never alarmed, with each count and the median delay.
+false alarm before) − detours never alarmed, with each count and the median delay. ``--grid-node`` does the
+same over NODE_GRID, the settings of a departure at a route node (``GuideConfig.off_route_node_*``, i21g);
+``--rule node`` replays the one it chose (NODE_RULE, not the default).
 """
 
 from __future__ import annotations
