@@ -7,7 +7,9 @@ Every measurement is its own subprocess pinned to one core with single-threaded 
 ``bench/_measure.py``); peers run with the interpreter of ``bench/out/venv`` unless this one has them
 (bench/README.md). Data: the fixed evaluation set with the phone flat (``python -m bench.evalset
 --flat-only``, built on first use), and a simulated 1-hour 100 Hz walk for PDR throughput and memory.
-Prints a Markdown report with the done-when targets of issue 8 and writes bench/out/run_all.json.
+Also the whole ``navpdr match --json`` process on a 1-hour walk (``bench.match_memory --minutes 60``) and
+the unit scenarios over filter seeds (``bench.seed_robustness``). Prints a Markdown report with the
+done-when targets of issues 22 and 8 and writes bench/out/run_all.json.
 """
 
 from __future__ import annotations
@@ -207,10 +209,45 @@ def report(r: dict[str, Any]) -> str:
                 f"| {name} | {peer} {y['version']} | {y['walks']} | {y['steps']:,} | {_f(y['steps_per_s_wall'])} "
                 f"| {_f(y['steps_per_s_cpu'])} | {_f(up, 1)}× | {_f(y['edge_correct'], 1, 100)} % | {fails} |"
             )
-    lines.append("\n## Targets (issue 8)\n")
-    for t in r["targets"]:
-        lines.append(f"- {'PASS' if t['ok'] else 'FAIL'}: {t['what']} — {t['value']}")
+    lines.extend(_whole_hour_lines(r.get("whole_hour", {})))
+    lines.extend(_scenario_lines(r.get("scenarios", {})))
+    for issue in ("22", "8"):
+        lines.append(f"\n## Targets (issue {issue})\n")
+        for t in r["targets"]:
+            if t.get("issue", "8") == issue:
+                lines.append(f"- {'PASS' if t['ok'] else 'FAIL'}: {t['what']} — {t['value']}")
     return "\n".join(lines) + "\n"
+
+
+def _whole_hour_lines(w: dict[str, Any]) -> list[str]:
+    """The report's lines for the whole ``navpdr match --json`` process on the 1-hour walk."""
+    if not w:
+        return []
+    if "error" in w:
+        return [f"\n## Whole process, 1-hour walk\n\nfailed: {w['error']}"]
+    return [
+        "\n## Whole process, 1-hour walk (`navpdr match WALK --map maps/kusatsu.graphml --json`, fresh process)\n",
+        f"{w['walk']} ({w['minutes']:.1f} min, GNSS lost after 60 s): {w['steps']:,} steps, {w['runs']} runs; "
+        f"{w['wall_s']:.2f} s wall, {w['cpu_s']:.2f} s CPU → **{w['steps'] / w['cpu_s']:,.0f} steps/s CPU** "
+        f"({w['steps'] / w['wall_s']:,.0f} wall); peak RSS {w['peak_rss_mib']:.0f} MiB "
+        f"(`python -m bench.match_memory --minutes 60`).",
+    ]
+
+
+def _scenario_lines(s: dict[str, Any]) -> list[str]:
+    """The report's lines for the unit scenarios over filter seeds (``bench.seed_robustness``)."""
+    if not s:
+        return []
+    if "error" in s:
+        return [f"\n## Unit scenarios over filter seeds\n\nfailed: {s['error']}"]
+    out = [f"\n## Unit scenarios over filter seeds 0–{s['seeds'] - 1} (`python -m bench.seed_robustness`)\n"]
+    out += ["| scenario | seeds passed | failing seeds | median p95 m | median scale |", "|---|---|---|---|---|"]
+    for name, x in s["scenarios"].items():
+        fail = ", ".join(map(str, x["failed_seeds"])) or "—"
+        out.append(
+            f"| {name} | {x['passed']} / {s['seeds']} | {fail} | {x['median_p95_m']:.2f} | {x['median_scale']:.3f} |"
+        )
+    return out
 
 
 def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
@@ -263,7 +300,80 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
         add(
             "a 1-hour walk matched within 1 GiB", peak <= 1024, f"peak RSS {peak:.0f} MiB (process, incl. walk and map)"
         )
+    for t in out:
+        t["issue"] = "8"
+    return out + targets_issue22(r)
+
+
+def _peer_ratio(r: dict[str, Any], peer: str) -> tuple[bool, str]:
+    """Whether navpdr is >= 4x the peer's CPU speed on every map at no loss of correct-edge share; the figures."""
+    ok_all, parts = True, []
+    for name in MAPS:
+        x, y = r["match"].get(name, {}), r["peers"].get(f"{peer}/{name}", {})
+        sub = x.get("peer_subset") if "error" not in x else None
+        if not sub or not y or "error" in y or not y.get("steps_per_s_cpu"):
+            why = y.get("error", "no figure") if y else "not run"
+            return False, f"{name}: {why}"
+        up = sub["steps_per_s_cpu"] / y["steps_per_s_cpu"]
+        ok_all &= up >= 4 and sub["edge_correct"] >= y["edge_correct"]
+        parts.append(f"{name} {up:.1f}×, edge {100 * sub['edge_correct']:.1f} vs {100 * y['edge_correct']:.1f} %")
+    return ok_all, "; ".join(parts)
+
+
+def targets_issue22(r: dict[str, Any]) -> list[dict[str, Any]]:
+    """Issue 22's targets, side by side, with this run's figures (CPU time: what one core delivers)."""
+    out: list[dict[str, Any]] = []
+
+    def add(what: str, ok: bool, value: str) -> None:
+        out.append({"what": what, "ok": bool(ok), "value": value, "issue": "22"})
+
+    ms = [x for x in r["match"].values() if "error" not in x]
+    if ms:
+        steps = sum(x["steps"] for x in ms)
+        cpu = sum(x["offline"]["cpu_s"] for x in ms)
+        add("offline matching >= 20 k steps/s per core", steps / cpu >= 20000,
+            f"{steps / cpu:,.0f} steps/s CPU over {steps:,} steps (default runs)")  # fmt: skip
+        p99c = max(x["online"]["latency_cpu_ms"]["p99"] for x in ms)
+        add("online p99 <= 1 ms per step", p99c <= 1.0, f"worst map p99 {p99c:.2f} ms CPU")
+    w = r.get("whole_hour", {})
+    if w and "error" not in w:
+        sps = w["steps"] / w["cpu_s"]
+        add("whole process on the 1-hour walk >= 5 k steps/s", sps >= 5000,
+            f"{sps:,.0f} steps/s CPU, {w['steps'] / w['wall_s']:,.0f} wall ({w['steps']:,} steps)")  # fmt: skip
+        add("a 1-hour walk matches in <= 500 MB peak RSS, whole process", w["peak_rss_mib"] * 2**20 <= 500e6,
+            f"{w['peak_rss_mib']:.0f} MiB")  # fmt: skip
+    if ms:
+        ok, value = _peer_ratio(r, "mappymatch")
+        add(">= 4x mappymatch's speed at no loss of accuracy (correct edge, same tracks)", ok, value)
+    s = r.get("scenarios", {})
+    if s and "error" not in s:
+        names = ("straight_walk", "u_turn_mid_street", "u_turn_at_an_intersection")
+        got = {n: s["scenarios"][n]["passed"] for n in names}
+        add("straight-walk and u-turn scenarios on 10 of 10 filter seeds", all(v == s["seeds"] for v in got.values()),
+            ", ".join(f"{n} {v}/{s['seeds']}" for n, v in got.items()))  # fmt: skip
     return out
+
+
+def measure_whole_hour() -> dict[str, Any]:
+    """``navpdr match --json`` of ``bench.match_memory``'s 60-minute walk as a fresh process on one core."""
+    from bench import match_memory
+
+    try:
+        res = match_memory.measure("kusatsu", [60])
+    except (SystemExit, OSError, subprocess.CalledProcessError) as e:
+        return {"error": str(e)}
+    row = res["walks"][0]
+    walk = match_memory.walk_file("kusatsu", 60)
+    return {"walk": str(walk.relative_to(ROOT)), **row}
+
+
+def measure_scenarios(seeds: int = 10) -> dict[str, Any]:
+    """The unit scenarios over filter seeds 0..seeds-1 with the default config (``bench.seed_robustness``)."""
+    from bench import seed_robustness
+    from navpdr.matching import MatchConfig
+
+    res = seed_robustness.run({"default": MatchConfig()}, list(range(seeds)))["default"]
+    return {"seeds": seeds, **res}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -319,6 +429,10 @@ def main(argv: list[str] | None = None) -> int:
             "--json",
         ]
         r["match"][name] = run_child("bench.match_speed", args)
+    print("whole process, 1-hour walk …", file=sys.stderr)
+    r["whole_hour"] = measure_whole_hour()
+    print("unit scenarios over filter seeds …", file=sys.stderr)
+    r["scenarios"] = measure_scenarios()
     py = None if a.no_peers else peer_python()
     for peer in PEERS:
         for name in MAPS:
