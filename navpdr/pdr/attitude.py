@@ -282,7 +282,11 @@ class _OffsetRecursion:
             if okl[k]:
                 seen_s += dtl[k]
                 e = dl[k] - o
-                o += min(max(k1[k], dtl[k] / max(seen_s, 1e-9)), 1.0) * e
+                # min(max(k1, Δt / max(seen, 1e-9)), 1) written out: the builtins' semantics (the first
+                # argument unless the second is strictly greater / smaller), without three calls a sample
+                g = dtl[k] / (1e-9 if 1e-9 > seen_s else seen_s)
+                g = g if g > k1[k] else k1[k]
+                o += (1.0 if 1.0 < g else g) * e
                 slope += k2[k] * e
             out[k] = o
         self.o, self.slope, self.seen_s = o, slope, seen_s
