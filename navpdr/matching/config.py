@@ -310,7 +310,8 @@ class Runs(Part):
     (per step) further runs follow, up to ``max_runs`` (offline; the online session runs them side by
     side); the odd runs (1, 3, …) widen the step-scale prior to N(1, ``rerun_scale_sigma``) within
     [``rerun_scale_min``, ``rerun_scale_max``], for a PDR whose step length is off by more than the default
-    prior allows (see :meth:`MatchConfig.for_run`); ``confidence_lag_steps`` how many steps after a
+    prior allows (see :meth:`MatchConfig.for_run`), and such a run replaces a default-prior one only with an
+    evidence at least ``rerun_wide_margin`` (per step) higher; ``confidence_lag_steps`` how many steps after a
     decision its confidence (the weight of particles that took the same branch within that many steps of
     it) is read."""
 
@@ -321,6 +322,7 @@ class Runs(Part):
     rerun_scale_sigma: float = 0.25
     rerun_scale_min: float = 0.6
     rerun_scale_max: float = 1.7
+    rerun_wide_margin: float = 0.0
     confidence_lag_steps: int = 5
 
     def check(self) -> None:
@@ -331,6 +333,7 @@ class Runs(Part):
             msg="need rerun_scale_sigma >= 0 and 0 < rerun_scale_min < 1 < rerun_scale_max",
         )
         need(self.rerun_below_loglik <= 0, msg="rerun_below_loglik must be <= 0 (a log-likelihood per step)")
+        need(self.rerun_wide_margin >= 0, msg="rerun_wide_margin must be >= 0 (a log-likelihood per step)")
         need(self.confidence_lag_steps >= 0, msg="confidence_lag_steps must be >= 0")
 
 

@@ -178,9 +178,16 @@ def choose_run(evidence: Sequence[float], cfg: MatchConfig, rule: str = "rerun")
     for r in range(1, len(ev)):
         if not rerun_wanted(r, top, cfg):
             break
-        if ev[r] >= top:
+        if ev[r] >= top + _wide_margin(r, best, cfg):
             best, top = r, ev[r]
     return best
+
+
+def _wide_margin(run: int, best: int, cfg: MatchConfig) -> float:
+    """How much more evidence (log-likelihood per step) run ``run`` needs to replace run ``best``:
+    ``runs.rerun_wide_margin`` when it has the wide step-scale prior (odd runs, :meth:`MatchConfig.for_run`)
+    and ``best`` has the default one, else 0."""
+    return cfg.runs.rerun_wide_margin if run % 2 == 1 and best % 2 == 0 else 0.0
 
 
 def lost_steps(loglik: FloatArray, cfg: MatchConfig) -> int:
