@@ -201,7 +201,7 @@ def report(r: dict[str, Any]) -> str:
                 continue
             up = (
                 sub["steps_per_s_cpu"] / y["steps_per_s_cpu"]
-                if sub and sub.get("steps_per_s_cpu") and y.get("steps_per_s_cpu")
+                if sub and sub.get("steps_per_s_cpu") and y.get("steps_per_s_cpu") and not _all_failed(y)
                 else None
             )
             fails = "; ".join(f"{f['walk']}: {f['error']}" for f in y["failures"]) or "0"
@@ -283,9 +283,9 @@ def targets(r: dict[str, Any]) -> list[dict[str, Any]]:
             for name in MAPS:
                 x, y = r["match"].get(name, {}), r["peers"].get(f"{peer}/{name}", {})
                 sub = x.get("peer_subset") if "error" not in x else None
-                if not sub or not y or "error" in y or not y.get("steps_per_s_cpu"):
+                if not sub or not y or "error" in y or not y.get("steps_per_s_cpu") or _all_failed(y):
                     ok_all = False
-                    parts.append(f"{name}: no figure")
+                    parts.append(f"{name}: no figure" + (" (every walk failed)" if y and _all_failed(y) else ""))
                     continue
                 up = sub["steps_per_s_cpu"] / y["steps_per_s_cpu"]
                 better = sub["edge_correct"] > y["edge_correct"]
@@ -311,13 +311,18 @@ def _peer_ratio(r: dict[str, Any], peer: str) -> tuple[bool, str]:
     for name in MAPS:
         x, y = r["match"].get(name, {}), r["peers"].get(f"{peer}/{name}", {})
         sub = x.get("peer_subset") if "error" not in x else None
-        if not sub or not y or "error" in y or not y.get("steps_per_s_cpu"):
-            why = y.get("error", "no figure") if y else "not run"
+        if not sub or not y or "error" in y or not y.get("steps_per_s_cpu") or _all_failed(y):
+            why = ("every walk failed" if _all_failed(y) else y.get("error", "no figure")) if y else "not run"
             return False, f"{name}: {why}"
         up = sub["steps_per_s_cpu"] / y["steps_per_s_cpu"]
         ok_all &= up >= 4 and sub["edge_correct"] >= y["edge_correct"]
         parts.append(f"{name} {up:.1f}×, edge {100 * sub['edge_correct']:.1f} vs {100 * y['edge_correct']:.1f} %")
     return ok_all, "; ".join(parts)
+
+
+def _all_failed(y: dict[str, Any]) -> bool:
+    """Whether a peer failed on every walk it was given (its speed then measures its time-outs, not matching)."""
+    return bool(y.get("walks")) and len(y.get("failures", [])) >= int(y["walks"])
 
 
 def targets_issue22(r: dict[str, Any]) -> list[dict[str, Any]]:

@@ -40,3 +40,11 @@ def test_the_report_lines_show_the_whole_process_and_the_scenarios() -> None:
     assert "6,000 steps/s CPU" in "".join(_whole_hour_lines(r["whole_hour"]))
     assert "| straight_walk | 9 / 10 |" in "\n".join(_scenario_lines(r["scenarios"]))
     assert _whole_hour_lines({}) == [] and "failed: x" in _scenario_lines({"error": "x"})[-1]
+
+
+def test_a_peer_that_timed_out_on_every_walk_has_no_speed_figure() -> None:
+    r = _run(0.04, 0.8, 100.0, 10)
+    r["peers"]["mappymatch/kusatsu"]["walks"] = 1
+    r["peers"]["mappymatch/kusatsu"]["failures"] = [{"walk": "w", "error": "timeout after 300 s"}]
+    (t,) = [t for t in targets_issue22(r) if "mappymatch" in t["what"]]
+    assert not t["ok"] and "every walk failed" in t["value"]
