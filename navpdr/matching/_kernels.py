@@ -88,6 +88,8 @@ class KernelParams(NamedTuple):
     step_noise: float
     uturn_mid: float
     uturn: float
+    uturn_mid_q: float
+    uturn_q: float
     turn_floor: float
     relock_lik: float
     relock_steps: float
@@ -389,18 +391,30 @@ def point(gf: Any, gi: Any, dims: Any, edge: Any, off: Any) -> Any:
 @nb.njit(cache=True)
 def _exit_slot(
     adj_e: Any, adj_d: Any, adj_brg: Any, cum: Any, node: int, d: int, e: int, de: int, h: float, u01: float, par: Any
-) -> int:
-    """Slot of the exit taken at ``node`` by a particle arriving along ``e`` in direction ``de``: ∝ prior ·
-    (floor + von Mises agreement of the exit bearing with the corrected look-ahead heading ``h``), the
-    prior of turning back ``uturn_prob``; ``u01`` the uniform draw; ``cum`` scratch of length d."""
+) -> tuple[int, float]:
+    """(slot, prior / proposal) of the exit taken at ``node`` by a particle arriving along ``e`` in direction
+    ``de``. The model's exit probability is ∝ prior · (floor + von Mises agreement of the exit bearing with the
+    corrected look-ahead heading ``h``), the prior of turning back ``uturn_prob``; the exit is drawn from the
+    same rule with the turn-back prior ``uturn_q`` (the proposal; ``uturn_q`` ≤ 0: the model itself, ratio 1)
+    and the ratio of the two probabilities of the exit drawn is the weight correction. ``u01`` the uniform
+    draw; ``cum`` scratch of length d."""
     base = node * d
+    uq = par.uturn_q if par.uturn_q > 0.0 else par.uturn
     tot = 0.0
+    tot_p = 0.0
+    back = -1
     for s in range(d):
         ce = adj_e[base + s]
         wt = 0.0
         if ce >= 0:
-            prior = par.uturn if (ce == e and adj_d[base + s] == -de) else 1.0
-            wt = prior * (par.turn_floor + _agree(adj_brg[base + s] - h, par.k_turn))
+            agree = par.turn_floor + _agree(adj_brg[base + s] - h, par.k_turn)
+            if ce == e and adj_d[base + s] == -de:
+                back = s
+                wt = uq * agree
+                tot_p += par.uturn * agree
+            else:
+                wt = agree
+                tot_p += agree
         tot += wt
         cum[s] = tot
     u = u01 * tot
@@ -408,7 +422,13 @@ def _exit_slot(
     for s in range(d):
         if cum[s] < u:
             slot += 1
-    return min(slot, d - 1)
+    slot = min(slot, d - 1)
+    if uq == par.uturn or tot_p <= 0.0:
+        return slot, 1.0
+    ratio = tot / tot_p  # p_s / q_s for an exit whose prior is the same in both
+    if slot == back:
+        ratio *= par.uturn / uq
+    return slot, ratio
 
 
 @nb.njit(cache=True)
@@ -432,7 +452,7 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
                 node, rem = ev[e], o - ln
             else:
                 node, rem = eu[e], -o
-            slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h[i], u01[i, hops], par)
+            slot, _ratio = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h[i], u01[i, hops], par)
             if radius > 0.0:
                 arrive = _arrival_deg(cum, base, fv1, ls1, travel, e, de, ln)
                 half = CORNER_HALF_SHARE * min(ln, length[adj_e[node * d + slot]])
@@ -603,11 +623,12 @@ def _cross_nodes(
     h: float,
     u0: float,
     dist: float,
-) -> tuple[int, int, float, int, float]:
+) -> tuple[int, int, float, int, float, float]:
     """Carry a particle at offset ``o`` past an end of edge ``e`` (walked ``de``) on through the nodes: at each
     the exit rule (:func:`_exit_slot`, look-ahead heading ``h`` = ahead − bias) with the uniform ``u0`` for the
     first node and fresh draws after it; with ``par.corner_r`` > 0 the walker rounds each bend, so moves on
-    by its cut (added to ``dist``, metres walked). Returns (edge, dir, offset, last node crossed, dist)."""
+    by its cut (added to ``dist``, metres walked). Returns (edge, dir, offset, last node crossed, dist, the
+    product of the exits' prior / proposal ratios, 1 without a turn-back proposal)."""
     gv = _views(gf, gi, dims)
     length, base, cum, travel, adj_brg = gv.length, gv.base, gv.cum, gv.travel, gv.adj_brg
     eu, ev, fv1, ls1, adj_e, adj_d = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e, gv.adj_d
@@ -616,13 +637,15 @@ def _cross_nodes(
     ln = length[e]
     v = -1
     hops = 0
+    ratio = 1.0
     while (o > ln or o < 0.0) and hops < MAX_HOPS:
         if de > 0:
             node, rem = ev[e], o - ln
         else:
             node, rem = eu[e], -o
         u01 = u0 if hops == 0 else _uniform(rs)
-        slot = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h, u01, par)
+        slot, r = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h, u01, par)
+        ratio *= r
         if radius > 0.0:  # the walker rounds the bend: on the graph they are that much further on
             arrive = _arrival_deg(cum, base, fv1, ls1, travel, e, de, ln)
             half = CORNER_HALF_SHARE * min(ln, length[adj_e[node * d + slot]])
@@ -636,7 +659,20 @@ def _cross_nodes(
         hops += 1
     if o > ln or o < 0.0:  # pathological (zero-length loops): clamp onto the edge
         o = min(max(o, 0.0), ln)
-    return e, de, o, v, dist
+    return e, de, o, v, dist, ratio
+
+
+@nb.njit(cache=True)
+def _mid_proposal(
+    travel: Any, cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float, de: int, h: float, par: Any
+) -> float:
+    """Per-step probability (in [``uturn_mid``, ``uturn_mid_q``]) with which a particle at ``off`` on edge ``e``
+    walking ``de`` is proposed to turn back mid-edge: the prior ``uturn_mid`` plus (``uturn_mid_q`` − it) × the
+    von Mises agreement (κ of the exit choice) of the corrected look-ahead heading ``h`` (degrees) with the
+    bearing back along the edge, so the proposal is near the prior unless the coming steps head back."""
+    jj, _g = _seg1(cum, base, fv1, ls1, e, off)
+    back = travel[3 * jj - de]
+    return float(par.uturn_mid + (par.uturn_mid_q - par.uturn_mid) * _agree(h - back, par.k_turn))
 
 
 @nb.njit(cache=True)
@@ -668,6 +704,7 @@ def _move(
     bmax, slo, shi = par.bias_max, par.scale_lo, par.scale_hi
     s_walk, s_noise = par.scale_walk, par.step_noise
     p_mid = par.uturn_mid
+    q_mid = par.uturn_mid_q
     k_head = par.k_head
     nrm = np.empty(3 * n)
     fill_normal(rs, nrm)
@@ -684,19 +721,27 @@ def _move(
         eff[i] = sc
         dd = (1.0 + s_noise * nrm[2 * n + i]) * (length_m * sc)
         de = dr[i]
-        if p_mid > 0.0 and uni[n + i] < p_mid:
-            de = -de
+        e = edge[i]
+        if p_mid > 0.0:
+            q = p_mid
+            if q_mid > p_mid:  # the heading-informed proposal of the turn back (prior / proposal in the weight)
+                q = _mid_proposal(travel, cum, base, fv1, ls1, e, off[i], de, ahead_deg - b, par)
+            if uni[n + i] < q:
+                de = -de
+                w[i] *= p_mid / q
+            elif q > p_mid:
+                w[i] *= (1.0 - p_mid) / (1.0 - q)
         if dd < 0.0:
             dd = 0.0
-        e = edge[i]
         o = off[i] + de * dd
         dist[i] += dd
         v = -1
         ln = length[e]
         if o > ln or o < 0.0:
             h = ahead_deg - b
-            e, de, o, v, walked = _cross_nodes(gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i])
+            e, de, o, v, walked, ratio = _cross_nodes(gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i])
             dist[i] = walked
+            w[i] *= ratio
         edge[i], dr[i], off[i], via[i] = e, de, o, v
         jj, _g = _seg1(cum, base, fv1, ls1, e, o)
         t = travel[3 * jj + de]

@@ -164,7 +164,12 @@ class Motion(Part):
     model off. At a node: ``turn_sigma_deg`` spread of the heading agreement used to choose the next edge,
     ``turn_floor`` the least share any exit gets, ``uturn_prob`` the prior of turning back (and
     ``uturn_mid_prob`` per step anywhere on an edge); ``lookahead_steps`` how many of the next steps'
-    headings inform the choice."""
+    headings inform the choice. Turn-back proposals (importance sampling: the model is unchanged, the weight
+    is multiplied by prior / proposal of the move drawn): ``uturn_mid_proposal`` > ``uturn_mid_prob`` draws
+    a mid-edge turn back with up to that per-step probability, reached when the corrected look-ahead heading
+    points straight back along the edge (:func:`navpdr.matching._kernels._mid_proposal`); ``uturn_proposal``
+    > 0 draws the exit at a node with that turn-back prior instead of ``uturn_prob``. 0: drawn from the
+    prior (off)."""
 
     NAME: ClassVar[str] = "motion"
     scale_prior: str = "normal"
@@ -185,6 +190,8 @@ class Motion(Part):
     uturn_prob: float = 0.02
     uturn_mid_prob: float = 0.0003
     lookahead_steps: int = 3
+    uturn_mid_proposal: float = 0.0
+    uturn_proposal: float = 0.0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -202,6 +209,10 @@ class Motion(Part):
         need(0.0 <= self.turn_floor < 1.0, msg="turn_floor must be in [0, 1)")
         uturn = 0.0 <= self.uturn_prob < 1.0 and 0.0 <= self.uturn_mid_prob < 1.0
         need(uturn, msg="u-turn probabilities in [0, 1)")
+        proposal = 0.0 <= self.uturn_mid_proposal < 1.0 and 0.0 <= self.uturn_proposal < 1.0
+        need(proposal, msg="u-turn proposals in [0, 1)")
+        need(self.uturn_mid_prob > 0 or self.uturn_mid_proposal == 0, msg="uturn_mid_proposal needs uturn_mid_prob > 0")
+        need(self.uturn_prob > 0 or self.uturn_proposal == 0, msg="uturn_proposal needs uturn_prob > 0")
         need(self.lookahead_steps >= 1, msg="lookahead_steps must be >= 1")
 
     def kernel(self) -> dict[str, float]:
@@ -211,6 +222,8 @@ class Motion(Part):
             "step_noise": self.step_noise,
             "uturn_mid": self.uturn_mid_prob,
             "uturn": self.uturn_prob,
+            "uturn_mid_q": self.uturn_mid_proposal,
+            "uturn_q": self.uturn_proposal,
             "turn_floor": self.turn_floor,
             "gait_max": self.gait_max,
         }

@@ -23,7 +23,12 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
    the corrected look-ahead heading ψ̄_k − b), the prior of turning back being small (but 1 at a dead end);
    repeat for short edges; rarely turn back mid-edge; with ``MatchConfig.corners.corner_radius_m`` > 0 the walker
    rounds the bend of each node crossed and so moves on the cut of that corner further
-   (:func:`navpdr.matching._kernels.corner_cut_m`);
+   (:func:`navpdr.matching._kernels.corner_cut_m`). Optionally the turn backs are drawn from a proposal
+   instead of these priors (``MatchConfig.motion.uturn_mid_proposal``, ``uturn_proposal``): mid-edge with a
+   per-step probability that rises towards ``uturn_mid_proposal`` as the corrected look-ahead heading points
+   back along the edge, at a node with the turn-back prior ``uturn_proposal`` in the exit rule; the weight is
+   multiplied by prior / proposal of the move drawn (importance sampling), so the model — the posterior in
+   expectation — is the same and only which hypotheses get particles changes;
 3. weight by floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b) − bearing of the particle's travel
    direction, and, with a good GNSS fix z, by floor + exp(−|ν|²/2S), ν = z − position − b_gnss the
    innovation against the particle's estimate b_gnss of the slow GNSS error (a Kalman mean per particle,
