@@ -3,6 +3,7 @@
     python -m bench.evalset --stress --stress-only turns --walks 5 --jobs 1      # gradual turns round
     python -m bench.evalset --stress --stress-only turnback --walks 5 --jobs 1   # same routes, 1-3-step turns
     python -m bench.turn_rounds --walks 5                                        # both sets, walk by walk
+    python -m bench.turn_rounds --walks 10 --seed 1 --config uturn_proposal=0.2  # another filter seed, overrides
 
 Each walk is matched as ``navpdr match`` does (:func:`navpdr.matching.match.match_walk`, filter seed 0: the
 same matches as ``bench.match_eval``'s first seed) and scored against its truth (decisions paired as
@@ -30,18 +31,24 @@ NEAR_S = 20.0
 SETS = ("evalset-stress-turns", "evalset-stress-turnback")
 
 
+#: MatchConfig overrides and filter seed of every match (``--config``, ``--seed``).
+_CONFIG: dict[str, Any] = {}
+
+
 def _match(set_dir: Path, row: dict[str, Any], cache: Path, reuse: bool) -> dict[str, Any]:
-    """The match JSON of one walk (cached)."""
+    """The match JSON of one walk (cached), with the :data:`_CONFIG` overrides."""
     out = cache / (row["walk"].replace("/", "__") + ".match.json")
     if reuse and out.exists():
         loaded: dict[str, Any] = json.loads(out.read_text(encoding="utf-8"))
         return loaded
+    from navpdr.matching import MatchConfig
     from navpdr.matching.match import match_walk
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.walk import read_walk
 
     net = WalkNetwork.load(ROOT / row["map"])
-    res, _ = match_walk(read_walk(set_dir / row["walk"]), net)
+    cfg = MatchConfig().updated(**_CONFIG) if _CONFIG else None
+    res, _ = match_walk(read_walk(set_dir / row["walk"]), net, cfg)
     js: dict[str, Any] = res.to_json()
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(js), encoding="utf-8")
@@ -74,6 +81,14 @@ def _round_times(truth: dict[str, Any], twin: dict[str, Any]) -> list[list[float
     return [[float(np.interp(tr["s_m"], s, t))] * 2 for tr in twin["info"].get("turn_rounds", [])]
 
 
+def _cache_dir() -> Path:
+    """Where the matches of this configuration go: ``bench/out/turn-rounds/`` for the default."""
+    if not _CONFIG:
+        return OUT / "turn-rounds"
+    label = ",".join(f"{k}={v}" for k, v in sorted(_CONFIG.items()))
+    return OUT / "turn-rounds" / label
+
+
 def walk_rows(set_name: str, walks: int, reuse: bool, rounds_from: str | None = None) -> dict[str, dict[str, Any]]:
     """Per walk of ``set_name`` (first ``walks`` per map): decision counts overall, for u-turns and near turns
     round (of this set's truth, or of the set ``rounds_from``'s twin)."""
@@ -88,7 +103,7 @@ def walk_rows(set_name: str, walks: int, reuse: bool, rounds_from: str | None = 
         truth = json.loads((set_dir / row["truth"]).read_text(encoding="utf-8"))
         src = truth if rounds_from is None else json.loads((OUT / rounds_from / row["truth"]).read_text("utf-8"))
         rounds = [tr["t_s"] for tr in src["info"].get("turn_rounds", [])]
-        match = _match(set_dir, row, OUT / "turn-rounds" / set_name, reuse)
+        match = _match(set_dir, row, _cache_dir() / set_name, reuse)
         true, matched = truth["decisions"], match.get("decisions", [])
         hit, m_ok = _pairs(true, matched)
         # near a turn round: judged on the gradual twin (the same route: the same decisions in the same order)
@@ -122,7 +137,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--walks", type=int, default=5, help="first N walks per map (default 5)")
     ap.add_argument("--reuse", action="store_true", help="score the cached matches again without matching")
+    ap.add_argument("--seed", type=int, default=0, help="filter seed (default 0)")
+    ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     a = ap.parse_args(argv)
+    from bench.independent import parse_config
+
+    _CONFIG.clear()
+    _CONFIG.update(parse_config(a.config))
+    if a.seed:
+        _CONFIG["seed"] = a.seed
     for s in SETS:
         if not (OUT / s / "manifest.json").exists():
             print(f"turn_rounds: {OUT / s} is missing; see the module docstring", flush=True)
