@@ -98,7 +98,8 @@ def learn(
     for k in range(rounds):
         t0 = time.perf_counter()
         res = _run(_jobs(set_dir, rows, f"gait_init_mean={mu!r}"), n_jobs)
-        mu_next, sd, count = pool_gait_slopes([r.get("gait_slope_per_hz") for r in res])
+        pooled = pool_gait_slopes([r.get("gait_slope_per_hz") for r in res])
+        mu_next, sd, count = pooled.mean_per_hz, pooled.sd_per_hz, pooled.count
         log.append({"round": k + 1, "prior_mean": mu, "mean": mu_next, "sd": sd, "walks": count})
         print(
             f"round {k + 1}: prior N({mu:+.3f}, {prior_sd:.2f}) -> {count} walks' gait slopes mean {mu_next:+.3f}, "

@@ -100,7 +100,7 @@ def compare(walk_path: Path, map_path: Path, seed: int) -> dict[str, Any]:
     row: dict[str, Any] = {"walk": walk_path.stem, "steps": len(track), "decisions": len(off.decisions)}
     for name, lag in (("whole", len(track)), ("lag3", 3)):
         _DECODER[0] = "online" if lag == 3 else "whole"
-        on, _wall, _cpu = match_track_online(track, net, walk.gnss, cfg, lag_steps=lag, runs=1)
+        on = match_track_online(track, net, walk.gnss, cfg, lag_steps=lag, runs=1).result
         if name == "whole":
             on_whole = on
         row[name] = {

@@ -240,7 +240,8 @@ def measure_map(
                 sub["steps"] += len(track)
                 sub["pairs"].append((stem, free.to_json(), truth))
             with timed() as t:
-                onl, lw, lc = match_track_online(track, net, walk.gnss, cfg, **(online or {}))
+                replay = match_track_online(track, net, walk.gnss, cfg, **(online or {}))
+                onl, lw, lc = replay.result, replay.latency_s, replay.cpu_s
             res["online"]["wall_s"] += t["wall_s"]
             res["online"]["cpu_s"] += t["cpu_s"]
             res["online"]["pairs"].append((stem, onl.to_json(), truth))

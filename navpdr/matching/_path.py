@@ -59,25 +59,34 @@ class Fixes:
     acc_m: FloatArray
 
 
-def usable_fixes(
-    track: Track, gnss: Positions | None, cfg: MatchConfig
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Time (s), latitude, longitude (degrees) and accuracy (m; unknown → ``gnss_default_acc_m``) of the
-    fixes of ``gnss`` a match of ``track`` uses: after its start, up to its last step, accuracy at most
-    ``gnss_max_acc_m``; in time order (empty arrays when none)."""
+@dataclass(frozen=True)
+class UsableFixes:
+    """GNSS fixes a match uses, in time order: time ``t_s`` (seconds, the walk's time base), ``lat_deg`` and
+    ``lon_deg`` (WGS-84 degrees) and accuracy ``acc_m`` (metres)."""
+
+    t_s: FloatArray
+    lat_deg: FloatArray
+    lon_deg: FloatArray
+    acc_m: FloatArray
+
+
+def usable_fixes(track: Track, gnss: Positions | None, cfg: MatchConfig) -> UsableFixes:
+    """The fixes of ``gnss`` a match of ``track`` uses (accuracy unknown → ``gnss_default_acc_m``): after its
+    start, up to its last step, accuracy at most ``gnss_max_acc_m``; in time order (empty arrays when none)."""
     if gnss is None or len(gnss) == 0 or len(track) == 0:
         empty = np.zeros(0)
-        return empty, empty, empty, empty
+        return UsableFixes(empty, empty, empty, empty)
     assert gnss.acc_m is not None
     acc = np.where(np.isfinite(gnss.acc_m), gnss.acc_m, cfg.gnss.gnss_default_acc_m)
     use = (gnss.t_s > track.t0_s) & (gnss.t_s <= track.t_s[-1]) & (acc <= cfg.gnss.gnss_max_acc_m)
-    return gnss.t_s[use], gnss.lat_deg[use], gnss.lon_deg[use], acc[use]
+    return UsableFixes(gnss.t_s[use], gnss.lat_deg[use], gnss.lon_deg[use], acc[use])
 
 
 def fixes_per_step(track: Track, gnss: Positions | None, network: MatchNetwork, cfg: MatchConfig) -> Fixes:
     """The :func:`usable_fixes` of ``gnss`` for ``track``, each assigned to the step it falls in (step k
     takes the fixes with t_{k−1} < t_fix <= t_k); positions converted to ``network``'s frame."""
-    t, lat, lon, acc = usable_fixes(track, gnss, cfg)
+    use = usable_fixes(track, gnss, cfg)
+    t, lat, lon, acc = use.t_s, use.lat_deg, use.lon_deg, use.acc_m
     if t.size == 0:
         empty = np.zeros(0)
         return Fixes(np.full(len(track), -1, dtype=np.int64), np.zeros((0, 2)), empty, empty, empty, empty)

@@ -98,14 +98,26 @@ class PathLine:
         s = np.asarray(arc_m, dtype=np.float64)
         return (after_many(self.arc0_m, s, 1, self.edge.size) - 1).astype(np.int64)
 
-    def locate(self, g: MatchGraph, arc_m: npt.ArrayLike) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
-        """(stay, edge, dir, offset from u in metres) of arc positions ``arc_m`` (clipped to the path)."""
+    def locate(self, g: MatchGraph, arc_m: npt.ArrayLike) -> PathPlace:
+        """Where arc positions ``arc_m`` (metres, clipped to the path) lie on the graph (:class:`PathPlace`)."""
         s = np.clip(np.asarray(arc_m, dtype=np.float64), 0.0, self.total_m)
         i = self.stay_of(s)
         e = self.edge[i]
         d = self.dir[i]
         off = np.clip(self.off0_m[i] + d * (s - self.arc0_m[i]), 0.0, g.edge_length_m[e])
-        return i, e, d, off
+        return PathPlace(i, e, d, off)
+
+
+@dataclass(frozen=True)
+class PathPlace:
+    """Arc positions of a :class:`PathLine` placed on the graph, one entry per position: the ``stay`` index
+    holding it, its ``edge``, the direction ``dir`` walked (+1 u → v, −1 v → u) and ``offset_m`` (metres from
+    the edge's u end)."""
+
+    stay: IntArray
+    edge: IntArray
+    dir: IntArray
+    offset_m: FloatArray
 
 
 def walked_arc_knots(g: MatchGraph, path: PathLine, radius_m: float) -> tuple[FloatArray, FloatArray] | None:
@@ -382,7 +394,8 @@ def _posterior(
     s = w_grid if knots is None else np.interp(w_grid, knots[1], knots[0])
     if n == 1 or k_steps == 0:
         return np.full(k_steps + 1, float(w_grid[0])), np.zeros(k_steps + 1), 0.0
-    _, e, d, off = path.locate(g, s)
+    at = path.locate(g, s)
+    e, d, off = at.edge, at.dir, at.offset_m
     travel = np.radians(g.travel_bearing(e, off, d))
     kappa = 1.0 / math.radians(heading_sigma_deg) ** 2
     want = np.radians(np.asarray(heading_deg, dtype=np.float64) - np.asarray(bias_deg, dtype=np.float64))

@@ -55,13 +55,24 @@ def with_gait_prior(cfg: MatchConfig, mean_per_hz: float, sd_per_hz: float) -> M
     )
 
 
-def pool_gait_slopes(estimates: Sequence[float | None]) -> tuple[float, float, int]:
-    """(mean, sd, count) per Hz of the walks' gait-slope estimates (None: a walk whose cadence hardly varied);
-    sd with Bessel's correction, at least :data:`MIN_SD_PER_HZ`. Raises MatchError with fewer than two."""
+@dataclass(frozen=True)
+class PooledSlopes:
+    """The walks' gait-slope estimates pooled: ``mean_per_hz`` and ``sd_per_hz`` (step-scale change per Hz of
+    cadence deviation) and ``count``, the walks that gave an estimate."""
+
+    mean_per_hz: float
+    sd_per_hz: float
+    count: int
+
+
+def pool_gait_slopes(estimates: Sequence[float | None]) -> PooledSlopes:
+    """The mean, sd and count (:class:`PooledSlopes`) of the walks' gait-slope estimates per Hz (None: a walk
+    whose cadence hardly varied); sd with Bessel's correction, at least :data:`MIN_SD_PER_HZ`. Raises
+    MatchError with fewer than two."""
     est = np.array([e for e in estimates if e is not None and np.isfinite(e)], dtype=np.float64)
     if est.size < 2:
         raise MatchError(f"a gait prior needs at least two walks whose cadence varies, got {est.size}; give more walks")
-    return float(est.mean()), max(float(est.std(ddof=1)), MIN_SD_PER_HZ), int(est.size)
+    return PooledSlopes(float(est.mean()), max(float(est.std(ddof=1)), MIN_SD_PER_HZ), int(est.size))
 
 
 def learn_gait_prior(
@@ -87,7 +98,7 @@ def learn_gait_prior(
                 progress(r, i)
             res = match_track(track, network, gnss, cfg.updated(gait_init_mean=mu))
             est.append(res.info.get("gait_slope_per_hz"))
-        mean, sd, count = pool_gait_slopes(est)
-        mu = float(np.clip(mean, -cfg.motion.gait_max, cfg.motion.gait_max))
+        pooled = pool_gait_slopes(est)
+        mu = float(np.clip(pooled.mean_per_hz, -cfg.motion.gait_max, cfg.motion.gait_max))
         means.append(mu)
-    return GaitPrior(mu, sd, count, tuple(means))
+    return GaitPrior(mu, pooled.sd_per_hz, pooled.count, tuple(means))

@@ -160,9 +160,20 @@ def _decision_confidence(hist: History, row: int, node: int, onto_edge: int, lag
     return exit_share(hist, range(r, lo - 1, -1), r, node, onto_edge)
 
 
+@dataclass(frozen=True)
+class _Smoothed:
+    """The genealogical smoother's answer per row 0..K: position along the lineage's path (``dist_m``,
+    distance walked in metres, non-decreasing), heading bias (``bias_deg``, degrees, PDR − true) and step
+    ``scale``."""
+
+    dist_m: FloatArray
+    bias_deg: FloatArray
+    scale: FloatArray
+
+
 def _smooth(
     hist: History | PrunedHistory, lin: IntArray | None, e_lin: IntArray, d_lin: IntArray, lin0: tuple[float, float]
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> _Smoothed:
     """Genealogical smoother: per row, the final-weighted mean, over the ancestors of the final particles that
     walked the lineage's path (its edge ``e_lin`` and direction ``d_lin`` per row), of the position along the
     path (distance walked plus the start's offset from the lineage's start), of the bias and of the scale.
@@ -207,7 +218,7 @@ def _smooth(
         arc, bias, scale = sweeps.means(ws, start)
     else:
         arc, bias, scale = _kernels.ancestry_means(anc, ws, hist.dist_m, hist.bias_deg, hist.scale, start)
-    return np.maximum.accumulate(arc), bias, scale
+    return _Smoothed(np.maximum.accumulate(arc), bias, scale)
 
 
 class SpurEvidence(NamedTuple):
@@ -256,6 +267,18 @@ def _spur_walked(
     return seen
 
 
+@dataclass(frozen=True)
+class LineagePath:
+    """The path a lineage walked: ``line``, its :class:`PathLine` (the first stay extended back to its edge's
+    tail, the last one on to its head); ``crossings`` between consecutive stays (crossing j starts stay
+    j + 1; its ``row`` is the lineage row); ``arc_m``, each row's arc position along the line (metres,
+    non-decreasing)."""
+
+    line: PathLine
+    crossings: list[Crossing]
+    arc_m: FloatArray
+
+
 def lineage_path(
     network: MatchNetwork | None,
     g: MatchGraph,
@@ -264,11 +287,9 @@ def lineage_path(
     off_l: FloatArray,
     via: IntArray,
     evidence: SpurEvidence | None = None,
-) -> tuple[PathLine, list[Crossing], FloatArray]:
-    """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed): its
-    :class:`PathLine` (the first stay extended back to its edge's tail, the last one on to its head), the
-    crossings between consecutive stays (crossing j starts stay j + 1; its ``row`` is the lineage row)
-    and each row's arc position along the path (metres, non-decreasing). The stays and crossings are the
+) -> LineagePath:
+    """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed), as a
+    :class:`LineagePath`. The stays and crossings are the
     :class:`~navpdr.matching.crossings.CrossingBuilder`'s, fed every row (the online session feeds it the
     rows it reports), short out-and-back excursions cut; but with ``evidence`` not those to a node and back
     the PDR's headings show walked (:func:`_spur_walked`)."""
@@ -291,7 +312,7 @@ def lineage_path(
     j = np.array([index[s] for s in placed[:, 0].tolist()], dtype=np.int64)
     rel = np.where(placed[:, 1] > 0, 0.0, path.dir[j] * (off_l - path.off0_m[j]))
     arc = path.arc0_m[j] + np.clip(rel, 0.0, path.length_m[j])
-    return path, b.crossings, np.maximum.accumulate(arc)
+    return LineagePath(path, b.crossings, np.maximum.accumulate(arc))
 
 
 def _aligned(
@@ -394,15 +415,18 @@ def extract(
     kept = _kept_lineage(hist, k_steps, cfg.runs.confidence_lag_steps)
     e_l, d_l, off_l, via, dist_l = kept.edge, kept.dir, kept.off_m, kept.via, kept.dist_m
     rows_of, lin, support_rows, loglik, confidence = kept.rows_of, kept.lin, kept.support, kept.loglik, kept.confidence
-    pline, crossings, arc_l = lineage_path(network, g, e_l, d_l, off_l, via, SpurEvidence.of(track, kept.bias_deg, cfg))
+    walked_path = lineage_path(network, g, e_l, d_l, off_l, via, SpurEvidence.of(track, kept.bias_deg, cfg))
+    pline, crossings, arc_l = walked_path.line, walked_path.crossings, walked_path.arc_m
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     lin0 = (float(np.float32(off_l[0])), float(d_l[0]))
-    dist_s, bias, scale = _smooth(rows_of, lin, e_l, d_l, lin0)
+    smoothed = _smooth(rows_of, lin, e_l, d_l, lin0)
+    dist_s, bias, scale = smoothed.dist_m, smoothed.bias_deg, smoothed.scale
     arc = np.interp(dist_s, dist_l, arc_l)
     if cfg.alignment.align:
         arc = _aligned(track, network, g, pline, bias, scale, arc, cfg, gnss)
-    _, e, d, off = pline.locate(g, arc)
+    at = pline.locate(g, arc)
+    e, d, off = at.edge, at.dir, at.offset_m
     # the lineage row nearest along the path to each step (for the support of its edge)
     r = after_many(arc_l, arc, 1, k_steps + 1) - 1
     r1 = np.minimum(r + 1, k_steps)

@@ -124,6 +124,29 @@ class _Emitted:
     run: list[int] = field(default_factory=list)  # the filter run each row was reported from
 
 
+@dataclass(frozen=True)
+class SessionPosterior:
+    """A session's newest filter row (:meth:`MatchSession.posterior`): ``step``, the 1-based step of that row
+    (0 before any filter step; it is ``lookahead_steps`` − 1 steps behind the last push, ahead of the
+    smoothed answers), and per particle (P,) its WalkNetwork ``edge`` index, ``offset_m`` (metres from the
+    edge's u end) and normalised ``weight`` (sums to 1). Arrays are copies: changing them changes nothing."""
+
+    step: int
+    edge: IntArray
+    offset_m: FloatArray
+    weight: FloatArray
+
+
+@dataclass(frozen=True)
+class OnlineReplay:
+    """A track replayed through a session (:func:`match_track_online`): its ``result``, and the wall-clock
+    (``latency_s``) and thread-CPU (``cpu_s``) time of every :meth:`MatchSession.push` (seconds, (K,) each)."""
+
+    result: MatchResult
+    latency_s: FloatArray
+    cpu_s: FloatArray
+
+
 def default_runs(cfg: MatchConfig) -> int:
     """Filter runs a session runs side by side by default: ``cfg.runs.max_runs``, fewer when that many runs of
     ``cfg.particles.n_particles`` exceed :data:`ONLINE_PARTICLE_BUDGET` particles per push (at least one)."""
@@ -443,16 +466,15 @@ class MatchSession:
         return exit_share(self._ring, rows_down, self._row(top), node, onto_edge)
 
     # ------------------------------------------------------------------------------------- posterior (hook)
-    def posterior(self) -> tuple[int, IntArray, FloatArray, FloatArray]:
-        """The newest filter row of the run answered from (a read-only view, for guidance):
-        ``(step, edge, offset_m, weight)``, the 1-based step of that row (0 before any filter step; it is
-        ``lookahead_steps`` − 1 steps behind the last push, ahead of the smoothed answers), and per particle
-        its WalkNetwork edge index, metres from the edge's u end and normalised weight (sums to 1)."""
+    def posterior(self) -> SessionPosterior:
+        """The newest filter row of the run answered from (:class:`SessionPosterior`, for guidance)."""
         if not self._runs:
-            return 0, np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+            return SessionPosterior(0, np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
         h = self._runs[self._choose_run()].hist
         r = self._row(self._rows - 1)
-        return self._rows - 1, h.edge[r].astype(np.int64), h.off_m[r].astype(np.float64), h.weight[r].astype(np.float64)
+        return SessionPosterior(
+            self._rows - 1, h.edge[r].astype(np.int64), h.off_m[r].astype(np.float64), h.weight[r].astype(np.float64)
+        )
 
     # ---------------------------------------------------------------------------------------- result
     def result(self, raw: Track | None = None) -> MatchResult:
@@ -501,13 +523,13 @@ def match_track_online(
     lag_steps: int = DEFAULT_LAG_STEPS,
     runs: int | None = None,
     choose: str = "rerun",
-) -> tuple[MatchResult, FloatArray, FloatArray]:
+) -> OnlineReplay:
     """Replay ``track`` (and the GNSS fixes the offline matcher would use) through a :class:`MatchSession`
     one step at a time, as a live walker would feed it (``runs`` filter runs side by side, default
     :func:`default_runs`).
 
-    Returns the online result and the wall-clock and thread-CPU latency of every :meth:`MatchSession.push`
-    (seconds, (K,) each); the result's ``info["online"]`` also holds the wall p50/p99/max in milliseconds.
+    Returns the online result with the wall-clock and thread-CPU latency of every push (:class:`OnlineReplay`);
+    the result's ``info["online"]`` also holds the wall p50/p99/max in milliseconds.
     """
     cfg = config or MatchConfig()
     check_coverage(track, gnss, network, cfg)
@@ -548,7 +570,7 @@ def match_track_online(
             "max": round(float(ms.max()), 4),
         },
     }
-    return replace(res, info=info), latency, cpu
+    return OnlineReplay(replace(res, info=info), latency, cpu)
 
 
 def match_walk_online(
@@ -564,7 +586,7 @@ def match_walk_online(
     from navpdr.matching.match import match_walk_with
 
     def online(track: Track, cfg: MatchConfig) -> MatchResult:
-        return match_track_online(track, network, walk.gnss, cfg, lag_steps)[0]
+        return match_track_online(track, network, walk.gnss, cfg, lag_steps).result
 
     return match_walk_with(walk, config, pdr_config, online)
 

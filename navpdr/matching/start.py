@@ -153,7 +153,7 @@ def match_from_start(
 
     track = start_track(walk, lat_deg, lon_deg, start_heading_deg=start_heading_deg, step_length_m=step_length_m)
     if online:
-        res = match_track_online(track, network, walk.gnss, config)[0]
+        res = match_track_online(track, network, walk.gnss, config).result
     else:
         res = match_track(track, network, walk.gnss, config)
     verdict = assess(res, None, gnss_until_s=None)

@@ -188,10 +188,19 @@ def _iter_osm(path: Path) -> Iterator[ET.Element]:
             ) from None
 
 
-def filter_osm_xml(src: Path, dst: IO[bytes]) -> tuple[int, int, tuple[float, float, float, float] | None]:
-    """Write to ``dst`` an OSM XML holding only the walkable ways of ``src`` and their nodes.
+@dataclass(frozen=True)
+class FilteredOsm:
+    """What :func:`filter_osm_xml` kept: ``ways`` in the source, ``walkable`` ways written, and the export's
+    ``<bounds>`` as (S, W, N, E) in WGS-84 degrees, or None when it has none (or they are not numbers)."""
 
-    Returns (ways in the source, walkable ways kept, the export's <bounds> as (S, W, N, E) or None)."""
+    ways: int
+    walkable: int
+    bounds: tuple[float, float, float, float] | None
+
+
+def filter_osm_xml(src: Path, dst: IO[bytes]) -> FilteredOsm:
+    """Write to ``dst`` an OSM XML holding only the walkable ways of ``src`` and their nodes; what it kept
+    (:class:`FilteredOsm`)."""
     nodes: dict[str, tuple[str, str, list[tuple[str, str]]]] = {}
     ways: list[tuple[str, list[str], dict[str, str]]] = []
     n_ways = 0
@@ -236,7 +245,7 @@ def filter_osm_xml(src: Path, dst: IO[bytes]) -> tuple[int, int, tuple[float, fl
         for k, v in tags_d.items():
             ET.SubElement(el, "tag", k=k, v=v)
     ET.ElementTree(root).write(dst, encoding="utf-8", xml_declaration=True)
-    return n_ways, len(ways), bounds
+    return FilteredOsm(n_ways, len(ways), bounds)
 
 
 @contextlib.contextmanager
@@ -262,7 +271,8 @@ def graph_from_osm_xml(
     fd, tmp = tempfile.mkstemp(suffix=".osm", prefix="navpdr-walk-")
     try:
         with os.fdopen(fd, "wb") as fh:
-            n_ways, n_walk, bounds = filter_osm_xml(path, fh)
+            kept = filter_osm_xml(path, fh)
+        n_ways, n_walk, bounds = kept.ways, kept.walkable, kept.bounds
         if n_walk == 0:
             raise MapError(
                 f"{path} has no walkable highway=* ways ({n_ways} ways in all); "

@@ -216,8 +216,8 @@ class LiveSession:
             return
         post = None
         if answers and self.dest is not None:
-            _, edge, off, w = self.match.posterior()
-            post = Posterior(edge, off, w)
+            now = self.match.posterior()
+            post = Posterior(now.edge, now.offset_m, now.weight)
         for a in answers:
             self._answer(a, post)
 

@@ -124,7 +124,8 @@ def test_fixes_are_filtered_and_assigned_to_their_steps() -> None:
     np.testing.assert_array_equal(fixes.acc_m, [2.0, 8.0, cfg.gnss.gnss_default_acc_m])
     np.testing.assert_array_equal(fixes.sigma_m, [cfg.gnss.gnss_min_sigma_m, 8.0, cfg.gnss.gnss_default_acc_m])
     np.testing.assert_allclose(fixes.xy, net.from_latlon(lat[[1, 2, 4]], lon[[1, 2, 4]]))
-    t_u, lat_u, _lon_u, acc_u = usable_fixes(track, Positions(t, lat, lon, acc), cfg)
+    use = usable_fixes(track, Positions(t, lat, lon, acc), cfg)
+    t_u, lat_u, acc_u = use.t_s, use.lat_deg, use.acc_m
     np.testing.assert_array_equal(t_u, [1.5, 1.9, 3.0])
     np.testing.assert_array_equal(lat_u, fixes.lat_deg)
     np.testing.assert_array_equal(acc_u, fixes.acc_m)

@@ -141,7 +141,8 @@ def test_a_u_turn_mid_edge_is_placed_at_the_turn() -> None:
     arc = align(g, path, np.full(k, 0.7 * 0.9), heading, np.zeros(k), np.full(k, 1 / 0.9), 0.0, 5.0, PARAMS)
     back = int(np.searchsorted(arc_true, 60.0)) + 1
     assert int(np.searchsorted(arc, 60.0)) == back
-    _, edge, direction, off = path.locate(g, arc)
+    at = path.locate(g, arc)
+    edge, direction, off = at.edge, at.dir, at.offset_m
     assert set(edge.tolist()) == {0} and direction[-1] == -1 and off[-1] < 1.0
 
 
@@ -153,7 +154,8 @@ def test_lineage_path_joins_a_flip_then_cross_and_cuts_the_wiggle() -> None:
     d = [1] * 152
     off = list(np.arange(100.0)) + [0.5, 1.0, 0.2] + list(1.2 + np.arange(49.0))
     via = [-1] * 100 + [1, -1, 1] + [-1] * 49
-    path, crossings, arc = lineage_path(None, g, np.array(e), np.array(d), np.array(off), np.array(via))
+    walked = lineage_path(None, g, np.array(e), np.array(d), np.array(off), np.array(via))
+    path, crossings, arc = walked.line, walked.crossings, walked.arc_m
     assert path.edge.tolist() == [0, 1] and path.dir.tolist() == [1, 1]
     assert crossings == [(100, 1, 0, 1, 1, 1)]
     assert np.all(np.diff(arc) >= 0)

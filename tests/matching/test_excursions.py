@@ -72,7 +72,7 @@ def test_the_online_session_keeps_a_walked_excursion_as_offline_does(excursion) 
     want = [(d.node, d.turn) for d in off.decisions]
     assert want == [(2, "left"), (4, "u_turn"), (2, "left")]
     for lag in (3, len(track)):
-        on, _wall, _cpu = match_track_online(track, net, sim.walk.gnss, cfg, lag_steps=lag)
+        on = match_track_online(track, net, sim.walk.gnss, cfg, lag_steps=lag).result
         assert [(d.node, d.turn) for d in on.decisions] == want, lag
 
 
@@ -118,14 +118,15 @@ def test_the_pdr_headings_decide_whether_a_short_side_way_walked_to_its_end_is_k
     if pdr != "straight on":
         heading[99 : 99 + (n_in if pdr == "walked" else 2 * n_in)] = 180.0
     ev = SpurEvidence(np.concatenate([[np.nan], heading]), np.zeros(rows), 1.0 / np.radians(14.0) ** 2, 0.02)
-    path, crossings, arc = lineage_path(None, g, e, d, off, via, ev)
+    walked = lineage_path(None, g, e, d, off, via, ev)
+    path, crossings, arc = walked.line, walked.crossings, walked.arc_m
     if to_node and pdr == "walked":
         assert path.edge.tolist() == [0, 2, 2, 1] and [c.node for c in crossings] == [1, 3, 1]
     else:  # a wiggle, a turn the way back does not fit, or a turn back mid-edge past the node: cut
         assert path.edge.tolist() == [0, 1] and [c.node for c in crossings] == [1]
     assert np.all(np.diff(arc) >= 0)
     # without evidence the old rule: every short out-and-back at no dead end is cut
-    path0, _c, _a = lineage_path(None, g, e, d, off, via)
+    path0 = lineage_path(None, g, e, d, off, via).line
     assert path0.edge.tolist() == [0, 1]
 
 

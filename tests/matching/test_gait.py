@@ -11,11 +11,12 @@ from navpdr.matching.gait import MIN_SD_PER_HZ, GaitPrior, learn_gait_prior, poo
 
 
 def test_pool_takes_mean_and_sample_sd_of_the_walks_that_gave_one() -> None:
-    mean, sd, count = pool_gait_slopes([0.1, None, 0.3, float("nan"), 0.2])
+    pooled = pool_gait_slopes([0.1, None, 0.3, float("nan"), 0.2])
+    mean, sd, count = pooled.mean_per_hz, pooled.sd_per_hz, pooled.count
     assert count == 3
     assert mean == pytest.approx(0.2, abs=1e-12)
     assert sd == pytest.approx(0.1, abs=1e-12)  # sqrt(((0.1)^2 + 0 + (0.1)^2) / 2)
-    assert pool_gait_slopes([0.25, 0.25])[1] == MIN_SD_PER_HZ  # walks that agree by chance
+    assert pool_gait_slopes([0.25, 0.25]).sd_per_hz == MIN_SD_PER_HZ  # walks that agree by chance
 
 
 def test_pool_needs_two_estimates() -> None:

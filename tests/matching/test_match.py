@@ -119,7 +119,9 @@ def test_a_pause_at_a_crossing_pins_a_long_straight(online: bool) -> None:
     cue_off = MatchConfig().updated(pause_node_share=0.0)
 
     def match(track, config=None):  # type: ignore[no-untyped-def]
-        return match_track_online(track, net, config=config)[0] if online else match_track(track, net, config=config)
+        if online:
+            return match_track_online(track, net, config=config).result
+        return match_track(track, net, config=config)
 
     with_cue, without = match(paused.track), match(paused.track, cue_off)
     err = position_error_m(net, with_cue.lat_deg, with_cue.lon_deg, paused)

@@ -141,7 +141,8 @@ def test_l_turn_online_agrees_with_offline(net) -> None:  # type: ignore[no-unty
     online vs offline.) One filter run online and offline: the same particles."""
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=10.0, scale_err=-0.1).track
     off = match_track(tr, net, None, MatchConfig().updated(min_runs=1, max_runs=1))
-    on, latency, cpu = match_track_online(tr, net, runs=1)
+    replay = match_track_online(tr, net, runs=1)
+    on, latency, cpu = replay.result, replay.latency_s, replay.cpu_s
     assert len(on) == len(off) == len(tr)
     assert latency.shape == cpu.shape == (len(tr),) and np.all(latency > 0) and np.all(cpu >= 0)
     assert streets(on) == streets(off) == ["col 1", "row 2"]
@@ -255,7 +256,7 @@ def test_simulated_walk_online_agrees_with_offline(hieizan_sim) -> None:  # type
     tr = run(sim.walk, PdrConfig(method="paper")).track
     cfg = MatchConfig()
     off = match_track(tr, hz, sim.walk.gnss, cfg)
-    on, _wall, _cpu = match_track_online(tr, hz, sim.walk.gnss, cfg)
+    on = match_track_online(tr, hz, sim.walk.gnss, cfg).result
     assert np.mean(on.edge == off.edge) >= 0.98
     assert [(d.node, d.turn) for d in on.decisions] == [(d.node, d.turn) for d in off.decisions]
 
