@@ -155,3 +155,27 @@ def test_a_slow_turn_round_at_a_crossing_is_a_u_turn_not_the_side_way(seed: int)
     at_crossing = [d for d in res.decisions if d.node == node(2, 2)]
     assert [d.turn for d in at_crossing] == ["u_turn"]
     assert abs(at_crossing[0].t - t[n_in + n_turn // 2]) < 3.0
+
+
+def test_a_u_turn_row_answered_before_the_far_node_reads_as_a_turn_back_mid_edge() -> None:
+    """The class of kyoto-station-103 (docs/matcher-core.md, fifth round): offline decodes one lineage, whose
+    row at the u-turn has crossed the far node; a session reports each row's weight mode, which at that row
+    can still be the hypotheses short of it (not yet crossed), and the next row's mode has turned without a
+    node crossed in its own step. The same builder and judge then see a turn back mid-edge and cut the
+    excursion: the rows differ, not the decoder."""
+    g = stub_graph()
+    e, d, off, via = lineage_into_the_side_way(True)
+    rows = e.size
+    n_in = (rows - 140) // 2
+    heading = np.full(rows - 1, 90.0)
+    heading[99:] = 0.0
+    heading[99 : 99 + n_in] = 180.0
+    ev = SpurEvidence(np.concatenate([[np.nan], heading]), np.zeros(rows), 1.0 / np.radians(14.0) ** 2, 0.02)
+    kept = lineage_path(None, g, e, d, off, via, ev)
+    assert kept.line.edge.tolist() == [0, 2, 2, 1] and [c.node for c in kept.crossings] == [1, 3, 1]
+    turn = 100 + n_in  # the lineage's row crossing node 3 (the u-turn)
+    assert via[turn] == 3
+    e2, d2, off2, via2 = e.copy(), d.copy(), off.copy(), via.copy()
+    d2[turn], off2[turn], via2[turn] = 1, 9.9, -1  # the mode at that row: still out, 0.1 m short of node 3
+    modes = lineage_path(None, g, e2, d2, off2, via2, ev)
+    assert modes.line.edge.tolist() == [0, 1] and [c.node for c in modes.crossings] == [1]
