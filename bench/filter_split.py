@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from bench._config import parse_config
 from navpdr.matching import MatchConfig
 from navpdr.matching import _kernels as _k
 from navpdr.matching import history as _hist
@@ -113,11 +114,7 @@ def main() -> None:
     ap.add_argument("--map", default="maps/kusatsu.graphml")
     ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     a = ap.parse_args()
-    overrides: dict[str, Any] = {}
-    for kv in filter(None, a.config.split(",")):
-        k, v = kv.split("=", 1)
-        overrides[k] = int(v) if v.lstrip("-").isdigit() else float(v)
-    cfg = MatchConfig(seed=0).updated(**overrides)
+    cfg = MatchConfig(seed=0).updated(**parse_config(a.config))
     net, walk = WalkNetwork.load(a.map), read_walk(a.walk)
     match_walk(walk, net, cfg)  # compile / load the kernels
     instrument()

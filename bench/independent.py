@@ -25,6 +25,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from bench._config import parse_config
+
 ROOT = Path(__file__).resolve().parents[1]
 #: A walk under this share of steps on the right edge must carry a warning.
 WARN_BELOW = 0.80
@@ -78,19 +80,6 @@ def _init(pdr: str, config: str = "") -> None:
     global _PDR, _CONFIG
     _PDR = pdr
     _CONFIG = parse_config(config)
-
-
-def parse_config(text: str) -> dict[str, Any]:
-    """``key=value,key=value`` MatchConfig overrides, each value typed as its field's default."""
-    from navpdr.matching import MatchConfig
-
-    default = MatchConfig().flat()
-    out: dict[str, Any] = {}
-    for kv in (t for t in text.split(",") if t):
-        k, v = kv.split("=", 1)
-        d: Any = default[k]
-        out[k] = v.strip().lower() in ("1", "true", "yes") if isinstance(d, bool) else type(d)(v)
-    return out
 
 
 def jobs(data: Path, seed: int) -> list[tuple[str, str, str, int]]:

@@ -163,13 +163,6 @@ def calibrated_track(track: Any, truth: dict[str, Any], sd: float, walk_name: st
     return _with_lengths(scaled, scaled.step_length_m * (1.0 + eps))
 
 
-def _typed(default: Any, text: str) -> Any:
-    """``text`` as the type of ``default`` (a bool from true/false/1/0)."""
-    if isinstance(default, bool):
-        return text.strip().lower() in ("1", "true", "yes")
-    return type(default)(text)
-
-
 def _option(text: str) -> Any:
     """A PDR option value from the command line: bool, int, float or the string itself."""
     low = text.strip().lower()
@@ -225,6 +218,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     :data:`SEED_STRIDE` × i); one result per seed, or one ``failed`` row when the PDR fails. ``oracle``
     "scale": the track rescaled to the true distance and the step scale held at 1 (:func:`true_scale_track`);
     "length": every step its true length (:func:`true_length_track`); "calibrated:SD" (:func:`calibrated_track`)."""
+    from bench._config import parse_config
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
     from navpdr.matching.confidence import assess, widen_for_pdr
@@ -236,8 +230,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     set_dir, map_path, walk_rel, truth_rel, pdr_mode, overrides, track_start, n_seeds, oracle = job
     from navpdr.matching import MatchConfig
 
-    default = MatchConfig().flat()
-    given = {k: _typed(default[k], v) for k, v in (kv.split("=") for kv in overrides.split(",") if kv)}
+    given = parse_config(overrides)
     o_name, o_sd = parse_oracle(oracle) if oracle else ("", 0.0)
     oracle_cfg = {"scale": ORACLE_SCALE_CONFIG, "length": ORACLE_LENGTH_CONFIG}.get(o_name, {})
     if o_name == "calibrated":

@@ -60,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default="", help="MatchConfig overrides for experiments: key=value,key=value")
     a = ap.parse_args(argv)
 
-    from bench.match_eval import SEED_STRIDE, _typed
+    from bench._config import parse_config
+    from bench.match_eval import SEED_STRIDE
     from navpdr.matching import MatchConfig, error_vs_ref, match_track
     from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.text import format_instructions
@@ -85,9 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     pdr = run(walk, matching_pdr_config(a.method))
     track = pdr.track
     t0 = time.perf_counter()
-    default = MatchConfig().flat()
-    over = {k: _typed(default[k], v) for k, v in (kv.split("=") for kv in a.config.split(",") if kv)}
-    cfg = MatchConfig().updated(**over)
+    cfg = MatchConfig().updated(**parse_config(a.config))
     res = match_track(track, net, walk.gnss, cfg)
     dt = time.perf_counter() - t0
     err = error_vs_ref(res, ref)

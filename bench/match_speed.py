@@ -533,7 +533,7 @@ def main(argv: list[str] | None = None) -> int:
         "(the rule the online session mirrors) and the online agreement with it",
     )
     a = ap.parse_args(argv)
-    from bench.independent import parse_config
+    from bench._config import parse_config
 
     OVERRIDES.update(parse_config(a.config))
     if a.profile:

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.independent import ROOT, parse_config
+from bench._config import parse_config
+from bench.independent import ROOT
 
 
 def main() -> None:

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from bench._config import parse_config
 from navpdr.matching import MatchConfig, match_track
 from navpdr.walk import Positions
 from tests.matching.nets import Truth, grid_network, node, position_error_m, walk_path
@@ -152,16 +153,6 @@ def run(models: dict[str, MatchConfig], seeds: list[int]) -> dict[str, Any]:
     return out
 
 
-def _value(text: str) -> Any:
-    """A ``--config`` value: int, float or the string itself."""
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10, help="filter seeds 0..N-1 (default 10)")
@@ -169,8 +160,7 @@ def main() -> None:
     a = ap.parse_args()
     models = {"default (2000)": MatchConfig()}
     if a.config:
-        kv = dict(x.split("=", 1) for x in a.config.split(","))
-        models[a.config] = MatchConfig().updated(**{k: _value(v) for k, v in kv.items()})
+        models[a.config] = MatchConfig().updated(**parse_config(a.config))
     seeds = list(range(a.seeds))
     load = os.getloadavg()[0]
     res = run(models, seeds)
