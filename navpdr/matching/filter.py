@@ -147,7 +147,7 @@ class History:
         ``pooled``: take the arrays from this thread's pool of released histories when it holds large enough
         ones (see :meth:`release`); their contents are then stale, so every row must be recorded before it is
         read (as :func:`navpdr.matching.match.run_filter` does). Reusing memory that is already mapped saves
-        the page faults of first touching ~80 MB per 1 km walk at 2000 particles (≈ 15 % of matching time)."""
+        the page faults of first touching it (docs/matcher.md has the figures)."""
         return cls(**_buffers((n_rows, n_particles), pooled), loglik=np.zeros(n_rows))
 
     def release(self) -> None:

@@ -1,4 +1,4 @@
-"""Does a walk's magnetic field fit its GNSS place? Catching latitude and longitude swapped (issue 25).
+"""Does a walk's magnetic field fit its GNSS place? Catching latitude and longitude swapped.
 
 The one property of the Earth's field a phone measures on an ordinary walk without any calibration is its
 **horizontal intensity** H (µT): as the walker turns, the field's component in the phone's horizontal plane

@@ -1,4 +1,4 @@
-"""PDR beyond the paper (issue 7), registered as ``PdrConfig(method="fusion")``.
+"""PDR beyond the paper, registered as ``PdrConfig(method="fusion")``.
 
 Same calibration window, origin fix, error measure and result type as the paper method
 (:mod:`navpdr.pdr.run`); each stage is replaced:

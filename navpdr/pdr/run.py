@@ -16,7 +16,7 @@ The study's method (``method="paper"``), step by step:
    of walking instead, so the steps of the calibration window are in the track too (the map matcher uses their
    GNSS fixes and turns to place the walk before GNSS is lost; see :func:`track_origin`).
 
-Other methods (issue 7) register with :func:`register_method` and are chosen by ``PdrConfig.method``; a method
+Other methods register with :func:`register_method` and are chosen by ``PdrConfig.method``; a method
 named ``X`` that lives in module ``navpdr.pdr.X`` is imported (and so registered) on first use.
 """
 
@@ -551,7 +551,7 @@ def _discover(name: str) -> bool:
 
 
 def register_method(name: str, fn: Callable[[Walk, PdrConfig], PdrResult]) -> None:
-    """Make ``fn`` selectable as ``PdrConfig(method=name)`` (for methods beyond the paper, issue 7)."""
+    """Make ``fn`` selectable as ``PdrConfig(method=name)`` (for methods beyond the paper)."""
     METHODS[name] = fn
 
 
