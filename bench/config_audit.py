@@ -23,7 +23,8 @@ def main() -> int:
 
     sources = {p: p.read_text(encoding="utf-8") for p in (ROOT / "navpdr").rglob("*.py")}
     config_py = ROOT / "navpdr" / "matching" / "config.py"
-    kernels = "".join(sources[ROOT / "navpdr" / "matching" / n] for n in ("_kernels.py", "_rb_kernels.py"))
+    kernel_files = [ROOT / "navpdr" / "matching" / n for n in ("_kernels.py", "_rb_kernels.py")]
+    kernels = "".join(sources[p] for p in kernel_files if p in sources)  # _rb_kernels.py: on branches that have it
     unread: list[str] = []
     via_part = 0
     fields = MatchConfig().flat()

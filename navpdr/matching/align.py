@@ -155,10 +155,6 @@ def walked_arc_knots(g: MatchGraph, path: PathLine, radius_m: float) -> tuple[Fl
     return s_k, w_k
 
 
-#: Posterior spread (metres) under which a row counts as pinned (by a turn) for the step-scale refit.
-PIN_SIGMA_M = 0.6
-
-
 @dataclass(frozen=True)
 class AlignParams:
     """The alignment's model (see the module docstring), as :meth:`from_config` reads it from a
@@ -182,12 +178,12 @@ class AlignParams:
     gait_prior: tuple[float, float]
     pause: tuple[float, float, float]
     corner_radius_m: float
-    pin_sigma_m: float = PIN_SIGMA_M
+    pin_sigma_m: float
 
     @classmethod
     def from_config(cls, cfg: MatchConfig) -> AlignParams:
         """The alignment parameters of ``cfg`` (its ``align_*``, ``offgraph_floor``, ``gnss_floor``,
-        ``pause_*`` and ``corner_radius_m``)."""
+        ``pause_*``, ``corner_radius_m`` and ``align_pin_sigma_m``)."""
         return cls(
             grid_m=cfg.alignment.align_grid_m,
             step_noise=cfg.alignment.align_step_noise,
@@ -201,6 +197,7 @@ class AlignParams:
             gait_prior=(cfg.alignment.align_gait_mean, cfg.alignment.align_gait_sigma),
             pause=(cfg.pauses.pause_before_m, cfg.pauses.pause_sigma_m, cfg.pauses.pause_node_share),
             corner_radius_m=cfg.corners.corner_radius_m,
+            pin_sigma_m=cfg.alignment.align_pin_sigma_m,
         )
 
 

@@ -1,7 +1,7 @@
 """Configuration of the map matcher: :class:`MatchConfig`, a seed and one frozen part per model.
 
 Each part (:class:`Particles`, :class:`Heading`, :class:`Motion`, :class:`Corners`, :class:`Gnss`,
-:class:`Pauses`, :class:`Runs`, :class:`Alignment`) holds the parameters of one piece of the model,
+:class:`Pauses`, :class:`Runs`, :class:`Alignment`, :class:`Decoding`) holds the parameters of one piece of the model,
 validates itself when built (a :class:`~navpdr.errors.ConfigError` "match config (part): …"), prints itself
 (``part: field=value, …``) and, where the filter's compiled kernels use it, hands them its own entries
 (:meth:`Part.kernel`, merged into :class:`navpdr.matching._kernels.KernelParams`). A new model term is a
@@ -312,7 +312,8 @@ class Runs(Part):
     [``rerun_scale_min``, ``rerun_scale_max``], for a PDR whose step length is off by more than the default
     prior allows (see :meth:`MatchConfig.for_run`); ``confidence_lag_steps`` how many steps after a
     decision its confidence (the weight of particles that took the same branch within that many steps of
-    it) is read."""
+    it) is read, ``confidence_window_steps`` how many steps before it that weight's ancestry is searched for
+    the node (the online session keeps that many rows more of each run)."""
 
     NAME: ClassVar[str] = "runs"
     min_runs: int = 3
@@ -322,6 +323,7 @@ class Runs(Part):
     rerun_scale_min: float = 0.6
     rerun_scale_max: float = 1.7
     confidence_lag_steps: int = 5
+    confidence_window_steps: int = 40
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -332,6 +334,7 @@ class Runs(Part):
         )
         need(self.rerun_below_loglik <= 0, msg="rerun_below_loglik must be <= 0 (a log-likelihood per step)")
         need(self.confidence_lag_steps >= 0, msg="confidence_lag_steps must be >= 0")
+        need(self.confidence_window_steps >= 1, msg="confidence_window_steps must be >= 1")
 
 
 @dataclass(frozen=True)
@@ -345,7 +348,9 @@ class Alignment(Part):
     Hz (off by default: one walk hardly tells γ, so the refit is only as good as that prior — one learned
     from the walker's earlier walks, see :mod:`navpdr.matching.gait`); ``align_slip`` the probability per
     step of not moving along the path, and the same of any move up to three step lengths;
-    ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement."""
+    ``align_guide_sigma_m`` > 0 the spread (metres) of the leash to the filter's own placement;
+    ``align_pin_sigma_m`` the first pass's posterior spread (metres) under which a step counts as pinned (by
+    a turn) for the refit."""
 
     NAME: ClassVar[str] = "alignment"
     align: bool = True
@@ -358,6 +363,7 @@ class Alignment(Part):
     align_gait_sigma: float = 0.3
     align_slip: float = 0.02
     align_guide_sigma_m: float = 10.0
+    align_pin_sigma_m: float = 0.6
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -368,6 +374,31 @@ class Alignment(Part):
         need(0 <= self.align_slip < 0.5, msg="align_slip must be in [0, 0.5)")
         need(self.align_heading_sigma_deg > 0, msg="align_heading_sigma_deg must be positive")
         need(self.align_gait_sigma > 0, msg="align_gait_sigma must be positive (per Hz)")
+        need(self.align_pin_sigma_m > 0, msg="align_pin_sigma_m must be positive (metres)")
+
+
+@dataclass(frozen=True)
+class Decoding(Part):
+    """How the kept run is read into a path and turn decisions (:mod:`navpdr.matching.crossings`,
+    :func:`navpdr.matching.core.is_decision`, the online session's report): out-and-back excursions of the
+    decoded path shorter than ``spur_m`` (metres) that turn mid-edge or at a junction are cut; several nodes
+    passed within one step are bridged by a path when at most ``bridge_max_m`` apart (straight line,
+    metres); a node crossed before the walk has gone ``start_settle_m`` (metres) is no decision and an edge
+    left before then is no path segment (the start is not yet certain); the online session keeps reporting
+    a hypothesis that continues its last answer along the graph while that holds at least ``keep_share``
+    (0..1) of the weight mode's weight (:func:`navpdr.matching.online.reported_branch`)."""
+
+    NAME: ClassVar[str] = "decoding"
+    spur_m: float = 15.0
+    bridge_max_m: float = 30.0
+    start_settle_m: float = 5.0
+    keep_share: float = 0.5
+
+    def check(self) -> None:
+        need = functools.partial(_need, part=self.NAME)
+        need(self.spur_m >= 0 and self.bridge_max_m >= 0, msg="spur_m and bridge_max_m must be >= 0 (metres)")
+        need(self.start_settle_m >= 0, msg="start_settle_m must be >= 0 (metres)")
+        need(0 <= self.keep_share <= 1, msg="keep_share must be in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -385,6 +416,7 @@ class MatchConfig:
     pauses: Pauses = field(default_factory=Pauses)
     runs: Runs = field(default_factory=Runs)
     alignment: Alignment = field(default_factory=Alignment)
+    decoding: Decoding = field(default_factory=Decoding)
 
     def __post_init__(self) -> None:
         for name, kind in _PART_TYPES.items():

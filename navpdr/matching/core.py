@@ -34,9 +34,6 @@ from navpdr.track import Track
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
-#: Distance (metres) after which the start's street and heading are read; a node passed before it is no
-#: decision (the start is uncertain by more than that, and the walker made no choice there).
-START_SETTLE_M = 5.0
 #: A step is "unexplained" when its log mean likelihood is below log(this × ``offgraph_floor``).
 LOST_FLOOR_FACTOR = 3.0
 
@@ -189,10 +186,11 @@ def lost_steps(loglik: FloatArray, cfg: MatchConfig) -> int:
 
 
 # ------------------------------------------------------------------------------------------ decisions
-def is_decision(g: MatchGraph, node: int, walked_m: float) -> bool:
-    """A crossing of ``node`` is a turn decision: an intersection (degree >= 3) passed once the walk has
-    gone :data:`START_SETTLE_M` (the start is not yet certain before)."""
-    return node >= 0 and int(g.degree[node]) >= 3 and walked_m >= START_SETTLE_M
+def is_decision(g: MatchGraph, node: int, walked_m: float, settle_m: float) -> bool:
+    """A crossing of ``node`` after ``walked_m`` metres is a turn decision: an intersection (degree >= 3)
+    passed once the walk has gone ``settle_m`` metres (``Decoding.start_settle_m``: the start is not yet
+    certain before, and the walker made no choice there)."""
+    return node >= 0 and int(g.degree[node]) >= 3 and walked_m >= settle_m
 
 
 def turn_decision(
@@ -256,12 +254,12 @@ def gait_slope(t_s: npt.ArrayLike, step_scale: FloatArray, cfg: MatchConfig) -> 
     return float(slope / intercept)
 
 
-def _settled_path(path: list[PathSegment], walked_m: FloatArray, t0_s: float) -> list[PathSegment]:
-    """``path`` without the edges left within the first :data:`START_SETTLE_M` (artefacts of the start's
+def _settled_path(path: list[PathSegment], walked_m: FloatArray, t0_s: float, settle_m: float) -> list[PathSegment]:
+    """``path`` without the edges left within the first ``settle_m`` metres walked (artefacts of the start's
     uncertainty, not walked): the first segment then starts on the edge after them, at step 0."""
     out = list(path)
     last = walked_m.size - 1
-    while len(out) > 1 and walked_m[out[0].step_to] < START_SETTLE_M and out[0].step_to < last:
+    while len(out) > 1 and walked_m[out[0].step_to] < settle_m and out[0].step_to < last:
         nxt = out.pop(1)
         out[0] = replace(nxt, step_from=0, t_from_s=float(t0_s))
     return out
@@ -285,8 +283,9 @@ def assemble_result(
     labels, ids = network.edge_label, np.asarray(network.node_ids, dtype=np.int64)
     t_rows = np.concatenate([[t0_s], t_s])
     path = path_segments(g, labels, ids, t_rows, int(e[0]), int(d[0]), walk.crossings, k)
-    path = _settled_path(path, walk.walked_m, t0_s)
-    r0, travel = start_heading(g, e, d, off, walk.walked_m, START_SETTLE_M)
+    settle_m = cfg.decoding.start_settle_m
+    path = _settled_path(path, walk.walked_m, t0_s, settle_m)
+    r0, travel = start_heading(g, e, d, off, walk.walked_m, settle_m)
     raw_lat, raw_lon = raw.latlon()
     scale = walk.scale[1:]
     gs = gait_slope(t_s, scale, cfg)

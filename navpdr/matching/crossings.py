@@ -15,7 +15,7 @@ and a row (``e``, ``d``, ``via``):
 3. the same edge the other way with no node crossed: a turn-back mid-edge (node −1); entered at its tail
    ``via`` = the node behind: a turn-back, then that crossing;
 4. entered at its tail ``H``: one crossing at ``H``, whatever node the move crossed last;
-5. entered at its tail ``via``, a node within :data:`BRIDGE_MAX_M` of ``H``: several short edges within
+5. entered at its tail ``via``, a node within ``Decoding.bridge_max_m`` of ``H``: several short edges within
    one step, bridged along the shortest path from ``H`` to ``via``;
 6. otherwise the decoded hypothesis jumped: entered at the node of the last crossing: that exit was
    revised (the last crossing re-issued onto ``e``); else re-acquired: entered at its tail from ``pe``.
@@ -25,7 +25,7 @@ teleporting mid-edge). A lineage of the filter never jumps (every change of edge
 of the edge entered, within one step's travel), so offline meets rules 1–5 only; the session's reported
 rows jump whenever the filter changes its mind.
 
-Out-and-back excursions shorter than :data:`SPUR_M` that turn mid-edge or at a junction are cut as soon as
+Out-and-back excursions shorter than ``Decoding.spur_m`` that turn mid-edge or at a junction are cut as soon as
 the stay after them begins, unless they reach the far node of their edge and :attr:`CrossingBuilder.walked`
 says they were walked (:meth:`CrossingBuilder._cut_spurs`; the scan resumes where it stopped, so cutting
 while feeding is the same as cutting once at the end). Frames and units: offsets metres from the edge's u end;
@@ -41,17 +41,12 @@ import numpy as np
 import numpy.typing as npt
 
 from navpdr.matching._path import Crossing, bridge_crossings, edge_head, edge_tail
+from navpdr.matching.config import Decoding
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.network import MatchNetwork
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-
-#: Out-and-back excursions of the decoded path shorter than this (metres) that turn mid-edge or at a junction
-#: (a node of degree >= 3) are cut.
-SPUR_M = 15.0
-#: Largest straight-line distance (metres) between two nodes passed within one step that is bridged by a path.
-BRIDGE_MAX_M = 30.0
 
 
 @dataclass
@@ -85,7 +80,7 @@ class CrossingBuilder:
     Row 0 (``edge0`` walked ``dir0``, at ``off0`` metres) starts the first stay at its edge's tail. Then
     :meth:`feed` rows 1, 2, … one at a time, or :meth:`feed_many` all of them, and :meth:`flush` at the
     end. ``crossings[j]`` starts ``stays[j + 1]`` (its ``row`` the row fed); ``network`` is needed only to
-    bridge several nodes within one step (its shortest paths)."""
+    bridge several nodes within one step (its shortest paths); ``decoding`` the spur and bridge lengths."""
 
     def __init__(
         self,
@@ -95,8 +90,11 @@ class CrossingBuilder:
         dir0: int,
         off0: float,
         walked: Callable[[Stay, Stay, Stay], bool] | None = None,
+        decoding: Decoding | None = None,
     ) -> None:
         self.network, self.g = network, g
+        #: the spur and bridge lengths (metres; default: :class:`~navpdr.matching.config.Decoding`'s)
+        self.decoding = decoding if decoding is not None else Decoding()
         self.stays = [Stay(int(edge0), int(dir0), tail_off(g, int(edge0), int(dir0)), 0.0, 0)]
         self.crossings: list[Crossing] = []
         #: removed stay id -> (stay id, True: at that stay's start | False: at the row's own offset on it)
@@ -183,7 +181,7 @@ class CrossingBuilder:
 
     def _near(self, a: int, b: int) -> bool:
         """Nodes close enough (straight line) to be bridged by a shortest path within one step's travel."""
-        return bool(np.hypot(*(self.g.node_xy[a] - self.g.node_xy[b])) <= BRIDGE_MAX_M)
+        return bool(np.hypot(*(self.g.node_xy[a] - self.g.node_xy[b])) <= self.decoding.bridge_max_m)
 
     def _turn_back(self, row: int, e: int, d: int) -> None:
         """A turn-back mid-edge where the last row stood: a new stay on the same edge, the other way."""
@@ -211,7 +209,7 @@ class CrossingBuilder:
         self._scan = max(1, min(self._scan, len(self.stays) - 2))
 
     def _cut_spurs(self) -> None:
-        """Cut out-and-back excursions shorter than :data:`SPUR_M` that turn mid-edge or at a junction (a
+        """Cut out-and-back excursions shorter than ``Decoding.spur_m`` that turn mid-edge or at a junction (a
         hypothesis wiggling at a node or mid-edge, which no walker does), scanning on from where the last scan
         stopped (a triple of stays is judged once the third has begun, and nothing it reads changes after
         that). One that turns through a node of degree 1 or 2 is kept: no exit was in doubt there, so it is a
@@ -228,7 +226,7 @@ class CrossingBuilder:
             reach_m = max(out_m, back_m) + s0.beyond_m  # with the excursions already cut beyond its turn
             at_head = abs(s0.off_to - head_off(g, s0.edge, s0.dir)) < 1e-6
             turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
-            short = s1.edge == s0.edge and s1.dir == -s0.dir and reach_m < SPUR_M
+            short = s1.edge == s0.edge and s1.dir == -s0.dir and reach_m < self.decoding.spur_m
             through_few = turn_node >= 0 and g.degree[turn_node] <= 2
             walked = turn_node >= 0 and self.walked is not None and self.walked(s0, s1, s2)
             if not short or through_few or walked:

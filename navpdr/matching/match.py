@@ -21,8 +21,7 @@ from navpdr.errors import MatchError
 from navpdr.geo import haversine_m
 from navpdr.matching._path import Crossing, exit_share, fixes_per_step, step_scale_centre
 from navpdr.matching.align import AlignParams, PathLine, align
-from navpdr.matching.config import MatchConfig
-from navpdr.matching.core import START_SETTLE_M as START_SETTLE_M
+from navpdr.matching.config import Decoding, MatchConfig
 from navpdr.matching.core import (
     DecodedWalk,
     FilterRun,
@@ -54,8 +53,6 @@ IntArray = npt.NDArray[np.int64]
 COVER_MARGIN_M = 100.0
 #: Raw PDR positions may drift off the map by this share of the distance walked before being called "off".
 PDR_DRIFT_ALLOWANCE = 0.35
-#: How many steps before a decision the confidence looks for particles passing the same node.
-CONFIDENCE_WINDOW_STEPS = 40
 #: A walk is refused as "leaving the map" when more than this share of its PDR steps or good fixes is off.
 OFF_MAP_SHARE = 0.2
 
@@ -151,12 +148,12 @@ def _support(hist: History, lin: IntArray, lag: int) -> FloatArray:
     return out
 
 
-def _decision_confidence(hist: History, row: int, node: int, onto_edge: int, lag: int) -> float:
-    """Of the particle weight, ``lag`` rows after ``row``, whose ancestry passed ``node`` (within
-    ``CONFIDENCE_WINDOW_STEPS`` rows before), the share that left it along ``onto_edge``: how sure the
-    filter is of the branch taken, whatever its along-street uncertainty."""
+def _decision_confidence(hist: History, row: int, node: int, onto_edge: int, lag: int, window: int) -> float:
+    """Of the particle weight, ``lag`` rows after ``row``, whose ancestry passed ``node`` (within ``window``
+    rows before), the share that left it along ``onto_edge``: how sure the filter is of the branch taken,
+    whatever its along-street uncertainty."""
     r = min(row + lag, hist.edge.shape[0] - 1)
-    lo = max(row - CONFIDENCE_WINDOW_STEPS, 1)
+    lo = max(row - window, 1)
     return exit_share(hist, range(r, lo - 1, -1), r, node, onto_edge)
 
 
@@ -287,6 +284,7 @@ def lineage_path(
     off_l: FloatArray,
     via: IntArray,
     evidence: SpurEvidence | None = None,
+    decoding: Decoding | None = None,
 ) -> LineagePath:
     """The path walked by a lineage (per-row edge, direction, offset in metres, node crossed), as a
     :class:`LineagePath`. The stays and crossings are the
@@ -301,7 +299,8 @@ def lineage_path(
         legs = [np.flatnonzero(rows == s.sid) for s in (s0, s1)]
         return _spur_walked(g, ev, legs, (e_l, d_l, off_l), after)
 
-    b = CrossingBuilder(network, g, int(e_l[0]), int(d_l[0]), float(off_l[0]), walked if ev is not None else None)
+    judge = walked if ev is not None else None
+    b = CrossingBuilder(network, g, int(e_l[0]), int(d_l[0]), float(off_l[0]), judge, decoding)
     b.feed_many(e_l, d_l, off_l, via)
     stays = b.flush()
     path = PathLine.from_stays(
@@ -370,15 +369,16 @@ class _Lineage:
     confidence: Callable[[int, int, int], float]
 
 
-def _kept_lineage(hist: History | PrunedRun, k_steps: int, lag: int) -> _Lineage:
-    """The lineage of the heaviest final particle of ``hist`` (a full history, or a pruned run's rows)."""
+def _kept_lineage(hist: History | PrunedRun, k_steps: int, lag: int, window: int) -> _Lineage:
+    """The lineage of the heaviest final particle of ``hist`` (a full history, or a pruned run's rows); its
+    decisions' confidence read ``lag`` rows after them, over the ``window`` rows before."""
     if isinstance(hist, PrunedRun):
         run = hist
         lf = run.hist.lineage(int(np.argmax(run.hist.final_weights())))
 
         def exit_share(row: int, node: int, onto_edge: int) -> float:
             r = min(row + lag, k_steps)
-            return run.exit_share(r, max(row - CONFIDENCE_WINDOW_STEPS, 1), node, onto_edge)
+            return run.exit_share(r, max(row - window, 1), node, onto_edge)
 
         edge, dir_, via = (lf[k].astype(np.int64) for k in ("edge", "dir", "via"))
         off, dist, bias = (lf[k].astype(np.float64) for k in ("off_m", "dist_m", "bias_deg"))
@@ -389,7 +389,7 @@ def _kept_lineage(hist: History | PrunedRun, k_steps: int, lag: int) -> _Lineage
     rows = np.arange(k_steps + 1)
 
     def confidence(row: int, node: int, onto_edge: int) -> float:
-        return _decision_confidence(full, row, node, onto_edge, lag)
+        return _decision_confidence(full, row, node, onto_edge, lag, window)
 
     return _Lineage(
         full.edge[rows, lin].astype(np.int64), full.dir[rows, lin].astype(np.int64),
@@ -412,10 +412,11 @@ def extract(
     run's full :class:`History`, or a :class:`PrunedRun` (the same result from its pruned rows)."""
     cfg = config or MatchConfig()
     k_steps = len(track)
-    kept = _kept_lineage(hist, k_steps, cfg.runs.confidence_lag_steps)
+    kept = _kept_lineage(hist, k_steps, cfg.runs.confidence_lag_steps, cfg.runs.confidence_window_steps)
     e_l, d_l, off_l, via, dist_l = kept.edge, kept.dir, kept.off_m, kept.via, kept.dist_m
     rows_of, lin, support_rows, loglik, confidence = kept.rows_of, kept.lin, kept.support, kept.loglik, kept.confidence
-    walked_path = lineage_path(network, g, e_l, d_l, off_l, via, SpurEvidence.of(track, kept.bias_deg, cfg))
+    evidence = SpurEvidence.of(track, kept.bias_deg, cfg)
+    walked_path = lineage_path(network, g, e_l, d_l, off_l, via, evidence, cfg.decoding)
     pline, crossings, arc_l = walked_path.line, walked_path.crossings, walked_path.arc_m
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
@@ -445,7 +446,7 @@ def extract(
             confidence(at_filter.row, c.node, c.onto_edge),
         )
         for c, at_filter in zip(placed, crossings, strict=True)
-        if is_decision(g, c.node, float(walked[c.row]))
+        if is_decision(g, c.node, float(walked[c.row]), cfg.decoding.start_settle_m)
     ]  # fmt: skip
     decoded = DecodedWalk(
         edge=e,

@@ -21,7 +21,7 @@ as many (``choose="best"``: always the highest evidence so far). At the default 
 allows three runs, the ``min_runs`` offline matching keeps the best of. With the same configuration and seed
 run r's particles are identical, row for row, to the offline matcher's
 (:func:`~navpdr.matching.match.run_filter` with seed ``seed + r``); only the hindsight differs. Only a
-ring of the last ``s + CONFIDENCE_WINDOW_STEPS + 2`` rows is kept per run, so memory does not grow with
+ring of the last ``s + confidence_window_steps + 2`` rows is kept per run, so memory does not grow with
 the walk (besides a few floats per step for :meth:`MatchSession.result`).
 
 Units: seconds (walk time base), metres, degrees clockwise from true north; positions WGS-84 degrees.
@@ -55,7 +55,7 @@ from navpdr.matching.core import (
 from navpdr.matching.crossings import CrossingBuilder, Stay
 from navpdr.matching.filter import History
 from navpdr.matching.graph import MatchGraph
-from navpdr.matching.match import CONFIDENCE_WINDOW_STEPS, SpurEvidence, _spur_walked, check_coverage
+from navpdr.matching.match import SpurEvidence, _spur_walked, check_coverage
 from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.track import Track
@@ -70,8 +70,6 @@ DEFAULT_LAG_STEPS = 3
 #: Particles stepped per push, all runs together: :func:`default_runs` fits the session's runs into it (what a
 #: push costs at this budget: ``bench.match_speed``, docs/benchmarks.md "Speed and the online matcher").
 ONLINE_PARTICLE_BUDGET = 6000
-#: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
-KEEP_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -215,7 +213,7 @@ class MatchSession:
         self._scale_centre = step_scale_centre
         self._labels: list[str] = list(network.edge_label)
         self._ids = np.asarray(network.node_ids, dtype=np.int64)
-        self._ring_rows = self.smooth_lag + CONFIDENCE_WINDOW_STEPS + 2
+        self._ring_rows = self.smooth_lag + self.cfg.runs.confidence_window_steps + 2
         self._runs: list[FilterRun] = []  # started once the first look-ahead is complete
         self._run = 0  # the run reported from (highest evidence at the last answer)
         self._feed = StepFeed(self.n_ahead, self.cfg.pauses.pause_min_s)  # every step pushed
@@ -364,7 +362,7 @@ class MatchSession:
         lat, lon = self.network.to_latlon(xy)
         decisions: list[TurnDecision] = []
         if j == 0:
-            self._builder = CrossingBuilder(self.network, g, e, d, off, self._spur_walked)
+            self._builder = CrossingBuilder(self.network, g, e, d, off, self._spur_walked, self.cfg.decoding)
         else:
             decisions = self._crossings(j, top, e, d, off, via)
         out.edge.append(e)
@@ -407,7 +405,7 @@ class MatchSession:
         """The key to report (:func:`reported_branch`, after the last reported row, if any)."""
         out = self._out
         last = (out.edge[-1], out.dir[-1]) if out.edge else None
-        return reported_branch(self.g, last, key, w)
+        return reported_branch(self.g, last, key, w, self.cfg.decoding.keep_share)
 
     def _crossings(self, j: int, top: int, e: int, d: int, off: float, via: int) -> list[TurnDecision]:
         """Feed reported row ``j`` to the crossings builder (offline's, :mod:`~navpdr.matching.crossings`);
@@ -450,7 +448,10 @@ class MatchSession:
         """The turn decision of crossing ``c`` (None when it is none; as offline: a node at the start is
         none), its confidence read at row ``top``."""
         scale = self._out.scale[-1] if self._out.scale else 1.0
-        if not is_decision(self.g, c.node, self._walked[c.row] * scale) or not self._incident(c.from_edge, c.node):
+        settle_m = self.cfg.decoding.start_settle_m
+        if not is_decision(self.g, c.node, self._walked[c.row] * scale, settle_m) or not self._incident(
+            c.from_edge, c.node
+        ):
             return None
         conf = self._confidence(c.row, top, c.node, c.onto_edge)
         return turn_decision(self.network, self.g, c, self._feed.t_s[c.row - 1], c.row, conf)
@@ -461,7 +462,7 @@ class MatchSession:
     def _confidence(self, row: int, top: int, node: int, onto_edge: int) -> float:
         """As the offline decision confidence, read at row ``top``: of the weight whose ancestry passed
         ``node`` in the kept rows, the share that left it along ``onto_edge``."""
-        lo = max(row - CONFIDENCE_WINDOW_STEPS, 1, top - self._ring_rows + 1)
+        lo = max(row - self.cfg.runs.confidence_window_steps, 1, top - self._ring_rows + 1)
         rows_down = [self._row(k) for k in range(top, lo - 1, -1)]
         return exit_share(self._ring, rows_down, self._row(top), node, onto_edge)
 
@@ -591,13 +592,15 @@ def match_walk_online(
     return match_walk_with(walk, config, pdr_config, online)
 
 
-def reported_branch(g: MatchGraph, last: tuple[int, int] | None, key: IntArray, w: FloatArray) -> int:
+def reported_branch(
+    g: MatchGraph, last: tuple[int, int] | None, key: IntArray, w: FloatArray, keep_share: float
+) -> int:
     """The (edge, direction) key (edge·2 + [dir > 0]) an online answer reports, from the particles' ``key`` and
     weights ``w`` at its row: the posterior mode, unless a hypothesis that continues the ``last`` reported
     (edge, direction) along the graph (same edge, either direction, or an exit of the node ahead) holds at
-    least ``KEEP_SHARE`` of the mode's weight — so the report walks the graph instead of flickering between
-    hypotheses of similar weight. Ties go to the smallest key. The weight per key is one ``bincount`` over all
-    keys (2 per edge), with no sort of the P particles' keys."""
+    least ``keep_share`` (``Decoding.keep_share``) of the mode's weight — so the report walks the graph
+    instead of flickering between hypotheses of similar weight. Ties go to the smallest key. The weight per
+    key is one ``bincount`` over all keys (2 per edge), with no sort of the P particles' keys."""
     mass = np.bincount(key, weights=w, minlength=2 * g.n_edges)
     mode = int(np.argmax(mass))
     if last is None:
@@ -612,6 +615,6 @@ def reported_branch(g: MatchGraph, last: tuple[int, int] | None, key: IntArray, 
     held = np.bincount(key, minlength=mass.size)[allowed] > 0  # continuations some particle holds
     if held.any():
         i = int(np.argmax(np.where(held, mass[allowed], -1.0)))
-        if mass[allowed[i]] >= KEEP_SHARE * float(mass[mode]):
+        if mass[allowed[i]] >= keep_share * float(mass[mode]):
             return int(allowed[i])
     return mode

@@ -12,10 +12,13 @@ import pytest
 from shapely.geometry import LineString
 
 from navpdr.matching._path import Crossing
-from navpdr.matching.crossings import SPUR_M, CrossingBuilder
+from navpdr.matching.config import Decoding
+from navpdr.matching.crossings import CrossingBuilder
 from navpdr.matching.network import graph_of
 from navpdr.network.walknetwork import WalkNetwork
 from tests.matching.nets import _FRAME, grid_graph, node
+
+SPUR_M = Decoding().spur_m
 
 DEAD_END, BEND = 999, 998
 Row = tuple[int, int, float, int]
@@ -56,14 +59,16 @@ def at(net: WalkNetwork, a: int, b: int, m: float, via: int | None = None) -> Ro
     return e, d, off, -1 if via is None else net.node_index(via)
 
 
-def build(net: WalkNetwork, rows: list[Row]) -> tuple[CrossingBuilder, list[tuple[int, int, int, int]]]:
+def build(
+    net: WalkNetwork, rows: list[Row], decoding: Decoding | None = None
+) -> tuple[CrossingBuilder, list[tuple[int, int, int, int]]]:
     """Both forms of the builder on ``rows`` (row 0 first); they must agree on every crossing, stay and row.
     Returns the builder and its crossings as (row, OSM node or -1, onto edge, onto dir)."""
     g = graph_of(net)
     e, d, off, via = (np.array(x) for x in zip(*rows, strict=True))
-    batch = CrossingBuilder(net, g, int(e[0]), int(d[0]), float(off[0]))
+    batch = CrossingBuilder(net, g, int(e[0]), int(d[0]), float(off[0]), decoding=decoding)
     batch.feed_many(e, d, off, via)
-    one = CrossingBuilder(net, g, int(e[0]), int(d[0]), float(off[0]))
+    one = CrossingBuilder(net, g, int(e[0]), int(d[0]), float(off[0]), decoding=decoding)
     for k in range(1, len(rows)):
         one.feed(k, int(e[k]), int(d[k]), float(off[k]), int(via[k]))
     assert one.crossings == batch.crossings
@@ -163,6 +168,9 @@ def test_short_out_and_back_is_cut_long_one_kept(net: WalkNetwork) -> None:
         assert got == (wiggle if kept else [(1, b, *way(net, b, node(1, 1)))])
         if not kept:  # the rows of the cut stays are placed at the start of the stay that goes on
             assert builder.row_stays()[2].tolist() == [builder.stays[1].sid, 1]
+        # the spur length is the config's: shorter than the 4-m excursion, it keeps it
+        _b, got_3m = build(net, rows, Decoding(spur_m=3.0))
+        assert got_3m == wiggle
 
 
 def test_feed_says_from_which_crossing_on_things_changed(net: WalkNetwork) -> None:

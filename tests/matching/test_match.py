@@ -282,6 +282,25 @@ def test_config_is_validated() -> None:
         MatchConfig().updated(align_gait_sigma=0.0)
     with pytest.raises(ConfigError, match="pause_node_share"):
         MatchConfig().updated(pause_node_share=1.0)
+    with pytest.raises(ConfigError, match="keep_share"):
+        MatchConfig().updated(keep_share=1.5)
+    with pytest.raises(ConfigError, match="spur_m"):
+        MatchConfig().updated(spur_m=-1.0)
+    with pytest.raises(ConfigError, match="confidence_window_steps"):
+        MatchConfig().updated(confidence_window_steps=0)
+    with pytest.raises(ConfigError, match="align_pin_sigma_m"):
+        MatchConfig().updated(align_pin_sigma_m=0.0)
+
+
+def test_the_decoders_constants_are_config_fields() -> None:
+    """The spur and bridge lengths, the start's settling distance, the session's keep share, the decision
+    confidence's window and the alignment's pin spread: fields of their parts, with their old values."""
+    cfg = MatchConfig()
+    assert str(cfg.decoding) == "decoding: spur_m=15.0, bridge_max_m=30.0, start_settle_m=5.0, keep_share=0.5"
+    assert cfg.runs.confidence_window_steps == 40 and cfg.alignment.align_pin_sigma_m == 0.6
+    changed = cfg.updated(spur_m=20.0, confidence_window_steps=30)
+    assert changed.decoding.spur_m == 20.0 and changed.runs.confidence_window_steps == 30
+    assert MatchConfig.part_of("keep_share") == "decoding"
     with pytest.raises(ConfigError, match="pause_min_s"):
         MatchConfig().updated(pause_min_s=0.0)
     with pytest.raises(ConfigError, match="pause_sigma_m"):

@@ -185,7 +185,9 @@ def test_answers_carry_street_position_and_turns(net) -> None:  # type: ignore[n
 def _choose_reference(g: MatchGraph, last: tuple[int, int], key: np.ndarray, w: np.ndarray) -> int:
     """The reporting rule as documented, over the keys present (np.unique), for :func:`reported_branch`."""
     from navpdr.matching._path import edge_head
-    from navpdr.matching.online import KEEP_SHARE
+    from navpdr.matching.config import Decoding
+
+    keep_share = Decoding().keep_share
 
     uniq, inv = np.unique(key, return_inverse=True)
     mass = np.bincount(inv, weights=w)
@@ -199,7 +201,7 @@ def _choose_reference(g: MatchGraph, last: tuple[int, int], key: np.ndarray, w: 
     cont = [i for i, u in enumerate(uniq.tolist()) if u in allowed]
     if cont:
         i = max(cont, key=lambda i: (mass[i], -uniq[i]))
-        if mass[i] >= KEEP_SHARE * mass.max():
+        if mass[i] >= keep_share * mass.max():
             return int(uniq[i])
     return mode
 
@@ -225,13 +227,15 @@ def test_the_reported_hypothesis_is_the_weight_mode_or_a_close_continuation(net)
         key = rng.choice(pool[rng.permutation(pool.size)[: rng.integers(1, 6)]], 200)
         w = rng.integers(1, 4, 200).astype(np.float64) if trial % 3 == 0 else rng.random(200)  # ties, or not
         w /= w.sum()
-        got = reported_branch(g, (pe, pd), key.astype(np.int64), w)
+        got = reported_branch(g, (pe, pd), key.astype(np.int64), w, 0.5)
         assert got == _choose_reference(g, (pe, pd), key, w), trial
         mode_key = int(np.argmax(np.bincount(key, weights=w)))
         kinds.add("mode" if got == mode_key else "continuation")
     assert kinds == {"mode", "continuation"}  # both branches of the rule were exercised
     key = rng.choice(pool, 200)
-    assert reported_branch(g, None, key, np.full(200, 1 / 200)) == int(np.argmax(np.bincount(key)))  # no answer yet
+    assert reported_branch(g, None, key, np.full(200, 1 / 200), 0.5) == int(
+        np.argmax(np.bincount(key))
+    )  # no answer yet
 
 
 HIEIZAN = ROOT / "maps" / "hieizan.graphml"
