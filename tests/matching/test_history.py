@@ -70,8 +70,9 @@ def test_exit_share_from_checkpoints_equals_the_full_rows(runs) -> None:  # type
     for row in picks:
         j = int(np.flatnonzero(h.via[row] >= 0)[0]) if (h.via[row] >= 0).any() else 0
         nd, onto = int(h.via[row, j]), int(h.edge[row, j])
-        want = _decision_confidence(h, row, nd, onto, cfg.runs.confidence_lag_steps)
-        lo = max(row - 40, 1)
+        window = cfg.runs.confidence_window_steps
+        want = _decision_confidence(h, row, nd, onto, cfg.runs.confidence_lag_steps, window)
+        lo = max(row - window, 1)
         got = pruned.exit_share(min(row + cfg.runs.confidence_lag_steps, k), lo, nd, onto)
         assert got == want, row
 
