@@ -98,14 +98,26 @@ class PathLine:
         s = np.asarray(arc_m, dtype=np.float64)
         return (after_many(self.arc0_m, s, 1, self.edge.size) - 1).astype(np.int64)
 
-    def locate(self, g: MatchGraph, arc_m: npt.ArrayLike) -> tuple[IntArray, IntArray, IntArray, FloatArray]:
-        """(stay, edge, dir, offset from u in metres) of arc positions ``arc_m`` (clipped to the path)."""
+    def locate(self, g: MatchGraph, arc_m: npt.ArrayLike) -> PathPlace:
+        """Where arc positions ``arc_m`` (metres, clipped to the path) lie on the graph (:class:`PathPlace`)."""
         s = np.clip(np.asarray(arc_m, dtype=np.float64), 0.0, self.total_m)
         i = self.stay_of(s)
         e = self.edge[i]
         d = self.dir[i]
         off = np.clip(self.off0_m[i] + d * (s - self.arc0_m[i]), 0.0, g.edge_length_m[e])
-        return i, e, d, off
+        return PathPlace(i, e, d, off)
+
+
+@dataclass(frozen=True)
+class PathPlace:
+    """Arc positions of a :class:`PathLine` placed on the graph, one entry per position: the ``stay`` index
+    holding it, its ``edge``, the direction ``dir`` walked (+1 u → v, −1 v → u) and ``offset_m`` (metres from
+    the edge's u end)."""
+
+    stay: IntArray
+    edge: IntArray
+    dir: IntArray
+    offset_m: FloatArray
 
 
 def walked_arc_knots(g: MatchGraph, path: PathLine, radius_m: float) -> tuple[FloatArray, FloatArray] | None:
@@ -143,10 +155,6 @@ def walked_arc_knots(g: MatchGraph, path: PathLine, radius_m: float) -> tuple[Fl
     return s_k, w_k
 
 
-#: Posterior spread (metres) under which a row counts as pinned (by a turn) for the step-scale refit.
-PIN_SIGMA_M = 0.6
-
-
 @dataclass(frozen=True)
 class AlignParams:
     """The alignment's model (see the module docstring), as :meth:`from_config` reads it from a
@@ -170,12 +178,12 @@ class AlignParams:
     gait_prior: tuple[float, float]
     pause: tuple[float, float, float]
     corner_radius_m: float
-    pin_sigma_m: float = PIN_SIGMA_M
+    pin_sigma_m: float
 
     @classmethod
     def from_config(cls, cfg: MatchConfig) -> AlignParams:
         """The alignment parameters of ``cfg`` (its ``align_*``, ``offgraph_floor``, ``gnss_floor``,
-        ``pause_*`` and ``corner_radius_m``)."""
+        ``pause_*``, ``corner_radius_m`` and ``align_pin_sigma_m``)."""
         return cls(
             grid_m=cfg.alignment.align_grid_m,
             step_noise=cfg.alignment.align_step_noise,
@@ -189,6 +197,7 @@ class AlignParams:
             gait_prior=(cfg.alignment.align_gait_mean, cfg.alignment.align_gait_sigma),
             pause=(cfg.pauses.pause_before_m, cfg.pauses.pause_sigma_m, cfg.pauses.pause_node_share),
             corner_radius_m=cfg.corners.corner_radius_m,
+            pin_sigma_m=cfg.alignment.align_pin_sigma_m,
         )
 
 
@@ -382,7 +391,8 @@ def _posterior(
     s = w_grid if knots is None else np.interp(w_grid, knots[1], knots[0])
     if n == 1 or k_steps == 0:
         return np.full(k_steps + 1, float(w_grid[0])), np.zeros(k_steps + 1), 0.0
-    _, e, d, off = path.locate(g, s)
+    at = path.locate(g, s)
+    e, d, off = at.edge, at.dir, at.offset_m
     travel = np.radians(g.travel_bearing(e, off, d))
     kappa = 1.0 / math.radians(heading_sigma_deg) ** 2
     want = np.radians(np.asarray(heading_deg, dtype=np.float64) - np.asarray(bias_deg, dtype=np.float64))

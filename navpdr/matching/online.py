@@ -21,7 +21,7 @@ as many (``choose="best"``: always the highest evidence so far). At the default 
 allows three runs, the ``min_runs`` offline matching keeps the best of. With the same configuration and seed
 run r's particles are identical, row for row, to the offline matcher's
 (:func:`~navpdr.matching.match.run_filter` with seed ``seed + r``); only the hindsight differs. Only a
-ring of the last ``s + CONFIDENCE_WINDOW_STEPS + 2`` rows is kept per run, so memory does not grow with
+ring of the last ``s + confidence_window_steps + 2`` rows is kept per run, so memory does not grow with
 the walk (besides a few floats per step for :meth:`MatchSession.result`).
 
 Units: seconds (walk time base), metres, degrees clockwise from true north; positions WGS-84 degrees.
@@ -55,7 +55,7 @@ from navpdr.matching.core import (
 from navpdr.matching.crossings import CrossingBuilder, Stay
 from navpdr.matching.filter import History
 from navpdr.matching.graph import MatchGraph
-from navpdr.matching.match import CONFIDENCE_WINDOW_STEPS, SpurEvidence, _spur_walked, check_coverage
+from navpdr.matching.match import SpurEvidence, _spur_walked, check_coverage
 from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.track import Track
@@ -70,8 +70,6 @@ DEFAULT_LAG_STEPS = 3
 #: Particles stepped per push, all runs together: :func:`default_runs` fits the session's runs into it (what a
 #: push costs at this budget: ``bench.match_speed``, docs/benchmarks.md "Speed and the online matcher").
 ONLINE_PARTICLE_BUDGET = 6000
-#: A hypothesis continuing the reported one along the graph is kept while it holds this share of the mode's weight.
-KEEP_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -122,6 +120,29 @@ class _Emitted:
     lon: list[float] = field(default_factory=list)
     loglik: list[float] = field(default_factory=list)
     run: list[int] = field(default_factory=list)  # the filter run each row was reported from
+
+
+@dataclass(frozen=True)
+class SessionPosterior:
+    """A session's newest filter row (:meth:`MatchSession.posterior`): ``step``, the 1-based step of that row
+    (0 before any filter step; it is ``lookahead_steps`` − 1 steps behind the last push, ahead of the
+    smoothed answers), and per particle (P,) its WalkNetwork ``edge`` index, ``offset_m`` (metres from the
+    edge's u end) and normalised ``weight`` (sums to 1). Arrays are copies: changing them changes nothing."""
+
+    step: int
+    edge: IntArray
+    offset_m: FloatArray
+    weight: FloatArray
+
+
+@dataclass(frozen=True)
+class OnlineReplay:
+    """A track replayed through a session (:func:`match_track_online`): its ``result``, and the wall-clock
+    (``latency_s``) and thread-CPU (``cpu_s``) time of every :meth:`MatchSession.push` (seconds, (K,) each)."""
+
+    result: MatchResult
+    latency_s: FloatArray
+    cpu_s: FloatArray
 
 
 def default_runs(cfg: MatchConfig) -> int:
@@ -192,7 +213,7 @@ class MatchSession:
         self._scale_centre = step_scale_centre
         self._labels: list[str] = list(network.edge_label)
         self._ids = np.asarray(network.node_ids, dtype=np.int64)
-        self._ring_rows = self.smooth_lag + CONFIDENCE_WINDOW_STEPS + 2
+        self._ring_rows = self.smooth_lag + self.cfg.runs.confidence_window_steps + 2
         self._runs: list[FilterRun] = []  # started once the first look-ahead is complete
         self._run = 0  # the run reported from (highest evidence at the last answer)
         self._feed = StepFeed(self.n_ahead, self.cfg.pauses.pause_min_s)  # every step pushed
@@ -341,7 +362,7 @@ class MatchSession:
         lat, lon = self.network.to_latlon(xy)
         decisions: list[TurnDecision] = []
         if j == 0:
-            self._builder = CrossingBuilder(self.network, g, e, d, off, self._spur_walked)
+            self._builder = CrossingBuilder(self.network, g, e, d, off, self._spur_walked, self.cfg.decoding)
         else:
             decisions = self._crossings(j, top, e, d, off, via)
         out.edge.append(e)
@@ -384,7 +405,7 @@ class MatchSession:
         """The key to report (:func:`reported_branch`, after the last reported row, if any)."""
         out = self._out
         last = (out.edge[-1], out.dir[-1]) if out.edge else None
-        return reported_branch(self.g, last, key, w)
+        return reported_branch(self.g, last, key, w, self.cfg.decoding.keep_share)
 
     def _crossings(self, j: int, top: int, e: int, d: int, off: float, via: int) -> list[TurnDecision]:
         """Feed reported row ``j`` to the crossings builder (offline's, :mod:`~navpdr.matching.crossings`);
@@ -427,7 +448,10 @@ class MatchSession:
         """The turn decision of crossing ``c`` (None when it is none; as offline: a node at the start is
         none), its confidence read at row ``top``."""
         scale = self._out.scale[-1] if self._out.scale else 1.0
-        if not is_decision(self.g, c.node, self._walked[c.row] * scale) or not self._incident(c.from_edge, c.node):
+        settle_m = self.cfg.decoding.start_settle_m
+        if not is_decision(self.g, c.node, self._walked[c.row] * scale, settle_m) or not self._incident(
+            c.from_edge, c.node
+        ):
             return None
         conf = self._confidence(c.row, top, c.node, c.onto_edge)
         return turn_decision(self.network, self.g, c, self._feed.t_s[c.row - 1], c.row, conf)
@@ -438,21 +462,20 @@ class MatchSession:
     def _confidence(self, row: int, top: int, node: int, onto_edge: int) -> float:
         """As the offline decision confidence, read at row ``top``: of the weight whose ancestry passed
         ``node`` in the kept rows, the share that left it along ``onto_edge``."""
-        lo = max(row - CONFIDENCE_WINDOW_STEPS, 1, top - self._ring_rows + 1)
+        lo = max(row - self.cfg.runs.confidence_window_steps, 1, top - self._ring_rows + 1)
         rows_down = [self._row(k) for k in range(top, lo - 1, -1)]
         return exit_share(self._ring, rows_down, self._row(top), node, onto_edge)
 
     # ------------------------------------------------------------------------------------- posterior (hook)
-    def posterior(self) -> tuple[int, IntArray, FloatArray, FloatArray]:
-        """The newest filter row of the run answered from (a read-only view, for guidance):
-        ``(step, edge, offset_m, weight)``, the 1-based step of that row (0 before any filter step; it is
-        ``lookahead_steps`` − 1 steps behind the last push, ahead of the smoothed answers), and per particle
-        its WalkNetwork edge index, metres from the edge's u end and normalised weight (sums to 1)."""
+    def posterior(self) -> SessionPosterior:
+        """The newest filter row of the run answered from (:class:`SessionPosterior`, for guidance)."""
         if not self._runs:
-            return 0, np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+            return SessionPosterior(0, np.zeros(0, np.int64), np.zeros(0), np.zeros(0))
         h = self._runs[self._choose_run()].hist
         r = self._row(self._rows - 1)
-        return self._rows - 1, h.edge[r].astype(np.int64), h.off_m[r].astype(np.float64), h.weight[r].astype(np.float64)
+        return SessionPosterior(
+            self._rows - 1, h.edge[r].astype(np.int64), h.off_m[r].astype(np.float64), h.weight[r].astype(np.float64)
+        )
 
     # ---------------------------------------------------------------------------------------- result
     def result(self, raw: Track | None = None) -> MatchResult:
@@ -501,13 +524,13 @@ def match_track_online(
     lag_steps: int = DEFAULT_LAG_STEPS,
     runs: int | None = None,
     choose: str = "rerun",
-) -> tuple[MatchResult, FloatArray, FloatArray]:
+) -> OnlineReplay:
     """Replay ``track`` (and the GNSS fixes the offline matcher would use) through a :class:`MatchSession`
     one step at a time, as a live walker would feed it (``runs`` filter runs side by side, default
     :func:`default_runs`).
 
-    Returns the online result and the wall-clock and thread-CPU latency of every :meth:`MatchSession.push`
-    (seconds, (K,) each); the result's ``info["online"]`` also holds the wall p50/p99/max in milliseconds.
+    Returns the online result with the wall-clock and thread-CPU latency of every push (:class:`OnlineReplay`);
+    the result's ``info["online"]`` also holds the wall p50/p99/max in milliseconds.
     """
     cfg = config or MatchConfig()
     check_coverage(track, gnss, network, cfg)
@@ -548,7 +571,7 @@ def match_track_online(
             "max": round(float(ms.max()), 4),
         },
     }
-    return replace(res, info=info), latency, cpu
+    return OnlineReplay(replace(res, info=info), latency, cpu)
 
 
 def match_walk_online(
@@ -564,18 +587,20 @@ def match_walk_online(
     from navpdr.matching.match import match_walk_with
 
     def online(track: Track, cfg: MatchConfig) -> MatchResult:
-        return match_track_online(track, network, walk.gnss, cfg, lag_steps)[0]
+        return match_track_online(track, network, walk.gnss, cfg, lag_steps).result
 
     return match_walk_with(walk, config, pdr_config, online)
 
 
-def reported_branch(g: MatchGraph, last: tuple[int, int] | None, key: IntArray, w: FloatArray) -> int:
+def reported_branch(
+    g: MatchGraph, last: tuple[int, int] | None, key: IntArray, w: FloatArray, keep_share: float
+) -> int:
     """The (edge, direction) key (edge·2 + [dir > 0]) an online answer reports, from the particles' ``key`` and
     weights ``w`` at its row: the posterior mode, unless a hypothesis that continues the ``last`` reported
     (edge, direction) along the graph (same edge, either direction, or an exit of the node ahead) holds at
-    least ``KEEP_SHARE`` of the mode's weight — so the report walks the graph instead of flickering between
-    hypotheses of similar weight. Ties go to the smallest key. The weight per key is one ``bincount`` over all
-    keys (2 per edge), with no sort of the P particles' keys."""
+    least ``keep_share`` (``Decoding.keep_share``) of the mode's weight — so the report walks the graph
+    instead of flickering between hypotheses of similar weight. Ties go to the smallest key. The weight per
+    key is one ``bincount`` over all keys (2 per edge), with no sort of the P particles' keys."""
     mass = np.bincount(key, weights=w, minlength=2 * g.n_edges)
     mode = int(np.argmax(mass))
     if last is None:
@@ -590,6 +615,6 @@ def reported_branch(g: MatchGraph, last: tuple[int, int] | None, key: IntArray, 
     held = np.bincount(key, minlength=mass.size)[allowed] > 0  # continuations some particle holds
     if held.any():
         i = int(np.argmax(np.where(held, mass[allowed], -1.0)))
-        if mass[allowed[i]] >= KEEP_SHARE * float(mass[mode]):
+        if mass[allowed[i]] >= keep_share * float(mass[mode]):
             return int(allowed[i])
     return mode

@@ -141,7 +141,8 @@ def test_l_turn_online_agrees_with_offline(net) -> None:  # type: ignore[no-unty
     online vs offline.) One filter run online and offline: the same particles."""
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)], bias_deg=10.0, scale_err=-0.1).track
     off = match_track(tr, net, None, MatchConfig().updated(min_runs=1, max_runs=1))
-    on, latency, cpu = match_track_online(tr, net, runs=1)
+    replay = match_track_online(tr, net, runs=1)
+    on, latency, cpu = replay.result, replay.latency_s, replay.cpu_s
     assert len(on) == len(off) == len(tr)
     assert latency.shape == cpu.shape == (len(tr),) and np.all(latency > 0) and np.all(cpu >= 0)
     assert streets(on) == streets(off) == ["col 1", "row 2"]
@@ -184,7 +185,9 @@ def test_answers_carry_street_position_and_turns(net) -> None:  # type: ignore[n
 def _choose_reference(g: MatchGraph, last: tuple[int, int], key: np.ndarray, w: np.ndarray) -> int:
     """The reporting rule as documented, over the keys present (np.unique), for :func:`reported_branch`."""
     from navpdr.matching._path import edge_head
-    from navpdr.matching.online import KEEP_SHARE
+    from navpdr.matching.config import Decoding
+
+    keep_share = Decoding().keep_share
 
     uniq, inv = np.unique(key, return_inverse=True)
     mass = np.bincount(inv, weights=w)
@@ -198,7 +201,7 @@ def _choose_reference(g: MatchGraph, last: tuple[int, int], key: np.ndarray, w: 
     cont = [i for i, u in enumerate(uniq.tolist()) if u in allowed]
     if cont:
         i = max(cont, key=lambda i: (mass[i], -uniq[i]))
-        if mass[i] >= KEEP_SHARE * mass.max():
+        if mass[i] >= keep_share * mass.max():
             return int(uniq[i])
     return mode
 
@@ -224,13 +227,15 @@ def test_the_reported_hypothesis_is_the_weight_mode_or_a_close_continuation(net)
         key = rng.choice(pool[rng.permutation(pool.size)[: rng.integers(1, 6)]], 200)
         w = rng.integers(1, 4, 200).astype(np.float64) if trial % 3 == 0 else rng.random(200)  # ties, or not
         w /= w.sum()
-        got = reported_branch(g, (pe, pd), key.astype(np.int64), w)
+        got = reported_branch(g, (pe, pd), key.astype(np.int64), w, 0.5)
         assert got == _choose_reference(g, (pe, pd), key, w), trial
         mode_key = int(np.argmax(np.bincount(key, weights=w)))
         kinds.add("mode" if got == mode_key else "continuation")
     assert kinds == {"mode", "continuation"}  # both branches of the rule were exercised
     key = rng.choice(pool, 200)
-    assert reported_branch(g, None, key, np.full(200, 1 / 200)) == int(np.argmax(np.bincount(key)))  # no answer yet
+    assert reported_branch(g, None, key, np.full(200, 1 / 200), 0.5) == int(
+        np.argmax(np.bincount(key))
+    )  # no answer yet
 
 
 HIEIZAN = ROOT / "maps" / "hieizan.graphml"
@@ -255,7 +260,7 @@ def test_simulated_walk_online_agrees_with_offline(hieizan_sim) -> None:  # type
     tr = run(sim.walk, PdrConfig(method="paper")).track
     cfg = MatchConfig()
     off = match_track(tr, hz, sim.walk.gnss, cfg)
-    on, _wall, _cpu = match_track_online(tr, hz, sim.walk.gnss, cfg)
+    on = match_track_online(tr, hz, sim.walk.gnss, cfg).result
     assert np.mean(on.edge == off.edge) >= 0.98
     assert [(d.node, d.turn) for d in on.decisions] == [(d.node, d.turn) for d in off.decisions]
 
