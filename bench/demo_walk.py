@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     ap.add_argument("--seed", type=int, default=0, help="matcher seed (default 0, as navpdr match)")
     a = ap.parse_args(argv)
-    from bench.independent import parse_config
+    from bench._config import parse_config
     from navpdr.matching import MatchConfig
     from navpdr.matching.match import match_walk
     from navpdr.matching.score import score_walk

@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="filter seed (default 0)")
     ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     a = ap.parse_args(argv)
-    from bench.independent import parse_config
+    from bench._config import parse_config
 
     _CONFIG.clear()
     _CONFIG.update(parse_config(a.config))
