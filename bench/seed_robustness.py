@@ -2,6 +2,7 @@
 
     python -m bench.seed_robustness                      # seeds 0-9, the default MatchConfig
     python -m bench.seed_robustness --seeds 20 --config adapt_min=300   # and the default with overrides
+    python -m bench.seed_robustness --config uturn_mid_proposal=0.01 --per-seed   # and each seed's p95
 
 Each scenario is the test's setup (the hand-made grid of tests/matching/nets.py, the same synthetic track)
 and its pass condition, matched with ``MatchConfig(seed=s)`` for every seed s: a test that passes on one
@@ -147,7 +148,7 @@ def run(models: dict[str, MatchConfig], seeds: list[int]) -> dict[str, Any]:
                 p95.append(float(np.percentile(position_error_m(net, res.lat_deg, res.lon_deg, tr), 95)))
                 scale.append(float(res.scale))
             rows[sc.name] = {"passed": len(passed), "failed_seeds": failed, "median_p95_m": statistics.median(p95),
-                             "median_scale": statistics.median(scale)}  # fmt: skip
+                             "median_scale": statistics.median(scale), "p95_by_seed_m": p95}  # fmt: skip
         out[label] = {"scenarios": rows, "cpu_s": time.process_time() - cpu0}
     return out
 
@@ -166,6 +167,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10, help="filter seeds 0..N-1 (default 10)")
     ap.add_argument("--config", default="", help="also the default with these overrides: key=value,key=value")
+    ap.add_argument("--per-seed", action="store_true", help="also print each scenario's p95 (m) by seed")
     a = ap.parse_args()
     models = {"default (2000)": MatchConfig()}
     if a.config:
@@ -187,6 +189,17 @@ def main() -> None:
             )
         print(f"{sc.name:40s}" + "".join(f"{c:>42s}" for c in cells))
     print(f"{'CPU s (all matches)':40s}" + "".join(f"{res[m]['cpu_s']:>42.1f}" for m in models))
+    if a.per_seed:
+        _print_per_seed(res, seeds)
+
+
+def _print_per_seed(res: dict[str, Any], seeds: list[int]) -> None:
+    """Each scenario's p95 position error (metres) by filter seed, one line per configuration."""
+    print(f"p95 m by filter seed {seeds[0]}..{seeds[-1]}")
+    for sc in scenarios():
+        for m, r in res.items():
+            vals = " ".join(f"{v:5.1f}" for v in r["scenarios"][sc.name]["p95_by_seed_m"])
+            print(f"  {sc.name:38s} {m:>26s}: {vals}")
 
 
 if __name__ == "__main__":
