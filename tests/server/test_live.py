@@ -100,3 +100,22 @@ def test_batch_parser_refuses_as_read_walk_does(batches: list[bytes]) -> None:
     for text in odd:
         assert _same_walk(parse_batch(text.encode()), _read_batch_file(text.encode()))
     assert walk_from_text(odd[2]) is None  # quotes: handed to read_walk
+
+
+def test_a_stream_pdr_warning_reaches_the_session_state(batches: list[bytes]) -> None:
+    """A warning of the stream PDR (a posture change whose walking offset was not determined) is in the
+    session's state, beside the session's own warnings, and leaves once the PDR no longer raises it."""
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.server.live import LiveSession, parse_batch
+
+    net = WalkNetwork.load(MAP)
+    live = LiveSession("s", net, (34.9885643, 135.9661031))
+    for seq, body in enumerate(batches[:70]):
+        live.feed(seq, parse_batch(body))
+    assert live.pdr is not None and live.pdr.warnings == []
+    before = live.state()["warnings"]
+    note = "posture change at 65.0 s: its walking offset is not determined; the offset before, 20°, is used"
+    live.pdr.posture.warnings.append(note)
+    assert live.state()["warnings"] == [*before, note]
+    live.pdr.posture.warnings.clear()
+    assert live.state()["warnings"] == before
