@@ -117,6 +117,14 @@ StartHeadingOpt = Annotated[
         "then comes from the gyroscope, indoors more reliable than an uncalibrated magnetometer.",
     ),
 ]
+ConfigOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--config",
+        help="Matcher settings by field name, KEY=VALUE,KEY=VALUE (any field of the library's MatchConfig, "
+        "e.g. n_particles=500,min_runs=1; applied after the options above).",
+    ),
+]
 StepLengthOpt = Annotated[
     float | None,
     typer.Option(
@@ -146,6 +154,7 @@ def match_cmd(
     start: StartOpt = None,
     start_heading: StartHeadingOpt = None,
     step_length: StepLengthOpt = None,
+    config: ConfigOpt = None,
 ) -> None:
     """Dead-reckon WALK (fusion PDR; --method paper) and match it onto MAP: streets walked and every turn decision."""
     from navpdr._io import check_outputs, output_transaction
@@ -155,7 +164,7 @@ def match_cmd(
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.walk import read_walk
 
-    cfg = _match_config(seed, particles, gait_prior, pause_share, runs, corner_radius)
+    cfg = _match_config(seed, particles, gait_prior, pause_share, runs, corner_radius).overridden(config or "")
     pdr_cfg = matching_pdr_config(method, calibrate_until, track_start)
     if plot is not None:
         check_plot_path(plot)

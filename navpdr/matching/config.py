@@ -472,6 +472,12 @@ class MatchConfig:
         top = by_part.pop("", {})
         return replace(self, **top, **{part: replace(getattr(self, part), **kw) for part, kw in by_part.items()})
 
+    def overridden(self, text: str) -> MatchConfig:
+        """A copy with the fields of ``text`` (``"key=value,key=value"``, "" for none) changed, each value
+        read as its field's type (a bool from true/yes/1 or false/no/0, case-insensitive); ConfigError for a
+        malformed pair, a name no part has or a value its field cannot take."""
+        return self.updated(**parse_overrides(text))
+
     def for_run(self, run: int) -> MatchConfig:
         """The configuration of filter run ``run`` (0 = this one): seed ``seed + run``; odd runs with the
         wider step-scale prior ``runs.rerun_scale_*`` (a walk the first run could not explain may be one
@@ -501,3 +507,38 @@ PARTS: dict[str, tuple[str, ...]] = {
     for name, k in _PART_TYPES.items()
 }
 _FIELDS: dict[type[Part], frozenset[str]] = {_PART_TYPES[name]: frozenset(names) for name, names in PARTS.items()}
+
+
+_TRUE, _FALSE = ("1", "true", "yes"), ("0", "false", "no")
+
+
+def _typed(name: str, default: object, text: str) -> object:
+    """``text`` as the type of field ``name``'s ``default``; ConfigError when it cannot be read as one."""
+    t = text.strip()
+    if isinstance(default, bool):
+        if t.lower() not in _TRUE + _FALSE:
+            raise ConfigError(f"match config: {name} takes true or false, got {text!r}")
+        return t.lower() in _TRUE
+    try:
+        return type(default)(t)
+    except ValueError:
+        kind = {int: "an integer", float: "a number"}.get(type(default), f"a {type(default).__name__}")
+        raise ConfigError(f"match config: {name} takes {kind}, got {text!r}") from None
+
+
+def parse_overrides(text: str) -> dict[str, Any]:
+    """``"key=value,key=value"`` as {field name: typed value} for :meth:`MatchConfig.updated` ({} for "");
+    each value typed as its field's default. ConfigError for a pair without ``=``, a name no part has, or a
+    value of the wrong type (the ranges are checked when the parts are built)."""
+    default = MatchConfig().flat()
+    out: dict[str, Any] = {}
+    for pair in (t.strip() for t in text.split(",")):
+        if not pair:
+            continue
+        name, eq, value = pair.partition("=")
+        name = name.strip()
+        if not eq:
+            raise ConfigError(f"match config: {pair!r} is not key=value (e.g. n_particles=500,min_runs=1)")
+        MatchConfig.part_of(name)  # ConfigError for a name no part has
+        out[name] = _typed(name, default[name], value)
+    return out

@@ -307,6 +307,29 @@ def test_the_decoders_constants_are_config_fields() -> None:
         MatchConfig().updated(pause_sigma_m=0.0)
 
 
+def test_overrides_by_name_are_typed_as_their_fields_and_refused_with_the_reason() -> None:
+    """``navpdr match --config`` / the benchmarks' ``--config``: "key=value,…" read as each field's type."""
+    cfg = MatchConfig().overridden(" n_particles=500, min_runs=1,scale_min=0.6 ,corner_radius_m=2,")
+    assert cfg.particles.n_particles == 500 and cfg.runs.min_runs == 1
+    assert cfg.motion.scale_min == 0.6 and cfg.corners.corner_radius_m == 2.0
+    assert isinstance(cfg.corners.corner_radius_m, float) and MatchConfig().overridden("") == MatchConfig()
+    from navpdr.matching.config import parse_overrides
+
+    bools = [k for k, v in MatchConfig().flat().items() if isinstance(v, bool)]
+    for name in bools[:1]:  # a bool field, if the config has one, takes true/false words only
+        assert parse_overrides(f"{name}=Yes") == {name: True} and parse_overrides(f"{name}=0") == {name: False}
+        with pytest.raises(ConfigError, match="true or false"):
+            parse_overrides(f"{name}=maybe")
+    with pytest.raises(ConfigError, match="not key=value"):
+        parse_overrides("min_runs")
+    with pytest.raises(ConfigError, match="no field 'bogus'"):
+        parse_overrides("bogus=1")
+    with pytest.raises(ConfigError, match="n_particles takes an integer, got 'many'"):
+        parse_overrides("n_particles=many")
+    with pytest.raises(ConfigError, match="at least 10"):
+        MatchConfig().overridden("n_particles=1")
+
+
 def test_config_is_in_parts_that_validate_and_print_themselves() -> None:
     from navpdr.matching.config import PARTS, Corners, Motion, Particles
 
