@@ -512,7 +512,7 @@ _FIELDS: dict[type[Part], frozenset[str]] = {_PART_TYPES[name]: frozenset(names)
 _TRUE, _FALSE = ("1", "true", "yes"), ("0", "false", "no")
 
 
-def _typed(name: str, default: object, text: str) -> object:
+def _typed(name: str, default: Any, text: str) -> Any:
     """``text`` as the type of field ``name``'s ``default``; ConfigError when it cannot be read as one."""
     t = text.strip()
     if isinstance(default, bool):
