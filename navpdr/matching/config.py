@@ -393,6 +393,10 @@ class Alignment(Part):
         need(self.align_pin_sigma_m > 0, msg="align_pin_sigma_m must be positive (metres)")
 
 
+#: The values of :attr:`Decoding.scale_estimate`.
+SCALE_ESTIMATES = ("draw", "mean")
+
+
 @dataclass(frozen=True)
 class Decoding(Part):
     """How the kept run is read into a path and turn decisions (:mod:`navpdr.matching.crossings`,
@@ -402,19 +406,29 @@ class Decoding(Part):
     metres); a node crossed before the walk has gone ``start_settle_m`` (metres) is no decision and an edge
     left before then is no path segment (the start is not yet certain); the online session keeps reporting
     a hypothesis that continues its last answer along the graph while that holds at least ``keep_share``
-    (0..1) of the weight mode's weight (:func:`navpdr.matching.online.reported_branch`)."""
+    (0..1) of the weight mode's weight (:func:`navpdr.matching.online.reported_branch`).
+
+    ``scale_estimate``: how offline matching's smoother (:func:`navpdr.matching.match._smooth`) weighs the
+    final particles whose ancestry gives each row's step scale, heading bias and distance walked (which the
+    reported scale and bias and the alignment use): ``"draw"`` those whose ancestors were on the kept
+    lineage's edge and direction at its start (row 0) and in the middle of each of its stays — in practice
+    one ancestral family, one draw from the posterior; ``"mean"`` the same check without row 0, each
+    particle's start taken where its ancestor first joins the lineage's path — the posterior mean over the
+    hypotheses that walked the lineage's path."""
 
     NAME: ClassVar[str] = "decoding"
     spur_m: float = 15.0
     bridge_max_m: float = 30.0
     start_settle_m: float = 5.0
     keep_share: float = 0.5
+    scale_estimate: str = "draw"
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
         need(self.spur_m >= 0 and self.bridge_max_m >= 0, msg="spur_m and bridge_max_m must be >= 0 (metres)")
         need(self.start_settle_m >= 0, msg="start_settle_m must be >= 0 (metres)")
         need(0 <= self.keep_share <= 1, msg="keep_share must be in [0, 1]")
+        need(self.scale_estimate in SCALE_ESTIMATES, msg=f"scale_estimate must be one of {SCALE_ESTIMATES}")
 
 
 @dataclass(frozen=True)

@@ -407,6 +407,16 @@ class _Sweeper:
         )  # fmt: skip
         return arc, bias, sc
 
+    def at_row(self, row: int) -> tuple[FloatArray, FloatArray]:
+        """(P,) each final particle's ancestor at ``row``: its offset along its edge (metres from u) and its
+        distance walked (metres), as float64."""
+        h = self.h
+        off, dist = _sweep_at_row(
+            h.w.parent, h.w.off_m, h.w.dist_m, h.n_w, h.first_w, h.c["parent"], h.c["off_m"], h.c["dist_m"],
+            h.row_start, h.last_orig, h.n_last, int(row),
+        )  # fmt: skip
+        return off, dist
+
 
 @nb.njit(cache=True)
 def _to_store(a: Any, w_parent0: Any, last_orig: Any, n_last: int, n_p: int) -> None:
@@ -454,6 +464,36 @@ def _sweep_on_path(
             for i in range(n_p):
                 a[i] = c_parent[b + a[i]]
     return same, off0
+
+
+@nb.njit(cache=True)
+def _sweep_at_row(
+    w_parent: Any, w_off: Any, w_dist: Any, n_w: int, first_w: int, c_parent: Any, c_off: Any, c_dist: Any,
+    row_start: Any, last_orig: Any, n_last: int, row: int,
+) -> Any:  # fmt: skip
+    n_p = w_off.shape[1]
+    a = np.arange(n_p)
+    off, dist = np.zeros(n_p), np.zeros(n_p)
+    for q in range(n_w - 1, -1, -1):
+        if first_w + q == row:
+            for i in range(n_p):
+                off[i], dist[i] = w_off[q, a[i]], w_dist[q, a[i]]
+            return off, dist
+        if q > 0:
+            for i in range(n_p):
+                a[i] = w_parent[q, a[i]]
+    if first_w > 0:
+        _to_store(a, w_parent[0], last_orig, n_last, n_p)
+    for t in range(first_w - 1, -1, -1):
+        b = row_start[t]
+        if t == row:
+            for i in range(n_p):
+                off[i], dist[i] = c_off[b + a[i]], c_dist[b + a[i]]
+            return off, dist
+        if t > 0:
+            for i in range(n_p):
+                a[i] = c_parent[b + a[i]]
+    return off, dist
 
 
 @nb.njit(cache=True)

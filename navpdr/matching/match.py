@@ -168,33 +168,73 @@ class _Smoothed:
     scale: FloatArray
 
 
-def _smooth(
-    hist: History | PrunedHistory, lin: IntArray | None, e_lin: IntArray, d_lin: IntArray, lin0: tuple[float, float]
-) -> _Smoothed:
-    """Genealogical smoother: per row, the final-weighted mean, over the ancestors of the final particles that
-    walked the lineage's path (its edge ``e_lin`` and direction ``d_lin`` per row), of the position along the
-    path (distance walked plus the start's offset from the lineage's start), of the bias and of the scale.
-    ``lin``: the lineage's particle per row (a full history; None for a :class:`PrunedHistory`); ``lin0`` its
-    offset (metres) and direction at row 0.
+def _arc_of(dist_m: FloatArray, dist_l: FloatArray, arc_l: FloatArray, total_m: float) -> FloatArray:
+    """Arc positions (metres along the path) of distances walked ``dist_m`` in the lineage's coordinate:
+    through the lineage's rows (distance walked ``dist_l``, arc ``arc_l``, both non-decreasing) within their
+    range, metre for metre beyond it (a mean ahead of or behind the lineage's own particle), within the path
+    (0..``total_m``)."""
+    arc = np.interp(dist_m, dist_l, arc_l)
+    arc = np.where(dist_m > dist_l[-1], arc_l[-1] + (dist_m - dist_l[-1]), arc)
+    arc = np.where(dist_m < dist_l[0], arc_l[0] + (dist_m - dist_l[0]), arc)
+    return np.clip(arc, 0.0, total_m)
 
-    Where nothing constrains the walk (no turn, no fix) weights stay even, resampling is rare and many
-    ancestors survive, so the estimate is the posterior mean instead of one random particle's guess; where
-    a turn or fix resolved it, the ancestry has collapsed onto the hypotheses that explain it.
-    """
-    from navpdr.matching import _kernels
 
+def _check_rows(e_lin: IntArray, d_lin: IntArray, posterior_mean: bool) -> IntArray:
+    """The rows at which a final particle's ancestor must be on the lineage's edge and direction to count in
+    the smoother: the last row and the middle of every stay of the lineage on an edge, and (unless
+    ``posterior_mean``) row 0."""
     n_rows = e_lin.size
-    # the final particles that walked the lineage's path: on its edge and direction at the start and in the
-    # middle of its every stay on an edge (so hypotheses along other routes do not mix into the average)
     change = np.flatnonzero((e_lin[1:] != e_lin[:-1]) | (d_lin[1:] != d_lin[:-1])) + 1
     starts = np.concatenate([[0], change])
     ends = np.concatenate([change, [n_rows]])
     check = np.unique(np.concatenate([[0, n_rows - 1], (starts + ends - 1) // 2]))
+    return check[check > 0] if posterior_mean and n_rows > 1 else check
+
+
+def _joined_start(
+    off_r: FloatArray, dist_r: FloatArray, row: int, lineage: tuple[FloatArray, FloatArray, IntArray]
+) -> FloatArray:
+    """Each final particle's start in the lineage's coordinate (metres: the lineage's distance walked), from
+    its ancestor at ``row``, on the lineage's edge and direction there at offset ``off_r`` (metres from u)
+    having walked ``dist_r`` metres: where it is along the lineage's edge then, less what it walked.
+    ``lineage``: the lineage's offset, distance walked and direction per row."""
+    off_l, dist_l, d_l = lineage
+    return float(dist_l[row]) + (off_r - float(off_l[row])) * float(d_l[row]) - dist_r
+
+
+def _smooth(
+    hist: History | PrunedHistory,
+    lin: IntArray | None,
+    e_lin: IntArray,
+    d_lin: IntArray,
+    lin0: tuple[float, float],
+    lineage: tuple[FloatArray, FloatArray, IntArray] | None = None,
+) -> _Smoothed:
+    """Genealogical smoother: per row, the final-weighted mean, over the ancestors of the final particles that
+    walked the lineage's path (its edge ``e_lin`` and direction ``d_lin`` at the rows :func:`_check_rows`
+    gives), of the position along the path (distance walked plus the start's offset from the lineage's start),
+    of the bias and of the scale. ``lin``: the lineage's particle per row (a full history; None for a
+    :class:`PrunedHistory`); ``lin0`` its offset (metres) and direction at row 0.
+
+    ``lineage`` None (``Decoding.scale_estimate`` "draw"): the particles are checked at row 0 too and start
+    at their row-0 ancestor's offset. Where nothing constrains the walk (no turn, no fix) weights stay
+    even, resampling is rare and many ancestors survive, so the estimate is a mean instead of one random
+    particle's guess; but the row-0 check keeps only the descendants of the ancestors that started on the
+    lineage's edge, where the ancestry has collapsed onto one or a few families: one draw of the posterior.
+    ``lineage`` given (the lineage's offset, distance walked and direction per row; "mean"): no row-0 check,
+    and each particle starts where its ancestor at the first check row puts it along the lineage's path
+    (:func:`_joined_start`), so the mean is over every hypothesis that walked the lineage's path.
+    """
+    from navpdr.matching import _kernels
+
+    check = _check_rows(e_lin, d_lin, lineage is not None)
     if isinstance(hist, PrunedHistory):
         w = hist.final_weights().astype(np.float64)
         sweeps = hist.ancestry_sweeps()
         same, off0 = sweeps.on_path(check, e_lin, d_lin)
         best = int(np.argmax(hist.final_weights()))
+        if lineage is not None:
+            off_r, dist_r = sweeps.at_row(int(check[0]))
     else:
         assert lin is not None
         w = hist.weight[-1].astype(np.float64)
@@ -205,12 +245,18 @@ def _smooth(
         same = on_path.all(axis=0)
         off0 = hist.off_m[0, anc[0]]
         best = int(np.flatnonzero(anc[-1] == lin[-1])[0])
+        if lineage is not None:
+            r = int(check[0])
+            off_r, dist_r = (np.asarray(a[r, anc[r]], np.float64) for a in (hist.off_m, hist.dist_m))
     n_p = w.size
     ws = np.where(same, w, 0.0)
     if ws.sum() <= 0:
         ws = (np.arange(n_p) == best).astype(np.float64)
     ws = ws / ws.sum()
-    start = (off0.astype(np.float64) - lin0[0]) * lin0[1]
+    if lineage is None:
+        start = (off0.astype(np.float64) - lin0[0]) * lin0[1]
+    else:
+        start = np.where(ws > 0, _joined_start(off_r, dist_r, int(check[0]), lineage), 0.0)
     if isinstance(hist, PrunedHistory):
         arc, bias, scale = sweeps.means(ws, start)
     else:
@@ -421,9 +467,10 @@ def extract(
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     lin0 = (float(np.float32(off_l[0])), float(d_l[0]))
-    smoothed = _smooth(rows_of, lin, e_l, d_l, lin0)
+    mean_over = (off_l, dist_l, d_l) if cfg.decoding.scale_estimate == "mean" else None
+    smoothed = _smooth(rows_of, lin, e_l, d_l, lin0, mean_over)
     dist_s, bias, scale = smoothed.dist_m, smoothed.bias_deg, smoothed.scale
-    arc = np.interp(dist_s, dist_l, arc_l)
+    arc = _arc_of(dist_s, dist_l, arc_l, pline.total_m) if mean_over is not None else np.interp(dist_s, dist_l, arc_l)
     if cfg.alignment.align:
         arc = _aligned(track, network, g, pline, bias, scale, arc, cfg, gnss)
     at = pline.locate(g, arc)

@@ -107,6 +107,7 @@ def warm_up(n_particles: int = 64) -> WarmupReport:
     track = _track(frame)
     cfg = MatchConfig().updated(n_particles=n_particles, min_runs=1, max_runs=1)
     match_track(track, net, config=cfg)  # the pruned history: compaction, support, checkpoints, alignment
+    match_track(track, net, config=cfg.updated(scale_estimate="mean"))  # the smoother's sweep to one row
     hist, g = run_filter(track, net, config=cfg)  # the full history's ancestry kernels
     extract(track, net, hist, g, cfg)
     hist.release()
