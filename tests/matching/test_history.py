@@ -32,12 +32,14 @@ def runs(request):  # type: ignore[no-untyped-def]
     return net, tr, g, cfg, full, pruned
 
 
-def test_pruned_run_decodes_exactly_as_the_full_history(runs) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("scale_estimate", ["draw", "mean"])
+def test_pruned_run_decodes_exactly_as_the_full_history(runs, scale_estimate: str) -> None:  # type: ignore[no-untyped-def]
     net, tr, g, cfg, full, pruned = runs
     assert pruned.hist.first_w > 10 * H.COMPACT_EVERY  # most rows live in the compact store
     assert pruned.evidence == full.evidence
-    a = extract(tr, net, full.hist, g, cfg)
-    b = extract(tr, net, pruned, g, cfg)
+    decode = cfg.updated(scale_estimate=scale_estimate)  # the decode only: the runs' filter is the same
+    a = extract(tr, net, full.hist, g, decode)
+    b = extract(tr, net, pruned, g, decode)
     for name in ("lat_deg", "lon_deg", "edge", "offset_m", "bias_deg", "step_scale", "support", "distance_m"):
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
     assert b.decisions == a.decisions and len(a.decisions) >= 6

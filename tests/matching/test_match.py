@@ -49,6 +49,42 @@ def test_straight_walk_along_one_street(net) -> None:  # type: ignore[no-untyped
     assert res.path[0].from_node == node(0, 1) and res.path[-1].to_node == node(4, 1)
 
 
+def _final_posterior_scale(net, track, cfg: MatchConfig) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """The weighted mean of the final particles' step scale on the heaviest one's edge and direction (the
+    posterior mean where the walk ends), and the spread of those particles' scales (standard deviation)."""
+    hist, _g = run_filter(track, net, config=cfg)
+    w = hist.weight[-1].astype(np.float64)
+    best = int(np.argmax(w))
+    on = (hist.edge[-1] == hist.edge[-1, best]) & (hist.dir[-1] == hist.dir[-1, best])
+    scale = hist.scale[-1].astype(np.float64)
+    mean = float(np.sum(w[on] * scale[on]) / np.sum(w[on]))
+    sd = float(np.sqrt(np.sum(w[on] * (scale[on] - mean) ** 2) / np.sum(w[on])))
+    hist.release()
+    return mean, sd
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 7])
+def test_the_mean_decode_reports_the_straight_walks_posterior_mean_scale(net, seed: int) -> None:  # type: ignore[no-untyped-def]
+    # the walk ends at a T-junction: every hypothesis with a scale above 1 would have turned there, so the
+    # posterior of the scale is the prior N(1, 0.1) cut at 1, mean 1 - 0.1 sqrt(2/pi) = 0.920 (one run: the
+    # default prior's)
+    tr = walk_path(net, [node(0, 1), node(4, 1)])
+    one_run = MatchConfig(seed=seed).updated(min_runs=1, max_runs=1)
+    mean = match_track(tr.track, net, config=one_run.updated(scale_estimate="mean"))
+    posterior, spread = _final_posterior_scale(net, tr.track, one_run)
+    assert spread > 0.04  # the particles spread over the cut prior: one draw can land far from its mean
+    assert mean.scale == pytest.approx(0.92, abs=0.025)
+    # the mean is over the particles on the lineage's edge at the middle of each of its stays, so those a
+    # stretch ahead or behind fall out: within 0.03 of the whole final edge's mean
+    assert mean.scale == pytest.approx(posterior, abs=0.03)
+    err = position_error_m(net, mean.lat_deg, mean.lon_deg, tr)
+    assert np.percentile(err, 95) < 0.12 * tr.track.distance_m
+    if seed == 7:  # the default decode's ancestral family there: a draw 0.06 below the mean, the test's bound missed
+        draw = match_track(tr.track, net, config=one_run)
+        assert draw.scale < 0.88 < mean.scale
+        assert np.percentile(position_error_m(net, draw.lat_deg, draw.lon_deg, tr), 95) > 0.12 * tr.track.distance_m
+
+
 def test_l_turn(net) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)])
     res = match_track(tr.track, net)
@@ -286,6 +322,8 @@ def test_config_is_validated() -> None:
         MatchConfig().updated(keep_share=1.5)
     with pytest.raises(ConfigError, match="spur_m"):
         MatchConfig().updated(spur_m=-1.0)
+    with pytest.raises(ConfigError, match="scale_estimate"):
+        MatchConfig().updated(scale_estimate="median")
     with pytest.raises(ConfigError, match="confidence_window_steps"):
         MatchConfig().updated(confidence_window_steps=0)
     with pytest.raises(ConfigError, match="align_pin_sigma_m"):
@@ -296,7 +334,9 @@ def test_the_decoders_constants_are_config_fields() -> None:
     """The spur and bridge lengths, the start's settling distance, the session's keep share, the decision
     confidence's window and the alignment's pin spread: fields of their parts, with their old values."""
     cfg = MatchConfig()
-    assert str(cfg.decoding) == "decoding: spur_m=15.0, bridge_max_m=30.0, start_settle_m=5.0, keep_share=0.5"
+    assert str(cfg.decoding) == (
+        "decoding: spur_m=15.0, bridge_max_m=30.0, start_settle_m=5.0, keep_share=0.5, scale_estimate='draw'"
+    )
     assert cfg.runs.confidence_window_steps == 40 and cfg.alignment.align_pin_sigma_m == 0.6
     changed = cfg.updated(spur_m=20.0, confidence_window_steps=30)
     assert changed.decoding.spur_m == 20.0 and changed.runs.confidence_window_steps == 30
