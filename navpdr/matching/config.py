@@ -1,11 +1,12 @@
 """Configuration of the map matcher: :class:`MatchConfig`, a seed and one frozen part per model.
 
 Each part (:class:`Particles`, :class:`Heading`, :class:`Motion`, :class:`Corners`, :class:`Gnss`,
-:class:`Pauses`, :class:`Runs`, :class:`Alignment`, :class:`Decoding`) holds the parameters of one piece of the model,
-validates itself when built (a :class:`~navpdr.errors.ConfigError` "match config (part): …"), prints itself
-(``part: field=value, …``) and, where the filter's compiled kernels use it, hands them its own entries
-(:meth:`Part.kernel`, merged into :class:`navpdr.matching._kernels.KernelParams`). A new model term is a
-field of its part (with its check and, for the kernels, its ``kernel`` entry) and the kernel that reads it.
+:class:`Pauses`, :class:`Runs`, :class:`Alignment`, :class:`Decoding`, :class:`Hmm`) holds the parameters of
+one piece of the model, validates itself when built (a :class:`~navpdr.errors.ConfigError` "match config
+(part): …"), prints itself (``part: field=value, …``) and, where the filter's compiled kernels use it, hands
+them its own entries (:meth:`Part.kernel`, merged into :class:`navpdr.matching._kernels.KernelParams`). A new
+model term is a field of its part (with its check and, for the kernels, its ``kernel`` entry) and the kernel
+that reads it.
 
 Build a configuration by part, ``MatchConfig(seed=1, motion=Motion(scale_min=0.6))``, or change named fields
 of a whole one with :meth:`MatchConfig.updated` (``MatchConfig().updated(n_particles=500, min_runs=1)``;
@@ -418,6 +419,51 @@ class Decoding(Part):
 
 
 @dataclass(frozen=True)
+class Hmm(Part):
+    """Which matcher runs offline, and the HMM matcher's own parameters (:mod:`navpdr.matching.hmm`).
+
+    ``method`` "particle" (the particle filter, the default) or "hmm" (a beam Viterbi over (edge, direction,
+    offset cell) states; it reads the heading, motion, GNSS, runs and decoding parts for what they share
+    with the filter: heading σ and floor, bias prior, u-turn prior, GNSS floor, start radius). ``hmm_beam``
+    states kept per step, merged within ``hmm_cell_m`` metres of offset (same edge, direction and grid
+    indices), none more than ``hmm_prune_nats`` below the best; step scale: a grid of ``hmm_scales``
+    values from ``hmm_scale_lo`` to ``hmm_scale_hi`` times the scale centre (one value: the centre), each
+    a state's fixed scale; heading bias: a grid of ``hmm_biases`` initial values within
+    ±``hmm_bias_span_deg`` (one: 0), each state's bias then following its heading residual with gain
+    ``hmm_bias_gain`` per step; ``hmm_slip_m`` > 0: a step may also move that many metres less or more,
+    with probability ``hmm_slip_p`` each; ``hmm_refits`` outer passes that re-centre the scale on the
+    decoded path (its walked arc between its first and last turn over the scaled PDR length there) and
+    the initial bias on the decoded bias."""
+
+    NAME: ClassVar[str] = "hmm"
+    method: str = "particle"
+    hmm_beam: int = 300
+    hmm_cell_m: float = 1.0
+    hmm_prune_nats: float = 30.0
+    hmm_scales: int = 7
+    hmm_scale_lo: float = 0.85
+    hmm_scale_hi: float = 1.15
+    hmm_biases: int = 1
+    hmm_bias_span_deg: float = 20.0
+    hmm_bias_gain: float = 0.02
+    hmm_slip_m: float = 0.0
+    hmm_slip_p: float = 0.0
+    hmm_refits: int = 0
+
+    def check(self) -> None:
+        need = functools.partial(_need, part=self.NAME)
+        need(self.method in ("particle", "hmm"), msg=f"method must be 'particle' or 'hmm', got {self.method!r}")
+        need(self.hmm_beam >= 1 and self.hmm_cell_m > 0, msg="need hmm_beam >= 1 and hmm_cell_m > 0")
+        need(self.hmm_prune_nats > 0, msg="hmm_prune_nats must be positive")
+        ok = self.hmm_scales >= 1 and 0 < self.hmm_scale_lo <= 1.0 <= self.hmm_scale_hi
+        need(ok, msg="need hmm_scales >= 1 and 0 < hmm_scale_lo <= 1 <= hmm_scale_hi")
+        need(self.hmm_biases >= 1 and 0 <= self.hmm_bias_span_deg <= 90, msg="need hmm_biases >= 1, span 0..90")
+        need(0 <= self.hmm_bias_gain < 1, msg="hmm_bias_gain must be in [0, 1)")
+        need(self.hmm_slip_m >= 0 and 0 <= self.hmm_slip_p < 0.5, msg="need hmm_slip_m >= 0, 0 <= hmm_slip_p < 0.5")
+        need(self.hmm_refits >= 0, msg="hmm_refits must be >= 0")
+
+
+@dataclass(frozen=True)
 class MatchConfig:
     """Parameters of the graph-constrained particle filter (see :mod:`navpdr.matching.filter`) and of the
     decoding after it: ``seed`` of the filter's random generator (results are deterministic for a seed) and
@@ -433,6 +479,7 @@ class MatchConfig:
     runs: Runs = field(default_factory=Runs)
     alignment: Alignment = field(default_factory=Alignment)
     decoding: Decoding = field(default_factory=Decoding)
+    hmm: Hmm = field(default_factory=Hmm)
 
     def __post_init__(self) -> None:
         for name, kind in _PART_TYPES.items():

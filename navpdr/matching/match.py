@@ -476,6 +476,10 @@ def match_track(
     decoded with the whole walk's hindsight."""
     cfg = config or MatchConfig()
     check_coverage(track, gnss, network, cfg)
+    if cfg.hmm.method == "hmm":  # the HMM matcher (navpdr.matching.hmm), opt-in
+        from navpdr.matching.hmm import match_track_hmm
+
+        return match_track_hmm(track, network, gnss, cfg)
     g = graph_of(network)
     start = filter_start(track, network, cfg)
     inputs = offline_inputs(track, network, gnss, cfg)
