@@ -438,16 +438,16 @@ class Hmm(Part):
     NAME: ClassVar[str] = "hmm"
     method: str = "particle"
     hmm_beam: int = 300
-    hmm_cell_m: float = 1.0
-    hmm_prune_nats: float = 30.0
-    hmm_scales: int = 7
+    hmm_cell_m: float = 0.5
+    hmm_prune_nats: float = 1000.0
+    hmm_scales: int = 21
     hmm_scale_lo: float = 0.85
     hmm_scale_hi: float = 1.15
     hmm_biases: int = 1
     hmm_bias_span_deg: float = 20.0
     hmm_bias_gain: float = 0.02
-    hmm_slip_m: float = 0.0
-    hmm_slip_p: float = 0.0
+    hmm_slip_m: float = 0.3
+    hmm_slip_p: float = 0.1
     hmm_refits: int = 0
 
     def check(self) -> None:

@@ -22,15 +22,20 @@ def net():  # type: ignore[no-untyped-def]
     return grid_network()
 
 
+#: Steps whose true position is within this many metres of a node are not judged: the along-street
+#: position is only as good as the step length, so either edge there may be the matcher's.
+NEAR_NODE_M = 2.5
+
+
 def true_edges(net, tr) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """The matcher's edge index of every true step position (the nearest edge; steps within 1 m of a node,
-    where either edge is right, are -1)."""
+    """The matcher's edge index of every true step position (the nearest edge; steps within
+    :data:`NEAR_NODE_M` of a node are -1)."""
     from navpdr.matching.network import graph_of
 
     g = graph_of(net)
     e, _ = net.nearest_edges(tr.xy)
-    near_node = np.min(np.hypot(*(tr.xy[:, None, :] - g.node_xy[None, :, :]).transpose(2, 0, 1)), axis=1) < 1.0
-    return np.where(near_node, -1, e)
+    d_node = np.min(np.hypot(*(tr.xy[:, None, :] - g.node_xy[None, :, :]).transpose(2, 0, 1)), axis=1)
+    return np.where(d_node < NEAR_NODE_M, -1, e)
 
 
 def test_a_straight_walk_is_matched_to_its_edges(net) -> None:  # type: ignore[no-untyped-def]
@@ -49,11 +54,8 @@ def test_a_single_turn_is_matched_to_its_edges(net) -> None:  # type: ignore[no-
     res = match_track(tr.track, net, config=HMM)
     want = true_edges(net, tr)
     judged = want >= 0
-    # along the first street the position is only as good as the step length: a step or two either side
-    # of the turn may still be on the edge before it; none further
-    wrong = np.flatnonzero(res.edge[judged] != want[judged])
+    assert np.array_equal(res.edge[judged], want[judged])
     turn = int(np.argmax(tr.xy[:, 0] > net.node_xy[net.node_index(node(1, 2))][0] + 0.5))
-    assert wrong.size <= 4 and all(abs(int(np.flatnonzero(judged)[w]) - turn) <= 3 for w in wrong)
     right = [d for d in res.decisions if d.turn != "straight"]
     assert [(d.node, d.turn, d.from_street, d.onto_street) for d in right] == [(node(1, 2), "right", "col 1", "row 2")]
     err = position_error_m(net, res.lat_deg, res.lon_deg, tr)
