@@ -7,7 +7,8 @@ keeps the best of them (its offset and tracked bias with it), the forward score 
 best states by Viterbi score (and none more than ``prune_nats`` below the best) are kept.
 
 The move of a step: the PDR length × the state's scale (plus, with ``slip_p`` > 0, the same ± ``slip_m``
-metres with probability ``slip_p`` each) along the edge; past its end node into every exit of the node, a
+metres with probability ``slip_p`` each; with ``mid_p`` > 0, a turn back on the spot with that probability)
+along the edge; past its end node into every exit of the node, a
 turn back with prior ``uturn_p`` and the other exits evenly (a dead end: the turn back for certain), through
 as many nodes as the step reaches (at most :data:`MAX_HOPS`). The emission: the von Mises heading
 likelihood floor + (1 − floor) exp(κ (cos(ψ − b − β) − 1)) of the PDR heading ψ against the travel bearing β
@@ -218,8 +219,9 @@ def viterbi(
 ) -> Any:  # fmt: skip
     """The beam Viterbi over all K steps from the initial states ``init_*`` (row 0, log prior ``init_lp``).
 
-    ``par``: κ (1/rad²), heading floor, GNSS floor, bias gain, bias max (degrees), log u-turn prior, slip
-    (metres), slip probability, cell (metres), prune (nats); ``ipar``: beam, cells per edge (the longest
+    ``par``: κ (1/rad²), heading floor, GNSS floor, bias gain, bias max (degrees), log u-turn prior at a
+    node, slip (metres), slip probability, cell (metres), prune (nats), turn-back probability per step
+    mid-edge (0: none); ``ipar``: beam, cells per edge (the longest
     edge's); ``table`` the heading likelihood (:func:`heading_table`). Returns per row 1..K the kept states,
     padded to the beam (edge, dir, offset, scale index, tracked bias, parent index in the previous row,
     node crossed, normalised log forward weight; row 0 is unused: the initial states are the caller's), the
@@ -246,9 +248,22 @@ def viterbi(
     c_b = biases[c_bi].astype(np.float64)
     c_s = init_lp.astype(np.float64)
     c_fw = c_s - _logsumexp(c_s, n)
+    # the branches of a state's move: extra distance (m), direction sign (−1: a turn back mid-edge), log prior
     slips = np.array([0.0, -slip_m, slip_m]) if slip_p > 0 else np.array([0.0])
-    lp_slip = np.array([math.log(1.0 - 2.0 * slip_p), math.log(max(slip_p, 1e-300)), math.log(max(slip_p, 1e-300))])
-    cap = max(width, n) * slips.size * 8
+    mid_p = par[10]
+    n_br = slips.size + (1 if mid_p > 0 else 0)
+    br_add = np.zeros(n_br)
+    br_sign = np.ones(n_br, np.int64)
+    br_lp = np.zeros(n_br)
+    stay = math.log(1.0 - mid_p)
+    for j in range(slips.size):
+        br_add[j] = slips[j]
+        br_lp[j] = stay + (math.log(1.0 - 2.0 * slip_p) if j == 0 else math.log(max(slip_p, 1e-300)))
+    if mid_p > 0:
+        br_sign[n_br - 1] = -1
+        br_lp[n_br - 1] = math.log(mid_p)
+    br_p = np.exp(br_lp)
+    cap = max(width, n) * n_br * 8
     o_e = np.empty(64, np.int64)
     o_d = np.empty(64, np.int64)
     o_off = np.empty(64, np.float64)
@@ -268,23 +283,22 @@ def viterbi(
     k_via = np.empty(cap, np.int64)
     keys = np.empty(cap, np.int64)
     tbl = np.full(1 << math.ceil(math.log2(2 * cap + 2)), -1, np.int64)
-    p_slip = np.exp(lp_slip)
     for k in range(k_steps):
         n_c = 0
         mass = 0.0  # sum over candidates of parent weight x move prior x emission
         for i in range(n):
             w_i = math.exp(c_fw[i])
             dist0 = step_m[k] * scales[c_sc[i]]
-            for j in range(slips.size):
-                m = _moves(c_e[i], c_d[i], c_off[i], max(dist0 + slips[j], 0.0), lengths, eu, ev, adj_e, adj_d, deg,
-                           log_uturn, o_e, o_d, o_off, o_lp, o_via, stack_i, stack_f)  # fmt: skip
+            for j in range(n_br):
+                m = _moves(c_e[i], br_sign[j] * c_d[i], c_off[i], max(dist0 + br_add[j], 0.0), lengths, eu, ev, adj_e,
+                           adj_d, deg, log_uturn, o_e, o_d, o_off, o_lp, o_via, stack_i, stack_f)  # fmt: skip
                 for q in range(m):
                     if n_c >= cap:
                         break
                     le, lin, nb_ = _emit(gr, o_e[q], o_d[q], o_off[q], c_b[i], heading[k], fx[k], fy[k], fsig[k], par,
                                          table)  # fmt: skip
-                    step_lp = o_lp[q] + lp_slip[j] + le
-                    mass += w_i * p_slip[j] * lin * (1.0 if o_lp[q] == 0.0 else math.exp(o_lp[q]))
+                    step_lp = o_lp[q] + br_lp[j] + le
+                    mass += w_i * br_p[j] * lin * (1.0 if o_lp[q] == 0.0 else math.exp(o_lp[q]))
                     k_e[n_c], k_d[n_c], k_off[n_c], k_sc[n_c], k_bi[n_c] = o_e[q], o_d[q], o_off[q], c_sc[i], c_bi[i]
                     k_b[n_c], k_s[n_c], k_fw[n_c] = nb_, c_s[i] + step_lp, c_fw[i] + step_lp
                     k_par[n_c], k_via[n_c] = i, o_via[q]

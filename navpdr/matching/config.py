@@ -433,7 +433,9 @@ class Hmm(Part):
     ``hmm_bias_gain`` per step; ``hmm_slip_m`` > 0: a step may also move that many metres less or more,
     with probability ``hmm_slip_p`` each; ``hmm_refits`` outer passes that re-centre the scale on the
     decoded path (its walked arc between its first and last turn over the scaled PDR length there) and
-    the initial bias on the decoded bias."""
+    the initial bias on the decoded bias; ``hmm_uturn_mid_p`` > 0: a state may also turn back mid-edge, with
+    that probability per step (at a node the turn back is always an exit, with the filter's prior
+    ``uturn_prob``)."""
 
     NAME: ClassVar[str] = "hmm"
     method: str = "particle"
@@ -449,6 +451,7 @@ class Hmm(Part):
     hmm_slip_m: float = 0.3
     hmm_slip_p: float = 0.1
     hmm_refits: int = 0
+    hmm_uturn_mid_p: float = 0.0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -461,6 +464,7 @@ class Hmm(Part):
         need(0 <= self.hmm_bias_gain < 1, msg="hmm_bias_gain must be in [0, 1)")
         need(self.hmm_slip_m >= 0 and 0 <= self.hmm_slip_p < 0.5, msg="need hmm_slip_m >= 0, 0 <= hmm_slip_p < 0.5")
         need(self.hmm_refits >= 0, msg="hmm_refits must be >= 0")
+        need(0 <= self.hmm_uturn_mid_p < 0.5, msg="hmm_uturn_mid_p must be in [0, 0.5)")
 
 
 @dataclass(frozen=True)

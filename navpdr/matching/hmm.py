@@ -140,7 +140,7 @@ def _params(cfg: MatchConfig, g: MatchGraph) -> tuple[FloatArray, IntArray]:
     par = np.array([
         1.0 / math.radians(cfg.heading.heading_sigma_deg) ** 2, cfg.heading.offgraph_floor, cfg.gnss.gnss_floor,
         h.hmm_bias_gain, cfg.heading.bias_max_deg, math.log(max(cfg.motion.uturn_prob, 1e-12)), h.hmm_slip_m,
-        h.hmm_slip_p, h.hmm_cell_m, h.hmm_prune_nats,
+        h.hmm_slip_p, h.hmm_cell_m, h.hmm_prune_nats, h.hmm_uturn_mid_p,
     ], dtype=np.float64)  # fmt: skip
     n_cells = math.ceil(float(g.edge_length_m.max()) / h.hmm_cell_m) + 1
     return par, np.array([h.hmm_beam, n_cells], dtype=np.int64)

@@ -62,6 +62,18 @@ def test_a_single_turn_is_matched_to_its_edges(net) -> None:  # type: ignore[no-
     assert np.max(err[turn - 20 : turn + 20]) < 3.0
 
 
+def test_a_turn_back_mid_street_needs_the_mid_edge_branch(net) -> None:  # type: ignore[no-untyped-def]
+    tr = walk_path(net, [node(0, 2), node(2, 2)], back_at=0.7)  # back 112 m from the start, past node (1, 2)
+    res = match_track(tr.track, net, config=HMM.updated(hmm_uturn_mid_p=0.01))
+    assert set(res.street) == {"row 2"}
+    assert [(d.node, d.turn) for d in res.decisions] == [(node(1, 2), "straight")] * 2  # passed out and back
+    assert -1 in [p.to_node for p in res.path]  # the segment that ends turning back at no node
+    assert np.percentile(position_error_m(net, res.lat_deg, res.lon_deg, tr), 95) < 3.0
+    # without it (the default) a state can turn back only at a node: the walk is decoded on to (2, 2)
+    off = match_track(tr.track, net, config=HMM)
+    assert -1 not in [p.to_node for p in off.path]
+
+
 def test_the_result_has_the_particle_matchers_shape(net) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)])
     pf = match_track(tr.track, net, config=MatchConfig().updated(n_particles=200, min_runs=1, max_runs=1))
@@ -95,6 +107,7 @@ def test_the_grids_and_the_step_arrays() -> None:
         ({"hmm_beam": 0}, r"\(hmm\): need hmm_beam >= 1"),
         ({"hmm_scale_lo": 1.1}, r"\(hmm\): need hmm_scales >= 1"),
         ({"hmm_slip_p": 0.6}, r"\(hmm\): need hmm_slip_m >= 0"),
+        ({"hmm_uturn_mid_p": -0.1}, r"\(hmm\): hmm_uturn_mid_p must be in"),
     ],
 )
 def test_a_bad_config_value_is_refused(change: dict[str, object], message: str) -> None:
