@@ -211,46 +211,22 @@ def _merge_prune(keys: Any, score: Any, fw: Any, n_c: int, beam: int, prune: flo
 
 
 @nb.njit(cache=True)
-def viterbi(
-    gr: Any, lengths: Any, eu: Any, ev: Any, adj_e: Any, adj_d: Any, deg: Any,
-    init_e: Any, init_d: Any, init_off: Any, init_sc: Any, init_bi: Any, init_lp: Any,
-    scales: Any, biases: Any, step_m: Any, heading: Any, fx: Any, fy: Any, fsig: Any, par: Any, ipar: Any,
-    table: Any,
-) -> Any:  # fmt: skip
-    """The beam Viterbi over all K steps from the initial states ``init_*`` (row 0, log prior ``init_lp``).
+def _history(rows: int, width: int) -> Any:
+    """The per-row state arrays (rows, width): edge, dir, offset, scale index, bias, parent, node crossed,
+    log forward weight."""
+    return (
+        np.full((rows, width), -1, np.int32), np.zeros((rows, width), np.int8),
+        np.zeros((rows, width), np.float32), np.zeros((rows, width), np.int16),
+        np.zeros((rows, width), np.float32), np.full((rows, width), -1, np.int32),
+        np.full((rows, width), -1, np.int32), np.full((rows, width), -np.inf, np.float32),
+    )  # fmt: skip
 
-    ``par``: κ (1/rad²), heading floor, GNSS floor, bias gain, bias max (degrees), log u-turn prior at a
-    node, slip (metres), slip probability, cell (metres), prune (nats), turn-back probability per step
-    mid-edge (0: none); ``ipar``: beam, cells per edge (the longest
-    edge's); ``table`` the heading likelihood (:func:`heading_table`). Returns per row 1..K the kept states,
-    padded to the beam (edge, dir, offset, scale index, tracked bias, parent index in the previous row,
-    node crossed, normalised log forward weight; row 0 is unused: the initial states are the caller's), the
-    number kept per row, the log mean likelihood of every step (K,) and the best final state's index."""
-    beam, n_cells = ipar[0], ipar[1]
-    log_uturn, slip_m, slip_p, cell_m, prune = par[5], par[6], par[7], par[8], par[9]
-    n_b = biases.size
-    k_steps = step_m.size
-    width = beam
-    h_e = np.full((k_steps + 1, width), -1, np.int32)
-    h_d = np.zeros((k_steps + 1, width), np.int8)
-    h_off = np.zeros((k_steps + 1, width), np.float32)
-    h_sc = np.zeros((k_steps + 1, width), np.int16)
-    h_b = np.zeros((k_steps + 1, width), np.float32)
-    h_par = np.full((k_steps + 1, width), -1, np.int32)
-    h_via = np.full((k_steps + 1, width), -1, np.int32)
-    h_fw = np.full((k_steps + 1, width), -np.inf, np.float32)
-    h_n = np.zeros(k_steps + 1, np.int64)
-    loglik = np.zeros(k_steps)
-    # the current states (row 0: the initial ones, any number; the caller keeps them)
-    n = init_e.size
-    c_e, c_d, c_off = init_e.astype(np.int64), init_d.astype(np.int64), init_off.astype(np.float64)
-    c_sc, c_bi = init_sc.astype(np.int64), init_bi.astype(np.int64)
-    c_b = biases[c_bi].astype(np.float64)
-    c_s = init_lp.astype(np.float64)
-    c_fw = c_s - _logsumexp(c_s, n)
-    # the branches of a state's move: extra distance (m), direction sign (−1: a turn back mid-edge), log prior
+
+@nb.njit(cache=True)
+def _branches(slip_m: float, slip_p: float, mid_p: float) -> Any:
+    """The branches of a state's move: extra distance (m), direction sign (−1: a turn back mid-edge) and log
+    prior of each (on: 0; with ``slip_p`` > 0 also −``slip_m``, +``slip_m``; with ``mid_p`` > 0 the turn back)."""
     slips = np.array([0.0, -slip_m, slip_m]) if slip_p > 0 else np.array([0.0])
-    mid_p = par[10]
     n_br = slips.size + (1 if mid_p > 0 else 0)
     br_add = np.zeros(n_br)
     br_sign = np.ones(n_br, np.int64)
@@ -262,26 +238,50 @@ def viterbi(
     if mid_p > 0:
         br_sign[n_br - 1] = -1
         br_lp[n_br - 1] = math.log(mid_p)
+    return br_add, br_sign, br_lp
+
+
+@nb.njit(cache=True)
+def viterbi(
+    gr: Any, lengths: Any, eu: Any, ev: Any, adj_e: Any, adj_d: Any, deg: Any,
+    init_e: Any, init_d: Any, init_off: Any, init_sc: Any, init_bi: Any, init_lp: Any,
+    scales: Any, biases: Any, step_m: Any, heading: Any, fx: Any, fy: Any, fsig: Any, par: Any, ipar: Any,
+    table: Any,
+) -> Any:  # fmt: skip
+    """The beam Viterbi over all K steps from the initial states ``init_*`` (row 0, log prior ``init_lp``).
+
+    ``par``: κ (1/rad²), heading floor, GNSS floor, bias gain, bias max (degrees), log u-turn prior at a
+    node, slip (metres), slip probability, cell (metres), prune (nats), turn-back probability per step
+    mid-edge (0: none); ``ipar``: beam, cells per edge (the longest edge's); ``table`` the heading
+    likelihood (:func:`heading_table`). Returns per row 1..K the kept states, padded to the beam (edge, dir,
+    offset, scale index, tracked bias, parent index in the previous row, node crossed, normalised log
+    forward weight; row 0 is unused: the initial states are the caller's), the number kept per row, the log
+    mean likelihood of every step (K,) and the best final state's index."""
+    beam, n_cells = ipar[0], ipar[1]
+    log_uturn, slip_m, slip_p, cell_m, prune = par[5], par[6], par[7], par[8], par[9]
+    n_b = biases.size
+    k_steps = step_m.size
+    width = beam
+    h_e, h_d, h_off, h_sc, h_b, h_par, h_via, h_fw = _history(k_steps + 1, width)
+    h_n = np.zeros(k_steps + 1, np.int64)
+    loglik = np.zeros(k_steps)
+    # the current states (row 0: the initial ones, any number; the caller keeps them)
+    n = init_e.size
+    c_e, c_d, c_off = init_e.astype(np.int64), init_d.astype(np.int64), init_off.astype(np.float64)
+    c_sc, c_bi = init_sc.astype(np.int64), init_bi.astype(np.int64)
+    c_b = biases[c_bi].astype(np.float64)
+    c_s = init_lp.astype(np.float64)
+    c_fw = c_s - _logsumexp(c_s, n)
+    br_add, br_sign, br_lp = _branches(slip_m, slip_p, par[10])
+    n_br = br_add.size
     br_p = np.exp(br_lp)
     cap = max(width, n) * n_br * 8
-    o_e = np.empty(64, np.int64)
-    o_d = np.empty(64, np.int64)
-    o_off = np.empty(64, np.float64)
-    o_lp = np.empty(64, np.float64)
-    o_via = np.empty(64, np.int64)
-    stack_i = np.empty((3, _STACK), np.int64)
-    stack_f = np.empty((2, _STACK), np.float64)
-    k_e = np.empty(cap, np.int64)
-    k_d = np.empty(cap, np.int64)
-    k_off = np.empty(cap, np.float64)
-    k_sc = np.empty(cap, np.int64)
-    k_bi = np.empty(cap, np.int64)
-    k_b = np.empty(cap, np.float64)
-    k_s = np.empty(cap, np.float64)
-    k_fw = np.empty(cap, np.float64)
-    k_par = np.empty(cap, np.int64)
-    k_via = np.empty(cap, np.int64)
-    keys = np.empty(cap, np.int64)
+    o_e, o_d, o_via = np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.int64)
+    o_off, o_lp = np.empty(64, np.float64), np.empty(64, np.float64)
+    stack_i, stack_f = np.empty((3, _STACK), np.int64), np.empty((2, _STACK), np.float64)
+    ints, floats = np.empty((7, cap), np.int64), np.empty((4, cap), np.float64)
+    k_e, k_d, k_sc, k_bi, k_par, k_via, keys = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5], ints[6]
+    k_off, k_b, k_s, k_fw = floats[0], floats[1], floats[2], floats[3]
     tbl = np.full(1 << math.ceil(math.log2(2 * cap + 2)), -1, np.int64)
     for k in range(k_steps):
         n_c = 0
