@@ -253,6 +253,8 @@ def match_track_hmm(
         dec = decode(g, start, steps, cfg, centre, bias0)
     res = _result(track, network, g, dec, cfg, gnss)
     res.info["method"] = "hmm"
+    res.info["particles"] = 0  # no particle filter ran: the beam's size is hmm_beam_states
+    res.info["hmm_beam_states"] = cfg.hmm.hmm_beam
     res.info["evidence_per_step"] = [round(float(dec.loglik.mean()), 4)]
     res.info["runs"] = 1 + cfg.hmm.hmm_refits
     res.info["run_kept"] = 0

@@ -1,7 +1,8 @@
 """Fill numba's cache with every compiled matcher kernel, so that no ``navpdr match`` pays the compiling.
 
 The kernels (:mod:`navpdr.matching._kernels`, :mod:`navpdr.matching._align_kernel`,
-:mod:`navpdr.matching.history`) are ``numba.njit(cache=True)``: compiled on their first call and written to
+:mod:`navpdr.matching.history`, :mod:`navpdr.matching._hmm_kernel`) are ``numba.njit(cache=True)``: compiled
+on their first call and written to
 numba's cache, from which every later process loads them. :func:`warm_up` makes those first calls — a short
 synthetic walk round a small grid of streets, matched offline (full and pruned histories) and online — so
 that the compiling (about 30 s of CPU on a loaded 2-core machine) happens once, at install (``navpdr
@@ -47,9 +48,9 @@ class WarmupReport:
 
 def kernel_modules() -> tuple[ModuleType, ...]:
     """The modules whose numba kernels the matcher calls."""
-    from navpdr.matching import _align_kernel, _kernels, history
+    from navpdr.matching import _align_kernel, _hmm_kernel, _kernels, history
 
-    return (_kernels, _align_kernel, history)
+    return (_kernels, _align_kernel, history, _hmm_kernel)
 
 
 def dispatchers() -> dict[str, CPUDispatcher]:
@@ -108,6 +109,7 @@ def warm_up(n_particles: int = 64) -> WarmupReport:
     cfg = MatchConfig().updated(n_particles=n_particles, min_runs=1, max_runs=1)
     match_track(track, net, config=cfg)  # the pruned history: compaction, support, checkpoints, alignment
     match_track(track, net, config=cfg.updated(scale_estimate="mean"))  # the smoother's sweep to one row
+    match_track(track, net, config=cfg.updated(method="hmm"))  # the opt-in HMM matcher's Viterbi
     hist, g = run_filter(track, net, config=cfg)  # the full history's ancestry kernels
     extract(track, net, hist, g, cfg)
     hist.release()
