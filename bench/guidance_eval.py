@@ -49,11 +49,11 @@ import networkx as nx
 import numpy as np
 
 from navpdr.errors import NavpdrError
-from navpdr.navigation.guidance import Guide, GuideConfig, Posterior
+from navpdr.navigation.guidance import Guide, GuideConfig, PdrHeading, Posterior
 from navpdr.navigation.route import Route
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.pdr.stream import StreamStep
-from navpdr.server.live import LiveSession, parse_batch
+from navpdr.server.live import HEADING_STEPS, LiveSession, parse_batch
 from navpdr.server.replay import split_batches
 from navpdr.walk import write_walk
 
@@ -176,14 +176,22 @@ class _Recorder(LiveSession):
         super().__init__(*a, **k)
         self.keep = keep
         self.first_route: Route | None = None
-        #: (t, edge, offset, support, post, lead_m, speed_mps) of every answer on the first route and after
-        self.kept: list[tuple[float, int, float, float, Posterior | None, float, float]] = []
+        #: (t, edge, offset, support, post, lead_m, speed_mps, heading mark) of every answer on the first route
+        #: and after; the mark is (steps pushed so far, the answered step's time, the answer's heading bias):
+        #: with ``steps`` it gives the answer's PdrHeading (:func:`heading_of`)
+        self.kept: list[tuple[float, int, float, float, Posterior | None, float, float, tuple[int, float, float]]]
+        self.kept = []
+        #: (t_s, heading_deg, length_m) of every stream PDR step pushed to the matcher
+        self.steps_pushed: list[tuple[float, float, float]] = []
         self.t_push = math.nan
         self.answers: list[tuple[float, dict[str, Any] | None, bool]] = []  # (t, next, off_route)
         self.where: list[tuple[float, float, float]] = []  # (t of the step answered, lat, lon)
 
     def _match_step(self, step: StreamStep) -> None:
         self.t_push = step.t_s
+        if self.match is not None or (self.pdr is not None and self.pdr.first_fix is not None
+                                      and step.t_s > self.pdr.first_fix[0]):  # fmt: skip
+            self.steps_pushed.append((step.t_s, step.heading_deg, step.length_m))  # as LiveSession._recent
         super()._match_step(step)
 
     def _answer(self, a: Any, post: Any = None) -> None:
@@ -192,11 +200,23 @@ class _Recorder(LiveSession):
         if not had and self.guide is not None:
             self.first_route = self.guide.route
         if self.keep and self.first_route is not None:
-            self.kept.append((self.t_push, a.edge, a.offset_m, a.support, post, *self._lead(a.t_s)))
+            mark = (len(self.steps_pushed), float(a.t_s), float(a.bias_deg))
+            self.kept.append((self.t_push, a.edge, a.offset_m, a.support, post, *self._lead(a.t_s), mark))
         self.where.append((a.t_s, a.lat_deg, a.lon_deg))
         g = self.guidance
         if g is not None:
             self.answers.append((self.t_push, g.next, g.off_route))
+
+
+def heading_of(steps: np.ndarray | None, mark: tuple[int, float, float] | None) -> PdrHeading | None:
+    """The PdrHeading a live session gave the guide with a recorded answer: ``steps`` (N, 3) the walk's pushed
+    stream PDR steps (t_s, heading_deg, length_m), ``mark`` the answer's (steps pushed, answered t_s, heading
+    bias in degrees); None for a recording without them (made before the heading test)."""
+    if steps is None or mark is None:
+        return None
+    n, t_answered, bias = mark
+    rows = steps[max(n - HEADING_STEPS, 0) : n]
+    return PdrHeading(rows[:, 0], (rows[:, 1] - bias) % 360.0, rows[:, 2], t_answered)
 
 
 @dataclass
@@ -244,7 +264,7 @@ def _tune(o: Outcome, live: _Recorder, net: WalkNetwork, steps: Any, t_leave: fl
         )
         guide = Guide(net, live.first_route, cfg)
         res = "none"
-        for t, e, off, sup, post, _, _ in live.kept:
+        for t, e, off, sup, post, *_ in live.kept:
             if guide.update(e, off, sup, post).off_route:
                 res = "false" if t < t_leave else str(sum(1 for s in steps if t_leave <= float(s.t) <= t + 1e-9))
                 break
@@ -273,14 +293,15 @@ def _record(path: Path, o: Outcome, live: _Recorder, truth: Any, leave_i: int | 
     txy = net.from_latlon([float(s.lat) for s in steps], [float(s.lon) for s in steps])
     seen: dict[int, Posterior | None] = {}
     kept = []
-    for t, e, off, sup, post, lead, speed in live.kept:
+    for t, e, off, sup, post, *rest in live.kept:
         if id(post) not in seen:
             seen[id(post)] = _compact(post)
-        kept.append((t, e, off, sup, seen[id(post)], lead, speed))
+        kept.append((t, e, off, sup, seen[id(post)], *rest))
     rec = {
         "outcome": asdict(o), "first_route": live.first_route, "kept": kept, "where": live.where,
         "steps_t": np.array([float(s.t) for s in steps]), "steps_edge": np.array([int(s.edge) for s in steps]),
         "steps_xy": txy, "leave_i": leave_i, "walked_edges": walked_edges,
+        "pdr_steps": np.array(live.steps_pushed, dtype=np.float64).reshape(-1, 3), "guide_config": live.guide_cfg,
     }  # fmt: skip
     path.mkdir(parents=True, exist_ok=True)
     with (path / f"{o.kind}-{o.map}-{o.seed}.pkl").open("wb") as f:
@@ -303,14 +324,16 @@ def replay(live: Any, walk: Any) -> list[float]:
     return batch_end
 
 
-def run_walk(job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, str, str]) -> Outcome:
+def run_walk(job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, str, str, bool]) -> Outcome:
     """Simulate and replay one walk (``kind`` "follow" or "detour"; ``pdr`` "stream" or "batch"; optionally
-    a directory to ``--record`` the walk's answers in)."""
+    a directory to ``--record`` the walk's answers in ("" for none) and whether the guide runs the heading
+    test, ``--heading-test``)."""
     from navpdr.sim import SimConfig, simulate
     from navpdr.sim.route import route_from_nodes
 
     kind, name, seed, tune, pdr = job[:5]
-    record = Path(job[5]) if len(job) > 5 else None
+    record = Path(job[5]) if len(job) > 5 and job[5] else None
+    guide_cfg = GuideConfig(off_route_heading_test=True) if len(job) > 6 and job[6] else None
     net = _net(name)
     rng = np.random.default_rng([seed, 0x6775_6964])
     if kind == "follow":
@@ -329,7 +352,8 @@ def run_walk(job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, s
     sim = simulate(net, cfg, route=route_from_nodes(net, walked), map_name=name)
     dest = planned[-1]
     la, lo = net.to_latlon(net.node_xy[[dest]])
-    live = _Recorder("eval", net, (float(la[0]), float(lo[0])), keep=tune or record is not None)
+    live = _Recorder("eval", net, (float(la[0]), float(lo[0])), keep=tune or record is not None,
+                     guide_config=guide_cfg)  # fmt: skip
     if pdr == "batch":
         live.pdr = _BatchPdr(sim.walk, net, live.cfg)  # type: ignore[assignment]
     batch_end = replay(live, sim.walk)
@@ -448,10 +472,11 @@ def _tune_announce(o: Outcome, live: _Recorder, truth: Any, net: WalkNetwork, t_
     if live.first_route is None or not live.keep:
         return
     for within, ahead, lag in ANNOUNCE_GRID:
-        guide = Guide(net, live.first_route, replace(GuideConfig(), then_within_m=within, announce_ahead_s=ahead))
+        guide = Guide(net, live.first_route, replace(live.guide_cfg, then_within_m=within, announce_ahead_s=ahead))
         answers = []
-        for t, e, off, sup, post, lead, speed in live.kept:
-            g = guide.update(e, off, sup, post, lead if lag else 0.0, speed)
+        steps = np.array(live.steps_pushed, dtype=np.float64).reshape(-1, 3)
+        for t, e, off, sup, post, lead, speed, mark in live.kept:
+            g = guide.update(e, off, sup, post, lead if lag else 0.0, speed, heading_of(steps, mark))
             answers.append((t, g.next, g.off_route))
         nodes = set(guide.route.nodes) if guide.reroutes == 0 else None
         reached, early, _, _ = _announced(answers, nodes, truth, net, t_leave)
@@ -608,6 +633,8 @@ def main() -> None:
                     "(for bench.offroute_eval)")  # fmt: skip
     ap.add_argument("--pdr", choices=("stream", "batch"), default="stream",
                     help="the live session's PDR: its stream PDR, or the batch fusion PDR's steps")  # fmt: skip
+    ap.add_argument("--heading-test", action="store_true",
+                    help="the guide runs the PDR heading test (GuideConfig.off_route_heading_test)")  # fmt: skip
     ap.add_argument("--independent", action="store_true", help="the old check on ../shared/data/sim-independent")
     ap.add_argument("--report", type=Path, help="only report the walks of a --json file (no simulation), e.g. "
                     "the first --walks / --detours per map of a larger run: the walks a smaller run makes")  # fmt: skip
@@ -622,14 +649,14 @@ def main() -> None:
     if not (0 <= args.walks <= 500 and 0 <= args.detours <= 500 and 1 <= args.jobs <= 8):
         raise SystemExit("bench.guidance_eval: keep it bounded: walks, detours 0..500 per map, jobs 1..8")
     maps = args.map or list(MAPS)
-    rec = () if args.record is None else (str(args.record),)
+    rec = ("" if args.record is None else str(args.record), args.heading_test)
     jobs = [(k, m, SEED_BASE[m] + 1000 * args.seed + off + i, args.tune, args.pdr, *rec) for m in maps
             for k, n, off in (("follow", args.walks, 0), ("detour", args.detours, 500)) for i in range(n)]  # fmt: skip
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()  # fmt: skip
     print(f"guidance on simulated shortest-route walks: maps {', '.join(maps)}, {args.walks} followed + "
           f"{args.detours} detour walks per map, set --seed {args.seed}, --pdr {args.pdr}, "
-          f"commit {commit}")  # fmt: skip
+          f"heading test {'on' if args.heading_test else 'default'}, commit {commit}")  # fmt: skip
     with ProcessPoolExecutor(args.jobs) as ex:
         rows = list(ex.map(run_walk, jobs))
     report_maps(rows, maps)

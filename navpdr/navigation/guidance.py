@@ -19,7 +19,11 @@ along it, support) one step at a time:
   the ``off_route_onset_answers`` answers before): the weight moved off the route at once, as it does when a
   walker takes another exit, not by the slow creep of a filter losing the walker. When the weight left at a
   route node near the walker onto another edge, the departure can be judged with settings of its own
-  (``off_route_node_*``; by default the same as any departure's). The guide then re-plans
+  (``off_route_node_*``; by default the same as any departure's). With the PDR's heading since the walker
+  was matched at a route intersection (:class:`PdrHeading`, ``off_route_heading_test``), a departure there
+  is confirmed sooner when that heading agrees with the way the off-route weight went and not with the
+  route's next leg, and held back (a junction lag: the filter has not yet followed the walker's turn) when
+  it agrees with the route's leg (:func:`heading_verdict`). The guide then re-plans
   to the same destination from the heaviest off-route edge (its particles' weighted mean offset),
   ``reroutes`` counts it and ``off_route`` is true on that answer. Without a posterior: the matched edge
   itself is off the route with support at least ``min_support`` for ``off_route_steps`` steps in a row,
@@ -41,6 +45,7 @@ import numpy as np
 import numpy.typing as npt
 
 from navpdr.errors import ConfigError
+from navpdr.geo import angle_diff_deg
 from navpdr.navigation.route import Route, RoutePoint, instruction_text, plan_route, say_distance
 from navpdr.network.walknetwork import WalkNetwork
 
@@ -88,7 +93,16 @@ class GuideConfig:
     the route from the progress to the node, and along the other edge from the node), ``off_route_node_share``
     the share (0..1) of the off-route weight there, ``off_route_node_mass``, ``off_route_node_streak``,
     ``off_route_node_onset_answers`` and ``off_route_node_onset_share`` the test's settings for such a
-    departure (0 answers: as for any departure)."""
+    departure (0 answers: as for any departure).
+    The heading test (:func:`heading_verdict`, on when ``off_route_heading_test``): the PDR steps since the
+    answer that last placed the walker on the route within ``off_route_heading_node_m`` metres (along the
+    route) of a route intersection, from ``off_route_heading_skip_m`` metres past that node, at least
+    ``off_route_heading_min_m`` metres of them and at most ``off_route_heading_window_m`` metres walked past
+    the node; their mean heading *agrees* with a bearing within ``off_route_heading_agree_deg`` degrees when it
+    is also nearer to it than to the other by ``off_route_heading_margin_deg`` degrees. Agreeing with the
+    off-route weight's way: ``off_route_heading_streak`` answers in a row with ``off_route_heading_mass`` off
+    the route fire, without the onset (0: no such confirmation); agreeing with the route's next leg and
+    ``off_route_heading_hold``: only the ``off_route_persist_steps`` streak fires."""
 
     # off_route_steps, off_route_settle_steps: chosen with ``python -m bench.guidance_eval --seed 1 --tune`` (at
     # i21b); off_route_grace_m, off_route_mass, off_route_streak, off_route_onset_* and off_route_persist_steps
@@ -115,6 +129,17 @@ class GuideConfig:
     off_route_node_onset_answers: int = 0
     off_route_node_onset_share: float = 0.1
     off_route_settle_steps: int = 20
+    # the heading test (i21i): see docs/server.md for how the constants were chosen and whether it is the default
+    off_route_heading_test: bool = False
+    off_route_heading_node_m: float = 15.0
+    off_route_heading_skip_m: float = 2.0
+    off_route_heading_min_m: float = 3.0
+    off_route_heading_window_m: float = 30.0
+    off_route_heading_agree_deg: float = 30.0
+    off_route_heading_margin_deg: float = 20.0
+    off_route_heading_mass: float = 0.8
+    off_route_heading_streak: int = 2
+    off_route_heading_hold: bool = True
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
     then_within_m: float = 30.0
@@ -126,22 +151,63 @@ class GuideConfig:
         if not (isinstance(self.off_route_streak, int) and self.off_route_streak >= 1):
             raise ConfigError(f"off_route_streak must be a whole number >= 1, got {self.off_route_streak!r}")
         for name in ("off_route_settle_steps", "off_route_onset_answers", "off_route_persist_steps",
-                     "off_route_node_streak", "off_route_node_onset_answers"):  # fmt: skip
+                     "off_route_node_streak", "off_route_node_onset_answers", "off_route_heading_streak"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 0):
                 raise ConfigError(f"{name} must be a whole number >= 0, got {v!r}")
         for name in ("min_support", "off_route_mass", "off_route_onset_share", "off_route_node_share",
-                     "off_route_node_mass", "off_route_node_onset_share"):  # fmt: skip
+                     "off_route_node_mass", "off_route_node_onset_share", "off_route_heading_mass"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
-        for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s", "off_route_node_m"):
+        for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s", "off_route_node_m",
+                     "off_route_heading_node_m", "off_route_heading_skip_m", "off_route_heading_min_m",
+                     "off_route_heading_window_m"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
+        for name in ("off_route_heading_agree_deg", "off_route_heading_margin_deg"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0 <= v <= 180):
+                raise ConfigError(f"{name} must be a number of degrees within 0..180, got {v!r}")
+
+
+#: :func:`heading_verdict`'s answers: the PDR heading since the route node agrees with the off-route weight's
+#: way (a departure), with the route's next leg (the walker is on the route), or with neither.
+HEADING_DEPARTED, HEADING_ON_ROUTE, HEADING_UNDECIDED = 1, -1, 0
+
+
+def heading_verdict(heading_deg: float, route_deg: float, off_deg: float, cfg: GuideConfig) -> int:
+    """Which way the walker went from a route node: ``heading_deg`` their mean PDR heading since the node,
+    ``route_deg`` the bearing of the route's next leg from it and ``off_deg`` the bearing from it to the
+    off-route weight (degrees clockwise from true north, ENU frame). HEADING_DEPARTED when the heading is within
+    ``off_route_heading_agree_deg`` of ``off_deg`` and nearer to it than to ``route_deg`` by at least
+    ``off_route_heading_margin_deg``; HEADING_ON_ROUTE the same the other way round; else HEADING_UNDECIDED."""
+    d_route = abs(float(angle_diff_deg(heading_deg, route_deg)))
+    d_off = abs(float(angle_diff_deg(heading_deg, off_deg)))
+    agree, margin = cfg.off_route_heading_agree_deg, cfg.off_route_heading_margin_deg
+    if d_off <= agree and d_route - d_off >= margin:
+        return HEADING_DEPARTED
+    if d_route <= agree and d_off - d_route >= margin:
+        return HEADING_ON_ROUTE
+    return HEADING_UNDECIDED
+
+
+def _streak(shares: Sequence[float], mass: float) -> int:
+    """How many of the newest ``shares`` in a row are at least ``mass``."""
+    n = 0
+    for s in reversed(shares):
+        if s < mass:
+            break
+        n += 1
+    return n
 
 
 def off_route_alarm(
-    shares: Sequence[float], cfg: GuideConfig, first: int = 0, at_node: Sequence[float] | None = None
+    shares: Sequence[float],
+    cfg: GuideConfig,
+    first: int = 0,
+    at_node: Sequence[float] | None = None,
+    heading: int = HEADING_UNDECIDED,
 ) -> bool:
     """Whether the off-route test fires on the newest of ``shares`` (the posterior's off-route share at each
     answer on the current route, oldest first): the share has been at least ``off_route_mass`` for the last
@@ -157,18 +223,26 @@ def off_route_alarm(
     at least ``off_route_node_share`` on each of the last ``off_route_node_streak`` answers (a *departure at
     a node*), the streak is counted with ``off_route_node_mass`` and needs ``off_route_node_streak`` answers,
     and the onset is an answer with at most ``off_route_node_onset_share`` off the route among the
-    ``off_route_node_onset_answers`` before the streak (0: as many as for any departure)."""
+    ``off_route_node_onset_answers`` before the streak (0: as many as for any departure).
+
+    ``heading``: :func:`heading_verdict` on the newest answer. HEADING_DEPARTED: a streak of
+    ``off_route_heading_streak`` answers with at least ``off_route_heading_mass`` off the route fires without
+    an onset (0: not asked); HEADING_ON_ROUTE with ``off_route_heading_hold``: only the
+    ``off_route_persist_steps`` streak fires."""
+    live = shares[first:]
+    if heading == HEADING_DEPARTED and cfg.off_route_heading_streak:
+        if _streak(live, cfg.off_route_heading_mass) >= cfg.off_route_heading_streak:
+            return True
+    if heading == HEADING_ON_ROUTE and cfg.off_route_heading_hold:
+        persist = cfg.off_route_persist_steps
+        return bool(persist) and _streak(live, cfg.off_route_mass) >= max(persist, cfg.off_route_streak)
     need, mass, onset = cfg.off_route_streak, cfg.off_route_mass, cfg.off_route_onset_answers
     held = cfg.off_route_onset_share
     k = cfg.off_route_node_streak or need
     if at_node is not None and len(at_node) >= k and all(a >= cfg.off_route_node_share for a in at_node[-k:]):
         need, mass, onset = k, cfg.off_route_node_mass, cfg.off_route_node_onset_answers or onset
         held = cfg.off_route_node_onset_share
-    n = 0
-    for s in reversed(shares[first:]):
-        if s < mass:
-            break
-        n += 1
+    n = _streak(live, mass)
     if n < need:
         return False
     if onset == 0 or (cfg.off_route_persist_steps and n >= cfg.off_route_persist_steps):
@@ -185,6 +259,31 @@ class Posterior:
     edge: npt.NDArray[np.int64]
     offset_m: npt.NDArray[np.float64]
     weight: npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PdrHeading:
+    """The stream PDR's newest steps, oldest first, for the heading test (``GuideConfig.off_route_heading_*``):
+    ``t_s`` (S,) step times (seconds, the walk's time base), ``heading_deg`` (S,) each step's walking direction
+    in the ENU frame (degrees clockwise from true north) with the matcher's heading bias taken off (the PDR
+    heading minus the answer's ``bias_deg``), ``length_m`` (S,) step lengths (metres); ``answered_t_s`` the time
+    of the step the answer places (the steps after it are what the walker walked since)."""
+
+    t_s: npt.NDArray[np.float64]
+    heading_deg: npt.NDArray[np.float64]
+    length_m: npt.NDArray[np.float64]
+    answered_t_s: float
+
+
+@dataclass(frozen=True)
+class _NodeMark:
+    """The latest answer that placed the walker on the route near a route intersection: ``k`` its index in
+    ``Route.nodes``, ``t_s`` the answered step's time (seconds), ``ahead_m`` metres of route from the answer to
+    the node (negative: past it)."""
+
+    k: int
+    t_s: float
+    ahead_m: float
 
 
 @dataclass(frozen=True)
@@ -233,6 +332,10 @@ class Guide:
         #: per answer in ``shares``, the share of its off-route weight that left at a route node near the walker
         self.node_shares: list[float] = []
         self._first = self.cfg.off_route_settle_steps  # the index in shares from which a streak counts
+        self._mark: _NodeMark | None = None  # where the heading test's steps start
+        self._junctions: tuple[Route, npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None
+        #: the heading test's verdict at each answer in ``shares`` (HEADING_*; for replays and tests)
+        self.headings: list[int] = []
 
     def _on_route(self, edge: int, offset_m: float) -> float | None:
         """Progress (metres) of the point on the route, or None off it (with the grace past route nodes)."""
@@ -323,31 +426,109 @@ class Guide:
             self._node_dist = (self.route, np.asarray(d, dtype=np.float64))
         return self._node_dist[1]
 
+    def _route_junctions(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """(indices into ``route.nodes`` of the route's intersections, their distance along the route in
+        metres); cached per route. The route's last node has no next leg and is left out."""
+        if self._junctions is None or self._junctions[0] is not self.route:
+            nodes = np.asarray(self.route.nodes, dtype=np.int64)
+            k = np.flatnonzero(self.network.degree()[nodes] >= 3) if nodes.size else np.zeros(0, np.int64)
+            k = k[k + 1 < len(self.route.edges)]
+            along = np.asarray(self.route.edge_start_m, dtype=np.float64)[k + 1]
+            self._junctions = (self.route, k.astype(np.int64), along)
+        return self._junctions[1], self._junctions[2]
+
+    def _note_node(self, progress_m: float, t_s: float) -> None:
+        """Keep where the heading test's steps start: the answer at ``progress_m`` (metres along the route) of
+        the step at ``t_s`` (s), when it is within ``off_route_heading_node_m`` of a route intersection: the
+        latest answer before the nearest one ahead, or the first past one behind."""
+        k, along = self._route_junctions()
+        ahead = along - progress_m
+        lim = self.cfg.off_route_heading_node_m
+        before = np.flatnonzero((ahead >= 0.0) & (ahead <= lim))
+        if before.size:
+            i = int(before[np.argmin(ahead[before])])
+            self._mark = _NodeMark(int(k[i]), t_s, float(ahead[i]))
+            return
+        past = np.flatnonzero((ahead < 0.0) & (ahead >= -lim))
+        if past.size:
+            i = int(past[np.argmax(ahead[past])])
+            if self._mark is None or self._mark.k != int(k[i]):
+                self._mark = _NodeMark(int(k[i]), t_s, float(ahead[i]))
+
+    def heading_since_node(self, heading: PdrHeading) -> float | None:
+        """The length-weighted mean PDR heading (degrees clockwise from true north) of the steps walked past the
+        marked route node (from ``off_route_heading_skip_m`` metres past it), or None: no node marked, fewer
+        than ``off_route_heading_min_m`` metres of such steps, more than ``off_route_heading_window_m`` metres
+        walked past the node, or ``heading`` not reaching back to the mark."""
+        m, cfg = self._mark, self.cfg
+        if m is None or heading.t_s.size == 0 or heading.t_s[0] > m.t_s + 1e-9:
+            return None
+        sel = heading.t_s > m.t_s + 1e-9
+        length, h = heading.length_m[sel], np.radians(heading.heading_deg[sel])
+        end = np.cumsum(length)
+        if end.size == 0 or end[-1] - max(m.ahead_m, 0.0) > cfg.off_route_heading_window_m:
+            return None
+        use = end - 0.5 * length >= max(m.ahead_m + cfg.off_route_heading_skip_m, 0.0)
+        if float(length[use].sum()) < max(cfg.off_route_heading_min_m, 1e-9):
+            return None
+        e, n = float(np.dot(length[use], np.sin(h[use]))), float(np.dot(length[use], np.cos(h[use])))
+        return math.degrees(math.atan2(e, n)) % 360.0
+
+    def _heading_test(self, heading: PdrHeading | None, where: tuple[int, float]) -> int:
+        """:func:`heading_verdict` at the marked route node: the PDR heading since it against the route's next
+        leg and the bearing from the node to ``where`` (the heaviest off-route edge and offset, see
+        :meth:`off_route_share`); HEADING_UNDECIDED without the evidence."""
+        if heading is None or self._mark is None:
+            return HEADING_UNDECIDED
+        h = self.heading_since_node(heading)
+        if h is None:
+            return HEADING_UNDECIDED
+        net, k = self.network, self._mark.k
+        node = int(self.route.nodes[k])
+        route_deg = net.outgoing_bearing_deg(int(self.route.edges[k + 1]), node)
+        xy = net.interpolate([where[0]], [where[1]])[0] - net.node_xy[node]
+        if math.hypot(float(xy[0]), float(xy[1])) >= 2.0:
+            off_deg = math.degrees(math.atan2(float(xy[0]), float(xy[1]))) % 360.0
+        elif node in (int(net.edge_u[where[0]]), int(net.edge_v[where[0]])):
+            off_deg = net.outgoing_bearing_deg(where[0], node)
+        else:
+            return HEADING_UNDECIDED
+        return heading_verdict(h, route_deg, off_deg, self.cfg)
+
     def _keep_share(self, share: float, node_share: float = 0.0) -> None:
         """Append ``share`` (and ``node_share``, see :meth:`node_departure_share`) to the test's evidence,
         keeping only the answers the test can still look at."""
         cfg = self.cfg
         self.shares.append(share)
         self.node_shares.append(node_share)
+        self.headings.append(HEADING_UNDECIDED)
         onset = max(cfg.off_route_onset_answers, cfg.off_route_node_onset_answers)
         excess = len(self.shares) - (max(cfg.off_route_persist_steps, cfg.off_route_streak) + onset + 1)
         if excess > 0:
             del self.shares[:excess]
             del self.node_shares[:excess]
+            del self.headings[:excess]
             self._first = max(self._first - excess, 0)
 
-    def _off_step(self, edge: int, offset_m: float, support: float, post: Posterior | None) -> RoutePoint | None:
+    def _off_step(
+        self, edge: int, offset_m: float, support: float, post: Posterior | None, heading: PdrHeading | None = None
+    ) -> RoutePoint | None:
         """Judge this answer; the point to re-plan from when the off-route test fires (with a posterior) or after
         ``off_route_steps`` confident off-route answers in a row (without)."""
         self.answers += 1
-        settling = self.reroutes == 0 and self.answers <= self.cfg.off_route_settle_steps
+        cfg = self.cfg
+        settling = self.reroutes == 0 and self.answers <= cfg.off_route_settle_steps
         if post is not None and post.edge.size:
-            off_mask = self.route_distance_m(post) > self.cfg.off_route_grace_m
+            off_mask = self.route_distance_m(post) > cfg.off_route_grace_m
             share, where = self._off_route_share(post, off_mask)
             self._keep_share(share, self.node_departure_share(post, off_mask))
             if settling or self.arrived or where is None:
                 return None
-            if not off_route_alarm(self.shares, self.cfg, self._first, self.node_shares):
+            verdict = HEADING_UNDECIDED
+            if cfg.off_route_heading_test and share >= min(cfg.off_route_mass, cfg.off_route_heading_mass):
+                verdict = self._heading_test(heading, where)
+                self.headings[-1] = verdict
+            if not off_route_alarm(self.shares, cfg, self._first, self.node_shares, verdict):
                 return None
             return self._point(*where)
         if settling:
@@ -368,21 +549,26 @@ class Guide:
         posterior: Posterior | None = None,
         lead_m: float = 0.0,
         speed_mps: float = 0.0,
+        heading: PdrHeading | None = None,
     ) -> Guidance:
         """The guidance at the matched point ``offset_m`` metres along ``edge`` (from its u end), which the
         matcher supports with ``support`` (0..1); ``posterior`` the filter's particles at its newest step
         (off-route is then judged on them, see the module docstring); ``lead_m`` metres the walker has walked
-        since the matched step and ``speed_mps`` their recent walking speed (m/s), for ``next``."""
+        since the matched step and ``speed_mps`` their recent walking speed (m/s), for ``next``; ``heading``
+        the PDR's newest steps, for the heading test (``GuideConfig.off_route_heading_test``)."""
         rerouted = False
-        here = self._off_step(edge, offset_m, support, posterior)
+        here = self._off_step(edge, offset_m, support, posterior, heading)
         if here is not None:
             self.route = plan_route(self.network, here, self.route.end)
             self.progress_m, self.off_steps, self.shares, self.node_shares, self._first = 0.0, 0, [], [], 0
+            self.headings, self._mark = [], None
             self.reroutes += 1
             rerouted = True
         p = self._on_route(edge, offset_m)
         if p is not None:
             self.progress_m = max(self.progress_m, p)
+            if self.cfg.off_route_heading_test and heading is not None:
+                self._note_node(p, heading.answered_t_s)
         remaining = max(self.route.distance_m - self.progress_m, 0.0)
         xy = self.network.interpolate([edge], [offset_m])[0]
         straight = math.hypot(float(xy[0]) - self._dest_xy[0], float(xy[1]) - self._dest_xy[1])

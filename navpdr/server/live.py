@@ -16,6 +16,7 @@ import math
 import os
 import tempfile
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,7 +28,7 @@ from navpdr.errors import InputError, NavpdrError, WalkFormatError
 from navpdr.geo import LocalFrame
 from navpdr.matching import MatchConfig
 from navpdr.matching.online import MatchSession, OnlineStep
-from navpdr.navigation.guidance import Guidance, Guide, Posterior
+from navpdr.navigation.guidance import Guidance, Guide, GuideConfig, PdrHeading, Posterior
 from navpdr.navigation.route import RoutePoint, plan_route, snap
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.pdr.stream import StreamPdr, StreamStep
@@ -35,6 +36,9 @@ from navpdr.walk import Positions, Stream, Walk, read_walk, walk_from_text
 
 #: Steps over which the walking speed for the guide's predicted arrival is taken (more than the matcher's lag).
 LEAD_STEPS = 8
+#: The newest stream PDR steps kept for the guide's heading test (``GuideConfig.off_route_heading_*``): more
+#: than its window of metres past a route node at the shortest step lengths, plus the matcher's lag.
+HEADING_STEPS = 96
 
 #: Where batches are parsed (a RAM disk when there is one).
 _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
@@ -112,7 +116,8 @@ class _Ends:
 
 
 class LiveSession:
-    """One walker's session on ``network``: feed batches with :meth:`feed`, read :meth:`state`."""
+    """One walker's session on ``network``: feed batches with :meth:`feed`, read :meth:`state` (``config`` the
+    matcher's settings, ``guide_config`` the route guide's)."""
 
     def __init__(
         self,
@@ -120,10 +125,12 @@ class LiveSession:
         network: WalkNetwork,
         destination: tuple[float, float] | None = None,
         config: MatchConfig | None = None,
+        guide_config: GuideConfig | None = None,
     ) -> None:
         self.id = session_id
         self.network = network
         self.cfg = config or MatchConfig()
+        self.guide_cfg = guide_config or GuideConfig()
         self.dest: RoutePoint | None = None if destination is None else snap(network, *destination)
         self.pdr: StreamPdr | None = None
         self.match: MatchSession | None = None
@@ -144,6 +151,8 @@ class LiveSession:
         self._match_s = 0.0
         self.timing: dict[str, float] = {}
         self._pushed: list[tuple[float, float]] = []  # (t_s, length_m) of the last steps given to the matcher
+        #: (t_s, heading_deg, length_m) of the last HEADING_STEPS steps given to the matcher (the stream PDR's)
+        self._recent: deque[tuple[float, float, float]] = deque(maxlen=HEADING_STEPS)
 
     # ---------------------------------------------------------------------------------------- input
     def check(self, batch: Walk) -> None:
@@ -207,6 +216,7 @@ class LiveSession:
         la, lo = self._frame.to_latlon(*self._raw_en)
         self.raw.append((float(la), float(lo)))
         self._pushed = [*self._pushed[-(LEAD_STEPS - 1) :], (step.t_s, step.length_m)]
+        self._recent.append((step.t_s, step.heading_deg, step.length_m))
         try:
             if step.fix is not None:
                 answers = self.match.push(step.t_s, step.length_m, step.heading_deg, *step.fix)
@@ -230,11 +240,17 @@ class LiveSession:
         if self.guide is None:
             here = RoutePoint(a.edge, a.offset_m, a.lat_deg, a.lon_deg, 0.0)
             try:
-                self.guide = Guide(self.network, plan_route(self.network, here, self.dest))
+                self.guide = Guide(self.network, plan_route(self.network, here, self.dest), self.guide_cfg)
             except NavpdrError:
                 return
         lead, speed = self._lead(a.t_s)
-        self.guidance = self.guide.update(a.edge, a.offset_m, a.support, post, lead, speed)
+        self.guidance = self.guide.update(a.edge, a.offset_m, a.support, post, lead, speed, self._heading(a))
+
+    def _heading(self, a: OnlineStep) -> PdrHeading:
+        """The newest stream PDR steps with the answer's heading bias taken off (ENU, degrees from true north),
+        for the guide's heading test."""
+        rows = np.asarray(self._recent, dtype=np.float64).reshape(-1, 3)
+        return PdrHeading(rows[:, 0], (rows[:, 1] - a.bias_deg) % 360.0, rows[:, 2], float(a.t_s))
 
     def _lead(self, t_answered_s: float) -> tuple[float, float]:
         """(metres the PDR has walked since the answered step, the walking speed over the last steps in m/s):
