@@ -88,7 +88,9 @@ class GuideConfig:
     (the matcher's first placements, while the PDR heading is not yet calibrated, may take a wrong exit);
     ``then_within_m`` metres between two instructions within which the second is announced with the first
     (0: never); ``announce_ahead_s`` seconds of walking (at the walker's recent speed) added to the predicted
-    progress that chooses ``next``, for the time an answer takes to reach the walker and stay on screen.
+    progress that chooses ``next``, for the time an answer takes to reach the walker and stay on screen;
+    ``unnamed_within_m`` metres behind the predicted progress within which an instruction that no answer has
+    named yet is still announced (0: never).
     The departure at a route node (:func:`off_route_alarm`'s ``at_node``): ``off_route_node_m`` metres (along
     the route from the progress to the node, and along the other edge from the node), ``off_route_node_share``
     the share (0..1) of the off-route weight there, ``off_route_node_mass``, ``off_route_node_streak``,
@@ -144,6 +146,9 @@ class GuideConfig:
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
     then_within_m: float = 30.0
     announce_ahead_s: float = 1.0
+    # unnamed_within_m: what say_distance calls "now" (i21i: the instructions a route planned just before them
+    # passed over, docs/server.md)
+    unnamed_within_m: float = 3.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.off_route_steps, int) and self.off_route_steps >= 1):
@@ -161,7 +166,7 @@ class GuideConfig:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
         for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s", "off_route_node_m",
                      "off_route_heading_node_m", "off_route_heading_skip_m", "off_route_heading_min_m",
-                     "off_route_heading_window_m"):  # fmt: skip
+                     "off_route_heading_window_m", "unnamed_within_m"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
@@ -336,6 +341,7 @@ class Guide:
         self._junctions: tuple[Route, npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None
         #: the heading test's verdict at each answer in ``shares`` (HEADING_*; for replays and tests)
         self.headings: list[int] = []
+        self._named: set[int] = set()  # indices of the route's instructions some answer named (next or then)
 
     def _on_route(self, edge: int, offset_m: float) -> float | None:
         """Progress (metres) of the point on the route, or None off it (with the grace past route nodes)."""
@@ -561,7 +567,7 @@ class Guide:
         if here is not None:
             self.route = plan_route(self.network, here, self.route.end)
             self.progress_m, self.off_steps, self.shares, self.node_shares, self._first = 0.0, 0, [], [], 0
-            self.headings, self._mark = [], None
+            self.headings, self._mark, self._named = [], None, set()
             self.reroutes += 1
             rerouted = True
         p = self._on_route(edge, offset_m)
@@ -593,15 +599,20 @@ class Guide:
 
     def _next(self, ahead_m: float = 0.0) -> dict[str, Any]:
         """The first instruction beyond ``ahead_m`` metres past the progress (``then`` the one after it when
-        within ``then_within_m``), or ``arrive``."""
+        within ``then_within_m``), or ``arrive``. An instruction beyond the progress itself and at most
+        ``unnamed_within_m`` behind the predicted progress that no answer on this route has named yet is not
+        passed over (a route planned a metre or two before a turn: it is announced, as ``now``, once)."""
         at = self.progress_m + ahead_m
         ins_all = self.route.instructions
         for k, ins in enumerate(ins_all):
-            if ins.distance_m > at:
+            unnamed = k not in self._named and ins.distance_m > max(self.progress_m, at - self.cfg.unnamed_within_m)
+            if ins.distance_m > at or unnamed:
+                self._named.add(k)
                 d = max(ins.distance_m - self.progress_m - ahead_m, 0.0)
                 text = instruction_text(d, ins.turn, ins.onto_street)
                 then = None
                 if k + 1 < len(ins_all) and ins_all[k + 1].distance_m - ins.distance_m <= self.cfg.then_within_m:
+                    self._named.add(k + 1)
                     nx = ins_all[k + 1]
                     then = {"distance_m": round(nx.distance_m - ins.distance_m, 1), "turn": nx.turn,
                             "onto_street": nx.onto_street, "node": nx.node}  # fmt: skip

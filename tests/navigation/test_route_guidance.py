@@ -175,6 +175,23 @@ def test_next_is_chosen_on_the_predicted_progress() -> None:
     assert c.next is not None and c.next["node"] == 2 and c.next["distance_m"] == pytest.approx(10.0)
 
 
+def test_a_turn_just_past_the_start_is_announced_once_not_passed_over() -> None:
+    """A route planned 1.5 m before B (the first matched position): the predicted progress (lead and
+    announce_ahead_s) is past B on the first answer, yet B was never named, so that answer says "now turn
+    left" (as it did not before i21i); the next answer passes over it. 5 m past the prediction it is not named."""
+    net = network()
+    r = route(net, latlon(98.5, 0), latlon(150, 100))
+    g = Guide(net, r)
+    first = g.update(*at(net, 98.5, 0), lead_m=2.1, speed_mps=1.3)
+    assert first.next is not None and first.next["node"] == 2 and first.next["text"] == "now turn left onto 五条通"
+    second = g.update(*at(net, 98.5, 0), lead_m=2.1, speed_mps=1.3)
+    assert second.next is not None and second.next["node"] == 4
+    off = Guide(net, r, GuideConfig(unnamed_within_m=0.0)).update(*at(net, 98.5, 0), lead_m=2.1, speed_mps=1.3)
+    assert off.next is not None and off.next["node"] == 4  # the behaviour before: passed over
+    far = Guide(net, r).update(*at(net, 98.5, 0), lead_m=6.5, speed_mps=0.0)
+    assert far.next is not None and far.next["node"] == 4
+
+
 # ------------------------------------------------------------------------------------------ the off-route test
 def test_route_distance_along_the_graph() -> None:
     """0 on the route; from a route node along the graph otherwise: 5 m down South St from B, 10 m down Side
