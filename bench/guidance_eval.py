@@ -591,14 +591,16 @@ def report_tune(rows: list[Outcome]) -> None:
         print(f"  {key:<12} {clean}/{len(fol)}  {sum(1 for x in d if x <= 10)}/{len(det)}  {med}")
 
 
-def _independent(data: Path) -> None:
-    """The old check on the independent simulator's walks (their routes are not shortest paths)."""
+def _independent(data: Path, heading_test: bool = False) -> None:
+    """The old check on the independent simulator's walks (their routes are not shortest paths); with the
+    heading test when ``heading_test``."""
     for w in sorted((data / "sim-independent").glob("*.csv")):
         tj = w.with_name(w.name.removesuffix(".csv") + ".truth.json")
         truth = json.loads(tj.read_text())
         net = _net(Path(str(truth["map"])).stem)
         last = truth["steps"][-1]
-        live = _Recorder("eval", net, (float(last["lat"]), float(last["lon"])))
+        cfg = GuideConfig(off_route_heading_test=True) if heading_test else None
+        live = _Recorder("eval", net, (float(last["lat"]), float(last["lon"])), guide_config=cfg)
         for seq, body in enumerate(split_batches(w.read_text())):
             live.feed(seq, parse_batch(body))
         alarms = [t for t, _, off in live.answers if off]
@@ -641,7 +643,7 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     args = ap.parse_args()
     if args.independent:
-        _independent(args.data)
+        _independent(args.data, args.heading_test)
         return
     if args.report is not None:
         _report_json(args.report, args.walks, args.detours, args.seed)

@@ -1,6 +1,7 @@
 """Off-route alarms on recorded guidance walks: why each false or late alarm happened, and other rules replayed.
 
-``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--rule old|new|node]``
+``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--grid-heading]
+[--rule old|new|node|heading]``
 
 Each DIR holds the walks ``python -m bench.guidance_eval --record DIR`` pickled (every answer on the first route
 with the filter's posterior, compacted per 0.25 m of edge, and the walk's truth). The guide does not feed back
@@ -25,7 +26,10 @@ than 10 true steps after leaving the route) or never, with the guide given by ``
 prints the best settings by followed walks without a false alarm + detours alarmed within 10 steps (and no
 false alarm before) − detours never alarmed, with each count and the median delay. ``--grid-node`` does the
 same over NODE_GRID, the settings of a departure at a route node (``GuideConfig.off_route_node_*``, i21g);
-``--rule node`` replays the one it chose (NODE_RULE, not the default).
+``--rule node`` replays the one it chose (NODE_RULE, not the default). ``--grid-heading`` replays HEADING_GRID,
+the PDR heading test's settings (``GuideConfig.off_route_heading_*``, i21i), each on every answer (re-plans
+included); it needs recordings made since the heading test (they keep the stream PDR's steps); ``--rule
+heading`` replays HEADING_RULE.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.guidance_eval import _net
+from bench.guidance_eval import _net, heading_of
 from navpdr.navigation.guidance import Guide, GuideConfig, off_route_alarm
 
 #: Metres from a route node within which off-route weight counts as "at the junction".
@@ -86,11 +90,13 @@ def load(dirs: list[Path]) -> list[Walk]:
 
 
 def replay(w: Walk, cfg: GuideConfig) -> list[tuple[int, float]]:
-    """(answer index, time) of every ``off_route`` a guide with ``cfg`` raises on the walk's recorded answers."""
+    """(answer index, time) of every ``off_route`` a guide with ``cfg`` raises on the walk's recorded answers
+    (with the PDR heading each answer had, when the recording kept it)."""
     guide = Guide(_net(w.map), w.rec["first_route"], cfg)
+    steps = w.rec.get("pdr_steps")
     alarms = []
-    for k, (t, e, off, sup, post, lead, speed) in enumerate(w.rec["kept"]):
-        if guide.update(e, off, sup, post, lead, speed).off_route:
+    for k, (t, e, off, sup, post, lead, speed, *mark) in enumerate(w.rec["kept"]):
+        if guide.update(e, off, sup, post, lead, speed, heading_of(steps, mark[0] if mark else None)).off_route:
             alarms.append((k, t))
     return alarms
 
@@ -239,7 +245,7 @@ def shares_on_first_route(w: Walk, cfg: GuideConfig) -> tuple[np.ndarray, np.nda
     ``cfg`` that never alarms, replayed (its progress is the progress of any guide up to its first alarm)."""
     guide = Guide(_net(w.map), w.rec["first_route"], replace(cfg, off_route_settle_steps=10**9))
     shares, nodes = [], []
-    for _t, e, off, sup, post, lead, speed in w.rec["kept"]:
+    for _t, e, off, sup, post, lead, speed, *_ in w.rec["kept"]:
         guide.update(e, off, sup, post, lead, speed)
         has = post is not None and post.edge.size
         shares.append(guide.shares[-1] if has else 0.0)
@@ -277,6 +283,59 @@ NODE_GRID: dict[str, tuple[Any, ...]] = {
 #: --rule node: the departure at a route node as --grid-node chose it on the --seed 1 and 3 walks (i21g; not the
 #: default: more false alarms on the held-out --seed 0 walks, docs/server.md).
 NODE_RULE = replace(GuideConfig(), off_route_node_mass=0.9, off_route_node_onset_share=0.4)
+
+
+#: --grid-heading: the PDR heading test (i21i, ``GuideConfig.off_route_heading_*``), every combination on
+#: GuideConfig's other defaults, each replayed on every answer (re-plans included, as live).
+HEADING_GRID: dict[str, tuple[Any, ...]] = {
+    "off_route_heading_skip_m": (0.0, 1.0),
+    "off_route_heading_min_m": (1.5,),
+    "off_route_heading_count_ahead": (True, False),
+    "off_route_heading_streak": (0, 1, 2),
+    "off_route_heading_mass": (0.8, 0.95),
+    "off_route_heading_hold": (True, False),
+}
+
+#: --rule heading: the heading test as --grid-heading chose it on the --seed 1 and 3 walks (i21i).
+HEADING_RULE = replace(GuideConfig(), off_route_heading_test=True)
+
+
+_WALKS: list[Walk] = []  # the walks --grid-heading's worker processes inherit (forked)
+
+
+def _score_setting(setting: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    return setting, score(_WALKS, replace(GuideConfig(), off_route_heading_test=True, **setting))
+
+
+def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
+    """Per HEADING_GRID setting, replayed on every answer (:func:`score`): followed walks without a false alarm,
+    detours alarmed within WITHIN steps with no false alarm before, never alarmed, the median delay; the best
+    30 by clean + within − never, then the default guide's row."""
+    import itertools
+    from concurrent.futures import ProcessPoolExecutor
+
+    keys = list(HEADING_GRID)
+    settings = [dict(zip(keys, v, strict=True)) for v in itertools.product(*HEADING_GRID.values())]
+    settings = [s for s in settings if s["off_route_heading_streak"] or s["off_route_heading_mass"] == 0.8]
+    settings = [s for s in settings if s["off_route_heading_streak"] != 1 or s["off_route_heading_mass"] == 0.8]
+    settings = [s for s in settings if s["off_route_heading_streak"] or s["off_route_heading_hold"]]
+    import multiprocessing
+
+    _WALKS[:] = walks
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
+        rows = list(ex.map(_score_setting, settings))
+    base = score(walks, GuideConfig())
+    print(f"grid-heading: {len(rows)} settings; followed clean (of {base['followed']}), detours within {WITHIN} "
+          f"steps with no false alarm before, never alarmed (of {base['detours']}), median delay")  # fmt: skip
+
+    def line(r: dict[str, Any]) -> str:
+        med = float(np.median(r["delays"])) if r["delays"] else math.nan
+        return f"{r['clean']:3d} {r['within_clean']:3d} {r['never']:3d} {med:4.1f}"
+
+    ranked = sorted(rows, key=lambda r: (-(r[1]["clean"] + r[1]["within_clean"] - r[1]["never"]), -r[1]["clean"]))
+    for setting, r in ranked[:30]:
+        print(f"  {line(r)}  " + " ".join(f"{k.removeprefix('off_route_heading_')}={v}" for k, v in setting.items()))
+    print(f"  {line(base)}  the default guide (no heading test)")
 
 
 def grid(walks: list[Walk], space: dict[str, tuple[Any, ...]] | None = None) -> None:
@@ -357,24 +416,30 @@ def main() -> None:
     ap.add_argument("--classify", action="store_true")
     ap.add_argument("--grid", action="store_true")
     ap.add_argument("--grid-node", action="store_true", help="replay NODE_GRID (the departure at a route node)")
-    rules = "old: i21b-i21d; new: the default (i21e's test); node: i21g's departure at a node, not the default"
-    ap.add_argument("--rule", choices=("old", "new", "node"), default="new", help=f"the guide for --classify ({rules})")
+    ap.add_argument("--grid-heading", action="store_true", help="replay HEADING_GRID (the PDR heading test)")
+    ap.add_argument("--jobs", type=int, default=2, help="processes for --grid-heading")
+    rules = ("old: i21b-i21d; new: the default guide; node: i21g's departure at a node, not the default; heading: "
+             "the PDR heading test (HEADING_RULE)")  # fmt: skip
+    ap.add_argument("--rule", choices=("old", "new", "node", "heading"), default="new",
+                    help=f"the guide for --classify ({rules})")  # fmt: skip
     args = ap.parse_args()
     walks = load(args.dirs)
     old = replace(GuideConfig(), off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
-    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE}[args.rule]
+    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": HEADING_RULE}[args.rule]
     r = score(walks, cfg)
     d = r["delays"]
     print(f"{len(walks)} walks; --rule {args.rule}: followed without a false alarm {r['clean']}/{r['followed']}; "
           f"detours alarmed within {WITHIN} steps {r['within']}/{r['detours']} (with no false alarm before "
           f"{r['within_clean']}), never {r['never']}; delay p50 {np.median(d) if d else math.nan:g}, "
           f"all {d}")  # fmt: skip
-    if args.classify and not (args.grid or args.grid_node):
+    if args.classify and not (args.grid or args.grid_node or args.grid_heading):
         report_causes(walks, cfg)
     if args.grid:
         grid(walks)
     if args.grid_node:
         grid(walks, NODE_GRID)
+    if args.grid_heading:
+        grid_heading(walks, args.jobs)
 
 
 if __name__ == "__main__":

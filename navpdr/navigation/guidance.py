@@ -98,7 +98,8 @@ class GuideConfig:
     departure (0 answers: as for any departure).
     The heading test (:func:`heading_verdict`, on when ``off_route_heading_test``): the PDR steps since the
     answer that last placed the walker on the route within ``off_route_heading_node_m`` metres (along the
-    route) of a route intersection, from ``off_route_heading_skip_m`` metres past that node, at least
+    route) of a route intersection, from ``off_route_heading_skip_m`` metres past that node (past that answer
+    when not ``off_route_heading_count_ahead``: the answer may lag the walker), at least
     ``off_route_heading_min_m`` metres of them and at most ``off_route_heading_window_m`` metres walked past
     the node; their mean heading *agrees* with a bearing within ``off_route_heading_agree_deg`` degrees when it
     is also nearer to it than to the other by ``off_route_heading_margin_deg`` degrees. Agreeing with the
@@ -131,17 +132,22 @@ class GuideConfig:
     off_route_node_onset_answers: int = 0
     off_route_node_onset_share: float = 0.1
     off_route_settle_steps: int = 20
-    # the heading test (i21i): see docs/server.md for how the constants were chosen and whether it is the default
+    # the heading test (i21i): skip_m, min_m, count_ahead, streak, mass and hold chosen with ``python -m
+    # bench.offroute_eval --grid-heading`` on the --seed 1 and 3 walks (the most followed walks without a false
+    # alarm + detours within 10 steps - never alarmed; skip 0 and 1 m tie); node_m, window_m, agree_deg and
+    # margin_deg set by hand, not tuned. Held out on --seed 0 and 2: docs/server.md (i21i), which says whether
+    # it is the default
     off_route_heading_test: bool = False
     off_route_heading_node_m: float = 15.0
-    off_route_heading_skip_m: float = 2.0
-    off_route_heading_min_m: float = 3.0
+    off_route_heading_skip_m: float = 1.0
+    off_route_heading_min_m: float = 1.5
     off_route_heading_window_m: float = 30.0
     off_route_heading_agree_deg: float = 30.0
     off_route_heading_margin_deg: float = 20.0
-    off_route_heading_mass: float = 0.8
+    off_route_heading_mass: float = 0.95
     off_route_heading_streak: int = 2
     off_route_heading_hold: bool = True
+    off_route_heading_count_ahead: bool = False
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
     then_within_m: float = 30.0
@@ -474,7 +480,8 @@ class Guide:
         end = np.cumsum(length)
         if end.size == 0 or end[-1] - max(m.ahead_m, 0.0) > cfg.off_route_heading_window_m:
             return None
-        use = end - 0.5 * length >= max(m.ahead_m + cfg.off_route_heading_skip_m, 0.0)
+        ahead = m.ahead_m if cfg.off_route_heading_count_ahead else min(m.ahead_m, 0.0)
+        use = end - 0.5 * length >= max(ahead + cfg.off_route_heading_skip_m, 0.0)
         if float(length[use].sum()) < max(cfg.off_route_heading_min_m, 1e-9):
             return None
         e, n = float(np.dot(length[use], np.sin(h[use]))), float(np.dot(length[use], np.cos(h[use])))

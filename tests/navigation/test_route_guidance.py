@@ -4,10 +4,21 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from navpdr.errors import ConfigError
-from navpdr.navigation.guidance import Guide, GuideConfig, Posterior, off_route_alarm
+from navpdr.navigation.guidance import (
+    HEADING_DEPARTED,
+    HEADING_ON_ROUTE,
+    HEADING_UNDECIDED,
+    Guide,
+    GuideConfig,
+    PdrHeading,
+    Posterior,
+    heading_verdict,
+    off_route_alarm,
+)
 from navpdr.navigation.route import route
 
 from .routenets import at, latlon, network
@@ -285,3 +296,98 @@ def test_a_departure_at_a_node_needs_fewer_answers() -> None:
     assert off_route_alarm([*sharp, 1.0, 1.0], cfg, at_node=[0.5] * 11)
     assert not off_route_alarm([0.0] * 6 + [0.6, 0.9], cfg, at_node=[1.0] * 8)
     assert not off_route_alarm(sharp, cfg, first=len(sharp), at_node=[1.0] * 9)  # still settling
+
+
+# ------------------------------------------------------------------------------------------ the heading test (i21i)
+STEP_M, STEP_S = 0.7, 0.5  # the constructed walks' step length (m) and period (s)
+
+
+def _walk_at_b(net: object, cfg: GuideConfig, turn_north: bool, share: list[float]) -> tuple[list[bool], Guide]:
+    """A walker comes east along East St to B (x = 100 m) one 0.7 m step per answer and there turns north onto
+    五条通 with the route (``turn_north``) or goes straight on along East St, off the route (a detour). The PDR
+    heading (each answer sees the steps up to 3 beyond the one it places) says which. The filter puts
+    ``share[i]`` of its weight on East St past B at answer i, 1.4 m ahead of the answer (off the route), and the
+    rest on 五条通 (on it); the answer is the heavier point. The alarms raised, and the guide."""
+    r = route(net, latlon(20, 0), latlon(150, 100))  # type: ignore[arg-type]
+    g = Guide(net, r, cfg)  # type: ignore[arg-type]
+    n = len(share)
+    walked = np.arange(n + 4) * STEP_M  # metres from x = 90 after each step
+    heading = np.where((walked <= 10.0) | ~np.bool_(turn_north), 90.0, 0.0)
+    t = np.arange(n + 4) * STEP_S
+    alarms = []
+    for i, s in enumerate(share):
+        x = 90.0 + walked[i]
+        east = (max(x, 101.5) + 1.4, 0.0)
+        north = (100.0, max(x - 100.0, 0.0) + 1.4) if x > 100.0 else (x + 1.4, 0.0)
+        post = _posterior(net, [east, north], [s, 1.0 - s])
+        ans = east if s >= 0.5 else (north if x > 100.0 else (x, 0.0))
+        pdr = PdrHeading(t[: i + 4], heading[: i + 4], np.full(i + 4, STEP_M), float(t[i]))
+        alarms.append(g.update(*at(net, *ans), 0.9, post, heading=pdr).off_route)  # type: ignore[arg-type]
+    return alarms, g
+
+
+#: The junction lag: the filter goes straight on at B while the walker turns north with the route, the weight
+#: leaving the route at once (as at a real departure) and coming back to the route 12 answers later.
+LAG = [0.0] * 16 + [1.0] * 12 + [0.0] * 6
+#: A slow detour (the kyoto-station 51507 shape, docs/server.md): no answer at most 0.1 off the route among
+#: the 4 before the streak, so the default test waits for its 30-answer persistence.
+SLOW = [0.0] * 14 + [0.02, 0.11, 0.41, 0.79, 0.949, 0.98] + [1.0] * 14
+
+
+def test_a_junction_lag_is_held_back_when_the_pdr_heading_follows_the_route() -> None:
+    """The default guide alarms on the junction lag (a false alarm); with the heading test, the PDR heading since
+    B agrees with 五条通 (the route's next leg, north) and not with East St (where the weight went), so the
+    alarm is held back."""
+    net = network()
+    base = GuideConfig(off_route_settle_steps=0)
+    assert any(_walk_at_b(net, base, True, LAG)[0])
+    alarms, g = _walk_at_b(net, replace(base, off_route_heading_test=True), True, LAG)
+    assert not any(alarms) and HEADING_ON_ROUTE in g.headings
+
+
+def test_a_detour_is_confirmed_sooner_when_the_pdr_heading_follows_the_branch() -> None:
+    """The same walk going straight on at B (a detour): the default guide alarms only at its persistence; with
+    the heading test the PDR heading since B agrees with East St and not with 五条通, and the alarm comes once
+    ``off_route_heading_streak`` answers had ``off_route_heading_mass`` off the route."""
+    net = network()
+    base = GuideConfig(off_route_settle_steps=0)
+    slow_default = _walk_at_b(net, base, False, SLOW)[0]
+    assert not any(slow_default)  # within these 34 answers: the persistence (30 in a row) is not reached
+    cfg = replace(base, off_route_heading_test=True)
+    alarms, g = _walk_at_b(net, cfg, False, SLOW)
+    first = alarms.index(True)
+    high = [k for k, s in enumerate(SLOW) if s >= cfg.off_route_heading_mass]
+    assert first == high[cfg.off_route_heading_streak - 1] and g.reroutes == 1
+    assert first - 14 <= 10  # within 10 answers (steps) of reaching B
+    held = _walk_at_b(net, replace(cfg, off_route_heading_streak=0), False, SLOW)[0]
+    assert not any(held)  # the confirmation is what alarms: without it, as the default
+    hold = _walk_at_b(net, replace(cfg, off_route_heading_hold=False), True, LAG)[0]
+    assert any(hold)  # and the hold is what keeps the junction lag quiet
+    # the same sharp departure the default test alarms on still alarms with the heading test
+    sharp = [0.0] * 16 + [1.0] * 12
+    assert any(_walk_at_b(net, base, False, sharp)[0]) and any(_walk_at_b(net, cfg, False, sharp)[0])
+
+
+def test_heading_verdict_needs_agreement_and_a_margin() -> None:
+    cfg = GuideConfig()
+    assert heading_verdict(85.0, 0.0, 90.0, cfg) == HEADING_DEPARTED
+    assert heading_verdict(355.0, 0.0, 90.0, cfg) == HEADING_ON_ROUTE  # across north
+    assert heading_verdict(45.0, 0.0, 90.0, cfg) == HEADING_UNDECIDED  # halfway: agrees with neither
+    assert heading_verdict(10.0, 0.0, 25.0, cfg) == HEADING_UNDECIDED  # both within 30°: no margin
+    assert heading_verdict(180.0, 0.0, 90.0, cfg) == HEADING_UNDECIDED  # back the way they came
+
+
+def test_heading_since_node_waits_for_the_steps_past_the_node_and_forgets_far_ones() -> None:
+    """No mark before any answer near a route intersection; too few metres past B: None; far past B (beyond
+    the window): None."""
+    net = network()
+    cfg = GuideConfig(off_route_heading_test=True, off_route_settle_steps=0)
+    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), cfg)
+    steps = PdrHeading(np.arange(80) * STEP_S, np.zeros(80), np.full(80, STEP_M), 0.0)
+    assert g.heading_since_node(steps) is None
+    g.update(*at(net, 99.5, 0), heading=PdrHeading(steps.t_s[:1], steps.heading_deg[:1], steps.length_m[:1], 0.0))
+    few = PdrHeading(steps.t_s[:3], steps.heading_deg[:3], steps.length_m[:3], 0.0)
+    assert g.heading_since_node(few) is None
+    some = PdrHeading(steps.t_s[:12], steps.heading_deg[:12], steps.length_m[:12], 0.0)
+    assert g.heading_since_node(some) == pytest.approx(0.0)
+    assert g.heading_since_node(steps) is None  # 55 m past B: beyond off_route_heading_window_m
