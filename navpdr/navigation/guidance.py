@@ -135,8 +135,8 @@ class GuideConfig:
     # the heading test (i21i): skip_m, min_m, count_ahead, streak, mass and hold chosen with ``python -m
     # bench.offroute_eval --grid-heading`` on the --seed 1 and 3 walks (the most followed walks without a false
     # alarm + detours within 10 steps - never alarmed; skip 0 and 1 m tie); node_m, window_m, agree_deg and
-    # margin_deg set by hand, not tuned. Held out on --seed 0 and 2: docs/server.md (i21i), which says whether
-    # it is the default
+    # margin_deg set by hand, not tuned. Off by default: on the held-out --seed 0 walks it raised more false alarms
+    # (the filter's weight past a turning node ahead of a walker still coming straight in; docs/server.md, i21i)
     off_route_heading_test: bool = False
     off_route_heading_node_m: float = 15.0
     off_route_heading_skip_m: float = 1.0
