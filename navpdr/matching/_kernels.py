@@ -17,11 +17,13 @@ Flat inputs (built once per :class:`MatchGraph` by :func:`pack_graph`):
   edge (N·D, −1 padding), leaving direction (N·D);
 * ``dims`` int64: E, V, N, D.
 
-State ``fs`` (9, P) float64 rows: offset m, bias deg, step-length scale, distance walked m, normalised
+State ``fs`` (11, P) float64 rows: offset m, bias deg, step-length scale, distance walked m, normalised
 weight, gait slope (relative change of step length per Hz of cadence), the step's effective scale
-(scale × (1 + slope × cadence deviation), what the history records as the particle's scale), and the mean
+(scale × (1 + slope × cadence deviation), what the history records as the particle's scale), the mean
 of the particle's GNSS error estimate east, north (metres; Rao-Blackwellised, see
-:meth:`navpdr.matching.filter.ParticleFilter.step`);
+:meth:`navpdr.matching.filter.ParticleFilter.step`), and the turn in progress (:func:`_turning`): steps
+spent turning round (0: not turning) and the side it turns to (+1 clockwise, −1 anticlockwise, 0 not yet
+known);
 ``st`` (4, P) int64 rows: edge, direction (±1), node crossed this step (−1), resampling parent.
 """
 
@@ -52,8 +54,8 @@ CORNER_BACK_DEG = 160.0
 CORNER_HALF_SHARE = 0.45
 
 # rows of the state arrays
-OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY = range(9)
-N_FLOAT_ROWS = 9
+OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY, TURN, TSIDE = range(11)
+N_FLOAT_ROWS = 11
 EDGE, DIR, VIA, PARENT = range(4)
 
 
@@ -71,7 +73,11 @@ class KernelParams(NamedTuple):
     ``pause_sigma`` and ``pause_before`` (metres), ``pause_floor`` of the pause likelihood (nan: cue off);
     ``corner_r`` (metres) the radius walkers round bends on (0: corners as drawn); ``adapt_min`` the adaptive
     particle count's least count (0: every step steps all particles) and ``adapt_near`` (metres) how near the
-    node ahead a particle brings the full count back (see :func:`target_count`).
+    node ahead a particle brings the full count back (see :func:`target_count`); the turn in progress
+    (:func:`_turning`): ``tr_steps`` its longest duration (steps; 0: off), ``tr_height`` the height of its
+    heading likelihood (:func:`sweep_agree`), ``tr_adv`` the share of a step a turning particle advances,
+    ``tr_tol`` (degrees) how near the reverse bearing the heading ends it, ``tr_mid`` the heading-driven
+    per-step probability of starting one mid-edge.
     """
 
     k_head: float
@@ -104,6 +110,11 @@ class KernelParams(NamedTuple):
     corner_r: float
     adapt_min: float
     adapt_near: float
+    tr_steps: float
+    tr_height: float
+    tr_adv: float
+    tr_tol: float
+    tr_mid: float
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
@@ -410,6 +421,8 @@ def _exit_slot(
             agree = par.turn_floor + _agree(adj_brg[base + s] - h, par.k_turn)
             if ce == e and adj_d[base + s] == -de:
                 back = s
+                if par.tr_steps > 0.0:  # turning round: the walker heads sideways first
+                    agree = par.turn_floor + _agree(_off_half_deg(h - adj_brg[base + s]), par.k_turn)
                 wt = uq * agree
                 tot_p += par.uturn * agree
             else:
@@ -501,6 +514,74 @@ def _pause_lik(ln: float, off: float, direction: int, u: int, v: int, adj_e: Any
 
 
 @nb.njit(cache=True)
+def _wrap(x_deg: float) -> float:
+    """``x_deg`` wrapped to [−180, 180) degrees."""
+    return (x_deg + 180.0) % 360.0 - 180.0
+
+
+@nb.njit(cache=True)
+def _off_half_deg(diff_deg: float) -> float:
+    """Degrees by which a heading ``diff_deg`` off the reverse bearing is more than 90° off it: 0 for any
+    heading turned at least 90° from the arrival bearing, up to 90 for one straight on."""
+    return max(abs(_wrap(diff_deg)) - 90.0, 0.0)
+
+
+@nb.njit(cache=True)
+def sweep_agree(heading_deg: float, arrive_deg: float, side: float, kappa: float, height: float) -> float:
+    """Heading agreement of a particle turning round (:func:`_turning`): ``height`` × the von Mises
+    agreement (κ ``kappa``, 1/rad²) of the corrected heading with the nearest bearing of the sweep from the
+    arrival bearing ``arrive_deg`` round to the reverse one, clockwise for ``side`` +1, anticlockwise for −1;
+    ``height`` / 2 for ``side`` 0 (the sweep's side not yet known: every heading is on one of the two).
+    ``height`` is the density of a heading spread evenly over a half circle relative to the peak of the
+    heading likelihood's (σ √(2/π), σ its spread in radians), so a sweep explains a heading
+    on it less well than a way pointing that way does, as a broad density must."""
+    if side == 0.0:
+        return 0.5 * height
+    x = side * _wrap(heading_deg - arrive_deg)
+    if x >= 0.0:
+        return height
+    return height * _agree(min(-x, 180.0 + x), kappa)
+
+
+@nb.njit(cache=True)
+def _turning(
+    par: Any,
+    length: Any,
+    adj_e: Any,
+    d: int,
+    eu: Any,
+    ev: Any,
+    e: int,
+    o: float,
+    de: int,
+    arrive: float,
+    hh: float,
+    dd: float,
+    steps: float,
+    side: float,
+) -> tuple[float, int, int, float, float, float, bool]:
+    """One step of a particle turning round at offset ``o`` of edge ``e`` (arrival direction ``de``, bearing
+    ``arrive`` degrees; ``steps`` spent turning, ``side`` of the sweep), corrected PDR heading ``hh``, step
+    length ``dd`` (metres). While it turns it advances ``par.tr_adv`` × ``dd`` along ``de`` (not past the
+    edge's end) and the side is fixed once ``hh`` is 45° off the arrival bearing. It stops turning when ``hh``
+    is within ``par.tr_tol`` of the reverse bearing (reversed), or after ``par.tr_steps`` steps (as it
+    arrived; reversed at a dead end). Returns (offset, dir, node to record as crossed or −1, steps, side,
+    metres walked, still turning)."""
+    reverse = abs(_wrap(hh - arrive - 180.0)) <= par.tr_tol
+    ln = length[e]
+    at_node = o >= ln if de > 0 else o <= 0.0
+    node = (ev[e] if de > 0 else eu[e]) if at_node else -1
+    if reverse or steps >= par.tr_steps:
+        if reverse or (at_node and _degree(adj_e, node, d) == 1):
+            return o, -de, node, 0.0, 0.0, 0.0, False
+        return o, de, -1, 0.0, 0.0, 0.0, False
+    if side == 0.0 and abs(_wrap(hh - arrive)) >= 45.0:
+        side = 1.0 if _wrap(hh - arrive) > 0.0 else -1.0
+    o2 = min(max(o + de * par.tr_adv * dd, 0.0), ln)
+    return o2, de, -1, steps + 1.0, side, abs(o2 - o), True
+
+
+@nb.njit(cache=True)
 def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: int) -> None:
     """1. Resample (systematic) ``n`` particles from the ``n_from`` active ones when the effective sample size
     of their weights is below ``par.ess_min`` (scaled to ``n_from`` of all the columns) or the count changes,
@@ -533,6 +614,8 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
     for i in range(n, n_from):
         parent[i] = 0
     f_old = fs[: DIST + 1].copy()
+    tr_on = par.tr_steps > 0.0
+    t_old = fs[TURN : TSIDE + 1].copy() if tr_on else fs[TURN:TURN]
     g_old = gait.copy()
     bx_old, by_old = gbx.copy(), gby.copy()
     i_old = st[: DIR + 1].copy()
@@ -555,6 +638,8 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
         gi_ = g_old[p] + rg * rough_g[i] if rg > 0.0 else g_old[p]
         gait[i] = min(max(gi_, -gmax), gmax)
         gbx[i], gby[i] = bx_old[p], by_old[p]
+        if tr_on:
+            fs[TURN, i], fs[TSIDE, i] = t_old[0, p], t_old[1, p]
         o = f_old[OFF, p]
         if ro > 0.0:
             o += ro * rough[2 * n + i]
@@ -623,12 +708,14 @@ def _cross_nodes(
     h: float,
     u0: float,
     dist: float,
-) -> tuple[int, int, float, int, float, float]:
+) -> tuple[int, int, float, int, float, float, bool]:
     """Carry a particle at offset ``o`` past an end of edge ``e`` (walked ``de``) on through the nodes: at each
     the exit rule (:func:`_exit_slot`, look-ahead heading ``h`` = ahead − bias) with the uniform ``u0`` for the
     first node and fresh draws after it; with ``par.corner_r`` > 0 the walker rounds each bend, so moves on
-    by its cut (added to ``dist``, metres walked). Returns (edge, dir, offset, last node crossed, dist, the
-    product of the exits' prior / proposal ratios, 1 without a turn-back proposal)."""
+    by its cut (added to ``dist``, metres walked). With the turn in progress on (``par.tr_steps`` > 0) a turn
+    back chosen at a node stops the particle there, at the end of its arrival edge (what it would have walked
+    on is taken off ``dist``). Returns (edge, dir, offset, last node crossed, dist, the product of the exits'
+    prior / proposal ratios (1 without a turn-back proposal), whether a turn round starts at the node)."""
     gv = _views(gf, gi, dims)
     length, base, cum, travel, adj_brg = gv.length, gv.base, gv.cum, gv.travel, gv.adj_brg
     eu, ev, fv1, ls1, adj_e, adj_d = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e, gv.adj_d
@@ -646,6 +733,9 @@ def _cross_nodes(
         u01 = u0 if hops == 0 else _uniform(rs)
         slot, r = _exit_slot(adj_e, adj_d, adj_brg, scratch, node, d, e, de, h, u01, par)
         ratio *= r
+        if par.tr_steps > 0.0 and adj_e[node * d + slot] == e and adj_d[node * d + slot] == -de:
+            # a turn round starts at the node: the particle waits there (it has not walked the rest)
+            return e, de, ln if de > 0 else 0.0, v, dist - rem, ratio, True
         if radius > 0.0:  # the walker rounds the bend: on the graph they are that much further on
             arrive = _arrival_deg(cum, base, fv1, ls1, travel, e, de, ln)
             half = CORNER_HALF_SHARE * min(ln, length[adj_e[node * d + slot]])
@@ -659,7 +749,7 @@ def _cross_nodes(
         hops += 1
     if o > ln or o < 0.0:  # pathological (zero-length loops): clamp onto the edge
         o = min(max(o, 0.0), ln)
-    return e, de, o, v, dist, ratio
+    return e, de, o, v, dist, ratio, False
 
 
 @nb.njit(cache=True)
@@ -673,6 +763,25 @@ def _mid_proposal(
     jj, _g = _seg1(cum, base, fv1, ls1, e, off)
     back = travel[3 * jj - de]
     return float(par.uturn_mid + (par.uturn_mid_q - par.uturn_mid) * _agree(h - back, par.k_turn))
+
+
+@nb.njit(cache=True)
+def _bearing_at(cum: Any, base: Any, fv1: Any, ls1: Any, travel: Any, e: int, off: float, de: int) -> float:
+    """Travel bearing (degrees) at offset ``off`` of edge ``e`` walked in direction ``de``."""
+    jj, _g = _seg1(cum, base, fv1, ls1, e, off)
+    return float(travel[3 * jj + de])
+
+
+@nb.njit(cache=True)
+def _mid_turn_round(
+    travel: Any, cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float, de: int, h: float, par: Any
+) -> float:
+    """Per-step probability that a particle at ``off`` on edge ``e`` walking ``de`` starts turning round
+    mid-edge, besides the prior ``uturn_mid``: ``tr_mid`` × the von Mises agreement (κ of the exit choice)
+    of the corrected look-ahead heading ``h`` (degrees) with the nearest bearing turned at least 90° off
+    the edge's (:func:`_off_half_deg`)."""
+    back = _bearing_at(cum, base, fv1, ls1, travel, e, off, -de)
+    return float(par.tr_mid * _agree(_off_half_deg(h - back), par.k_turn))
 
 
 @nb.njit(cache=True)
@@ -708,7 +817,11 @@ def _move(
     k_head = par.k_head
     nrm = np.empty(3 * n)
     fill_normal(rs, nrm)
-    uni = np.empty(2 * n if p_mid > 0.0 else n)
+    tr_on = par.tr_steps > 0.0
+    tr_mid = tr_on and par.tr_mid > 0.0
+    mid_on = p_mid > 0.0 or tr_mid
+    turn, tside = fs[TURN], fs[TSIDE]
+    uni = np.empty(2 * n if mid_on else n)
     fill_uniform(rs, uni)
     scratch = np.empty(d)
     poor = 0.0
@@ -722,26 +835,67 @@ def _move(
         dd = (1.0 + s_noise * nrm[2 * n + i]) * (length_m * sc)
         de = dr[i]
         e = edge[i]
-        if p_mid > 0.0:
+        o = off[i]
+        steps = turn[i] if tr_on else 0.0  # > 0: turning round; −1: a turn round starts now
+        if steps == 0.0 and mid_on:
             q = p_mid
             if q_mid > p_mid:  # the heading-informed proposal of the turn back (prior / proposal in the weight)
-                q = _mid_proposal(travel, cum, base, fv1, ls1, e, off[i], de, ahead_deg - b, par)
+                q = _mid_proposal(travel, cum, base, fv1, ls1, e, o, de, ahead_deg - b, par)
+            q_tr = _mid_turn_round(travel, cum, base, fv1, ls1, e, o, de, ahead_deg - b, par) if tr_mid else 0.0
             if uni[n + i] < q:
-                de = -de
+                if tr_on:
+                    steps = -1.0
+                else:
+                    de = -de
                 w[i] *= p_mid / q
+            elif uni[n + i] < q + q_tr:
+                steps = -1.0
             elif q > p_mid:
                 w[i] *= (1.0 - p_mid) / (1.0 - q)
         if dd < 0.0:
             dd = 0.0
-        o = off[i] + de * dd
-        dist[i] += dd
         v = -1
+        hh = heading_deg - b
+        if steps != 0.0:  # turning round (or starting to, mid-edge)
+            side = tside[i] if steps > 0.0 else 0.0
+            arrive = _bearing_at(cum, base, fv1, ls1, travel, e, o, de)
+            o, de, v, steps, side, walked, still = _turning(
+                par, length, v_.adj_e, d, v_.eu, v_.ev, e, o, de, arrive, hh, dd, max(steps, 0.0), side
+            )
+            turn[i], tside[i] = steps, side
+            if still:
+                dist[i] += walked
+                edge[i], dr[i], off[i], via[i] = e, de, o, -1
+                trav[i] = arrive
+                a = sweep_agree(hh, arrive, side, k_head, par.tr_height)
+                vm[i] = a
+                poor += a * w[i]
+                continue
+        o = o + de * dd
+        dist[i] += dd
         ln = length[e]
         if o > ln or o < 0.0:
             h = ahead_deg - b
-            e, de, o, v, walked, ratio = _cross_nodes(gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i])
+            e, de, o, v2, walked, ratio, starts = _cross_nodes(
+                gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i]
+            )
             dist[i] = walked
             w[i] *= ratio
+            v = v2 if v2 >= 0 or not tr_on else v
+            if starts:  # a turn round starts at the node the particle reached
+                arrive = _bearing_at(cum, base, fv1, ls1, travel, e, o, de)
+                o, de, v3, steps, side, walked, still = _turning(
+                    par, length, v_.adj_e, d, v_.eu, v_.ev, e, o, de, arrive, hh, 0.0, 0.0, 0.0
+                )
+                turn[i], tside[i] = steps, side
+                if still:
+                    edge[i], dr[i], off[i], via[i] = e, de, o, v
+                    trav[i] = arrive
+                    a = sweep_agree(hh, arrive, side, k_head, par.tr_height)
+                    vm[i] = a
+                    poor += a * w[i]
+                    continue
+                v = v3  # reversed at once: the heading already points back
         edge[i], dr[i], off[i], via[i] = e, de, o, v
         jj, _g = _seg1(cum, base, fv1, ls1, e, o)
         t = travel[3 * jj + de]

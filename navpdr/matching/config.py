@@ -145,6 +145,8 @@ class Heading(Part):
             "relock_steps": float(self.relock_steps),
             "relock_share": self.relock_share,
             "off_floor": self.offgraph_floor,
+            # a heading spread evenly over a half circle, relative to the peak of this likelihood's density
+            "tr_height": math.radians(self.heading_sigma_deg) * math.sqrt(2.0 / math.pi),
         }
 
 
@@ -169,7 +171,21 @@ class Motion(Part):
     a mid-edge turn back with up to that per-step probability, reached when the corrected look-ahead heading
     points straight back along the edge (:func:`navpdr.matching._kernels._mid_proposal`); ``uturn_proposal``
     > 0 draws the exit at a node with that turn-back prior instead of ``uturn_prob``. 0: drawn from the
-    prior (off)."""
+    prior (off).
+
+    Turning round (``turn_round_steps`` > 0; 0: off, turn backs are taken at a point in no time): a turn
+    back — the exit back along the arrival edge at a node (always at a dead end) or the mid-edge one — starts
+    a turn in progress instead of reversing the particle at once. For at most ``turn_round_steps`` steps the
+    particle advances ``turn_round_advance`` of each step (0: on the spot) along its arrival direction, and its
+    heading likelihood is that of the nearest bearing on the sweep from the arrival bearing round to the
+    reverse one (either side until the corrected heading has turned 45° off the arrival bearing, then that
+    side), so a side way it sweeps past does not judge it. It leaves the turn reversed once the corrected
+    heading is within ``turn_round_tol_deg`` of the reverse bearing (then walks that step back), else
+    after ``turn_round_steps`` steps it goes on as it arrived (reversed at a dead end). With the mode on, the
+    turn-back exit's heading agreement is that of the nearest bearing turned at least 90° off the arrival
+    bearing (a walker starting to turn round heads sideways first); ``turn_round_mid_prob`` adds a per-step
+    probability of starting a turn round mid-edge, times the same agreement of the corrected look-ahead
+    heading (the model's own transition, no weight correction)."""
 
     NAME: ClassVar[str] = "motion"
     scale_prior: str = "normal"
@@ -192,6 +208,10 @@ class Motion(Part):
     lookahead_steps: int = 3
     uturn_mid_proposal: float = 0.0
     uturn_proposal: float = 0.0
+    turn_round_steps: int = 0
+    turn_round_advance: float = 0.0
+    turn_round_tol_deg: float = 30.0
+    turn_round_mid_prob: float = 0.0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -214,6 +234,10 @@ class Motion(Part):
         need(self.uturn_mid_prob > 0 or self.uturn_mid_proposal == 0, msg="uturn_mid_proposal needs uturn_mid_prob > 0")
         need(self.uturn_prob > 0 or self.uturn_proposal == 0, msg="uturn_proposal needs uturn_prob > 0")
         need(self.lookahead_steps >= 1, msg="lookahead_steps must be >= 1")
+        need(0 <= self.turn_round_steps <= 60, msg="turn_round_steps must be in [0, 60] (0: off)")
+        need(0.0 <= self.turn_round_advance <= 1.0, msg="turn_round_advance must be in [0, 1]")
+        need(0.0 < self.turn_round_tol_deg <= 90.0, msg="turn_round_tol_deg must be in (0, 90]")
+        need(0.0 <= self.turn_round_mid_prob < 1.0, msg="turn_round_mid_prob must be in [0, 1)")
 
     def kernel(self) -> dict[str, float]:
         return {
@@ -226,6 +250,10 @@ class Motion(Part):
             "uturn_q": self.uturn_proposal,
             "turn_floor": self.turn_floor,
             "gait_max": self.gait_max,
+            "tr_steps": float(self.turn_round_steps),
+            "tr_adv": self.turn_round_advance,
+            "tr_tol": self.turn_round_tol_deg,
+            "tr_mid": self.turn_round_mid_prob,
         }
 
 

@@ -28,9 +28,20 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
    per-step probability that rises towards ``uturn_mid_proposal`` as the corrected look-ahead heading points
    back along the edge, at a node with the turn-back prior ``uturn_proposal`` in the exit rule; the weight is
    multiplied by prior / proposal of the move drawn (importance sampling), so the model — the posterior in
-   expectation — is the same and only which hypotheses get particles changes;
+   expectation — is the same and only which hypotheses get particles changes. Optionally a turn back is a
+   turn in progress (``MatchConfig.motion.turn_round_steps`` > 0; 0 = off, a turn back at a point in no
+   time): the turn back chosen at a node (always at a dead end; its exit agreement then that of the nearest
+   bearing turned ≥ 90° off the arrival one) or drawn mid-edge (the prior, plus ``turn_round_mid_prob`` × the
+   same agreement of the look-ahead) puts the particle in a *turning round* state (steps spent, side of the
+   sweep): it advances ``turn_round_advance`` of each step (0: on the spot), and it leaves the state reversed
+   when the corrected heading is within ``turn_round_tol_deg`` of the reverse bearing, or as it arrived
+   after ``turn_round_steps`` steps (reversed at a dead end);
 3. weight by floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b) − bearing of the particle's travel
-   direction, and, with a good GNSS fix z, by floor + exp(−|ν|²/2S), ν = z − position − b_gnss the
+   direction (while turning round, Δ from the nearest bearing of the sweep from the arrival bearing round to
+   the reverse one on its side, times the density of a heading spread over that half circle relative to
+   this likelihood's peak, σ√(2/π); half that before the side is known:
+   :func:`navpdr.matching._kernels.sweep_agree`), and, with a good GNSS fix z, by floor + exp(−|ν|²/2S),
+   ν = z − position − b_gnss the
    innovation against the particle's estimate b_gnss of the slow GNSS error (a Kalman mean per particle,
    Rao-Blackwellised: the variance P and so S = P + σ_white² and the gain P/S are common to all particles;
    ``MatchConfig.gnss.gnss_bias_share`` = 0 gives the independent-fix weight floor + exp(−d²/2σ²)).
@@ -268,7 +279,8 @@ class ParticleFilter:
         self.scale_lo = config.motion.scale_min * scale_centre
         self.scale_hi = config.motion.scale_max * scale_centre
         #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight, gait slope
-        #: per Hz, effective scale of the last step, GNSS error mean east/north m), (9, P)
+        #: per Hz, effective scale of the last step, GNSS error mean east/north m, steps spent turning round,
+        #: side of the turn), (11, P)
         self._fs: FloatArray = np.zeros((_k.N_FLOAT_ROWS, n))
         #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P)
         self._st: IntArray = np.zeros((4, n), dtype=np.int64)

@@ -1,0 +1,105 @@
+"""The turn in progress (``MatchConfig.motion.turn_round_steps``, issue 20): a walker who turns round over many
+steps at a dead end. The PDR counts every step of turning round as a step of its usual length; without the
+mode each of them moves a particle a full step along the street (phantom progress), with it the particle
+waits at the dead end while the heading sweeps and is judged by the sweep, not by a way it sweeps past."""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from navpdr.errors import ConfigError
+from navpdr.geo import LocalFrame
+from navpdr.matching import MatchConfig, match_track
+from navpdr.matching import _kernels as _k
+from navpdr.network.walknetwork import WalkNetwork
+from navpdr.track import Track
+from tests.matching.nets import LAT0, LON0
+
+#: Nodes (east, north) metres: a street from the west (1) through a crossing X (2) with ways north (4) and
+#: south (5), on east 20 m to a dead end D (3).
+NET_XY = {1: (0.0, 0.0), 2: (150.0, 0.0), 3: (170.0, 0.0), 4: (150.0, 80.0), 5: (150.0, -80.0)}
+NET_EDGES = ((1, 2), (2, 3), (2, 4), (2, 5))
+STEP_M = 0.7
+TURN_STEPS = 12
+
+
+def dead_end_network() -> WalkNetwork:
+    """:data:`NET_XY` as an osmnx-style walk graph (both directions, named ways)."""
+    frame = LocalFrame(LAT0, LON0)
+    g = nx.MultiDiGraph()
+    g.graph["crs"] = "epsg:4326"
+    for n, (e, north) in NET_XY.items():
+        lat, lon = frame.to_latlon(e, north)
+        g.add_node(n, y=float(lat), x=float(lon))
+    for a, b in NET_EDGES:
+        for u, v in ((a, b), (b, a)):
+            g.add_edge(u, v, highway="footway", osmid=10 * a + b, name=f"way {a}-{b}")
+    return WalkNetwork.from_graph(g)  # type: ignore[arg-type]
+
+
+def turn_round_walk(net: WalkNetwork) -> tuple[Track, np.ndarray]:
+    """East 170 m to the dead end, a turn round on the spot over :data:`TURN_STEPS` steps (the PDR heading
+    sweeping clockwise through south, every step :data:`STEP_M` long to the PDR), then west 120 m, straight
+    through X. Returns the track and the true east/north position (m, the network's frame) of every step."""
+    n_in, n_back = int(170 / STEP_M), int(120 / STEP_M)
+    sweep = 90.0 + 180.0 * (np.arange(1, TURN_STEPS + 1) - 0.5) / TURN_STEPS
+    heading = np.concatenate([np.full(n_in, 90.0), sweep, np.full(n_back, 270.0)])
+    heading += np.random.default_rng(2).normal(0.0, 3.0, heading.size)
+    x = np.concatenate([
+        STEP_M * np.arange(1, n_in + 1), np.full(TURN_STEPS, STEP_M * n_in),
+        STEP_M * n_in - STEP_M * np.arange(1, n_back + 1),
+    ])  # fmt: skip
+    t = (np.arange(heading.size) + 1) * 0.55
+    start = net.node_xy[net.node_index(1)]
+    lat0, lon0 = net.to_latlon(start[None, :])
+    frame = LocalFrame(float(lat0[0]), float(lon0[0]))
+    track = Track.from_steps(t, np.full(heading.size, STEP_M), heading, frame, t0_s=0.0, start_acc_m=3.0)
+    return track, start + np.column_stack([x, np.zeros_like(x)])
+
+
+@pytest.fixture(scope="module")
+def dead_end() -> tuple[WalkNetwork, Track, np.ndarray]:
+    net = dead_end_network()
+    track, xy = turn_round_walk(net)
+    return net, track, xy
+
+
+def _p95_error_m(
+    net: WalkNetwork, track: Track, xy: np.ndarray, cfg: MatchConfig
+) -> tuple[float, list[tuple[int, str]]]:
+    """(p95 position error over the walk, metres; the match's decisions as (node, class))."""
+    res = match_track(track, net, config=cfg)
+    err = np.hypot(*(net.from_latlon(res.lat_deg, res.lon_deg) - xy).T)
+    return float(np.percentile(err, 95)), [(d.node, d.turn) for d in res.decisions]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_slow_turn_round_at_a_dead_end_is_not_walked_on(dead_end, seed: int) -> None:  # type: ignore[no-untyped-def]
+    net, track, xy = dead_end
+    p95_on, decisions = _p95_error_m(net, track, xy, MatchConfig(seed=seed).updated(turn_round_steps=16))
+    assert decisions == [(2, "straight"), (2, "straight")]
+    assert p95_on < 3.0
+    # the class: without the mode the turning steps are walked on along the street (phantom progress)
+    p95_off, _ = _p95_error_m(net, track, xy, MatchConfig(seed=seed))
+    assert p95_on < p95_off
+
+
+def test_turn_round_fields_are_checked() -> None:
+    with pytest.raises(ConfigError, match="turn_round_advance"):
+        MatchConfig().updated(turn_round_advance=1.5)
+    with pytest.raises(ConfigError, match="turn_round_steps"):
+        MatchConfig().updated(turn_round_steps=-1)
+
+
+def test_the_sweep_likelihood_is_a_half_circle_of_heading_density() -> None:
+    """While turning, a heading anywhere on the sweep's half circle explains the step equally, one on the
+    other side short of the reverse bearing less, and before the side is known half as well (the density
+    spread over the whole circle)."""
+    k, h = 1.0 / np.radians(14.0) ** 2, np.radians(14.0) * np.sqrt(2.0 / np.pi)
+    on_sweep = [_k.sweep_agree(90.0 + x, 90.0, 1.0, k, h) for x in (0.0, 45.0, 135.0, 180.0)]
+    assert on_sweep == pytest.approx([h] * 4)
+    assert _k.sweep_agree(0.0, 90.0, 1.0, k, h) < 1e-3 * h  # 90° the wrong way round
+    assert _k.sweep_agree(0.0, 90.0, -1.0, k, h) == pytest.approx(h)  # the same heading, anticlockwise
+    assert _k.sweep_agree(10.0, 90.0, 0.0, k, h) == pytest.approx(h / 2)
