@@ -909,15 +909,16 @@ def _move(
 @nb.njit(cache=True)
 def _relock(fs: Any, par: Any, rs: Any, heading_deg: float, trav: Any, vm: Any) -> None:
     """Re-lock: nothing has explained the heading for ``par.relock_steps`` steps, so a share
-    ``par.relock_share`` of the particles redraw their bias to agree with their own edge (updating ``vm``)."""
+    ``par.relock_share`` of the particles redraw their bias to agree with their own edge (updating ``vm``);
+    not those turning round (their heading is judged by the sweep, not by their edge)."""
     n = fs.shape[1]
-    bias = fs[BIAS]
+    bias, turn = fs[BIAS], fs[TURN]
     bmax, k_head = par.bias_max, par.k_head
     sr = 3.0 * par.bias_walk + 2.0
     pick = np.empty(n)
     fill_uniform(rs, pick)
     for i in range(n):
-        if pick[i] < par.relock_share:
+        if pick[i] < par.relock_share and turn[i] == 0.0:
             x = heading_deg - trav[i] + sr * _normal(rs)
             x = (x + 180.0) % 360.0 - 180.0
             b = min(max(x, -bmax), bmax)
