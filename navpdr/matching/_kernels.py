@@ -785,6 +785,46 @@ def _mid_turn_round(
 
 
 @nb.njit(cache=True)
+def _mid_turn_back(
+    travel: Any, cum: Any, base: Any, fv1: Any, ls1: Any, e: int, o: float, de: int, h: float, u: float, par: Any
+) -> tuple[int, float, float]:
+    """The mid-edge turn back of a particle at ``o`` on edge ``e`` walking ``de`` (corrected look-ahead heading
+    ``h``, degrees; ``u`` its uniform draw): drawn with the prior ``uturn_mid`` or its proposal
+    (:func:`_mid_proposal`), and with the turn in progress on also started by :func:`_mid_turn_round`.
+    Returns (direction, −1 when a turn round starts now else 0, the weight's prior / proposal factor)."""
+    p_mid = par.uturn_mid
+    q = p_mid
+    if par.uturn_mid_q > p_mid:  # the heading-informed proposal of the turn back (prior / proposal in the weight)
+        q = _mid_proposal(travel, cum, base, fv1, ls1, e, o, de, h, par)
+    tr_on = par.tr_steps > 0.0
+    q_tr = _mid_turn_round(travel, cum, base, fv1, ls1, e, o, de, h, par) if tr_on and par.tr_mid > 0.0 else 0.0
+    if u < q:
+        if tr_on:
+            return de, -1.0, p_mid / q
+        return -de, 0.0, p_mid / q
+    if u < q + q_tr:
+        return de, -1.0, 1.0
+    if q > p_mid:
+        return de, 0.0, (1.0 - p_mid) / (1.0 - q)
+    return de, 0.0, 1.0
+
+
+@nb.njit(cache=True)
+def _turn_step(
+    par: Any, gv: Any, d: int, e: int, o: float, de: int, hh: float, dd: float, steps: float, side: float
+) -> tuple[float, int, int, float, float, float, bool, float, float]:
+    """:func:`_turning` for a particle at ``o`` on edge ``e`` (views ``gv``), its arrival bearing taken where it
+    is: (offset, dir, node crossed or −1, steps, side, metres walked, still turning, arrival bearing degrees,
+    heading agreement by the sweep (:func:`sweep_agree`; 0 when it stopped turning))."""
+    arrive = _bearing_at(gv.cum, gv.base, gv.fv1, gv.ls1, gv.travel, e, o, de)
+    o, de, v, steps, side, walked, still = _turning(
+        par, gv.length, gv.adj_e, d, gv.eu, gv.ev, e, o, de, arrive, hh, dd, steps, side
+    )
+    a = sweep_agree(hh, arrive, side, par.k_head, par.tr_height) if still else 0.0
+    return o, de, v, steps, side, walked, still, arrive, a
+
+
+@nb.njit(cache=True)
 def _move(
     fs: Any,
     st: Any,
@@ -813,7 +853,6 @@ def _move(
     bmax, slo, shi = par.bias_max, par.scale_lo, par.scale_hi
     s_walk, s_noise = par.scale_walk, par.step_noise
     p_mid = par.uturn_mid
-    q_mid = par.uturn_mid_q
     k_head = par.k_head
     nrm = np.empty(3 * n)
     fill_normal(rs, nrm)
@@ -836,71 +875,45 @@ def _move(
         de = dr[i]
         e = edge[i]
         o = off[i]
-        steps = turn[i] if tr_on else 0.0  # > 0: turning round; −1: a turn round starts now
+        steps = turn[i] if tr_on else 0.0  # > 0: turning round; −1: a turn round starts now (mid-edge)
         if steps == 0.0 and mid_on:
-            q = p_mid
-            if q_mid > p_mid:  # the heading-informed proposal of the turn back (prior / proposal in the weight)
-                q = _mid_proposal(travel, cum, base, fv1, ls1, e, o, de, ahead_deg - b, par)
-            q_tr = _mid_turn_round(travel, cum, base, fv1, ls1, e, o, de, ahead_deg - b, par) if tr_mid else 0.0
-            if uni[n + i] < q:
-                if tr_on:
-                    steps = -1.0
-                else:
-                    de = -de
-                w[i] *= p_mid / q
-            elif uni[n + i] < q + q_tr:
-                steps = -1.0
-            elif q > p_mid:
-                w[i] *= (1.0 - p_mid) / (1.0 - q)
+            de, steps, f = _mid_turn_back(travel, cum, base, fv1, ls1, e, o, de, ahead_deg - b, uni[n + i], par)
+            w[i] *= f
         if dd < 0.0:
             dd = 0.0
         v = -1
         hh = heading_deg - b
+        still = False
+        t = a = 0.0
         if steps != 0.0:  # turning round (or starting to, mid-edge)
             side = tside[i] if steps > 0.0 else 0.0
-            arrive = _bearing_at(cum, base, fv1, ls1, travel, e, o, de)
-            o, de, v, steps, side, walked, still = _turning(
-                par, length, v_.adj_e, d, v_.eu, v_.ev, e, o, de, arrive, hh, dd, max(steps, 0.0), side
-            )
+            o, de, v, steps, side, walked, still, t, a = _turn_step(par, v_, d, e, o, de, hh, dd, max(steps, 0.0), side)
             turn[i], tside[i] = steps, side
             if still:
                 dist[i] += walked
-                edge[i], dr[i], off[i], via[i] = e, de, o, -1
-                trav[i] = arrive
-                a = sweep_agree(hh, arrive, side, k_head, par.tr_height)
-                vm[i] = a
-                poor += a * w[i]
-                continue
-        o = o + de * dd
-        dist[i] += dd
-        ln = length[e]
-        if o > ln or o < 0.0:
-            h = ahead_deg - b
-            e, de, o, v2, walked, ratio, starts = _cross_nodes(
-                gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i]
-            )
-            dist[i] = walked
-            w[i] *= ratio
-            v = v2 if v2 >= 0 or not tr_on else v
-            if starts:  # a turn round starts at the node the particle reached
-                arrive = _bearing_at(cum, base, fv1, ls1, travel, e, o, de)
-                o, de, v3, steps, side, walked, still = _turning(
-                    par, length, v_.adj_e, d, v_.eu, v_.ev, e, o, de, arrive, hh, 0.0, 0.0, 0.0
+        if not still:
+            o = o + de * dd
+            dist[i] += dd
+            ln = length[e]
+            if o > ln or o < 0.0:
+                h = ahead_deg - b
+                e, de, o, v2, walked, ratio, starts = _cross_nodes(
+                    gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i]
                 )
-                turn[i], tside[i] = steps, side
-                if still:
-                    edge[i], dr[i], off[i], via[i] = e, de, o, v
-                    trav[i] = arrive
-                    a = sweep_agree(hh, arrive, side, k_head, par.tr_height)
-                    vm[i] = a
-                    poor += a * w[i]
-                    continue
-                v = v3  # reversed at once: the heading already points back
+                dist[i] = walked
+                w[i] *= ratio
+                v = v2 if v2 >= 0 or not tr_on else v
+                if starts:  # a turn round starts at the node the particle reached
+                    o, de, v3, steps, side, _w, still, t, a = _turn_step(par, v_, d, e, o, de, hh, 0.0, 0.0, 0.0)
+                    turn[i], tside[i] = steps, side
+                    if not still:
+                        v = v3  # reversed at once: the heading already points back
+        if not still:
+            jj, _g = _seg1(cum, base, fv1, ls1, e, o)
+            t = travel[3 * jj + de]
+            a = _agree(heading_deg - b - t, k_head)
         edge[i], dr[i], off[i], via[i] = e, de, o, v
-        jj, _g = _seg1(cum, base, fv1, ls1, e, o)
-        t = travel[3 * jj + de]
         trav[i] = t
-        a = _agree(heading_deg - b - t, k_head)
         vm[i] = a
         poor += a * w[i]
     return poor
