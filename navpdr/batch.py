@@ -111,16 +111,18 @@ def map_loads() -> int:
     return _MAP_LOADS
 
 
-def match_json(walk_path: str | os.PathLike[str], network: MatchNetwork, seed: int = 0) -> str:
-    """The text ``navpdr match WALK --map MAP --json --seed SEED`` prints for ``walk_path`` on ``network``:
-    the default PDR (:func:`navpdr.matching.match.matching_pdr_config`) and ``MatchConfig(seed=seed)``."""
+def match_json(walk_path: str | os.PathLike[str], network: MatchNetwork, seed: int = 0, config: str = "") -> str:
+    """The text ``navpdr match WALK --map MAP --json --seed SEED --config CONFIG`` prints for ``walk_path`` on
+    ``network``: the default PDR (:func:`navpdr.matching.match.matching_pdr_config`) and
+    ``MatchConfig(seed=seed).overridden(config)``."""
     from navpdr.cli._common import json_text, warning_list
     from navpdr.matching import MatchConfig, match_walk
     from navpdr.matching.match import matching_pdr_config
     from navpdr.walk import read_walk
 
     with collect_warnings() as found:  # the input's warnings, as navpdr match collects them
-        res, _track = match_walk(read_walk(walk_path), network, MatchConfig(seed=seed), matching_pdr_config())
+        cfg = MatchConfig(seed=seed).overridden(config)
+        res, _track = match_walk(read_walk(walk_path), network, cfg, matching_pdr_config())
     doc = res.to_json()
     if found:
         doc = {**doc, "warnings": warning_list(found, doc.get("warnings"))}
@@ -168,7 +170,7 @@ class WalkOutcome:
     seconds: float
 
 
-def match_task(walk_path: str, map_path: str, seed: int) -> WalkOutcome:
+def match_task(walk_path: str, map_path: str, seed: int, config: str = "") -> WalkOutcome:
     """One walk on a worker: :func:`match_json` on the worker's cached map; never raises for a bad walk."""
     name = Path(walk_path).stem
     t0 = time.perf_counter()
@@ -178,7 +180,7 @@ def match_task(walk_path: str, map_path: str, seed: int) -> WalkOutcome:
         except (OSError, NavpdrError) as exc:
             raise MapError(f"map {map_path}: {one_line(exc)}") from None
         t0 = time.perf_counter()
-        text = match_json(walk_path, net, seed)
+        text = match_json(walk_path, net, seed, config)
         seconds = time.perf_counter() - t0
         return WalkOutcome(name, text, summary_row(name, json.loads(text), seconds), None, seconds)
     except Exception as exc:  # a bad walk is a failures.csv row, never the end of the batch
@@ -302,6 +304,7 @@ def run_batch(
     resume: bool = False,
     on_start: Callable[[int, int], None] | None = None,
     on_outcome: Callable[[WalkOutcome], None] | None = None,
+    config: str = "",
 ) -> BatchReport:
     """Match ``walks`` on ``map_path`` on ``client``'s cluster, writing ``out/<walk>.json``, summary.csv and
     failures.csv (rows in the order of ``walks``).
@@ -310,8 +313,12 @@ def run_batch(
     from the earlier summary.csv); failed walks are tried again. ``on_start(to_match, skipped)`` is called
     once before the first task, ``on_outcome`` after each walk. The tables are rewritten every
     :data:`TABLES_EVERY_S` seconds and when the batch ends or is interrupted, so an interrupted batch resumed
-    with ``resume=True`` leaves the same files as one run to the end."""
+    with ``resume=True`` leaves the same files as one run to the end. ``config``: MatchConfig overrides
+    (``"key=value,…"``, as ``navpdr match --config``), checked before the first task."""
+    from navpdr.matching.config import MatchConfig
+
     map_str = str(require_file(map_path, "map file", MapError).resolve())
+    MatchConfig(seed=seed).overridden(config)  # a bad override is one ConfigError here, not a failure per walk
     order = [w.stem for w in walks]
     rows = _done_rows(walks, out) if resume else {}
     failures: dict[str, str] = {}
@@ -330,7 +337,7 @@ def run_batch(
     pending = iter(todo)
     by_future: dict[Any, Path] = {}
     for w in [w for _, w in zip(range(window), pending, strict=False)]:
-        by_future[client.submit(match_task, str(w), map_str, seed, pure=False)] = w
+        by_future[client.submit(match_task, str(w), map_str, seed, config, pure=False)] = w
     queue = _distributed().as_completed(list(by_future))
     last_tables = time.monotonic()
     try:
@@ -354,7 +361,7 @@ def run_batch(
                 report.failed += 1
             nxt = next(pending, None)
             if nxt is not None:
-                f2 = client.submit(match_task, str(nxt), map_str, seed, pure=False)
+                f2 = client.submit(match_task, str(nxt), map_str, seed, config, pure=False)
                 by_future[f2] = nxt
                 queue.add(f2)
             if on_outcome is not None:

@@ -132,6 +132,7 @@ def test_batch_on_local_cluster_equals_serial_match_and_resumes(cli, walks, seri
         ("workers_0", "--workers must be 1 or more"),
         ("missing_walk", "walk not found"),
         ("workers_with_scheduler", "--workers sizes the local cluster"),
+        ("bad_config", "match config: no field 'bogus'"),
     ],
 )
 def test_batch_refuses_before_work_starts(cli, walks, tmp_path, case, message) -> None:  # type: ignore[no-untyped-def]
@@ -145,6 +146,7 @@ def test_batch_refuses_before_work_starts(cli, walks, tmp_path, case, message) -
         "out_is_a_file": [walks, "--map", MAP, "--out", blocker],
         "workers_0": [walks, "--map", MAP, "--out", tmp_path / "o", "--workers", 0],
         "missing_walk": [tmp_path / "nope.csv", "--map", MAP, "--out", tmp_path / "o"],
+        "bad_config": [walks, "--map", MAP, "--out", tmp_path / "o", "--config", "bogus=1"],
         "workers_with_scheduler": [
             walks,
             "--map",
@@ -160,6 +162,23 @@ def test_batch_refuses_before_work_starts(cli, walks, tmp_path, case, message) -
     code, out, err = cli("batch", *args)
     assert code == 2 and out == ""
     assert err.startswith("navpdr: error: ") and message in err and err.count("\n") == 1
+
+
+def test_a_walks_task_with_config_overrides_prints_what_navpdr_match_config_prints(walks) -> None:  # type: ignore[no-untyped-def]
+    """``navpdr batch --config`` hands each task the overrides: its JSON is ``navpdr match --config``'s."""
+    import contextlib
+    import io
+
+    from navpdr.cli import run
+
+    overrides = "n_particles=300,min_runs=1"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        argv = ["match", str(walks / "w1.csv"), "--map", str(MAP), "--json", "--seed", "7", "--config", overrides]
+        assert run(argv) == 0
+    outcome = batch.match_task(str(walks / "w1.csv"), str(MAP), 7, overrides)
+    assert outcome.error is None and outcome.text == buf.getvalue()
+    assert '"particles": 300' in outcome.text
 
 
 def test_find_walks_takes_folders_sorted_and_refuses_name_clashes(tmp_path) -> None:  # type: ignore[no-untyped-def]

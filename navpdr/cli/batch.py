@@ -35,6 +35,12 @@ def batch_cmd(
         bool, typer.Option("--resume", help="Skip walks whose <walk>.json is already in --out; retry failed ones.")
     ] = False,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the matcher, as for `navpdr match --seed`.")] = 0,
+    config: Annotated[
+        str | None,
+        typer.Option(
+            "--config", help="Matcher settings KEY=VALUE,…, as for `navpdr match --config` (give the same on --resume)."
+        ),
+    ] = None,
 ) -> None:
     """Match many walks onto MAP on a Dask cluster: each walk's `navpdr match --json` in --out, summary and failures.
 
@@ -48,6 +54,9 @@ def batch_cmd(
 
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be 1 or more, got {workers}")
+    from navpdr.matching.config import MatchConfig
+
+    MatchConfig(seed=seed).overridden(config or "")  # a bad --config ends here, before a cluster starts
     found = find_walks(walks, out)
     require_file(map_path, "map file", MapError)
     out_dir = prepare_out(out)
@@ -75,7 +84,7 @@ def batch_cmd(
                 bar.update(task, advance=1, failed=failed)
 
             try:
-                report = run_batch(found, map_path, out_dir, client, seed, resume, started, advanced)
+                report = run_batch(found, map_path, out_dir, client, seed, resume, started, advanced, config or "")
             except KeyboardInterrupt:
                 bar.stop()
                 print(f"navpdr: interrupted; the walks done are in {out_dir}, go on with --resume", file=sys.stderr)
