@@ -105,7 +105,11 @@ class GuideConfig:
     is also nearer to it than to the other by ``off_route_heading_margin_deg`` degrees. Agreeing with the
     off-route weight's way: ``off_route_heading_streak`` answers in a row with ``off_route_heading_mass`` off
     the route fire, without the onset (0: no such confirmation); agreeing with the route's next leg and
-    ``off_route_heading_hold``: only the ``off_route_persist_steps`` streak fires."""
+    ``off_route_heading_hold``: only the ``off_route_persist_steps`` streak fires. ``off_route_heading_past_m``
+    (0: no gate) gates the agreement with the off-route weight's way on the distance walked past the node: it
+    counts only once the PDR steps since the marked answer add up to that many metres past the node (their
+    summed lengths minus the metres of route the answer was short of it), since the filter's weight can run past
+    a turning node ahead of a walker whose heading is still the straight-in approach."""
 
     # off_route_steps, off_route_settle_steps: chosen with ``python -m bench.guidance_eval --seed 1 --tune`` (at
     # i21b); off_route_grace_m, off_route_mass, off_route_streak, off_route_onset_* and off_route_persist_steps
@@ -148,6 +152,8 @@ class GuideConfig:
     off_route_heading_streak: int = 2
     off_route_heading_hold: bool = True
     off_route_heading_count_ahead: bool = False
+    # the gate on the distance walked past the node (i21j): 0 = off (i21i's test unchanged)
+    off_route_heading_past_m: float = 0.0
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
     then_within_m: float = 30.0
@@ -172,7 +178,7 @@ class GuideConfig:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
         for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s", "off_route_node_m",
                      "off_route_heading_node_m", "off_route_heading_skip_m", "off_route_heading_min_m",
-                     "off_route_heading_window_m", "unnamed_within_m"):  # fmt: skip
+                     "off_route_heading_window_m", "off_route_heading_past_m", "unnamed_within_m"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
@@ -467,17 +473,35 @@ class Guide:
             if self._mark is None or self._mark.k != int(k[i]):
                 self._mark = _NodeMark(int(k[i]), t_s, float(ahead[i]))
 
+    def _steps_since_mark(self, heading: PdrHeading) -> tuple[npt.NDArray[np.float64], ...] | None:
+        """(lengths in metres, headings in radians, cumulative walked metres) of the PDR steps after the marked
+        answer, or None: no node marked or ``heading`` not reaching back to the mark."""
+        m = self._mark
+        if m is None or heading.t_s.size == 0 or heading.t_s[0] > m.t_s + 1e-9:
+            return None
+        sel = heading.t_s > m.t_s + 1e-9
+        length = np.asarray(heading.length_m[sel], dtype=np.float64)
+        return length, np.radians(heading.heading_deg[sel]), np.cumsum(length)
+
+    def walked_past_node_m(self, heading: PdrHeading) -> float | None:
+        """Metres the walker has walked past the marked route node by the PDR: the summed step lengths since the
+        marked answer minus the metres of route that answer was short of the node (negative: not there yet), or
+        None: no node marked or ``heading`` not reaching back to the mark."""
+        got = self._steps_since_mark(heading)
+        if got is None or self._mark is None:
+            return None
+        end = got[2]
+        return (float(end[-1]) if end.size else 0.0) - max(self._mark.ahead_m, 0.0)
+
     def heading_since_node(self, heading: PdrHeading) -> float | None:
         """The length-weighted mean PDR heading (degrees clockwise from true north) of the steps walked past the
         marked route node (from ``off_route_heading_skip_m`` metres past it), or None: no node marked, fewer
         than ``off_route_heading_min_m`` metres of such steps, more than ``off_route_heading_window_m`` metres
         walked past the node, or ``heading`` not reaching back to the mark."""
-        m, cfg = self._mark, self.cfg
-        if m is None or heading.t_s.size == 0 or heading.t_s[0] > m.t_s + 1e-9:
+        got, m, cfg = self._steps_since_mark(heading), self._mark, self.cfg
+        if got is None or m is None:
             return None
-        sel = heading.t_s > m.t_s + 1e-9
-        length, h = heading.length_m[sel], np.radians(heading.heading_deg[sel])
-        end = np.cumsum(length)
+        length, h, end = got
         if end.size == 0 or end[-1] - max(m.ahead_m, 0.0) > cfg.off_route_heading_window_m:
             return None
         ahead = m.ahead_m if cfg.off_route_heading_count_ahead else min(m.ahead_m, 0.0)
@@ -490,7 +514,8 @@ class Guide:
     def _heading_test(self, heading: PdrHeading | None, where: tuple[int, float]) -> int:
         """:func:`heading_verdict` at the marked route node: the PDR heading since it against the route's next
         leg and the bearing from the node to ``where`` (the heaviest off-route edge and offset, see
-        :meth:`off_route_share`); HEADING_UNDECIDED without the evidence."""
+        :meth:`off_route_share`); HEADING_UNDECIDED without the evidence, and instead of HEADING_DEPARTED while
+        the walker has walked less than ``off_route_heading_past_m`` past the node (:meth:`walked_past_node_m`)."""
         if heading is None or self._mark is None:
             return HEADING_UNDECIDED
         h = self.heading_since_node(heading)
@@ -506,7 +531,12 @@ class Guide:
             off_deg = net.outgoing_bearing_deg(where[0], node)
         else:
             return HEADING_UNDECIDED
-        return heading_verdict(h, route_deg, off_deg, self.cfg)
+        verdict = heading_verdict(h, route_deg, off_deg, self.cfg)
+        if verdict == HEADING_DEPARTED and self.cfg.off_route_heading_past_m > 0.0:
+            past = self.walked_past_node_m(heading)
+            if past is None or past < self.cfg.off_route_heading_past_m:
+                return HEADING_UNDECIDED
+        return verdict
 
     def _keep_share(self, share: float, node_share: float = 0.0) -> None:
         """Append ``share`` (and ``node_share``, see :meth:`node_departure_share`) to the test's evidence,
