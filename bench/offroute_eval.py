@@ -294,6 +294,8 @@ HEADING_GRID: dict[str, tuple[Any, ...]] = {
     "off_route_heading_streak": (0, 1, 2),
     "off_route_heading_mass": (0.8, 0.95),
     "off_route_heading_hold": (True, False),
+    # i21j: the gate on the metres walked past the node, on i21i's chosen skip / count_ahead / streak / hold only
+    "off_route_heading_past_m": (0.0, 2.0, 4.0, 6.0, 8.0),
 }
 
 #: --rule heading: the heading test as --grid-heading chose it on the --seed 1 and 3 walks (i21i).
@@ -307,10 +309,18 @@ def _score_setting(setting: dict[str, Any]) -> tuple[dict[str, Any], dict[str, A
     return setting, score(_WALKS, replace(GuideConfig(), off_route_heading_test=True, **setting))
 
 
+def _gated(setting: dict[str, Any]) -> bool:
+    """Whether a --grid-heading setting is one the gate on the metres past the node (``off_route_heading_past_m``,
+    i21j) is tried on: i21i's chosen skip, counting and hold, with its confirmation (streak 2)."""
+    return (setting["off_route_heading_skip_m"], setting["off_route_heading_count_ahead"]) == (1.0, False) and (
+        setting["off_route_heading_streak"] == 2 and setting["off_route_heading_hold"]
+    )
+
+
 def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
     """Per HEADING_GRID setting, replayed on every answer (:func:`score`): followed walks without a false alarm,
     detours alarmed within WITHIN steps with no false alarm before, never alarmed, the median delay; the best
-    30 by clean + within − never, then the default guide's row."""
+    40 by clean + within − never, then the default guide's row."""
     import itertools
     from concurrent.futures import ProcessPoolExecutor
 
@@ -319,6 +329,7 @@ def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
     settings = [s for s in settings if s["off_route_heading_streak"] or s["off_route_heading_mass"] == 0.8]
     settings = [s for s in settings if s["off_route_heading_streak"] != 1 or s["off_route_heading_mass"] == 0.8]
     settings = [s for s in settings if s["off_route_heading_streak"] or s["off_route_heading_hold"]]
+    settings = [s for s in settings if not s["off_route_heading_past_m"] or _gated(s)]
     import multiprocessing
 
     _WALKS[:] = walks
@@ -333,7 +344,7 @@ def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
         return f"{r['clean']:3d} {r['within_clean']:3d} {r['never']:3d} {med:4.1f}"
 
     ranked = sorted(rows, key=lambda r: (-(r[1]["clean"] + r[1]["within_clean"] - r[1]["never"]), -r[1]["clean"]))
-    for setting, r in ranked[:30]:
+    for setting, r in ranked[:40]:
         print(f"  {line(r)}  " + " ".join(f"{k.removeprefix('off_route_heading_')}={v}" for k, v in setting.items()))
     print(f"  {line(base)}  the default guide (no heading test)")
 

@@ -391,3 +391,69 @@ def test_heading_since_node_waits_for_the_steps_past_the_node_and_forgets_far_on
     some = PdrHeading(steps.t_s[:12], steps.heading_deg[:12], steps.length_m[:12], 0.0)
     assert g.heading_since_node(some) == pytest.approx(0.0)
     assert g.heading_since_node(steps) is None  # 55 m past B: beyond off_route_heading_window_m
+
+
+# ------------------------------------------------- the heading test's gate on the metres walked past the node (i21j)
+#: The filter's weight runs past B ahead of the walker (the kyoto-station 50002 shape, docs/server.md i21i): it
+#: leaves the route from answer 4 (the walker 7.2 m before B), climbing with no answer at most 0.1 off the route
+#: among the 4 before its top (so i21e's test has no onset), and comes back once the walker has turned at B.
+AHEAD = [0.0] * 4 + [0.2, 0.4, 0.6, 0.8, 0.96, 0.98, 0.7, 0.3] + [0.0] * 14
+
+
+def _weight_ahead_at_b(net: object, cfg: GuideConfig, share: list[float]) -> list[bool]:
+    """A walker comes east along East St from x = 90 m, one 0.7 m step per answer, and turns north onto 五条通
+    with the route at B (x = 100 m). At answer i the filter puts ``share[i]`` of its weight on East St 2.9 m
+    past B (off the route) and the rest where the walker's answered step is (on the route); the answer is the
+    heavier point. The PDR steps (up to 3 beyond the answered one) head east until B, then north. The alarms."""
+    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), cfg)  # type: ignore[arg-type]
+    walked = np.arange(len(share) + 4) * STEP_M
+    heading = np.where(walked <= 10.0, 90.0, 0.0)
+    t = np.arange(len(share) + 4) * STEP_S
+    alarms = []
+    for i, s in enumerate(share):
+        x = 90.0 + walked[i]
+        here = (x, 0.0) if x <= 100.0 else (100.0, x - 100.0)
+        post = _posterior(net, [(102.9, 0.0), here], [s, 1.0 - s])
+        pdr = PdrHeading(t[: i + 4], heading[: i + 4], np.full(i + 4, STEP_M), float(t[i]))
+        ans = (102.9, 0.0) if s >= 0.5 else here
+        alarms.append(g.update(*at(net, *ans), 0.9, post, heading=pdr).off_route)  # type: ignore[arg-type]
+    return alarms
+
+
+def test_the_gate_holds_back_a_weight_that_runs_past_the_node_ahead_of_the_walker() -> None:
+    """Without the gate the heading test reads the straight-in approach as "went straight on" and alarms (a false
+    alarm; i21e's test alone does not); with ``off_route_heading_past_m`` the walker has not walked that far
+    past B when the weight tops out, so there is no alarm."""
+    net = network()
+    base = GuideConfig(off_route_settle_steps=0)
+    assert not any(_weight_ahead_at_b(net, base, AHEAD))
+    heading = replace(base, off_route_heading_test=True)
+    ungated = _weight_ahead_at_b(net, heading, AHEAD)
+    assert ungated.index(True) == AHEAD.index(0.98)  # the second answer with 0.95 off the route
+    assert not any(_weight_ahead_at_b(net, replace(heading, off_route_heading_past_m=4.0), AHEAD))
+
+
+def test_the_gate_lets_a_straight_on_detour_alarm_once_the_walker_is_past_it() -> None:
+    """A real detour straight on at B (``_walk_at_b``'s slow one) still alarms with the gate: at the same answer
+    when the walker is already 4 m past B there, and with an 8 m gate at the first answer whose PDR steps since
+    the marked answer (the last on the route, 0.2 m before B) reach 8 m past B."""
+    net = network()
+    cfg = replace(GuideConfig(off_route_settle_steps=0), off_route_heading_test=True)
+    first = _walk_at_b(net, cfg, False, SLOW)[0].index(True)
+    assert _walk_at_b(net, replace(cfg, off_route_heading_past_m=4.0), False, SLOW)[0].index(True) == first
+    mark = 14  # the last answer on the route before B: x = 99.8 m
+    past = [(i + 3 - mark) * STEP_M - 0.2 for i in range(len(SLOW))]  # metres past B by the PDR, per answer
+    late = _walk_at_b(net, replace(cfg, off_route_heading_past_m=8.0), False, SLOW)[0].index(True)
+    assert late > first and late == next(i for i in range(first, len(SLOW)) if past[i] >= 8.0 - 1e-9)
+    assert late - 14 <= 10  # still within 10 answers (steps) of reaching B
+
+
+def test_walked_past_node_m_counts_from_the_marked_answer() -> None:
+    net = network()
+    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), GuideConfig(off_route_heading_test=True))
+    steps = PdrHeading(np.arange(20) * STEP_S, np.full(20, 90.0), np.full(20, STEP_M), 0.0)
+    assert g.walked_past_node_m(steps) is None  # no mark yet
+    g.update(*at(net, 97.0, 0), heading=PdrHeading(steps.t_s[:1], steps.heading_deg[:1], steps.length_m[:1], 0.0))
+    assert g.walked_past_node_m(steps) == pytest.approx(19 * STEP_M - 3.0)  # 3 m short of B at the mark
+    with pytest.raises(ConfigError):
+        GuideConfig(off_route_heading_past_m=-1.0)
