@@ -54,8 +54,8 @@ CORNER_BACK_DEG = 160.0
 CORNER_HALF_SHARE = 0.45
 
 # rows of the state arrays
-OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY, TURN, TSIDE = range(11)
-N_FLOAT_ROWS = 11
+OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY, TURN, TSIDE, THEAD, TCALM = range(13)
+N_FLOAT_ROWS = 13
 EDGE, DIR, VIA, PARENT = range(4)
 
 
@@ -77,7 +77,9 @@ class KernelParams(NamedTuple):
     (:func:`_turning`): ``tr_steps`` its longest duration (steps; 0: off), ``tr_height`` the height of its
     heading likelihood (:func:`sweep_agree`), ``tr_adv`` the share of a step a turning particle advances,
     ``tr_tol`` (degrees) how near the reverse bearing the heading ends it, ``tr_mid`` the heading-driven
-    per-step probability of starting one mid-edge.
+    per-step probability of starting one mid-edge; ``tr_settle`` (steps; 0: off) how many steps the heading
+    must turn less than ``tr_rate`` (degrees per step) before the turn ends by the exit it agrees with
+    (:func:`_settled_turning`).
     """
 
     k_head: float
@@ -115,6 +117,8 @@ class KernelParams(NamedTuple):
     tr_adv: float
     tr_tol: float
     tr_mid: float
+    tr_settle: float
+    tr_rate: float
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
@@ -615,7 +619,7 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
         parent[i] = 0
     f_old = fs[: DIST + 1].copy()
     tr_on = par.tr_steps > 0.0
-    t_old = fs[TURN : TSIDE + 1].copy() if tr_on else fs[TURN:TURN]
+    t_old = fs[TURN : TCALM + 1].copy() if tr_on else fs[TURN:TURN]
     g_old = gait.copy()
     bx_old, by_old = gbx.copy(), gby.copy()
     i_old = st[: DIR + 1].copy()
@@ -640,6 +644,7 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
         gbx[i], gby[i] = bx_old[p], by_old[p]
         if tr_on:
             fs[TURN, i], fs[TSIDE, i] = t_old[0, p], t_old[1, p]
+            fs[THEAD, i], fs[TCALM, i] = t_old[2, p], t_old[3, p]
         o = f_old[OFF, p]
         if ro > 0.0:
             o += ro * rough[2 * n + i]
@@ -810,18 +815,92 @@ def _mid_turn_back(
 
 
 @nb.njit(cache=True)
+def _agreeing_exit(
+    gv: Any, d: int, e: int, o: float, de: int, arrive: float, hh: float, tol: float
+) -> tuple[int, int, float, int]:
+    """The exit a particle turning at offset ``o`` of edge ``e`` (arrival direction ``de``, bearing ``arrive``
+    degrees) leaves by when its corrected heading ``hh`` has settled: at the node it waits at, the way whose
+    bearing is nearest ``hh`` (the way back included); mid-edge, back or on. Returns (edge, dir, offset at
+    the exit's start, node crossed or −1); edge −1 when no way is within ``tol`` degrees of ``hh``."""
+    ln = gv.length[e]
+    at_node = o >= ln if de > 0 else o <= 0.0
+    if not at_node:
+        back = abs(_wrap(hh - arrive - 180.0))
+        on = abs(_wrap(hh - arrive))
+        if min(back, on) > tol:
+            return -1, de, o, -1
+        return e, (-de if back <= on else de), o, -1
+    node = gv.ev[e] if de > 0 else gv.eu[e]
+    best, best_diff = -1, tol
+    for s in range(d):
+        ce = gv.adj_e[node * d + s]
+        if ce >= 0:
+            diff = abs(_wrap(hh - gv.adj_brg[node * d + s]))
+            if diff <= best_diff:
+                best, best_diff = s, diff
+    if best < 0:
+        return -1, de, o, -1
+    ce, cd = gv.adj_e[node * d + best], gv.adj_d[node * d + best]
+    return ce, cd, (0.0 if cd > 0 else gv.length[ce]), node
+
+
+@nb.njit(cache=True)
+def _settled_turning(
+    par: Any, gv: Any, d: int, e: int, o: float, de: int, arrive: float, hh: float, dd: float, tr: Any
+) -> tuple[int, float, int, int, float, bool]:
+    """One step of a particle turning with the settling end (``par.tr_settle`` > 0), its turn state
+    ``tr`` = (steps, side, last corrected heading degrees, calm steps), updated in place. The side is fixed
+    once ``hh`` is 45° off ``arrive``; a step is calm when ``hh`` turned at most ``par.tr_rate`` degrees
+    since the last. Once the side is known and ``par.tr_settle`` steps were calm (or after ``par.tr_steps``
+    steps) the particle leaves by the way its heading agrees with (:func:`_agreeing_exit`), walking on the
+    calm steps but the first (the walker left while the heading held); no way agreeing: it goes on turning,
+    and after ``par.tr_steps`` steps on as it arrived (reversed at a dead end). Returns (edge, offset, dir,
+    node crossed or −1, metres to walk on beyond this step (leaving) or walked (turning), still turning)."""
+    steps, side, calm = tr[0], tr[1], tr[3]
+    calm = calm + 1.0 if steps > 0.0 and abs(_wrap(hh - tr[2])) <= par.tr_rate else 0.0
+    if side == 0.0 and abs(_wrap(hh - arrive)) >= 45.0:
+        side = 1.0 if _wrap(hh - arrive) > 0.0 else -1.0
+    timeout = steps >= par.tr_steps
+    if timeout or (side != 0.0 and calm >= par.tr_settle):
+        e2, de2, o2, v = _agreeing_exit(gv, d, e, o, de, arrive, hh, par.tr_tol)
+        if e2 >= 0:
+            tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
+            return e2, o2, de2, v, max(calm - 1.0, 0.0) * dd, False
+        if timeout:
+            tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
+            ln = gv.length[e]
+            at_node = o >= ln if de > 0 else o <= 0.0
+            node = (gv.ev[e] if de > 0 else gv.eu[e]) if at_node else -1
+            if at_node and _degree(gv.adj_e, node, d) == 1:
+                return e, o, -de, node, 0.0, False
+            return e, o, de, -1, 0.0, False
+    ln = gv.length[e]
+    o2 = min(max(o + de * par.tr_adv * dd, 0.0), ln)
+    tr[0], tr[1], tr[2], tr[3] = steps + 1.0, side, hh, calm
+    return e, o2, de, -1, abs(o2 - o), True
+
+
+@nb.njit(cache=True)
 def _turn_step(
-    par: Any, gv: Any, d: int, e: int, o: float, de: int, hh: float, dd: float, steps: float, side: float
-) -> tuple[float, int, int, float, float, float, bool, float, float]:
-    """:func:`_turning` for a particle at ``o`` on edge ``e`` (views ``gv``), its arrival bearing taken where it
-    is: (offset, dir, node crossed or −1, steps, side, metres walked, still turning, arrival bearing degrees,
+    par: Any, gv: Any, d: int, e: int, o: float, de: int, hh: float, dd: float, tr: Any
+) -> tuple[int, float, int, int, float, bool, float, float]:
+    """:func:`_turning` (or :func:`_settled_turning` with ``par.tr_settle`` > 0) for a particle at ``o`` on
+    edge ``e`` (views ``gv``), its arrival bearing taken where it is, its turn state ``tr`` (steps, side, last
+    corrected heading, calm steps) updated in place: (edge, offset, dir, node crossed or −1, metres walked
+    while turning or to walk on beyond the step when leaving, still turning, arrival bearing degrees,
     heading agreement by the sweep (:func:`sweep_agree`; 0 when it stopped turning))."""
     arrive = _bearing_at(gv.cum, gv.base, gv.fv1, gv.ls1, gv.travel, e, o, de)
-    o, de, v, steps, side, walked, still = _turning(
-        par, gv.length, gv.adj_e, d, gv.eu, gv.ev, e, o, de, arrive, hh, dd, steps, side
-    )
-    a = sweep_agree(hh, arrive, side, par.k_head, par.tr_height) if still else 0.0
-    return o, de, v, steps, side, walked, still, arrive, a
+    if par.tr_settle > 0.0:
+        e, o, de, v, walked, still = _settled_turning(par, gv, d, e, o, de, arrive, hh, dd, tr)
+    else:
+        o, de, v, steps, side, walked, still = _turning(
+            par, gv.length, gv.adj_e, d, gv.eu, gv.ev, e, o, de, arrive, hh, dd, tr[0], tr[1]
+        )
+        tr[0], tr[1] = steps, side
+        if not still:
+            walked = 0.0
+    a = sweep_agree(hh, arrive, tr[1], par.k_head, par.tr_height) if still else 0.0
+    return e, o, de, v, walked, still, arrive, a
 
 
 @nb.njit(cache=True)
@@ -863,6 +942,7 @@ def _move(
     uni = np.empty(2 * n if mid_on else n)
     fill_uniform(rs, uni)
     scratch = np.empty(d)
+    tr = np.zeros(4)
     poor = 0.0
     for i in range(n):
         b = min(max(bias[i] + sb * nrm[i], -bmax), bmax)
@@ -885,15 +965,21 @@ def _move(
         hh = heading_deg - b
         still = False
         t = a = 0.0
+        extra = 0.0
         if steps != 0.0:  # turning round (or starting to, mid-edge)
-            side = tside[i] if steps > 0.0 else 0.0
-            o, de, v, steps, side, walked, still, t, a = _turn_step(par, v_, d, e, o, de, hh, dd, max(steps, 0.0), side)
-            turn[i], tside[i] = steps, side
+            if steps < 0.0:
+                tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
+            else:
+                tr[0], tr[1], tr[2], tr[3] = steps, tside[i], fs[THEAD, i], fs[TCALM, i]
+            e, o, de, v, walked, still, t, a = _turn_step(par, v_, d, e, o, de, hh, dd, tr)
+            turn[i], tside[i], fs[THEAD, i], fs[TCALM, i] = tr[0], tr[1], tr[2], tr[3]
             if still:
                 dist[i] += walked
+            else:
+                extra = walked
         if not still:
-            o = o + de * dd
-            dist[i] += dd
+            o = o + de * (dd + extra)
+            dist[i] += dd + extra
             ln = length[e]
             if o > ln or o < 0.0:
                 h = ahead_deg - b
@@ -904,8 +990,9 @@ def _move(
                 w[i] *= ratio
                 v = v2 if v2 >= 0 or not tr_on else v
                 if starts:  # a turn round starts at the node the particle reached
-                    o, de, v3, steps, side, _w, still, t, a = _turn_step(par, v_, d, e, o, de, hh, 0.0, 0.0, 0.0)
-                    turn[i], tside[i] = steps, side
+                    tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
+                    e, o, de, v3, _w, still, t, a = _turn_step(par, v_, d, e, o, de, hh, 0.0, tr)
+                    turn[i], tside[i], fs[THEAD, i], fs[TCALM, i] = tr[0], tr[1], tr[2], tr[3]
                     if not still:
                         v = v3  # reversed at once: the heading already points back
         if not still:

@@ -186,7 +186,13 @@ class Motion(Part):
     turn-back exit's heading agreement is that of the nearest bearing turned at least 90° off the arrival
     bearing (a walker starting to turn round heads sideways first); ``turn_round_mid_prob`` adds a per-step
     probability of starting a turn round mid-edge, times the same agreement of the corrected look-ahead
-    heading (the model's own transition, no weight correction)."""
+    heading (the model's own transition, no weight correction). The settling end
+    (``turn_round_settle_steps`` S > 0; 0: off, the end above): the turn ends only once the corrected heading
+    has turned 45° off the arrival bearing and then less than ``turn_round_settle_rate_deg`` (degrees per
+    step) for S steps, and the particle leaves by the way the settled heading is within
+    ``turn_round_tol_deg`` of — at a node any of its ways (back, a side way, on), mid-edge back or on — walking
+    on the settled steps but the first; after ``turn_round_steps`` steps by the way the heading agrees with,
+    else as it arrived."""
 
     NAME: ClassVar[str] = "motion"
     scale_prior: str = "normal"
@@ -213,6 +219,8 @@ class Motion(Part):
     turn_round_advance: float = 0.0
     turn_round_tol_deg: float = 30.0
     turn_round_mid_prob: float = 0.0
+    turn_round_settle_steps: int = 0
+    turn_round_settle_rate_deg: float = 8.0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -239,6 +247,8 @@ class Motion(Part):
         need(0.0 <= self.turn_round_advance <= 1.0, msg="turn_round_advance must be in [0, 1]")
         need(0.0 < self.turn_round_tol_deg <= 90.0, msg="turn_round_tol_deg must be in (0, 90]")
         need(0.0 <= self.turn_round_mid_prob < 1.0, msg="turn_round_mid_prob must be in [0, 1)")
+        need(0 <= self.turn_round_settle_steps <= 20, msg="turn_round_settle_steps must be in [0, 20] (0: off)")
+        need(0.0 < self.turn_round_settle_rate_deg <= 45.0, msg="turn_round_settle_rate_deg must be in (0, 45]")
 
     def kernel(self) -> dict[str, float]:
         return {
@@ -255,6 +265,8 @@ class Motion(Part):
             "tr_adv": self.turn_round_advance,
             "tr_tol": self.turn_round_tol_deg,
             "tr_mid": self.turn_round_mid_prob,
+            "tr_settle": float(self.turn_round_settle_steps),
+            "tr_rate": self.turn_round_settle_rate_deg,
         }
 
 

@@ -35,7 +35,10 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
    same agreement of the look-ahead) puts the particle in a *turning round* state (steps spent, side of the
    sweep): it advances ``turn_round_advance`` of each step (0: on the spot), and it leaves the state reversed
    when the corrected heading is within ``turn_round_tol_deg`` of the reverse bearing, or as it arrived
-   after ``turn_round_steps`` steps (reversed at a dead end);
+   after ``turn_round_steps`` steps (reversed at a dead end); with the settling end
+   (``turn_round_settle_steps`` > 0) it leaves only once the heading has turned 45° and then held (turned
+   less than ``turn_round_settle_rate_deg`` a step) for that many steps, by the way the held heading is within
+   the tolerance of — at a node any of its ways, a side way too — not as soon as it touches the reverse one;
 3. weight by floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b) − bearing of the particle's travel
    direction (while turning round, Δ from the nearest bearing of the sweep from the arrival bearing round to
    the reverse one on its side, times the density of a heading spread over that half circle relative to
@@ -280,7 +283,7 @@ class ParticleFilter:
         self.scale_hi = config.motion.scale_max * scale_centre
         #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight, gait slope
         #: per Hz, effective scale of the last step, GNSS error mean east/north m, steps spent turning round,
-        #: side of the turn), (11, P)
+        #: side of the turn, last corrected heading deg and calm steps of the settling end), (13, P)
         self._fs: FloatArray = np.zeros((_k.N_FLOAT_ROWS, n))
         #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P)
         self._st: IntArray = np.zeros((4, n), dtype=np.int64)

@@ -13,6 +13,8 @@ from navpdr.errors import ConfigError
 from navpdr.geo import LocalFrame
 from navpdr.matching import MatchConfig, match_track
 from navpdr.matching import _kernels as _k
+from navpdr.matching.filter import ParticleFilter
+from navpdr.matching.network import graph_of
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.track import Track
 from tests.matching.nets import LAT0, LON0
@@ -103,3 +105,80 @@ def test_the_sweep_likelihood_is_a_half_circle_of_heading_density() -> None:
     assert _k.sweep_agree(0.0, 90.0, 1.0, k, h) < 1e-3 * h  # 90° the wrong way round
     assert _k.sweep_agree(0.0, 90.0, -1.0, k, h) == pytest.approx(h)  # the same heading, anticlockwise
     assert _k.sweep_agree(10.0, 90.0, 0.0, k, h) == pytest.approx(h / 2)
+
+
+def long_way_left_walk(net: WalkNetwork) -> tuple[Track, np.ndarray]:
+    """East 150 m to the crossing X, then a left turn (north) whose PDR heading sweeps the long way round:
+    clockwise from east through south and west (the reverse bearing) to north over :data:`SWEEP_STEPS` steps
+    on the spot, then north 60 m. Returns the track and the true east/north position (m) of every step."""
+    n_in, n_out = int(150 / STEP_M), int(60 / STEP_M)
+    sweep = 90.0 + 270.0 * np.arange(1, SWEEP_STEPS + 1) / SWEEP_STEPS
+    heading = np.concatenate([np.full(n_in, 90.0), sweep, np.full(n_out, 360.0)])
+    heading += np.random.default_rng(3).normal(0.0, 3.0, heading.size)
+    x = np.concatenate([STEP_M * np.arange(1, n_in + 1), np.full(SWEEP_STEPS + n_out, STEP_M * n_in)])
+    y = np.concatenate([np.zeros(n_in + SWEEP_STEPS), STEP_M * np.arange(1, n_out + 1)])
+    t = (np.arange(heading.size) + 1) * 0.55
+    start = net.node_xy[net.node_index(1)]
+    lat0, lon0 = net.to_latlon(start[None, :])
+    frame = LocalFrame(float(lat0[0]), float(lon0[0]))
+    track = Track.from_steps(t, np.full(heading.size, STEP_M), heading, frame, t0_s=0.0, start_acc_m=3.0)
+    return track, start + np.column_stack([x, y])
+
+
+#: Steps of the long-way-round sweep of :func:`long_way_left_walk` (270°, 19° a step).
+SWEEP_STEPS = 14
+
+
+def _kernel_turn(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) -> tuple[int, int, int, int]:
+    """One particle turning at the crossing X, arrived from the west (east-bound), stepped by the kernel's
+    turn step through ``heading_deg`` (bias 0) until it leaves: (edge's far node, dir, node crossed, steps
+    it turned); edge −1 when it never left."""
+    g = graph_of(net)
+    pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
+    gv = _k._views(pf._gf, pf._gi, pf._dims)
+    x1, x2 = net.node_index(1), net.node_index(2)
+    e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
+    de = 1 if g.edge_v[e] == x2 else -1
+    o = float(g.edge_length_m[e]) if de > 0 else 0.0
+    tr = np.zeros(4)
+    for k, h in enumerate(heading_deg):
+        e, o, de, v, _walked, still, _arrive, _a = _k._turn_step(
+            pf._par, gv, int(pf._dims[3]), e, o, de, float(h), STEP_M, tr
+        )
+        if not still:
+            far = g.edge_v[e] if de > 0 else g.edge_u[e]
+            return int(far), int(de), int(v), k
+    return -1, 0, -1, len(heading_deg)
+
+
+def test_a_settled_turn_leaves_by_the_side_way_it_settles_on() -> None:
+    """The turning particle's state stepped through the long way round at the crossing X of the dead-end
+    network (east → south → west → north): with the settling end it waits while the heading passes the
+    reverse bearing and leaves by the way north once the heading holds there; with the touching end (the
+    first round's) it leaves reversed, west, as the heading reaches the reverse bearing."""
+    net = dead_end_network()
+    track, _xy = long_way_left_walk(net)
+    n_in = int(150 / STEP_M)
+    heading = np.asarray(track.heading_deg)[n_in : n_in + SWEEP_STEPS + 6]
+    base = MatchConfig().updated(turn_round_steps=24)
+    far_s, _d, node_s, k_s = _kernel_turn(net, base.updated(turn_round_settle_steps=3), heading)
+    assert far_s == net.node_index(4) and node_s == net.node_index(2)  # left, by the way north, at X
+    assert k_s >= SWEEP_STEPS  # it waited through the whole sweep (and the settling steps)
+    far_t, _d, _node, k_t = _kernel_turn(net, base, heading)
+    assert far_t == net.node_index(1) and k_t < SWEEP_STEPS  # the touching end: back west, mid-sweep
+
+
+def test_a_long_way_left_turn_is_matched_left_with_the_settling_end() -> None:
+    net = dead_end_network()
+    track, xy = long_way_left_walk(net)
+    cfg = MatchConfig(seed=0).updated(turn_round_steps=24, turn_round_settle_steps=3)
+    p95, decisions = _p95_error_m(net, track, xy, cfg)
+    assert decisions == [(2, "left")]
+    assert p95 < 5.0
+
+
+def test_settle_fields_are_checked() -> None:
+    with pytest.raises(ConfigError, match="turn_round_settle_steps"):
+        MatchConfig().updated(turn_round_settle_steps=-1)
+    with pytest.raises(ConfigError, match="turn_round_settle_rate_deg"):
+        MatchConfig().updated(turn_round_settle_rate_deg=0.0)
