@@ -54,8 +54,8 @@ CORNER_BACK_DEG = 160.0
 CORNER_HALF_SHARE = 0.45
 
 # rows of the state arrays
-OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY, TURN, TSIDE, THEAD, TCALM = range(13)
-N_FLOAT_ROWS = 13
+OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY, TURN, TSIDE, THEAD, TCALM, TAGREE = range(14)
+N_FLOAT_ROWS = 14
 EDGE, DIR, VIA, PARENT = range(4)
 
 
@@ -619,7 +619,7 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
         parent[i] = 0
     f_old = fs[: DIST + 1].copy()
     tr_on = par.tr_steps > 0.0
-    t_old = fs[TURN : TCALM + 1].copy() if tr_on else fs[TURN:TURN]
+    t_old = fs[TURN : TAGREE + 1].copy() if tr_on else fs[TURN:TURN]
     g_old = gait.copy()
     bx_old, by_old = gbx.copy(), gby.copy()
     i_old = st[: DIR + 1].copy()
@@ -644,7 +644,7 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
         gbx[i], gby[i] = bx_old[p], by_old[p]
         if tr_on:
             fs[TURN, i], fs[TSIDE, i] = t_old[0, p], t_old[1, p]
-            fs[THEAD, i], fs[TCALM, i] = t_old[2, p], t_old[3, p]
+            fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i] = t_old[2, p], t_old[3, p], t_old[4, p]
         o = f_old[OFF, p]
         if ro > 0.0:
             o += ro * rough[2 * n + i]
@@ -849,25 +849,27 @@ def _settled_turning(
     par: Any, gv: Any, d: int, e: int, o: float, de: int, arrive: float, hh: float, dd: float, tr: Any
 ) -> tuple[int, float, int, int, float, bool]:
     """One step of a particle turning with the settling end (``par.tr_settle`` > 0), its turn state
-    ``tr`` = (steps, side, last corrected heading degrees, calm steps), updated in place. The side is fixed
-    once ``hh`` is 45° off ``arrive``; a step is calm when ``hh`` turned at most ``par.tr_rate`` degrees
-    since the last. Once the side is known and ``par.tr_settle`` steps were calm (or after ``par.tr_steps``
-    steps) the particle leaves by the way its heading agrees with (:func:`_agreeing_exit`), walking on the
-    calm steps but the first (the walker left while the heading held); no way agreeing: it goes on turning,
+    ``tr`` = (steps, side, last corrected heading degrees, calm steps, agreeing steps), updated in place. The
+    side is fixed once ``hh`` is 45° off ``arrive``; a step is calm when ``hh`` turned at most ``par.tr_rate``
+    degrees since the last, agreeing when ``hh`` is within ``par.tr_tol`` of a way (:func:`_agreeing_exit`).
+    Once the side is known and ``par.tr_settle`` steps were calm (or after ``par.tr_steps`` steps) the
+    particle leaves by the way its heading agrees with, walking on the agreeing steps but the first (the
+    walker left once the heading pointed that way); no way agreeing: it goes on turning,
     and after ``par.tr_steps`` steps on as it arrived (reversed at a dead end). Returns (edge, offset, dir,
     node crossed or −1, metres to walk on beyond this step (leaving) or walked (turning), still turning)."""
     steps, side, calm = tr[0], tr[1], tr[3]
     calm = calm + 1.0 if steps > 0.0 and abs(_wrap(hh - tr[2])) <= par.tr_rate else 0.0
     if side == 0.0 and abs(_wrap(hh - arrive)) >= 45.0:
         side = 1.0 if _wrap(hh - arrive) > 0.0 else -1.0
+    e2, de2, o2, v = _agreeing_exit(gv, d, e, o, de, arrive, hh, par.tr_tol)
+    agree = tr[4] + 1.0 if e2 >= 0 else 0.0
     timeout = steps >= par.tr_steps
     if timeout or (side != 0.0 and calm >= par.tr_settle):
-        e2, de2, o2, v = _agreeing_exit(gv, d, e, o, de, arrive, hh, par.tr_tol)
         if e2 >= 0:
-            tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
-            return e2, o2, de2, v, max(calm - 1.0, 0.0) * dd, False
+            tr[:] = 0.0
+            return e2, o2, de2, v, max(agree - 1.0, 0.0) * dd, False
         if timeout:
-            tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
+            tr[:] = 0.0
             ln = gv.length[e]
             at_node = o >= ln if de > 0 else o <= 0.0
             node = (gv.ev[e] if de > 0 else gv.eu[e]) if at_node else -1
@@ -876,7 +878,7 @@ def _settled_turning(
             return e, o, de, -1, 0.0, False
     ln = gv.length[e]
     o2 = min(max(o + de * par.tr_adv * dd, 0.0), ln)
-    tr[0], tr[1], tr[2], tr[3] = steps + 1.0, side, hh, calm
+    tr[0], tr[1], tr[2], tr[3], tr[4] = steps + 1.0, side, hh, calm, agree
     return e, o2, de, -1, abs(o2 - o), True
 
 
@@ -886,8 +888,8 @@ def _turn_step(
 ) -> tuple[int, float, int, int, float, bool, float, float]:
     """:func:`_turning` (or :func:`_settled_turning` with ``par.tr_settle`` > 0) for a particle at ``o`` on
     edge ``e`` (views ``gv``), its arrival bearing taken where it is, its turn state ``tr`` (steps, side, last
-    corrected heading, calm steps) updated in place: (edge, offset, dir, node crossed or −1, metres walked
-    while turning or to walk on beyond the step when leaving, still turning, arrival bearing degrees,
+    corrected heading, calm steps, agreeing steps) updated in place: (edge, offset, dir, node crossed or −1,
+    metres walked while turning or to walk on beyond the step when leaving, still turning, arrival bearing,
     heading agreement by the sweep (:func:`sweep_agree`; 0 when it stopped turning))."""
     arrive = _bearing_at(gv.cum, gv.base, gv.fv1, gv.ls1, gv.travel, e, o, de)
     if par.tr_settle > 0.0:
@@ -942,7 +944,7 @@ def _move(
     uni = np.empty(2 * n if mid_on else n)
     fill_uniform(rs, uni)
     scratch = np.empty(d)
-    tr = np.zeros(4)
+    tr = np.zeros(5)
     poor = 0.0
     for i in range(n):
         b = min(max(bias[i] + sb * nrm[i], -bmax), bmax)
@@ -968,11 +970,11 @@ def _move(
         extra = 0.0
         if steps != 0.0:  # turning round (or starting to, mid-edge)
             if steps < 0.0:
-                tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
+                tr[:] = 0.0
             else:
-                tr[0], tr[1], tr[2], tr[3] = steps, tside[i], fs[THEAD, i], fs[TCALM, i]
+                tr[0], tr[1], tr[2], tr[3], tr[4] = steps, tside[i], fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i]
             e, o, de, v, walked, still, t, a = _turn_step(par, v_, d, e, o, de, hh, dd, tr)
-            turn[i], tside[i], fs[THEAD, i], fs[TCALM, i] = tr[0], tr[1], tr[2], tr[3]
+            turn[i], tside[i], fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i] = tr[0], tr[1], tr[2], tr[3], tr[4]
             if still:
                 dist[i] += walked
             else:
@@ -990,9 +992,9 @@ def _move(
                 w[i] *= ratio
                 v = v2 if v2 >= 0 or not tr_on else v
                 if starts:  # a turn round starts at the node the particle reached
-                    tr[0], tr[1], tr[2], tr[3] = 0.0, 0.0, 0.0, 0.0
+                    tr[:] = 0.0
                     e, o, de, v3, _w, still, t, a = _turn_step(par, v_, d, e, o, de, hh, 0.0, tr)
-                    turn[i], tside[i], fs[THEAD, i], fs[TCALM, i] = tr[0], tr[1], tr[2], tr[3]
+                    turn[i], tside[i], fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i] = tr[0], tr[1], tr[2], tr[3], tr[4]
                     if not still:
                         v = v3  # reversed at once: the heading already points back
         if not still:

@@ -283,7 +283,7 @@ class ParticleFilter:
         self.scale_hi = config.motion.scale_max * scale_centre
         #: float state rows (offset m, bias deg, scale, distance walked m, normalised weight, gait slope
         #: per Hz, effective scale of the last step, GNSS error mean east/north m, steps spent turning round,
-        #: side of the turn, last corrected heading deg and calm steps of the settling end), (13, P)
+        #: side of the turn, last corrected heading deg, calm and agreeing steps of the settling end), (14, P)
         self._fs: FloatArray = np.zeros((_k.N_FLOAT_ROWS, n))
         #: int state rows (edge, direction ±1, node crossed in the step or −1, resampling parent), (4, P)
         self._st: IntArray = np.zeros((4, n), dtype=np.int64)

@@ -140,7 +140,7 @@ def _kernel_turn(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) ->
     e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
     de = 1 if g.edge_v[e] == x2 else -1
     o = float(g.edge_length_m[e]) if de > 0 else 0.0
-    tr = np.zeros(4)
+    tr = np.zeros(5)
     for k, h in enumerate(heading_deg):
         e, o, de, v, _walked, still, _arrive, _a = _k._turn_step(
             pf._par, gv, int(pf._dims[3]), e, o, de, float(h), STEP_M, tr
