@@ -27,22 +27,6 @@ from bench._measure import OUT, ROOT
 EVALSET = OUT / "evalset-flat"
 
 
-def _kernel_args(g: Any, start: Any, steps: Any, cfg: Any) -> tuple[Any, ...]:
-    """The arguments :func:`navpdr.matching.hmm.decode` hands the kernel (the same calls, unwrapped)."""
-    from navpdr.matching import _hmm_kernel, hmm
-
-    scales, biases = hmm.scale_grid(cfg, start.scale_centre), hmm.bias_grid(cfg)
-    init = hmm.initial_states(g, start, cfg, scales, biases, start.scale_centre)
-    par, ipar = hmm._params(cfg, g)
-    gr = (g.cum_m, g.vx_m, g.vy_m, g.seg_bearing_deg, g.edge_base_m, g.edge_first_v, g.edge_nv)
-    return (
-        gr, g.edge_length_m, g.edge_u, g.edge_v, g.adj_edge, g.adj_dir, g.degree,
-        init.edge, init.dir, init.off_m, init.scale_i, init.bias_i, init.log_prior,
-        scales, biases, steps.length_m, steps.heading_deg, steps.fix_x, steps.fix_y, steps.fix_sigma_m, par, ipar,
-        _hmm_kernel.heading_table(par[0], par[1]),
-    )  # fmt: skip
-
-
 def one_walk(net: Any, walk_path: Path, cfg: Any) -> dict[str, Any]:
     """Kernel and whole-match CPU seconds of one walk, its steps and mean states kept per step."""
     from navpdr.matching import _hmm_kernel, hmm, match_track
@@ -56,7 +40,7 @@ def one_walk(net: Any, walk_path: Path, cfg: Any) -> dict[str, Any]:
     g = graph_of(net)
     start = filter_start(track, net, cfg)
     steps = hmm.StepArrays.of(offline_inputs(track, net, walk.gnss, cfg))
-    args = _kernel_args(g, start, steps, cfg)
+    args = hmm.viterbi_args(g, start, steps, cfg, start.scale_centre).args
     hmm.decode(g, start, steps, cfg, start.scale_centre)  # compile or load
     c0 = time.process_time()
     out = _hmm_kernel.viterbi(*args)

@@ -61,16 +61,8 @@ def beam_scales(track: Any, net: Any, walk: Any, cfg: Any, centre: float, rows: 
     g = graph_of(net)
     start = filter_start(track, net, cfg)
     steps = hmm.StepArrays.of(offline_inputs(track, net, walk.gnss, cfg))
-    scales, biases = hmm.scale_grid(cfg, centre), hmm.bias_grid(cfg, 0.0)
-    init = hmm.initial_states(g, start, cfg, scales, biases, centre)
-    par, ipar = hmm._params(cfg, g)
-    gr = (g.cum_m, g.vx_m, g.vy_m, g.seg_bearing_deg, g.edge_base_m, g.edge_first_v, g.edge_nv)
-    out = _hmm_kernel.viterbi(
-        gr, g.edge_length_m, g.edge_u, g.edge_v, g.adj_edge, g.adj_dir, g.degree,
-        init.edge, init.dir, init.off_m, init.scale_i, init.bias_i, init.log_prior,
-        scales, biases, steps.length_m, steps.heading_deg, steps.fix_x, steps.fix_y, steps.fix_sigma_m, par, ipar,
-        _hmm_kernel.heading_table(par[0], par[1]),
-    )  # fmt: skip
+    kin = hmm.viterbi_args(g, start, steps, cfg, centre)
+    scales, out = kin.scales, _hmm_kernel.viterbi(*kin.args)
     h_sc, h_fw, h_n = out[3], out[7], out[8]
     res = []
     for r in rows:

@@ -146,20 +146,41 @@ def _params(cfg: MatchConfig, g: MatchGraph) -> tuple[FloatArray, IntArray]:
     return par, np.array([h.hmm_beam, n_cells], dtype=np.int64)
 
 
-def decode(g: MatchGraph, start: FilterStart, steps: StepArrays, cfg: MatchConfig, centre: float,
-           bias0_deg: float = 0.0) -> Decoded:  # fmt: skip
-    """One Viterbi pass over ``steps`` with the scale grid around ``centre`` and the bias grid around
-    ``bias0_deg``; the decoded rows."""
+@dataclass(frozen=True)
+class KernelInput:
+    """One Viterbi pass's kernel arguments (``viterbi(*args)``), its scale and bias grids (degrees) and its
+    initial states."""
+
+    args: tuple[object, ...]
+    scales: FloatArray
+    biases: FloatArray
+    init: InitStates
+
+
+def viterbi_args(g: MatchGraph, start: FilterStart, steps: StepArrays, cfg: MatchConfig, centre: float,
+                 bias0_deg: float = 0.0) -> KernelInput:  # fmt: skip
+    """The input of :func:`~navpdr.matching._hmm_kernel.viterbi` for one pass over ``steps`` with the scale
+    grid around ``centre`` and the bias grid around ``bias0_deg`` (degrees)."""
     scales, biases = scale_grid(cfg, centre), bias_grid(cfg, bias0_deg)
     init = initial_states(g, start, cfg, scales, biases, centre)
     par, ipar = _params(cfg, g)
     gr = (g.cum_m, g.vx_m, g.vy_m, g.seg_bearing_deg, g.edge_base_m, g.edge_first_v, g.edge_nv)
-    out = _hmm_kernel.viterbi(
+    args = (
         gr, g.edge_length_m, g.edge_u, g.edge_v, g.adj_edge, g.adj_dir, g.degree,
         init.edge, init.dir, init.off_m, init.scale_i, init.bias_i, init.log_prior,
         scales, biases, steps.length_m, steps.heading_deg, steps.fix_x, steps.fix_y, steps.fix_sigma_m, par, ipar,
         _hmm_kernel.heading_table(par[0], par[1]),
     )  # fmt: skip
+    return KernelInput(args, scales, biases, init)
+
+
+def decode(g: MatchGraph, start: FilterStart, steps: StepArrays, cfg: MatchConfig, centre: float,
+           bias0_deg: float = 0.0) -> Decoded:  # fmt: skip
+    """One Viterbi pass over ``steps`` with the scale grid around ``centre`` and the bias grid around
+    ``bias0_deg``; the decoded rows."""
+    kin = viterbi_args(g, start, steps, cfg, centre, bias0_deg)
+    scales, biases, init = kin.scales, kin.biases, kin.init
+    out = _hmm_kernel.viterbi(*kin.args)
     h_e, h_d, h_off, h_sc, h_b, h_par, h_via, h_fw, h_n, loglik, best = out
     idx, support = _hmm_kernel.backtrack(h_e, h_d, h_par, h_fw, h_n, best)
     rows = np.arange(1, h_e.shape[0])
