@@ -35,9 +35,9 @@ each in a causal form kept beside its batch form (one rule, two feeds):
    a rotation that points along its walking axis); one step length, fusion's fit of the matcher's
    ``constant`` model (GNSS delay, 10-s segments), kept only within :data:`~navpdr.pdr.fusion.PLAUSIBLE_STEP_M`
    and reported (:meth:`StreamPdr.to_json`); the steps carry it only with ``fit_step_length``, else every step
-   is ``default_step_length_m`` long: the live matcher learns one step scale per walk against GNSS (a random
-   walk of 0.05 % a step), and a length that changes under it at every refit (0.70 m until the first fit,
-   20-40 s in, then changes of 5-13 %) is what lost it after GNSS ended (docs/server.md, the stream PDR).
+   is ``default_step_length_m`` long: the live matcher learns one step scale per walk against GNSS (a slow
+   random walk), and a length that changed under it at every refit is what lost it after GNSS ended
+   (docs/server.md, "The stream PDR's one step length").
    When no good fix has come for ``gnss_lost_s`` the calibration is **frozen**; with ``settle_on_gnss`` (the
    default) a refit whose result would arrive after the last good fix is dropped (a matcher downstream never
    sees the change against GNSS), else the calibration is refitted a last time. A good fix after that (the
