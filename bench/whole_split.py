@@ -1,6 +1,7 @@
 """Where a whole ``navpdr match WALK --map MAP --json`` process spends its CPU time, phase by phase.
 
-    python -m bench.whole_split [--walk bench/out/memory/kusatsu-60min.csv] [--map maps/kusatsu.graphml] [--json]
+    python -m bench.whole_split [--walk bench/out/memory/kusatsu-60min.csv] [--map maps/kusatsu.graphml]
+                                [--config KEY=VALUE,…] [--json]
 
 A fresh child process on one core (single-threaded BLAS) does what the command does, with a CPU timer
 (``time.process_time``, seconds) around each phase: the interpreter's start-up (before the first line runs,
@@ -10,6 +11,7 @@ confidence and error (``match_walk``'s rest), building the JSON object (``MatchR
 encoding it (``json_text``). The child's JSON text is compared with a real ``navpdr match --json`` of the
 same walk (run once, not timed) so the split measures the same work. Default walk: ``bench.match_memory``'s
 60-minute walk (simulated on first use). ``navpdr warmup`` first: no phase includes numba compiling.
+``--config`` sets matcher fields as ``navpdr match --config`` does (e.g. ``method=hmm``), in both processes.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ out = {"startup": c0}
 def lap(name):
     global c0
     c = time.process_time(); out[name] = c - c0; c0 = c
-walk_path, map_path, text_path = sys.argv[1:4]
+walk_path, map_path, text_path, overrides = sys.argv[1:5]
 import importlib
 importlib.import_module("navpdr.cli.app")._load_commands()
 lap("imports (navpdr.cli, all commands)")
@@ -52,7 +54,8 @@ def matcher(track, cfg):
 import navpdr.pdr as pdr_mod
 orig = pdr_mod.run
 pdr_mod.run = lambda walk, cfg: pdr  # the PDR above, not twice
-res, _ = match_walk_with(w, MatchConfig(), pdr_cfg, matcher); lap("match_walk: confidence, error vs ref")
+cfg = MatchConfig().overridden(overrides)
+res, _ = match_walk_with(w, cfg, pdr_cfg, matcher); lap("match_walk: confidence, error vs ref")
 pdr_mod.run = orig
 obj = res.to_json(); lap("MatchResult.to_json")
 from navpdr.cli._common import json_text
@@ -63,19 +66,20 @@ print(json.dumps(out))
 """
 
 
-def measure(walk: Path, map_path: Path) -> dict[str, Any]:
-    """The phases' CPU seconds of one fresh process matching ``walk`` on ``map_path``; checked against the CLI."""
+def measure(walk: Path, map_path: Path, overrides: str = "") -> dict[str, Any]:
+    """The phases' CPU seconds of one fresh process matching ``walk`` on ``map_path`` with the matcher fields
+    ``overrides`` (``navpdr match --config``'s text, "" for none); checked against the CLI."""
     env = {**os.environ, **ONE_CORE_ENV}
     cpu = sorted(os.sched_getaffinity(0))[0]
     navpdr = [sys.executable, "-c", "from navpdr.cli import main; main()"]
     subprocess.run([*navpdr, "warmup"], cwd=ROOT, env=env, check=False, capture_output=True)
     ref = OUT / "whole_split.cli.json"
     with ref.open("wb") as fh:
-        cmd = [*navpdr, "match", str(walk), "--map", str(map_path), "--json"]
+        cmd = [*navpdr, "match", str(walk), "--map", str(map_path), "--json", "--config", overrides]
         subprocess.run(cmd, cwd=ROOT, env=env, check=True, stdout=fh, stderr=subprocess.DEVNULL)
     text = OUT / "whole_split.child.json"
-    p = subprocess.Popen([sys.executable, "-c", CHILD, str(walk), str(map_path), str(text)], cwd=ROOT, env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    child = [sys.executable, "-c", CHILD, str(walk), str(map_path), str(text), overrides]
+    p = subprocess.Popen(child, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     os.sched_setaffinity(p.pid, {cpu})
     _, status, ru = os.wait4(p.pid, 0)
     stdout = p.stdout.read().decode() if p.stdout else ""
@@ -86,7 +90,7 @@ def measure(walk: Path, map_path: Path) -> dict[str, Any]:
     steps = phases.pop("steps")
     # the CLI adds the input warnings to the JSON; the child's text has the result's own: compare the rest
     same = _without_warnings(ref.read_text(encoding="utf-8")) == _without_warnings(text.read_text(encoding="utf-8"))
-    return {"measure": "whole_split", "walk": str(walk), "map": str(map_path), "steps": steps,
+    return {"measure": "whole_split", "walk": str(walk), "map": str(map_path), "config": overrides, "steps": steps,
             "phases_cpu_s": {k: round(v, 3) for k, v in phases.items()},
             "process_cpu_s": round(ru.ru_utime + ru.ru_stime, 3), "peak_rss_mib": round(ru.ru_maxrss / 1024, 1),
             "same_json_as_cli": same, "machine": machine()}  # fmt: skip
@@ -101,7 +105,8 @@ def _without_warnings(text: str) -> Any:
 def report(r: dict[str, Any]) -> str:
     """The split as a table, the steps per CPU second of the whole process beside it."""
     total = r["process_cpu_s"]
-    lines = [f"{r['walk']} on {r['map']}: {r['steps']:,} steps; whole process {total:.2f} s CPU "
+    config = f" with --config {r['config']}" if r.get("config") else ""
+    lines = [f"{r['walk']} on {r['map']}{config}: {r['steps']:,} steps; whole process {total:.2f} s CPU "
              f"({r['steps'] / total:,.0f} steps/s CPU), peak RSS {r['peak_rss_mib']:.0f} MiB; "
              f"JSON as the CLI's: {r['same_json_as_cli']}", "", "| phase | CPU s | share |",
              "|---|---|---|"]  # fmt: skip
@@ -117,10 +122,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.whole_split", description=__doc__.splitlines()[0])
     ap.add_argument("--walk", type=Path, default=None, help="walk CSV (default: bench.match_memory's 60-min walk)")
     ap.add_argument("--map", type=Path, default=ROOT / "maps" / "kusatsu.graphml")
+    ap.add_argument("--config", default="", help="matcher fields KEY=VALUE,… as navpdr match --config")
     ap.add_argument("--json", action="store_true", help="print the result as one JSON line")
     a = ap.parse_args(argv)
     walk = a.walk or match_memory.walk_file("kusatsu", 60)
-    r = measure(walk.resolve(), a.map.resolve())
+    r = measure(walk.resolve(), a.map.resolve(), a.config)
     print(json.dumps(r) if a.json else report(r))
     return 0
 
