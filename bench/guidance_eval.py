@@ -325,19 +325,22 @@ def replay(live: Any, walk: Any) -> list[float]:
 
 
 def run_walk(
-    job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, str, str, bool, float],
+    job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, str, str, bool, float, float],
 ) -> Outcome:
     """Simulate and replay one walk (``kind`` "follow" or "detour"; ``pdr`` "stream" or "batch"; optionally
     a directory to ``--record`` the walk's answers in ("" for none), whether the guide runs the heading
-    test, ``--heading-test``, and its gate on the metres walked past the node, ``--heading-past-m``)."""
+    test, ``--heading-test``, its gate on the metres walked past the node, ``--heading-past-m``, and its
+    newest-metres window, ``--heading-recent-m``)."""
     from navpdr.sim import SimConfig, simulate
     from navpdr.sim.route import route_from_nodes
 
     kind, name, seed, tune, pdr = job[:5]
     record = Path(job[5]) if len(job) > 5 and job[5] else None
     past_m = float(job[7]) if len(job) > 7 else 0.0
+    recent_m = float(job[8]) if len(job) > 8 else 0.0
     on = len(job) > 6 and bool(job[6])
-    guide_cfg = GuideConfig(off_route_heading_test=True, off_route_heading_past_m=past_m) if on else None
+    guide_cfg = (GuideConfig(off_route_heading_test=True, off_route_heading_past_m=past_m,
+                             off_route_heading_recent_m=recent_m) if on else None)  # fmt: skip
     net = _net(name)
     rng = np.random.default_rng([seed, 0x6775_6964])
     if kind == "follow":
@@ -644,6 +647,9 @@ def main() -> None:
     ap.add_argument("--heading-past-m", type=float, default=0.0, metavar="M",
                     help="with --heading-test: its gate on the metres walked past the route node "
                     "(GuideConfig.off_route_heading_past_m; 0: none)")  # fmt: skip
+    ap.add_argument("--heading-recent-m", type=float, default=0.0, metavar="M",
+                    help="with --heading-test: the mean heading over the newest M metres of steps only "
+                    "(GuideConfig.off_route_heading_recent_m; 0: all since the mark)")  # fmt: skip
     ap.add_argument("--independent", action="store_true", help="the old check on ../shared/data/sim-independent")
     ap.add_argument("--report", type=Path, help="only report the walks of a --json file (no simulation), e.g. "
                     "the first --walks / --detours per map of a larger run: the walks a smaller run makes")  # fmt: skip
@@ -658,7 +664,8 @@ def main() -> None:
     if not (0 <= args.walks <= 500 and 0 <= args.detours <= 500 and 1 <= args.jobs <= 8):
         raise SystemExit("bench.guidance_eval: keep it bounded: walks, detours 0..500 per map, jobs 1..8")
     maps = args.map or list(MAPS)
-    rec = ("" if args.record is None else str(args.record), args.heading_test, args.heading_past_m)
+    rec = ("" if args.record is None else str(args.record), args.heading_test, args.heading_past_m,
+           args.heading_recent_m)  # fmt: skip
     jobs = [(k, m, SEED_BASE[m] + 1000 * args.seed + off + i, args.tune, args.pdr, *rec) for m in maps
             for k, n, off in (("follow", args.walks, 0), ("detour", args.detours, 500)) for i in range(n)]  # fmt: skip
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -666,7 +673,8 @@ def main() -> None:
     print(f"guidance on simulated shortest-route walks: maps {', '.join(maps)}, {args.walks} followed + "
           f"{args.detours} detour walks per map, set --seed {args.seed}, --pdr {args.pdr}, "
           f"heading test {'on' if args.heading_test else 'default'}"
-          f"{f', past_m {args.heading_past_m:g}' if args.heading_test and args.heading_past_m else ''}, "
+          f"{f', past_m {args.heading_past_m:g}' if args.heading_test and args.heading_past_m else ''}"
+          f"{f', recent_m {args.heading_recent_m:g}' if args.heading_test and args.heading_recent_m else ''}, "
           f"commit {commit}")  # fmt: skip
     with ProcessPoolExecutor(args.jobs) as ex:
         rows = list(ex.map(run_walk, jobs))

@@ -322,7 +322,6 @@ def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
     detours alarmed within WITHIN steps with no false alarm before, never alarmed, the median delay; the best
     40 by clean + within − never, then the default guide's row."""
     import itertools
-    from concurrent.futures import ProcessPoolExecutor
 
     keys = list(HEADING_GRID)
     settings = [dict(zip(keys, v, strict=True)) for v in itertools.product(*HEADING_GRID.values())]
@@ -330,7 +329,31 @@ def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
     settings = [s for s in settings if s["off_route_heading_streak"] != 1 or s["off_route_heading_mass"] == 0.8]
     settings = [s for s in settings if s["off_route_heading_streak"] or s["off_route_heading_hold"]]
     settings = [s for s in settings if not s["off_route_heading_past_m"] or _gated(s)]
+    run_heading_settings(walks, settings, jobs)
+
+
+#: --grid-recent: the newest-metres heading window (i21k, ``GuideConfig.off_route_heading_recent_m``; 0: every
+#: step since the mark), alone and with i21j's gate on the metres past the node, on i21i's chosen heading test.
+RECENT_GRID: dict[str, tuple[Any, ...]] = {
+    "off_route_heading_recent_m": (0.0, 2.0, 3.0, 5.0, 8.0),
+    "off_route_heading_past_m": (0.0, 4.0, 6.0, 8.0),
+}
+
+
+def grid_recent(walks: list[Walk], jobs: int = 2) -> None:
+    """Per RECENT_GRID setting (on HEADING_RULE), replayed on every answer: as :func:`grid_heading`."""
+    import itertools
+
+    keys = list(RECENT_GRID)
+    settings = [dict(zip(keys, v, strict=True)) for v in itertools.product(*RECENT_GRID.values())]
+    run_heading_settings(walks, settings, jobs)
+
+
+def run_heading_settings(walks: list[Walk], settings: list[dict[str, Any]], jobs: int = 2) -> None:
+    """Score each setting of the heading test (:func:`score`, in ``jobs`` processes) and print the best 40 by
+    clean + within − never, then the default guide's row."""
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     _WALKS[:] = walks
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
@@ -428,7 +451,8 @@ def main() -> None:
     ap.add_argument("--grid", action="store_true")
     ap.add_argument("--grid-node", action="store_true", help="replay NODE_GRID (the departure at a route node)")
     ap.add_argument("--grid-heading", action="store_true", help="replay HEADING_GRID (the PDR heading test)")
-    ap.add_argument("--jobs", type=int, default=2, help="processes for --grid-heading")
+    ap.add_argument("--grid-recent", action="store_true", help="replay RECENT_GRID (the newest-metres window)")
+    ap.add_argument("--jobs", type=int, default=2, help="processes for --grid-heading and --grid-recent")
     rules = ("old: i21b-i21d; new: the default guide; node: i21g's departure at a node, not the default; heading: "
              "the PDR heading test (HEADING_RULE)")  # fmt: skip
     ap.add_argument("--rule", choices=("old", "new", "node", "heading"), default="new",
@@ -443,7 +467,7 @@ def main() -> None:
           f"detours alarmed within {WITHIN} steps {r['within']}/{r['detours']} (with no false alarm before "
           f"{r['within_clean']}), never {r['never']}; delay p50 {np.median(d) if d else math.nan:g}, "
           f"all {d}")  # fmt: skip
-    if args.classify and not (args.grid or args.grid_node or args.grid_heading):
+    if args.classify and not (args.grid or args.grid_node or args.grid_heading or args.grid_recent):
         report_causes(walks, cfg)
     if args.grid:
         grid(walks)
@@ -451,6 +475,8 @@ def main() -> None:
         grid(walks, NODE_GRID)
     if args.grid_heading:
         grid_heading(walks, args.jobs)
+    if args.grid_recent:
+        grid_recent(walks, args.jobs)
 
 
 if __name__ == "__main__":

@@ -109,7 +109,10 @@ class GuideConfig:
     (0: no gate) gates the agreement with the off-route weight's way on the distance walked past the node: it
     counts only once the PDR steps since the marked answer add up to that many metres past the node (their
     summed lengths minus the metres of route the answer was short of it), since the filter's weight can run past
-    a turning node ahead of a walker whose heading is still the straight-in approach."""
+    a turning node ahead of a walker whose heading is still the straight-in approach.
+    ``off_route_heading_recent_m`` (0: all of them) takes the mean heading over only the newest that many metres
+    of those steps (the step straddling the window's start counts with its part inside), so the straight-in
+    steps walked before the node do not outweigh a turn after it."""
 
     # off_route_steps, off_route_settle_steps: chosen with ``python -m bench.guidance_eval --seed 1 --tune`` (at
     # i21b); off_route_grace_m, off_route_mass, off_route_streak, off_route_onset_* and off_route_persist_steps
@@ -154,6 +157,8 @@ class GuideConfig:
     off_route_heading_count_ahead: bool = False
     # the gate on the distance walked past the node (i21j): 0 = off (i21i's test unchanged)
     off_route_heading_past_m: float = 0.0
+    # the newest-metres heading window (i21k): 0 = off (every step since the mark, i21i's test unchanged)
+    off_route_heading_recent_m: float = 0.0
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
     then_within_m: float = 30.0
@@ -178,7 +183,8 @@ class GuideConfig:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
         for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s", "off_route_node_m",
                      "off_route_heading_node_m", "off_route_heading_skip_m", "off_route_heading_min_m",
-                     "off_route_heading_window_m", "off_route_heading_past_m", "unnamed_within_m"):  # fmt: skip
+                     "off_route_heading_window_m", "off_route_heading_past_m", "off_route_heading_recent_m",
+                     "unnamed_within_m"):  # fmt: skip
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
@@ -276,6 +282,13 @@ class Posterior:
     edge: npt.NDArray[np.int64]
     offset_m: npt.NDArray[np.float64]
     weight: npt.NDArray[np.float64]
+
+
+def recent_weight_m(length_m: npt.NDArray[np.float64], recent_m: float) -> npt.NDArray[np.float64]:
+    """Per step (oldest first, ``length_m`` metres each), the metres of it within the newest ``recent_m`` metres
+    walked: whole steps near the end, the part inside for the step straddling the window's start, 0 before it."""
+    from_end = np.cumsum(length_m[::-1])[::-1]  # metres from each step's start to the newest step's end
+    return np.clip(recent_m - (from_end - length_m), 0.0, length_m)
 
 
 @dataclass(frozen=True)
@@ -508,7 +521,10 @@ class Guide:
         use = end - 0.5 * length >= max(ahead + cfg.off_route_heading_skip_m, 0.0)
         if float(length[use].sum()) < max(cfg.off_route_heading_min_m, 1e-9):
             return None
-        e, n = float(np.dot(length[use], np.sin(h[use]))), float(np.dot(length[use], np.cos(h[use])))
+        length, h = length[use], h[use]
+        if cfg.off_route_heading_recent_m > 0.0:
+            length = recent_weight_m(length, cfg.off_route_heading_recent_m)
+        e, n = float(np.dot(length, np.sin(h))), float(np.dot(length, np.cos(h)))
         return math.degrees(math.atan2(e, n)) % 360.0
 
     def _heading_test(self, heading: PdrHeading | None, where: tuple[int, float]) -> int:

@@ -18,6 +18,7 @@ from navpdr.navigation.guidance import (
     Posterior,
     heading_verdict,
     off_route_alarm,
+    recent_weight_m,
 )
 from navpdr.navigation.route import route
 
@@ -457,3 +458,74 @@ def test_walked_past_node_m_counts_from_the_marked_answer() -> None:
     assert g.walked_past_node_m(steps) == pytest.approx(19 * STEP_M - 3.0)  # 3 m short of B at the mark
     with pytest.raises(ConfigError):
         GuideConfig(off_route_heading_past_m=-1.0)
+
+
+# ---------------------------------------------------------- the heading over the newest metres of steps only (i21k)
+def test_recent_weight_m_keeps_the_newest_metres() -> None:
+    """Whole steps at the end, the part inside for the step straddling the window's start, nothing before it."""
+    got = recent_weight_m(np.full(5, STEP_M), 2.0)
+    assert got == pytest.approx([0.0, 0.0, 0.6, 0.7, 0.7]) and got.sum() == pytest.approx(2.0)
+    assert recent_weight_m(np.array([0.5, 0.8]), 10.0) == pytest.approx([0.5, 0.8])
+    with pytest.raises(ConfigError):
+        GuideConfig(off_route_heading_recent_m=-1.0)
+
+
+def test_heading_since_node_over_the_newest_metres_sees_a_turn() -> None:
+    """10 m east then 3 m north past the marked node: the mean over all of them points east of north-east; over
+    the newest 3 m it points north."""
+    net = network()
+    cfg = GuideConfig(off_route_heading_test=True, off_route_settle_steps=0, off_route_heading_skip_m=0.0)
+    length = np.r_[np.full(10, 1.0), np.full(3, 1.0)]
+    heading = np.r_[np.full(10, 90.0), np.zeros(3)]
+    steps = PdrHeading(np.arange(14) * STEP_S, np.r_[90.0, heading], np.r_[1.0, length], 0.0)
+    for c, want in ((cfg, 90.0 - 16.7), (replace(cfg, off_route_heading_recent_m=3.0), 0.0)):
+        g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), c)
+        g.update(*at(net, 99.5, 0), heading=PdrHeading(steps.t_s[:1], steps.heading_deg[:1], steps.length_m[:1], 0.0))
+        assert g.heading_since_node(steps) == pytest.approx(want, abs=0.1)
+
+
+#: The filter's weight runs straight on past B from answer 4 and stays there for 16 answers while the walker,
+#: behind the answer, reaches B and turns north with the route (the kyoto-station 50002 shape, docs/server.md i21k).
+AHEAD_LONG = [0.0] * 4 + [0.2, 0.4, 0.6, 0.8] + [1.0] * 16 + [0.0] * 10
+
+
+def _answer_ahead_at_b(net: object, cfg: GuideConfig, share: list[float], lead_m: float) -> list[bool]:
+    """A walker comes east along East St from x = 90 m, one 0.7 m step per answer, and turns north onto 五条通
+    with the route at B (x = 100 m); the answers place them ``lead_m`` metres further along the route than
+    they are. At answer i the filter puts ``share[i]`` of its weight on East St 1.4 m past B (off the route)
+    and the rest at the answered point; the answer is the heavier point. The PDR steps (up to 3 beyond the
+    answered one) head east until B, then north. The alarms."""
+    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), cfg)  # type: ignore[arg-type]
+    walked = np.arange(len(share) + 4) * STEP_M
+    heading = np.where(walked <= 10.0, 90.0, 0.0)
+    t = np.arange(len(share) + 4) * STEP_S
+    alarms = []
+    for i, s in enumerate(share):
+        x = 90.0 + walked[i] + lead_m
+        here = (x, 0.0) if x <= 100.0 else (100.0, x - 100.0)
+        post = _posterior(net, [(101.4, 0.0), here], [s, 1.0 - s])
+        pdr = PdrHeading(t[: i + 4], heading[: i + 4], np.full(i + 4, STEP_M), float(t[i]))
+        ans = (101.4, 0.0) if s >= 0.5 else here
+        alarms.append(g.update(*at(net, *ans), 0.9, post, heading=pdr).off_route)  # type: ignore[arg-type]
+    return alarms
+
+
+def test_the_newest_metres_hold_back_a_weight_that_ran_ahead_once_the_walker_turned() -> None:
+    """With the answer 6 m ahead of the walker, i21j's 8 m gate only moves the false alarm to when the walker is
+    past B and turning: the mean heading since the mark is still mostly the straight-in steps. Over the newest
+    3 m the heading is the route's (north), so the hold keeps it quiet."""
+    net = network()
+    gated = GuideConfig(off_route_settle_steps=0, off_route_heading_test=True, off_route_heading_past_m=8.0)
+    assert any(_answer_ahead_at_b(net, replace(gated, off_route_heading_past_m=0.0), AHEAD_LONG, 6.0))
+    assert any(_answer_ahead_at_b(net, gated, AHEAD_LONG, 6.0))
+    assert not any(_answer_ahead_at_b(net, replace(gated, off_route_heading_recent_m=3.0), AHEAD_LONG, 6.0))
+
+
+def test_a_straight_on_detour_still_alarms_over_the_newest_metres() -> None:
+    """``_walk_at_b``'s slow detour straight on at B: the newest metres head east like all of them, so the alarm
+    comes at the same answer as without the window, with and without the gate."""
+    net = network()
+    cfg = replace(GuideConfig(off_route_settle_steps=0), off_route_heading_test=True)
+    for c in (cfg, replace(cfg, off_route_heading_past_m=8.0)):
+        first = _walk_at_b(net, c, False, SLOW)[0].index(True)
+        assert _walk_at_b(net, replace(c, off_route_heading_recent_m=3.0), False, SLOW)[0].index(True) == first
