@@ -34,6 +34,8 @@ from navpdr.navigation.route import Route
 
 #: Metres between the route samples the true positions are projected on.
 SAMPLE_M = 0.25
+#: An along-route error this large (metres) counts as a lost filter in the summary, not a drift.
+LOST_M = 20.0
 
 
 def route_samples(net: Any, route: Route) -> tuple[np.ndarray, np.ndarray]:
@@ -199,9 +201,11 @@ def main() -> None:
         for lo, hi in ((0.0, 50.0), (50.0, 100.0), (100.0, 1e9)):
             e = a[(a[:, 0] >= lo) & (a[:, 0] < hi), 1]
             if e.size:
+                ahead, lost = int(np.sum((e >= 3.0) & (e < LOST_M))), int(np.sum(np.abs(e) >= LOST_M))
+                behind = int(np.sum((e <= -3.0) & (e > -LOST_M)))
                 print(f"  {lo:4.0f}-{min(hi, 999):3.0f} m: {e.size:3d} nodes, median {np.median(e):+.1f} m, "
-                      f"|error| p90 {np.percentile(np.abs(e), 90):.1f} m, max ahead {e.max():+.1f} m, "
-                      f"max behind {e.min():+.1f} m")  # fmt: skip
+                      f"|error| p90 {np.percentile(np.abs(e), 90):.1f} m; 3 m or more ahead {ahead}, 3 m or more "
+                      f"behind {behind}, {LOST_M:g} m or more off {lost}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Off-route alarms on recorded guidance walks: why each false or late alarm happened, and other rules replayed.
 
-``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--grid-heading]
-[--rule old|new|node|heading]``
+``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--grid-heading] [--grid-recent]
+[--rule old|new|node|heading [--heading-past-m M] [--heading-recent-m M]]``
 
 Each DIR holds the walks ``python -m bench.guidance_eval --record DIR`` pickled (every answer on the first route
 with the filter's posterior, compacted per 0.25 m of edge, and the walk's truth). The guide does not feed back
@@ -29,7 +29,8 @@ same over NODE_GRID, the settings of a departure at a route node (``GuideConfig.
 ``--rule node`` replays the one it chose (NODE_RULE, not the default). ``--grid-heading`` replays HEADING_GRID,
 the PDR heading test's settings (``GuideConfig.off_route_heading_*``, i21i), each on every answer (re-plans
 included); it needs recordings made since the heading test (they keep the stream PDR's steps); ``--rule
-heading`` replays HEADING_RULE.
+heading`` replays HEADING_RULE (with ``--heading-past-m`` and ``--heading-recent-m`` on it). ``--grid-recent``
+replays RECENT_GRID, the newest-metres heading window (i21k) with and without the gate, on HEADING_RULE.
 """
 
 from __future__ import annotations
@@ -457,10 +458,16 @@ def main() -> None:
              "the PDR heading test (HEADING_RULE)")  # fmt: skip
     ap.add_argument("--rule", choices=("old", "new", "node", "heading"), default="new",
                     help=f"the guide for --classify ({rules})")  # fmt: skip
+    ap.add_argument("--heading-past-m", type=float, default=0.0, metavar="M",
+                    help="with --rule heading: GuideConfig.off_route_heading_past_m (i21j's gate)")  # fmt: skip
+    ap.add_argument("--heading-recent-m", type=float, default=0.0, metavar="M",
+                    help="with --rule heading: GuideConfig.off_route_heading_recent_m (i21k's window)")  # fmt: skip
     args = ap.parse_args()
     walks = load(args.dirs)
     old = replace(GuideConfig(), off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
-    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": HEADING_RULE}[args.rule]
+    heading = replace(HEADING_RULE, off_route_heading_past_m=args.heading_past_m,
+                      off_route_heading_recent_m=args.heading_recent_m)  # fmt: skip
+    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": heading}[args.rule]
     r = score(walks, cfg)
     d = r["delays"]
     print(f"{len(walks)} walks; --rule {args.rule}: followed without a false alarm {r['clean']}/{r['followed']}; "
