@@ -157,7 +157,10 @@ class GuideConfig:
     off_route_heading_count_ahead: bool = False
     # the gate on the distance walked past the node (i21j): 0 = off (i21i's test unchanged)
     off_route_heading_past_m: float = 0.0
-    # the newest-metres heading window (i21k): 0 = off (every step since the mark, i21i's test unchanged)
+    # the newest-metres heading window (i21k): 0 = off (every step since the mark, i21i's test unchanged). 3 m
+    # with a 4 m past_m gate was chosen with ``python -m bench.offroute_eval --grid-recent`` on the --seed 1 and 3
+    # walks (every window ties there); off by default: on the held-out seeds the heading test with it still raises
+    # one more false alarm per seed than the default guide (docs/server.md, i21k)
     off_route_heading_recent_m: float = 0.0
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
