@@ -1,7 +1,7 @@
 """Off-route alarms on recorded guidance walks: why each false or late alarm happened, and other rules replayed.
 
-``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--grid-heading]
-[--rule old|new|node|heading]``
+``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--grid-heading] [--grid-recent]
+[--rule old|new|node|heading [--heading-past-m M] [--heading-recent-m M]]``
 
 Each DIR holds the walks ``python -m bench.guidance_eval --record DIR`` pickled (every answer on the first route
 with the filter's posterior, compacted per 0.25 m of edge, and the walk's truth). The guide does not feed back
@@ -29,7 +29,8 @@ same over NODE_GRID, the settings of a departure at a route node (``GuideConfig.
 ``--rule node`` replays the one it chose (NODE_RULE, not the default). ``--grid-heading`` replays HEADING_GRID,
 the PDR heading test's settings (``GuideConfig.off_route_heading_*``, i21i), each on every answer (re-plans
 included); it needs recordings made since the heading test (they keep the stream PDR's steps); ``--rule
-heading`` replays HEADING_RULE.
+heading`` replays HEADING_RULE (with ``--heading-past-m`` and ``--heading-recent-m`` on it). ``--grid-recent``
+replays RECENT_GRID, the newest-metres heading window (i21k) with and without the gate, on HEADING_RULE.
 """
 
 from __future__ import annotations
@@ -322,7 +323,6 @@ def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
     detours alarmed within WITHIN steps with no false alarm before, never alarmed, the median delay; the best
     40 by clean + within − never, then the default guide's row."""
     import itertools
-    from concurrent.futures import ProcessPoolExecutor
 
     keys = list(HEADING_GRID)
     settings = [dict(zip(keys, v, strict=True)) for v in itertools.product(*HEADING_GRID.values())]
@@ -330,7 +330,31 @@ def grid_heading(walks: list[Walk], jobs: int = 2) -> None:
     settings = [s for s in settings if s["off_route_heading_streak"] != 1 or s["off_route_heading_mass"] == 0.8]
     settings = [s for s in settings if s["off_route_heading_streak"] or s["off_route_heading_hold"]]
     settings = [s for s in settings if not s["off_route_heading_past_m"] or _gated(s)]
+    run_heading_settings(walks, settings, jobs)
+
+
+#: --grid-recent: the newest-metres heading window (i21k, ``GuideConfig.off_route_heading_recent_m``; 0: every
+#: step since the mark), alone and with i21j's gate on the metres past the node, on i21i's chosen heading test.
+RECENT_GRID: dict[str, tuple[Any, ...]] = {
+    "off_route_heading_recent_m": (0.0, 2.0, 3.0, 5.0, 8.0),
+    "off_route_heading_past_m": (0.0, 4.0, 6.0, 8.0),
+}
+
+
+def grid_recent(walks: list[Walk], jobs: int = 2) -> None:
+    """Per RECENT_GRID setting (on HEADING_RULE), replayed on every answer: as :func:`grid_heading`."""
+    import itertools
+
+    keys = list(RECENT_GRID)
+    settings = [dict(zip(keys, v, strict=True)) for v in itertools.product(*RECENT_GRID.values())]
+    run_heading_settings(walks, settings, jobs)
+
+
+def run_heading_settings(walks: list[Walk], settings: list[dict[str, Any]], jobs: int = 2) -> None:
+    """Score each setting of the heading test (:func:`score`, in ``jobs`` processes) and print the best 40 by
+    clean + within − never, then the default guide's row."""
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
     _WALKS[:] = walks
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
@@ -428,22 +452,29 @@ def main() -> None:
     ap.add_argument("--grid", action="store_true")
     ap.add_argument("--grid-node", action="store_true", help="replay NODE_GRID (the departure at a route node)")
     ap.add_argument("--grid-heading", action="store_true", help="replay HEADING_GRID (the PDR heading test)")
-    ap.add_argument("--jobs", type=int, default=2, help="processes for --grid-heading")
+    ap.add_argument("--grid-recent", action="store_true", help="replay RECENT_GRID (the newest-metres window)")
+    ap.add_argument("--jobs", type=int, default=2, help="processes for --grid-heading and --grid-recent")
     rules = ("old: i21b-i21d; new: the default guide; node: i21g's departure at a node, not the default; heading: "
              "the PDR heading test (HEADING_RULE)")  # fmt: skip
     ap.add_argument("--rule", choices=("old", "new", "node", "heading"), default="new",
                     help=f"the guide for --classify ({rules})")  # fmt: skip
+    ap.add_argument("--heading-past-m", type=float, default=0.0, metavar="M",
+                    help="with --rule heading: GuideConfig.off_route_heading_past_m (i21j's gate)")  # fmt: skip
+    ap.add_argument("--heading-recent-m", type=float, default=0.0, metavar="M",
+                    help="with --rule heading: GuideConfig.off_route_heading_recent_m (i21k's window)")  # fmt: skip
     args = ap.parse_args()
     walks = load(args.dirs)
     old = replace(GuideConfig(), off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
-    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": HEADING_RULE}[args.rule]
+    heading = replace(HEADING_RULE, off_route_heading_past_m=args.heading_past_m,
+                      off_route_heading_recent_m=args.heading_recent_m)  # fmt: skip
+    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": heading}[args.rule]
     r = score(walks, cfg)
     d = r["delays"]
     print(f"{len(walks)} walks; --rule {args.rule}: followed without a false alarm {r['clean']}/{r['followed']}; "
           f"detours alarmed within {WITHIN} steps {r['within']}/{r['detours']} (with no false alarm before "
           f"{r['within_clean']}), never {r['never']}; delay p50 {np.median(d) if d else math.nan:g}, "
           f"all {d}")  # fmt: skip
-    if args.classify and not (args.grid or args.grid_node or args.grid_heading):
+    if args.classify and not (args.grid or args.grid_node or args.grid_heading or args.grid_recent):
         report_causes(walks, cfg)
     if args.grid:
         grid(walks)
@@ -451,6 +482,8 @@ def main() -> None:
         grid(walks, NODE_GRID)
     if args.grid_heading:
         grid_heading(walks, args.jobs)
+    if args.grid_recent:
+        grid_recent(walks, args.jobs)
 
 
 if __name__ == "__main__":
