@@ -54,8 +54,10 @@ CORNER_BACK_DEG = 160.0
 CORNER_HALF_SHARE = 0.45
 
 # rows of the state arrays
-OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY, TURN, TSIDE, THEAD, TCALM, TAGREE = range(14)
-N_FLOAT_ROWS = 14
+OFF, BIAS, SCALE, DIST, W, GAIT, EFF, GBX, GBY, TURN, TSIDE, THEAD, TCALM, TAGREE, THEAD2 = range(15)
+N_FLOAT_ROWS = 15
+#: The turn state rows (steps, side, last corrected heading, calm steps, agreeing steps, the heading before).
+TURN_ROWS = 6
 EDGE, DIR, VIA, PARENT = range(4)
 
 
@@ -79,7 +81,10 @@ class KernelParams(NamedTuple):
     ``tr_tol`` (degrees) how near the reverse bearing the heading ends it, ``tr_mid`` the heading-driven
     per-step probability of starting one mid-edge; ``tr_settle`` (steps; 0: off) how many steps the heading
     must turn less than ``tr_rate`` (degrees per step) before the turn ends by the exit it agrees with
-    (:func:`_settled_turning`).
+    (:func:`_settled_turning`), that rate taken over one stride (two steps) when ``tr_stride`` > 0;
+    ``tr_quick`` (steps; 0: off) a turn whose heading is at the reverse bearing within that many steps of
+    its start ends at once, reversed (a quick turn back does not wait for the heading to settle);
+    ``tr_give_up`` > 0: a heading settled on no way ends the turn as the particle arrived.
     """
 
     k_head: float
@@ -119,6 +124,9 @@ class KernelParams(NamedTuple):
     tr_mid: float
     tr_settle: float
     tr_rate: float
+    tr_stride: float
+    tr_quick: float
+    tr_give_up: float
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
@@ -619,7 +627,7 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
         parent[i] = 0
     f_old = fs[: DIST + 1].copy()
     tr_on = par.tr_steps > 0.0
-    t_old = fs[TURN : TAGREE + 1].copy() if tr_on else fs[TURN:TURN]
+    t_old = fs[TURN : TURN + TURN_ROWS].copy() if tr_on else fs[TURN:TURN]
     g_old = gait.copy()
     bx_old, by_old = gbx.copy(), gby.copy()
     i_old = st[: DIR + 1].copy()
@@ -643,8 +651,8 @@ def _resample(fs: Any, st: Any, length: Any, par: Any, rs: Any, n_from: int, n: 
         gait[i] = min(max(gi_, -gmax), gmax)
         gbx[i], gby[i] = bx_old[p], by_old[p]
         if tr_on:
-            fs[TURN, i], fs[TSIDE, i] = t_old[0, p], t_old[1, p]
-            fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i] = t_old[2, p], t_old[3, p], t_old[4, p]
+            for r in range(TURN_ROWS):
+                fs[TURN + r, i] = t_old[r, p]
         o = f_old[OFF, p]
         if ro > 0.0:
             o += ro * rough[2 * n + i]
@@ -845,30 +853,47 @@ def _agreeing_exit(
 
 
 @nb.njit(cache=True)
+def _calm(par: Any, hh: float, tr: Any) -> bool:
+    """Whether the corrected heading ``hh`` (degrees) of a turning particle's step is calm: turned at most
+    ``par.tr_rate`` degrees since the last step's (``tr[2]``); with ``par.tr_stride`` > 0 and two headings
+    held, at most 2 × ``par.tr_rate`` since the one before it (``tr[5]``, one stride back), so the sway of the
+    step-by-step heading from one foot to the other is not a turn. Never calm on a turn's first step."""
+    steps = tr[0]
+    if par.tr_stride > 0.0 and steps >= 2.0:
+        stride: bool = abs(_wrap(hh - tr[5])) <= 2.0 * par.tr_rate
+        return stride
+    step: bool = steps > 0.0 and abs(_wrap(hh - tr[2])) <= par.tr_rate
+    return step
+
+
+@nb.njit(cache=True)
 def _settled_turning(
     par: Any, gv: Any, d: int, e: int, o: float, de: int, arrive: float, hh: float, dd: float, tr: Any
 ) -> tuple[int, float, int, int, float, bool]:
     """One step of a particle turning with the settling end (``par.tr_settle`` > 0), its turn state
-    ``tr`` = (steps, side, last corrected heading degrees, calm steps, agreeing steps), updated in place. The
-    side is fixed once ``hh`` is 45° off ``arrive``; a step is calm when ``hh`` turned at most ``par.tr_rate``
-    degrees since the last, agreeing when ``hh`` is within ``par.tr_tol`` of a way (:func:`_agreeing_exit`).
-    Once the side is known and ``par.tr_settle`` steps were calm (or after ``par.tr_steps`` steps) the
-    particle leaves by the way its heading agrees with, walking on the agreeing steps but the first (the
-    walker left once the heading pointed that way); no way agreeing: it goes on turning,
-    and after ``par.tr_steps`` steps on as it arrived (reversed at a dead end). Returns (edge, offset, dir,
+    ``tr`` = (steps, side, last corrected heading degrees, calm steps, agreeing steps, the heading before the
+    last), updated in place. The side is fixed once ``hh`` is 45° off ``arrive``; a step is calm by
+    :func:`_calm`, agreeing when ``hh`` is within ``par.tr_tol`` of a way (:func:`_agreeing_exit`).
+    Once the side is known and ``par.tr_settle`` steps were calm (or after ``par.tr_steps`` steps, or at once
+    when ``hh`` is within ``par.tr_tol`` of the reverse bearing in the turn's first ``par.tr_quick`` steps: a
+    quick turn back, the walker already walking back) the particle leaves by the way its heading agrees
+    with, walking on the agreeing steps but the first (the walker left once the heading pointed that way); no
+    way agreeing: it goes on turning (with ``par.tr_give_up`` > 0 it goes on as it arrived once settled), and
+    after ``par.tr_steps`` steps on as it arrived (reversed at a dead end). Returns (edge, offset, dir,
     node crossed or −1, metres to walk on beyond this step (leaving) or walked (turning), still turning)."""
-    steps, side, calm = tr[0], tr[1], tr[3]
-    calm = calm + 1.0 if steps > 0.0 and abs(_wrap(hh - tr[2])) <= par.tr_rate else 0.0
+    steps, side = tr[0], tr[1]
+    calm = tr[3] + 1.0 if _calm(par, hh, tr) else 0.0
     if side == 0.0 and abs(_wrap(hh - arrive)) >= 45.0:
         side = 1.0 if _wrap(hh - arrive) > 0.0 else -1.0
     e2, de2, o2, v = _agreeing_exit(gv, d, e, o, de, arrive, hh, par.tr_tol)
     agree = tr[4] + 1.0 if e2 >= 0 else 0.0
     timeout = steps >= par.tr_steps
-    if timeout or (side != 0.0 and calm >= par.tr_settle):
+    quick = steps < par.tr_quick and abs(_wrap(hh - arrive - 180.0)) <= par.tr_tol
+    if timeout or quick or (side != 0.0 and calm >= par.tr_settle):
         if e2 >= 0:
             tr[:] = 0.0
             return e2, o2, de2, v, max(agree - 1.0, 0.0) * dd, False
-        if timeout:
+        if timeout or par.tr_give_up > 0.0:  # (with tr_give_up: settled on no way, so no turn round here)
             tr[:] = 0.0
             ln = gv.length[e]
             at_node = o >= ln if de > 0 else o <= 0.0
@@ -878,7 +903,7 @@ def _settled_turning(
             return e, o, de, -1, 0.0, False
     ln = gv.length[e]
     o2 = min(max(o + de * par.tr_adv * dd, 0.0), ln)
-    tr[0], tr[1], tr[2], tr[3], tr[4] = steps + 1.0, side, hh, calm, agree
+    tr[0], tr[1], tr[5], tr[2], tr[3], tr[4] = steps + 1.0, side, tr[2], hh, calm, agree
     return e, o2, de, -1, abs(o2 - o), True
 
 
@@ -888,9 +913,10 @@ def _turn_step(
 ) -> tuple[int, float, int, int, float, bool, float, float]:
     """:func:`_turning` (or :func:`_settled_turning` with ``par.tr_settle`` > 0) for a particle at ``o`` on
     edge ``e`` (views ``gv``), its arrival bearing taken where it is, its turn state ``tr`` (steps, side, last
-    corrected heading, calm steps, agreeing steps) updated in place: (edge, offset, dir, node crossed or −1,
-    metres walked while turning or to walk on beyond the step when leaving, still turning, arrival bearing,
-    heading agreement by the sweep (:func:`sweep_agree`; 0 when it stopped turning))."""
+    corrected heading, calm steps, agreeing steps, the heading before the last) updated in place: (edge,
+    offset, dir, node crossed or −1, metres walked while turning or to walk on beyond the step when leaving,
+    still turning, arrival bearing, heading agreement by the sweep (:func:`sweep_agree`; 0 when it stopped
+    turning))."""
     arrive = _bearing_at(gv.cum, gv.base, gv.fv1, gv.ls1, gv.travel, e, o, de)
     if par.tr_settle > 0.0:
         e, o, de, v, walked, still = _settled_turning(par, gv, d, e, o, de, arrive, hh, dd, tr)
@@ -940,11 +966,11 @@ def _move(
     tr_on = par.tr_steps > 0.0
     tr_mid = tr_on and par.tr_mid > 0.0
     mid_on = p_mid > 0.0 or tr_mid
-    turn, tside = fs[TURN], fs[TSIDE]
+    turn = fs[TURN]
     uni = np.empty(2 * n if mid_on else n)
     fill_uniform(rs, uni)
     scratch = np.empty(d)
-    tr = np.zeros(5)
+    tr = np.zeros(TURN_ROWS)
     poor = 0.0
     for i in range(n):
         b = min(max(bias[i] + sb * nrm[i], -bmax), bmax)
@@ -972,9 +998,9 @@ def _move(
             if steps < 0.0:
                 tr[:] = 0.0
             else:
-                tr[0], tr[1], tr[2], tr[3], tr[4] = steps, tside[i], fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i]
+                tr[:] = fs[TURN : TURN + TURN_ROWS, i]
             e, o, de, v, walked, still, t, a = _turn_step(par, v_, d, e, o, de, hh, dd, tr)
-            turn[i], tside[i], fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i] = tr[0], tr[1], tr[2], tr[3], tr[4]
+            fs[TURN : TURN + TURN_ROWS, i] = tr
             if still:
                 dist[i] += walked
             else:
@@ -994,7 +1020,7 @@ def _move(
                 if starts:  # a turn round starts at the node the particle reached
                     tr[:] = 0.0
                     e, o, de, v3, _w, still, t, a = _turn_step(par, v_, d, e, o, de, hh, 0.0, tr)
-                    turn[i], tside[i], fs[THEAD, i], fs[TCALM, i], fs[TAGREE, i] = tr[0], tr[1], tr[2], tr[3], tr[4]
+                    fs[TURN : TURN + TURN_ROWS, i] = tr
                     if not still:
                         v = v3  # reversed at once: the heading already points back
         if not still:

@@ -192,7 +192,15 @@ class Motion(Part):
     step) for S steps, and the particle leaves by the way the settled heading is within
     ``turn_round_tol_deg`` of — at a node any of its ways (back, a side way, on), mid-edge back or on — walking
     on the settled steps but the first; after ``turn_round_steps`` steps by the way the heading agrees with,
-    else as it arrived."""
+    else as it arrived. ``turn_round_settle_stride`` 1 takes that rate over a stride (two steps: the heading
+    turned at most twice the rate since the step before the last), so the sway of a walker's step-by-step
+    heading from one foot to the other does not count as turning; 0: step to step.
+    ``turn_round_quick_steps`` Q > 0 ends a turn whose corrected heading is within ``turn_round_tol_deg`` of
+    the reverse bearing in its first Q steps (the step it started on the first) at once, by the way that
+    heading agrees with (a quick turn back: the walker is already walking back, there is nothing to wait
+    for); 0: off. ``turn_round_settle_give_up`` 1: a turn whose heading has settled on no way ends there, the
+    particle going on as it arrived (it was no turn round here; it no longer explains every heading by the
+    sweep until ``turn_round_steps``); 0: it goes on turning."""
 
     NAME: ClassVar[str] = "motion"
     scale_prior: str = "normal"
@@ -221,6 +229,9 @@ class Motion(Part):
     turn_round_mid_prob: float = 0.0
     turn_round_settle_steps: int = 0
     turn_round_settle_rate_deg: float = 8.0
+    turn_round_settle_stride: int = 0
+    turn_round_quick_steps: int = 0
+    turn_round_settle_give_up: int = 0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -249,6 +260,9 @@ class Motion(Part):
         need(0.0 <= self.turn_round_mid_prob < 1.0, msg="turn_round_mid_prob must be in [0, 1)")
         need(0 <= self.turn_round_settle_steps <= 20, msg="turn_round_settle_steps must be in [0, 20] (0: off)")
         need(0.0 < self.turn_round_settle_rate_deg <= 45.0, msg="turn_round_settle_rate_deg must be in (0, 45]")
+        need(self.turn_round_settle_stride in (0, 1), msg="turn_round_settle_stride must be 0 or 1")
+        need(0 <= self.turn_round_quick_steps <= 10, msg="turn_round_quick_steps must be in [0, 10] (0: off)")
+        need(self.turn_round_settle_give_up in (0, 1), msg="turn_round_settle_give_up must be 0 or 1")
 
     def kernel(self) -> dict[str, float]:
         return {
@@ -267,6 +281,9 @@ class Motion(Part):
             "tr_mid": self.turn_round_mid_prob,
             "tr_settle": float(self.turn_round_settle_steps),
             "tr_rate": self.turn_round_settle_rate_deg,
+            "tr_stride": float(self.turn_round_settle_stride),
+            "tr_quick": float(self.turn_round_quick_steps),
+            "tr_give_up": float(self.turn_round_settle_give_up),
         }
 
 

@@ -38,7 +38,11 @@ Update for step k with PDR length L_k and heading ψ_k (degrees from north):
    after ``turn_round_steps`` steps (reversed at a dead end); with the settling end
    (``turn_round_settle_steps`` > 0) it leaves only once the heading has turned 45° and then held (turned
    less than ``turn_round_settle_rate_deg`` a step) for that many steps, by the way the held heading is within
-   the tolerance of — at a node any of its ways, a side way too — not as soon as it touches the reverse one;
+   the tolerance of — at a node any of its ways, a side way too — not as soon as it touches the reverse one
+   (``turn_round_settle_stride`` 1: that rate over a stride, two steps, so the heading's sway from one foot to
+   the other is no turning; ``turn_round_quick_steps`` Q > 0: a heading at the reverse bearing within the
+   turn's first Q steps ends it at once, a quick turn back; ``turn_round_settle_give_up`` 1: a heading
+   settled on no way ends the turn as the particle arrived);
 3. weight by floor + (1 − floor)·exp(κ(cos Δ − 1)), Δ = (ψ_k − b) − bearing of the particle's travel
    direction (while turning round, Δ from the nearest bearing of the sweep from the arrival bearing round to
    the reverse one on its side, times the density of a heading spread over that half circle relative to

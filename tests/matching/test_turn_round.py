@@ -140,7 +140,7 @@ def _kernel_turn(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) ->
     e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
     de = 1 if g.edge_v[e] == x2 else -1
     o = float(g.edge_length_m[e]) if de > 0 else 0.0
-    tr = np.zeros(5)
+    tr = np.zeros(_k.TURN_ROWS)
     for k, h in enumerate(heading_deg):
         e, o, de, v, _walked, still, _arrive, _a = _k._turn_step(
             pf._par, gv, int(pf._dims[3]), e, o, de, float(h), STEP_M, tr
@@ -182,3 +182,69 @@ def test_settle_fields_are_checked() -> None:
         MatchConfig().updated(turn_round_settle_steps=-1)
     with pytest.raises(ConfigError, match="turn_round_settle_rate_deg"):
         MatchConfig().updated(turn_round_settle_rate_deg=0.0)
+
+
+def quick_back_heading(sway_deg: float) -> np.ndarray:
+    """A quick turn back at the crossing X, arrived east-bound: the PDR heading 180° round in two steps
+    (east → south → west), then west with the step-by-step sway of a walker's heading, ``sway_deg`` to one
+    side on one foot and to the other on the next, for 20 steps."""
+    sway = 270.0 + sway_deg * np.where(np.arange(20) % 2 == 0, -1.0, 1.0)
+    return np.concatenate([[180.0, 265.0], sway])
+
+
+def test_a_quick_turn_back_leaves_at_once_not_after_the_longest_turn() -> None:
+    """The class i20zb found on the 1-3-step control set (hieizan-006, -008): after a quick turn back the
+    settling end waited for calm steps while the walker walked back. The PDR heading sways ±6° from foot to
+    foot, so step to step it turns 12° and is never calm at 8° a step: the particle waits the whole
+    ``turn_round_steps`` before it leaves. Over a stride (two steps) the sway cancels and the turn settles
+    within a few steps; the quick end leaves on the step the heading first points back."""
+    net = dead_end_network()
+    heading = quick_back_heading(6.0)
+    base = MatchConfig().updated(turn_round_steps=16, turn_round_settle_steps=3)
+    west = net.node_index(1)
+    _far, _d, _v, k_step = _kernel_turn(net, base, heading)
+    assert k_step == 16  # the class: it waited for the longest turn (and then left back west)
+    far_s, _d, _v, k_stride = _kernel_turn(net, base.updated(turn_round_settle_stride=1), heading)
+    assert far_s == west and k_stride <= 6
+    far_q, _dq, v_q, k_quick = _kernel_turn(
+        net, base.updated(turn_round_settle_stride=1, turn_round_quick_steps=3), heading
+    )
+    assert far_q == west and k_quick == 1  # the step the heading reached the reverse bearing
+    assert v_q == net.node_index(2)  # the turn back recorded at the crossing it waited at
+
+
+def test_the_quick_end_does_not_cut_a_slow_sweep_short() -> None:
+    """A sweep that reaches the reverse bearing only after the quick steps (the long way left round, 19° a
+    step) still waits for the heading to settle and leaves north, with the quick end on."""
+    net = dead_end_network()
+    track, _xy = long_way_left_walk(net)
+    n_in = int(150 / STEP_M)
+    heading = np.asarray(track.heading_deg)[n_in : n_in + SWEEP_STEPS + 6]
+    cfg = MatchConfig().updated(
+        turn_round_steps=24, turn_round_settle_steps=3, turn_round_settle_stride=1, turn_round_quick_steps=3
+    )
+    far, _d, node, k = _kernel_turn(net, cfg, heading)
+    assert far == net.node_index(4) and node == net.node_index(2) and k >= SWEEP_STEPS
+
+
+def test_stride_and_quick_fields_are_checked() -> None:
+    with pytest.raises(ConfigError, match="turn_round_settle_stride"):
+        MatchConfig().updated(turn_round_settle_stride=2)
+    with pytest.raises(ConfigError, match="turn_round_quick_steps"):
+        MatchConfig().updated(turn_round_quick_steps=-1)
+    with pytest.raises(ConfigError, match="turn_round_settle_give_up"):
+        MatchConfig().updated(turn_round_settle_give_up=2)
+
+
+def test_a_heading_settled_on_no_way_gives_the_turn_up() -> None:
+    """A turn round at the crossing X whose heading settles north-east, on none of X's ways: without
+    ``turn_round_settle_give_up`` it goes on turning (and explaining every heading by the sweep) for the
+    whole ``turn_round_steps``; with it the turn ends once the heading has held, as the particle arrived
+    (east-bound at X, no node crossed)."""
+    net = dead_end_network()
+    heading = np.concatenate([[150.0], 45.0 + 3.0 * np.where(np.arange(20) % 2 == 0, -1.0, 1.0)])
+    base = MatchConfig().updated(turn_round_steps=16, turn_round_settle_steps=3, turn_round_settle_stride=1)
+    _far, _d, _v, k_on = _kernel_turn(net, base, heading)
+    assert k_on == 16
+    far, de, v, k_up = _kernel_turn(net, base.updated(turn_round_settle_give_up=1), heading)
+    assert k_up <= 6 and far == net.node_index(2) and de == 1 and v == -1
