@@ -12,13 +12,16 @@ along the edge; past its end node into every exit of the node, a
 turn back with prior ``uturn_p`` and the other exits evenly (a dead end: the turn back for certain), through
 as many nodes as the step reaches (at most :data:`MAX_HOPS`). The emission: the von Mises heading
 likelihood floor + (1 − floor) exp(κ (cos(ψ − b − β) − 1)) of the PDR heading ψ against the travel bearing β
-at the new position (b the state's bias), times, with a GNSS fix, floor + (1 − floor) exp(−d²/2σ²) of the
-fix's distance d from the state's point. The tracked bias follows the heading residual with gain
-``bias_gain`` (within ±``bias_max``).
+at the new position (b the state's bias), times, with a GNSS fix z, floor + (1 − floor) exp(−|ν|²/2S) of the
+innovation ν = z − p − φ g against the state's point p and its own estimate g (east/north metres) of the slow
+GNSS error, decayed by φ since the last fix; then g ← φ g + K ν. S, K and φ are the same for every state
+(the slow error's Kalman variance is common, as in the particle filter's Rao-Blackwellised GNSS model) and
+are the caller's per step; K = φ = 0 and S = σ² give independent fixes (g stays 0). The tracked bias follows
+the heading residual with gain ``bias_gain`` (within ±``bias_max``).
 
 Graph arrays are the :class:`~navpdr.matching.graph.MatchGraph`'s (metres, network frame; bearings degrees
-from north). Per-step inputs (0-based, K steps): PDR length (m), heading (degrees), fix east/north (m) and
-σ (m; NaN: no fix).
+from north). Per-step inputs (0-based, K steps): PDR length (m), heading (degrees), fix east/north (m), the fix's
+innovation variance S (m²; NaN: no fix), Kalman gain K and decay φ of the slow GNSS error.
 """
 
 from __future__ import annotations
@@ -149,23 +152,29 @@ def _logsumexp(x: Any, n: int) -> float:
 
 
 @nb.njit(cache=True)
-def _emit(gr: Any, e: int, d: int, off: float, bias: float, heading: float, fx: float, fy: float, fsig: float,
-          par: Any, table: Any) -> tuple[float, float, float]:  # fmt: skip
-    """(log emission, emission, updated tracked bias) of a state at (e, d, off) with bias ``bias`` for one step (the
-    heading term read from ``table``, :func:`heading_table`)."""
+def _emit(gr: Any, e: int, d: int, off: float, bias: float, gx: float, gy: float, heading: float, fix: Any,
+          par: Any, table: Any) -> tuple[float, float, float, float, float]:  # fmt: skip
+    """(log emission, emission, updated tracked bias, updated slow GNSS error east, north) of a state at
+    (e, d, off) with bias ``bias`` and GNSS error estimate (gx, gy) for one step (the heading term read from
+    ``table``, :func:`heading_table`; ``fix`` the step's fix east, north (m), S (m²; NaN: none), K, φ)."""
     gnss_floor, gain, bias_max = par[2], par[3], par[4]
     res = _wrap_deg(heading - bias - _travel_deg(gr, e, off, d))
     j = int((res + 180.0) * TABLE_PER_DEG + 0.5)
     out, lin = table[0, j], table[1, j]
-    if fsig == fsig:  # a fix
+    var = fix[2]
+    if var == var:  # a fix
         px, py = _point(gr, e, off)
-        d2 = (px - fx) ** 2 + (py - fy) ** 2
-        lik = gnss_floor + (1.0 - gnss_floor) * math.exp(-0.5 * d2 / (fsig * fsig))
+        decay, k_gain = fix[4], fix[3]
+        nx = fix[0] - px - decay * gx
+        ny = fix[1] - py - decay * gy
+        lik = gnss_floor + (1.0 - gnss_floor) * math.exp(-0.5 * (nx * nx + ny * ny) / var)
         out += math.log(lik)
         lin *= lik
+        gx = decay * gx + k_gain * nx
+        gy = decay * gy + k_gain * ny
     if abs(res) < 45.0:
         bias = min(max(bias + gain * res, -bias_max), bias_max)
-    return out, lin, bias
+    return out, lin, bias, gx, gy
 
 
 @nb.njit(cache=True)
@@ -245,18 +254,19 @@ def _branches(slip_m: float, slip_p: float, mid_p: float) -> Any:
 def viterbi(
     gr: Any, lengths: Any, eu: Any, ev: Any, adj_e: Any, adj_d: Any, deg: Any,
     init_e: Any, init_d: Any, init_off: Any, init_sc: Any, init_bi: Any, init_lp: Any,
-    scales: Any, biases: Any, step_m: Any, heading: Any, fx: Any, fy: Any, fsig: Any, par: Any, ipar: Any,
-    table: Any,
+    scales: Any, biases: Any, step_m: Any, heading: Any, fixes: Any, par: Any, ipar: Any, table: Any,
 ) -> Any:  # fmt: skip
     """The beam Viterbi over all K steps from the initial states ``init_*`` (row 0, log prior ``init_lp``).
 
     ``par``: κ (1/rad²), heading floor, GNSS floor, bias gain, bias max (degrees), log u-turn prior at a
     node, slip (metres), slip probability, cell (metres), prune (nats), turn-back probability per step
     mid-edge (0: none); ``ipar``: beam, cells per edge (the longest edge's); ``table`` the heading
-    likelihood (:func:`heading_table`). Returns per row 1..K the kept states, padded to the beam (edge, dir,
-    offset, scale index, tracked bias, parent index in the previous row, node crossed, normalised log
-    forward weight; row 0 is unused: the initial states are the caller's), the number kept per row, the log
-    mean likelihood of every step (K,) and the best final state's index."""
+    likelihood (:func:`heading_table`); ``fixes`` (K, 5) each step's fix east, north (m), S (m²; NaN: no
+    fix), K and φ (see the module docstring); every state's slow GNSS error estimate starts at 0. Returns
+    per row 1..K the kept states, padded to the beam (edge, dir, offset, scale index, tracked bias, parent
+    index in the previous row, node crossed, normalised log forward weight; row 0 is unused: the initial
+    states are the caller's), the number kept per row, the log mean likelihood of every step (K,) and the
+    best final state's index."""
     beam, n_cells = ipar[0], ipar[1]
     log_uturn, slip_m, slip_p, cell_m, prune = par[5], par[6], par[7], par[8], par[9]
     n_b = biases.size
@@ -270,6 +280,7 @@ def viterbi(
     c_e, c_d, c_off = init_e.astype(np.int64), init_d.astype(np.int64), init_off.astype(np.float64)
     c_sc, c_bi = init_sc.astype(np.int64), init_bi.astype(np.int64)
     c_b = biases[c_bi].astype(np.float64)
+    c_gx, c_gy = np.zeros(n), np.zeros(n)
     c_s = init_lp.astype(np.float64)
     c_fw = c_s - _logsumexp(c_s, n)
     br_add, br_sign, br_lp = _branches(slip_m, slip_p, par[10])
@@ -279,9 +290,9 @@ def viterbi(
     o_e, o_d, o_via = np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.int64)
     o_off, o_lp = np.empty(64, np.float64), np.empty(64, np.float64)
     stack_i, stack_f = np.empty((3, _STACK), np.int64), np.empty((2, _STACK), np.float64)
-    ints, floats = np.empty((7, cap), np.int64), np.empty((4, cap), np.float64)
+    ints, floats = np.empty((7, cap), np.int64), np.empty((6, cap), np.float64)
     k_e, k_d, k_sc, k_bi, k_par, k_via, keys = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5], ints[6]
-    k_off, k_b, k_s, k_fw = floats[0], floats[1], floats[2], floats[3]
+    k_off, k_b, k_s, k_fw, k_gx, k_gy = floats[0], floats[1], floats[2], floats[3], floats[4], floats[5]
     tbl = np.full(1 << math.ceil(math.log2(2 * cap + 2)), -1, np.int64)
     for k in range(k_steps):
         n_c = 0
@@ -295,12 +306,13 @@ def viterbi(
                 for q in range(m):
                     if n_c >= cap:
                         break
-                    le, lin, nb_ = _emit(gr, o_e[q], o_d[q], o_off[q], c_b[i], heading[k], fx[k], fy[k], fsig[k], par,
-                                         table)  # fmt: skip
+                    le, lin, nb_, gx, gy = _emit(gr, o_e[q], o_d[q], o_off[q], c_b[i], c_gx[i], c_gy[i], heading[k],
+                                                 fixes[k], par, table)  # fmt: skip
                     step_lp = o_lp[q] + br_lp[j] + le
                     mass += w_i * br_p[j] * lin * (1.0 if o_lp[q] == 0.0 else math.exp(o_lp[q]))
                     k_e[n_c], k_d[n_c], k_off[n_c], k_sc[n_c], k_bi[n_c] = o_e[q], o_d[q], o_off[q], c_sc[i], c_bi[i]
                     k_b[n_c], k_s[n_c], k_fw[n_c] = nb_, c_s[i] + step_lp, c_fw[i] + step_lp
+                    k_gx[n_c], k_gy[n_c] = gx, gy
                     k_par[n_c], k_via[n_c] = i, o_via[q]
                     cell = min(int(o_off[q] / cell_m), n_cells - 1)
                     side = o_e[q] * 2 + (1 if o_d[q] > 0 else 0)
@@ -313,6 +325,7 @@ def viterbi(
         n = sel.size
         c_e, c_d, c_off, c_sc, c_bi = k_e[sel], k_d[sel], k_off[sel], k_sc[sel], k_bi[sel]
         c_b, c_s = k_b[sel], k_s[sel]
+        c_gx, c_gy = k_gx[sel], k_gy[sel]
         c_fw = k_fw[sel]
         c_fw = c_fw - _logsumexp(c_fw, n)
         row = k + 1

@@ -489,7 +489,8 @@ class Hmm(Part):
     decoded path (its walked arc between its first and last turn over the scaled PDR length there) and
     the initial bias on the decoded bias; ``hmm_uturn_mid_p`` > 0: a state may also turn back mid-edge, with
     that probability per step (at a node the turn back is always an exit, with the filter's prior
-    ``uturn_prob``)."""
+    ``uturn_prob``); ``hmm_gnss_slow``: every state also estimates the slow GNSS error with the filter's
+    slow-error model (the GNSS part's ``gnss_bias_share`` and ``gnss_bias_tau_s``), off: independent fixes."""
 
     NAME: ClassVar[str] = "hmm"
     method: str = "particle"
@@ -506,6 +507,7 @@ class Hmm(Part):
     hmm_slip_p: float = 0.1
     hmm_refits: int = 0
     hmm_uturn_mid_p: float = 0.0
+    hmm_gnss_slow: bool = False
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)

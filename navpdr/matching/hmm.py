@@ -40,13 +40,14 @@ IntArray = npt.NDArray[np.int64]
 @dataclass(frozen=True)
 class StepArrays:
     """The steps as arrays (K,): PDR length (m), heading (degrees from north), fix east/north (m, network
-    frame) and σ (m; NaN: no fix)."""
+    frame), σ (m; NaN: no fix) and the step's time (s)."""
 
     length_m: FloatArray
     heading_deg: FloatArray
     fix_x: FloatArray
     fix_y: FloatArray
     fix_sigma_m: FloatArray
+    t_s: FloatArray
 
     @classmethod
     def of(cls, inputs: list[StepInput]) -> StepArrays:
@@ -56,7 +57,40 @@ class StepArrays:
         sig = np.array([s.fix_sigma_m if s.fix_xy is not None else np.nan for s in inputs], dtype=np.float64)
         length = np.array([s.length_m for s in inputs], dtype=np.float64)
         heading = np.array([s.heading_deg for s in inputs], dtype=np.float64)
-        return cls(length, heading, fx, fy, sig)
+        t_s = np.array([s.t_s for s in inputs], dtype=np.float64)
+        return cls(length, heading, fx, fy, sig, t_s)
+
+
+def fix_model(steps: StepArrays, cfg: MatchConfig) -> FloatArray:
+    """(K, 5) per step: fix east, north (m, network frame), the innovation variance S (m²; NaN: no fix), the
+    Kalman gain K and the decay φ of the slow GNSS error (see :mod:`navpdr.matching._hmm_kernel`).
+
+    With ``hmm_gnss_slow`` the particle filter's slow-error model: share ``gnss_bias_share`` of each fix's
+    variance σ² is a first-order Gauss-Markov error (time constant ``gnss_bias_tau_s`` seconds) that every
+    state estimates; between fixes Δt apart φ = exp(−Δt/τ), the common variance P becomes φ²P + (1 − φ²)σ_b²
+    (from σ_b² at the first fix), S = P + σ_white² and K = P/S. Without it (or with no share, or a fix
+    without a time) S = σ², K = φ = 0: independent fixes."""
+    out = np.full((steps.fix_x.size, 5), np.nan)
+    out[:, 0], out[:, 1], out[:, 3:] = steps.fix_x, steps.fix_y, 0.0
+    has = np.flatnonzero(np.isfinite(steps.fix_sigma_m))
+    out[has, 2] = steps.fix_sigma_m[has] * steps.fix_sigma_m[has]
+    share, tau = cfg.gnss.gnss_bias_share, cfg.gnss.gnss_bias_tau_s
+    if not cfg.hmm.hmm_gnss_slow or share <= 0.0:
+        return out
+    var_p, t_prev = math.nan, math.nan
+    for k in has.tolist():
+        sig2, t_k = float(out[k, 2]), float(steps.t_s[k])
+        if not math.isfinite(t_k):
+            continue  # no time: an independent fix, the state left as it was
+        var_slow, var_white = share * sig2, (1.0 - share) * sig2
+        phi, prior = 0.0, var_slow
+        if math.isfinite(var_p) and math.isfinite(t_prev):
+            phi = math.exp(-max(t_k - t_prev, 0.0) / tau)
+            prior = phi * phi * var_p + (1.0 - phi * phi) * var_slow
+        s = prior + var_white
+        out[k, 2:] = s, prior / s, phi
+        var_p, t_prev = (1.0 - prior / s) * prior, t_k
+    return out
 
 
 @dataclass(frozen=True)
@@ -168,7 +202,7 @@ def viterbi_args(g: MatchGraph, start: FilterStart, steps: StepArrays, cfg: Matc
     args = (
         gr, g.edge_length_m, g.edge_u, g.edge_v, g.adj_edge, g.adj_dir, g.degree,
         init.edge, init.dir, init.off_m, init.scale_i, init.bias_i, init.log_prior,
-        scales, biases, steps.length_m, steps.heading_deg, steps.fix_x, steps.fix_y, steps.fix_sigma_m, par, ipar,
+        scales, biases, steps.length_m, steps.heading_deg, fix_model(steps, cfg), par, ipar,
         _hmm_kernel.heading_table(par[0], par[1]),
     )  # fmt: skip
     return KernelInput(args, scales, biases, init)
