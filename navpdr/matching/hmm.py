@@ -25,9 +25,18 @@ import numpy.typing as npt
 from navpdr.errors import MatchError
 from navpdr.matching import _hmm_kernel
 from navpdr.matching.config import MatchConfig
-from navpdr.matching.core import DecodedWalk, FilterStart, StepInput, assemble_result, is_decision, turn_decision
+from navpdr.matching.core import FilterStart, StepInput, is_decision
 from navpdr.matching.graph import MatchGraph
-from navpdr.matching.match import LineagePath, SpurEvidence, _aligned, filter_start, lineage_path, offline_inputs
+from navpdr.matching.match import (
+    LineagePath,
+    Placement,
+    SpurEvidence,
+    _aligned,
+    filter_start,
+    lineage_path,
+    offline_inputs,
+    placed_result,
+)
 from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.result import MatchResult
 from navpdr.track import Track
@@ -264,28 +273,12 @@ def _result(track: Track, network: MatchNetwork, g: MatchGraph, dec: Decoded, cf
             gnss: Positions | None) -> MatchResult:  # fmt: skip
     """The :class:`MatchResult` of the decoded rows (the same placement and decisions as the filter's)."""
     walked, arc = _placed(track, network, g, dec, cfg, gnss)
-    pline, crossings = walked.line, walked.crossings
-    k_steps = len(track)
-    at = pline.locate(g, arc)
-    lat, lon = network.to_latlon(g.point(at.edge, at.offset_m))
-    t_rows = np.concatenate([[track.t0_s], track.t_s])
-    walked_m = arc - arc[0]
-    at_step = np.minimum(np.searchsorted(arc, pline.arc0_m[1:], side="left"), k_steps)
-    placed = [c._replace(row=int(k)) for k, c in zip(at_step.tolist(), crossings, strict=True)]
-    lag = cfg.runs.confidence_lag_steps
-    decisions = [
-        turn_decision(network, g, c, float(t_rows[c.row]), c.row,
-                      dec.onto_share(max(min(at_filter.row + lag, k_steps), 1), c.onto_edge))
-        for c, at_filter in zip(placed, crossings, strict=True)
-        if is_decision(g, c.node, float(walked_m[c.row]), cfg.decoding.start_settle_m)
-    ]  # fmt: skip
+    k_steps, lag = len(track), cfg.runs.confidence_lag_steps
     row_of_step = np.clip(np.searchsorted(walked.arc_m, arc, side="right") - 1, 0, k_steps)
-    decoded = DecodedWalk(
-        edge=at.edge, dir=at.dir, offset_m=at.offset_m, lat_deg=lat, lon_deg=lon,
-        bias_deg=dec.bias_deg, scale=dec.scale, support=dec.support[np.maximum.accumulate(row_of_step)],
-        walked_m=walked_m, loglik=dec.loglik, crossings=placed, decisions=decisions,
-    )  # fmt: skip
-    return assemble_result(network, g, cfg, decoded, track.t_s, track.t0_s, track, {})
+    support = dec.support[np.maximum.accumulate(row_of_step)]
+    place = Placement(walked, arc, dec.bias_deg, dec.scale, support, dec.loglik)
+    return placed_result(track, network, g, cfg, place,
+                         lambda c: dec.onto_share(max(min(c.row + lag, k_steps), 1), c.onto_edge))  # fmt: skip
 
 
 def match_track_hmm(

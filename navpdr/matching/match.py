@@ -463,7 +463,7 @@ def extract(
     rows_of, lin, support_rows, loglik, confidence = kept.rows_of, kept.lin, kept.support, kept.loglik, kept.confidence
     evidence = SpurEvidence.of(track, kept.bias_deg, cfg)
     walked_path = lineage_path(network, g, e_l, d_l, off_l, via, evidence, cfg.decoding)
-    pline, crossings, arc_l = walked_path.line, walked_path.crossings, walked_path.arc_m
+    pline, arc_l = walked_path.line, walked_path.arc_m
     # the path is the lineage's; where along it the walker is at each step: the smoother's distance walked,
     # mapped onto the path's arc through the lineage's rows, then (align) the path-constrained alignment
     lin0 = (float(np.float32(off_l[0])), float(d_l[0]))
@@ -473,42 +473,52 @@ def extract(
     arc = _arc_of(dist_s, dist_l, arc_l, pline.total_m) if mean_over is not None else np.interp(dist_s, dist_l, arc_l)
     if cfg.alignment.align:
         arc = _aligned(track, network, g, pline, bias, scale, arc, cfg, gnss)
-    at = pline.locate(g, arc)
-    e, d, off = at.edge, at.dir, at.offset_m
     # the lineage row nearest along the path to each step (for the support of its edge)
     r = after_many(arc_l, arc, 1, k_steps + 1) - 1
     r1 = np.minimum(r + 1, k_steps)
     rstar = np.maximum.accumulate(np.where(np.abs(arc_l[r1] - arc) < np.abs(arc - arc_l[r]), r1, r))
-    support = support_rows[rstar]
-    lat, lon = network.to_latlon(g.point(e, off))
+    place = Placement(walked_path, arc, bias, scale, support_rows[rstar], loglik[1:])
+    return placed_result(track, network, g, cfg, place, lambda c: confidence(c.row, c.node, c.onto_edge))
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A decoded walk placed along its path: the path (line and crossings at decoder rows), each row's arc
+    along it (K + 1, metres), per row the heading bias (degrees, PDR − true), step scale and support of its
+    edge, and the log mean likelihood per step (K,)."""
+
+    walked: LineagePath
+    arc_m: FloatArray
+    bias_deg: FloatArray
+    scale: FloatArray
+    support: FloatArray
+    loglik: FloatArray
+
+
+def placed_result(
+    track: Track, network: MatchNetwork, g: MatchGraph, cfg: MatchConfig, place: Placement,
+    confidence: Callable[[Crossing], float],
+) -> MatchResult:  # fmt: skip
+    """The :class:`MatchResult` of a placed walk (the filter's and the HMM matcher's): positions, and each
+    crossing at the first step placed at or past its point of the path, a turn decision when it is one, its
+    confidence ``confidence(crossing)`` read at the decoder's row of the crossing."""
+    pline, crossings, arc, k_steps = place.walked.line, place.walked.crossings, place.arc_m, len(track)
+    at = pline.locate(g, arc)
+    lat, lon = network.to_latlon(g.point(at.edge, at.offset_m))
     t_rows = np.concatenate([[track.t0_s], track.t_s])
     walked = arc - arc[0]
-    # each crossing happens at the first step placed at or past its point of the path; a decision's
-    # confidence is read from the lineage row where the filter crossed
     at_step = np.minimum(np.searchsorted(arc, pline.arc0_m[1:], side="left"), k_steps)
     placed = [c._replace(row=int(k)) for k, c in zip(at_step.tolist(), crossings, strict=True)]
     decisions = [
-        turn_decision(
-            network, g, c, float(t_rows[c.row]), c.row,
-            confidence(at_filter.row, c.node, c.onto_edge),
-        )
-        for c, at_filter in zip(placed, crossings, strict=True)
+        turn_decision(network, g, c, float(t_rows[c.row]), c.row, confidence(at_decoder))
+        for c, at_decoder in zip(placed, crossings, strict=True)
         if is_decision(g, c.node, float(walked[c.row]), cfg.decoding.start_settle_m)
     ]  # fmt: skip
     decoded = DecodedWalk(
-        edge=e,
-        dir=d,
-        offset_m=off,
-        lat_deg=lat,
-        lon_deg=lon,
-        bias_deg=bias,
-        scale=scale,
-        support=support,
-        walked_m=walked,
-        loglik=loglik[1:],
-        crossings=placed,
+        edge=at.edge, dir=at.dir, offset_m=at.offset_m, lat_deg=lat, lon_deg=lon, bias_deg=place.bias_deg,
+        scale=place.scale, support=place.support, walked_m=walked, loglik=place.loglik, crossings=placed,
         decisions=decisions,
-    )
+    )  # fmt: skip
     return assemble_result(network, g, cfg, decoded, track.t_s, track.t0_s, track, {})
 
 
