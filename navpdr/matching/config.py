@@ -489,8 +489,9 @@ class Hmm(Part):
     decoded path (its walked arc between its first and last turn over the scaled PDR length there) and
     the initial bias on the decoded bias; ``hmm_uturn_mid_p`` > 0: a state may also turn back mid-edge, with
     that probability per step (at a node the turn back is always an exit, with the filter's prior
-    ``uturn_prob``); ``hmm_gnss_slow``: every state also estimates the slow GNSS error with the filter's
-    slow-error model (the GNSS part's ``gnss_bias_share`` and ``gnss_bias_tau_s``), off: independent fixes."""
+    ``uturn_prob``); ``hmm_gnss_share`` > 0: that share of each fix's variance is a slow GNSS error that every
+    state estimates, the particle filter's slow-error model with the GNSS part's correlation time
+    ``gnss_bias_tau_s`` (the HMM's own share in place of ``gnss_bias_share``); 0: independent fixes."""
 
     NAME: ClassVar[str] = "hmm"
     method: str = "particle"
@@ -507,7 +508,7 @@ class Hmm(Part):
     hmm_slip_p: float = 0.1
     hmm_refits: int = 0
     hmm_uturn_mid_p: float = 0.0
-    hmm_gnss_slow: bool = False
+    hmm_gnss_share: float = 0.0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -521,6 +522,7 @@ class Hmm(Part):
         need(self.hmm_slip_m >= 0 and 0 <= self.hmm_slip_p < 0.5, msg="need hmm_slip_m >= 0, 0 <= hmm_slip_p < 0.5")
         need(self.hmm_refits >= 0, msg="hmm_refits must be >= 0")
         need(0 <= self.hmm_uturn_mid_p < 0.5, msg="hmm_uturn_mid_p must be in [0, 0.5)")
+        need(0 <= self.hmm_gnss_share < 1, msg="hmm_gnss_share must be in [0, 1)")
 
 
 @dataclass(frozen=True)

@@ -74,17 +74,17 @@ def fix_model(steps: StepArrays, cfg: MatchConfig) -> FloatArray:
     """(K, 5) per step: fix east, north (m, network frame), the innovation variance S (m²; NaN: no fix), the
     Kalman gain K and the decay φ of the slow GNSS error (see :mod:`navpdr.matching._hmm_kernel`).
 
-    With ``hmm_gnss_slow`` the particle filter's slow-error model: share ``gnss_bias_share`` of each fix's
-    variance σ² is a first-order Gauss-Markov error (time constant ``gnss_bias_tau_s`` seconds) that every
-    state estimates; between fixes Δt apart φ = exp(−Δt/τ), the common variance P becomes φ²P + (1 − φ²)σ_b²
-    (from σ_b² at the first fix), S = P + σ_white² and K = P/S. Without it (or with no share, or a fix
-    without a time) S = σ², K = φ = 0: independent fixes."""
+    With ``hmm_gnss_share`` > 0 the particle filter's slow-error model: that share of each fix's variance σ²
+    (σ_b²; the rest σ_white²) is a first-order Gauss-Markov error (time constant ``gnss_bias_tau_s`` seconds)
+    that every state estimates; between fixes Δt apart φ = exp(−Δt/τ), the common variance P becomes
+    φ²P + (1 − φ²)σ_b² (from σ_b² at the first fix), S = P + σ_white² and K = P/S. With share 0 (and for a
+    fix without a time) S = σ², K = φ = 0: independent fixes."""
     out = np.full((steps.fix_x.size, 5), np.nan)
     out[:, 0], out[:, 1], out[:, 3:] = steps.fix_x, steps.fix_y, 0.0
     has = np.flatnonzero(np.isfinite(steps.fix_sigma_m))
     out[has, 2] = steps.fix_sigma_m[has] * steps.fix_sigma_m[has]
-    share, tau = cfg.gnss.gnss_bias_share, cfg.gnss.gnss_bias_tau_s
-    if not cfg.hmm.hmm_gnss_slow or share <= 0.0:
+    share, tau = cfg.hmm.hmm_gnss_share, cfg.gnss.gnss_bias_tau_s
+    if share <= 0.0:
         return out
     var_p, t_prev = math.nan, math.nan
     for k in has.tolist():

@@ -11,7 +11,8 @@ import pytest
 
 from navpdr.errors import ConfigError
 from navpdr.matching import MatchConfig, match_track
-from navpdr.matching.hmm import StepArrays, bias_grid, scale_grid
+from navpdr.matching.hmm import StepArrays, bias_grid, fix_model, scale_grid
+from navpdr.walk import Positions
 from tests.matching.nets import grid_network, node, position_error_m, walk_path
 
 HMM = MatchConfig().updated(method="hmm")
@@ -74,6 +75,52 @@ def test_a_turn_back_mid_street_needs_the_mid_edge_branch(net) -> None:  # type:
     assert -1 not in [p.to_node for p in off.path]
 
 
+def drifting_fixes(net, tr, seconds: float, drift_m: float) -> Positions:  # type: ignore[no-untyped-def]
+    """1 Hz fixes (σ 5 m) of the true position over the walk's first ``seconds``, with a slowly varying east
+    offset: ``drift_m`` cos(π t / seconds) metres (+drift to −drift, so the fixes advance 2 × drift less
+    than the walker)."""
+    fix_t = np.arange(1.0, seconds, 1.0)
+    xy = tr.xy[np.searchsorted(tr.track.t_s, fix_t)].copy()
+    xy[:, 0] += drift_m * np.cos(np.pi * fix_t / seconds)
+    lat, lon = net.to_latlon(xy)
+    return Positions(fix_t, lat, lon, np.full(fix_t.size, 5.0))
+
+
+def test_a_slow_gnss_error_no_longer_teaches_the_step_scale() -> None:
+    # 480 m east (GNSS for the first 60 s, drifting 16 m against the walk), then a turn north: the PDR's
+    # steps are 5 % short (true scale 1/0.95)
+    net = grid_network(nx_=7, ny=3)
+    tr = walk_path(net, [node(0, 1), node(6, 1), node(6, 2)], scale_err=-0.05)
+    gnss = drifting_fixes(net, tr, 60.0, 8.0)
+    last_fix = int(np.searchsorted(tr.track.t_s, 59.0))
+    slow = match_track(tr.track, net, gnss=gnss, config=HMM.updated(hmm_gnss_share=0.5))
+    assert slow.step_scale[last_fix] == pytest.approx(1 / 0.95, abs=0.02)
+    assert np.percentile(position_error_m(net, slow.lat_deg, slow.lon_deg, tr), 95) < 5.0
+    assert [(d.node, d.turn) for d in slow.decisions if d.turn != "straight"] == [(node(6, 1), "left")]
+    # independent fixes: the drift reads as a scale 15 % short, held to the turn, which is placed ~70 m late
+    indep = match_track(tr.track, net, gnss=gnss, config=HMM.updated(hmm_gnss_share=0.0))
+    assert indep.step_scale[last_fix] < 0.9
+    assert np.percentile(position_error_m(net, indep.lat_deg, indep.lon_deg, tr), 95) > 50.0
+
+
+def test_the_slow_gnss_model_of_the_steps() -> None:
+    from navpdr.matching.core import StepInput
+
+    steps = StepArrays.of([StepInput(t, 0.7, 90.0, 90.0, np.array([t, 0.0]), 5.0, False) for t in (1.0, 2.0, 62.0)]
+                          + [StepInput(63.0, 0.7, 90.0, 90.0, None, float("nan"), False)])  # fmt: skip
+    indep = fix_model(steps, HMM.updated(hmm_gnss_share=0.0))
+    assert indep[:3, 2].tolist() == [25.0] * 3 and np.all(indep[:, 3:] == 0.0) and np.isnan(indep[3, 2])
+    slow = fix_model(steps, HMM.updated(hmm_gnss_share=0.8))
+    share, phi = 0.8, np.exp(-1.0 / 60.0)
+    assert slow[0, 2:].tolist() == pytest.approx([25.0, share, 0.0])  # the first fix: P = σ_b², S = σ²
+    p1 = (1 - share) * share * 25.0  # P after the first fix
+    prior = phi**2 * p1 + (1 - phi**2) * share * 25.0
+    s = prior + (1 - share) * 25.0
+    assert slow[1, 2:].tolist() == pytest.approx([s, prior / s, phi])
+    assert slow[2, 4] == pytest.approx(np.exp(-1.0)) and np.isnan(slow[3, 2])
+    assert np.array_equal(slow[:, :2], indep[:, :2], equal_nan=True)
+
+
 def test_the_result_has_the_particle_matchers_shape(net) -> None:  # type: ignore[no-untyped-def]
     tr = walk_path(net, [node(1, 0), node(1, 2), node(3, 2)])
     pf = match_track(tr.track, net, config=MatchConfig().updated(n_particles=200, min_runs=1, max_runs=1))
@@ -98,6 +145,7 @@ def test_the_grids_and_the_step_arrays() -> None:
     s = StepArrays.of([StepInput(1.0, 0.7, 90.0, 90.0, np.array([3.0, 4.0]), 5.0, False),
                        StepInput(1.5, 0.6, 80.0, 85.0, None, float("nan"), False)])  # fmt: skip
     assert s.length_m.tolist() == [0.7, 0.6] and s.fix_x[0] == 3.0 and np.isnan(s.fix_sigma_m[1])
+    assert s.t_s.tolist() == [1.0, 1.5]
 
 
 @pytest.mark.parametrize(
@@ -108,6 +156,7 @@ def test_the_grids_and_the_step_arrays() -> None:
         ({"hmm_scale_lo": 1.1}, r"\(hmm\): need hmm_scales >= 1"),
         ({"hmm_slip_p": 0.6}, r"\(hmm\): need hmm_slip_m >= 0"),
         ({"hmm_uturn_mid_p": -0.1}, r"\(hmm\): hmm_uturn_mid_p must be in"),
+        ({"hmm_gnss_share": 1.0}, r"\(hmm\): hmm_gnss_share must be in"),
     ],
 )
 def test_a_bad_config_value_is_refused(change: dict[str, object], message: str) -> None:
