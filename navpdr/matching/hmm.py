@@ -12,6 +12,8 @@ decoded bias and scale per row, :func:`navpdr.matching.core.turn_decision` and
 
 Step scale and heading bias: a grid of scales (each state keeps one) and a grid of initial biases (each
 state then tracks its own); or one scale re-centred by outer passes (``hmm_refits``) on the decoded path.
+GNSS: independent fixes, or (``hmm_gnss_share`` > 0) the particle filter's slow-error model with every state's
+own estimate of the slow error (:func:`fix_model`).
 """
 
 from __future__ import annotations
