@@ -12,6 +12,8 @@ decoded bias and scale per row, :func:`navpdr.matching.core.turn_decision` and
 
 Step scale and heading bias: a grid of scales (each state keeps one) and a grid of initial biases (each
 state then tracks its own); or one scale re-centred by outer passes (``hmm_refits``) on the decoded path.
+GNSS: independent fixes, or (``hmm_gnss_share`` > 0) the particle filter's slow-error model with every state's
+own estimate of the slow error (:func:`fix_model`).
 """
 
 from __future__ import annotations
@@ -25,9 +27,18 @@ import numpy.typing as npt
 from navpdr.errors import MatchError
 from navpdr.matching import _hmm_kernel
 from navpdr.matching.config import MatchConfig
-from navpdr.matching.core import DecodedWalk, FilterStart, StepInput, assemble_result, is_decision, turn_decision
+from navpdr.matching.core import FilterStart, StepInput, is_decision
 from navpdr.matching.graph import MatchGraph
-from navpdr.matching.match import LineagePath, SpurEvidence, _aligned, filter_start, lineage_path, offline_inputs
+from navpdr.matching.match import (
+    LineagePath,
+    Placement,
+    SpurEvidence,
+    _aligned,
+    filter_start,
+    lineage_path,
+    offline_inputs,
+    placed_result,
+)
 from navpdr.matching.network import MatchNetwork, graph_of
 from navpdr.matching.result import MatchResult
 from navpdr.track import Track
@@ -40,13 +51,14 @@ IntArray = npt.NDArray[np.int64]
 @dataclass(frozen=True)
 class StepArrays:
     """The steps as arrays (K,): PDR length (m), heading (degrees from north), fix east/north (m, network
-    frame) and σ (m; NaN: no fix)."""
+    frame), σ (m; NaN: no fix) and the step's time (s)."""
 
     length_m: FloatArray
     heading_deg: FloatArray
     fix_x: FloatArray
     fix_y: FloatArray
     fix_sigma_m: FloatArray
+    t_s: FloatArray
 
     @classmethod
     def of(cls, inputs: list[StepInput]) -> StepArrays:
@@ -56,7 +68,40 @@ class StepArrays:
         sig = np.array([s.fix_sigma_m if s.fix_xy is not None else np.nan for s in inputs], dtype=np.float64)
         length = np.array([s.length_m for s in inputs], dtype=np.float64)
         heading = np.array([s.heading_deg for s in inputs], dtype=np.float64)
-        return cls(length, heading, fx, fy, sig)
+        t_s = np.array([s.t_s for s in inputs], dtype=np.float64)
+        return cls(length, heading, fx, fy, sig, t_s)
+
+
+def fix_model(steps: StepArrays, cfg: MatchConfig) -> FloatArray:
+    """(K, 5) per step: fix east, north (m, network frame), the innovation variance S (m²; NaN: no fix), the
+    Kalman gain K and the decay φ of the slow GNSS error (see :mod:`navpdr.matching._hmm_kernel`).
+
+    With ``hmm_gnss_share`` > 0 the particle filter's slow-error model: that share of each fix's variance σ²
+    (σ_b²; the rest σ_white²) is a first-order Gauss-Markov error (time constant ``gnss_bias_tau_s`` seconds)
+    that every state estimates; between fixes Δt apart φ = exp(−Δt/τ), the common variance P becomes
+    φ²P + (1 − φ²)σ_b² (from σ_b² at the first fix), S = P + σ_white² and K = P/S. With share 0 (and for a
+    fix without a time) S = σ², K = φ = 0: independent fixes."""
+    out = np.full((steps.fix_x.size, 5), np.nan)
+    out[:, 0], out[:, 1], out[:, 3:] = steps.fix_x, steps.fix_y, 0.0
+    has = np.flatnonzero(np.isfinite(steps.fix_sigma_m))
+    out[has, 2] = steps.fix_sigma_m[has] * steps.fix_sigma_m[has]
+    share, tau = cfg.hmm.hmm_gnss_share, cfg.gnss.gnss_bias_tau_s
+    if share <= 0.0:
+        return out
+    var_p, t_prev = math.nan, math.nan
+    for k in has.tolist():
+        sig2, t_k = float(out[k, 2]), float(steps.t_s[k])
+        if not math.isfinite(t_k):
+            continue  # no time: an independent fix, the state left as it was
+        var_slow, var_white = share * sig2, (1.0 - share) * sig2
+        phi, prior = 0.0, var_slow
+        if math.isfinite(var_p) and math.isfinite(t_prev):
+            phi = math.exp(-max(t_k - t_prev, 0.0) / tau)
+            prior = phi * phi * var_p + (1.0 - phi * phi) * var_slow
+        s = prior + var_white
+        out[k, 2:] = s, prior / s, phi
+        var_p, t_prev = (1.0 - prior / s) * prior, t_k
+    return out
 
 
 @dataclass(frozen=True)
@@ -168,7 +213,7 @@ def viterbi_args(g: MatchGraph, start: FilterStart, steps: StepArrays, cfg: Matc
     args = (
         gr, g.edge_length_m, g.edge_u, g.edge_v, g.adj_edge, g.adj_dir, g.degree,
         init.edge, init.dir, init.off_m, init.scale_i, init.bias_i, init.log_prior,
-        scales, biases, steps.length_m, steps.heading_deg, steps.fix_x, steps.fix_y, steps.fix_sigma_m, par, ipar,
+        scales, biases, steps.length_m, steps.heading_deg, fix_model(steps, cfg), par, ipar,
         _hmm_kernel.heading_table(par[0], par[1]),
     )  # fmt: skip
     return KernelInput(args, scales, biases, init)
@@ -230,28 +275,12 @@ def _result(track: Track, network: MatchNetwork, g: MatchGraph, dec: Decoded, cf
             gnss: Positions | None) -> MatchResult:  # fmt: skip
     """The :class:`MatchResult` of the decoded rows (the same placement and decisions as the filter's)."""
     walked, arc = _placed(track, network, g, dec, cfg, gnss)
-    pline, crossings = walked.line, walked.crossings
-    k_steps = len(track)
-    at = pline.locate(g, arc)
-    lat, lon = network.to_latlon(g.point(at.edge, at.offset_m))
-    t_rows = np.concatenate([[track.t0_s], track.t_s])
-    walked_m = arc - arc[0]
-    at_step = np.minimum(np.searchsorted(arc, pline.arc0_m[1:], side="left"), k_steps)
-    placed = [c._replace(row=int(k)) for k, c in zip(at_step.tolist(), crossings, strict=True)]
-    lag = cfg.runs.confidence_lag_steps
-    decisions = [
-        turn_decision(network, g, c, float(t_rows[c.row]), c.row,
-                      dec.onto_share(max(min(at_filter.row + lag, k_steps), 1), c.onto_edge))
-        for c, at_filter in zip(placed, crossings, strict=True)
-        if is_decision(g, c.node, float(walked_m[c.row]), cfg.decoding.start_settle_m)
-    ]  # fmt: skip
+    k_steps, lag = len(track), cfg.runs.confidence_lag_steps
     row_of_step = np.clip(np.searchsorted(walked.arc_m, arc, side="right") - 1, 0, k_steps)
-    decoded = DecodedWalk(
-        edge=at.edge, dir=at.dir, offset_m=at.offset_m, lat_deg=lat, lon_deg=lon,
-        bias_deg=dec.bias_deg, scale=dec.scale, support=dec.support[np.maximum.accumulate(row_of_step)],
-        walked_m=walked_m, loglik=dec.loglik, crossings=placed, decisions=decisions,
-    )  # fmt: skip
-    return assemble_result(network, g, cfg, decoded, track.t_s, track.t0_s, track, {})
+    support = dec.support[np.maximum.accumulate(row_of_step)]
+    place = Placement(walked, arc, dec.bias_deg, dec.scale, support, dec.loglik)
+    return placed_result(track, network, g, cfg, place,
+                         lambda c: dec.onto_share(max(min(c.row + lag, k_steps), 1), c.onto_edge))  # fmt: skip
 
 
 def match_track_hmm(
