@@ -49,6 +49,7 @@ import networkx as nx
 import numpy as np
 
 from navpdr.errors import NavpdrError
+from navpdr.matching.config import MatchConfig
 from navpdr.navigation.guidance import Guide, GuideConfig, PdrHeading, Posterior
 from navpdr.navigation.route import Route
 from navpdr.network.walknetwork import WalkNetwork
@@ -325,12 +326,13 @@ def replay(live: Any, walk: Any) -> list[float]:
 
 
 def run_walk(
-    job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, str, str, bool, float, float],
+    job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, str, str, bool, float, float]
+    | tuple[str, str, int, bool, str, str, bool, float, float, str],
 ) -> Outcome:
     """Simulate and replay one walk (``kind`` "follow" or "detour"; ``pdr`` "stream" or "batch"; optionally
     a directory to ``--record`` the walk's answers in ("" for none), whether the guide runs the heading
-    test, ``--heading-test``, its gate on the metres walked past the node, ``--heading-past-m``, and its
-    newest-metres window, ``--heading-recent-m``)."""
+    test, ``--heading-test``, its gate on the metres walked past the node, ``--heading-past-m``, its
+    newest-metres window, ``--heading-recent-m``, and the matcher's ``--config`` overrides, key=value,...)."""
     from navpdr.sim import SimConfig, simulate
     from navpdr.sim.route import route_from_nodes
 
@@ -339,6 +341,7 @@ def run_walk(
     past_m = float(job[7]) if len(job) > 7 else 0.0
     recent_m = float(job[8]) if len(job) > 8 else 0.0
     on = len(job) > 6 and bool(job[6])
+    match_cfg = _match_config(str(job[9])) if len(job) > 9 else None
     guide_cfg = (GuideConfig(off_route_heading_test=True, off_route_heading_past_m=past_m,
                              off_route_heading_recent_m=recent_m) if on else None)  # fmt: skip
     net = _net(name)
@@ -360,7 +363,7 @@ def run_walk(
     dest = planned[-1]
     la, lo = net.to_latlon(net.node_xy[[dest]])
     live = _Recorder("eval", net, (float(la[0]), float(lo[0])), keep=tune or record is not None,
-                     guide_config=guide_cfg)  # fmt: skip
+                     config=match_cfg, guide_config=guide_cfg)  # fmt: skip
     if pdr == "batch":
         live.pdr = _BatchPdr(sim.walk, net, live.cfg)  # type: ignore[assignment]
     batch_end = replay(live, sim.walk)
@@ -370,6 +373,13 @@ def run_walk(
     if record is not None:
         _record(record, out, live, sim.truth, leave_i, walked_edges, net)
     return out
+
+
+def _match_config(overrides: str) -> MatchConfig | None:
+    """The live session's MatchConfig with ``--config`` overrides (key=value,...); None for "" (its default)."""
+    from bench._config import parse_config
+
+    return MatchConfig().updated(**parse_config(overrides)) if overrides else None
 
 
 def _score(o: Outcome, live: _Recorder, batch_end: list[float], truth: Any, net: WalkNetwork,
@@ -650,6 +660,7 @@ def main() -> None:
     ap.add_argument("--heading-recent-m", type=float, default=0.0, metavar="M",
                     help="with --heading-test: the mean heading over the newest M metres of steps only "
                     "(GuideConfig.off_route_heading_recent_m; 0: all since the mark)")  # fmt: skip
+    ap.add_argument("--config", default="", help="MatchConfig overrides of the live matcher: key=value,key=value")
     ap.add_argument("--independent", action="store_true", help="the old check on ../shared/data/sim-independent")
     ap.add_argument("--report", type=Path, help="only report the walks of a --json file (no simulation), e.g. "
                     "the first --walks / --detours per map of a larger run: the walks a smaller run makes")  # fmt: skip
@@ -665,7 +676,7 @@ def main() -> None:
         raise SystemExit("bench.guidance_eval: keep it bounded: walks, detours 0..500 per map, jobs 1..8")
     maps = args.map or list(MAPS)
     rec = ("" if args.record is None else str(args.record), args.heading_test, args.heading_past_m,
-           args.heading_recent_m)  # fmt: skip
+           args.heading_recent_m, args.config)  # fmt: skip
     jobs = [(k, m, SEED_BASE[m] + 1000 * args.seed + off + i, args.tune, args.pdr, *rec) for m in maps
             for k, n, off in (("follow", args.walks, 0), ("detour", args.detours, 500)) for i in range(n)]  # fmt: skip
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -675,7 +686,7 @@ def main() -> None:
           f"heading test {'on' if args.heading_test else 'default'}"
           f"{f', past_m {args.heading_past_m:g}' if args.heading_test and args.heading_past_m else ''}"
           f"{f', recent_m {args.heading_recent_m:g}' if args.heading_test and args.heading_recent_m else ''}, "
-          f"commit {commit}")  # fmt: skip
+          f"{f'matcher --config {args.config}, ' if args.config else ''}commit {commit}")  # fmt: skip
     with ProcessPoolExecutor(args.jobs) as ex:
         rows = list(ex.map(run_walk, jobs))
     report_maps(rows, maps)
