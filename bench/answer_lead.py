@@ -16,7 +16,8 @@ step-length error is reported per walk as the ratio of the stream PDR's summed s
 walked metres over the same time span. Per walk the script prints these at the answers within ``--node-m``
 of a route node with a turn (not ``straight``), and the medians over every answer; at the end, the placement
 error of the last answer 0..3 m before each turning node, by the metres of route since the previous one.
-``--rerun MAP SEED`` simulates a followed walk again and prints the filter's step scale beside the true one.
+``--rerun MAP SEED`` simulates a followed walk again and prints the filter's step scale beside the true one
+(``--config key=value,...``: with those MatchConfig overrides of the live matcher).
 """
 
 from __future__ import annotations
@@ -140,10 +141,11 @@ def report(path: Path, node_m: float, quiet: bool = False) -> dict[str, float]:
     return med
 
 
-def rerun_scale(name: str, seed: int, every_s: float = 10.0) -> None:
+def rerun_scale(name: str, seed: int, every_s: float = 10.0, config: str = "") -> None:
     """Simulate the followed walk ``name`` (map) ``seed`` again, as ``bench.guidance_eval`` does, and print every
     ``every_s`` seconds the filter's step scale (``OnlineStep.scale``, true/PDR), the true/PDR ratio of the last
-    ``every_s`` seconds, and the answer's along-route error for its own step (as ``answer - true@answered``)."""
+    ``every_s`` seconds, and the answer's along-route error for its own step (as ``answer - true@answered``);
+    ``config`` the live matcher's MatchConfig overrides (key=value,..., as ``bench.guidance_eval --config``)."""
     import tempfile
 
     from bench import guidance_eval as ge
@@ -158,7 +160,7 @@ def rerun_scale(name: str, seed: int, every_s: float = 10.0) -> None:
     with tempfile.TemporaryDirectory() as d:
         saved, ge._Recorder = ge._Recorder, _ScaleRecorder  # type: ignore[misc]
         try:
-            ge.run_walk(("follow", name, seed, False, "stream", d, False, 0.0, 0.0))
+            ge.run_walk(("follow", name, seed, False, "stream", d, False, 0.0, 0.0, config))
         finally:
             ge._Recorder = saved  # type: ignore[misc]
         with (Path(d) / f"follow-{name}-{seed}.pkl").open("rb") as f:
@@ -182,12 +184,13 @@ def main() -> None:
     ap.add_argument("dirs", type=Path, nargs="*")
     ap.add_argument("--rerun", nargs=2, metavar=("MAP", "SEED"), action="append",
                     help="simulate this followed walk again and print the filter's step scale over time")  # fmt: skip
+    ap.add_argument("--config", default="", help="with --rerun: MatchConfig overrides key=value,... of the matcher")
     ap.add_argument("--walk", action="append", help="only walks whose file stem contains this")
     ap.add_argument("--node-m", type=float, default=6.0, help="answers within this of a turning node are listed")
     ap.add_argument("--quiet", action="store_true", help="only the per-walk medians and the summary")
     args = ap.parse_args()
     for name, seed in args.rerun or []:
-        rerun_scale(name, int(seed))
+        rerun_scale(name, int(seed), config=args.config)
     paths = [p for d in args.dirs for p in sorted(d.glob("follow-*.pkl"))]
     if args.walk:
         paths = [p for p in paths if any(w in p.stem for w in args.walk)]

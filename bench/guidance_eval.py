@@ -326,7 +326,8 @@ def replay(live: Any, walk: Any) -> list[float]:
 
 
 def run_walk(
-    job: tuple[str, str, int, bool, str] | tuple[str, str, int, bool, str, str, bool, float, float]
+    job: tuple[str, str, int, bool, str]
+    | tuple[str, str, int, bool, str, str, bool, float, float]
     | tuple[str, str, int, bool, str, str, bool, float, float, str],
 ) -> Outcome:
     """Simulate and replay one walk (``kind`` "follow" or "detour"; ``pdr`` "stream" or "batch"; optionally
@@ -341,7 +342,8 @@ def run_walk(
     past_m = float(job[7]) if len(job) > 7 else 0.0
     recent_m = float(job[8]) if len(job) > 8 else 0.0
     on = len(job) > 6 and bool(job[6])
-    match_cfg = _match_config(str(job[9])) if len(job) > 9 else None
+    overrides = tuple(job)[9:]
+    match_cfg = _match_config(str(overrides[0])) if overrides else None
     guide_cfg = (GuideConfig(off_route_heading_test=True, off_route_heading_past_m=past_m,
                              off_route_heading_recent_m=recent_m) if on else None)  # fmt: skip
     net = _net(name)

@@ -10,17 +10,23 @@ step so that, per step, it records the run's particles before and after the upda
   moved the scale (true / PDR length, dimensionless);
 * ``drift``: the mean after resampling and the random walk minus the weighted mean before them: the
   resampling's and the walk's share (zero in expectation);
+* ``gait``: the weighted mean gait slope γ (per Hz; the effective scale is scale × (1 + γ (cadence −
+  ``cadence_ref_hz``)));
 * the kind of step: ``gnss`` (a fix was used), ``node`` (>= 10 % of the weight crossed a node), ``plain``.
 
 Every ``--every-s`` seconds it prints, for the run being answered from (``MatchSession._run``): the
 weighted mean and spread of the scale and of the effective scale (scale × the gait-slope factor, which is
 what moves the particles), the true/PDR ratio over the interval, the summed pulls by kind and the drift
-over the interval, the GNSS error mean's norm (metres), and which run answers with each run's evidence.
+over the interval, the GNSS error mean's norm (metres, the filter's estimate), the simulated fixes' true error
+along the direction of travel (metres, + ahead of the walker), and which run answers with each run's evidence;
+per walk, how often the answering run switched, each run's scale mean and spread at its last GNSS step and
+its spread at the end, and each run's pulls summed by kind.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import tempfile
 from dataclasses import dataclass, field
@@ -47,6 +53,7 @@ class StepTrace:
     sd: float
     eff_mean: float
     eff_sd: float
+    gait: float
     gnss_err_m: float
 
 
@@ -56,6 +63,7 @@ class Traces:
 
     runs: dict[int, list[StepTrace]] = field(default_factory=dict)
     answered: list[tuple[float, int, tuple[float, ...]]] = field(default_factory=list)
+    sims: list[Any] = field(default_factory=list)  # the walk's simulation (its GNSS fixes' true errors)
 
 
 TRACES = Traces()
@@ -90,6 +98,7 @@ def _traced_step(self: FilterRun, s: Any, _orig: Any = FilterRun.step) -> None:
         sd=math.sqrt(max(_wmean(w1, (s1 - mean) ** 2), 0.0)),
         eff_mean=eff_mean,
         eff_sd=math.sqrt(max(_wmean(w1, (eff - eff_mean) ** 2), 0.0)),
+        gait=_wmean(w1, fs[_k.GAIT].astype(np.float64)),
         gnss_err_m=err,
     )
     TRACES.runs.setdefault(int(self.config.seed), []).append(trace)
@@ -100,10 +109,18 @@ def rerun(name: str, seed: int, config: str) -> dict[str, Any]:
     import pickle
     from pathlib import Path
 
+    import navpdr.sim as nsim
     from bench import guidance_eval as ge
 
     TRACES.runs.clear()
     TRACES.answered.clear()
+    TRACES.sims.clear()
+    saved_sim = nsim.simulate
+
+    def _kept_sim(*a: Any, **k: Any) -> Any:
+        out = saved_sim(*a, **k)
+        TRACES.sims.append(out)
+        return out
 
     class _RunRecorder(ge._Recorder):
         def _answer(self, a: Any, post: Any = None) -> None:
@@ -115,6 +132,7 @@ def rerun(name: str, seed: int, config: str) -> dict[str, Any]:
     saved_step, saved_rec = FilterRun.step, ge._Recorder
     FilterRun.step = _traced_step  # type: ignore[method-assign]
     ge._Recorder = _RunRecorder  # type: ignore[misc]
+    nsim.simulate = _kept_sim  # type: ignore[assignment]
     try:
         with tempfile.TemporaryDirectory() as d:
             ge.run_walk(("follow", name, seed, False, "stream", d, False, 0.0, 0.0, config))
@@ -123,7 +141,21 @@ def rerun(name: str, seed: int, config: str) -> dict[str, Any]:
     finally:
         FilterRun.step = saved_step  # type: ignore[method-assign]
         ge._Recorder = saved_rec  # type: ignore[misc]
+        nsim.simulate = saved_sim  # type: ignore[assignment]
     return rec
+
+
+def gnss_along_m(rec: dict[str, Any], t: np.ndarray) -> np.ndarray:
+    """The simulated GNSS fixes' true error (metres) along the walker's direction of travel at times ``t``
+    (positive: the fix ahead of the walker); NaN after the last fix."""
+    fx = TRACES.sims[-1].gnss
+    ts, sxy = rec["steps_t"], rec["steps_xy"]
+    d = np.gradient(sxy, axis=0)
+    u = d / np.maximum(np.hypot(*d.T), 1e-9)[:, None]
+    k = np.clip(np.searchsorted(ts, fx.t_s), 0, len(ts) - 1)
+    along = np.einsum("ij,ij->i", fx.err_m, u[k])
+    out = np.interp(t, fx.t_s, along)
+    return np.where(t <= fx.t_s[-1] + 1.0, out, np.nan)
 
 
 def report(name: str, seed: int, every_s: float, config: str) -> None:
@@ -136,7 +168,8 @@ def report(name: str, seed: int, every_s: float, config: str) -> None:
     t_ans = np.array([a[0] for a in ans])
     seeds = sorted(TRACES.runs)
     print(f"follow-{name}-{seed}: runs {seeds}; per interval for the run answering at its end")
-    print("     t_s run  scale  sd     eff   eff_sd true/PDR  pull:gnss  node  plain  drift  gnss_err  evidence")
+    print("     t_s run  scale  sd     eff   eff_sd  gait  true/PDR  pull:gnss  node  plain  drift  gnss_err  "
+          "gnss_along  evidence")  # fmt: skip
     t0 = TRACES.runs[seeds[0]][0].t_s
     for t in np.arange(t0 + every_s, float(ts[-1]), every_s):
         k = int(np.clip(np.searchsorted(t_ans, t), 0, len(ans) - 1))
@@ -148,9 +181,16 @@ def report(name: str, seed: int, every_s: float, config: str) -> None:
         pulls = {kd: sum(x.pull for x in tr if x.kind == kd) for kd in ("gnss", "node", "plain")}
         last = tr[-1]
         evid = " ".join(f"{e:.2f}" for e in ans[k][2])
+        along = gnss_along_m(rec, np.array([t]))[0]
         print(f"  {t:7.1f} {r:2d} {last.mean:6.3f} {last.sd:5.3f} {last.eff_mean:6.3f} {last.eff_sd:5.3f}"
-              f" {(tt[1] - tt[0]) / (pp[1] - pp[0]):7.3f}  {pulls['gnss']:+6.3f} {pulls['node']:+6.3f}"
-              f" {pulls['plain']:+6.3f} {sum(x.drift for x in tr):+6.3f} {last.gnss_err_m:6.1f}   {evid}")  # fmt: skip
+              f" {last.gait:+5.2f} {(tt[1] - tt[0]) / (pp[1] - pp[0]):7.3f}  {pulls['gnss']:+6.3f}"
+              f" {pulls['node']:+6.3f} {pulls['plain']:+6.3f} {sum(x.drift for x in tr):+6.3f}"
+              f" {last.gnss_err_m:6.1f} {along:+8.1f}    {evid}")  # fmt: skip
+    switches = sum(a[1] != b[1] for a, b in itertools.pairwise(ans))
+    at_loss = [next((x for x in reversed(TRACES.runs[s_]) if x.kind == "gnss"), None) for s_ in seeds]
+    print(f"  answering run switched {switches} times; scale mean/sd at each run's last GNSS step: "
+          + ", ".join("-" if x is None else f"{x.mean:.3f}/{x.sd:.3f}" for x in at_loss)
+          + "; at the walk's end: " + ", ".join(f"{TRACES.runs[s_][-1].sd:.3f}" for s_ in seeds))  # fmt: skip
     for s_ in seeds:
         tr = TRACES.runs[s_]
         tot = {kd: (sum(x.pull for x in tr if x.kind == kd), sum(x.kind == kd for x in tr))
