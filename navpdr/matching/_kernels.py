@@ -84,7 +84,8 @@ class KernelParams(NamedTuple):
     (:func:`_settled_turning`), that rate taken over one stride (two steps) when ``tr_stride`` > 0;
     ``tr_quick`` (steps; 0: off) a turn whose heading is at the reverse bearing within that many steps of
     its start ends at once, reversed (a quick turn back does not wait for the heading to settle);
-    ``tr_give_up`` > 0: a heading settled on no way ends the turn as the particle arrived.
+    ``tr_give_up`` > 0: a heading settled on no way ends the turn as the particle arrived, and with
+    ``tr_give_up_walk`` > 0 it walks on the steps it spent turning (it was walking on, not turning round).
     """
 
     k_head: float
@@ -127,6 +128,7 @@ class KernelParams(NamedTuple):
     tr_stride: float
     tr_quick: float
     tr_give_up: float
+    tr_give_up_walk: float
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
@@ -878,7 +880,8 @@ def _settled_turning(
     when ``hh`` is within ``par.tr_tol`` of the reverse bearing in the turn's first ``par.tr_quick`` steps: a
     quick turn back, the walker already walking back) the particle leaves by the way its heading agrees
     with, walking on the agreeing steps but the first (the walker left once the heading pointed that way); no
-    way agreeing: it goes on turning (with ``par.tr_give_up`` > 0 it goes on as it arrived once settled), and
+    way agreeing: it goes on turning (with ``par.tr_give_up`` > 0 it goes on as it arrived once settled, walking
+    on the steps it turned with ``par.tr_give_up_walk`` > 0), and
     after ``par.tr_steps`` steps on as it arrived (reversed at a dead end). Returns (edge, offset, dir,
     node crossed or −1, metres to walk on beyond this step (leaving) or walked (turning), still turning)."""
     steps, side = tr[0], tr[1]
@@ -900,6 +903,8 @@ def _settled_turning(
             node = (gv.ev[e] if de > 0 else gv.eu[e]) if at_node else -1
             if at_node and _degree(gv.adj_e, node, d) == 1:
                 return e, o, -de, node, 0.0, False
+            if par.tr_give_up_walk > 0.0 and not timeout:  # walked on while taken for turning
+                return e, o, de, -1, steps * (1.0 - par.tr_adv) * dd, False
             return e, o, de, -1, 0.0, False
     ln = gv.length[e]
     o2 = min(max(o + de * par.tr_adv * dd, 0.0), ln)

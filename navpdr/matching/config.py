@@ -200,7 +200,9 @@ class Motion(Part):
     heading agrees with (a quick turn back: the walker is already walking back, there is nothing to wait
     for); 0: off. ``turn_round_settle_give_up`` 1: a turn whose heading has settled on no way ends there, the
     particle going on as it arrived (it was no turn round here; it no longer explains every heading by the
-    sweep until ``turn_round_steps``); 0: it goes on turning."""
+    sweep until ``turn_round_steps``); 0: it goes on turning. ``turn_round_give_up_walk`` 1 (with the give-up
+    on): a particle so given up also walks on the steps it spent turning, at the step's length (m), since
+    the walker was walking on; 0: off, it resumes where it waited."""
 
     NAME: ClassVar[str] = "motion"
     scale_prior: str = "normal"
@@ -232,6 +234,7 @@ class Motion(Part):
     turn_round_settle_stride: int = 0
     turn_round_quick_steps: int = 0
     turn_round_settle_give_up: int = 0
+    turn_round_give_up_walk: int = 0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -263,6 +266,7 @@ class Motion(Part):
         need(self.turn_round_settle_stride in (0, 1), msg="turn_round_settle_stride must be 0 or 1")
         need(0 <= self.turn_round_quick_steps <= 10, msg="turn_round_quick_steps must be in [0, 10] (0: off)")
         need(self.turn_round_settle_give_up in (0, 1), msg="turn_round_settle_give_up must be 0 or 1")
+        need(self.turn_round_give_up_walk in (0, 1), msg="turn_round_give_up_walk must be 0 or 1")
 
     def kernel(self) -> dict[str, float]:
         return {
@@ -284,6 +288,7 @@ class Motion(Part):
             "tr_stride": float(self.turn_round_settle_stride),
             "tr_quick": float(self.turn_round_quick_steps),
             "tr_give_up": float(self.turn_round_settle_give_up),
+            "tr_give_up_walk": float(self.turn_round_give_up_walk),
         }
 
 

@@ -248,3 +248,40 @@ def test_a_heading_settled_on_no_way_gives_the_turn_up() -> None:
     assert k_on == 16
     far, de, v, k_up = _kernel_turn(net, base.updated(turn_round_settle_give_up=1), heading)
     assert k_up <= 6 and far == net.node_index(2) and de == 1 and v == -1
+
+
+def _walked_on_leaving(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) -> tuple[int, float]:
+    """As :func:`_kernel_turn`: (steps it turned, metres the turn step gives it to walk on as it leaves);
+    (len(heading_deg), 0) when it never left."""
+    g = graph_of(net)
+    pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
+    gv = _k._views(pf._gf, pf._gi, pf._dims)
+    x1, x2 = net.node_index(1), net.node_index(2)
+    e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
+    de = 1 if g.edge_v[e] == x2 else -1
+    o = float(g.edge_length_m[e]) if de > 0 else 0.0
+    tr = np.zeros(_k.TURN_ROWS)
+    for k, h in enumerate(heading_deg):
+        e, o, de, _v, walked, still, _arrive, _a = _k._turn_step(
+            pf._par, gv, int(pf._dims[3]), e, o, de, float(h), STEP_M, tr
+        )
+        if not still:
+            return k, float(walked)
+    return len(heading_deg), 0.0
+
+
+def test_a_given_up_turn_walks_on_the_steps_it_turned() -> None:
+    """The give-up of :func:`test_a_heading_settled_on_no_way_gives_the_turn_up`: without
+    ``turn_round_give_up_walk`` the particle resumes where it waited (0 m to walk on); with it, it walks on
+    the steps it spent turning, one step length (``STEP_M``) each, as a walker who never turned round."""
+    net = dead_end_network()
+    heading = np.concatenate([[150.0], 45.0 + 3.0 * np.where(np.arange(20) % 2 == 0, -1.0, 1.0)])
+    base = MatchConfig().updated(
+        turn_round_steps=16, turn_round_settle_steps=3, turn_round_settle_stride=1, turn_round_settle_give_up=1
+    )
+    k_off, walked_off = _walked_on_leaving(net, base, heading)
+    k_on, walked_on = _walked_on_leaving(net, base.updated(turn_round_give_up_walk=1), heading)
+    assert k_off == k_on <= 6 and walked_off == 0.0
+    assert walked_on == pytest.approx(k_on * STEP_M)
+    with pytest.raises(ConfigError, match="turn_round_give_up_walk"):
+        MatchConfig().updated(turn_round_give_up_walk=2)
