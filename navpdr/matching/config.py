@@ -472,7 +472,13 @@ class Decoding(Part):
     lineage's edge and direction at its start (row 0) and in the middle of each of its stays — in practice
     one ancestral family, one draw from the posterior; ``"mean"`` the same check without row 0, each
     particle's start taken where its ancestor first joins the lineage's path — the posterior mean over the
-    hypotheses that walked the lineage's path."""
+    hypotheses that walked the lineage's path.
+
+    ``spur_head_tol_m`` (metres; 0: off, an excursion turns at its edge's far node only when it reached it
+    exactly): an excursion that turns back within this distance short of its edge's far node counts as
+    turning at that node for the spur rule (kept through a node of degree 1 or 2, judged by the PDR's
+    headings at a junction) — a turn in progress (``Motion.turn_round_steps``) can turn a lineage round on
+    the spot just short of a bend the walker walked past."""
 
     NAME: ClassVar[str] = "decoding"
     spur_m: float = 15.0
@@ -480,9 +486,11 @@ class Decoding(Part):
     start_settle_m: float = 5.0
     keep_share: float = 0.5
     scale_estimate: str = "draw"
+    spur_head_tol_m: float = 0.0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
+        need(self.spur_head_tol_m >= 0, msg="spur_head_tol_m must be >= 0 (metres; 0: off)")
         need(self.spur_m >= 0 and self.bridge_max_m >= 0, msg="spur_m and bridge_max_m must be >= 0 (metres)")
         need(self.start_settle_m >= 0, msg="start_settle_m must be >= 0 (metres)")
         need(0 <= self.keep_share <= 1, msg="keep_share must be in [0, 1]")

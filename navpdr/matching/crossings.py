@@ -218,13 +218,14 @@ class CrossingBuilder:
         :attr:`walked` says the walker made it (a short side way walked to its end and back is a path of its
         own, with a decision at both ends; a turn back mid-edge cannot be told from one at the node).
         An excursion's reach includes the ones already cut beyond its turn (a 30 m out-and-back over three
-        10 m edges is no wiggle)."""
+        10 m edges is no wiggle). With ``Decoding.spur_head_tol_m`` > 0 one that turns back within that many
+        metres short of the far node turns at it."""
         g, stays, crossings, i = self.g, self.stays, self.crossings, self._scan
         while i + 2 < len(stays):
             s0, s1, s2 = stays[i], stays[i + 1], stays[i + 2]
             out_m, back_m = s0.dir * (s0.off_to - s0.off_from), s1.dir * (s1.off_to - s1.off_from)
             reach_m = max(out_m, back_m) + s0.beyond_m  # with the excursions already cut beyond its turn
-            at_head = abs(s0.off_to - head_off(g, s0.edge, s0.dir)) < 1e-6
+            at_head = abs(s0.off_to - head_off(g, s0.edge, s0.dir)) < max(1e-6, self.decoding.spur_head_tol_m)
             turn_node = edge_head(g, s0.edge, s0.dir) if at_head else -1
             short = s1.edge == s0.edge and s1.dir == -s0.dir and reach_m < self.decoding.spur_m
             through_few = turn_node >= 0 and g.degree[turn_node] <= 2

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString
 
+from navpdr.errors import ConfigError
 from navpdr.matching._path import Crossing
 from navpdr.matching.config import Decoding
 from navpdr.matching.crossings import CrossingBuilder
@@ -142,6 +143,24 @@ def test_a_turn_through_a_bend_is_no_wiggle(net: WalkNetwork) -> None:
     rows += [at(net, node(0, 0), j, 14.5), at(net, j, node(0, 2), 0.5, via=j)]
     _, got = build(net, rows)
     assert got == [(1, j, *onto)]
+
+
+def test_a_turn_just_short_of_a_bend_counts_as_at_it_with_the_tolerance(net: WalkNetwork) -> None:
+    """Out of junction j to 0.15 m short of the bend (degree 2) and back: by default a mid-edge wiggle, cut;
+    with ``spur_head_tol_m`` 0.5 m the turn is at the bend, so the out-and-back is kept; 0.1 m is too
+    little."""
+    a, j = node(1, 1), node(0, 1)
+    rows = [at(net, a, j, 18.0), at(net, j, BEND, 0.5, via=j), at(net, j, BEND, 5.85), at(net, BEND, j, 0.3)]
+    rows += [at(net, BEND, j, 5.8), at(net, j, node(0, 2), 0.5, via=j)]
+    onto = way(net, j, node(0, 2))
+    _, got = build(net, rows)
+    assert got == [(1, j, *onto)]
+    _, got_01 = build(net, rows, Decoding(spur_head_tol_m=0.1))
+    assert got_01 == [(1, j, *onto)]
+    _, kept = build(net, rows, Decoding(spur_head_tol_m=0.5))
+    assert kept == [(1, j, *way(net, j, BEND)), (3, -1, *way(net, BEND, j)), (5, j, *onto)]
+    with pytest.raises(ConfigError, match="spur_head_tol_m"):
+        Decoding(spur_head_tol_m=-0.5).check()
 
 
 def test_a_premature_crossing_is_undone_and_a_revised_exit_reissued(net: WalkNetwork) -> None:

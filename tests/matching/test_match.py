@@ -335,7 +335,8 @@ def test_the_decoders_constants_are_config_fields() -> None:
     confidence's window and the alignment's pin spread: fields of their parts, with their old values."""
     cfg = MatchConfig()
     assert str(cfg.decoding) == (
-        "decoding: spur_m=15.0, bridge_max_m=30.0, start_settle_m=5.0, keep_share=0.5, scale_estimate='draw'"
+        "decoding: spur_m=15.0, bridge_max_m=30.0, start_settle_m=5.0, keep_share=0.5, scale_estimate='draw', "
+        "spur_head_tol_m=0.0"
     )
     assert cfg.runs.confidence_window_steps == 40 and cfg.alignment.align_pin_sigma_m == 0.6
     changed = cfg.updated(spur_m=20.0, confidence_window_steps=30)
