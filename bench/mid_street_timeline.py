@@ -36,9 +36,6 @@ TURN_STEP, AFTER = 160, 12
 def main(argv: list[str] | None = None) -> int:
     from navpdr.matching import MatchConfig, match_track
     from navpdr.matching import _kernels as k_
-    from navpdr.matching.core import FilterRun
-    from navpdr.matching.match import filter_start, offline_inputs
-    from navpdr.matching.network import graph_of
     from tests.matching.nets import grid_network, node, walk_path
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -58,12 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     print("decisions", [(d.node, d.turn, d.step) for d in res.decisions])
     print("path", [(p.from_node, p.to_node) for p in res.path], "runs", res.info["runs"], "kept", res.info["run_kept"])
     run_i = res.info["run_kept"] if a.run < 0 else a.run
-    g = graph_of(net)
-    inputs = offline_inputs(tr.track, net, None, cfg)
-    rcfg = cfg.for_run(run_i)
-    run = FilterRun(g, rcfg, filter_start(tr.track, net, rcfg), len(inputs) + 1, pooled=False)
-    gf, gi, dims = k_.pack_graph(g)
-    x0 = float(net.node_xy[net.node_index(node(0, 2))][0])
+    run, inputs, (gf, gi, dims), x0 = _filter_run(net, tr, cfg, run_i)
     y0 = float(net.node_xy[net.node_index(node(0, 2))][1])
     x1 = float(net.node_xy[net.node_index(node(1, 2))][0]) - x0
     print(f"run {run_i}; node (1, 2) at x {x1:.0f} m; the true turn at x 112 m")
@@ -94,11 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _run_outcome(net: Any, tr: Any, cfg: Any, run_i: int) -> tuple[str, float, int]:
-    """Where filter run ``run_i`` puts the walker :data:`AFTER` steps after the true turn: the weighted mean
-    east position x (m from node (0, 2)) named by the nearest of the true turn (x 112 m, "mid"), node (1, 2)
-    (80 m) and node (2, 2) (160 m) the cloud turned back at; and the most particles near the truth walking
-    west in the :data:`AFTER` steps (mid-edge turn backs that could win)."""
+def _filter_run(net: Any, tr: Any, cfg: Any, run_i: int) -> tuple[Any, list[Any], tuple[Any, Any, Any], float]:
+    """Filter run ``run_i`` of ``cfg`` on the scenario walk ``tr``, as ``match_track`` makes it, not yet stepped:
+    (the run, its step inputs, the packed graph (gf, gi, dims), node (0, 2)'s east coordinate x0 in m)."""
     from navpdr.matching import _kernels as k_
     from navpdr.matching.core import FilterRun
     from navpdr.matching.match import filter_start, offline_inputs
@@ -109,8 +99,17 @@ def _run_outcome(net: Any, tr: Any, cfg: Any, run_i: int) -> tuple[str, float, i
     inputs = offline_inputs(tr.track, net, None, cfg)
     rcfg = cfg.for_run(run_i)
     run = FilterRun(g, rcfg, filter_start(tr.track, net, rcfg), len(inputs) + 1, pooled=False)
-    gf, gi, dims = k_.pack_graph(g)
-    x0 = float(net.node_xy[net.node_index(node(0, 2))][0])
+    return run, inputs, k_.pack_graph(g), float(net.node_xy[net.node_index(node(0, 2))][0])
+
+
+def _run_outcome(net: Any, tr: Any, cfg: Any, run_i: int) -> tuple[str, float, int]:
+    """Where filter run ``run_i`` puts the walker :data:`AFTER` steps after the true turn: the weighted mean
+    east position x (m from node (0, 2)) named by the nearest of the true turn (x 112 m, "mid"), node (1, 2)
+    (80 m) and node (2, 2) (160 m) the cloud turned back at; and the most particles near the truth walking
+    west in the :data:`AFTER` steps (mid-edge turn backs that could win)."""
+    from navpdr.matching import _kernels as k_
+
+    run, inputs, (gf, gi, dims), x0 = _filter_run(net, tr, cfg, run_i)
     most = 0
     for k, s in enumerate(inputs[: TURN_STEP + AFTER + 1]):
         run.step(s)

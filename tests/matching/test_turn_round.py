@@ -133,6 +133,13 @@ def _kernel_turn(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) ->
     """One particle turning at the crossing X, arrived from the west (east-bound), stepped by the kernel's
     turn step through ``heading_deg`` (bias 0) until it leaves: (edge's far node, dir, node crossed, steps
     it turned); edge −1 when it never left."""
+    far, de, v, k, _walked = _turn_until_left(net, cfg, heading_deg)
+    return far, de, v, k
+
+
+def _turn_until_left(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) -> tuple[int, int, int, int, float]:
+    """As :func:`_kernel_turn`, with the metres the turn step gives it to walk on as it leaves last:
+    (−1, 0, −1, len(heading_deg), 0.0) when it never left."""
     g = graph_of(net)
     pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
     gv = _k._views(pf._gf, pf._gi, pf._dims)
@@ -142,13 +149,13 @@ def _kernel_turn(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) ->
     o = float(g.edge_length_m[e]) if de > 0 else 0.0
     tr = np.zeros(_k.TURN_ROWS)
     for k, h in enumerate(heading_deg):
-        e, o, de, v, _walked, still, _arrive, _a = _k._turn_step(
+        e, o, de, v, walked, still, _arrive, _a = _k._turn_step(
             pf._par, gv, int(pf._dims[3]), e, o, de, float(h), STEP_M, tr
         )
         if not still:
             far = g.edge_v[e] if de > 0 else g.edge_u[e]
-            return int(far), int(de), int(v), k
-    return -1, 0, -1, len(heading_deg)
+            return int(far), int(de), int(v), k, float(walked)
+    return -1, 0, -1, len(heading_deg), 0.0
 
 
 def test_a_settled_turn_leaves_by_the_side_way_it_settles_on() -> None:
@@ -251,23 +258,10 @@ def test_a_heading_settled_on_no_way_gives_the_turn_up() -> None:
 
 
 def _walked_on_leaving(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) -> tuple[int, float]:
-    """As :func:`_kernel_turn`: (steps it turned, metres the turn step gives it to walk on as it leaves);
+    """(steps it turned, metres the turn step gives it to walk on as it leaves) of :func:`_turn_until_left`;
     (len(heading_deg), 0) when it never left."""
-    g = graph_of(net)
-    pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
-    gv = _k._views(pf._gf, pf._gi, pf._dims)
-    x1, x2 = net.node_index(1), net.node_index(2)
-    e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
-    de = 1 if g.edge_v[e] == x2 else -1
-    o = float(g.edge_length_m[e]) if de > 0 else 0.0
-    tr = np.zeros(_k.TURN_ROWS)
-    for k, h in enumerate(heading_deg):
-        e, o, de, _v, walked, still, _arrive, _a = _k._turn_step(
-            pf._par, gv, int(pf._dims[3]), e, o, de, float(h), STEP_M, tr
-        )
-        if not still:
-            return k, float(walked)
-    return len(heading_deg), 0.0
+    _far, _de, _v, k, walked = _turn_until_left(net, cfg, heading_deg)
+    return k, walked
 
 
 def test_a_given_up_turn_walks_on_the_steps_it_turned() -> None:

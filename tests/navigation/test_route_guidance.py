@@ -406,19 +406,7 @@ def _weight_ahead_at_b(net: object, cfg: GuideConfig, share: list[float]) -> lis
     with the route at B (x = 100 m). At answer i the filter puts ``share[i]`` of its weight on East St 2.9 m
     past B (off the route) and the rest where the walker's answered step is (on the route); the answer is the
     heavier point. The PDR steps (up to 3 beyond the answered one) head east until B, then north. The alarms."""
-    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), cfg)  # type: ignore[arg-type]
-    walked = np.arange(len(share) + 4) * STEP_M
-    heading = np.where(walked <= 10.0, 90.0, 0.0)
-    t = np.arange(len(share) + 4) * STEP_S
-    alarms = []
-    for i, s in enumerate(share):
-        x = 90.0 + walked[i]
-        here = (x, 0.0) if x <= 100.0 else (100.0, x - 100.0)
-        post = _posterior(net, [(102.9, 0.0), here], [s, 1.0 - s])
-        pdr = PdrHeading(t[: i + 4], heading[: i + 4], np.full(i + 4, STEP_M), float(t[i]))
-        ans = (102.9, 0.0) if s >= 0.5 else here
-        alarms.append(g.update(*at(net, *ans), 0.9, post, heading=pdr).off_route)  # type: ignore[arg-type]
-    return alarms
+    return _answer_ahead_at_b(net, cfg, share, lead_m=0.0, off_x=102.9)
 
 
 def test_the_gate_holds_back_a_weight_that_runs_past_the_node_ahead_of_the_walker() -> None:
@@ -489,10 +477,12 @@ def test_heading_since_node_over_the_newest_metres_sees_a_turn() -> None:
 AHEAD_LONG = [0.0] * 4 + [0.2, 0.4, 0.6, 0.8] + [1.0] * 16 + [0.0] * 10
 
 
-def _answer_ahead_at_b(net: object, cfg: GuideConfig, share: list[float], lead_m: float) -> list[bool]:
+def _answer_ahead_at_b(
+    net: object, cfg: GuideConfig, share: list[float], lead_m: float, off_x: float = 101.4
+) -> list[bool]:
     """A walker comes east along East St from x = 90 m, one 0.7 m step per answer, and turns north onto 五条通
     with the route at B (x = 100 m); the answers place them ``lead_m`` metres further along the route than
-    they are. At answer i the filter puts ``share[i]`` of its weight on East St 1.4 m past B (off the route)
+    they are. At answer i the filter puts ``share[i]`` of its weight on East St at x = ``off_x`` (off the route)
     and the rest at the answered point; the answer is the heavier point. The PDR steps (up to 3 beyond the
     answered one) head east until B, then north. The alarms."""
     g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), cfg)  # type: ignore[arg-type]
@@ -503,9 +493,9 @@ def _answer_ahead_at_b(net: object, cfg: GuideConfig, share: list[float], lead_m
     for i, s in enumerate(share):
         x = 90.0 + walked[i] + lead_m
         here = (x, 0.0) if x <= 100.0 else (100.0, x - 100.0)
-        post = _posterior(net, [(101.4, 0.0), here], [s, 1.0 - s])
+        post = _posterior(net, [(off_x, 0.0), here], [s, 1.0 - s])
         pdr = PdrHeading(t[: i + 4], heading[: i + 4], np.full(i + 4, STEP_M), float(t[i]))
-        ans = (101.4, 0.0) if s >= 0.5 else here
+        ans = (off_x, 0.0) if s >= 0.5 else here
         alarms.append(g.update(*at(net, *ans), 0.9, post, heading=pdr).off_route)  # type: ignore[arg-type]
     return alarms
 
