@@ -2,7 +2,7 @@
 guide's rule fired, and what held it.
 
 ``python -m bench.detour_delay DIR [DIR ...] [--all] [--rule new|heading [--heading-past-m M]
-[--heading-recent-m M] [--heading-lead-per-m R]]``
+[--heading-recent-m M] [--heading-lead-per-m R]] [--onset-jump S [--onset-jump-answers K]]``
 
 Each DIR holds the walks ``python -m bench.guidance_eval --record DIR`` pickled (see ``bench.offroute_eval``). For
 every detour walk, in true steps after the walker left the route (the delay ``bench.guidance_eval`` counts: the
@@ -13,7 +13,8 @@ true steps from leaving to the pushed step of the answer):
 * ``streak``: the first answer ending ``off_route_streak`` answers in a row with ``off_route_mass`` off;
 * ``delay``: the guide's alarm (``--rule``: the default guide, or the heading test, by default with i21k's 4 m
   gate and 3 m window, and with i21n's allowance on a straight by ``--heading-lead-per-m``), every answer
-  replayed with its re-plans;
+  replayed with its re-plans; with ``--onset-jump`` the rule's departure also by a jump (i21n,
+  ``GuideConfig.off_route_onset_jump``);
 * ``along``: the last answer before leaving, its matched progress minus the walker's true progress at the
   step it places (metres along the route; positive: the answer ran ahead, the step scale's error);
 * ``err10``: metres between the matched point and the walker at the last answer within 10 steps of leaving;
@@ -227,11 +228,16 @@ def main() -> None:
                     help="with --rule heading: GuideConfig.off_route_heading_recent_m (default i21k's 3)")  # fmt: skip
     ap.add_argument("--heading-lead-per-m", type=float, default=0.0, metavar="R",
                     help="with --rule heading: GuideConfig.off_route_heading_lead_per_m (i21n; default 0)")  # fmt: skip
+    ap.add_argument("--onset-jump", type=float, default=0.0, metavar="S",
+                    help="GuideConfig.off_route_onset_jump on the rule (i21n; default 0: off)")  # fmt: skip
+    ap.add_argument("--onset-jump-answers", type=int, default=2, metavar="K",
+                    help="GuideConfig.off_route_onset_jump_answers (default 2)")  # fmt: skip
     args = ap.parse_args()
     heading = replace(GuideConfig(), off_route_heading_test=True, off_route_heading_past_m=args.heading_past_m,
                       off_route_heading_recent_m=args.heading_recent_m,
                       off_route_heading_lead_per_m=args.heading_lead_per_m)  # fmt: skip
-    rule = heading if args.rule == "heading" else GuideConfig()
+    rule = replace(heading if args.rule == "heading" else GuideConfig(), off_route_onset_jump=args.onset_jump,
+                   off_route_onset_jump_answers=args.onset_jump_answers)  # fmt: skip
     report(load(args.dirs), rule, args.all)
 
 
