@@ -16,9 +16,10 @@ along it, support) one step at a time:
   (:func:`off_route_alarm`): at least ``off_route_mass`` of its weight lies off the route (farther than
   ``off_route_grace_m`` from it along the graph) for ``off_route_streak`` answers in a row, *and* just before
   that streak the filter held the walker on the route (at most ``off_route_onset_share`` off it on one of
-  the ``off_route_onset_answers`` answers before): the weight moved off the route at once, as it does when a
-  walker takes another exit, not by the slow creep of a filter losing the walker. When the weight left at a
-  route node near the walker onto another edge, the departure can be judged with settings of its own
+  the ``off_route_onset_answers`` answers before, or with ``off_route_onset_jump`` the share jumped by that
+  much within ``off_route_onset_jump_answers`` answers there): the weight moved off the route at once, as it
+  does when a walker takes another exit, not by the slow creep of a filter losing the walker. When the weight
+  left at a route node near the walker onto another edge, the departure can be judged with settings of its own
   (``off_route_node_*``; by default the same as any departure's). With the PDR's heading since the walker
   was matched at a route intersection (:class:`PdrHeading`, ``off_route_heading_test``), a departure there
   is confirmed sooner when that heading agrees with the way the off-route weight went and not with the
@@ -140,7 +141,9 @@ class GuideConfig:
     off_route_onset_answers: int = 4
     off_route_onset_share: float = 0.1
     off_route_persist_steps: int = 30
-    # the onset by a jump (i21n): 0 = off (i21e's onset unchanged)
+    # the onset by a jump (i21n): 0 = off (i21e's onset unchanged). 0.6 within 2 answers was chosen with ``python -m
+    # bench.offroute_eval --grid-jump`` on the --seed 1 and 3 walks (the strictest of the tied settings); off by
+    # default: on the held-out --seed 0 walks it brought no detour into time (docs/server.md, i21n)
     off_route_onset_jump: float = 0.0
     off_route_onset_jump_answers: int = 2
     # the departure at a route node (i21g): the defaults make it the same test as any departure (i21e). The settings
@@ -177,7 +180,9 @@ class GuideConfig:
     # walks (every window ties there); off by default: on the held-out seeds the heading test with it still raises
     # one more false alarm per seed than the default guide (docs/server.md, i21k)
     off_route_heading_recent_m: float = 0.0
-    # the gate's allowance for the answer running ahead on a straight (i21n): 0 = off (i21j's gate unchanged)
+    # the gate's allowance for the answer running ahead on a straight (i21n): 0 = off (i21j's gate unchanged).
+    # Measured with ``python -m bench.offroute_eval --grid-lead`` on the --seed 1 and 3 walks: every allowance that
+    # would matter delays straight-on detours at a route turn past 10 steps (docs/server.md, i21n)
     off_route_heading_lead_per_m: float = 0.0
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
