@@ -51,7 +51,8 @@ def _timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
 
 def _split_step(fs: Any, st: Any, ctr: Any, gf: Any, gi: Any, dims: Any, par: Any, rs: Any, length_m: float,
                 heading_deg: float, ahead_deg: float, fix_x: float, fix_y: float, fix_var_m2: float,
-                fix_gain: float, fix_decay: float, cadence_dev_hz: float, pause: bool) -> float:  # fmt: skip
+                fix_gain: float, fix_decay: float, fix_aniso: Any, cadence_dev_hz: float,
+                pause: bool) -> float:  # fmt: skip
     """:func:`navpdr.matching._kernels.step`, phase by phase, each phase timed."""
     n_all = fs.shape[1]
     t0 = time.process_time()
@@ -71,7 +72,7 @@ def _split_step(fs: Any, st: Any, ctr: Any, gf: Any, gi: Any, dims: Any, par: An
         _k._relock(fa, par, rs, heading_deg, trav, vm)
         ctr[0] = 0
     t3 = time.process_time()
-    out = _k._weigh(fa, sa, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, pause)
+    out = _k._weigh(fa, sa, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, fix_aniso, pause)
     t4 = time.process_time()
     TIMES["filter: resample (+ count)"] += t1 - t0
     TIMES["filter: move + node exits"] += t2 - t1

@@ -21,6 +21,12 @@ over the interval, the GNSS error mean's norm (metres, the filter's estimate), t
 along the direction of travel (metres, + ahead of the walker), and which run answers with each run's evidence;
 per walk, how often the answering run switched, each run's scale mean and spread at its last GNSS step and
 its spread at the end, and each run's pulls summed by kind.
+
+``python -m bench.scale_drift --summary SEED [--walks N] [--jobs J] [--config ...]`` instead runs the first N
+followed walks per map of ``bench.guidance_eval --seed SEED`` and prints, per walk and over all of them, the
+**scale error at GNSS loss**: |the answering run's effective scale at its last GNSS step − the true/PDR
+length ratio over the rest of the walk| (dimensionless), the scale the filter has to walk the GNSS-free
+stretch on; its median, mean, p90 and how many walks are off by more than 0.05.
 """
 
 from __future__ import annotations
@@ -199,12 +205,62 @@ def report(name: str, seed: int, every_s: float, config: str) -> None:
               + f"; drift {sum(x.drift for x in tr):+.3f}")  # fmt: skip
 
 
+def loss_error(name: str, seed: int, config: str) -> tuple[str, int, float, float, float]:
+    """(map, walk seed, answering run's effective scale at its last GNSS step, the true/PDR ratio after that
+    step, their absolute difference) of one followed walk (see the module docstring)."""
+    rec = rerun(name, seed, config)
+    pdr, ts, sxy = rec["pdr_steps"], rec["steps_t"], rec["steps_xy"]
+    seeds = sorted(TRACES.runs)
+    t_fix = max(x.t_s for s_ in seeds for x in TRACES.runs[s_] if x.kind == "gnss")
+    ans = [a for a in TRACES.answered if a[0] <= t_fix + 1e-9] or TRACES.answered[:1]
+    run = TRACES.runs[seeds[ans[-1][1]]]
+    last = next(x for x in reversed(run) if x.kind == "gnss")
+    cum_true = np.r_[0.0, np.cumsum(np.hypot(*np.diff(sxy, axis=0).T))]
+    cum_pdr = np.cumsum(pdr[:, 2])
+    true_m = float(cum_true[-1] - np.interp(last.t_s, ts, cum_true))
+    pdr_m = float(cum_pdr[-1] - np.interp(last.t_s, pdr[:, 0], cum_pdr))
+    ratio = true_m / max(pdr_m, 1e-9)
+    return name, seed, last.eff_mean, ratio, abs(last.eff_mean - ratio)
+
+
+def _loss_job(job: tuple[str, int, str]) -> tuple[str, int, float, float, float]:
+    return loss_error(*job)
+
+
+def summary(set_seed: int, walks: int, jobs: int, config: str) -> None:
+    """Print the scale error at GNSS loss (module docstring) of the first ``walks`` followed walks per map of
+    ``bench.guidance_eval --seed set_seed``."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from bench import guidance_eval as ge
+
+    todo = [(m, ge.SEED_BASE[m] + 1000 * set_seed + i, config) for m in ge.MAPS for i in range(walks)]
+    with ProcessPoolExecutor(jobs) as ex:
+        rows = list(ex.map(_loss_job, todo))
+    print(f"scale error at GNSS loss: guidance set --seed {set_seed}, {walks} followed walks per map, "
+          f"config '{config}'")  # fmt: skip
+    for name, seed, eff, ratio, err in rows:
+        print(f"  {name:13s} {seed:6d}  scale {eff:6.3f}  true/PDR after {ratio:6.3f}  error {err:6.3f}")
+    e = np.array([r[4] for r in rows])
+    print(f"  all {e.size}: median {np.median(e):.4f}  mean {e.mean():.4f}  p90 {np.percentile(e, 90):.4f}  "
+          f"> 0.05: {int((e > 0.05).sum())}")  # fmt: skip
+    for m in ge.MAPS:
+        em = np.array([r[4] for r in rows if r[0] == m])
+        print(f"  {m:13s}: median {np.median(em):.4f}  mean {em.mean():.4f}  > 0.05: {int((em > 0.05).sum())}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("walks", nargs="+", help="MAP SEED pairs")
+    ap.add_argument("walks", nargs="*", help="MAP SEED pairs")
     ap.add_argument("--every-s", type=float, default=10.0)
     ap.add_argument("--config", default="", help="MatchConfig overrides key=value,... (as bench.guidance_eval)")
+    ap.add_argument("--summary", type=int, metavar="SEED", help="the scale error at GNSS loss over a guidance set")
+    ap.add_argument("--walks", dest="n_walks", type=int, default=12, help="with --summary: followed walks per map")
+    ap.add_argument("--jobs", type=int, default=2, help="with --summary: worker processes")
     args = ap.parse_args()
+    if args.summary is not None:
+        summary(args.summary, args.n_walks, args.jobs, args.config)
+        return
     pairs = list(zip(args.walks[::2], args.walks[1::2], strict=True))
     for name, seed in pairs:
         report(name, int(seed), args.every_s, args.config)

@@ -85,7 +85,8 @@ class KernelParams(NamedTuple):
     ``tr_quick`` (steps; 0: off) a turn whose heading is at the reverse bearing within that many steps of
     its start ends at once, reversed (a quick turn back does not wait for the heading to settle);
     ``tr_give_up`` > 0: a heading settled on no way ends the turn as the particle arrived, and with
-    ``tr_give_up_walk`` > 0 it walks on the steps it spent turning (it was walking on, not turning round).
+    ``tr_give_up_walk`` > 0 it walks on the steps it spent turning (it was walking on, not turning round);
+    ``gnss_scale_cap`` > 0 the most a fix may move the weighted mean step scale (:func:`_fix_exponent`; 0: off).
     """
 
     k_head: float
@@ -129,6 +130,7 @@ class KernelParams(NamedTuple):
     tr_quick: float
     tr_give_up: float
     tr_give_up_walk: float
+    gnss_scale_cap: float
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
@@ -1060,6 +1062,98 @@ def _relock(fs: Any, par: Any, rs: Any, heading_deg: float, trav: Any, vm: Any) 
 
 
 @nb.njit(cache=True)
+def _fix_lik(i: int, nx: float, ny: float, gbx: Any, gby: Any, par: Any, fix_decay: float, aniso: Any) -> float:
+    """A fix's likelihood floor + exp(−½ νᵀ S⁻¹ ν) of particle ``i`` with innovation ν = (``nx``, ``ny``)
+    (metres) from the anisotropic terms ``aniso`` (S⁻¹ xx, xy, yy; gain xx, xy, yy:
+    :meth:`navpdr.matching.gnss_along.AlongTrackGnss.update`), updating its error mean b ← φ b + K ν."""
+    q = 0.5 * (aniso[0] * nx * nx + 2.0 * aniso[1] * nx * ny + aniso[2] * ny * ny)
+    gbx[i] = fix_decay * gbx[i] + aniso[3] * nx + aniso[4] * ny
+    gby[i] = fix_decay * gby[i] + aniso[4] * nx + aniso[5] * ny
+    lik: float = par.gnss_floor + math.exp(-q)
+    return lik
+
+
+@nb.njit(cache=True)
+def _fix_exponent(base: Any, logf: Any, scale: Any, cap: float) -> float:
+    """The largest exponent a in [0, 1] (to 2⁻²⁰) for which weighting ``base`` (the particles' weights with
+    every other likelihood) by exp(a · ``logf``), the fix's log-likelihoods, moves the weighted mean of
+    ``scale`` by at most ``cap``; 1 when the whole fix does."""
+    n = base.size
+    mx = -math.inf
+    for i in range(n):
+        if base[i] > 0.0 and logf[i] > mx:
+            mx = logf[i]
+    tb = 0.0
+    tbs = 0.0
+    for i in range(n):
+        tb += base[i]
+        tbs += base[i] * scale[i]
+    m0 = tbs / tb
+    lo, hi = 0.0, 1.0
+    for it in range(21):
+        a = 1.0 if it == 0 else 0.5 * (lo + hi)
+        t = 0.0
+        ts = 0.0
+        for i in range(n):
+            x = base[i] * math.exp(a * (logf[i] - mx))
+            t += x
+            ts += x * scale[i]
+        ok = t > 0.0 and abs(ts / t - m0) <= cap
+        if it == 0 and ok:
+            return 1.0
+        if ok:
+            lo = a
+        elif it > 0:
+            hi = a
+    return lo
+
+
+@nb.njit(cache=True)
+def _weigh_capped(
+    fs: Any, st: Any, gf: Any, gi: Any, dims: Any, par: Any, vm: Any, fix_x: float, fix_y: float,
+    fix_var_m2: float, fix_gain: float, fix_decay: float, aniso: Any, pause: bool,
+) -> float:  # fmt: skip
+    """:func:`_weigh` with a fix tempered by :func:`_fix_exponent` (``par.gnss_scale_cap`` > 0)."""
+    gv = _views(gf, gi, dims)
+    length, base, cum, vx, vy = gv.length, gv.base, gv.cum, gv.vx, gv.vy
+    eu, ev, fv1, ls1, adj_e = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e
+    n, d = fs.shape[1], dims[3]
+    off, w, gbx, gby = fs[OFF], fs[W], fs[GBX], fs[GBY]
+    edge, dr = st[EDGE], st[DIR]
+    floor = par.off_floor
+    inv2s2 = 0.5 / fix_var_m2
+    use_pause = pause and math.isfinite(par.pause_floor)
+    prior = np.empty(n)
+    logf = np.empty(n)
+    for i in range(n):
+        lik = vm[i] * (1.0 - floor) + floor
+        jj, g = _seg1(cum, base, fv1, ls1, edge[i], off[i])
+        px, py = _xy(cum, vx, vy, jj, g)
+        nx = fix_x - px - fix_decay * gbx[i]
+        ny = fix_y - py - fix_decay * gby[i]
+        if aniso.size == 0:
+            f = par.gnss_floor + math.exp(-(nx * nx + ny * ny) * inv2s2)
+            gbx[i] = fix_decay * gbx[i] + fix_gain * nx
+            gby[i] = fix_decay * gby[i] + fix_gain * ny
+        else:
+            f = _fix_lik(i, nx, ny, gbx, gby, par, fix_decay, aniso)
+        logf[i] = math.log(f)
+        if use_pause:
+            lik *= _pause_lik(length[edge[i]], off[i], dr[i], eu[edge[i]], ev[edge[i]], adj_e, d, par)
+        prior[i] = w[i] * lik
+    a = _fix_exponent(prior, logf, fs[SCALE], par.gnss_scale_cap)
+    tot = 0.0
+    for i in range(n):
+        x = prior[i] * math.exp(a * logf[i])
+        w[i] = x
+        tot += x
+    inv = 1.0 / tot
+    for i in range(n):
+        w[i] *= inv
+    return math.log(tot)
+
+
+@nb.njit(cache=True)
 def _weigh(
     fs: Any,
     st: Any,
@@ -1073,10 +1167,17 @@ def _weigh(
     fix_var_m2: float,
     fix_gain: float,
     fix_decay: float,
+    aniso: Any,
     pause: bool,
 ) -> float:
     """4. Weigh every particle by its heading agreement ``vm`` (with the off-graph floor), the GNSS fix and
-    the pause cue; normalise the weights; returns the log of the weighted mean likelihood."""
+    the pause cue; normalise the weights; returns the log of the weighted mean likelihood. ``aniso`` empty:
+    the fix's innovation variance ``fix_var_m2`` and gain ``fix_gain`` are per axis; else its six terms
+    (:func:`_fix_lik`) replace them."""
+    use_fix = math.isfinite(fix_var_m2)
+    if use_fix and par.gnss_scale_cap > 0.0:
+        return _weigh_capped(fs, st, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, aniso,
+                             pause)  # fmt: skip
     gv = _views(gf, gi, dims)
     length, base, cum, vx, vy = gv.length, gv.base, gv.cum, gv.vx, gv.vy
     eu, ev, fv1, ls1, adj_e = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e
@@ -1084,9 +1185,9 @@ def _weigh(
     off, w, gbx, gby = fs[OFF], fs[W], fs[GBX], fs[GBY]
     edge, dr = st[EDGE], st[DIR]
     floor = par.off_floor
-    use_fix = math.isfinite(fix_var_m2)
     inv2s2 = 0.5 / fix_var_m2 if use_fix else 0.0
     use_pause = pause and math.isfinite(par.pause_floor)
+    iso = aniso.size == 0
     tot = 0.0
     for i in range(n):
         lik = vm[i] * (1.0 - floor) + floor
@@ -1095,9 +1196,12 @@ def _weigh(
             px, py = _xy(cum, vx, vy, jj, g)
             nx = fix_x - px - fix_decay * gbx[i]
             ny = fix_y - py - fix_decay * gby[i]
-            lik *= par.gnss_floor + math.exp(-(nx * nx + ny * ny) * inv2s2)
-            gbx[i] = fix_decay * gbx[i] + fix_gain * nx
-            gby[i] = fix_decay * gby[i] + fix_gain * ny
+            if iso:
+                lik *= par.gnss_floor + math.exp(-(nx * nx + ny * ny) * inv2s2)
+                gbx[i] = fix_decay * gbx[i] + fix_gain * nx
+                gby[i] = fix_decay * gby[i] + fix_gain * ny
+            else:
+                lik *= _fix_lik(i, nx, ny, gbx, gby, par, fix_decay, aniso)
         if use_pause:
             lik *= _pause_lik(length[edge[i]], off[i], dr[i], eu[edge[i]], ev[edge[i]], adj_e, d, par)
         x = w[i] * lik
@@ -1127,6 +1231,7 @@ def step(
     fix_var_m2: float,
     fix_gain: float,
     fix_decay: float,
+    fix_aniso: Any,
     cadence_dev_hz: float,
     pause: bool,
 ) -> float:
@@ -1137,7 +1242,8 @@ def step(
     :func:`target_count`: the columns from it on have weight 0 and are not stepped). A GNSS fix (x, y) is
     used when ``fix_var_m2`` is finite: each particle's GNSS error mean b is first decayed (b ← ``fix_decay``·b),
     the innovation ν = fix − position − b weighs it by floor + exp(−|ν|²/2·``fix_var_m2``) (the per-axis
-    innovation variance) and b ← b + ``fix_gain``·ν (the Kalman gain, the same for every particle). ``pause``:
+    innovation variance) and b ← b + ``fix_gain``·ν (the Kalman gain, the same for every particle); a non-empty
+    ``fix_aniso`` replaces both by a 2 × 2 innovation covariance and gain (:func:`_fix_lik`). ``pause``:
     the walker stood still after this step, which weighs each particle by :func:`_pause_lik`. Weights are
     updated multiplicatively (w ← w·lik / Σ w·lik, = exp(log w + log lik) normalised). The random draws are
     taken in the order of the phases
@@ -1163,9 +1269,9 @@ def step(
             _relock(fs[:, :n], par, rs, heading_deg, trav, vm)
         ctr[0] = 0
     if n == n_all:
-        return _weigh(fs, st, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, pause)
+        return _weigh(fs, st, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, fix_aniso, pause)
     fa, sa = fs[:, :n], st[:, :n]
-    return _weigh(fa, sa, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, pause)
+    return _weigh(fa, sa, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, fix_aniso, pause)
 
 
 @nb.njit(cache=True)

@@ -84,6 +84,7 @@ import numpy.typing as npt
 from navpdr.errors import MatchError
 from navpdr.matching import _kernels as _k
 from navpdr.matching.config import MatchConfig
+from navpdr.matching.gnss_along import ISOTROPIC, AlongTrackGnss
 from navpdr.matching.graph import MatchGraph
 
 FloatArray = npt.NDArray[np.float64]
@@ -320,6 +321,8 @@ class ParticleFilter:
         self._cadence = CadenceTracker(config.motion.cadence_ref_hz, config.motion.cadence_window_steps)
         self._gnss_var_m2 = math.nan  # per-axis variance of the slow GNSS error estimate (nan: no fix yet)
         self._gnss_t_s = math.nan  # time of the last fix used
+        # the slow error's 2 x 2 covariance, wider along a straight (None: isotropic, gnss_along_inflate 1)
+        self._along = AlongTrackGnss(config.gnss) if config.gnss.gnss_along_inflate > 1.0 else None
 
     # ----------------------------------------------------------------------------- state
     @property
@@ -443,9 +446,15 @@ class ParticleFilter:
         """
         fx = fy = var = math.nan
         gain = decay = 0.0
+        aniso = ISOTROPIC
+        if self._along is not None:
+            self._along.push_heading(heading_deg)
         if fix_xy is not None and math.isfinite(fix_sigma_m):
             fx, fy = float(fix_xy[0]), float(fix_xy[1])
             var, gain, decay = self._gnss_update(float(fix_sigma_m), t_s)
+            if self._along is not None and t_s is not None and math.isfinite(t_s):
+                bias = float(np.dot(self.weights, self.bias))
+                aniso, decay = self._along.update(float(fix_sigma_m), float(t_s), bias)
         loglik = _k.step(
             self._fs,
             self._st,
@@ -463,6 +472,7 @@ class ParticleFilter:
             var,
             gain,
             decay,
+            aniso,
             self._cadence.push(t_s),
             bool(pause),
         )

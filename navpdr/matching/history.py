@@ -211,12 +211,13 @@ class _Snapshot:
     cadence: Any
     gnss_var_m2: float
     gnss_t_s: float
+    gnss_along: Any = None
 
     @classmethod
     def of(cls, pf: ParticleFilter) -> _Snapshot:
         """``pf``'s state (the int rows as int32: edges, nodes and particle indices fit)."""
         return cls(pf._fs.copy(), pf._st.astype(np.int32), pf._ctr.copy(), pf._rs.copy(), copy.deepcopy(pf._cadence),
-                   pf._gnss_var_m2, pf._gnss_t_s)  # fmt: skip
+                   pf._gnss_var_m2, pf._gnss_t_s, copy.deepcopy(pf._along))  # fmt: skip
 
     def restore(self, pf: ParticleFilter) -> ParticleFilter:
         """A copy of ``pf`` (same graph and parameters) in this state."""
@@ -225,6 +226,7 @@ class _Snapshot:
         out._st = self.st.astype(np.int64)
         out._cadence = copy.deepcopy(self.cadence)
         out._gnss_var_m2, out._gnss_t_s = self.gnss_var_m2, self.gnss_t_s
+        out._along = copy.deepcopy(self.gnss_along)
         return out
 
 
