@@ -10,9 +10,13 @@ walking west, turning, turning at node (1, 2) and walking west within 1 m of it.
 of seed ``--seed`` (``MatchConfig.for_run``; default the run the match kept), as ``match_track`` makes it;
 first the whole match's result for that seed (decisions, path, the run kept). ``--table N``: for seeds
 0..N-1 every run's outcome (where its cloud turned back, its most particles near the truth walking west).
+``--evidence N``: for seeds 0..N-1 every run's summed log mean likelihood (nats) before the flip window
+(steps < :data:`FLIP0`), in it (:data:`FLIP0` ≤ k < :data:`FLIP1`) and after it, and its evidence per step
+(what the run rule compares).
 
     python -m bench.mid_street_timeline --seed 6 --from 150 --to 185 --config I20ZB
     python -m bench.mid_street_timeline --table 10 --config I20ZB   # every run of seeds 0-9
+    python -m bench.mid_street_timeline --evidence 10 --config I20ZB   # where each run's evidence is lost
 
 where I20ZB is docs/robustness.md's i20zb configuration (``turn_round_steps=16,turn_round_settle_steps=3,``
 ``turn_round_settle_stride=1,turn_round_quick_steps=3,turn_round_settle_give_up=1``, no spaces).
@@ -31,6 +35,8 @@ from bench._config import parse_config
 NEAR_M = 5.0
 #: The step the PDR heading flips (112 m at 0.7 m a step) and the steps after it judged by ``--table``.
 TURN_STEP, AFTER = 160, 12
+#: The flip window of ``--evidence``: from five steps before the flip to fifteen after it.
+FLIP0, FLIP1 = TURN_STEP - 5, TURN_STEP + 15
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,9 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--to", dest="k1", type=int, default=185, help="last step shown")
     ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     ap.add_argument("--table", type=int, default=0, help="instead: seeds 0..N-1, every run's outcome")
+    ap.add_argument("--evidence", type=int, default=0, help="instead: seeds 0..N-1, where each run's evidence is lost")
     a = ap.parse_args(argv)
     if a.table:
         return _table(a.table, a.config)
+    if a.evidence:
+        return _evidence(a.evidence, a.config)
     net = grid_network()
     tr = walk_path(net, [node(0, 2), node(2, 2)], back_at=0.7)
     cfg = MatchConfig(seed=a.seed).updated(**parse_config(a.config))
@@ -147,6 +156,41 @@ def _table(n_seeds: int, config: str) -> int:
             cells.append(f"run {r}: {where:11s} ({x:5.1f}) {most:4d}")
         ok = "pass" if _u_mid_ok(net, res, tr) else "FAIL"
         print(f"seed {seed}: {ok} kept {res.info['run_kept']} | " + " | ".join(cells))
+    return 0
+
+
+def _run_loglik(net: Any, tr: Any, cfg: Any, run_i: int) -> np.ndarray:
+    """The log mean likelihood of every step of filter run ``run_i`` (nats), as ``match_track`` makes it."""
+    run, inputs, _graph, _x0 = _filter_run(net, tr, cfg, run_i)
+    out = np.empty(len(inputs))
+    for k, s in enumerate(inputs):
+        before = run.loglik_sum
+        run.step(s)
+        out[k] = run.loglik_sum - before
+    return out
+
+
+def _evidence(n_seeds: int, config: str) -> int:
+    """Every run of seeds 0..``n_seeds`` − 1: its log-likelihood (nats) summed before, in and after the flip
+    window and its evidence per step; the run the match kept and whether the scenario passed."""
+    from bench.seed_robustness import _u_mid_ok
+    from navpdr.matching import MatchConfig, match_track
+    from tests.matching.nets import grid_network, node, walk_path
+
+    net = grid_network()
+    tr = walk_path(net, [node(0, 2), node(2, 2)], back_at=0.7)
+    head = f"nats before step {FLIP0} / steps {FLIP0}-{FLIP1 - 1} / after; per step"
+    print(f"config: {config or 'default'}; per run: {head}")
+    for seed in range(n_seeds):
+        cfg = MatchConfig(seed=seed).updated(**parse_config(config))
+        res = match_track(tr.track, net, None, cfg)
+        cells = []
+        for r in range(res.info["runs"]):
+            ll = _run_loglik(net, tr, cfg, r)
+            parts = (ll[:FLIP0].sum(), ll[FLIP0:FLIP1].sum(), ll[FLIP1:].sum())
+            cells.append(f"run {r}: {parts[0]:6.2f} {parts[1]:7.2f} {parts[2]:7.2f} {ll.mean():.4f}")
+        ok = "pass" if _u_mid_ok(net, res, tr) else "FAIL"
+        print(f"seed {seed}: {ok} kept {res.info['run_kept']} | " + " | ".join(cells), flush=True)
     return 0
 
 

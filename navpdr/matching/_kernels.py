@@ -79,9 +79,10 @@ class KernelParams(NamedTuple):
     (:func:`_turning`): ``tr_steps`` its longest duration (steps; 0: off), ``tr_height`` the height of its
     heading likelihood (:func:`sweep_agree`), ``tr_adv`` the share of a step a turning particle advances,
     ``tr_tol`` (degrees) how near the reverse bearing the heading ends it, ``tr_mid`` the heading-driven
-    per-step probability of starting one mid-edge; ``tr_settle`` (steps; 0: off) how many steps the heading
-    must turn less than ``tr_rate`` (degrees per step) before the turn ends by the exit it agrees with
-    (:func:`_settled_turning`), that rate taken over one stride (two steps) when ``tr_stride`` > 0;
+    per-step probability of starting one mid-edge, not within ``tr_mid_clear`` (metres) of the node ahead;
+    ``tr_settle`` (steps; 0: off) how many steps the heading must turn less than ``tr_rate`` (degrees per
+    step) before the turn ends by the exit it agrees with (:func:`_settled_turning`), that rate taken over
+    one stride (two steps) when ``tr_stride`` > 0;
     ``tr_quick`` (steps; 0: off) a turn whose heading is at the reverse bearing within that many steps of
     its start ends at once, reversed (a quick turn back does not wait for the heading to settle);
     ``tr_give_up`` > 0: a heading settled on no way ends the turn as the particle arrived, and with
@@ -123,6 +124,7 @@ class KernelParams(NamedTuple):
     tr_adv: float
     tr_tol: float
     tr_mid: float
+    tr_mid_clear: float
     tr_settle: float
     tr_rate: float
     tr_stride: float
@@ -801,18 +803,33 @@ def _mid_turn_round(
 
 @nb.njit(cache=True)
 def _mid_turn_back(
-    travel: Any, cum: Any, base: Any, fv1: Any, ls1: Any, e: int, o: float, de: int, h: float, u: float, par: Any
+    travel: Any,
+    cum: Any,
+    base: Any,
+    fv1: Any,
+    ls1: Any,
+    e: int,
+    o: float,
+    de: int,
+    ahead_m: float,
+    h: float,
+    u: float,
+    par: Any,
 ) -> tuple[int, float, float]:
-    """The mid-edge turn back of a particle at ``o`` on edge ``e`` walking ``de`` (corrected look-ahead heading
-    ``h``, degrees; ``u`` its uniform draw): drawn with the prior ``uturn_mid`` or its proposal
-    (:func:`_mid_proposal`), and with the turn in progress on also started by :func:`_mid_turn_round`.
-    Returns (direction, −1 when a turn round starts now else 0, the weight's prior / proposal factor)."""
+    """The mid-edge turn back of a particle at ``o`` on edge ``e`` walking ``de``, ``ahead_m`` metres short of
+    the node ahead (corrected look-ahead heading ``h``, degrees; ``u`` its uniform draw): drawn with the prior
+    ``uturn_mid`` or its proposal (:func:`_mid_proposal`), and with the turn in progress on also started by
+    :func:`_mid_turn_round` unless within ``par.tr_mid_clear`` metres of that node (its exit rule, reading the
+    same look-ahead heading, takes the turn back there). Returns (direction, −1 when a turn round starts now
+    else 0, the weight's prior / proposal factor)."""
     p_mid = par.uturn_mid
     q = p_mid
     if par.uturn_mid_q > p_mid:  # the heading-informed proposal of the turn back (prior / proposal in the weight)
         q = _mid_proposal(travel, cum, base, fv1, ls1, e, o, de, h, par)
     tr_on = par.tr_steps > 0.0
-    q_tr = _mid_turn_round(travel, cum, base, fv1, ls1, e, o, de, h, par) if tr_on and par.tr_mid > 0.0 else 0.0
+    q_tr = 0.0
+    if tr_on and par.tr_mid > 0.0 and ahead_m >= par.tr_mid_clear:
+        q_tr = _mid_turn_round(travel, cum, base, fv1, ls1, e, o, de, h, par)
     if u < q:
         if tr_on:
             return de, -1.0, p_mid / q
@@ -990,7 +1007,10 @@ def _move(
         o = off[i]
         steps = turn[i] if tr_on else 0.0  # > 0: turning round; −1: a turn round starts now (mid-edge)
         if steps == 0.0 and mid_on:
-            de, steps, f = _mid_turn_back(travel, cum, base, fv1, ls1, e, o, de, ahead_deg - b, uni[n + i], par)
+            ahead_m = length[e] - o if de > 0 else o
+            de, steps, f = _mid_turn_back(
+                travel, cum, base, fv1, ls1, e, o, de, ahead_m, ahead_deg - b, uni[n + i], par
+            )
             w[i] *= f
         if dd < 0.0:
             dd = 0.0

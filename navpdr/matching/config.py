@@ -186,7 +186,9 @@ class Motion(Part):
     turn-back exit's heading agreement is that of the nearest bearing turned at least 90° off the arrival
     bearing (a walker starting to turn round heads sideways first); ``turn_round_mid_prob`` adds a per-step
     probability of starting a turn round mid-edge, times the same agreement of the corrected look-ahead
-    heading (the model's own transition, no weight correction). The settling end
+    heading (the model's own transition, no weight correction), except within ``turn_round_mid_clear_m``
+    metres of the node ahead (0: everywhere), where the node's exit rule, reading the same look-ahead
+    heading, takes the turn back at the node. The settling end
     (``turn_round_settle_steps`` S > 0; 0: off, the end above): the turn ends only once the corrected heading
     has turned 45° off the arrival bearing and then less than ``turn_round_settle_rate_deg`` (degrees per
     step) for S steps, and the particle leaves by the way the settled heading is within
@@ -229,6 +231,7 @@ class Motion(Part):
     turn_round_advance: float = 0.0
     turn_round_tol_deg: float = 30.0
     turn_round_mid_prob: float = 0.0
+    turn_round_mid_clear_m: float = 0.0
     turn_round_settle_steps: int = 0
     turn_round_settle_rate_deg: float = 8.0
     turn_round_settle_stride: int = 0
@@ -261,6 +264,7 @@ class Motion(Part):
         need(0.0 <= self.turn_round_advance <= 1.0, msg="turn_round_advance must be in [0, 1]")
         need(0.0 < self.turn_round_tol_deg <= 90.0, msg="turn_round_tol_deg must be in (0, 90]")
         need(0.0 <= self.turn_round_mid_prob < 1.0, msg="turn_round_mid_prob must be in [0, 1)")
+        need(self.turn_round_mid_clear_m >= 0.0, msg="turn_round_mid_clear_m must be >= 0 (metres)")
         need(0 <= self.turn_round_settle_steps <= 20, msg="turn_round_settle_steps must be in [0, 20] (0: off)")
         need(0.0 < self.turn_round_settle_rate_deg <= 45.0, msg="turn_round_settle_rate_deg must be in (0, 45]")
         need(self.turn_round_settle_stride in (0, 1), msg="turn_round_settle_stride must be 0 or 1")
@@ -283,6 +287,7 @@ class Motion(Part):
             "tr_adv": self.turn_round_advance,
             "tr_tol": self.turn_round_tol_deg,
             "tr_mid": self.turn_round_mid_prob,
+            "tr_mid_clear": self.turn_round_mid_clear_m,
             "tr_settle": float(self.turn_round_settle_steps),
             "tr_rate": self.turn_round_settle_rate_deg,
             "tr_stride": float(self.turn_round_settle_stride),

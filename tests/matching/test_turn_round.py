@@ -279,3 +279,35 @@ def test_a_given_up_turn_walks_on_the_steps_it_turned() -> None:
     assert walked_on == pytest.approx(k_on * STEP_M)
     with pytest.raises(ConfigError, match="turn_round_give_up_walk"):
         MatchConfig().updated(turn_round_give_up_walk=2)
+
+
+def _mid_start(cfg: MatchConfig, ahead_m: float, u: float) -> float:
+    """The kernel's mid-edge draw for one particle on the way from 1 to the crossing X, east-bound,
+    ``ahead_m`` metres short of X, look-ahead heading west (straight back), uniform draw ``u``: −1 when a
+    turn round starts, else 0."""
+    net = dead_end_network()
+    g = graph_of(net)
+    pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
+    gv = _k._views(pf._gf, pf._gi, pf._dims)
+    x1, x2 = net.node_index(1), net.node_index(2)
+    e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
+    de = 1 if g.edge_v[e] == x2 else -1
+    ln = float(g.edge_length_m[e])
+    o = ln - ahead_m if de > 0 else ahead_m
+    _d, starts, _f = _k._mid_turn_back(gv.travel, gv.cum, gv.base, gv.fv1, gv.ls1, e, o, de, ahead_m, 270.0, u, pf._par)
+    return float(starts)
+
+
+def test_the_heading_driven_mid_edge_turn_round_leaves_the_node_ahead_to_the_exit_rule() -> None:
+    """With ``turn_round_mid_prob`` a look-ahead heading straight back starts a turn round mid-edge at about
+    that probability a step; with ``turn_round_mid_clear_m`` not within that many metres of the node ahead
+    (X's exit rule takes the turn back there), and further back as before."""
+    cfg = MatchConfig().updated(turn_round_steps=16, turn_round_quick_steps=3, turn_round_mid_prob=0.05)
+    u = 0.0003 + 0.04  # above the prior's 0.0003, below the prior + the heading-driven 0.05
+    assert _mid_start(cfg, 3.0, u) == -1.0 and _mid_start(cfg, 20.0, u) == -1.0
+    clear = cfg.updated(turn_round_mid_clear_m=5.0)
+    assert _mid_start(clear, 3.0, u) == 0.0
+    assert _mid_start(clear, 20.0, u) == -1.0
+    assert _mid_start(clear, 20.0, 0.0003 + 0.06) == 0.0  # above the prior + 0.05: no start
+    with pytest.raises(ConfigError, match="turn_round_mid_clear_m"):
+        MatchConfig().updated(turn_round_mid_clear_m=-1.0)
