@@ -50,7 +50,7 @@ import numpy as np
 
 from navpdr.errors import NavpdrError
 from navpdr.matching.config import MatchConfig
-from navpdr.navigation.guidance import Guide, GuideConfig, PdrHeading, Posterior
+from navpdr.navigation.guidance import NO_HEADING_TEST, Guide, GuideConfig, PdrHeading, Posterior
 from navpdr.navigation.route import Route
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.pdr.stream import StreamStep
@@ -385,13 +385,14 @@ def _guide_config(heading_test: bool, past_m: float, recent_m: float, lead_per_m
     """The live session's GuideConfig: the heading test (with its gate ``past_m``, window ``recent_m`` and
     allowance ``lead_per_m``) when ``heading_test``, the onset by a jump ``jump`` over ``jump_answers``; None for
     the default guide."""
-    fields: dict[str, Any] = {}
+    fields: dict[str, Any] = dict(NO_HEADING_TEST)
     if heading_test:
         fields.update(off_route_heading_test=True, off_route_heading_past_m=past_m,
                       off_route_heading_recent_m=recent_m, off_route_heading_lead_per_m=lead_per_m)  # fmt: skip
     if jump:
         fields.update(off_route_onset_jump=jump, off_route_onset_jump_answers=int(jump_answers))
-    return GuideConfig(**fields) if fields else None
+    cfg = GuideConfig(**fields)
+    return None if cfg == GuideConfig() else cfg
 
 
 def _match_config(overrides: str) -> MatchConfig | None:
@@ -627,15 +628,15 @@ def report_tune(rows: list[Outcome]) -> None:
         print(f"  {key:<12} {clean}/{len(fol)}  {sum(1 for x in d if x <= 10)}/{len(det)}  {med}")
 
 
-def _independent(data: Path, heading_test: bool = False) -> None:
-    """The old check on the independent simulator's walks (their routes are not shortest paths); with the
-    heading test when ``heading_test``."""
+def _independent(data: Path, heading_test: bool = True) -> None:
+    """The old check on the independent simulator's walks (their routes are not shortest paths): the default guide,
+    or without the heading test when not ``heading_test``."""
     for w in sorted((data / "sim-independent").glob("*.csv")):
         tj = w.with_name(w.name.removesuffix(".csv") + ".truth.json")
         truth = json.loads(tj.read_text())
         net = _net(Path(str(truth["map"])).stem)
         last = truth["steps"][-1]
-        cfg = GuideConfig(off_route_heading_test=True) if heading_test else None
+        cfg = None if heading_test else GuideConfig(**NO_HEADING_TEST)
         live = _Recorder("eval", net, (float(last["lat"]), float(last["lon"])), guide_config=cfg)
         for seq, body in enumerate(split_batches(w.read_text())):
             live.feed(seq, parse_batch(body))
@@ -671,16 +672,17 @@ def main() -> None:
                     "(for bench.offroute_eval)")  # fmt: skip
     ap.add_argument("--pdr", choices=("stream", "batch"), default="stream",
                     help="the live session's PDR: its stream PDR, or the batch fusion PDR's steps")  # fmt: skip
-    ap.add_argument("--heading-test", action="store_true",
-                    help="the guide runs the PDR heading test (GuideConfig.off_route_heading_test)")  # fmt: skip
-    ap.add_argument("--heading-past-m", type=float, default=0.0, metavar="M",
-                    help="with --heading-test: its gate on the metres walked past the route node "
+    ap.add_argument("--heading-test", action=argparse.BooleanOptionalAction, default=True,
+                    help="the guide runs the PDR heading test (GuideConfig.off_route_heading_test; on by default "
+                    "since i21n; --no-heading-test: the off-route hypothesis test alone)")  # fmt: skip
+    ap.add_argument("--heading-past-m", type=float, default=GuideConfig().off_route_heading_past_m, metavar="M",
+                    help="with the heading test: its gate on the metres walked past the route node "
                     "(GuideConfig.off_route_heading_past_m; 0: none)")  # fmt: skip
-    ap.add_argument("--heading-recent-m", type=float, default=0.0, metavar="M",
-                    help="with --heading-test: the mean heading over the newest M metres of steps only "
+    ap.add_argument("--heading-recent-m", type=float, default=GuideConfig().off_route_heading_recent_m, metavar="M",
+                    help="with the heading test: the mean heading over the newest M metres of steps only "
                     "(GuideConfig.off_route_heading_recent_m; 0: all since the mark)")  # fmt: skip
     ap.add_argument("--heading-lead-per-m", type=float, default=0.0, metavar="R",
-                    help="with --heading-test: the gate grows by R metres per metre of straight route before "
+                    help="with the heading test: the gate grows by R metres per metre of straight route before "
                     "the node when the off-route weight went straight on "
                     "(GuideConfig.off_route_heading_lead_per_m)")  # fmt: skip
     ap.add_argument("--onset-jump", type=float, default=0.0, metavar="S",
@@ -712,7 +714,7 @@ def main() -> None:
                             text=True).stdout.strip()  # fmt: skip
     print(f"guidance on simulated shortest-route walks: maps {', '.join(maps)}, {args.walks} followed + "
           f"{args.detours} detour walks per map, set --seed {args.seed}, --pdr {args.pdr}, "
-          f"heading test {'on' if args.heading_test else 'default'}"
+          f"heading test {'on' if args.heading_test else 'off'}"
           f"{f', past_m {args.heading_past_m:g}' if args.heading_test and args.heading_past_m else ''}"
           f"{f', recent_m {args.heading_recent_m:g}' if args.heading_test and args.heading_recent_m else ''}"
           f"{f', lead_per_m {args.heading_lead_per_m:g}' if args.heading_test and args.heading_lead_per_m else ''}"

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from bench.guidance_eval import _net, heading_of
-from navpdr.navigation.guidance import Guide, GuideConfig, off_route_alarm
+from navpdr.navigation.guidance import NO_HEADING_TEST, Guide, GuideConfig, off_route_alarm
 
 #: Metres from a route node within which off-route weight counts as "at the junction".
 JUNCTION_M = 15.0
@@ -231,6 +231,10 @@ def report_causes(walks: list[Walk], cfg: GuideConfig) -> None:
 
 
 # ------------------------------------------------------------------------------------------------ grid
+#: The guide without the PDR heading test (i21e's test alone, the default before i21n): what the grids below
+#: and the old rules are built on, so that they replay as they did when they chose their settings.
+PLAIN = GuideConfig(**NO_HEADING_TEST)
+
 #: --grid: every combination of these GuideConfig settings is replayed (the first alarm on the first route).
 RULE_GRID: dict[str, tuple[Any, ...]] = {
     "off_route_grace_m": (1.0,),
@@ -285,7 +289,7 @@ NODE_GRID: dict[str, tuple[Any, ...]] = {
 
 #: --rule node: the departure at a route node as --grid-node chose it on the --seed 1 and 3 walks (i21g; not the
 #: default: more false alarms on the held-out --seed 0 walks, docs/server.md).
-NODE_RULE = replace(GuideConfig(), off_route_node_mass=0.9, off_route_node_onset_share=0.4)
+NODE_RULE = replace(PLAIN, off_route_node_mass=0.9, off_route_node_onset_share=0.4)
 
 
 #: --grid-heading: the PDR heading test (i21i, ``GuideConfig.off_route_heading_*``), every combination on
@@ -302,14 +306,14 @@ HEADING_GRID: dict[str, tuple[Any, ...]] = {
 }
 
 #: --rule heading: the heading test as --grid-heading chose it on the --seed 1 and 3 walks (i21i).
-HEADING_RULE = replace(GuideConfig(), off_route_heading_test=True)
+HEADING_RULE = replace(PLAIN, off_route_heading_test=True)
 
 
 _WALKS: list[Walk] = []  # the walks --grid-heading's worker processes inherit (forked)
 
 
 def _score_setting(setting: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    return setting, score(_WALKS, replace(GuideConfig(), **{"off_route_heading_test": True, **setting}))
+    return setting, score(_WALKS, replace(PLAIN, **{"off_route_heading_test": True, **setting}))
 
 
 def _gated(setting: dict[str, Any]) -> bool:
@@ -402,7 +406,7 @@ def run_heading_settings(walks: list[Walk], settings: list[dict[str, Any]], jobs
     _WALKS[:] = walks
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
         rows = list(ex.map(_score_setting, settings))
-    base = score(walks, GuideConfig())
+    base = score(walks, PLAIN)
     print(f"grid-heading: {len(rows)} settings; followed clean (of {base['followed']}), detours within {WITHIN} "
           f"steps with no false alarm before, never alarmed (of {base['detours']}), median delay")  # fmt: skip
 
@@ -416,7 +420,7 @@ def run_heading_settings(walks: list[Walk], settings: list[dict[str, Any]], jobs
             f"{k.removeprefix('off_route_heading_').removeprefix('off_route_')}={v}" for k, v in setting.items()
         )
         print(f"  {line(r)}  {named}")
-    print(f"  {line(base)}  the default guide (no heading test)")
+    print(f"  {line(base)}  the guide without the heading test (the default before i21n)")
 
 
 def grid(walks: list[Walk], space: dict[str, tuple[Any, ...]] | None = None) -> None:
@@ -433,7 +437,7 @@ def grid(walks: list[Walk], space: dict[str, tuple[Any, ...]] | None = None) -> 
         setting = dict(zip(keys, values, strict=True))
         if _idle(setting, space):
             continue
-        cfg = replace(GuideConfig(), **setting)
+        cfg = replace(PLAIN, **setting)
         ck = (cfg.off_route_grace_m, cfg.off_route_node_m)
         if ck not in cache:
             cache[ck] = [shares_on_first_route(w, cfg) for w in walks]
@@ -514,7 +518,7 @@ def main() -> None:
                     help="with --rule heading: GuideConfig.off_route_heading_lead_per_m (i21n)")  # fmt: skip
     args = ap.parse_args()
     walks = load(args.dirs)
-    old = replace(GuideConfig(), off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
+    old = replace(PLAIN, off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
     heading = replace(HEADING_RULE, off_route_heading_past_m=args.heading_past_m,
                       off_route_heading_recent_m=args.heading_recent_m,
                       off_route_heading_lead_per_m=args.heading_lead_per_m)  # fmt: skip

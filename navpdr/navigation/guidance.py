@@ -57,6 +57,14 @@ ROUTE_DIST_LIMIT_M = 200.0
 #: ``GuideConfig.off_route_heading_lead_per_m``: the matcher's along-track error is corrected at a turn.
 STRAIGHT_TURN_DEG = 30.0
 
+#: The ``GuideConfig`` fields that turn the PDR heading test off: the off-route hypothesis test alone (i21e), the
+#: default guide before i21n. ``GuideConfig(**NO_HEADING_TEST)`` is that guide.
+NO_HEADING_TEST: dict[str, Any] = {
+    "off_route_heading_test": False,
+    "off_route_heading_past_m": 0.0,
+    "off_route_heading_recent_m": 0.0,
+}
+
 _CSGRAPHS: weakref.WeakKeyDictionary[WalkNetwork, Any] = weakref.WeakKeyDictionary()
 
 
@@ -160,9 +168,12 @@ class GuideConfig:
     # the heading test (i21i): skip_m, min_m, count_ahead, streak, mass and hold chosen with ``python -m
     # bench.offroute_eval --grid-heading`` on the --seed 1 and 3 walks (the most followed walks without a false
     # alarm + detours within 10 steps - never alarmed; skip 0 and 1 m tie); node_m, window_m, agree_deg and
-    # margin_deg set by hand, not tuned. Off by default: on the held-out --seed 0 walks it raised more false alarms
-    # (the filter's weight past a turning node ahead of a walker still coming straight in; docs/server.md, i21i)
-    off_route_heading_test: bool = False
+    # margin_deg set by hand, not tuned. On by default since i21n, with i21j's gate and i21k's window below: over the
+    # guidance seeds 0-3 it alarms 9 more of 96 detours within 10 steps and raises 1 more false alarm on 144
+    # followed walks (seeds 1 and 3 chose it; docs/server.md, i21n). Alone (no gate, no window) it raised more false
+    # alarms on the held-out --seed 0 walks (the filter's weight past a turning node ahead of a walker still
+    # coming straight in; docs/server.md, i21i)
+    off_route_heading_test: bool = True
     off_route_heading_node_m: float = 15.0
     off_route_heading_skip_m: float = 1.0
     off_route_heading_min_m: float = 1.5
@@ -173,13 +184,11 @@ class GuideConfig:
     off_route_heading_streak: int = 2
     off_route_heading_hold: bool = True
     off_route_heading_count_ahead: bool = False
-    # the gate on the distance walked past the node (i21j): 0 = off (i21i's test unchanged)
-    off_route_heading_past_m: float = 0.0
-    # the newest-metres heading window (i21k): 0 = off (every step since the mark, i21i's test unchanged). 3 m
-    # with a 4 m past_m gate was chosen with ``python -m bench.offroute_eval --grid-recent`` on the --seed 1 and 3
-    # walks (every window ties there); off by default: on the held-out seeds the heading test with it still raises
-    # one more false alarm per seed than the default guide (docs/server.md, i21k)
-    off_route_heading_recent_m: float = 0.0
+    # the gate on the distance walked past the node (i21j; 0 = no gate) and the newest-metres heading window (i21k;
+    # 0 = every step since the mark): 3 m with a 4 m gate was chosen with ``python -m bench.offroute_eval
+    # --grid-recent`` on the --seed 1 and 3 walks (every window ties there; docs/server.md, i21k)
+    off_route_heading_past_m: float = 4.0
+    off_route_heading_recent_m: float = 3.0
     # the gate's allowance for the answer running ahead on a straight (i21n): 0 = off (i21j's gate unchanged).
     # Measured with ``python -m bench.offroute_eval --grid-lead`` on the --seed 1 and 3 walks: every allowance that
     # would matter delays straight-on detours at a route turn past 10 steps (docs/server.md, i21n)

@@ -9,6 +9,7 @@ import pytest
 
 from navpdr.errors import ConfigError
 from navpdr.navigation.guidance import (
+    NO_HEADING_TEST,
     HEADING_DEPARTED,
     HEADING_ON_ROUTE,
     HEADING_UNDECIDED,
@@ -304,6 +305,13 @@ def test_a_departure_at_a_node_needs_fewer_answers() -> None:
 STEP_M, STEP_S = 0.7, 0.5  # the constructed walks' step length (m) and period (s)
 
 
+def _without_heading(**fields: object) -> GuideConfig:
+    """The guide without its heading test (i21e's off-route test alone, the default before i21n), with
+    ``fields``: what the tests below compare the heading test (with no gate and no window unless they set one)
+    against."""
+    return GuideConfig(**{**NO_HEADING_TEST, **fields})
+
+
 def _walk_at_b(net: object, cfg: GuideConfig, turn_north: bool, share: list[float]) -> tuple[list[bool], Guide]:
     """A walker comes east along East St to B (x = 100 m) one 0.7 m step per answer and there turns north onto
     五条通 with the route (``turn_north``) or goes straight on along East St, off the route (a detour). The PDR
@@ -337,22 +345,22 @@ SLOW = [0.0] * 14 + [0.02, 0.11, 0.41, 0.79, 0.949, 0.98] + [1.0] * 14
 
 
 def test_a_junction_lag_is_held_back_when_the_pdr_heading_follows_the_route() -> None:
-    """The default guide alarms on the junction lag (a false alarm); with the heading test, the PDR heading since
+    """The guide without the heading test alarms on the junction lag (a false alarm); with the heading test, the PDR heading since
     B agrees with 五条通 (the route's next leg, north) and not with East St (where the weight went), so the
     alarm is held back."""
     net = network()
-    base = GuideConfig(off_route_settle_steps=0)
+    base = _without_heading(off_route_settle_steps=0)
     assert any(_walk_at_b(net, base, True, LAG)[0])
     alarms, g = _walk_at_b(net, replace(base, off_route_heading_test=True), True, LAG)
     assert not any(alarms) and HEADING_ON_ROUTE in g.headings
 
 
 def test_a_detour_is_confirmed_sooner_when_the_pdr_heading_follows_the_branch() -> None:
-    """The same walk going straight on at B (a detour): the default guide alarms only at its persistence; with
+    """The same walk going straight on at B (a detour): without the heading test the guide alarms only at its persistence; with
     the heading test the PDR heading since B agrees with East St and not with 五条通, and the alarm comes once
     ``off_route_heading_streak`` answers had ``off_route_heading_mass`` off the route."""
     net = network()
-    base = GuideConfig(off_route_settle_steps=0)
+    base = _without_heading(off_route_settle_steps=0)
     slow_default = _walk_at_b(net, base, False, SLOW)[0]
     assert not any(slow_default)  # within these 34 answers: the persistence (30 in a row) is not reached
     cfg = replace(base, off_route_heading_test=True)
@@ -383,7 +391,7 @@ def test_heading_since_node_waits_for_the_steps_past_the_node_and_forgets_far_on
     """No mark before any answer near a route intersection; too few metres past B: None; far past B (beyond
     the window): None."""
     net = network()
-    cfg = GuideConfig(off_route_heading_test=True, off_route_settle_steps=0)
+    cfg = replace(_without_heading(off_route_settle_steps=0), off_route_heading_test=True)
     g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), cfg)
     steps = PdrHeading(np.arange(80) * STEP_S, np.zeros(80), np.full(80, STEP_M), 0.0)
     assert g.heading_since_node(steps) is None
@@ -415,7 +423,7 @@ def test_the_gate_holds_back_a_weight_that_runs_past_the_node_ahead_of_the_walke
     alarm; i21e's test alone does not); with ``off_route_heading_past_m`` the walker has not walked that far
     past B when the weight tops out, so there is no alarm."""
     net = network()
-    base = GuideConfig(off_route_settle_steps=0)
+    base = _without_heading(off_route_settle_steps=0)
     assert not any(_weight_ahead_at_b(net, base, AHEAD))
     heading = replace(base, off_route_heading_test=True)
     ungated = _weight_ahead_at_b(net, heading, AHEAD)
@@ -428,7 +436,7 @@ def test_the_gate_lets_a_straight_on_detour_alarm_once_the_walker_is_past_it() -
     when the walker is already 4 m past B there, and with an 8 m gate at the first answer whose PDR steps since
     the marked answer (the last on the route, 0.2 m before B) reach 8 m past B."""
     net = network()
-    cfg = replace(GuideConfig(off_route_settle_steps=0), off_route_heading_test=True)
+    cfg = replace(_without_heading(off_route_settle_steps=0), off_route_heading_test=True)
     first = _walk_at_b(net, cfg, False, SLOW)[0].index(True)
     assert _walk_at_b(net, replace(cfg, off_route_heading_past_m=4.0), False, SLOW)[0].index(True) == first
     mark = 14  # the last answer on the route before B: x = 99.8 m
@@ -440,7 +448,7 @@ def test_the_gate_lets_a_straight_on_detour_alarm_once_the_walker_is_past_it() -
 
 def test_walked_past_node_m_counts_from_the_marked_answer() -> None:
     net = network()
-    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), GuideConfig(off_route_heading_test=True))
+    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), replace(_without_heading(), off_route_heading_test=True))
     steps = PdrHeading(np.arange(20) * STEP_S, np.full(20, 90.0), np.full(20, STEP_M), 0.0)
     assert g.walked_past_node_m(steps) is None  # no mark yet
     g.update(*at(net, 97.0, 0), heading=PdrHeading(steps.t_s[:1], steps.heading_deg[:1], steps.length_m[:1], 0.0))
@@ -463,7 +471,7 @@ def test_heading_since_node_over_the_newest_metres_sees_a_turn() -> None:
     """10 m east then 3 m north past the marked node: the mean over all of them points east of north-east; over
     the newest 3 m it points north."""
     net = network()
-    cfg = GuideConfig(off_route_heading_test=True, off_route_settle_steps=0, off_route_heading_skip_m=0.0)
+    cfg = replace(_without_heading(off_route_settle_steps=0, off_route_heading_skip_m=0.0), off_route_heading_test=True)
     length = np.r_[np.full(10, 1.0), np.full(3, 1.0)]
     heading = np.r_[np.full(10, 90.0), np.zeros(3)]
     steps = PdrHeading(np.arange(14) * STEP_S, np.r_[90.0, heading], np.r_[1.0, length], 0.0)
@@ -506,7 +514,7 @@ def test_the_newest_metres_hold_back_a_weight_that_ran_ahead_once_the_walker_tur
     past B and turning: the mean heading since the mark is still mostly the straight-in steps. Over the newest
     3 m the heading is the route's (north), so the hold keeps it quiet."""
     net = network()
-    gated = GuideConfig(off_route_settle_steps=0, off_route_heading_test=True, off_route_heading_past_m=8.0)
+    gated = replace(_without_heading(off_route_settle_steps=0), off_route_heading_test=True, off_route_heading_past_m=8.0)
     assert any(_answer_ahead_at_b(net, replace(gated, off_route_heading_past_m=0.0), AHEAD_LONG, 6.0))
     assert any(_answer_ahead_at_b(net, gated, AHEAD_LONG, 6.0))
     assert not any(_answer_ahead_at_b(net, replace(gated, off_route_heading_recent_m=3.0), AHEAD_LONG, 6.0))
@@ -516,7 +524,7 @@ def test_a_straight_on_detour_still_alarms_over_the_newest_metres() -> None:
     """``_walk_at_b``'s slow detour straight on at B: the newest metres head east like all of them, so the alarm
     comes at the same answer as without the window, with and without the gate."""
     net = network()
-    cfg = replace(GuideConfig(off_route_settle_steps=0), off_route_heading_test=True)
+    cfg = replace(_without_heading(off_route_settle_steps=0), off_route_heading_test=True)
     for c in (cfg, replace(cfg, off_route_heading_past_m=8.0)):
         first = _walk_at_b(net, c, False, SLOW)[0].index(True)
         assert _walk_at_b(net, replace(c, off_route_heading_recent_m=3.0), False, SLOW)[0].index(True) == first
@@ -556,7 +564,7 @@ def test_a_detour_from_a_standing_share_alarms_on_its_streak_with_the_jump() -> 
     """The walk at B going straight on with 0.16 of the weight off the route before it: no alarm within these
     answers by default (the persistence is 30), and with the jump rule on the third answer all off."""
     net = network()
-    base = GuideConfig(off_route_settle_steps=0)
+    base = _without_heading(off_route_settle_steps=0)
     assert not any(_walk_at_b(net, base, False, STANDING)[0])
     alarms, g = _walk_at_b(net, replace(base, off_route_onset_jump=0.8), False, STANDING)
     assert alarms.index(True) == STANDING.index(1.0) + base.off_route_streak - 1 and g.reroutes == 1
@@ -594,3 +602,19 @@ def test_the_allowance_holds_back_an_answer_6_m_ahead_and_delays_a_straight_on_d
     assert not any(_answer_ahead_at_b(net, lead, AHEAD_LONG, 6.0))
     first = _walk_at_b(net, k, False, SLOW)[0].index(True)
     assert _walk_at_b(net, lead, False, SLOW)[0].index(True) == first + 3
+
+
+def test_the_default_guide_runs_the_gated_heading_test_over_the_newest_metres() -> None:
+    """Since i21n the default guide runs the heading test with i21j's 4 m gate and i21k's 3 m window: the
+    junction lag, the weight running past B and an answer up to 3 m ahead of a walker who turns with the route stay
+    quiet, and the slow detour straight on at B alarms within 10 answers (steps) of reaching it, which the guide
+    without the test does not. An answer 4 m or more ahead is still a false alarm (the cost the held-out seeds
+    show: docs/server.md, i21k and i21n)."""
+    net = network()
+    cfg = GuideConfig(off_route_settle_steps=0)
+    assert cfg.off_route_heading_test and (cfg.off_route_heading_past_m, cfg.off_route_heading_recent_m) == (4.0, 3.0)
+    assert not any(_walk_at_b(net, cfg, True, LAG)[0])
+    assert not any(_weight_ahead_at_b(net, cfg, AHEAD))
+    assert not any(_answer_ahead_at_b(net, cfg, AHEAD_LONG, 3.0)) and any(_answer_ahead_at_b(net, cfg, AHEAD_LONG, 4.0))
+    assert _walk_at_b(net, cfg, False, SLOW)[0].index(True) - 14 <= 10
+    assert not any(_walk_at_b(net, _without_heading(off_route_settle_steps=0), False, SLOW)[0])
