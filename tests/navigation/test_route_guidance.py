@@ -9,10 +9,10 @@ import pytest
 
 from navpdr.errors import ConfigError
 from navpdr.navigation.guidance import (
-    NO_HEADING_TEST,
     HEADING_DEPARTED,
     HEADING_ON_ROUTE,
     HEADING_UNDECIDED,
+    NO_HEADING_TEST,
     Guide,
     GuideConfig,
     PdrHeading,
@@ -345,9 +345,9 @@ SLOW = [0.0] * 14 + [0.02, 0.11, 0.41, 0.79, 0.949, 0.98] + [1.0] * 14
 
 
 def test_a_junction_lag_is_held_back_when_the_pdr_heading_follows_the_route() -> None:
-    """The guide without the heading test alarms on the junction lag (a false alarm); with the heading test, the PDR heading since
-    B agrees with 五条通 (the route's next leg, north) and not with East St (where the weight went), so the
-    alarm is held back."""
+    """The guide without the heading test alarms on the junction lag (a false alarm); with the heading test, the
+    PDR heading since B agrees with 五条通 (the route's next leg, north) and not with East St (where the weight
+    went), so the alarm is held back."""
     net = network()
     base = _without_heading(off_route_settle_steps=0)
     assert any(_walk_at_b(net, base, True, LAG)[0])
@@ -356,9 +356,9 @@ def test_a_junction_lag_is_held_back_when_the_pdr_heading_follows_the_route() ->
 
 
 def test_a_detour_is_confirmed_sooner_when_the_pdr_heading_follows_the_branch() -> None:
-    """The same walk going straight on at B (a detour): without the heading test the guide alarms only at its persistence; with
-    the heading test the PDR heading since B agrees with East St and not with 五条通, and the alarm comes once
-    ``off_route_heading_streak`` answers had ``off_route_heading_mass`` off the route."""
+    """The same walk going straight on at B (a detour): without the heading test the guide alarms only at its
+    persistence; with the heading test the PDR heading since B agrees with East St and not with 五条通, and the
+    alarm comes once ``off_route_heading_streak`` answers had ``off_route_heading_mass`` off the route."""
     net = network()
     base = _without_heading(off_route_settle_steps=0)
     slow_default = _walk_at_b(net, base, False, SLOW)[0]
@@ -448,7 +448,8 @@ def test_the_gate_lets_a_straight_on_detour_alarm_once_the_walker_is_past_it() -
 
 def test_walked_past_node_m_counts_from_the_marked_answer() -> None:
     net = network()
-    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), replace(_without_heading(), off_route_heading_test=True))
+    cfg = replace(_without_heading(), off_route_heading_test=True)
+    g = Guide(net, route(net, latlon(20, 0), latlon(150, 100)), cfg)
     steps = PdrHeading(np.arange(20) * STEP_S, np.full(20, 90.0), np.full(20, STEP_M), 0.0)
     assert g.walked_past_node_m(steps) is None  # no mark yet
     g.update(*at(net, 97.0, 0), heading=PdrHeading(steps.t_s[:1], steps.heading_deg[:1], steps.length_m[:1], 0.0))
@@ -514,7 +515,8 @@ def test_the_newest_metres_hold_back_a_weight_that_ran_ahead_once_the_walker_tur
     past B and turning: the mean heading since the mark is still mostly the straight-in steps. Over the newest
     3 m the heading is the route's (north), so the hold keeps it quiet."""
     net = network()
-    gated = replace(_without_heading(off_route_settle_steps=0), off_route_heading_test=True, off_route_heading_past_m=8.0)
+    gated = replace(_without_heading(off_route_settle_steps=0), off_route_heading_test=True,
+                    off_route_heading_past_m=8.0)  # fmt: skip
     assert any(_answer_ahead_at_b(net, replace(gated, off_route_heading_past_m=0.0), AHEAD_LONG, 6.0))
     assert any(_answer_ahead_at_b(net, gated, AHEAD_LONG, 6.0))
     assert not any(_answer_ahead_at_b(net, replace(gated, off_route_heading_recent_m=3.0), AHEAD_LONG, 6.0))
