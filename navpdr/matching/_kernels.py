@@ -86,8 +86,7 @@ class KernelParams(NamedTuple):
     ``tr_quick`` (steps; 0: off) a turn whose heading is at the reverse bearing within that many steps of
     its start ends at once, reversed (a quick turn back does not wait for the heading to settle);
     ``tr_give_up`` > 0: a heading settled on no way ends the turn as the particle arrived, and with
-    ``tr_give_up_walk`` > 0 it walks on the steps it spent turning (it was walking on, not turning round);
-    ``gnss_scale_cap`` > 0 the most a fix may move the weighted mean step scale (:func:`_fix_exponent`; 0: off).
+    ``tr_give_up_walk`` > 0 it walks on the steps it spent turning (it was walking on, not turning round).
     """
 
     k_head: float
@@ -132,7 +131,6 @@ class KernelParams(NamedTuple):
     tr_quick: float
     tr_give_up: float
     tr_give_up_walk: float
-    gnss_scale_cap: float
 
 
 def params(cfg: MatchConfig, n_particles: int, scale_lo: float, scale_hi: float) -> KernelParams:
@@ -1094,86 +1092,6 @@ def _fix_lik(i: int, nx: float, ny: float, gbx: Any, gby: Any, par: Any, fix_dec
 
 
 @nb.njit(cache=True)
-def _fix_exponent(base: Any, logf: Any, scale: Any, cap: float) -> float:
-    """The largest exponent a in [0, 1] (to 2⁻²⁰) for which weighting ``base`` (the particles' weights with
-    every other likelihood) by exp(a · ``logf``), the fix's log-likelihoods, moves the weighted mean of
-    ``scale`` by at most ``cap``; 1 when the whole fix does."""
-    n = base.size
-    mx = -math.inf
-    for i in range(n):
-        if base[i] > 0.0 and logf[i] > mx:
-            mx = logf[i]
-    tb = 0.0
-    tbs = 0.0
-    for i in range(n):
-        tb += base[i]
-        tbs += base[i] * scale[i]
-    m0 = tbs / tb
-    lo, hi = 0.0, 1.0
-    for it in range(21):
-        a = 1.0 if it == 0 else 0.5 * (lo + hi)
-        t = 0.0
-        ts = 0.0
-        for i in range(n):
-            x = base[i] * math.exp(a * (logf[i] - mx))
-            t += x
-            ts += x * scale[i]
-        ok = t > 0.0 and abs(ts / t - m0) <= cap
-        if it == 0 and ok:
-            return 1.0
-        if ok:
-            lo = a
-        elif it > 0:
-            hi = a
-    return lo
-
-
-@nb.njit(cache=True)
-def _weigh_capped(
-    fs: Any, st: Any, gf: Any, gi: Any, dims: Any, par: Any, vm: Any, fix_x: float, fix_y: float,
-    fix_var_m2: float, fix_gain: float, fix_decay: float, aniso: Any, pause: bool,
-) -> float:  # fmt: skip
-    """:func:`_weigh` with a fix tempered by :func:`_fix_exponent` (``par.gnss_scale_cap`` > 0)."""
-    gv = _views(gf, gi, dims)
-    length, base, cum, vx, vy = gv.length, gv.base, gv.cum, gv.vx, gv.vy
-    eu, ev, fv1, ls1, adj_e = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e
-    n, d = fs.shape[1], dims[3]
-    off, w, gbx, gby = fs[OFF], fs[W], fs[GBX], fs[GBY]
-    edge, dr = st[EDGE], st[DIR]
-    floor = par.off_floor
-    inv2s2 = 0.5 / fix_var_m2
-    use_pause = pause and math.isfinite(par.pause_floor)
-    prior = np.empty(n)
-    logf = np.empty(n)
-    for i in range(n):
-        lik = vm[i] * (1.0 - floor) + floor
-        jj, g = _seg1(cum, base, fv1, ls1, edge[i], off[i])
-        px, py = _xy(cum, vx, vy, jj, g)
-        nx = fix_x - px - fix_decay * gbx[i]
-        ny = fix_y - py - fix_decay * gby[i]
-        if aniso.size == 0:
-            f = par.gnss_floor + math.exp(-(nx * nx + ny * ny) * inv2s2)
-            gbx[i] = fix_decay * gbx[i] + fix_gain * nx
-            gby[i] = fix_decay * gby[i] + fix_gain * ny
-        else:
-            f = _fix_lik(i, nx, ny, gbx, gby, par, fix_decay, aniso)
-        logf[i] = math.log(f)
-        if use_pause:
-            lik *= _pause_lik(length[edge[i]], off[i], dr[i], eu[edge[i]], ev[edge[i]], adj_e, d, par)
-        prior[i] = w[i] * lik
-    a = _fix_exponent(prior, logf, fs[SCALE], par.gnss_scale_cap)
-    tot = 0.0
-    for i in range(n):
-        x = prior[i] * math.exp(a * logf[i])
-        w[i] = x
-        tot += x
-    inv = 1.0 / tot
-    for i in range(n):
-        w[i] *= inv
-    return math.log(tot)
-
-
-@nb.njit(cache=True)
 def _weigh(
     fs: Any,
     st: Any,
@@ -1195,9 +1113,6 @@ def _weigh(
     the fix's innovation variance ``fix_var_m2`` and gain ``fix_gain`` are per axis; else its six terms
     (:func:`_fix_lik`) replace them."""
     use_fix = math.isfinite(fix_var_m2)
-    if use_fix and par.gnss_scale_cap > 0.0:
-        return _weigh_capped(fs, st, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, aniso,
-                             pause)  # fmt: skip
     gv = _views(gf, gi, dims)
     length, base, cum, vx, vy = gv.length, gv.base, gv.cum, gv.vx, gv.vy
     eu, ev, fv1, ls1, adj_e = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e

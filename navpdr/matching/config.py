@@ -327,13 +327,11 @@ class Gnss(Part):
     rest as white noise. Many fixes off by the same error then pin the walk no more than a few independent
     fixes would, and the turns the walk makes decide where it is. 0 treats every fix as independent.
 
-    Two opt-in guards keep one fix's along-track error out of the step scale (docs/server.md, i21m):
+    An opt-in guard keeps one fix's along-track error out of the step scale (docs/server.md, i21m):
     ``gnss_along_inflate`` k > 1 (1: off) makes the slow error's stationary variance k times larger along
     the travel direction while the walk is straight — the mean PDR bearings of the older and the newer
     ``gnss_straight_steps`` of the last 2 × that many steps differ by less than ``gnss_straight_deg`` degrees
-    (:class:`navpdr.matching.gnss_along.AlongTrackGnss`); ``gnss_scale_cap`` > 0 (0: off) tempers a fix's
-    likelihood by the largest exponent in [0, 1] with which it moves the particles' weighted mean step
-    scale by at most that much (dimensionless)."""
+    (:class:`navpdr.matching.gnss_along.AlongTrackGnss`)."""
 
     NAME: ClassVar[str] = "gnss"
     gnss_max_acc_m: float = 25.0
@@ -345,7 +343,6 @@ class Gnss(Part):
     gnss_along_inflate: float = 1.0
     gnss_straight_steps: int = 10
     gnss_straight_deg: float = 20.0
-    gnss_scale_cap: float = 0.0
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
@@ -353,14 +350,13 @@ class Gnss(Part):
         need(self.gnss_along_inflate >= 1.0, msg="gnss_along_inflate must be >= 1 (1: off)")
         need(self.gnss_straight_steps >= 1, msg="gnss_straight_steps must be >= 1")
         need(0.0 < self.gnss_straight_deg <= 180.0, msg="gnss_straight_deg must be in (0, 180] degrees")
-        need(self.gnss_scale_cap >= 0.0, msg="gnss_scale_cap must be >= 0 (0: off)")
         need(self.gnss_default_acc_m > 0, msg="gnss_default_acc_m must be positive")
         need(0.0 < self.gnss_floor < 1.0, msg="gnss_floor must be in (0, 1)")
         need(0.0 <= self.gnss_bias_share < 1.0, msg="gnss_bias_share must be in [0, 1)")
         need(self.gnss_bias_tau_s > 0, msg="gnss_bias_tau_s must be positive seconds")
 
     def kernel(self) -> dict[str, float]:
-        return {"gnss_floor": self.gnss_floor, "gnss_scale_cap": self.gnss_scale_cap}
+        return {"gnss_floor": self.gnss_floor}
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,5 @@
-"""The opt-in along-track slow GNSS error (``gnss_along_inflate``) and the per-fix scale cap
-(``gnss_scale_cap``): the covariance model, its equivalence to the isotropic one off a straight, and a
-straight walk whose fixes drift ahead of the walker."""
+"""The opt-in along-track slow GNSS error (``gnss_along_inflate``): the covariance model, its equivalence to
+the isotropic one off a straight, and a straight walk whose fixes drift ahead of the walker."""
 
 from __future__ import annotations
 
@@ -11,7 +10,6 @@ import pytest
 
 from navpdr.errors import ConfigError
 from navpdr.matching import MatchConfig
-from navpdr.matching import _kernels as K
 from navpdr.matching.filter import ParticleFilter
 from navpdr.matching.gnss_along import AlongTrackGnss
 from navpdr.matching.graph import MatchGraph
@@ -70,21 +68,9 @@ def test_off_a_straight_it_is_the_isotropic_model(net, g) -> None:  # type: igno
 
 
 def test_the_opt_in_fields_are_checked() -> None:
-    for bad in ({"gnss_along_inflate": 0.5}, {"gnss_straight_steps": 0}, {"gnss_straight_deg": 0.0},
-                {"gnss_scale_cap": -0.1}):  # fmt: skip
+    for bad in ({"gnss_along_inflate": 0.5}, {"gnss_straight_steps": 0}, {"gnss_straight_deg": 0.0}):
         with pytest.raises(ConfigError, match=r"\(gnss\)"):
             MatchConfig().updated(**bad)
-
-
-def test_the_fix_exponent_caps_the_scale_pull() -> None:
-    base = np.full(4, 0.25)
-    scale = np.array([0.9, 1.0, 1.1, 1.2])
-    logf = np.log(np.array([0.01, 0.1, 1.0, 1.0]))  # the fix favours the long scales
-    assert K._fix_exponent(base, logf, scale, 1.0) == 1.0  # a loose cap: the whole fix
-    a = K._fix_exponent(base, logf, scale, 0.02)
-    assert 0.0 < a < 1.0
-    w = base * np.exp(a * logf)
-    assert float(np.dot(w, scale) / w.sum()) - 1.05 == pytest.approx(0.02, abs=1e-4)
 
 
 def _scale_after_drifting_fixes(g, tr, xy0, seed: int, **cfg: float) -> float:  # type: ignore[no-untyped-def]
