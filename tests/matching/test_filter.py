@@ -12,18 +12,8 @@ from navpdr.matching import MatchConfig
 from navpdr.matching import _kernels as K
 from navpdr.matching.filter import CadenceTracker, History, ParticleFilter, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
-from tests.matching.nets import grid_network, node, walk_path
+from tests.matching.nets import node, walk_path
 from tests.matching.test_graph import curved_network
-
-
-@pytest.fixture(scope="module")
-def net():  # type: ignore[no-untyped-def]
-    return grid_network()
-
-
-@pytest.fixture(scope="module")
-def g(net) -> MatchGraph:  # type: ignore[no-untyped-def]
-    return MatchGraph.from_network(net)
 
 
 def run(g: MatchGraph, cfg: MatchConfig, track, start_xy, fixes=None) -> History:  # type: ignore[no-untyped-def]

@@ -12,18 +12,7 @@ from navpdr.errors import ConfigError
 from navpdr.matching import MatchConfig
 from navpdr.matching.filter import ParticleFilter
 from navpdr.matching.gnss_along import AlongTrackGnss
-from navpdr.matching.graph import MatchGraph
-from tests.matching.nets import grid_network, node, walk_path
-
-
-@pytest.fixture(scope="module")
-def net():  # type: ignore[no-untyped-def]
-    return grid_network()
-
-
-@pytest.fixture(scope="module")
-def g(net) -> MatchGraph:  # type: ignore[no-untyped-def]
-    return MatchGraph.from_network(net)
+from tests.matching.nets import node, walk_path
 
 
 def _along(inflate: float, headings_deg: list[float], **cfg: float) -> AlongTrackGnss:

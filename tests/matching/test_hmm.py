@@ -18,11 +18,6 @@ from tests.matching.nets import grid_network, node, position_error_m, walk_path
 HMM = MatchConfig().updated(method="hmm")
 
 
-@pytest.fixture(scope="module")
-def net():  # type: ignore[no-untyped-def]
-    return grid_network()
-
-
 #: Steps whose true position is within this many metres of a node are not judged: the along-street
 #: position is only as good as the step length, so either edge there may be the matcher's.
 NEAR_NODE_M = 2.5

@@ -23,11 +23,6 @@ from navpdr.walk import Positions
 from tests.matching.nets import grid_network, node, position_error_m, walk_path
 
 
-@pytest.fixture(scope="module")
-def net():  # type: ignore[no-untyped-def]
-    return grid_network()
-
-
 def streets(res) -> list[str]:  # type: ignore[no-untyped-def]
     out: list[str] = []
     for s in res.street:

@@ -18,12 +18,7 @@ from navpdr.matching.graph import MatchGraph
 from navpdr.matching.online import MatchSession, match_track_online
 from navpdr.walk import Positions
 from tests.conftest import ROOT
-from tests.matching.nets import grid_network, node, walk_path
-
-
-@pytest.fixture(scope="module")
-def net():  # type: ignore[no-untyped-def]
-    return grid_network()
+from tests.matching.nets import node, walk_path
 
 
 def streets(res) -> list[str]:  # type: ignore[no-untyped-def]
