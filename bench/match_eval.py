@@ -28,8 +28,9 @@ edge carry a warning (and how many above it do).
 the matcher's own figures, independent of the PDR's quality. One filter seed's p95 on a map can be luck
 (kusatsu's ranged 3.6–6.0 m over 5 seeds), so ``--seeds N`` matches every walk N times, pools all runs in
 the tables and prints each seed's p95 with their mean, sd and range. The JSON report goes to
-bench/out/match_eval-<pdr>.json (``-oracle-NAME`` appended with ``--oracle NAME``, and the set's folder name
-for a set other than evalset-flat).
+bench/out/match_eval-<pdr>.json (``-oracle-NAME`` appended with ``--oracle NAME``, the set's folder name
+for a set other than evalset-flat, and ``-config-`` with the first 8 hex digits of the overrides' SHA-1 for
+``--config``, whose text the report keeps).
 Under each map's whole-walk row: how far the step scale the matcher found (the median of its per-step scales)
 is from the walk's true one (true distance / PDR distance, :func:`true_scale_track`), and how far the PDR's own
 is from 1. ``--oracle scale`` measures how much of the error is the step scale: each walk's PDR track is rescaled to its
@@ -44,6 +45,7 @@ a matcher whose scale prior is N(1, SD), its usual drift kept. ``--config`` over
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
@@ -532,6 +534,9 @@ def main(argv: list[str] | None = None) -> int:
     tag = a.pdr + (f"-oracle-{a.oracle}" if a.oracle else "")
     tag += "" if a.set.name == "evalset-flat" else f"-{a.set.name}"  # another set's report does not overwrite
     tag = tag.replace(":", "-").replace("=", "-").replace(",", "-")
+    if a.config:  # an experiment's report does not overwrite the default's
+        report["config"] = a.config
+        tag += "-config-" + hashlib.sha1(a.config.encode("utf-8")).hexdigest()[:8]
     (out / f"match_eval-{tag}.json").write_text(json.dumps(report, indent=1, default=float) + "\n", encoding="utf-8")
     return 0
 
