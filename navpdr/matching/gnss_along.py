@@ -18,6 +18,7 @@ from collections import deque
 import numpy as np
 import numpy.typing as npt
 
+from navpdr.geo import angle_diff_deg
 from navpdr.matching.config import Gnss
 
 FloatArray = npt.NDArray[np.float64]
@@ -30,11 +31,6 @@ def _mean_bearing_deg(headings_deg: list[float]) -> float:
     """Circular mean (degrees from north) of bearings in degrees."""
     r = np.radians(np.asarray(headings_deg, dtype=np.float64))
     return math.degrees(math.atan2(float(np.sin(r).sum()), float(np.cos(r).sum())))
-
-
-def _angle_diff_deg(a_deg: float, b_deg: float) -> float:
-    """|a − b| wrapped to [0, 180] degrees."""
-    return abs((a_deg - b_deg + 180.0) % 360.0 - 180.0)
 
 
 class AlongTrackGnss:
@@ -62,7 +58,7 @@ class AlongTrackGnss:
         if len(h) < 2 * n:
             return math.nan
         old, new = _mean_bearing_deg(h[:n]), _mean_bearing_deg(h[n:])
-        if _angle_diff_deg(old, new) >= self.cfg.gnss_straight_deg:
+        if abs(float(angle_diff_deg(old, new))) >= self.cfg.gnss_straight_deg:
             return math.nan
         return _mean_bearing_deg(h)
 
