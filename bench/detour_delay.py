@@ -2,7 +2,7 @@
 guide's rule fired, and what held it.
 
 ``python -m bench.detour_delay DIR [DIR ...] [--all] [--rule new|heading [--heading-past-m M]
-[--heading-recent-m M] [--heading-lead-per-m R]] [--onset-jump S [--onset-jump-answers K]]``
+[--heading-recent-m M]]``
 
 Each DIR holds the walks ``python -m bench.guidance_eval --record DIR`` pickled (see ``bench.offroute_eval``). For
 every detour walk, in true steps after the walker left the route (the delay ``bench.guidance_eval`` counts: the
@@ -12,16 +12,14 @@ true steps from leaving to the pushed step of the answer):
   farther than ``off_route_grace_m`` from the route (``Guide.route_distance_m``, on the first route);
 * ``streak``: the first answer ending ``off_route_streak`` answers in a row with ``off_route_mass`` off;
 * ``delay``: the guide's alarm (``--rule``: the default guide, or the heading test, by default with i21k's 4 m
-  gate and 3 m window, and with i21n's allowance on a straight by ``--heading-lead-per-m``), every answer
-  replayed with its re-plans; with ``--onset-jump`` the rule's departure also by a jump (i21n,
-  ``GuideConfig.off_route_onset_jump``);
+  gate and 3 m window), every answer replayed with its re-plans;
 * ``along``: the last answer before leaving, its matched progress minus the walker's true progress at the
   step it places (metres along the route; positive: the answer ran ahead, the step scale's error);
 * ``err10``: metres between the matched point and the walker at the last answer within 10 steps of leaving;
 * the relaxed rules' delays, each one constant of the rule replayed changed: ``streak 1``, ``grace 0``,
   ``mass 0.8``, ``no onset`` (the departure not asked: the streak alone fires);
 * the detour's geometry: ``straight`` metres of route before the detour node from the last route node turning
-  by STRAIGHT_TURN_DEG or more (``Guide.straight_before_m``), ``route`` and ``exit`` the turn angles there
+  by STRAIGHT_TURN_DEG or more (:func:`straight_before_m`), ``route`` and ``exit`` the turn angles there
   (degrees, positive right) onto the route's next leg and onto the detour's first edge.
 
 Each detour alarmed late (more than WITHIN steps after leaving, or never; as ``bench.guidance_eval`` counts it,
@@ -49,10 +47,14 @@ from bench.answer_lead import walk_rows
 from bench.guidance_eval import _net
 from bench.offroute_eval import WITHIN, Walk, _answer_error, _answered_t, load, outcome, replay
 from navpdr.navigation.guidance import Guide, GuideConfig
-from navpdr.navigation.route import turn_at
+from navpdr.navigation.route import Route, turn_at
+from navpdr.network.walknetwork import WalkNetwork
 
 #: An answer this far (metres along the route) behind or ahead of the walker at leaving is the step scale's.
 SCALE_M = 3.0
+#: A route node where the route turns by at least this (degrees) ends a straight (the matcher's along-track error
+#: is corrected at a turn).
+STRAIGHT_TURN_DEG = 30.0
 
 
 #: The relaxed rules: one constant of the rule replayed changed at a time.
@@ -124,6 +126,16 @@ def _along_at_leave(w: Walk) -> float:
     return float(r["answer"][sel[-1]] - r["true_ans"][sel[-1]]) if sel.size else math.nan
 
 
+def straight_before_m(net: WalkNetwork, route: Route, k: int) -> float:
+    """Metres of ``route`` from the last route node before ``route.nodes[k]`` where the route turns by at least
+    STRAIGHT_TURN_DEG (or from the route's start) to ``route.nodes[k]``."""
+    along = np.asarray(route.edge_start_m, dtype=np.float64)[1 : len(route.nodes) + 1]
+    angle = [turn_at(net, int(n), int(route.edges[j]), int(route.edges[j + 1])) for j, n in enumerate(route.nodes)]
+    turns = np.flatnonzero(np.abs(np.asarray(angle, dtype=np.float64)) >= STRAIGHT_TURN_DEG)
+    before = turns[turns < k]
+    return float(along[k] - (along[before[-1]] if before.size else 0.0))
+
+
 def geometry(w: Walk) -> tuple[float, float, float]:
     """(metres of straight route before the detour node, the route's turn there, the detour's; degrees)."""
     net, route = _net(w.map), w.rec["first_route"]
@@ -132,7 +144,7 @@ def geometry(w: Walk) -> tuple[float, float, float]:
     if node not in route.nodes:
         return math.nan, math.nan, math.nan
     k = route.nodes.index(node)
-    straight = Guide(net, route, GuideConfig()).straight_before_m(k)
+    straight = straight_before_m(net, route, k)
     return straight, turn_at(net, node, into, int(route.edges[k + 1])), turn_at(net, node, into, exit_)
 
 
@@ -226,18 +238,10 @@ def main() -> None:
                     help="with --rule heading: GuideConfig.off_route_heading_past_m (default i21k's 4)")  # fmt: skip
     ap.add_argument("--heading-recent-m", type=float, default=3.0, metavar="M",
                     help="with --rule heading: GuideConfig.off_route_heading_recent_m (default i21k's 3)")  # fmt: skip
-    ap.add_argument("--heading-lead-per-m", type=float, default=0.0, metavar="R",
-                    help="with --rule heading: GuideConfig.off_route_heading_lead_per_m (i21n; default 0)")  # fmt: skip
-    ap.add_argument("--onset-jump", type=float, default=0.0, metavar="S",
-                    help="GuideConfig.off_route_onset_jump on the rule (i21n; default 0: off)")  # fmt: skip
-    ap.add_argument("--onset-jump-answers", type=int, default=2, metavar="K",
-                    help="GuideConfig.off_route_onset_jump_answers (default 2)")  # fmt: skip
     args = ap.parse_args()
     heading = replace(GuideConfig(), off_route_heading_test=True, off_route_heading_past_m=args.heading_past_m,
-                      off_route_heading_recent_m=args.heading_recent_m,
-                      off_route_heading_lead_per_m=args.heading_lead_per_m)  # fmt: skip
-    rule = replace(heading if args.rule == "heading" else GuideConfig(), off_route_onset_jump=args.onset_jump,
-                   off_route_onset_jump_answers=args.onset_jump_answers)  # fmt: skip
+                      off_route_heading_recent_m=args.heading_recent_m)  # fmt: skip
+    rule = heading if args.rule == "heading" else GuideConfig()
     report(load(args.dirs), rule, args.all)
 
 

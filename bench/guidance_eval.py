@@ -328,16 +328,12 @@ def replay(live: Any, walk: Any) -> list[float]:
 def run_walk(
     job: tuple[str, str, int, bool, str]
     | tuple[str, str, int, bool, str, str, bool, float, float]
-    | tuple[str, str, int, bool, str, str, bool, float, float, str]
-    | tuple[str, str, int, bool, str, str, bool, float, float, str, float]
-    | tuple[str, str, int, bool, str, str, bool, float, float, str, float, float, int],
+    | tuple[str, str, int, bool, str, str, bool, float, float, str],
 ) -> Outcome:
     """Simulate and replay one walk (``kind`` "follow" or "detour"; ``pdr`` "stream" or "batch"; optionally
     a directory to ``--record`` the walk's answers in ("" for none), whether the guide runs the heading
     test, ``--heading-test``, its gate on the metres walked past the node, ``--heading-past-m``, its
-    newest-metres window, ``--heading-recent-m``, the matcher's ``--config`` overrides, key=value,..., and the
-    gate's allowance on a straight, ``--heading-lead-per-m``, and the onset by a jump, ``--onset-jump`` and
-    ``--onset-jump-answers``)."""
+    newest-metres window, ``--heading-recent-m``, and the matcher's ``--config`` overrides, key=value,...)."""
     from navpdr.sim import SimConfig, simulate
     from navpdr.sim.route import route_from_nodes
 
@@ -346,9 +342,9 @@ def run_walk(
     past_m = float(job[7]) if len(job) > 7 else 0.0
     recent_m = float(job[8]) if len(job) > 8 else 0.0
     on = len(job) > 6 and bool(job[6])
-    rest = tuple(job)[9:]  # the matcher's --config, then the allowance and the jump
-    match_cfg = _match_config(str(rest[0])) if rest else None
-    guide_cfg = _guide_config(on, past_m, recent_m, *rest[1:4])  # type: ignore[arg-type]
+    overrides = tuple(job)[9:]
+    match_cfg = _match_config(str(overrides[0])) if overrides else None
+    guide_cfg = _guide_config(on, past_m, recent_m)
     net = _net(name)
     rng = np.random.default_rng([seed, 0x6775_6964])
     if kind == "follow":
@@ -380,17 +376,13 @@ def run_walk(
     return out
 
 
-def _guide_config(heading_test: bool, past_m: float, recent_m: float, lead_per_m: float = 0.0, jump: float = 0.0,
-                  jump_answers: int = 2) -> GuideConfig | None:  # fmt: skip
-    """The live session's GuideConfig: the heading test (with its gate ``past_m``, window ``recent_m`` and
-    allowance ``lead_per_m``) when ``heading_test``, the onset by a jump ``jump`` over ``jump_answers``; None for
-    the default guide."""
+def _guide_config(heading_test: bool, past_m: float, recent_m: float) -> GuideConfig | None:
+    """The live session's GuideConfig: the heading test with its gate ``past_m`` and window ``recent_m`` when
+    ``heading_test``, else the guide without it; None for the default guide."""
     fields: dict[str, Any] = dict(NO_HEADING_TEST)
     if heading_test:
         fields.update(off_route_heading_test=True, off_route_heading_past_m=past_m,
-                      off_route_heading_recent_m=recent_m, off_route_heading_lead_per_m=lead_per_m)  # fmt: skip
-    if jump:
-        fields.update(off_route_onset_jump=jump, off_route_onset_jump_answers=int(jump_answers))
+                      off_route_heading_recent_m=recent_m)  # fmt: skip
     cfg = GuideConfig(**fields)
     return None if cfg == GuideConfig() else cfg
 
@@ -681,15 +673,6 @@ def main() -> None:
     ap.add_argument("--heading-recent-m", type=float, default=GuideConfig().off_route_heading_recent_m, metavar="M",
                     help="with the heading test: the mean heading over the newest M metres of steps only "
                     "(GuideConfig.off_route_heading_recent_m; 0: all since the mark)")  # fmt: skip
-    ap.add_argument("--heading-lead-per-m", type=float, default=0.0, metavar="R",
-                    help="with the heading test: the gate grows by R metres per metre of straight route before "
-                    "the node when the off-route weight went straight on "
-                    "(GuideConfig.off_route_heading_lead_per_m)")  # fmt: skip
-    ap.add_argument("--onset-jump", type=float, default=0.0, metavar="S",
-                    help="the off-route test's departure also by a rise of S of the share off the route "
-                    "(GuideConfig.off_route_onset_jump; 0: off)")  # fmt: skip
-    ap.add_argument("--onset-jump-answers", type=int, default=2, metavar="K",
-                    help="with --onset-jump: within K answers (GuideConfig.off_route_onset_jump_answers)")  # fmt: skip
     ap.add_argument("--config", default="", help="MatchConfig overrides of the live matcher: key=value,key=value")
     ap.add_argument("--independent", action="store_true", help="the old check on ../shared/data/sim-independent")
     ap.add_argument("--report", type=Path, help="only report the walks of a --json file (no simulation), e.g. "
@@ -706,8 +689,7 @@ def main() -> None:
         raise SystemExit("bench.guidance_eval: keep it bounded: walks, detours 0..500 per map, jobs 1..8")
     maps = args.map or list(MAPS)
     rec = ("" if args.record is None else str(args.record), args.heading_test, args.heading_past_m,
-           args.heading_recent_m, args.config, args.heading_lead_per_m, args.onset_jump,
-           args.onset_jump_answers)  # fmt: skip
+           args.heading_recent_m, args.config)  # fmt: skip
     jobs = [(k, m, SEED_BASE[m] + 1000 * args.seed + off + i, args.tune, args.pdr, *rec) for m in maps
             for k, n, off in (("follow", args.walks, 0), ("detour", args.detours, 500)) for i in range(n)]  # fmt: skip
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -716,9 +698,7 @@ def main() -> None:
           f"{args.detours} detour walks per map, set --seed {args.seed}, --pdr {args.pdr}, "
           f"heading test {'on' if args.heading_test else 'off'}"
           f"{f', past_m {args.heading_past_m:g}' if args.heading_test and args.heading_past_m else ''}"
-          f"{f', recent_m {args.heading_recent_m:g}' if args.heading_test and args.heading_recent_m else ''}"
-          f"{f', lead_per_m {args.heading_lead_per_m:g}' if args.heading_test and args.heading_lead_per_m else ''}"
-          f"{f', onset jump {args.onset_jump:g} in {args.onset_jump_answers}' if args.onset_jump else ''}, "
+          f"{f', recent_m {args.heading_recent_m:g}' if args.heading_test and args.heading_recent_m else ''}, "
           f"{f'matcher --config {args.config}, ' if args.config else ''}commit {commit}")  # fmt: skip
     with ProcessPoolExecutor(args.jobs) as ex:
         rows = list(ex.map(run_walk, jobs))

@@ -1,7 +1,7 @@
 """Off-route alarms on recorded guidance walks: why each false or late alarm happened, and other rules replayed.
 
 ``python -m bench.offroute_eval DIR [DIR ...] [--classify] [--grid] [--grid-node] [--grid-heading] [--grid-recent]
-[--grid-lead] [--rule old|new|node|heading [--heading-past-m M] [--heading-recent-m M] [--heading-lead-per-m R]]``
+[--rule old|new|node|heading [--heading-past-m M] [--heading-recent-m M]]``
 
 Each DIR holds the walks ``python -m bench.guidance_eval --record DIR`` pickled (every answer on the first route
 with the filter's posterior, compacted per 0.25 m of edge, and the walk's truth). The guide does not feed back
@@ -31,8 +31,6 @@ the PDR heading test's settings (``GuideConfig.off_route_heading_*``, i21i), eac
 included); it needs recordings made since the heading test (they keep the stream PDR's steps); ``--rule
 heading`` replays HEADING_RULE (with ``--heading-past-m`` and ``--heading-recent-m`` on it). ``--grid-recent``
 replays RECENT_GRID, the newest-metres heading window (i21k) with and without the gate, on HEADING_RULE.
-``--grid-lead`` replays LEAD_GRID, the gate's allowance for an answer running ahead on a straight (i21n), with
-and without i21j's gate, on HEADING_RULE with i21k's 3 m window (``--heading-lead-per-m`` for ``--rule heading``).
 """
 
 from __future__ import annotations
@@ -313,7 +311,7 @@ _WALKS: list[Walk] = []  # the walks --grid-heading's worker processes inherit (
 
 
 def _score_setting(setting: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    return setting, score(_WALKS, replace(PLAIN, **{"off_route_heading_test": True, **setting}))
+    return setting, score(_WALKS, replace(PLAIN, off_route_heading_test=True, **setting))
 
 
 def _gated(setting: dict[str, Any]) -> bool:
@@ -356,47 +354,6 @@ def grid_recent(walks: list[Walk], jobs: int = 2) -> None:
     run_heading_settings(walks, settings, jobs)
 
 
-#: --grid-lead: the gate's allowance for an answer running ahead on a straight (i21n,
-#: ``GuideConfig.off_route_heading_lead_per_m``; 0: none), with and without i21j's fixed gate, on i21k's window.
-LEAD_GRID: dict[str, tuple[Any, ...]] = {
-    "off_route_heading_lead_per_m": (0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.15),
-    "off_route_heading_past_m": (0.0, 2.0, 4.0),
-    "off_route_heading_recent_m": (3.0,),
-}
-
-
-def grid_lead(walks: list[Walk], jobs: int = 2) -> None:
-    """Per LEAD_GRID setting (on HEADING_RULE), replayed on every answer: as :func:`grid_heading`."""
-    import itertools
-
-    keys = list(LEAD_GRID)
-    settings = [dict(zip(keys, v, strict=True)) for v in itertools.product(*LEAD_GRID.values())]
-    run_heading_settings(walks, settings, jobs)
-
-
-#: --grid-jump: the onset by a jump (i21n, ``GuideConfig.off_route_onset_jump`` / ``_answers``; 0: off), on the
-#: default guide (heading test off) and on i21k's heading test (4 m gate, 3 m window).
-JUMP_GRID: dict[str, tuple[Any, ...]] = {
-    "off_route_onset_jump": (0.0, 0.5, 0.6, 0.7, 0.8),
-    "off_route_onset_jump_answers": (1, 2, 3),
-    "off_route_heading_test": (False, True),
-}
-
-
-def grid_jump(walks: list[Walk], jobs: int = 2) -> None:
-    """Per JUMP_GRID setting, replayed on every answer: as :func:`grid_heading` (the heading test, when on, with
-    i21k's 4 m gate and 3 m window)."""
-    import itertools
-
-    keys = list(JUMP_GRID)
-    settings = [dict(zip(keys, v, strict=True)) for v in itertools.product(*JUMP_GRID.values())]
-    settings = [s for s in settings if s["off_route_onset_jump"] or s["off_route_onset_jump_answers"] == 2]
-    for s in settings:
-        if s["off_route_heading_test"]:
-            s.update(off_route_heading_past_m=4.0, off_route_heading_recent_m=3.0)
-    run_heading_settings(walks, settings, jobs)
-
-
 def run_heading_settings(walks: list[Walk], settings: list[dict[str, Any]], jobs: int = 2) -> None:
     """Score each setting of the heading test (:func:`score`, in ``jobs`` processes) and print the best 40 by
     clean + within − never, then the default guide's row."""
@@ -416,10 +373,7 @@ def run_heading_settings(walks: list[Walk], settings: list[dict[str, Any]], jobs
 
     ranked = sorted(rows, key=lambda r: (-(r[1]["clean"] + r[1]["within_clean"] - r[1]["never"]), -r[1]["clean"]))
     for setting, r in ranked[:40]:
-        named = " ".join(
-            f"{k.removeprefix('off_route_heading_').removeprefix('off_route_')}={v}" for k, v in setting.items()
-        )
-        print(f"  {line(r)}  {named}")
+        print(f"  {line(r)}  " + " ".join(f"{k.removeprefix('off_route_heading_')}={v}" for k, v in setting.items()))
     print(f"  {line(base)}  the guide without the heading test (the default before i21n)")
 
 
@@ -503,9 +457,7 @@ def main() -> None:
     ap.add_argument("--grid-node", action="store_true", help="replay NODE_GRID (the departure at a route node)")
     ap.add_argument("--grid-heading", action="store_true", help="replay HEADING_GRID (the PDR heading test)")
     ap.add_argument("--grid-recent", action="store_true", help="replay RECENT_GRID (the newest-metres window)")
-    ap.add_argument("--grid-lead", action="store_true", help="replay LEAD_GRID (the gate's allowance on a straight)")
-    ap.add_argument("--grid-jump", action="store_true", help="replay JUMP_GRID (the onset by a jump)")
-    ap.add_argument("--jobs", type=int, default=2, help="processes for --grid-heading, --grid-recent, --grid-lead")
+    ap.add_argument("--jobs", type=int, default=2, help="processes for --grid-heading and --grid-recent")
     rules = ("old: i21b-i21d; new: the default guide; node: i21g's departure at a node, not the default; heading: "
              "the PDR heading test (HEADING_RULE)")  # fmt: skip
     ap.add_argument("--rule", choices=("old", "new", "node", "heading"), default="new",
@@ -514,14 +466,11 @@ def main() -> None:
                     help="with --rule heading: GuideConfig.off_route_heading_past_m (i21j's gate)")  # fmt: skip
     ap.add_argument("--heading-recent-m", type=float, default=0.0, metavar="M",
                     help="with --rule heading: GuideConfig.off_route_heading_recent_m (i21k's window)")  # fmt: skip
-    ap.add_argument("--heading-lead-per-m", type=float, default=0.0, metavar="R",
-                    help="with --rule heading: GuideConfig.off_route_heading_lead_per_m (i21n)")  # fmt: skip
     args = ap.parse_args()
     walks = load(args.dirs)
     old = replace(PLAIN, off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
     heading = replace(HEADING_RULE, off_route_heading_past_m=args.heading_past_m,
-                      off_route_heading_recent_m=args.heading_recent_m,
-                      off_route_heading_lead_per_m=args.heading_lead_per_m)  # fmt: skip
+                      off_route_heading_recent_m=args.heading_recent_m)  # fmt: skip
     cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": heading}[args.rule]
     r = score(walks, cfg)
     d = r["delays"]
@@ -529,7 +478,7 @@ def main() -> None:
           f"detours alarmed within {WITHIN} steps {r['within']}/{r['detours']} (with no false alarm before "
           f"{r['within_clean']}), never {r['never']}; delay p50 {np.median(d) if d else math.nan:g}, "
           f"all {d}")  # fmt: skip
-    grids = (args.grid, args.grid_node, args.grid_heading, args.grid_recent, args.grid_lead, args.grid_jump)
+    grids = (args.grid, args.grid_node, args.grid_heading, args.grid_recent)
     if args.classify and not any(grids):
         report_causes(walks, cfg)
     if args.grid:
@@ -540,10 +489,6 @@ def main() -> None:
         grid_heading(walks, args.jobs)
     if args.grid_recent:
         grid_recent(walks, args.jobs)
-    if args.grid_lead:
-        grid_lead(walks, args.jobs)
-    if args.grid_jump:
-        grid_jump(walks, args.jobs)
 
 
 if __name__ == "__main__":

@@ -16,10 +16,9 @@ along it, support) one step at a time:
   (:func:`off_route_alarm`): at least ``off_route_mass`` of its weight lies off the route (farther than
   ``off_route_grace_m`` from it along the graph) for ``off_route_streak`` answers in a row, *and* just before
   that streak the filter held the walker on the route (at most ``off_route_onset_share`` off it on one of
-  the ``off_route_onset_answers`` answers before, or with ``off_route_onset_jump`` the share jumped by that
-  much within ``off_route_onset_jump_answers`` answers there): the weight moved off the route at once, as it
-  does when a walker takes another exit, not by the slow creep of a filter losing the walker. When the weight
-  left at a route node near the walker onto another edge, the departure can be judged with settings of its own
+  the ``off_route_onset_answers`` answers before): the weight moved off the route at once, as it does when a
+  walker takes another exit, not by the slow creep of a filter losing the walker. When the weight left at a
+  route node near the walker onto another edge, the departure can be judged with settings of its own
   (``off_route_node_*``; by default the same as any departure's). With the PDR's heading since the walker
   was matched at a route intersection (:class:`PdrHeading`, ``off_route_heading_test``), a departure there
   is confirmed sooner when that heading agrees with the way the off-route weight went and not with the
@@ -47,15 +46,11 @@ import numpy.typing as npt
 
 from navpdr.errors import ConfigError
 from navpdr.geo import angle_diff_deg
-from navpdr.navigation.route import Route, RoutePoint, instruction_text, plan_route, say_distance, turn_at
+from navpdr.navigation.route import Route, RoutePoint, instruction_text, plan_route, say_distance
 from navpdr.network.walknetwork import WalkNetwork
 
 #: Graph distances from the route beyond this (metres) are not worked out: they count as infinitely far.
 ROUTE_DIST_LIMIT_M = 200.0
-
-#: A route node where the route turns by at least this (degrees) ends a straight for
-#: ``GuideConfig.off_route_heading_lead_per_m``: the matcher's along-track error is corrected at a turn.
-STRAIGHT_TURN_DEG = 30.0
 
 #: The ``GuideConfig`` fields that turn the PDR heading test off: the off-route hypothesis test alone (i21e), the
 #: default guide before i21n. ``GuideConfig(**NO_HEADING_TEST)`` is that guide.
@@ -93,10 +88,7 @@ class GuideConfig:
     the share (0..1) of posterior weight off the route that counts as an off-route answer, ``off_route_streak``
     such answers in a row, ``off_route_onset_answers`` and ``off_route_onset_share`` the departure (one of
     that many answers before the streak with at most that share off the route; 0 answers: not asked),
-    ``off_route_persist_steps`` a streak that fires without a departure (0: none); ``off_route_onset_jump`` (0:
-    off) also counts as the departure a rise of at least that share (0..1) within ``off_route_onset_jump_answers``
-    answers, ending on one of the onset answers or the streak's first (the weight jumped off the route from a
-    share it had held, e.g. a part standing on a way beside it); ``off_route_grace_m`` metres
+    ``off_route_persist_steps`` a streak that fires without a departure (0: none); ``off_route_grace_m`` metres
     from the route (along the graph) that still count as on it (the matcher's position runs a little past a
     node before it follows the turn). Without a posterior: ``off_route_steps`` consecutive off-route answers
     whose matcher support (0..1) is at least ``min_support``. ``arrive_radius_m`` metres;
@@ -128,12 +120,7 @@ class GuideConfig:
     a turning node ahead of a walker whose heading is still the straight-in approach.
     ``off_route_heading_recent_m`` (0: all of them) takes the mean heading over only the newest that many metres
     of those steps (the step straddling the window's start counts with its part inside), so the straight-in
-    steps walked before the node do not outweigh a turn after it.
-    ``off_route_heading_lead_per_m`` (0: none) widens that gate when the off-route weight went straight on from the
-    route's leg into the node (within ``off_route_heading_agree_deg`` of it): by this many metres per metre of route
-    from the last route node where the route turns by at least STRAIGHT_TURN_DEG (or from the route's start) to
-    the marked node, the along-track error the matcher's step scale builds up on a straight, so that an answer
-    running ahead of a walker still coming straight in is not read as "went straight on"."""
+    steps walked before the node do not outweigh a turn after it."""
 
     # off_route_steps, off_route_settle_steps: chosen with ``python -m bench.guidance_eval --seed 1 --tune`` (at
     # i21b); off_route_grace_m, off_route_mass, off_route_streak, off_route_onset_* and off_route_persist_steps
@@ -149,11 +136,6 @@ class GuideConfig:
     off_route_onset_answers: int = 4
     off_route_onset_share: float = 0.1
     off_route_persist_steps: int = 30
-    # the onset by a jump (i21n): 0 = off (i21e's onset unchanged). 0.6 within 2 answers was chosen with ``python -m
-    # bench.offroute_eval --grid-jump`` on the --seed 1 and 3 walks (the strictest of the tied settings); off by
-    # default: on the held-out --seed 0 walks it brought no detour into time (docs/server.md, i21n)
-    off_route_onset_jump: float = 0.0
-    off_route_onset_jump_answers: int = 2
     # the departure at a route node (i21g): the defaults make it the same test as any departure (i21e). The settings
     # chosen with ``python -m bench.offroute_eval --grid-node`` on the --seed 1 and 3 walks (node_mass 0.9,
     # node_onset_share 0.4: more detours within 10 steps there at no cost) raised more false alarms on the held-out
@@ -189,10 +171,6 @@ class GuideConfig:
     # --grid-recent`` on the --seed 1 and 3 walks (every window ties there; docs/server.md, i21k)
     off_route_heading_past_m: float = 4.0
     off_route_heading_recent_m: float = 3.0
-    # the gate's allowance for the answer running ahead on a straight (i21n): 0 = off (i21j's gate unchanged).
-    # Measured with ``python -m bench.offroute_eval --grid-lead`` on the --seed 1 and 3 walks: every allowance that
-    # would matter delays straight-on detours at a route turn past 10 steps (docs/server.md, i21n)
-    off_route_heading_lead_per_m: float = 0.0
     # then_within_m and announce_ahead_s: chosen with ``python -m bench.guidance_eval --seed 1 --tune --pdr batch``
     # and ``--pdr stream`` (the most instructions announced before their node over both, docs/server.md)
     then_within_m: float = 30.0
@@ -207,14 +185,12 @@ class GuideConfig:
         if not (isinstance(self.off_route_streak, int) and self.off_route_streak >= 1):
             raise ConfigError(f"off_route_streak must be a whole number >= 1, got {self.off_route_streak!r}")
         for name in ("off_route_settle_steps", "off_route_onset_answers", "off_route_persist_steps",
-                     "off_route_node_streak", "off_route_node_onset_answers", "off_route_heading_streak",
-                     "off_route_onset_jump_answers"):  # fmt: skip
+                     "off_route_node_streak", "off_route_node_onset_answers", "off_route_heading_streak"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 0):
                 raise ConfigError(f"{name} must be a whole number >= 0, got {v!r}")
         for name in ("min_support", "off_route_mass", "off_route_onset_share", "off_route_node_share",
-                     "off_route_node_mass", "off_route_node_onset_share", "off_route_heading_mass",
-                     "off_route_onset_jump"):  # fmt: skip
+                     "off_route_node_mass", "off_route_node_onset_share", "off_route_heading_mass"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"{name} must be within 0..1, got {getattr(self, name)!r}")
         for name in ("arrive_radius_m", "off_route_grace_m", "then_within_m", "announce_ahead_s", "off_route_node_m",
@@ -224,9 +200,6 @@ class GuideConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a number of metres >= 0, got {v!r}")
-        v = self.off_route_heading_lead_per_m
-        if not (math.isfinite(v) and v >= 0):
-            raise ConfigError(f"off_route_heading_lead_per_m must be a number >= 0 (metres per metre), got {v!r}")
         for name in ("off_route_heading_agree_deg", "off_route_heading_margin_deg"):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0 <= v <= 180):
@@ -271,16 +244,14 @@ def off_route_alarm(
     at_node: Sequence[float] | None = None,
     heading: int = HEADING_UNDECIDED,
 ) -> bool:
-    """Whether the off-route test fires on the newest of ``shares`` (the posterior's off-route share at each answer on
-    the current route, oldest first): the share has been at least ``off_route_mass`` for the last
+    """Whether the off-route test fires on the newest of ``shares`` (the posterior's off-route share at each
+    answer on the current route, oldest first): the share has been at least ``off_route_mass`` for the last
     ``off_route_streak`` answers or more (a *streak*), and the walker departed: among the
-    ``off_route_onset_answers`` answers before the streak, one had at most ``off_route_onset_share`` off the route
-    (the weight moved off a route the filter held, as at a real departure, not by a slow creep of a filter that is
-    losing the walker; with ``off_route_onset_jump``, or a rise by that share within
-    ``off_route_onset_jump_answers`` answers there, :func:`onset_jumped`). A streak of ``off_route_persist_steps``
-    fires without a departure (0: never). ``off_route_onset_answers`` 0: the streak alone fires. The streak counts
-    only answers from index ``first`` on (the first route's settling answers are evidence for the onset, not for the
-    streak).
+    ``off_route_onset_answers`` answers before the streak, one had at most ``off_route_onset_share`` off the
+    route (the weight moved off a route the filter held, as at a real departure, not by a slow creep of a
+    filter that is losing the walker). A streak of ``off_route_persist_steps`` fires without a departure
+    (0: never). ``off_route_onset_answers`` 0: the streak alone fires. The streak counts only answers from
+    index ``first`` on (the first route's settling answers are evidence for the onset, not for the streak).
 
     ``at_node`` (aligned with ``shares``): per answer, the share (0..1) of the off-route weight that left the
     route at a route node near the walker onto another edge (:meth:`Guide.node_departure_share`). When it is
@@ -312,22 +283,7 @@ def off_route_alarm(
     if onset == 0 or (cfg.off_route_persist_steps and n >= cfg.off_route_persist_steps):
         return True
     end = len(shares) - n
-    if any(s <= held for s in shares[max(end - onset, 0) : end]):
-        return True
-    return cfg.off_route_onset_jump > 0.0 and onset_jumped(shares, end, onset, cfg)
-
-
-def onset_jumped(shares: Sequence[float], end: int, onset: int, cfg: GuideConfig) -> bool:
-    """Whether the off-route share (``shares``, oldest first) rose by at least ``off_route_onset_jump`` within
-    ``off_route_onset_jump_answers`` answers, the rise ending on one of the ``onset`` answers before index
-    ``end`` (the streak's first answer) or on that answer itself: a departure from a share the filter had held,
-    where :func:`off_route_alarm`'s onset asks for one at most ``off_route_onset_share``."""
-    k = max(cfg.off_route_onset_jump_answers, 1)
-    seq = np.asarray(shares[max(end - onset - k, 0) : end + 1], dtype=np.float64)
-    if seq.size <= k:
-        return False
-    low = np.lib.stride_tricks.sliding_window_view(seq[:-1], k).min(axis=1)  # the k answers before each
-    return bool(np.any(seq[k:] - low >= cfg.off_route_onset_jump - 1e-12))
+    return any(s <= held for s in shares[max(end - onset, 0) : end])
 
 
 @dataclass(frozen=True)
@@ -420,7 +376,6 @@ class Guide:
         self._first = self.cfg.off_route_settle_steps  # the index in shares from which a streak counts
         self._mark: _NodeMark | None = None  # where the heading test's steps start
         self._junctions: tuple[Route, npt.NDArray[np.int64], npt.NDArray[np.float64]] | None = None
-        self._turns: tuple[Route, npt.NDArray[np.int64]] | None = None  # route nodes that end a straight
         #: the heading test's verdict at each answer in ``shares`` (HEADING_*; for replays and tests)
         self.headings: list[int] = []
         self._named: set[int] = set()  # indices of the route's instructions some answer named (next or then)
@@ -588,7 +543,7 @@ class Guide:
         """:func:`heading_verdict` at the marked route node: the PDR heading since it against the route's next
         leg and the bearing from the node to ``where`` (the heaviest off-route edge and offset, see
         :meth:`off_route_share`); HEADING_UNDECIDED without the evidence, and instead of HEADING_DEPARTED while
-        the walker has walked less than :meth:`departure_gate_m` past the node (:meth:`walked_past_node_m`)."""
+        the walker has walked less than ``off_route_heading_past_m`` past the node (:meth:`walked_past_node_m`)."""
         if heading is None or self._mark is None:
             return HEADING_UNDECIDED
         h = self.heading_since_node(heading)
@@ -605,46 +560,11 @@ class Guide:
         else:
             return HEADING_UNDECIDED
         verdict = heading_verdict(h, route_deg, off_deg, self.cfg)
-        if verdict == HEADING_DEPARTED:
-            gate = self.departure_gate_m(k, off_deg)
-            if gate > 0.0:
-                past = self.walked_past_node_m(heading)
-                if past is None or past < gate:
-                    return HEADING_UNDECIDED
+        if verdict == HEADING_DEPARTED and self.cfg.off_route_heading_past_m > 0.0:
+            past = self.walked_past_node_m(heading)
+            if past is None or past < self.cfg.off_route_heading_past_m:
+                return HEADING_UNDECIDED
         return verdict
-
-    def departure_gate_m(self, k: int, off_deg: float) -> float:
-        """Metres the walker must have walked past the route node ``route.nodes[k]`` (by the PDR,
-        :meth:`walked_past_node_m`) before the heading test's "departed" counts: ``off_route_heading_past_m``,
-        plus ``off_route_heading_lead_per_m`` × :meth:`straight_before_m` when ``off_deg`` (degrees clockwise
-        from true north, the bearing from the node to the off-route weight) is within
-        ``off_route_heading_agree_deg`` of the route's leg into the node: straight on, where an answer running
-        ahead of the walker and a detour give the same heading."""
-        cfg = self.cfg
-        gate = cfg.off_route_heading_past_m
-        if cfg.off_route_heading_lead_per_m > 0.0:
-            node = int(self.route.nodes[k])
-            into_deg = (self.network.outgoing_bearing_deg(int(self.route.edges[k]), node) + 180.0) % 360.0
-            if abs(float(angle_diff_deg(off_deg, into_deg))) <= cfg.off_route_heading_agree_deg:
-                gate += cfg.off_route_heading_lead_per_m * self.straight_before_m(k)
-        return gate
-
-    def straight_before_m(self, k: int) -> float:
-        """Metres of route from the last route node before ``route.nodes[k]`` where the route turns by at least
-        STRAIGHT_TURN_DEG (or from the route's start) to ``route.nodes[k]``."""
-        along = np.asarray(self.route.edge_start_m, dtype=np.float64)[1 : len(self.route.nodes) + 1]
-        turns = self._route_turns()
-        before = turns[turns < k]
-        return float(along[k] - (along[before[-1]] if before.size else 0.0))
-
-    def _route_turns(self) -> npt.NDArray[np.int64]:
-        """Indices into ``route.nodes`` where the route turns by at least STRAIGHT_TURN_DEG; cached per route."""
-        if self._turns is None or self._turns[0] is not self.route:
-            r, net = self.route, self.network
-            angle = [turn_at(net, int(n), int(r.edges[j]), int(r.edges[j + 1])) for j, n in enumerate(r.nodes)]
-            k = np.flatnonzero(np.abs(np.asarray(angle, dtype=np.float64)) >= STRAIGHT_TURN_DEG)
-            self._turns = (r, k.astype(np.int64))
-        return self._turns[1]
 
     def _keep_share(self, share: float, node_share: float = 0.0) -> None:
         """Append ``share`` (and ``node_share``, see :meth:`node_departure_share`) to the test's evidence,
@@ -654,8 +574,7 @@ class Guide:
         self.node_shares.append(node_share)
         self.headings.append(HEADING_UNDECIDED)
         onset = max(cfg.off_route_onset_answers, cfg.off_route_node_onset_answers)
-        jump = cfg.off_route_onset_jump_answers if cfg.off_route_onset_jump > 0.0 else 0
-        excess = len(self.shares) - (max(cfg.off_route_persist_steps, cfg.off_route_streak) + onset + jump + 1)
+        excess = len(self.shares) - (max(cfg.off_route_persist_steps, cfg.off_route_streak) + onset + 1)
         if excess > 0:
             del self.shares[:excess]
             del self.node_shares[:excess]

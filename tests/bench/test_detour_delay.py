@@ -1,11 +1,15 @@
-"""bench.detour_delay's classes: the first that applies, on constructed timelines."""
+"""bench.detour_delay's classes: the first that applies, on constructed timelines; the detour's geometry."""
 
 from __future__ import annotations
 
 from dataclasses import replace
 
-from bench.detour_delay import Timeline, classify
+import pytest
+
+from bench.detour_delay import Timeline, classify, straight_before_m
 from navpdr.navigation.guidance import GuideConfig
+from navpdr.navigation.route import route
+from tests.navigation.routenets import latlon, network
 
 #: A detour the filter followed at once, alarmed on its streak.
 QUICK = Timeline("w", 7, False, 4, 5, 7, True, -0.5, 1.0, {}, 6, 100.0, 90.0, 0.0)
@@ -30,3 +34,11 @@ def test_late_classes_in_order() -> None:
     assert classify(replace(late, streak=12), cfg) == "streak"
     assert classify(replace(late, onset_ok=False), cfg) == "onset"
     assert classify(late, cfg) == "other"
+
+
+def test_straight_before_m_runs_from_the_last_route_turn() -> None:
+    """The hand-made route turns left at B (80 m from its start) and right at D: 80 m of straight route before B,
+    100 m before D."""
+    net = network()
+    r = route(net, latlon(20, 0), latlon(150, 100))
+    assert [straight_before_m(net, r, k) for k in range(len(r.nodes))] == pytest.approx([80.0, 100.0])

@@ -19,7 +19,6 @@ from navpdr.navigation.guidance import (
     Posterior,
     heading_verdict,
     off_route_alarm,
-    onset_jumped,
     recent_weight_m,
 )
 from navpdr.navigation.route import route
@@ -530,80 +529,6 @@ def test_a_straight_on_detour_still_alarms_over_the_newest_metres() -> None:
     for c in (cfg, replace(cfg, off_route_heading_past_m=8.0)):
         first = _walk_at_b(net, c, False, SLOW)[0].index(True)
         assert _walk_at_b(net, replace(c, off_route_heading_recent_m=3.0), False, SLOW)[0].index(True) == first
-
-
-# -------------------------------------------------------------------------------- the onset by a jump (i21n)
-#: A detour from a filter that held part of its weight off the route (the kusatsu 43500 shape, docs/server.md
-#: i21n): 0.16 stands on a way beside the route, then all of it leaves at once at B.
-STANDING = [0.16] * 14 + [1.0] * 14
-
-
-def test_onset_jumped_needs_the_rise_within_its_answers() -> None:
-    cfg = GuideConfig(off_route_onset_jump=0.8, off_route_onset_jump_answers=2)
-    standing = [0.16] * 6 + [1.0] * 3
-    assert onset_jumped(standing, 6, 4, cfg)  # 0.16 -> 1.0 at the streak's first answer
-    creep = [0.0] * 4 + [0.09, 0.17, 0.36, 0.65, 0.85, 0.95, 0.97, 0.99]  # a lost filter's creep (i21e)
-    assert not onset_jumped(creep, 9, 4, cfg)  # at most 0.49 within 2 answers
-    assert onset_jumped(creep, 9, 4, replace(cfg, off_route_onset_jump=0.45))
-    assert not onset_jumped(creep, 9, 4, replace(cfg, off_route_onset_jump_answers=1, off_route_onset_jump=0.45))
-    assert not onset_jumped([1.0], 0, 4, cfg)  # nothing before the streak
-    for bad in ({"off_route_onset_jump": 1.5}, {"off_route_onset_jump_answers": -1}):
-        with pytest.raises(ConfigError):
-            GuideConfig(**bad)  # type: ignore[arg-type]
-
-
-def test_off_route_alarm_takes_a_jump_from_a_held_share_as_the_departure() -> None:
-    """i21e's onset wants an answer at most 0.1 off the route before the streak; a jump from 0.16 to 1.0 has
-    none, so the default test waits for its persistence; with the jump rule it fires on the streak."""
-    shares = [0.16] * 10 + [1.0] * 3
-    cfg = GuideConfig()
-    assert not off_route_alarm(shares, cfg)
-    assert off_route_alarm(shares, replace(cfg, off_route_onset_jump=0.8))
-    assert not off_route_alarm(shares[:-1], replace(cfg, off_route_onset_jump=0.8))  # the streak still counts
-
-
-def test_a_detour_from_a_standing_share_alarms_on_its_streak_with_the_jump() -> None:
-    """The walk at B going straight on with 0.16 of the weight off the route before it: no alarm within these
-    answers by default (the persistence is 30), and with the jump rule on the third answer all off."""
-    net = network()
-    base = _without_heading(off_route_settle_steps=0)
-    assert not any(_walk_at_b(net, base, False, STANDING)[0])
-    alarms, g = _walk_at_b(net, replace(base, off_route_onset_jump=0.8), False, STANDING)
-    assert alarms.index(True) == STANDING.index(1.0) + base.off_route_streak - 1 and g.reroutes == 1
-    # the sharp departure from 0 alarms at the same answer with and without the rule
-    sharp = [0.0] * 14 + [1.0] * 14
-    first = _walk_at_b(net, base, False, sharp)[0].index(True)
-    assert _walk_at_b(net, replace(base, off_route_onset_jump=0.8), False, sharp)[0].index(True) == first
-
-
-# ------------------------------------------- the heading gate's allowance for an answer ahead on a straight (i21n)
-def test_straight_before_m_and_the_gate_it_widens() -> None:
-    """The route turns left at B (80 m from its start) and right at D: 80 m of straight route before B, 100 m
-    before D. The allowance widens the gate only where the off-route weight went straight on (east at B)."""
-    net = network()
-    r = route(net, latlon(20, 0), latlon(150, 100))
-    cfg = GuideConfig(off_route_heading_past_m=4.0, off_route_heading_lead_per_m=0.05)
-    g = Guide(net, r, cfg)
-    assert [g.straight_before_m(k) for k in range(len(r.nodes))] == pytest.approx([80.0, 100.0])
-    assert g.departure_gate_m(0, 90.0) == pytest.approx(4.0 + 0.05 * 80.0)  # straight on along East St
-    assert g.departure_gate_m(0, 180.0) == pytest.approx(4.0)  # down South St: a turn, the fixed gate
-    assert Guide(net, r, GuideConfig(off_route_heading_past_m=4.0)).departure_gate_m(0, 90.0) == pytest.approx(4.0)
-    with pytest.raises(ConfigError):
-        GuideConfig(off_route_heading_lead_per_m=-0.1)
-
-
-def test_the_allowance_holds_back_an_answer_6_m_ahead_and_delays_a_straight_on_detour() -> None:
-    """i21k's rule (4 m gate, 3 m window) alarms when the answer runs 6 m ahead of a walker still coming in to B;
-    with 0.05 m per metre of the 80 m straight the gate is 8 m and it does not. A straight-on detour at B still
-    alarms, 3 answers later."""
-    net = network()
-    k = GuideConfig(off_route_settle_steps=0, off_route_heading_test=True, off_route_heading_past_m=4.0,
-                    off_route_heading_recent_m=3.0)  # fmt: skip
-    lead = replace(k, off_route_heading_lead_per_m=0.05)
-    assert any(_answer_ahead_at_b(net, k, AHEAD_LONG, 6.0))
-    assert not any(_answer_ahead_at_b(net, lead, AHEAD_LONG, 6.0))
-    first = _walk_at_b(net, k, False, SLOW)[0].index(True)
-    assert _walk_at_b(net, lead, False, SLOW)[0].index(True) == first + 3
 
 
 def test_the_default_guide_runs_the_gated_heading_test_over_the_newest_metres() -> None:
