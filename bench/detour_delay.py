@@ -45,7 +45,17 @@ import numpy as np
 
 from bench.answer_lead import walk_rows
 from bench.guidance_eval import _net
-from bench.offroute_eval import WITHIN, Walk, _answer_error, _answered_t, load, outcome, replay
+from bench.offroute_eval import (
+    WITHIN,
+    Walk,
+    _answer_error,
+    _answered_t,
+    add_heading_rule_args,
+    heading_rule,
+    load,
+    outcome,
+    replay,
+)
 from navpdr.navigation.guidance import Guide, GuideConfig
 from navpdr.navigation.route import Route, turn_at
 from navpdr.network.walknetwork import WalkNetwork
@@ -234,14 +244,9 @@ def main() -> None:
     ap.add_argument("--all", action="store_true", help="list the detours alarmed in time too")
     ap.add_argument("--rule", choices=("new", "heading"), default="new",
                     help="new: the default guide; heading: the PDR heading test with the options below")  # fmt: skip
-    ap.add_argument("--heading-past-m", type=float, default=4.0, metavar="M",
-                    help="with --rule heading: GuideConfig.off_route_heading_past_m (default i21k's 4)")  # fmt: skip
-    ap.add_argument("--heading-recent-m", type=float, default=3.0, metavar="M",
-                    help="with --rule heading: GuideConfig.off_route_heading_recent_m (default i21k's 3)")  # fmt: skip
+    add_heading_rule_args(ap, past_m=4.0, recent_m=3.0)  # i21k's
     args = ap.parse_args()
-    heading = replace(GuideConfig(), off_route_heading_test=True, off_route_heading_past_m=args.heading_past_m,
-                      off_route_heading_recent_m=args.heading_recent_m)  # fmt: skip
-    rule = heading if args.rule == "heading" else GuideConfig()
+    rule = heading_rule(args) if args.rule == "heading" else GuideConfig()
     report(load(args.dirs), rule, args.all)
 
 

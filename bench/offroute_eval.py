@@ -307,6 +307,21 @@ HEADING_GRID: dict[str, tuple[Any, ...]] = {
 HEADING_RULE = replace(PLAIN, off_route_heading_test=True)
 
 
+def add_heading_rule_args(ap: argparse.ArgumentParser, past_m: float, recent_m: float) -> None:
+    """``--heading-past-m`` and ``--heading-recent-m`` (metres; defaults ``past_m`` and ``recent_m``): i21j's gate
+    and i21k's window on ``--rule heading`` (:func:`heading_rule`)."""
+    for name, what, default in (("past", "i21j's gate", past_m), ("recent", "i21k's window", recent_m)):
+        ap.add_argument(f"--heading-{name}-m", type=float, default=default, metavar="M",
+                        help=f"with --rule heading: GuideConfig.off_route_heading_{name}_m, {what} "
+                        f"(default {default:g})")  # fmt: skip
+
+
+def heading_rule(args: argparse.Namespace) -> GuideConfig:
+    """HEADING_RULE with the gate and window of :func:`add_heading_rule_args`'s options."""
+    return replace(HEADING_RULE, off_route_heading_past_m=args.heading_past_m,
+                   off_route_heading_recent_m=args.heading_recent_m)  # fmt: skip
+
+
 _WALKS: list[Walk] = []  # the walks --grid-heading's worker processes inherit (forked)
 
 
@@ -462,16 +477,11 @@ def main() -> None:
              "the PDR heading test (HEADING_RULE)")  # fmt: skip
     ap.add_argument("--rule", choices=("old", "new", "node", "heading"), default="new",
                     help=f"the guide for --classify ({rules})")  # fmt: skip
-    ap.add_argument("--heading-past-m", type=float, default=0.0, metavar="M",
-                    help="with --rule heading: GuideConfig.off_route_heading_past_m (i21j's gate)")  # fmt: skip
-    ap.add_argument("--heading-recent-m", type=float, default=0.0, metavar="M",
-                    help="with --rule heading: GuideConfig.off_route_heading_recent_m (i21k's window)")  # fmt: skip
+    add_heading_rule_args(ap, past_m=0.0, recent_m=0.0)
     args = ap.parse_args()
     walks = load(args.dirs)
     old = replace(PLAIN, off_route_streak=4, off_route_mass=0.9, off_route_onset_answers=0)
-    heading = replace(HEADING_RULE, off_route_heading_past_m=args.heading_past_m,
-                      off_route_heading_recent_m=args.heading_recent_m)  # fmt: skip
-    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": heading}[args.rule]
+    cfg = {"old": old, "new": GuideConfig(), "node": NODE_RULE, "heading": heading_rule(args)}[args.rule]
     r = score(walks, cfg)
     d = r["delays"]
     print(f"{len(walks)} walks; --rule {args.rule}: followed without a false alarm {r['clean']}/{r['followed']}; "
