@@ -21,13 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from bench._config import parse_config
+from bench._config import add_run_args, run_config
 from bench.independent import ROOT
 
 
 def main() -> None:
-    from navpdr.matching import MatchConfig
-    from navpdr.matching.confidence import widen_for_pdr
     from navpdr.matching.match import matching_pdr_config, run_filter
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import run as pdr_run
@@ -36,19 +34,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data", help="the shared data folder")
     ap.add_argument("--walk", default="kyoto-station-102", help="walk name in sim-independent")
-    ap.add_argument("--seed", type=int, default=0, help="matcher seed")
-    ap.add_argument("--run", type=int, default=0, help="filter run (0 .. max_runs - 1)")
+    add_run_args(ap)
     ap.add_argument("--from", dest="t0", type=float, default=0.0, help="first time shown, s")
     ap.add_argument("--to", dest="t1", type=float, default=1e9, help="last time shown, s")
-    ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     args = ap.parse_args()
     folder = args.data / "sim-independent"
     walk = replace(read_walk(folder / f"{args.walk}.csv"), ref=None, ref_steps_t_s=None)
     truth = json.loads((folder / f"{args.walk}.truth.json").read_text(encoding="utf-8"))
     net = WalkNetwork.load(ROOT / "maps" / f"{args.walk.rsplit('-', 1)[0]}.graphml")
     pdr = pdr_run(walk, matching_pdr_config("fusion"))
-    cfg, widened = widen_for_pdr(MatchConfig(seed=args.seed).updated(**parse_config(args.config)), pdr.collection)
-    hist, g = run_filter(pdr.track, net, walk.gnss, cfg.for_run(args.run))
+    cfg, widened = run_config(args, pdr.collection)
+    hist, g = run_filter(pdr.track, net, walk.gnss, cfg)
     ids = np.asarray(net.node_ids, dtype=np.int64)
     ends = zip(g.edge_u.tolist(), g.edge_v.tolist(), strict=True)
     key = {tuple(sorted((int(ids[u]), int(ids[v])))): e for e, (u, v) in enumerate(ends)}

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from bench._config import parse_config
+from bench._config import add_run_args, run_config
 
 ROOT = Path(__file__).resolve().parents[1]
 FloatArray = npt.NDArray[np.float64]
@@ -42,9 +42,7 @@ def _truth_arrays(truth: dict[str, Any]) -> tuple[FloatArray, FloatArray, FloatA
 
 
 def main(argv: list[str] | None = None) -> int:
-    from navpdr.matching import MatchConfig
     from navpdr.matching import _kernels as k_
-    from navpdr.matching.confidence import widen_for_pdr
     from navpdr.matching.core import FilterRun
     from navpdr.matching.match import filter_start, matching_pdr_config, offline_inputs
     from navpdr.matching.network import graph_of
@@ -55,19 +53,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", default="evalset-stress-turnback", help="set folder under bench/out")
     ap.add_argument("--walk", default="hieizan/hieizan-008", help="walk, as MAP/NAME without .csv")
-    ap.add_argument("--seed", type=int, default=0, help="matcher seed")
-    ap.add_argument("--run", type=int, default=0, help="filter run (0 .. max_runs - 1)")
+    add_run_args(ap)
     ap.add_argument("--from", dest="t0", type=float, default=0.0, help="first time shown, s")
     ap.add_argument("--to", dest="t1", type=float, default=1e9, help="last time shown, s")
-    ap.add_argument("--config", default="", help="MatchConfig overrides: key=value,key=value")
     a = ap.parse_args(argv)
     folder = ROOT / "bench" / "out" / a.set
     walk = replace(read_walk(folder / f"{a.walk}.csv"), ref=None, ref_steps_t_s=None)
     truth = json.loads((folder / f"{a.walk}.truth.json").read_text(encoding="utf-8"))
     net = WalkNetwork.load(ROOT / "maps" / f"{a.walk.split('/')[0]}.graphml")
     pdr = pdr_run(walk, matching_pdr_config())
-    cfg, _ = widen_for_pdr(MatchConfig(seed=a.seed).updated(**parse_config(a.config)), pdr.collection)
-    cfg = cfg.for_run(a.run)
+    cfg, _ = run_config(a, pdr.collection)
     g = graph_of(net)
     inputs = offline_inputs(pdr.track, net, walk.gnss, cfg)
     run = FilterRun(g, cfg, filter_start(pdr.track, net, cfg), len(inputs) + 1, pooled=False)
