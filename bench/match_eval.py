@@ -224,7 +224,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     from navpdr.errors import NavpdrError
     from navpdr.matching import match_track
     from navpdr.matching.confidence import assess, widen_for_pdr
-    from navpdr.matching.match import matching_pdr_config
+    from navpdr.matching.match import matcher_gnss, matching_pdr_config
     from navpdr.network.walknetwork import WalkNetwork
     from navpdr.pdr import run
     from navpdr.walk import read_walk
@@ -268,12 +268,13 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
     lost_s = float(truth.get("gnss_until_s") or 60.0)
     cfg, widened = widen_for_pdr(cfg, collection)  # as navpdr match: a failed heading check widens the prior
     last_fix = float(walk.gnss.t_s[-1]) if walk.gnss is not None and len(walk.gnss) else None
+    gnss, receiver = matcher_gnss(walk.gnss, collection, track, cfg)  # as navpdr match: the receiver lag undone
     out = []
     for i in range(n_seeds):
         seed = cfg.seed + SEED_STRIDE * i
         t0 = time.perf_counter()
         try:
-            res = match_track(track, net, walk.gnss, replace(cfg, seed=seed))
+            res = match_track(track, net, gnss, replace(cfg, seed=seed))
         except NavpdrError as exc:
             out.append({"walk": walk_rel, "seed": seed, "failed": f"match: {exc}"})
             continue
@@ -294,6 +295,7 @@ def _one(job: tuple[str, str, str, str, str, str, str | None, int, str | None]) 
             "confidence": verdict.confidence,
             "warnings": list(verdict.warnings),
             "widened": widened,
+            "gnss_undone": receiver["undone"],
         })  # fmt: skip
     return out
 
@@ -357,7 +359,8 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
     print(
         f"{'':<14} walks under {100 * LOW_EDGE_SHARE:.0f} % on the right edge: {flags['low']}, "
         f"{flags['low_warned']} of them with a warning; at or above: {flags['high']}, "
-        f"{flags['high_warned']} with a warning; heading prior widened on {flags['widened']}"
+        f"{flags['high_warned']} with a warning; heading prior widened on {flags['widened']}; receiver lag undone on "
+        f"{flags['gnss_undone']}"
     )
     per_seed = _per_seed(ok, part)
     if len(per_seed) > 1:
@@ -386,6 +389,7 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
                 "confidence": r.get("confidence"),
                 "warnings": r.get("warnings", []),
                 "widened": r.get("widened", False),
+                "gnss_undone": r.get("gnss_undone", False),
             }
             for r in ok
         ],
@@ -395,7 +399,8 @@ def _map_row(m: str, res: list[dict[str, Any]], part: str) -> dict[str, Any]:
 def warning_counts(ok: list[dict[str, Any]], part: str) -> dict[str, int]:
     """How many matched walks (runs) are below :data:`LOW_EDGE_SHARE` on the right edge in score ``part``
     (``low``) and how many of those carry at least one warning (``low_warned``); the same above it (``high``,
-    ``high_warned``: false alarms); ``widened``: runs matched with the widened heading prior."""
+    ``high_warned``: false alarms); ``widened``: runs matched with the widened heading prior; ``gnss_undone``: runs
+    matched on fixes with the receiver's learned lag undone."""
     low = [r for r in ok if r[part]["score"]["edge_correct"] < LOW_EDGE_SHARE]
     high = [r for r in ok if r[part]["score"]["edge_correct"] >= LOW_EDGE_SHARE]
     return {
@@ -404,6 +409,7 @@ def warning_counts(ok: list[dict[str, Any]], part: str) -> dict[str, int]:
         "high": len(high),
         "high_warned": sum(bool(r.get("warnings")) for r in high),
         "widened": sum(bool(r.get("widened")) for r in ok),
+        "gnss_undone": sum(bool(r.get("gnss_undone")) for r in ok),
     }
 
 

@@ -46,10 +46,10 @@ from navpdr.matching.match import match_walk_with, matching_pdr_config
 from navpdr.pdr import run
 pdr_cfg = matching_pdr_config()
 pdr = run(w, pdr_cfg); lap("PDR")
-def matcher(track, cfg):
+def matcher(track, gnss, cfg):
     global c0
     lap("match_walk: confidence prep")
-    r = match_track(track, net, w.gnss, cfg); lap("match_track (filter runs, decode, align)")
+    r = match_track(track, net, gnss, cfg); lap("match_track (filter runs, decode, align)")
     return r
 import navpdr.pdr as pdr_mod
 orig = pdr_mod.run

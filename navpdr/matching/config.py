@@ -331,7 +331,11 @@ class Gnss(Part):
     ``gnss_along_inflate`` k > 1 (1: off) makes the slow error's stationary variance k times larger along
     the travel direction while the walk is straight — the mean PDR bearings of the older and the newer
     ``gnss_straight_steps`` of the last 2 × that many steps differ by less than ``gnss_straight_deg`` degrees
-    (:class:`navpdr.matching.gnss_along.AlongTrackGnss`)."""
+    (:class:`navpdr.matching.gnss_along.AlongTrackGnss`).
+
+    ``gnss_undo_receiver``: a walk's fixes are matched with the receiver lag and smoothing its PDR learned
+    undone, when that is determined (:func:`navpdr.matching.receiver.undo_receiver`; off: the fixes as
+    recorded)."""
 
     NAME: ClassVar[str] = "gnss"
     gnss_max_acc_m: float = 25.0
@@ -341,6 +345,7 @@ class Gnss(Part):
     gnss_bias_share: float = 0.8
     gnss_bias_tau_s: float = 60.0
     gnss_along_inflate: float = 1.0
+    gnss_undo_receiver: bool = True
     gnss_straight_steps: int = 10
     gnss_straight_deg: float = 20.0
 

@@ -615,26 +615,42 @@ def match_walk(
     """Run the PDR (``navpdr.pdr.run``; default :func:`matching_pdr_config`) on ``walk`` and match its track;
     error vs ``ref_*`` if present. When the PDR's heading check failed the heading prior is widened; the result
     carries its confidence and warnings (:mod:`navpdr.matching.confidence`)."""
-    return match_walk_with(walk, config, pdr_config, lambda tr, cfg: match_track(tr, network, walk.gnss, cfg))
+    return match_walk_with(walk, config, pdr_config, lambda tr, gnss, cfg: match_track(tr, network, gnss, cfg))
 
 
 def match_walk_with(
     walk: Walk,
     config: MatchConfig | None,
     pdr_config: Any,
-    matcher: Callable[[Track, MatchConfig], MatchResult],
+    matcher: Callable[[Track, Positions | None, MatchConfig], MatchResult],
 ) -> tuple[MatchResult, Track]:
     """The walk-level steps every matcher shares: PDR, the heading prior widened when the PDR's self-check
-    failed, ``matcher(track, config)``, then its confidence and warnings and the error vs ``ref_*``."""
+    failed, the fixes with the receiver's learned lag and smoothing undone (:func:`matcher_gnss`),
+    ``matcher(track, fixes, config)``, then its confidence and warnings and the error vs ``ref_*``."""
     from navpdr.matching.confidence import assess, widen_for_pdr
     from navpdr.pdr import run  # the PDR stage; imported late so the matcher works without it
 
     pdr = run(walk, pdr_config if pdr_config is not None else matching_pdr_config())
     cfg, _widened = widen_for_pdr(config or MatchConfig(), pdr.collection)
-    res = matcher(pdr.track, cfg)
+    gnss, receiver = matcher_gnss(walk.gnss, pdr.collection, pdr.track, cfg)
+    res = matcher(pdr.track, gnss, cfg)
+    res = replace(res, info={**res.info, "gnss_receiver": receiver})
     gnss_until = float(walk.gnss.t_s[-1]) if walk.gnss is not None and len(walk.gnss) else None
     verdict = assess(res, pdr.collection, gnss_until)
     res = replace(res, confidence=verdict.confidence, warnings=verdict.warnings)
     if walk.ref is not None:
         res = replace(res, error_m=error_vs_ref(res, walk.ref))
     return res, pdr.track
+
+
+def matcher_gnss(
+    gnss: Positions | None, pdr_collection: dict[str, Any] | None, track: Track, config: MatchConfig
+) -> tuple[Positions | None, dict[str, Any]]:
+    """(fixes, note): the fixes the matcher uses — ``gnss`` with the receiver lag and smoothing the PDR learned
+    undone (:func:`navpdr.matching.receiver.undo_receiver`, in ``track``'s frame) unless
+    ``config.gnss.gnss_undo_receiver`` is off — and the note for ``MatchResult.info["gnss_receiver"]``."""
+    from navpdr.matching.receiver import undo_receiver
+
+    if not config.gnss.gnss_undo_receiver:
+        return gnss, {"undone": False, "reason": "gnss_undo_receiver is off"}
+    return undo_receiver(gnss, pdr_collection, track.frame)

@@ -586,8 +586,8 @@ def match_walk_online(
     :class:`MatchSession`; confidence, warnings and error vs ``ref_*`` rows as offline."""
     from navpdr.matching.match import match_walk_with
 
-    def online(track: Track, cfg: MatchConfig) -> MatchResult:
-        return match_track_online(track, network, walk.gnss, cfg, lag_steps).result
+    def online(track: Track, gnss: Positions | None, cfg: MatchConfig) -> MatchResult:
+        return match_track_online(track, network, gnss, cfg, lag_steps).result
 
     return match_walk_with(walk, config, pdr_config, online)
 
