@@ -315,11 +315,16 @@ def _arrival_deg(cum: Any, base: Any, fv1: Any, ls1: Any, travel: Any, e: int, d
     return float(travel[3 * j + de])
 
 
-_after_one = nb.njit(cache=True)(polyline.after_one)
-_lerp_one = nb.njit(cache=True)(polyline.lerp_one)
+# The helpers the per-particle loops call with arrays (here and below: ``_seg1``, ``_xy``, ``_exit_slot``,
+# ``_cross_nodes``, ``_mid_turn_back``, ``_pause_lik``, ``_degree``) are inlined into their callers at numba's
+# IR level (``inline="always"``): as separate functions each call paid the arrays' reference counting and
+# ``_cross_nodes`` rebuilt the graph views, ~0.75 µs per particle crossing a node against ~0.22 µs inlined
+# (i22o, docs/matcher.md "The online p99"). The same operations in the same order: results bit-identical.
+_after_one = nb.njit(cache=True, inline="always")(polyline.after_one)
+_lerp_one = nb.njit(cache=True, inline="always")(polyline.lerp_one)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[int, float]:
     """(j, g): g = global distance (metres) of offset ``off`` on edge ``e``; j = 1 + the segment start vertex,
     :func:`navpdr.network.polyline.after_one` within the edge's own vertices ``fv1[e] .. ls1[e]``."""
@@ -327,7 +332,7 @@ def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[
     return _after_one(cum, fv1[e], ls1[e], g), g
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _xy(cum: Any, vx: Any, vy: Any, j: int, g: float) -> tuple[float, float]:
     """Point (metres) at global distance ``g`` on the segment starting at vertex ``j - 1``
     (:func:`navpdr.network.polyline.lerp_one`)."""
@@ -415,7 +420,7 @@ def point(gf: Any, gi: Any, dims: Any, edge: Any, off: Any) -> Any:
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _exit_slot(
     adj_e: Any, adj_d: Any, adj_brg: Any, cum: Any, node: int, d: int, e: int, de: int, h: float, u01: float, par: Any
 ) -> tuple[int, float]:
@@ -498,7 +503,7 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
 
 
 # ---------------------------------------------------------------------------------------------- step
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _degree(adj_e: Any, node: int, d: int) -> int:
     """Number of edges incident to ``node`` (the adjacency table's row, −1 padding)."""
     k = 0
@@ -508,7 +513,7 @@ def _degree(adj_e: Any, node: int, d: int) -> int:
     return k
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _pause_lik(ln: float, off: float, direction: int, u: int, v: int, adj_e: Any, d: int, par: Any) -> float:
     """Relative likelihood that a walker standing at offset ``off`` (metres from u) of an edge of length
     ``ln``, facing ``direction``, paused there: (floor + exp(−x²/2σ²)) / (1 + floor), x the distance from the
@@ -711,11 +716,10 @@ def target_count(fs: Any, st: Any, length: Any, par: Any, n: int) -> int:
     return int(par.adapt_min) if share >= 0.99 else int(n_all)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _cross_nodes(
-    gf: Any,
-    gi: Any,
-    dims: Any,
+    gv: Any,
+    d: int,
     par: Any,
     rs: Any,
     scratch: Any,
@@ -733,10 +737,8 @@ def _cross_nodes(
     back chosen at a node stops the particle there, at the end of its arrival edge (what it would have walked
     on is taken off ``dist``). Returns (edge, dir, offset, last node crossed, dist, the product of the exits'
     prior / proposal ratios (1 without a turn-back proposal), whether a turn round starts at the node)."""
-    gv = _views(gf, gi, dims)
     length, base, cum, travel, adj_brg = gv.length, gv.base, gv.cum, gv.travel, gv.adj_brg
     eu, ev, fv1, ls1, adj_e, adj_d = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e, gv.adj_d
-    d = dims[3]
     radius = par.corner_r
     ln = length[e]
     v = -1
@@ -801,7 +803,7 @@ def _mid_turn_round(
     return float(par.tr_mid * _agree(_off_half_deg(h - back), par.k_turn))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _mid_turn_back(
     travel: Any,
     cum: Any,
@@ -1037,7 +1039,7 @@ def _move(
             if o > ln or o < 0.0:
                 h = ahead_deg - b
                 e, de, o, v2, walked, ratio, starts = _cross_nodes(
-                    gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i]
+                    v_, d, par, rs, scratch, e, de, o, h, uni[i], dist[i]
                 )
                 dist[i] = walked
                 w[i] *= ratio
