@@ -1,17 +1,21 @@
 """Where the online matcher's slow pushes go (issue 22, i22o): each push's thread-CPU time split by phase and
-tagged by what happened in it, for the slowest 1 % and 2 % of pushes against the median ones.
+tagged by what happened in it, for the pushes around the 99th percentile against the median ones.
 
     python -m bench.online_tail [--map kusatsu] [--walks 4] [--evalset DIR] [--json]
 
 Data and session as ``bench.match_speed``'s online measure (the first ``--walks`` walks of the map in the flat
 evaluation set, the PDR ``navpdr match`` runs, the fixes offline uses, lag 3, the default runs). First the
-plain replay (``match_track_online``, each push timed as ``match_speed`` times it), then the same replay with
-every phase wrapped in a ``time.thread_time`` timer (the wrappers add a few µs a push; the phases are
-module or class attributes looked up at call time, so the package is unchanged):
+plain replay (each push's thread-CPU time, as ``match_track_online`` times it), then the same replay with
+every phase wrapped in a ``time.perf_counter`` timer (wall time of a push pinned to one core, each push's
+phases then scaled by its CPU / wall time, so a preemption is spread over its phases; the classes of pushes are
+by thread-CPU time; the wrappers add ~1 µs each; the phases are module
+or class attributes looked up at call time, so the package is unchanged):
 
 * ``filter kernel`` (``ParticleFilter.step``, all runs), ``row copy`` (``ParticleFilter.record``);
 * ``step feed`` (``StepFeed.next_input``), ``run start`` (the first push that starts the runs);
-* in the answer (``MatchSession._emit``): ``ancestors``, ``branch`` (``_choose``: ``reported_branch``),
+* in the answer (``MatchSession._emit``): ``ancestors`` (since i22o ``_kernels.answer_row``: the ancestors,
+  the branch reported and the gathers of its particles in one compiled pass), ``branch`` (``_choose``:
+  ``reported_branch``, before i22o),
   ``crossings builder`` (``CrossingBuilder.feed``, without the spur judge), ``spur judge``
   (``_spur_walked``), ``decision`` (``turn_decision``), ``confidence`` (``_confidence``), ``answer: rest``;
 * ``garbage collector``: Python's cyclic collector running within the push (``gc.callbacks``; also counted
@@ -46,6 +50,9 @@ PHASES = (
     "row copy", "step feed", "run start", "ancestors", "branch", "crossings builder", "spur judge", "decision",
     "confidence", "answer: rest", "garbage collector", "push: rest",
 )  # fmt: skip
+#: the phases' clock: wall time (``time.perf_counter``, ~0.1 µs a call; ``thread_time`` costs ~4 µs a call here,
+#: which inflated the phases it wrapped); the push totals are thread-CPU time as ``match_speed``'s
+_clock = time.perf_counter
 #: phases also counted in another one
 _OVERLAP = ("push: rest", "garbage collector")
 #: per-push accumulators, reset before each push
@@ -57,11 +64,11 @@ def _wrap(name: str, fn: Callable[..., Any], child_of: str | None = None) -> Cal
     """``fn`` with its thread-CPU time added to ``CUR[name]`` (and taken off ``CUR[child_of]``'s own share)."""
 
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.thread_time()
+        t0 = _clock()
         try:
             return fn(*args, **kwargs)
         finally:
-            dt = time.thread_time() - t0
+            dt = _clock() - t0
             CUR[name] += dt
             if child_of is not None:
                 CUR["_child:" + child_of] += dt
@@ -77,20 +84,20 @@ def _split_step(fs: Any, st: Any, ctr: Any, gf: Any, gi: Any, dims: Any, par: An
     from navpdr.matching import _kernels as _k
 
     n = fs.shape[1]
-    t0 = time.thread_time()
+    t0 = _clock()
     _k._resample(fs, st, gf[: dims[0]], par, rs, n, n)
-    t1 = time.thread_time()
+    t1 = _clock()
     trav, vm = np.empty(n), np.empty(n)
     poor = _k._move(fs, st, gf, gi, dims, par, rs, length_m, heading_deg, ahead_deg, cadence_dev_hz, trav, vm)
-    t2 = time.thread_time()
+    t2 = _clock()
     ctr[0] = ctr[0] + 1 if poor < par.relock_lik else 0
     if ctr[0] >= par.relock_steps and par.relock_share > 0.0:
         _k._relock(fs, par, rs, heading_deg, trav, vm)
         ctr[0] = 0
         TAGS["re-locks"] += 1
-    t3 = time.thread_time()
+    t3 = _clock()
     out = _k._weigh(fs, st, gf, gi, dims, par, vm, fix_x, fix_y, fix_var_m2, fix_gain, fix_decay, fix_aniso, pause)
-    t4 = time.thread_time()
+    t4 = _clock()
     CUR["  kernel: resample"] += t1 - t0
     CUR["  kernel: move"] += t2 - t1
     CUR["  kernel: re-lock"] += t3 - t2
@@ -110,9 +117,9 @@ def instrument() -> None:
     pf_step = ParticleFilter.step
 
     def step(self: ParticleFilter, *args: Any, **kwargs: Any) -> Any:
-        t0 = time.thread_time()
+        t0 = _clock()
         out = pf_step(self, *args, **kwargs)
-        CUR["filter kernel"] += time.thread_time() - t0
+        CUR["filter kernel"] += _clock() - t0
         parent = self._st[_k.PARENT]
         n = parent.size
         TAGS["filter steps"] += 1
@@ -130,24 +137,28 @@ def instrument() -> None:
 
     def emit_(self: Any, j: int, top: int) -> Any:
         run0 = self._run
-        t0 = time.thread_time()
+        t0 = _clock()
         out = emit(self, j, top)
-        CUR["_answer"] += time.thread_time() - t0
+        CUR["_answer"] += _clock() - t0
         TAGS["run changed"] = max(TAGS["run changed"], int(self._run != run0))
         TAGS["rows answered"] += 1
         return out
 
     patch(_on.MatchSession, "_emit", emit_)
-    patch(_on.MatchSession, "_ancestors", _wrap("ancestors", _on.MatchSession._ancestors, "answer"))
-    patch(_on.MatchSession, "_choose", _wrap("branch", _on.MatchSession._choose, "answer"))
+    if hasattr(_on.MatchSession, "_ancestors"):  # before i22o: numpy
+        patch(_on.MatchSession, "_ancestors", _wrap("ancestors", _on.MatchSession._ancestors, "answer"))
+    if hasattr(_k, "answer_row"):  # i22o: compiled (ancestors, branch and the particles' sums together)
+        patch(_k, "answer_row", _wrap("ancestors", _k.answer_row, "answer"))
+    if hasattr(_on.MatchSession, "_choose"):
+        patch(_on.MatchSession, "_choose", _wrap("branch", _on.MatchSession._choose, "answer"))
     patch(_cr.CrossingBuilder, "feed", _wrap("crossings builder", _cr.CrossingBuilder.feed, "answer"))
     spur = _on.MatchSession._spur_walked
 
     def spur_(self: Any, *args: Any) -> Any:
         TAGS["spur judged"] = 1
-        t0 = time.thread_time()
+        t0 = _clock()
         out = spur(self, *args)
-        dt = time.thread_time() - t0
+        dt = _clock() - t0
         CUR["spur judge"] += dt
         CUR["crossings builder"] -= dt  # called from within the builder's feed
         return out
@@ -171,11 +182,11 @@ _GC_T0 = [0.0]
 def _gc_timer(phase: str, info: dict[str, Any]) -> None:
     """A ``gc.callbacks`` hook: the cyclic garbage collector's time within the push (a phase of its own)."""
     if phase == "start":
-        _GC_T0[0] = time.thread_time()
+        _GC_T0[0] = _clock()
         TAGS["garbage collections"] += 1
         TAGS["  of which full (gen 2)"] += int(info.get("generation") == 2)
     else:
-        CUR["garbage collector"] += time.thread_time() - _GC_T0[0]
+        CUR["garbage collector"] += _clock() - _GC_T0[0]
 
 
 def replay(track: Any, net: Any, gnss: Any, cfg: Any, timed_phases: bool) -> tuple[np.ndarray, list[dict[str, Any]]]:
@@ -194,40 +205,45 @@ def replay(track: Any, net: Any, gnss: Any, cfg: Any, timed_phases: bool) -> tup
         f = int(fixes.step[k])
         CUR.clear()
         TAGS.clear()
-        c0 = time.thread_time()
+        w0, c0 = _clock(), time.thread_time()
         if f >= 0:
             s.push(t_s[k], length[k], head[k], float(fixes.lat_deg[f]), float(fixes.lon_deg[f]), float(fixes.acc_m[f]))
         else:
             s.push(t_s[k], length[k], head[k])
-        cpu[k] = time.thread_time() - c0
+        cpu[k], wall = time.thread_time() - c0, _clock() - w0
         if timed_phases:
             ph = {p: CUR.get(p, 0.0) for p in PHASES}
             ph["answer: rest"] = CUR.get("_answer", 0.0) - CUR.get("_child:answer", 0.0) - ph["spur judge"]
-            ph["push: rest"] = cpu[k] - sum(v for p, v in ph.items() if p not in _OVERLAP and not p.startswith(" "))
-            rows.append({"phases": ph, "tags": dict(TAGS), "fix": f >= 0})
+            ph["push: rest"] = wall - sum(v for p, v in ph.items() if p not in _OVERLAP and not p.startswith(" "))
+            rows.append({"phases": ph, "tags": dict(TAGS), "fix": f >= 0, "wall": wall})
     s.finish()
     return cpu, rows
 
 
 def _summary(cpu: np.ndarray, rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per class of push (all, the median band 45–55 %, the slowest 2 % and 1 %): mean ms per phase, tag
-    shares and means."""
+    """Per class of push (all, the median band 45–55 %, the band 98–99.5 % that sets the p99, the slowest 1 %,
+    whose mean the rare very slow pushes dominate): mean ms per phase, tag shares and means."""
     order = np.argsort(cpu)
     n = cpu.size
     classes = {
         "all": np.arange(n),
         "p45-p55": order[int(0.45 * n) : int(0.55 * n)],
-        "slowest 2%": order[int(0.98 * n) :],
+        "p98-p99.5": order[int(0.98 * n) : int(0.995 * n)],
         "slowest 1%": order[int(0.99 * n) :],
     }
     out: dict[str, Any] = {}
     tag_names = sorted({t for r in rows for t in r["tags"]} | {"fix"})
     for name, idx in classes.items():
         sel = [rows[i] for i in idx.tolist()]
+        scale = [float(cpu[i]) / rows[i]["wall"] for i in idx.tolist()]
         out[name] = {
             "pushes": int(idx.size),
             "cpu_ms_mean": round(1e3 * float(cpu[idx].mean()), 3),
-            "phase_ms": {p: round(1e3 * float(np.mean([r["phases"][p] for r in sel])), 3) for p in PHASES},
+            "wall_ms_mean": round(1e3 * float(np.mean([r["wall"] for r in sel])), 3),
+            # each push's wall-time phases scaled to its CPU time (preemption spread over the phases)
+            "phase_ms": {
+                p: round(1e3 * float(np.dot([r["phases"][p] for r in sel], scale)) / len(sel), 3) for p in PHASES
+            },
             "tag_mean": {
                 t: round(float(np.mean([r["fix"] if t == "fix" else r["tags"].get(t, 0) for r in sel])), 3)
                 for t in tag_names
@@ -290,7 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     cl = rep["classes"]
     names = list(cl)
     print(f"{'mean ms per push':28s}" + "".join(f"{n:>12s}" for n in names))
-    print(f"{'push (instrumented)':28s}" + "".join(f"{cl[n]['cpu_ms_mean']:12.3f}" for n in names))
+    print(f"{'push CPU (instrumented)':28s}" + "".join(f"{cl[n]['cpu_ms_mean']:12.3f}" for n in names))
+    print(f"{'push wall (instrumented)':28s}" + "".join(f"{cl[n]['wall_ms_mean']:12.3f}" for n in names))
+    print("phases: each push's wall-time split scaled to its CPU time")
     for p in PHASES:
         print(f"{'  ' + p:28s}" + "".join(f"{cl[n]['phase_ms'][p]:12.3f}" for n in names))
     print("tags (mean per push)")

@@ -1316,14 +1316,25 @@ def exit_share(
     p = np.arange(n_p)
     passed = np.zeros(n_p, np.bool_)
     took = np.zeros(n_p, np.bool_)
+    # only the lineages that have not passed the node yet are traced on (a passed one's flags are final), in a
+    # list compacted as they pass: the same flags as tracing every particle through every row
+    todo = np.arange(n_p)
+    n_todo = n_p
     for rk in rows_down:
-        for i in range(n_p):
+        m = 0
+        for t in range(n_todo):
+            i = todo[t]
             j = p[i]
             if via[rk, j] == node:
-                if not passed[i] and edge[rk, j] == onto_edge:
-                    took[i] = True
+                took[i] = edge[rk, j] == onto_edge
                 passed[i] = True
-            p[i] = parent[rk, j]
+            else:
+                p[i] = parent[rk, j]
+                todo[m] = i
+                m += 1
+        n_todo = m
+        if n_todo == 0:
+            break
     tot = 0.0
     got = 0.0
     for i in range(n_p):
@@ -1333,3 +1344,128 @@ def exit_share(
             if took[i]:
                 got += w
     return got / tot if tot > 0 else 0.0
+
+
+# ------------------------------------------------------------------------------------ the online answer
+@nb.njit(cache=True, inline="always")
+def _argmax_first(x: Any) -> int:
+    """``np.argmax(x)``: the first index of the largest value (the first NaN, if any)."""
+    best = 0
+    for i in range(x.size):
+        if x[i] != x[i]:
+            return i
+        if x[i] > x[best]:
+            best = i
+    return best
+
+
+@nb.njit(cache=True)
+def answer_row(
+    parent: Any, edge: Any, direction: Any, via: Any, off: Any, bias: Any, scale: Any, w: Any, rows_up: Any,
+    rj: int, adj_e: Any, adj_d: Any, edge_u: Any, edge_v: Any, last_e: int, last_d: int, keep_share: float,
+    n_keys: int,
+) -> Any:  # fmt: skip
+    """The online session's answer for ring row ``rj`` from the weights ``w`` (float64, (P,)) of a later row, in
+    one pass (what ``MatchSession._emit`` computed with numpy, value for value): each particle's ancestor at
+    ``rj`` (``parent`` rows ``rows_up``, newest first), the key (edge·2 + [dir > 0]) to report
+    (:func:`navpdr.matching.online.reported_branch` after the last reported edge ``last_e`` walked ``last_d``,
+    ``last_e`` −1: none; the mass per key a sequential sum in particle order, as ``np.bincount``), the
+    heaviest ancestor in it, and its edge and direction's particles. Returns (ancestors, same edge and
+    direction (bool), their weights else 0 (float64), the ancestors' offset, bias, scale (float32), best
+    particle, its edge, direction, node crossed)."""
+    n_p = w.size
+    anc = np.arange(n_p)
+    for q in range(rows_up.size):
+        r = rows_up[q]
+        for i in range(n_p):
+            anc[i] = parent[r, anc[i]]
+    key = np.empty(n_p, np.int64)
+    mass = np.zeros(n_keys)
+    for i in range(n_p):
+        a = anc[i]
+        k = 2 * np.int64(edge[rj, a]) + (1 if direction[rj, a] > 0 else 0)
+        key[i] = k
+        mass[k] += w[i]
+    # np.argmax(mass) over the keys held: the largest mass > 0 is held, and the first of equal ones is the
+    # smallest key (a NaN: the smallest key with one); else (no mass > 0) the whole array
+    mode, top = key[0], mass[key[0]]
+    for i in range(1, n_p):
+        k = key[i]
+        v = mass[k]
+        if top != top:
+            if v != v and k < mode:
+                mode = k
+        elif v != v or v > top or (v == top and k < mode):
+            mode, top = k, v
+    if top == top and not top > 0.0:
+        mode = _argmax_first(mass)
+    chosen = mode
+    if last_e >= 0:
+        head = edge_v[last_e] if last_d > 0 else edge_u[last_e]
+        d = adj_e.shape[1]
+        cand = np.empty(2 + d, np.int64)
+        cand[0], cand[1] = 2 * last_e + 1, 2 * last_e
+        m = 2
+        for s in range(d):
+            if adj_e[head, s] >= 0:
+                cand[m] = 2 * adj_e[head, s] + (1 if adj_d[head, s] > 0 else 0)
+                m += 1
+        allowed = np.unique(cand[:m])
+        inside = False
+        for k in allowed:
+            if k == mode:
+                inside = True
+        if not inside:
+            held = np.zeros(allowed.size, np.bool_)
+            for i in range(n_p):
+                for t in range(allowed.size):
+                    if key[i] == allowed[t]:
+                        held[t] = True
+            vals = np.empty(allowed.size)
+            anyheld = False
+            for t in range(allowed.size):
+                if held[t]:
+                    vals[t] = mass[allowed[t]]
+                    anyheld = True
+                else:
+                    vals[t] = -1.0
+            if anyheld:
+                t = _argmax_first(vals)
+                if mass[allowed[t]] >= keep_share * mass[mode]:
+                    chosen = allowed[t]
+    best_i = 0
+    best_v = -1.0 if key[0] != chosen else w[0]
+    if best_v == best_v:
+        for i in range(1, n_p):
+            v = w[i] if key[i] == chosen else -1.0
+            if v != v:
+                best_i = i
+                break
+            if v > best_v:
+                best_i, best_v = i, v
+    best = anc[best_i]
+    e, de, vi = edge[rj, best], direction[rj, best], via[rj, best]
+    same = np.empty(n_p, np.bool_)
+    ws = np.empty(n_p)
+    off_g = np.empty(n_p, np.float32)
+    bias_g = np.empty(n_p, np.float32)
+    scale_g = np.empty(n_p, np.float32)
+    for i in range(n_p):
+        a = anc[i]
+        s_ = edge[rj, a] == e and direction[rj, a] == de
+        same[i] = s_
+        ws[i] = w[i] if s_ else 0.0
+        off_g[i], bias_g[i], scale_g[i] = off[rj, a], bias[rj, a], scale[rj, a]
+    return anc, same, ws, off_g, bias_g, scale_g, int(best), int(e), int(de), int(vi)
+
+
+@nb.njit(cache=True)
+def point_seg(gf: Any, gi: Any, dims: Any, e: int, off: float) -> tuple[float, float, int]:
+    """One point: (east, north metres, segment start vertex) at ``off`` metres (clipped to the edge) from u
+    along edge ``e`` — :meth:`MatchGraph.point` and the vertex whose bearing :meth:`MatchGraph.bearing` reads,
+    the same floats (:func:`point`)."""
+    v = _views(gf, gi, dims)
+    o = min(max(off, 0.0), v.length[e])
+    j, g = _seg1(v.cum, v.base, v.fv1, v.ls1, e, o)
+    x, y = _xy(v.cum, v.vx, v.vy, j, g)
+    return x, y, j - 1

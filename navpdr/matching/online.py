@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from navpdr.errors import ConfigError, InputError
 from navpdr.geo import LocalFrame
+from navpdr.matching import _kernels as _k
 from navpdr.matching._path import Crossing, edge_head, exit_share, fixes_per_step, step_scale_centre
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.core import (
@@ -202,6 +203,7 @@ class MatchSession:
         #: else the best of the runs offline would have made); "best" the highest evidence so far
         self.choose = choose
         self.g: MatchGraph = graph_of(network)
+        self._packed = _k.pack_graph(self.g)  # the graph's flat arrays for the compiled kernels
         self.frame = LocalFrame(float(start_lat_deg), float(start_lon_deg))
         self.start_xy = network.from_latlon([float(start_lat_deg)], [float(start_lon_deg)])[0]
         self.t0_s = float(t0_s)
@@ -331,35 +333,31 @@ class MatchSession:
     def _row(self, k: int) -> int:
         return k % self._ring_rows
 
-    def _ancestors(self, particles: IntArray, row_from: int, row_to: int) -> IntArray:
-        p = particles
-        for k in range(row_from, row_to, -1):
-            p = self._ring.parent[self._row(k), p].astype(np.int64)
-        return p
-
     def _emit(self, j: int, top: int) -> list[OnlineStep]:
-        """Report row ``j`` from the particles at row ``top`` (>= j) of the run with the best evidence."""
+        """Report row ``j`` from the particles at row ``top`` (>= j) of the run with the best evidence.
+
+        The particle arithmetic (ancestors, the key to report, the heaviest particle of it and its edge's
+        particles) is one compiled pass (:func:`navpdr.matching._kernels.answer_row`); the sums stay numpy's
+        (``np.sum``'s pairwise order, ``np.dot``), so every value is what the numpy form gave."""
         self._run = self._choose_run()
         h, g, out = self._ring, self.g, self._out
         rj, rt = self._row(j), self._row(top)
         w = h.weight[rt].astype(np.float64)
-        anc = self._ancestors(np.arange(w.size), top, j)
-        key = h.edge[rj, anc].astype(np.int64) * 2 + (h.dir[rj, anc] > 0)
-        chosen = self._choose(key, w)
-        in_group = key == chosen
-        best = int(anc[int(np.argmax(np.where(in_group, w, -1.0)))])
-        e, d, via = int(h.edge[rj, best]), int(h.dir[rj, best]), int(h.via[rj, best])
-        same = (h.edge[rj, anc] == e) & (h.dir[rj, anc] == d)
-        ws = np.where(same, w, 0.0)
+        rows_up = np.array([self._row(k) for k in range(top, j, -1)], dtype=np.int64)
+        last_e, last_d = (out.edge[-1], out.dir[-1]) if out.edge else (-1, 0)
+        anc, same, ws, off_g, bias_g, scale_g, best, e, d, via = _k.answer_row(
+            h.parent, h.edge, h.dir, h.via, h.off_m, h.bias_deg, h.scale, w, rows_up, rj, g.adj_edge, g.adj_dir,
+            g.edge_u, g.edge_v, last_e, last_d, self.cfg.decoding.keep_share, 2 * g.n_edges,
+        )  # fmt: skip
         tot = float(ws.sum())
         if tot <= 0:
             ws, tot = (anc == best).astype(np.float64), float(np.sum(anc == best))
-        off = float(np.dot(ws, h.off_m[rj, anc])) / tot
-        bias = float(np.dot(ws, h.bias_deg[rj, anc])) / tot
-        scale = float(np.dot(ws, h.scale[rj, anc])) / tot
+        off = float(np.dot(ws, off_g)) / tot
+        bias = float(np.dot(ws, bias_g)) / tot
+        scale = float(np.dot(ws, scale_g)) / tot
         support = float(w[same].sum())
-        xy = g.point(np.array([e]), np.array([off]))
-        lat, lon = self.network.to_latlon(xy)
+        x, y, seg = _k.point_seg(*self._packed, e, off)
+        lat, lon = self.network.to_latlon(np.array([[x, y]]))
         decisions: list[TurnDecision] = []
         if j == 0:
             self._builder = CrossingBuilder(self.network, g, e, d, off, self._spur_walked, self.cfg.decoding)
@@ -377,7 +375,7 @@ class MatchSession:
         out.run.append(self._run)
         if j == 0:
             return []
-        travel = float(g.bearing(np.array([e]), np.array([off]))[0]) + (180.0 if d < 0 else 0.0)
+        travel = float(g.seg_bearing_deg[seg]) + (180.0 if d < 0 else 0.0)  # g.bearing at (e, off)
         u, v = int(g.edge_u[e]), int(g.edge_v[e])
         return [
             OnlineStep(
@@ -400,12 +398,6 @@ class MatchSession:
     def _choose_run(self) -> int:
         """The run to answer from: offline matching's rule (:func:`choose_run`) on the evidence so far."""
         return choose_run([run.evidence for run in self._runs], self.cfg, self.choose)
-
-    def _choose(self, key: IntArray, w: FloatArray) -> int:
-        """The key to report (:func:`reported_branch`, after the last reported row, if any)."""
-        out = self._out
-        last = (out.edge[-1], out.dir[-1]) if out.edge else None
-        return reported_branch(self.g, last, key, w, self.cfg.decoding.keep_share)
 
     def _crossings(self, j: int, top: int, e: int, d: int, off: float, via: int) -> list[TurnDecision]:
         """Feed reported row ``j`` to the crossings builder (offline's, :mod:`~navpdr.matching.crossings`);

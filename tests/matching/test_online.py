@@ -341,3 +341,60 @@ def test_a_whole_lag_session_places_steps_as_offline_does_without_its_alignment(
         xy_on, xy_off = net.from_latlon(on.lat_deg, on.lon_deg), net.from_latlon(unaligned.lat_deg, unaligned.lon_deg)
         apart = np.hypot(*(xy_on - xy_off).T)
         assert float(apart.max()) < 1.5
+
+
+def _answer_numpy(g, h, w, rows_up, rj, last, keep_share):  # type: ignore[no-untyped-def]
+    """The session's answer arithmetic in its numpy form (before it was compiled, i22o)."""
+    from navpdr.matching.online import reported_branch
+
+    anc = np.arange(w.size)
+    for r in rows_up:
+        anc = h.parent[r, anc].astype(np.int64)
+    key = h.edge[rj, anc].astype(np.int64) * 2 + (h.dir[rj, anc] > 0)
+    chosen = reported_branch(g, last, key, w, keep_share)
+    best = int(anc[int(np.argmax(np.where(key == chosen, w, -1.0)))])
+    e, d, via = int(h.edge[rj, best]), int(h.dir[rj, best]), int(h.via[rj, best])
+    same = (h.edge[rj, anc] == e) & (h.dir[rj, anc] == d)
+    return anc, same, np.where(same, w, 0.0), h.off_m[rj, anc], h.bias_deg[rj, anc], h.scale[rj, anc], best, e, d, via
+
+
+def test_the_compiled_answer_is_the_numpy_one(net) -> None:  # type: ignore[no-untyped-def]
+    """``_kernels.answer_row`` gives what the numpy form gives, value for value (ancestors, the branch reported,
+    its heaviest particle, its edge's particles and their gathers), on random rings with ties, zero weights, no
+    weight at all or NaNs, after no answer, the last answer's edge and an edge elsewhere."""
+    from navpdr.matching import _kernels as K
+    from navpdr.matching._path import edge_head
+    from navpdr.matching.filter import History
+    from navpdr.matching.network import graph_of
+
+    g = graph_of(net)
+    pe = next(e for e in range(g.n_edges) if g.degree[edge_head(g, e, 1)] >= 4)
+    head = edge_head(g, pe, 1)
+    near = np.concatenate([[pe], g.adj_edge[head][g.adj_edge[head] >= 0], [(pe + 7) % g.n_edges]])
+    rng = np.random.default_rng(11)
+    n_rows, n_p = 6, 300
+    for trial in range(60):
+        h = History.empty(n_rows, n_p)
+        h.edge[:] = rng.choice(near, size=(n_rows, n_p))
+        h.dir[:] = rng.choice([-1, 1], size=(n_rows, n_p))
+        h.via[:] = rng.choice([-1, 3], size=(n_rows, n_p))
+        h.parent[:] = rng.integers(0, n_p, size=(n_rows, n_p))
+        for f in (h.off_m, h.bias_deg, h.scale, h.weight):
+            f[:] = rng.normal(size=(n_rows, n_p)).astype(np.float32)
+        w = rng.integers(0, 3, n_p).astype(np.float64) if trial % 3 == 0 else rng.random(n_p)
+        w /= w.sum()
+        if trial % 20 == 7:
+            w[:] = 0.0  # no weight anywhere: the mode is the first key of all
+        elif trial % 20 == 13:
+            w[rng.integers(0, n_p, 3)] = np.nan  # NaN: the first key holding one
+        rows_up = np.array([5, 4, 3][: trial % 4], dtype=np.int64)
+        last = [None, (pe, 1), (pe, -1), (int(near[-1]), 1)][trial % 4]
+        le, ld = last if last is not None else (-1, 0)
+        got = K.answer_row(h.parent, h.edge, h.dir, h.via, h.off_m, h.bias_deg, h.scale, w, rows_up, 2,
+                           g.adj_edge, g.adj_dir, g.edge_u, g.edge_v, le, ld, 0.5, 2 * g.n_edges)  # fmt: skip
+        want = _answer_numpy(g, h, w, rows_up, 2, last, 0.5)
+        for a, b in zip(got, want, strict=True):
+            if isinstance(b, np.ndarray):
+                assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), trial
+            else:
+                assert a == b, trial
