@@ -261,12 +261,13 @@ def fill_normal(s: Any, out: Any) -> None:
     s[0], s[1], s[2], s[3] = s0, s1, s2, s3
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _uniform(s: Any) -> float:
-    """One uniform on [0, 1) (the same stream as :func:`fill_uniform`)."""
-    out = np.empty(1)
-    fill_uniform(s, out)
-    return float(out[0])
+    """One uniform on [0, 1) (the same stream as :func:`fill_uniform`; no array allocated: it is drawn inside
+    the move's loop over particles, at a node crossing's second hop)."""
+    r, s0, s1, s2, s3 = _nx(s[0], s[1], s[2], s[3])
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+    return _u53(r)
 
 
 @nb.njit(cache=True)
