@@ -2,6 +2,7 @@
 
     python -m bench.online_identity --walks 4 --out A.json [--evalset DIR]     # on one commit
     python -m bench.online_identity --walks 4 --out B.json --against A.json    # on another: compare
+    python -m bench.online_identity --walks 4 --offline --out A.json           # the offline matches too
 
 Replays the first ``--walks`` walks of every map of the flat evaluation set (``bench/out/evalset-flat``) through
 ``match_track_online`` (the PDR ``navpdr match`` runs, the fixes offline uses, default session), and writes
@@ -30,9 +31,17 @@ def _strip(x: Any) -> Any:
     return x
 
 
-def dump(evalset: Path, n_walks: int) -> dict[str, Any]:
-    """Per walk (``map/stem``): the online result's JSON without latencies."""
-    from navpdr.matching import MatchConfig
+def _record(res: Any) -> dict[str, Any]:
+    """A result's JSON without latencies and its per-step arrays unrounded."""
+    raw = {k: getattr(res, k).tolist() for k in ("edge", "offset_m", "support", "bias_deg", "step_scale",
+                                                 "lat_deg", "lon_deg")}  # fmt: skip
+    return {"json": _strip(res.to_json()), **raw}
+
+
+def dump(evalset: Path, n_walks: int, offline: bool = False) -> dict[str, Any]:
+    """Per walk (``map/stem``): the online result's JSON without latencies (``offline``: also
+    ``match_track``'s, as ``offline:map/stem``)."""
+    from navpdr.matching import MatchConfig, match_track
     from navpdr.matching.match import matching_pdr_config
     from navpdr.matching.online import match_track_online
     from navpdr.network.walknetwork import WalkNetwork
@@ -51,9 +60,9 @@ def dump(evalset: Path, n_walks: int) -> dict[str, Any]:
         walk = read_walk(evalset / r["walk"])
         track = run(walk, matching_pdr_config()).track
         res = match_track_online(track, net, walk.gnss, MatchConfig()).result
-        raw = {k: getattr(res, k).tolist() for k in ("edge", "offset_m", "support", "bias_deg", "step_scale",
-                                                     "lat_deg", "lon_deg")}  # fmt: skip
-        out[r["walk"]] = {"json": _strip(res.to_json()), **raw}
+        out[r["walk"]] = _record(res)
+        if offline:
+            out["offline:" + r["walk"]] = _record(match_track(track, net, walk.gnss, MatchConfig()))
     return out
 
 
@@ -77,8 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--evalset", type=Path, default=EVALSET)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--against", type=Path, default=None, help="an earlier --out to compare with")
+    ap.add_argument("--offline", action="store_true", help="also the offline matches (match_track) of the walks")
     a = ap.parse_args(argv)
-    got = dump(a.evalset, a.walks)
+    got = dump(a.evalset, a.walks, a.offline)
     a.out.write_text(json.dumps(got, sort_keys=True))
     print(f"{len(got)} walks, {sum(len(v['edge']) for v in got.values())} steps -> {a.out}")
     if a.against is None:

@@ -1,7 +1,8 @@
 """Where the online matcher's slow pushes go (issue 22, i22o): each push's thread-CPU time split by phase and
 tagged by what happened in it, for the pushes around the 99th percentile against the median ones.
 
-    python -m bench.online_tail [--map kusatsu] [--walks 4] [--evalset DIR] [--json]
+    python -m bench.online_tail [--map kusatsu] [--walks 4] [--evalset DIR] [--kernel-split] [--json]
+    python -m bench.online_tail --crossing-cost       # the move of 2000 particles all past a node vs none
 
 Data and session as ``bench.match_speed``'s online measure (the first ``--walks`` walks of the map in the flat
 evaluation set, the PDR ``navpdr match`` runs, the fixes offline uses, lag 3, the default runs). First the
@@ -11,7 +12,9 @@ phases then scaled by its CPU / wall time, so a preemption is spread over its ph
 by thread-CPU time; the wrappers add ~1 µs each; the phases are module
 or class attributes looked up at call time, so the package is unchanged):
 
-* ``filter kernel`` (``ParticleFilter.step``, all runs), ``row copy`` (``ParticleFilter.record``);
+* ``filter kernel`` (``ParticleFilter.step``, all runs; with ``--kernel-split`` its phases too: resampling,
+  move, re-lock, likelihood, called one by one as ``_kernels.step`` calls them, the same draws and result),
+  ``row copy`` (``ParticleFilter.record``);
 * ``step feed`` (``StepFeed.next_input``), ``run start`` (the first push that starts the runs);
 * in the answer (``MatchSession._emit``): ``ancestors`` (since i22o ``_kernels.answer_row``: the ancestors,
   the branch reported and the gathers of its particles in one compiled pass), ``branch`` (``_choose``:
@@ -33,6 +36,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import math
 import os
 import time
 from collections import defaultdict
@@ -105,8 +109,9 @@ def _split_step(fs: Any, st: Any, ctr: Any, gf: Any, gi: Any, dims: Any, par: An
     return float(out)
 
 
-def instrument() -> None:
-    """Wrap the session's phases in timers and taggers (class and module attributes)."""
+def instrument(kernel_split: bool) -> None:
+    """Wrap the session's phases in timers and taggers (class and module attributes); ``kernel_split``: the
+    filter kernel's phases too (called one by one, :func:`_split_step`)."""
     from navpdr.matching import _kernels as _k
     from navpdr.matching import core as _core
     from navpdr.matching import crossings as _cr
@@ -129,7 +134,8 @@ def instrument() -> None:
         return out
 
     patch(ParticleFilter, "step", step)
-    patch(_k, "step", _split_step)
+    if kernel_split:
+        patch(_k, "step", _split_step)
     patch(ParticleFilter, "record", _wrap("row copy", ParticleFilter.record))
     patch(_core.StepFeed, "next_input", _wrap("step feed", _core.StepFeed.next_input))
     patch(_on.MatchSession, "_start_runs", _wrap("run start", _on.MatchSession._start_runs))
@@ -252,6 +258,41 @@ def _summary(cpu: np.ndarray, rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def crossing_cost(map_name: str, repeats: int = 7, calls: int = 30) -> dict[str, float]:
+    """CPU µs of the filter's move (``_kernels._move``) of 2000 particles on random edges of the map, all of
+    them 0.2 m before their edge's end (each crosses a node) and all at mid-edge (none does): best of
+    ``repeats`` means over ``calls`` moves from the same state; the difference per particle is a crossing's
+    cost."""
+    from navpdr.matching import MatchConfig
+    from navpdr.matching import _kernels as _k
+    from navpdr.matching.filter import ParticleFilter
+    from navpdr.matching.network import graph_of
+    from navpdr.network.walknetwork import WalkNetwork
+
+    g = graph_of(WalkNetwork.load(ROOT / MAPS[map_name]))
+    pf = ParticleFilter(g, MatchConfig(), np.asarray(g.node_xy[100], dtype=np.float64), 5.0)
+    n = pf._fs.shape[1]
+    edge = np.random.default_rng(0).integers(0, g.edge_u.size, n)
+    length = g.edge_length_m[edge]
+    out: dict[str, float] = {}
+    for label, off in (("all_cross_us", np.maximum(length - 0.2, 0.0)), ("none_cross_us", 0.5 * length)):
+        fs0, st0 = pf._fs.copy(), pf._st.copy()
+        st0[_k.EDGE], st0[_k.DIR], fs0[_k.OFF] = edge, 1, off
+        trav, vm = np.empty(n), np.empty(n)
+        best = math.inf
+        for _ in range(repeats):
+            spent = 0.0
+            for _ in range(calls):
+                fs, st, rs = fs0.copy(), st0.copy(), pf._rs.copy()
+                t0 = time.thread_time()
+                _k._move(fs, st, pf._gf, pf._gi, pf._dims, pf._par, rs, 0.7, 45.0, 45.0, 0.0, trav, vm)
+                spent += time.thread_time() - t0
+            best = min(best, spent / calls)
+        out[label] = round(1e6 * best, 1)
+    out["per_crossing_ns"] = round(1e3 * (out["all_cross_us"] - out["none_cross_us"]) / n, 1)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     from navpdr.matching import MatchConfig
     from navpdr.matching.match import matching_pdr_config
@@ -265,8 +306,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--walks", type=int, default=4)
     ap.add_argument("--evalset", type=Path, default=EVALSET)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--kernel-split",
+        action="store_true",
+        help="also split the filter kernel into its phases (four compiled calls instead of one: each adds its "
+        "dispatch, ~15-25 us a run-step, to the instrumented pushes)",
+    )
+    ap.add_argument(
+        "--crossing-cost", action="store_true", help="only time the move of 2000 particles all past a node vs none"
+    )
     a = ap.parse_args(argv)
     pin_one_core()
+    if a.crossing_cost:
+        print(json.dumps({"measure": "crossing_cost", "map": MAPS[a.map], **crossing_cost(a.map),
+                          "load_avg_1min": round(os.getloadavg()[0], 2)}))  # fmt: skip
+        return 0
     load0 = os.getloadavg()[0]
     manifest = json.loads((a.evalset / "manifest.json").read_text())
     walks = [r for r in manifest["walks"] if r["map"] == MAPS[a.map]][: a.walks]
@@ -279,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
         walk = read_walk(a.evalset / r["walk"])
         work.append((run(walk, matching_pdr_config()).track, walk.gnss))
     plain = np.concatenate([replay(t, net, g, cfg, False)[0] for t, g in work])
-    instrument()
+    instrument(a.kernel_split)
     cpus, rows = [], []
     for t, g in work:
         c, rr = replay(t, net, g, cfg, True)

@@ -319,7 +319,7 @@ def _arrival_deg(cum: Any, base: Any, fv1: Any, ls1: Any, travel: Any, e: int, d
 # The helpers the per-particle loops call with arrays (here and below: ``_seg1``, ``_xy``, ``_exit_slot``,
 # ``_cross_nodes``, ``_mid_turn_back``, ``_pause_lik``, ``_degree``) are inlined into their callers at numba's
 # IR level (``inline="always"``): as separate functions each call paid the arrays' reference counting and
-# ``_cross_nodes`` rebuilt the graph views, ~0.75 µs per particle crossing a node against ~0.22 µs inlined
+# ``_cross_nodes`` rebuilt the graph views, 0.57–0.76 µs per particle crossing a node against 0.23–0.26 µs inlined
 # (i22o, docs/matcher.md "The online p99"). The same operations in the same order: results bit-identical.
 _after_one = nb.njit(cache=True, inline="always")(polyline.after_one)
 _lerp_one = nb.njit(cache=True, inline="always")(polyline.lerp_one)
