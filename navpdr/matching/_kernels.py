@@ -261,12 +261,13 @@ def fill_normal(s: Any, out: Any) -> None:
     s[0], s[1], s[2], s[3] = s0, s1, s2, s3
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _uniform(s: Any) -> float:
-    """One uniform on [0, 1) (the same stream as :func:`fill_uniform`)."""
-    out = np.empty(1)
-    fill_uniform(s, out)
-    return float(out[0])
+    """One uniform on [0, 1) (the same stream as :func:`fill_uniform`; no array allocated: it is drawn inside
+    the move's loop over particles, at a node crossing's second hop)."""
+    r, s0, s1, s2, s3 = _nx(s[0], s[1], s[2], s[3])
+    s[0], s[1], s[2], s[3] = s0, s1, s2, s3
+    return _u53(r)
 
 
 @nb.njit(cache=True)
@@ -315,11 +316,16 @@ def _arrival_deg(cum: Any, base: Any, fv1: Any, ls1: Any, travel: Any, e: int, d
     return float(travel[3 * j + de])
 
 
-_after_one = nb.njit(cache=True)(polyline.after_one)
-_lerp_one = nb.njit(cache=True)(polyline.lerp_one)
+# The helpers the per-particle loops call with arrays (here and below: ``_seg1``, ``_xy``, ``_exit_slot``,
+# ``_cross_nodes``, ``_mid_turn_back``, ``_pause_lik``, ``_degree``) are inlined into their callers at numba's
+# IR level (``inline="always"``): as separate functions each call paid the arrays' reference counting and
+# ``_cross_nodes`` rebuilt the graph views, 0.57–0.76 µs per particle crossing a node against 0.23–0.26 µs inlined
+# (i22o, docs/matcher.md "The online p99"). The same operations in the same order: results bit-identical.
+_after_one = nb.njit(cache=True, inline="always")(polyline.after_one)
+_lerp_one = nb.njit(cache=True, inline="always")(polyline.lerp_one)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[int, float]:
     """(j, g): g = global distance (metres) of offset ``off`` on edge ``e``; j = 1 + the segment start vertex,
     :func:`navpdr.network.polyline.after_one` within the edge's own vertices ``fv1[e] .. ls1[e]``."""
@@ -327,7 +333,7 @@ def _seg1(cum: Any, base: Any, fv1: Any, ls1: Any, e: int, off: float) -> tuple[
     return _after_one(cum, fv1[e], ls1[e], g), g
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _xy(cum: Any, vx: Any, vy: Any, j: int, g: float) -> tuple[float, float]:
     """Point (metres) at global distance ``g`` on the segment starting at vertex ``j - 1``
     (:func:`navpdr.network.polyline.lerp_one`)."""
@@ -415,7 +421,7 @@ def point(gf: Any, gi: Any, dims: Any, edge: Any, off: Any) -> Any:
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _exit_slot(
     adj_e: Any, adj_d: Any, adj_brg: Any, cum: Any, node: int, d: int, e: int, de: int, h: float, u01: float, par: Any
 ) -> tuple[int, float]:
@@ -498,7 +504,7 @@ def cross_with(gf: Any, gi: Any, dims: Any, par: Any, edge: Any, off: Any, direc
 
 
 # ---------------------------------------------------------------------------------------------- step
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _degree(adj_e: Any, node: int, d: int) -> int:
     """Number of edges incident to ``node`` (the adjacency table's row, −1 padding)."""
     k = 0
@@ -508,7 +514,7 @@ def _degree(adj_e: Any, node: int, d: int) -> int:
     return k
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _pause_lik(ln: float, off: float, direction: int, u: int, v: int, adj_e: Any, d: int, par: Any) -> float:
     """Relative likelihood that a walker standing at offset ``off`` (metres from u) of an edge of length
     ``ln``, facing ``direction``, paused there: (floor + exp(−x²/2σ²)) / (1 + floor), x the distance from the
@@ -711,11 +717,10 @@ def target_count(fs: Any, st: Any, length: Any, par: Any, n: int) -> int:
     return int(par.adapt_min) if share >= 0.99 else int(n_all)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _cross_nodes(
-    gf: Any,
-    gi: Any,
-    dims: Any,
+    gv: Any,
+    d: int,
     par: Any,
     rs: Any,
     scratch: Any,
@@ -733,10 +738,8 @@ def _cross_nodes(
     back chosen at a node stops the particle there, at the end of its arrival edge (what it would have walked
     on is taken off ``dist``). Returns (edge, dir, offset, last node crossed, dist, the product of the exits'
     prior / proposal ratios (1 without a turn-back proposal), whether a turn round starts at the node)."""
-    gv = _views(gf, gi, dims)
     length, base, cum, travel, adj_brg = gv.length, gv.base, gv.cum, gv.travel, gv.adj_brg
     eu, ev, fv1, ls1, adj_e, adj_d = gv.eu, gv.ev, gv.fv1, gv.ls1, gv.adj_e, gv.adj_d
-    d = dims[3]
     radius = par.corner_r
     ln = length[e]
     v = -1
@@ -801,7 +804,7 @@ def _mid_turn_round(
     return float(par.tr_mid * _agree(_off_half_deg(h - back), par.k_turn))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def _mid_turn_back(
     travel: Any,
     cum: Any,
@@ -1037,7 +1040,7 @@ def _move(
             if o > ln or o < 0.0:
                 h = ahead_deg - b
                 e, de, o, v2, walked, ratio, starts = _cross_nodes(
-                    gf, gi, dims, par, rs, scratch, e, de, o, h, uni[i], dist[i]
+                    v_, d, par, rs, scratch, e, de, o, h, uni[i], dist[i]
                 )
                 dist[i] = walked
                 w[i] *= ratio
@@ -1314,14 +1317,25 @@ def exit_share(
     p = np.arange(n_p)
     passed = np.zeros(n_p, np.bool_)
     took = np.zeros(n_p, np.bool_)
+    # only the lineages that have not passed the node yet are traced on (a passed one's flags are final), in a
+    # list compacted as they pass: the same flags as tracing every particle through every row
+    todo = np.arange(n_p)
+    n_todo = n_p
     for rk in rows_down:
-        for i in range(n_p):
+        m = 0
+        for t in range(n_todo):
+            i = todo[t]
             j = p[i]
             if via[rk, j] == node:
-                if not passed[i] and edge[rk, j] == onto_edge:
-                    took[i] = True
+                took[i] = edge[rk, j] == onto_edge
                 passed[i] = True
-            p[i] = parent[rk, j]
+            else:
+                p[i] = parent[rk, j]
+                todo[m] = i
+                m += 1
+        n_todo = m
+        if n_todo == 0:
+            break
     tot = 0.0
     got = 0.0
     for i in range(n_p):
@@ -1331,3 +1345,128 @@ def exit_share(
             if took[i]:
                 got += w
     return got / tot if tot > 0 else 0.0
+
+
+# ------------------------------------------------------------------------------------ the online answer
+@nb.njit(cache=True, inline="always")
+def _argmax_first(x: Any) -> int:
+    """``np.argmax(x)``: the first index of the largest value (the first NaN, if any)."""
+    best = 0
+    for i in range(x.size):
+        if x[i] != x[i]:
+            return i
+        if x[i] > x[best]:
+            best = i
+    return best
+
+
+@nb.njit(cache=True)
+def answer_row(
+    parent: Any, edge: Any, direction: Any, via: Any, off: Any, bias: Any, scale: Any, w: Any, rows_up: Any,
+    rj: int, adj_e: Any, adj_d: Any, edge_u: Any, edge_v: Any, last_e: int, last_d: int, keep_share: float,
+    n_keys: int,
+) -> Any:  # fmt: skip
+    """The online session's answer for ring row ``rj`` from the weights ``w`` (float64, (P,)) of a later row, in
+    one pass (what ``MatchSession._emit`` computed with numpy, value for value): each particle's ancestor at
+    ``rj`` (``parent`` rows ``rows_up``, newest first), the key (edge·2 + [dir > 0]) to report
+    (:func:`navpdr.matching.online.reported_branch` after the last reported edge ``last_e`` walked ``last_d``,
+    ``last_e`` −1: none; the mass per key a sequential sum in particle order, as ``np.bincount``), the
+    heaviest ancestor in it, and its edge and direction's particles. Returns (ancestors, same edge and
+    direction (bool), their weights else 0 (float64), the ancestors' offset, bias, scale (float32), best
+    particle, its edge, direction, node crossed)."""
+    n_p = w.size
+    anc = np.arange(n_p)
+    for q in range(rows_up.size):
+        r = rows_up[q]
+        for i in range(n_p):
+            anc[i] = parent[r, anc[i]]
+    key = np.empty(n_p, np.int64)
+    mass = np.zeros(n_keys)
+    for i in range(n_p):
+        a = anc[i]
+        k = 2 * np.int64(edge[rj, a]) + (1 if direction[rj, a] > 0 else 0)
+        key[i] = k
+        mass[k] += w[i]
+    # np.argmax(mass) over the keys held: the largest mass > 0 is held, and the first of equal ones is the
+    # smallest key (a NaN: the smallest key with one); else (no mass > 0) the whole array
+    mode, top = key[0], mass[key[0]]
+    for i in range(1, n_p):
+        k = key[i]
+        v = mass[k]
+        if top != top:
+            if v != v and k < mode:
+                mode = k
+        elif v != v or v > top or (v == top and k < mode):
+            mode, top = k, v
+    if top == top and not top > 0.0:
+        mode = _argmax_first(mass)
+    chosen = mode
+    if last_e >= 0:
+        head = edge_v[last_e] if last_d > 0 else edge_u[last_e]
+        d = adj_e.shape[1]
+        cand = np.empty(2 + d, np.int64)
+        cand[0], cand[1] = 2 * last_e + 1, 2 * last_e
+        m = 2
+        for s in range(d):
+            if adj_e[head, s] >= 0:
+                cand[m] = 2 * adj_e[head, s] + (1 if adj_d[head, s] > 0 else 0)
+                m += 1
+        allowed = np.unique(cand[:m])
+        inside = False
+        for k in allowed:
+            if k == mode:
+                inside = True
+        if not inside:
+            held = np.zeros(allowed.size, np.bool_)
+            for i in range(n_p):
+                for t in range(allowed.size):
+                    if key[i] == allowed[t]:
+                        held[t] = True
+            vals = np.empty(allowed.size)
+            anyheld = False
+            for t in range(allowed.size):
+                if held[t]:
+                    vals[t] = mass[allowed[t]]
+                    anyheld = True
+                else:
+                    vals[t] = -1.0
+            if anyheld:
+                t = _argmax_first(vals)
+                if mass[allowed[t]] >= keep_share * mass[mode]:
+                    chosen = allowed[t]
+    best_i = 0
+    best_v = -1.0 if key[0] != chosen else w[0]
+    if best_v == best_v:
+        for i in range(1, n_p):
+            v = w[i] if key[i] == chosen else -1.0
+            if v != v:
+                best_i = i
+                break
+            if v > best_v:
+                best_i, best_v = i, v
+    best = anc[best_i]
+    e, de, vi = edge[rj, best], direction[rj, best], via[rj, best]
+    same = np.empty(n_p, np.bool_)
+    ws = np.empty(n_p)
+    off_g = np.empty(n_p, np.float32)
+    bias_g = np.empty(n_p, np.float32)
+    scale_g = np.empty(n_p, np.float32)
+    for i in range(n_p):
+        a = anc[i]
+        s_ = edge[rj, a] == e and direction[rj, a] == de
+        same[i] = s_
+        ws[i] = w[i] if s_ else 0.0
+        off_g[i], bias_g[i], scale_g[i] = off[rj, a], bias[rj, a], scale[rj, a]
+    return anc, same, ws, off_g, bias_g, scale_g, int(best), int(e), int(de), int(vi)
+
+
+@nb.njit(cache=True)
+def point_seg(gf: Any, gi: Any, dims: Any, e: int, off: float) -> tuple[float, float, int]:
+    """One point: (east, north metres, segment start vertex) at ``off`` metres (clipped to the edge) from u
+    along edge ``e`` — :meth:`MatchGraph.point` and the vertex whose bearing :meth:`MatchGraph.bearing` reads,
+    the same floats (:func:`point`)."""
+    v = _views(gf, gi, dims)
+    o = min(max(off, 0.0), v.length[e])
+    j, g = _seg1(v.cum, v.base, v.fv1, v.ls1, e, o)
+    x, y = _xy(v.cum, v.vx, v.vy, j, g)
+    return x, y, j - 1
