@@ -528,10 +528,12 @@ def _measuring_fixes(gnss: Positions, max_acc_m: float) -> Positions:
     return Positions(gnss.t_s[keep], gnss.lat_deg[keep], gnss.lon_deg[keep], gnss.acc_m[keep], gnss.name)
 
 
-def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, Any, str, GnssDelay]:
+def _step_lengths(
+    st: _Setting, steps: RobustSteps, heading_deg: np.ndarray
+) -> tuple[StepLengthModel, Any, str, GnssDelay]:
     """(model, per-step lengths m, note, GNSS delay): the model with the best cross-validated error against GNSS
-    (moved back by its delay behind the steps when that is determined, :func:`gnss_delay_s`), or the default
-    step length when none is determined."""
+    (moved back by its delay behind the steps when that is determined, :func:`gnss_delay_s` on the track of the
+    steps' device headings ``heading_deg``, degrees), or the default step length when none is determined."""
     t_sig, x_sig = step_signal(st.walk.acc, steps.config)
     feats = step_features(steps.t_s, t_sig, x_sig)
     models = MODELS if st.opts["step_model"] == "auto" else (str(st.opts["step_model"]),)
@@ -544,7 +546,7 @@ def _step_lengths(st: _Setting, steps: RobustSteps) -> tuple[StepLengthModel, An
         note = (f"step length not determined (fewer than two GNSS fixes within {st.config.origin_max_acc_m:g} m "
                 f"in the calibration window); using the default {DEFAULT_STEP_LENGTH_M:g} m")  # fmt: skip
         return slm, slm.predict(feats), note, GnssDelay(0.0, math.nan, math.nan, False)
-    lag = gnss_delay_s(steps.t_s, good, st.window, st.frame)
+    lag = gnss_delay_s(steps.t_s, good, st.window, st.frame, heading_deg)
     gnss = lag.undo(good, st.frame)
     # the delayed track's last fix ends the window: the steps after it have no GNSS to be measured by
     window = (st.window[0], min(st.window[1], float(gnss.t_s[-1])))
@@ -598,11 +600,11 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
             f"heading ({offset_note or 'walking offset off'}); give a walk with a magnetometer or more GNSS walking"
         )
     delta = 0.0 if offset is None or not offset.applied else offset.offset_deg
-    slm, lengths, step_note, gnss_lag = _step_lengths(st, steps)
-
     # per-step walking direction: device heading at the middle of each step, plus the learned offset
     iv = np.diff(steps.t_s, prepend=steps.t_s[0] - np.median(np.diff(steps.t_s)))
     t_mid = steps.t_s - np.minimum(iv, 1.0) / 2
+    slm, lengths, step_note, gnss_lag = _step_lengths(st, steps, heading_at(t_mid))
+
     t0 = float(st.gnss.t_s[st.i0])
     after = steps.t_s > first_step_after_s(t0, st.window)
     if not after.any():

@@ -151,14 +151,7 @@ def gnss_segment_distances(gnss: Positions, edges_s: FloatArray, frame: LocalFra
     if t.size < 2:
         raise CalibrationError("fewer than two GNSS fixes in the calibration window; cannot fit step length")
     tg = np.arange(edges_s[0], edges_s[-1] + 1e-9, 1.0)
-    eg, ng = np.interp(tg, t, e), np.interp(tg, t, n)
-    k = np.ones(3) / 3
-    if tg.size >= 3:
-        eg = np.concatenate([eg[:1], np.convolve(eg, k, mode="valid"), eg[-1:]])
-        ng = np.concatenate([ng[:1], np.convolve(ng, k, mode="valid"), ng[-1:]])
-    seg = np.hypot(np.diff(eg), np.diff(ng))
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    at = np.interp(edges_s, tg, cum)
+    at = np.interp(edges_s, tg, _arc_length(np.interp(tg, t, e), np.interp(tg, t, n)))
     return np.asarray(np.diff(at), dtype=np.float64)
 
 
@@ -219,7 +212,33 @@ def _low_passed(x: FloatArray, tau_s: float, dt_s: float) -> FloatArray:
     return np.asarray(signal.lfilter([1.0 - a], [1.0, -a], x, axis=-1), dtype=np.float64)
 
 
-def gnss_delay_s(step_t_s: FloatArray, gnss: Positions, window_s: tuple[float, float], frame: LocalFrame) -> GnssDelay:
+def _arc_length(e: FloatArray, n: FloatArray) -> FloatArray:
+    """Cumulative path (metres, 0 at the first sample) along the last axis of 1-s samples ``e``, ``n`` (1-D, or
+    one row per model), each first 3-point smoothed with its ends kept, against the fixes' epoch-to-epoch noise."""
+    if e.ndim == 2:
+        return np.array([_arc_length(a, b) for a, b in zip(e, n, strict=True)]).reshape(e.shape)
+    if e.size >= 3:
+        k = np.ones(3) / 3
+        e = np.concatenate([e[:1], np.convolve(e, k, mode="valid"), e[-1:]])
+        n = np.concatenate([n[:1], np.convolve(n, k, mode="valid"), n[-1:]])
+    return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(e), np.diff(n)))])
+
+
+def _low_passed_path(counted: FloatArray, track: tuple[FloatArray, FloatArray] | None, tau_s: float) -> FloatArray:
+    """The model path with a low-pass of ``tau_s`` on 1-s samples: of the step count ``counted`` without a
+    ``track``, else the arc length of the low-passed unit-step track (east, north)."""
+    if track is None:
+        return _low_passed(counted, tau_s, 1.0)
+    return _arc_length(_low_passed(track[0], tau_s, 1.0), _low_passed(track[1], tau_s, 1.0))
+
+
+def gnss_delay_s(
+    step_t_s: FloatArray,
+    gnss: Positions,
+    window_s: tuple[float, float],
+    frame: LocalFrame,
+    step_heading_deg: FloatArray | None = None,
+) -> GnssDelay:
     """How the GNSS track follows the steps over the calibration window: a delay d (seconds) and, when it
     explains the path much better, a first-order low-pass τ (seconds) of the receiver's position filter.
 
@@ -231,23 +250,42 @@ def gnss_delay_s(step_t_s: FloatArray, gnss: Positions, window_s: tuple[float, f
     0.5-s grid up to :data:`MAX_GNSS_DELAY_S` and τ on a 1-s grid up to :data:`MAX_GNSS_SMOOTHING_S`, with L
     fitted for each. A delay is used only when its RMS residual is below :data:`MIN_DELAY_GAIN` × that of no
     delay, and a low-pass only when it is below that × the better of no delay and the best plain delay (the
-    simpler model is each one's fallback)."""
+    simpler model is each one's fallback).
+
+    With ``step_heading_deg`` (each step's heading, degrees from north; any constant offset does not matter) the
+    model is the path of the steps' own track rather than their count: P(t) = L·|LP_τ[X(· − d)]|(t), the arc
+    length of the low-passed unit-step track X = Σ (sin ψ, cos ψ), sampled and 3-point smoothed as the fixes are.
+    A low-pass cuts the corners of a winding path, which a low-pass of the count cannot show (a hill walk of
+    68 m that GNSS low-passed at τ ≈ 6 s shows as 42 m); on a straight the two models are the same. Both model
+    families are fitted and the one whose chosen model leaves the smaller residual is kept: headings that are
+    wrong in the window (a phone being pocketed) make the track's path the worse explanation."""
     t0, t1 = window_s
     g = gnss.window(t0 - 2.0, t1 + 1e-9)
     t = np.arange(t0, t1, 1.0)
     if len(g) < 5 or t.size < 10:
         return GnssDelay(0.0, math.nan, math.nan, False)
     e, n = frame.to_enu(g.lat_deg, g.lon_deg)
-    k = np.ones(3) / 3
-    eg, ng = np.interp(t, g.t_s, e), np.interp(t, g.t_s, n)
-    if t.size >= 3:
-        eg = np.concatenate([eg[:1], np.convolve(eg, k, mode="valid"), eg[-1:]])
-        ng = np.concatenate([ng[:1], np.convolve(ng, k, mode="valid"), ng[-1:]])
-    path = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(eg), np.diff(ng)))])
+    path = _arc_length(np.interp(t, g.t_s, e), np.interp(t, g.t_s, n))
     steps = np.asarray(step_t_s, dtype=np.float64)
-    steps = steps[(steps >= t0) & (steps < t1)]
+    inside = (steps >= t0) & (steps < t1)
     delays = np.arange(0.0, MAX_GNSS_DELAY_S + 1e-9, 0.5)
-    counted = np.searchsorted(steps, t[None, :] - delays[:, None]).astype(np.float64)  # steps taken by t − d
+    taken = np.searchsorted(steps[inside], t[None, :] - delays[:, None])  # steps taken by t − d, (delay, t)
+    on_count = _fit_lag(path, taken.astype(np.float64), None, delays)
+    if step_heading_deg is None:
+        return on_count
+    psi = np.radians(np.asarray(step_heading_deg, dtype=np.float64)[inside])
+    track = (np.concatenate([[0.0], np.cumsum(np.sin(psi))])[taken],
+             np.concatenate([[0.0], np.cumsum(np.cos(psi))])[taken])  # fmt: skip
+    on_track = _fit_lag(path, _arc_length(*track), track, delays)
+    return on_track if on_track.residual_m < on_count.residual_m else on_count
+
+
+def _fit_lag(
+    path: FloatArray, counted: FloatArray, track: tuple[FloatArray, FloatArray] | None, delays: FloatArray
+) -> GnssDelay:
+    """:func:`gnss_delay_s`'s fit of one model family to the GNSS ``path`` (metres on the 1-s grid): the steps'
+    path at t − d, ``counted`` (delay, t), and, for the low-pass, their count (``track`` None) or unit-step
+    ``track`` low-passed."""
 
     def residuals(model: FloatArray) -> FloatArray:
         den = np.einsum("ij,ij->i", model, model)
@@ -261,7 +299,7 @@ def gnss_delay_s(step_t_s: FloatArray, gnss: Positions, window_s: tuple[float, f
     used = bool(best > 0 and res[best] < MIN_DELAY_GAIN * none)
     simpler = GnssDelay(float(delays[best]) if used else 0.0, float(res[best]), none, used)
     taus = np.arange(1.0, MAX_GNSS_SMOOTHING_S + 1e-9, 1.0)
-    lp = np.array([residuals(_low_passed(counted, float(tau), 1.0)) for tau in taus])  # (tau, delay)
+    lp = np.array([residuals(_low_passed_path(counted, track, float(tau))) for tau in taus])  # (tau, delay)
     i, j = np.unravel_index(int(np.argmin(lp)), lp.shape)
     if not lp[i, j] < MIN_DELAY_GAIN * min(none, float(res[best])):
         return simpler

@@ -137,6 +137,73 @@ def test_a_low_passed_gnss_track_is_found_and_unfiltered() -> None:
     assert "smoothing_s" in d.to_json()
 
 
+def test_a_low_passed_winding_walk_is_found_on_the_steps_track_not_their_count() -> None:
+    # a walk that zigzags (a right angle every 16 steps) seen by a receiver low-passing at 6 s: the filter cuts
+    # every corner, so the GNSS path is shorter than the steps' and grows unevenly, which a low-pass of the step
+    # count explains only roughly (τ 4 s); the arc length of the low-passed track of the steps' headings exactly
+    from navpdr.geo import LocalFrame
+    from navpdr.pdr.step_models import gnss_delay_s
+    from navpdr.walk import Positions
+
+    frame = LocalFrame(34.982, 135.964)
+    steps = np.arange(5.0, 70.0, 0.5)
+    heading = np.where((np.arange(steps.size) // 16) % 2 == 0, 0.0, 90.0)  # north, east, north, …
+    t = np.arange(0.0, 70.0, 1.0)
+    k = np.searchsorted(steps, t)
+    east = 0.7 * np.concatenate([[0.0], np.cumsum(np.sin(np.radians(heading)))])[k]
+    north = 0.7 * np.concatenate([[0.0], np.cumsum(np.cos(np.radians(heading)))])[k]
+    a = math.exp(-1.0 / 6.0)
+    for x in (east, north):  # the receiver's filter, from rest, in place
+        for i in range(t.size):
+            x[i] = a * (x[i - 1] if i else 0.0) + (1.0 - a) * x[i]
+    lat, lon = frame.to_latlon(east, north)
+    gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
+    on_count = gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
+    on_track = gnss_delay_s(steps, gnss, (5.0, 60.0), frame, heading + 37.0)  # any constant offset
+    assert on_track.used and (on_track.delay_s, on_track.smoothing_s) == (0.0, 6.0)
+    assert on_track.residual_m < 1e-6  # the model is the receiver's: exact
+    assert on_count.smoothing_s != 6.0 and on_count.residual_m > 0.1
+
+
+def test_on_a_straight_walk_the_steps_track_is_their_count() -> None:
+    from navpdr.geo import LocalFrame
+    from navpdr.pdr.step_models import gnss_delay_s
+    from navpdr.walk import Positions
+
+    frame = LocalFrame(34.982, 135.964)
+    steps = np.arange(5.0, 70.0, 0.5)
+    t = np.arange(0.0, 70.0, 1.0)
+    north = 0.7 * np.searchsorted(steps, t - 3.0)
+    lat, lon = frame.to_latlon(np.zeros(t.size), north)
+    gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
+    a, b = (
+        gnss_delay_s(steps, gnss, (5.0, 60.0), frame),
+        gnss_delay_s(steps, gnss, (5.0, 60.0), frame, np.full(steps.size, 12.0)),
+    )
+    assert (a.used, a.delay_s, a.smoothing_s) == (b.used, b.delay_s, b.smoothing_s) == (True, 3.0, 0.0)
+
+
+def test_headings_that_do_not_match_the_path_leave_the_fit_on_the_count() -> None:
+    # a straight walk seen through a 12-s low-pass, with step headings that swing ±60° (a phone being handled):
+    # their track's path explains the GNSS path worse than the count does, so the count's fit is kept
+    from navpdr.geo import LocalFrame
+    from navpdr.pdr.step_models import gnss_delay_s
+    from navpdr.walk import Positions
+
+    frame = LocalFrame(34.982, 135.964)
+    steps = np.arange(5.0, 70.0, 0.5)
+    t = np.arange(0.0, 70.0, 1.0)
+    distance = 0.7 * np.searchsorted(steps, t).astype(float)
+    a = math.exp(-1.0 / 12.0)
+    north = np.zeros(t.size)
+    for k in range(t.size):
+        north[k] = a * (north[k - 1] if k else 0.0) + (1.0 - a) * distance[k]
+    lat, lon = frame.to_latlon(np.zeros(t.size), north)
+    gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
+    swinging = np.random.default_rng(1).uniform(-60.0, 60.0, steps.size)
+    assert gnss_delay_s(steps, gnss, (5.0, 60.0), frame, swinging) == gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
+
+
 def test_a_fit_on_one_segment_with_steps_is_not_determined() -> None:
     # IPIN 2023: a walker who stands most of the calibration window steps in one 10-s segment only; a constant
     # fitted to that segment alone is checked by no left-out segment (its GNSS "walked" 984 m in 60 s)
