@@ -177,7 +177,7 @@ def instrument(kernel_split: bool) -> None:
         return dec(self, *args)
 
     patch(_on.MatchSession, "_decision", dec_)
-    patch(_on, "turn_decision", _wrap("decision", _on.turn_decision, "answer"))
+    patch(_on, "turn_decision", _wrap("decision", _on.turn_decision, "answer"))  # type: ignore[attr-defined]
     patch(_on.MatchSession, "_confidence", _wrap("confidence", _on.MatchSession._confidence, "answer"))
     gc.callbacks.append(_gc_timer)
 
@@ -341,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
         rows += rr
     cpu = np.concatenate(cpus)
     pct = {q: round(1e3 * float(np.percentile(plain, q)), 3) for q in (50, 90, 98, 99)}
-    rep = {
+    rep: dict[str, Any] = {
         "measure": "online_tail",
         "map": MAPS[a.map],
         "walks": len(walks),

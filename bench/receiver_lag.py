@@ -73,8 +73,8 @@ def main() -> None:
         by_kind.setdefault(kind(lag), []).append(abs(r["true_scale"] - 1.0))
         if not args.quiet:
             found = f"d {lag.get('delay_s', 0):4.1f} s  tau {lag.get('smoothing_s', 0):4.1f} s"
-            drawn = f"lag {st.get('gnss_lag_s', 0):4.2f} s, tau {st.get('gnss_smoothing_s', 0):4.1f} s"
-            print(f"{r['walk']:<34} {kind(lag):<8} {found}  (drawn: {drawn})  true/PDR {r['true_scale']:.3f}")
+            sim = f"lag {st.get('gnss_lag_s', 0):4.2f} s, tau {st.get('gnss_smoothing_s', 0):4.1f} s"
+            print(f"{r['walk']:<34} {kind(lag):<8} {found}  (drawn: {sim})  true/PDR {r['true_scale']:.3f}")
     allv = [v for vs in by_kind.values() for v in vs]
     print(f"{len(allv)} walks: " + ", ".join(f"{k} {len(v)}" for k, v in sorted(by_kind.items())))
     for k, v in sorted(by_kind.items()) + [("all", allv)]:
