@@ -151,11 +151,14 @@ def test_evalset_stress_regenerates_and_records_its_draws(tmp_path: Path, capsys
 def test_match_eval_counts_low_walks_with_warnings() -> None:
     from bench.match_eval import warning_counts
 
-    def run(edge: float, warnings: list[str], widened: bool = False) -> dict[str, object]:
-        return {"whole": {"score": {"edge_correct": edge}}, "warnings": warnings, "widened": widened}
+    def run(edge: float, warnings: list[str], widened: bool = False, undone: bool = False) -> dict[str, object]:
+        return {"whole": {"score": {"edge_correct": edge}}, "warnings": warnings, "widened": widened,
+                "gnss_undone": undone}  # fmt: skip
 
-    ok = [run(0.5, ["flat evidence"]), run(0.79, []), run(0.95, []), run(0.99, ["unpinned"], True)]
-    assert warning_counts(ok, "whole") == {"low": 2, "low_warned": 1, "high": 2, "high_warned": 1, "widened": 1}
+    ok = [run(0.5, ["flat evidence"], undone=True), run(0.79, []), run(0.95, []), run(0.99, ["unpinned"], True)]
+    assert warning_counts(ok, "whole") == {
+        "low": 2, "low_warned": 1, "high": 2, "high_warned": 1, "widened": 1, "gnss_undone": 1
+    }  # fmt: skip
 
 
 def test_evalset_stress_only_keeps_one_group_of_the_draws(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
