@@ -16,6 +16,11 @@ lag, 1–9.5 s, against 1 of 300 for a low-pass), and moving good fixes by it co
 An unfiltering amplifies the fixes' epoch-to-epoch noise by about τ, so when the undone fixes move faster than
 :data:`MAX_UNDONE_SPEED_MPS` at the median the recorded ones are kept (two real IPIN 2023 walks whose fit
 ran to the 25-s bound: 4.6 and 10.4 m/s).
+
+Live, the same rule (:func:`judge_receiver`) judges the stream PDR's model at each of its refits, and the
+stream PDR gives the later fixes out undone one by one (:func:`unfilter_fix`, the causal form of the
+unfiltering: the derivative from the previous fix); a live fix cannot be moved earlier onto steps already
+given to the matcher, so the delay is not undone live (:mod:`navpdr.pdr.stream`, item 7).
 Units: seconds, metres, degrees (WGS-84).
 """
 
@@ -41,22 +46,48 @@ def undo_receiver(
     that model is determined and the result moves at walking speed, else ``gnss`` unchanged. The note
     (JSON-ready, ``MatchResult.info["gnss_receiver"]``) has ``delay_s``, ``smoothing_s`` and ``undone``, and
     ``reason`` when not undone."""
+    undone, note = judge_receiver((pdr_collection or {}).get("gnss_delay"), gnss, frame)
+    return (gnss if undone is None else undone), note
+
+
+def judge_receiver(
+    lag: dict[str, Any] | None, gnss: Positions | None, frame: LocalFrame
+) -> tuple[Positions | None, dict[str, Any]]:
+    """The rule of :func:`undo_receiver` on a learned model ``lag`` (``GnssDelay.to_json()``) and the fixes it
+    was learned on: (``gnss`` undone, or None when the fixes are to be matched as recorded; the note). The
+    stream PDR judges its model with it at every refit and undoes the later fixes one by one
+    (:func:`unfilter_fix`)."""
     from navpdr.pdr.step_models import GnssDelay  # the PDR stage's model; the matcher works without the PDR
 
-    lag = (pdr_collection or {}).get("gnss_delay") or {}
+    lag = lag or {}
     delay, tau = float(lag.get("delay_s") or 0.0), float(lag.get("smoothing_s") or 0.0)
     note: dict[str, Any] = {"delay_s": delay, "smoothing_s": tau, "undone": False}
     if gnss is None or len(gnss) < 3:
-        return gnss, note | {"reason": "fewer than 3 fixes"}
+        return None, note | {"reason": "fewer than 3 fixes"}
     if not lag.get("used") or (delay <= 0.0 and tau <= 0.0):
-        return gnss, note | {"reason": "no receiver lag determined"}
+        return None, note | {"reason": "no receiver lag determined"}
     if tau <= 0.0:
-        return gnss, note | {"reason": "a plain delay is not undone (the GNSS error's slow wander fits one)"}
+        return None, note | {"reason": "a plain delay is not undone (the GNSS error's slow wander fits one)"}
     undone = GnssDelay(delay, math.nan, math.nan, True, tau).undo(gnss, frame)
     speed = _median_speed_mps(undone, frame)
     if not speed <= MAX_UNDONE_SPEED_MPS:
-        return gnss, note | {"reason": f"the undone fixes move at {speed:.1f} m/s (median): noise, not a walk"}
+        return None, note | {"reason": f"the undone fixes move at {speed:.1f} m/s (median): noise, not a walk"}
     return undone, note | {"undone": True}
+
+
+def unfilter_fix(
+    en_m: tuple[float, float], t_s: float, prev: tuple[float, float, float], smoothing_s: float
+) -> tuple[float, float]:
+    """One fix ``en_m`` (east, north metres) at ``t_s`` (s) unfiltered causally from the previous recorded fix
+    ``prev`` (t_s, east, north): x_k = y_k + τ·(y_k − y_{k−1})/Δt, the offline x = y + τ·dy/dt with the
+    derivative taken backwards. It is the exact inverse of the first-order low-pass
+    y_k = y_{k−1} + (Δt/τ)·(x_k − y_k) (a = τ/(τ + Δt) ≈ e^(−Δt/τ)) at any spacing. The delay does not enter:
+    the undone fix describes the walker ``delay_s`` before ``t_s``."""
+    dt = t_s - prev[0]
+    if not dt > 0:
+        return en_m
+    k = smoothing_s / dt
+    return en_m[0] + k * (en_m[0] - prev[1]), en_m[1] + k * (en_m[1] - prev[2])
 
 
 def _median_speed_mps(fixes: Positions, frame: LocalFrame) -> float:

@@ -10,7 +10,7 @@ import pytest
 from navpdr.geo import LocalFrame
 from navpdr.matching import MatchConfig
 from navpdr.matching.match import match_walk
-from navpdr.matching.receiver import MAX_UNDONE_SPEED_MPS, undo_receiver
+from navpdr.matching.receiver import MAX_UNDONE_SPEED_MPS, undo_receiver, unfilter_fix
 from navpdr.walk import Positions
 from tests.matching.nets import LAT0, LON0
 
@@ -101,3 +101,26 @@ def test_a_smoothing_receiver_no_longer_sets_the_step_scale(net) -> None:  # typ
     assert res.error_m is not None and raw.error_m is not None
     assert res.error_m["matched"]["p95"] < 5.0
     assert raw.error_m["matched"]["p95"] > 2 * res.error_m["matched"]["p95"]
+
+
+def test_the_causal_undo_of_each_fix_is_exact_on_a_low_passed_straight() -> None:
+    """:func:`unfilter_fix`, fix by fix from the previous recorded one (as the stream PDR gives the fixes out),
+    gives a straight walk back exactly from the first-order low-pass y_k = y_{k−1} + (Δt/τ)(x_k − y_k) at any
+    spacing; from the simulated receiver's 1 Hz filter (a = e^(−1/τ)) within half an epoch of walking."""
+    tau = 12.0
+    t = np.concatenate([[0.0], np.cumsum(np.tile([1.0, 1.0, 2.0, 0.5], 20))])  # irregular epochs, 90 s
+    walked = np.where(t > 10.0, SPEED * (t - 10.0), 0.0)  # standing 10 s, then north-east
+    x = np.stack([0.8 * walked, 0.6 * walked], axis=1)
+    y = x.copy()
+    for k in range(1, t.size):
+        dt = t[k] - t[k - 1]
+        y[k] = (tau * y[k - 1] + dt * x[k]) / (tau + dt)
+    assert np.max(np.hypot(*(x - y).T)) > 0.9 * tau * SPEED  # the filtered fixes trail by ~τ at walking pace
+    got = np.array([unfilter_fix((y[k, 0], y[k, 1]), t[k], (t[k - 1], y[k - 1, 0], y[k - 1, 1]), tau)
+                    for k in range(1, t.size)])  # fmt: skip
+    np.testing.assert_allclose(got, x[1:], atol=1e-9)
+    fixes, true, t1 = _walk_east(lag_s=0.0, tau_s=tau)
+    e = _east(fixes)
+    undone = np.array([unfilter_fix((e[k], 0.0), t1[k], (t1[k - 1], e[k - 1], 0.0), tau)[0] for k in range(1, e.size)])
+    assert np.max(np.abs(undone - true[1:])) < 0.5 * SPEED
+    assert unfilter_fix((3.0, 4.0), 5.0, (5.0, 0.0, 0.0), tau) == (3.0, 4.0)  # no time between: as recorded
