@@ -37,7 +37,20 @@ each in a causal form kept beside its batch form (one rule, two feeds):
    and reported (:meth:`StreamPdr.to_json`); the steps carry it only with ``fit_step_length``, else every step
    is ``default_step_length_m`` long: the live matcher learns one step scale per walk against GNSS (a slow
    random walk), and a length that changed under it at every refit is what lost it after GNSS ended
-   (docs/server.md, "The stream PDR's one step length").
+   (docs/server.md, "The stream PDR's one step length"). The receiver's lag and smoothing behind the steps
+   (:func:`~navpdr.pdr.step_models.gnss_delay_s`, the same fit as the batch PDR's) are kept with the
+   calibration (frozen with it) and reported as ``gnss_delay``; each refit judges them by the offline matcher's
+   rule (:func:`navpdr.matching.receiver.judge_receiver`: only a determined low-pass, and not when the undone
+   fixes move faster than 2.5 m/s at the median), and from then on **the good fixes given out with the steps
+   (``StreamStep.fix``) have the smoothing undone**, one by one as they arrive
+   (:func:`~navpdr.matching.receiver.unfilter_fix`: x_k = y_k + τ·(y_k − y_{k−1})/Δt from the previous good
+   fix): the live matcher downstream then learns its step scale and position from fixes as the walker was,
+   as the offline matcher does. The undo lives here because the stream PDR sees every good fix (a step
+   carries only the latest) and owns the model and its frame. Before the first judgement, with
+   ``undo_receiver`` off, and for the first fix after a gap of more than ``gnss_lost_s``, the fixes go out as
+   recorded; the calibration material keeps them as recorded. The delay is not undone live: an undone fix
+   describes the walker ``delay_s`` before it arrived, but the steps of that time are already out, so it goes
+   with the next step as before (``to_json()["gnss_receiver"]`` says what is used).
    When no good fix has come for ``gnss_lost_s`` the calibration is **frozen**; with ``settle_on_gnss`` (the
    default) a refit whose result would arrive after the last good fix is dropped (a matcher downstream never
    sees the change against GNSS), else the calibration is refitted a last time. A good fix after that (the
@@ -92,7 +105,7 @@ from navpdr.pdr.declination import UNDATED_EPOCH, wmm_field
 from navpdr.pdr.fusion import DEFAULT_OPTIONS, FALLBACK_TIME_CONSTANT_S, PLAUSIBLE_STEP_M, judge_offset
 from navpdr.pdr.gating import magnetic_gate
 from navpdr.pdr.magcal import MagFit, decimate_index, fit_hard_iron_heading, fit_magnetometer
-from navpdr.pdr.step_models import StepFeatures, fit_step_length, gnss_delay_s
+from navpdr.pdr.step_models import GnssDelay, StepFeatures, fit_step_length, gnss_delay_s
 from navpdr.pdr.stream_posture import CausalPosture
 from navpdr.pdr.walking_direction import (
     COURSE_SAMPLE_S,
@@ -157,6 +170,7 @@ class StreamPdrConfig:
     cal_span_s: float = 600.0
     settle_on_gnss: bool = False
     fit_step_length: bool = False
+    undo_receiver: bool = True
 
     def __post_init__(self) -> None:
         lo, hi = self.band_hz
@@ -197,7 +211,9 @@ class StreamStep:
 @dataclass
 class _Calibration:
     """What the refits learned: the magnetometer fit (and the rotation span it came from), the walking offset
-    applied (0 when not) and as learned, the step length, refits made, notes."""
+    applied (0 when not) and as learned, the step length, refits made, notes; the receiver's lag and smoothing
+    (``gnss_delay``) and the judgement whether the fixes are given out with it undone (``receiver``, the note
+    of :func:`navpdr.matching.receiver.judge_receiver`)."""
 
     fit: MagFit | None = None
     offset_deg: float = 0.0
@@ -206,6 +222,8 @@ class _Calibration:
     notes: list[str] = field(default_factory=list)
     rotation: tuple[float, float] | None = None
     offset_learned_deg: float | None = None
+    gnss_delay: GnssDelay | None = None
+    receiver: dict[str, Any] | None = None
 
 
 class _Buffer:
@@ -296,6 +314,7 @@ class StreamPdr:
         self._fix_lon: list[float] = []
         self._fix_acc: list[float] = []
         self._pending_fix: tuple[float, float, float] | None = None
+        self._prev_fix: tuple[float, float, float] | None = None  # the previous good fix: t_s, east, north (m)
         self._step_t: list[float] = []
         self._next_trim = -math.inf
         self.cal = _Calibration()
@@ -416,7 +435,23 @@ class StreamPdr:
             self._fix_lat.append(la)
             self._fix_lon.append(lo)
             self._fix_acc.append(a if math.isfinite(a) else math.nan)
-            self._pending_fix = (la, lo, a)
+            self._pending_fix = self._undone(t, la, lo, a)
+
+    def _undone(self, t: float, lat: float, lon: float, acc: float) -> tuple[float, float, float]:
+        """The good fix (t_s, degrees, accuracy m) as given out with the steps: unfiltered by the receiver's
+        smoothing when the latest refit judged it undone (:func:`navpdr.matching.receiver.unfilter_fix`, from the
+        previous good fix when it is at most ``gnss_lost_s`` old), else as recorded."""
+        from navpdr.matching.receiver import unfilter_fix  # the matcher's rule, shared with the offline undo
+
+        assert self.frame is not None
+        e, n = self.frame.to_enu(lat, lon)
+        prev, self._prev_fix = self._prev_fix, (t, float(e), float(n))
+        rec = self.cal.receiver
+        if not (rec and rec["undone"]) or prev is None or not 0.0 < t - prev[0] <= self.cfg.gnss_lost_s:
+            return lat, lon, acc
+        ue, un = unfilter_fix((float(e), float(n)), t, prev, float(rec["smoothing_s"]))
+        ulat, ulon = self.frame.to_latlon(ue, un)
+        return float(ulat), float(ulon), acc
 
     def _grid(self, batch: Walk) -> list[StreamStep]:
         acc = batch.acc
@@ -637,7 +672,10 @@ class StreamPdr:
             self.frozen = True
 
     def to_json(self) -> dict[str, Any]:
-        """The calibration state: ``frozen``, ``fits`` made, the magnetometer fit, walking offset and step length."""
+        """The calibration state: ``frozen``, ``fits`` made, the magnetometer fit, walking offset, step length, the
+        receiver's lag and smoothing (``gnss_delay``, as the batch PDR's collection table) and whether the fixes
+        given out with the steps have it undone (``gnss_receiver``: ``delay_s``, ``smoothing_s``, ``undone``,
+        ``reason`` when not)."""
         c = self.cal
         return {
             "frozen": self.frozen,
@@ -649,6 +687,8 @@ class StreamPdr:
             "rotation_s": None if c.rotation is None else [round(v, 2) for v in c.rotation],
             "gyro_bias_deg_s": [round(math.degrees(float(v)), 4) for v in self.gyro_bias],
             "step_length_m": None if not math.isfinite(c.step_length_m) else round(c.step_length_m, 3),
+            "gnss_delay": None if c.gnss_delay is None else c.gnss_delay.to_json(),
+            "gnss_receiver": c.receiver or {"undone": False, "reason": "no refit with steps and fixes yet"},
             "steps": self.steps_out,
             "dropped_handling": self.dropped_handling,
             "heading_check": self.check,
@@ -695,13 +735,18 @@ def _carried(
     return np.stack([np.interp(tg, tm, xm[:, k]) for k in range(3)], axis=1), last
 
 
-def _step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray) -> float:
-    """One step length (metres, rounded to 1 mm) as fusion fits the matcher's ``constant`` model: GNSS moved back
-    by its delay behind the steps (:func:`~navpdr.pdr.step_models.gnss_delay_s`), fitted on 10-s segments from
-    the first step to the last fix (:func:`~navpdr.pdr.step_models.fit_step_length`) and refused outside
+def _gnss_lag(fixes: Positions, frame: LocalFrame, steps: FloatArray) -> GnssDelay:
+    """The receiver's lag and smoothing behind the steps (:func:`~navpdr.pdr.step_models.gnss_delay_s`) over
+    the window from the first step to the last fix."""
+    return gnss_delay_s(steps, fixes, (float(steps[0]), float(fixes.t_s[-1])), frame)
+
+
+def _step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray, lag: GnssDelay) -> float:
+    """One step length (metres, rounded to 1 mm) as fusion fits the matcher's ``constant`` model: GNSS with the
+    receiver's ``lag`` (:func:`_gnss_lag`) undone, fitted on 10-s segments from the first step to the last fix
+    (:func:`~navpdr.pdr.step_models.fit_step_length`) and refused outside
     :data:`~navpdr.pdr.fusion.PLAUSIBLE_STEP_M`; :class:`CalibrationError` when not determined."""
     window = (float(steps[0]), float(fixes.t_s[-1]))
-    lag = gnss_delay_s(steps, fixes, window, frame)
     gnss = lag.undo(fixes, frame)
     window = (window[0], min(window[1], float(gnss.t_s[-1])))
     iv = np.diff(steps, prepend=steps[0] - float(np.median(np.diff(steps))))
@@ -719,14 +764,22 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
     """A new calibration (magnetometer, still-spell gyro bias, walking offset, step length) and forward axis from
     ``snap``, chained as ``fusion`` chains them; what cannot be fitted keeps its value in ``prev``."""
     cal = _Calibration(prev.fit, prev.offset_deg, prev.step_length_m, prev.fits + 1, list(prev.notes), prev.rotation,
-                       prev.offset_learned_deg)  # fmt: skip
+                       prev.offset_learned_deg, prev.gnss_delay, prev.receiver)  # fmt: skip
     fwd = snap.fwd
     fixes, frame = snap.fixes, snap.frame
     t0, t1 = float(fixes.t_s[0]), float(fixes.t_s[-1])
     steps = np.asarray([t for t in snap.step_t if t0 <= t <= t1])
     if len(fixes) >= 2 and steps.size >= 10:
+        from navpdr.matching.receiver import judge_receiver  # the offline matcher's rule
+
+        cal.gnss_delay = lag = _gnss_lag(fixes, frame, steps)
+        if snap.cfg.undo_receiver:
+            cal.receiver = judge_receiver(lag.to_json(), fixes, frame)[1]
+        else:
+            cal.receiver = {"delay_s": lag.delay_s, "smoothing_s": lag.smoothing_s, "undone": False,
+                            "reason": "undo_receiver is off"}  # fmt: skip
         try:
-            cal.step_length_m = _step_length(fixes, frame, steps)
+            cal.step_length_m = _step_length(fixes, frame, steps, lag)
         except CalibrationError as exc:
             cal.notes.append(f"step length not determined: {exc}")
     if snap.t.size < 20:

@@ -3,8 +3,11 @@
 :class:`LiveSession` chains the causal PDR (:class:`navpdr.pdr.stream.StreamPdr`), the online matcher
 (:class:`navpdr.matching.online.MatchSession`, started at the first good GNSS fix) and, when the session has a
 destination, the route guide (:class:`navpdr.navigation.guidance.Guide`, the route planned from the first
-matched position). Everything it does is deterministic, so replaying the same batches gives the same state:
-that is how a restarted server resumes a session.
+matched position). The matcher gets each step's fix as the stream PDR gives it out: with the receiver's
+learned smoothing undone once a refit has judged it so (:mod:`navpdr.pdr.stream`, item 7; the model and the
+judgement are in ``self.pdr.to_json()``, ``gnss_delay`` and ``gnss_receiver``; ``gnss_undo_receiver=false`` in
+the matcher's config gives them as recorded). Everything it does is deterministic, so replaying the same
+batches gives the same state: that is how a restarted server resumes a session.
 
 :func:`parse_batch` reads one batch (walk-format CSV text with its header row) and :meth:`LiveSession.check`
 refuses a batch that does not continue the walk, both before anything changes.
@@ -31,7 +34,7 @@ from navpdr.matching.online import MatchSession, OnlineStep
 from navpdr.navigation.guidance import Guidance, Guide, GuideConfig, PdrHeading, Posterior
 from navpdr.navigation.route import RoutePoint, plan_route, snap
 from navpdr.network.walknetwork import WalkNetwork
-from navpdr.pdr.stream import StreamPdr, StreamStep
+from navpdr.pdr.stream import StreamPdr, StreamPdrConfig, StreamStep
 from navpdr.walk import Positions, Stream, Walk, read_walk, walk_from_text
 
 #: Steps over which the walking speed for the guide's predicted arrival is taken (more than the matcher's lag).
@@ -172,7 +175,8 @@ class LiveSession:
     def feed(self, seq: int, batch: Walk) -> dict[str, Any]:
         """Take batch number ``seq`` (already checked) and return the new state."""
         if self.pdr is None:
-            self.pdr = StreamPdr(start_time=batch.start_time)
+            pdr_cfg = StreamPdrConfig(undo_receiver=self.cfg.gnss.gnss_undo_receiver)  # the fixes the matcher gets
+            self.pdr = StreamPdr(pdr_cfg, start_time=batch.start_time)
             self.has_mag = batch.mag is not None and len(batch.mag) > 0
         self.ends.t = max(self.ends.t, batch.t_end_s)
         for name in ("acc", "gyro", "mag", "gnss", "ref"):

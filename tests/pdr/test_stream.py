@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from navpdr.errors import ConfigError
-from navpdr.pdr.stream import StreamPdr, StreamPdrConfig, stream_walk
+from navpdr.pdr.stream import StreamPdr, StreamPdrConfig, StreamStep, stream_walk
 from navpdr.walk import Walk, read_walk
 
 ROUTE = Path(__file__).resolve().parents[2] / "routes" / "kusatsu-bkc-walk.csv"
@@ -210,3 +210,53 @@ def test_steps_carry_one_length_for_the_walk_unless_asked_for_the_fit(walk: Walk
     assert lengths[0] == StreamPdrConfig().default_step_length_m and 0.6 < lengths[-1] < 0.85
     # the same steps and headings either way: only the length differs
     assert [(s.t_s, s.heading_deg) for s in default] == [(s.t_s, s.heading_deg) for s in fitted]
+
+
+def test_the_receiver_model_is_reported_frozen_and_undone_on_the_fixes() -> None:
+    """A simulated walk whose receiver lags 1 s and low-passes with τ = 15 s (GNSS for 60 s): the stream PDR
+    reports the model it learned (``gnss_delay``) and that the fixes it gives out have it undone
+    (``gnss_receiver``); the model is frozen with the calibration when GNSS goes; the fixes given out are
+    nearer the walker than as recorded, which they are with ``undo_receiver`` off and before the first refit."""
+    from navpdr.geo import LocalFrame
+    from navpdr.sim import SimConfig, simulate
+    from tests.matching.nets import grid_network
+
+    sim = simulate(grid_network(), SimConfig(seed=3, length_m=700, gnss_until_s=60.0, pause_prob=0.0,
+                                             gnss_smoothing_s=15.0, gnss_lag_s=1.0))  # fmt: skip
+    w = sim.walk
+
+    def fed(undo: bool) -> tuple[list[dict[str, object]], list[StreamStep]]:
+        pdr, states, steps, t = StreamPdr(StreamPdrConfig(undo_receiver=undo), w.start_time), [], [], w.t_start_s
+        while t <= min(w.t_end_s, 120.0):
+            steps += pdr.feed(w.window(t, t + 1.0))
+            states.append(pdr.to_json())
+            t += 1.0
+        return states, steps
+
+    states, steps = fed(True)
+    assert states[0]["gnss_delay"] is None and states[0]["gnss_receiver"]["undone"] is False
+    final = states[-1]
+    assert final["frozen"] is True
+    lag, note = final["gnss_delay"], final["gnss_receiver"]
+    assert lag["used"] is True and 10.0 <= lag["smoothing_s"] <= 25.0
+    assert note == {"delay_s": lag["delay_s"], "smoothing_s": lag["smoothing_s"], "undone": True}
+    frozen_at = next(i for i, s in enumerate(states) if s["frozen"] and i > 60)
+    assert all(s["gnss_delay"] == lag and s["gnss_receiver"] == note for s in states[frozen_at:])
+    raw_states, raw_steps = fed(False)
+    assert raw_states[-1]["gnss_delay"] == lag and raw_states[-1]["gnss_receiver"]["reason"] == "undo_receiver is off"
+    truth = sim.truth.steps
+    tt, te, tn = (np.array([getattr(s, k) for s in truth]) for k in ("t", "lat", "lon"))
+    frame = LocalFrame(float(te[0]), float(tn[0]))
+    e_true, n_true = frame.to_enu(te, tn)
+
+    def error(ss: list[StreamStep]) -> tuple[float, list[tuple[float, float]]]:
+        late = [s for s in ss if s.fix is not None and s.t_s > 40.0]
+        e, n = frame.to_enu([s.fix[0] for s in late], [s.fix[1] for s in late])  # type: ignore[index]
+        ts = np.array([s.t_s for s in late])
+        d = np.hypot(e - np.interp(ts, tt, e_true), n - np.interp(ts, tt, n_true))
+        return float(np.median(d)), [(s.fix[0], s.fix[1]) for s in ss if s.fix is not None]  # type: ignore[index]
+
+    (undone_m, fixes), (raw_m, raw_fixes) = error(steps), error(raw_steps)
+    assert raw_m > 10.0 and undone_m < 0.5 * raw_m
+    recorded = set(zip(w.gnss.lat_deg.tolist(), w.gnss.lon_deg.tolist(), strict=True))  # type: ignore[union-attr]
+    assert set(raw_fixes) <= recorded and fixes[0] in recorded  # the first ones: no model yet
