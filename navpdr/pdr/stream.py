@@ -50,7 +50,9 @@ each in a causal form kept beside its batch form (one rule, two feeds):
    ``undo_receiver`` off, and for the first fix after a gap of more than ``gnss_lost_s``, the fixes go out as
    recorded; the calibration material keeps them as recorded. The delay is not undone live: an undone fix
    describes the walker ``delay_s`` before it arrived, but the steps of that time are already out, so it goes
-   with the next step as before (``to_json()["gnss_receiver"]`` says what is used).
+   with the next step as before (``to_json()["gnss_receiver"]`` says what is used); the live session re-matches
+   its past with the fixes so far (:meth:`StreamPdr.good_fixes`) undone, delay included, when the model changes
+   (:mod:`navpdr.server.live`).
    When no good fix has come for ``gnss_lost_s`` the calibration is **frozen**; with ``settle_on_gnss`` (the
    default) a refit whose result would arrive after the last good fix is dropped (a matcher downstream never
    sees the change against GNSS), else the calibration is refitted a last time. A good fix after that (the
@@ -364,6 +366,11 @@ class StreamPdr:
         if len(self._chk) > 1:
             rows = np.vstack(self._chk)
             self._chk = [rows[rows[:, 0] >= self.t_s - self.cfg.check_span_s]]
+
+    def good_fixes(self) -> Positions:
+        """The good fixes of the calibration material (the last ``cal_span_s``), as recorded."""
+        return Positions(np.array(self._fix_t), np.array(self._fix_lat), np.array(self._fix_lon),
+                         np.array(self._fix_acc), "gnss")  # fmt: skip
 
     @property
     def warnings(self) -> list[str]:

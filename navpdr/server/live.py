@@ -6,8 +6,13 @@ destination, the route guide (:class:`navpdr.navigation.guidance.Guide`, the rou
 matched position). The matcher gets each step's fix as the stream PDR gives it out: with the receiver's
 learned smoothing undone once a refit has judged it so (:mod:`navpdr.pdr.stream`, item 7; the model and the
 judgement are in ``self.pdr.to_json()``, ``gnss_delay`` and ``gnss_receiver``; ``gnss_undo_receiver=false`` in
-the matcher's config gives them as recorded). Everything it does is deterministic, so replaying the same
-batches gives the same state: that is how a restarted server resumes a session.
+the matcher's config gives them as recorded). The fixes before that judgement went to the matcher as
+recorded and taught it a step scale from a trailing track, so when the judgement brings a new undone model
+the session **re-matches its past**: a fresh matcher is fed the steps so far with the good fixes so far undone
+offline-style (delay included), then takes over; answers already given are not given again
+(:meth:`LiveSession._maybe_rematch`, ``rematches``; up to :data:`MAX_REMATCH_STEPS` steps).
+Everything it does is deterministic, so replaying the same batches gives the same state: that is how a
+restarted server resumes a session.
 
 :func:`parse_batch` reads one batch (walk-format CSV text with its header row) and :meth:`LiveSession.check`
 refuses a batch that does not continue the walk, both before anything changes.
@@ -42,6 +47,10 @@ LEAD_STEPS = 8
 #: The newest stream PDR steps kept for the guide's heading test (``GuideConfig.off_route_heading_*``): more
 #: than its window of metres past a route node at the shortest step lengths, plus the matcher's lag.
 HEADING_STEPS = 96
+
+#: Most steps a re-match replays (about 1.5 ms of CPU each): beyond, the past is no longer re-matched when the
+#: receiver model changes (a latency bound, not an accuracy choice; the GNSS minute of a walk is ~120 steps).
+MAX_REMATCH_STEPS = 600
 
 #: Where batches are parsed (a RAM disk when there is one).
 _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
@@ -156,6 +165,11 @@ class LiveSession:
         self._pushed: list[tuple[float, float]] = []  # (t_s, length_m) of the last steps given to the matcher
         #: (t_s, heading_deg, length_m) of the last HEADING_STEPS steps given to the matcher (the stream PDR's)
         self._recent: deque[tuple[float, float, float]] = deque(maxlen=HEADING_STEPS)
+        #: (t_s, length_m, heading_deg) of every step given to the matcher, while a re-match may replay them
+        self._history: list[tuple[float, float, float]] | None = []
+        self._receiver: tuple[float, float] | None = None  # the (delay, τ) the matcher's past was matched with
+        #: re-matches of the past made for a new receiver model (:meth:`_rematch`) and the steps they replayed
+        self.rematches: list[dict[str, Any]] = []
 
     # ---------------------------------------------------------------------------------------- input
     def check(self, batch: Walk) -> None:
@@ -214,6 +228,7 @@ class LiveSession:
             t0, lat0, lon0, acc0 = first
             self.match = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg)
             self._frame = self.pdr.frame
+        self._maybe_rematch()
         h = math.radians(step.heading_deg)
         self._raw_en = (self._raw_en[0] + step.length_m * math.sin(h), self._raw_en[1] + step.length_m * math.cos(h))
         assert self._frame is not None
@@ -221,6 +236,10 @@ class LiveSession:
         self.raw.append((float(la), float(lo)))
         self._pushed = [*self._pushed[-(LEAD_STEPS - 1) :], (step.t_s, step.length_m)]
         self._recent.append((step.t_s, step.heading_deg, step.length_m))
+        if self._history is not None:
+            self._history.append((step.t_s, step.length_m, step.heading_deg))
+            if len(self._history) > MAX_REMATCH_STEPS:
+                self._history = None
         try:
             if step.fix is not None:
                 answers = self.match.push(step.t_s, step.length_m, step.heading_deg, *step.fix)
@@ -234,6 +253,49 @@ class LiveSession:
             post = Posterior(now.edge, now.offset_m, now.weight)
         for a in answers:
             self._answer(a, post)
+
+    def _maybe_rematch(self) -> None:
+        """When the stream PDR's receiver judgement has a new undone model (delay, τ), match the past again:
+        a fresh :class:`MatchSession` fed the steps so far with the good fixes so far undone by the offline
+        rule (:func:`navpdr.matching.receiver.judge_receiver`, the delay too: the past's steps can take a fix
+        for the time it describes). Answers for steps already answered are not given again; the new session
+        answers from then on. Off with ``gnss_undo_receiver=false`` and beyond :data:`MAX_REMATCH_STEPS`."""
+        from navpdr.matching.receiver import judge_receiver
+
+        assert self.pdr is not None and self.match is not None and self._frame is not None
+        rec = self.pdr.cal.receiver
+        key = (float(rec["delay_s"]), float(rec["smoothing_s"])) if rec and rec["undone"] else None
+        if key is None or key == self._receiver or self._history is None or not self._history:
+            return
+        self._receiver = key
+        lag = self.pdr.cal.gnss_delay
+        undone, _ = judge_receiver(None if lag is None else lag.to_json(), self.pdr.good_fixes(), self._frame)
+        if undone is None:
+            return
+        t0, lat0, lon0, acc0 = self.pdr.first_fix or (math.nan, math.nan, math.nan, math.nan)
+        new = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg)
+        ts = np.array([h[0] for h in self._history])
+        k = np.searchsorted(ts, undone.t_s, side="left")  # step k takes the fixes with t_{k-1} < t_fix <= t_k
+        assert undone.acc_m is not None
+        per_step = {int(j): (float(la), float(lo), float(a)) for j, la, lo, a in
+                    zip(k, undone.lat_deg, undone.lon_deg, undone.acc_m, strict=True) if j < ts.size}  # fmt: skip
+        done = self.last.t_s if self.last is not None else -math.inf
+        for j, (t, length, heading) in enumerate(self._history):
+            fix = per_step.get(j)
+            try:
+                answers = new.push(t, length, heading, *fix) if fix else new.push(t, length, heading)
+            except InputError:
+                continue
+            answers = [a for a in answers if a.t_s > done + 1e-9]
+            post = None
+            if answers and self.dest is not None:
+                now = new.posterior()
+                post = Posterior(now.edge, now.offset_m, now.weight)
+            for a in answers:
+                self._answer(a, post)
+        self.match = new
+        self.rematches.append({"t_s": round(float(ts[-1]), 3), "delay_s": key[0], "smoothing_s": key[1],
+                               "steps": len(self._history)})  # fmt: skip
 
     def _answer(self, a: OnlineStep, post: Posterior | None = None) -> None:
         self.last = a

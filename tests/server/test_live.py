@@ -119,3 +119,36 @@ def test_a_stream_pdr_warning_reaches_the_session_state(batches: list[bytes]) ->
     assert live.state()["warnings"] == [*before, note]
     live.pdr.posture.warnings.clear()
     assert live.state()["warnings"] == before
+
+
+def test_a_smoothing_receiver_is_undone_live_and_the_past_rematched() -> None:
+    """A simulated walk whose receiver low-passes with τ = 15 s (GNSS for 60 s): once the stream PDR judges the
+    low-pass undone the session re-matches its past with the fixes undone, as often as the model changes, the
+    same on a replay; with ``gnss_undo_receiver=false`` nothing is undone or re-matched."""
+    from navpdr.matching import MatchConfig
+    from navpdr.server.live import MAX_REMATCH_STEPS, LiveSession
+    from navpdr.sim import SimConfig, simulate
+    from tests.matching.nets import grid_network
+
+    net = grid_network()
+    sim = simulate(net, SimConfig(seed=3, length_m=700, gnss_until_s=60.0, pause_prob=0.0, gnss_smoothing_s=15.0,
+                                  gnss_lag_s=1.0))  # fmt: skip
+    w = sim.walk
+    parts = [w.window(t, t + 1.0) for t in range(int(w.t_start_s), 100)]
+
+    def replay(cfg: MatchConfig | None = None) -> tuple[LiveSession, list[dict[str, object]]]:
+        live = LiveSession("s", net, config=cfg)
+        return live, [live.feed(seq, b) for seq, b in enumerate(parts) if b.acc is not None and len(b.acc)]
+
+    live, states = replay()
+    assert live.pdr is not None and live.pdr.frozen
+    note = live.pdr.to_json()["gnss_receiver"]
+    assert note["undone"] is True and live.rematches
+    last = live.rematches[-1]
+    assert (last["delay_s"], last["smoothing_s"]) == (note["delay_s"], note["smoothing_s"])
+    assert all(0 < r["steps"] <= MAX_REMATCH_STEPS for r in live.rematches)
+    again, states_again = replay()
+    assert states_again == states and again.rematches == live.rematches
+    off, _ = replay(MatchConfig().updated(gnss_undo_receiver=False))
+    assert off.pdr is not None and not off.rematches
+    assert off.pdr.to_json()["gnss_receiver"]["reason"] == "undo_receiver is off"
