@@ -110,23 +110,28 @@ def test_gnss_delay_behind_the_steps_is_found_from_the_onset_of_walking(lag_s: f
     assert delayed(gnss, d.delay_s).t_s[0] == pytest.approx(-d.delay_s)
 
 
-def test_a_low_passed_gnss_track_is_found_and_unfiltered() -> None:
-    # a receiver whose position filter is a first-order low-pass of 12 s: a plain delay fitted to it leaves the
-    # walk's start too slow (the step length short); the low-pass is found and undone
-    from navpdr.geo import LocalFrame
-    from navpdr.pdr.step_models import gnss_delay_s
-    from navpdr.walk import Positions
-
+def _low_passed_straight(tau_s: float) -> tuple[np.ndarray, Positions, LocalFrame]:
+    """(step times, fixes, frame): 2 steps a second of 0.7 m north from 5 s on, seen by a receiver whose position
+    filter is a first-order low-pass of ``tau_s`` seconds (1 Hz, from rest)."""
     frame = LocalFrame(34.982, 135.964)
     steps = np.arange(5.0, 70.0, 0.5)
     t = np.arange(0.0, 70.0, 1.0)
     distance = 0.7 * np.searchsorted(steps, t).astype(float)
-    a = math.exp(-1.0 / 12.0)
+    a = math.exp(-1.0 / tau_s)
     north = np.zeros(t.size)
     for k in range(t.size):  # the receiver's filter, from rest
         north[k] = a * (north[k - 1] if k else 0.0) + (1.0 - a) * distance[k]
     lat, lon = frame.to_latlon(np.zeros(t.size), north)
-    gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
+    return steps, Positions(t, lat, lon, np.full(t.size, 3.0), "gnss"), frame
+
+
+def test_a_low_passed_gnss_track_is_found_and_unfiltered() -> None:
+    # a receiver whose position filter is a first-order low-pass of 12 s: a plain delay fitted to it leaves the
+    # walk's start too slow (the step length short); the low-pass is found and undone
+    from navpdr.pdr.step_models import gnss_delay_s
+
+    steps, gnss, frame = _low_passed_straight(12.0)
+    t = gnss.t_s
     d = gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
     assert d.used and d.smoothing_s == pytest.approx(12.0, abs=1.0) and d.delay_s == pytest.approx(0.0, abs=1.0)
     assert d.residual_m < 0.5 * d.residual_delay_m  # it explains the path far better than any plain delay
@@ -186,20 +191,9 @@ def test_on_a_straight_walk_the_steps_track_is_their_count() -> None:
 def test_headings_that_do_not_match_the_path_leave_the_fit_on_the_count() -> None:
     # a straight walk seen through a 12-s low-pass, with step headings that swing ±60° (a phone being handled):
     # their track's path explains the GNSS path worse than the count does, so the count's fit is kept
-    from navpdr.geo import LocalFrame
     from navpdr.pdr.step_models import gnss_delay_s
-    from navpdr.walk import Positions
 
-    frame = LocalFrame(34.982, 135.964)
-    steps = np.arange(5.0, 70.0, 0.5)
-    t = np.arange(0.0, 70.0, 1.0)
-    distance = 0.7 * np.searchsorted(steps, t).astype(float)
-    a = math.exp(-1.0 / 12.0)
-    north = np.zeros(t.size)
-    for k in range(t.size):
-        north[k] = a * (north[k - 1] if k else 0.0) + (1.0 - a) * distance[k]
-    lat, lon = frame.to_latlon(np.zeros(t.size), north)
-    gnss = Positions(t, lat, lon, np.full(t.size, 3.0), "gnss")
+    steps, gnss, frame = _low_passed_straight(12.0)
     swinging = np.random.default_rng(1).uniform(-60.0, 60.0, steps.size)
     assert gnss_delay_s(steps, gnss, (5.0, 60.0), frame, swinging) == gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
 
