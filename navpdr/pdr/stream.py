@@ -41,7 +41,8 @@ each in a causal form kept beside its batch form (one rule, two feeds):
    (:func:`~navpdr.pdr.step_models.gnss_delay_s`, the same fit as the batch PDR's) are kept with the
    calibration (frozen with it) and reported as ``gnss_delay``; each refit judges them by the offline matcher's
    rule (:func:`navpdr.matching.receiver.judge_receiver`: only a determined low-pass, and not when the undone
-   fixes move faster than 2.5 m/s at the median), and from then on **the good fixes given out with the steps
+   fixes move faster than 2.5 m/s at the median; live also only once the refit before found about the same τ,
+   :func:`_confirmed`), and from then on **the good fixes given out with the steps
    (``StreamStep.fix``) have the smoothing undone**, one by one as they arrive
    (:func:`~navpdr.matching.receiver.unfilter_fix`: x_k = y_k + τ·(y_k − y_{k−1})/Δt from the previous good
    fix): the live matcher downstream then learns its step scale and position from fixes as the walker was,
@@ -748,6 +749,25 @@ def _gnss_lag(fixes: Positions, frame: LocalFrame, steps: FloatArray) -> GnssDel
     return gnss_delay_s(steps, fixes, (float(steps[0]), float(fixes.t_s[-1])), frame)
 
 
+#: A low-pass judged undone live is used only when the refit before found one within this share of its τ (or
+#: 2 s): a single refit's τ on ordinary fixes can be the slow GNSS error's wander (docs/server.md, i21p).
+CONFIRM_TAU_SHARE = 0.25
+
+
+def _confirmed(receiver: dict[str, Any], before: GnssDelay | None) -> dict[str, Any]:
+    """``receiver`` (:func:`~navpdr.matching.receiver.judge_receiver`'s note) if it is not undone or the previous
+    refit's model ``before`` had a low-pass of about the same τ (:data:`CONFIRM_TAU_SHARE`, ≥ 2 s), else not
+    undone with the reason."""
+    if not receiver.get("undone"):
+        return receiver
+    tau = float(receiver["smoothing_s"])
+    prior = before.smoothing_s if before is not None else 0.0
+    if prior > 0 and abs(tau - prior) <= max(2.0, CONFIRM_TAU_SHARE * tau):
+        return receiver
+    return receiver | {"undone": False, "reason": f"a low-pass of {tau:g} s not yet confirmed by the refit before "
+                                                 f"({prior:g} s)"}  # fmt: skip
+
+
 def _step_length(fixes: Positions, frame: LocalFrame, steps: FloatArray, lag: GnssDelay) -> float:
     """One step length (metres, rounded to 1 mm) as fusion fits the matcher's ``constant`` model: GNSS with the
     receiver's ``lag`` (:func:`_gnss_lag`) undone, fitted on 10-s segments from the first step to the last fix
@@ -781,7 +801,7 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
 
         cal.gnss_delay = lag = _gnss_lag(fixes, frame, steps)
         if snap.cfg.undo_receiver:
-            cal.receiver = judge_receiver(lag.to_json(), fixes, frame)[1]
+            cal.receiver = _confirmed(judge_receiver(lag.to_json(), fixes, frame)[1], prev.gnss_delay)
         else:
             cal.receiver = {"delay_s": lag.delay_s, "smoothing_s": lag.smoothing_s, "undone": False,
                             "reason": "undo_receiver is off"}  # fmt: skip

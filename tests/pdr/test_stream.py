@@ -213,21 +213,22 @@ def test_steps_carry_one_length_for_the_walk_unless_asked_for_the_fit(walk: Walk
 
 
 def test_the_receiver_model_is_reported_frozen_and_undone_on_the_fixes() -> None:
-    """A simulated walk whose receiver lags 1 s and low-passes with τ = 15 s (GNSS for 60 s): the stream PDR
-    reports the model it learned (``gnss_delay``) and that the fixes it gives out have it undone
-    (``gnss_receiver``); the model is frozen with the calibration when GNSS goes; the fixes given out are
-    nearer the walker than as recorded, which they are with ``undo_receiver`` off and before the first refit."""
+    """A simulated walk whose receiver lags 1 s and low-passes with τ = 15 s (GNSS for 100 s): the stream PDR
+    reports the model it learned (``gnss_delay``); a low-pass is undone only once two refits in a row agree on
+    its τ (before, the note says it is not yet confirmed); the model is frozen with the calibration when GNSS
+    goes; the fixes given out after the confirmation are nearer the walker than as recorded, which they are with
+    ``undo_receiver`` off and before the first refit."""
     from navpdr.geo import LocalFrame
     from navpdr.sim import SimConfig, simulate
     from tests.matching.nets import grid_network
 
-    sim = simulate(grid_network(), SimConfig(seed=3, length_m=700, gnss_until_s=60.0, pause_prob=0.0,
+    sim = simulate(grid_network(), SimConfig(seed=3, length_m=700, gnss_until_s=100.0, pause_prob=0.0,
                                              gnss_smoothing_s=15.0, gnss_lag_s=1.0))  # fmt: skip
     w = sim.walk
 
     def fed(undo: bool) -> tuple[list[dict[str, object]], list[StreamStep]]:
         pdr, states, steps, t = StreamPdr(StreamPdrConfig(undo_receiver=undo), w.start_time), [], [], w.t_start_s
-        while t <= min(w.t_end_s, 120.0):
+        while t <= min(w.t_end_s, 160.0):
             steps += pdr.feed(w.window(t, t + 1.0))
             states.append(pdr.to_json())
             t += 1.0
@@ -240,7 +241,11 @@ def test_the_receiver_model_is_reported_frozen_and_undone_on_the_fixes() -> None
     lag, note = final["gnss_delay"], final["gnss_receiver"]
     assert lag["used"] is True and 10.0 <= lag["smoothing_s"] <= 25.0
     assert note == {"delay_s": lag["delay_s"], "smoothing_s": lag["smoothing_s"], "undone": True}
-    frozen_at = next(i for i, s in enumerate(states) if s["frozen"] and i > 60)
+    waiting = [s["gnss_receiver"] for s in states if (s["gnss_delay"] or {}).get("smoothing_s")]
+    assert "not yet confirmed by the refit before" in waiting[0]["reason"]  # the first low-pass waits
+    confirmed_s = next(i for i, s in enumerate(states) if s["gnss_receiver"]["undone"])  # 1-s batches from t 0
+    assert confirmed_s < 90
+    frozen_at = next(i for i, s in enumerate(states) if s["frozen"] and i > 100)
     assert all(s["gnss_delay"] == lag and s["gnss_receiver"] == note for s in states[frozen_at:])
     raw_states, raw_steps = fed(False)
     assert raw_states[-1]["gnss_delay"] == lag and raw_states[-1]["gnss_receiver"]["reason"] == "undo_receiver is off"
@@ -250,7 +255,7 @@ def test_the_receiver_model_is_reported_frozen_and_undone_on_the_fixes() -> None
     e_true, n_true = frame.to_enu(te, tn)
 
     def error(ss: list[StreamStep]) -> tuple[float, list[tuple[float, float]]]:
-        late = [s for s in ss if s.fix is not None and s.t_s > 40.0]
+        late = [s for s in ss if s.fix is not None and s.t_s > confirmed_s + 1.0]
         e, n = frame.to_enu([s.fix[0] for s in late], [s.fix[1] for s in late])  # type: ignore[index]
         ts = np.array([s.t_s for s in late])
         d = np.hypot(e - np.interp(ts, tt, e_true), n - np.interp(ts, tt, n_true))
