@@ -5,6 +5,8 @@ waits at the dead end while the heading sweeps and is judged by the sweep, not b
 
 from __future__ import annotations
 
+from typing import Any
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -129,6 +131,16 @@ def long_way_left_walk(net: WalkNetwork) -> tuple[Track, np.ndarray]:
 SWEEP_STEPS = 14
 
 
+def _on_edge_to_x(net: WalkNetwork, cfg: MatchConfig) -> tuple[Any, ParticleFilter, Any, int, int]:
+    """(graph, filter started at X = node 2, kernel views, the edge from node 1 to X, its direction towards X)."""
+    g = graph_of(net)
+    pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
+    gv = _k._views(pf._gf, pf._gi, pf._dims)
+    x1, x2 = net.node_index(1), net.node_index(2)
+    e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
+    return g, pf, gv, e, (1 if g.edge_v[e] == x2 else -1)
+
+
 def _kernel_turn(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) -> tuple[int, int, int, int]:
     """One particle turning at the crossing X, arrived from the west (east-bound), stepped by the kernel's
     turn step through ``heading_deg`` (bias 0) until it leaves: (edge's far node, dir, node crossed, steps
@@ -140,12 +152,7 @@ def _kernel_turn(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) ->
 def _turn_until_left(net: WalkNetwork, cfg: MatchConfig, heading_deg: np.ndarray) -> tuple[int, int, int, int, float]:
     """As :func:`_kernel_turn`, with the metres the turn step gives it to walk on as it leaves last:
     (−1, 0, −1, len(heading_deg), 0.0) when it never left."""
-    g = graph_of(net)
-    pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
-    gv = _k._views(pf._gf, pf._gi, pf._dims)
-    x1, x2 = net.node_index(1), net.node_index(2)
-    e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
-    de = 1 if g.edge_v[e] == x2 else -1
+    g, pf, gv, e, de = _on_edge_to_x(net, cfg)
     o = float(g.edge_length_m[e]) if de > 0 else 0.0
     tr = np.zeros(_k.TURN_ROWS)
     for k, h in enumerate(heading_deg):
@@ -286,12 +293,7 @@ def _mid_start(cfg: MatchConfig, ahead_m: float, u: float) -> float:
     ``ahead_m`` metres short of X, look-ahead heading west (straight back), uniform draw ``u``: −1 when a
     turn round starts, else 0."""
     net = dead_end_network()
-    g = graph_of(net)
-    pf = ParticleFilter(g, cfg, g.node_xy[net.node_index(2)], 3.0)
-    gv = _k._views(pf._gf, pf._gi, pf._dims)
-    x1, x2 = net.node_index(1), net.node_index(2)
-    e = next(i for i in range(g.edge_u.size) if {g.edge_u[i], g.edge_v[i]} == {x1, x2})
-    de = 1 if g.edge_v[e] == x2 else -1
+    g, pf, gv, e, de = _on_edge_to_x(net, cfg)
     ln = float(g.edge_length_m[e])
     o = ln - ahead_m if de > 0 else ahead_m
     _d, starts, _f = _k._mid_turn_back(gv.travel, gv.cum, gv.base, gv.fv1, gv.ls1, e, o, de, ahead_m, 270.0, u, pf._par)
