@@ -21,7 +21,7 @@ def chain_block() -> str:
 
 
 def test_readme_is_short() -> None:
-    assert len((ROOT / "README.md").read_text(encoding="utf-8").splitlines()) <= 250
+    assert len((ROOT / "README.md").read_text(encoding="utf-8").splitlines()) <= 215
 
 
 def test_readme_example_chain_runs_as_written(tmp_path: Path) -> None:
