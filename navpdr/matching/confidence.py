@@ -13,7 +13,10 @@ Four signals, each from what the match and the PDR already carry:
   between hypotheses;
 * the PDR headings are left unexplained by the matched path on many steps (``info.unexplained_steps``);
 * a long stretch has no pin: after GNSS is lost only turns place the walker along a street, and more than
-  :data:`MAX_UNPINNED_M` metres walked without a turn leave the along-street position to the step length alone.
+  :data:`MAX_UNPINNED_M` metres walked without a turn leave the along-street position to the step length alone;
+* a decision the particles do not hold: under :data:`LOW_DECISION_CONFIDENCE` of the weight is on the branch the
+  matched path takes a few steps after it (:attr:`~navpdr.matching.result.TurnDecision.confidence`), so the
+  decoded path and the filter disagree there and the path may be wrong from that node on.
 
 ``confidence`` is the mean support over the steps, times the share of explained steps, in [0, 1].
 """
@@ -35,6 +38,8 @@ LOW_SUPPORT = 0.5
 MAX_LOW_SUPPORT_SHARE = 0.2
 #: Share of unexplained steps above which the walk is flagged.
 MAX_UNEXPLAINED_SHARE = 0.05
+#: Decision confidence (share of particle weight on the branch taken) below which a decision is not held.
+LOW_DECISION_CONFIDENCE = 0.1
 #: Metres walked without GNSS and without a turn above which the walk is flagged.
 MAX_UNPINNED_M = 300.0
 #: Heading prior spread (degrees) used when the PDR heading check failed, at least this × the default.
@@ -104,6 +109,18 @@ def _posture_warnings(pdr_collection: dict[str, Any]) -> list[str]:
     return out
 
 
+def _unheld_decisions(result: MatchResult) -> list[str]:
+    """One warning naming the first decision held by under :data:`LOW_DECISION_CONFIDENCE` of the particle
+    weight, and how many there are; none when every decision is held."""
+    unheld = [d for d in result.decisions if d.confidence < LOW_DECISION_CONFIDENCE]
+    if not unheld:
+        return []
+    d = unheld[0]
+    more = f" ({len(unheld)} such decisions)" if len(unheld) > 1 else ""
+    return [f"the {d.turn.replace('_', '-')} at {d.t:.0f} s is held by {100 * d.confidence:.0f} % of the particle "
+            f"weight{more}: the path may be wrong from there"]  # fmt: skip
+
+
 def assess(
     result: MatchResult, pdr_collection: dict[str, Any] | None = None, gnss_until_s: float | None = None
 ) -> Assessment:
@@ -134,5 +151,6 @@ def assess(
     unpinned = longest_unpinned_m(result, gnss_until_s)
     if unpinned > MAX_UNPINNED_M:
         warnings.append(f"{unpinned:.0f} m walked without GNSS and without a turn to pin the position along it")
+    warnings.extend(_unheld_decisions(result))
     confidence = float(np.mean(support)) * (1.0 - share) if n else 0.0
     return Assessment(round(confidence, 3), tuple(warnings))

@@ -9,6 +9,7 @@ import pytest
 
 from navpdr.matching import MatchConfig, match_track
 from navpdr.matching.confidence import (
+    LOW_DECISION_CONFIDENCE,
     LOW_SUPPORT,
     MAX_UNPINNED_M,
     WIDEN_FACTOR,
@@ -83,3 +84,18 @@ def test_a_posture_change_with_a_learned_offset_is_not_warned(l_walk) -> None:  
         "the phone changed posture at 300-302 s and the walking offset after it is not determined (a turn through "
         "the change): headings after it may be offset",
     )
+
+
+def test_a_decision_the_particles_do_not_hold_is_warned(l_walk) -> None:  # type: ignore[no-untyped-def]
+    assert all(d.confidence >= LOW_DECISION_CONFIDENCE for d in l_walk.decisions)  # the clean L walk: none
+    turn = next(i for i, d in enumerate(l_walk.decisions) if d.turn == "right")
+    low = [replace(d, confidence=0.04) if i >= turn else d for i, d in enumerate(l_walk.decisions)]
+    a = assess(replace(l_walk, decisions=low), PASSED)
+    t = l_walk.decisions[turn].t
+    n = len(low) - turn
+    more = f" ({n} such decisions)" if n > 1 else ""
+    assert a.warnings == (
+        f"the right at {t:.0f} s is held by 4 % of the particle weight{more}: the path may be wrong from there",
+    )
+    just = [replace(d, confidence=LOW_DECISION_CONFIDENCE) for d in l_walk.decisions]  # at the bound: held
+    assert assess(replace(l_walk, decisions=just), PASSED).warnings == ()
