@@ -19,7 +19,7 @@ narrow cadence range (a 48-s window gave β = −12 m/Hz, steps swinging over 0.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -181,13 +181,24 @@ class GnssDelay:
     used: bool
     smoothing_s: float = 0.0
     residual_delay_m: float = math.nan
+    fitted_delay_s: float = 0.0
+    onset_residual_m: float = math.nan
+    onset_residual_none_m: float = math.nan
+    reason: str = ""
 
     def to_json(self) -> dict[str, Any]:
-        """JSON-ready summary."""
-        out = {"delay_s": self.delay_s, "residual_m": round(self.residual_m, 2),
-               "residual_none_m": round(self.residual_none_m, 2), "used": self.used}  # fmt: skip
+        """JSON-ready summary: the model, its residuals, and the onset test of the best plain delay
+        (``fitted_delay_s``, the RMS misfits over its first seconds of walking with and without it, and the
+        ``reason`` when it is not used)."""
+        out: dict[str, Any] = {"delay_s": self.delay_s, "residual_m": round(self.residual_m, 2),
+                               "residual_none_m": round(self.residual_none_m, 2), "used": self.used}  # fmt: skip
         if self.smoothing_s > 0:
             out |= {"smoothing_s": self.smoothing_s, "residual_delay_m": round(self.residual_delay_m, 2)}
+        if self.fitted_delay_s > 0:
+            out |= {"fitted_delay_s": self.fitted_delay_s, "onset_residual_m": _rounded(self.onset_residual_m),
+                    "onset_residual_none_m": _rounded(self.onset_residual_none_m)}  # fmt: skip
+        if self.reason:
+            out["reason"] = self.reason
         return out
 
     def undo(self, gnss: Positions, frame: LocalFrame) -> Positions:
@@ -201,6 +212,11 @@ class GnssDelay:
         n = n + self.smoothing_s * np.gradient(n, moved.t_s)
         lat, lon = frame.to_latlon(e, n)
         return Positions(moved.t_s, lat, lon, moved.acc_m, moved.name)
+
+
+def _rounded(x: float) -> float | None:
+    """``x`` to 2 decimals for JSON, None for NaN."""
+    return None if math.isnan(x) else round(x, 2)
 
 
 def _low_passed(x: FloatArray, tau_s: float, dt_s: float) -> FloatArray:
@@ -264,51 +280,98 @@ def gnss_delay_s(
     t = np.arange(t0, t1, 1.0)
     if len(g) < 5 or t.size < 10:
         return GnssDelay(0.0, math.nan, math.nan, False)
+    seen = slice(int(np.searchsorted(t, g.t_s[0])), int(np.searchsorted(t, g.t_s[-1], side="right")))
+    if seen.stop - seen.start < 10:
+        return GnssDelay(0.0, math.nan, math.nan, False)
     e, n = frame.to_enu(g.lat_deg, g.lon_deg)
     path = _arc_length(np.interp(t, g.t_s, e), np.interp(t, g.t_s, n))
     steps = np.asarray(step_t_s, dtype=np.float64)
     inside = (steps >= t0) & (steps < t1)
     delays = np.arange(0.0, MAX_GNSS_DELAY_S + 1e-9, 0.5)
     taken = np.searchsorted(steps[inside], t[None, :] - delays[:, None])  # steps taken by t − d, (delay, t)
-    on_count = _fit_lag(path, taken.astype(np.float64), None, delays)
+    on_count = _fit_lag(path, taken.astype(np.float64), None, delays, seen)
     if step_heading_deg is None:
         return on_count
     psi = np.radians(np.asarray(step_heading_deg, dtype=np.float64)[inside])
     track = (np.concatenate([[0.0], np.cumsum(np.sin(psi))])[taken],
              np.concatenate([[0.0], np.cumsum(np.cos(psi))])[taken])  # fmt: skip
-    on_track = _fit_lag(path, _arc_length(*track), track, delays)
+    on_track = _fit_lag(path, _arc_length(*track), track, delays, seen)
     return on_track if on_track.residual_m < on_count.residual_m else on_count
 
 
 def _fit_lag(
-    path: FloatArray, counted: FloatArray, track: tuple[FloatArray, FloatArray] | None, delays: FloatArray
+    path: FloatArray,
+    counted: FloatArray,
+    track: tuple[FloatArray, FloatArray] | None,
+    delays: FloatArray,
+    seen: slice,
 ) -> GnssDelay:
     """:func:`gnss_delay_s`'s fit of one model family to the GNSS ``path`` (metres on the 1-s grid): the steps'
     path at t − d, ``counted`` (delay, t), and, for the low-pass, their count (``track`` None) or unit-step
-    ``track`` low-passed."""
+    ``track`` low-passed; both compared over the grid samples the fixes span, ``seen``, from its first."""
+    walked = path[seen] - path[seen.start]
+
+    def misfits(model: FloatArray) -> FloatArray:
+        """Each model row's misfit (metres, per sample) with its step length fitted; NaN where it has no steps."""
+        model = model[:, seen] - model[:, seen.start, None]
+        den = np.einsum("ij,ij->i", model, model)
+        length = model @ walked / np.where(den > 0, den, 1.0)
+        return np.where(den[:, None] > 0, walked[None, :] - length[:, None] * model, math.nan)
 
     def residuals(model: FloatArray) -> FloatArray:
-        den = np.einsum("ij,ij->i", model, model)
-        length = np.where(den > 0, model @ path / np.where(den > 0, den, 1.0), 0.0)
-        res = np.sqrt(np.mean((path[None, :] - length[:, None] * model) ** 2, axis=1))
-        return np.asarray(np.where(den > 0, res, math.inf), dtype=np.float64)
+        res = np.sqrt(np.mean(misfits(model) ** 2, axis=1))
+        return np.asarray(np.where(np.isnan(res), math.inf, res), dtype=np.float64)
 
+    plain = misfits(counted)
     res = residuals(counted)  # plain delays
     best = int(np.argmin(res))
     none = float(res[0])
-    used = bool(best > 0 and res[best] < MIN_DELAY_GAIN * none)
-    simpler = GnssDelay(float(delays[best]) if used else 0.0, float(res[best]), none, used)
+    if not math.isfinite(none):  # no steps while the fixes run: only steps before them, delayed, could be seen
+        return GnssDelay(0.0, float(res[best]), none, False)
+    onset = _onset_residuals(plain[[0, best]], float(delays[best]), seen.start == 0)
+    gained = bool(best > 0 and res[best] < MIN_DELAY_GAIN * none)
+    pinned = bool(onset[1] < MIN_DELAY_GAIN * onset[0])
+    reason = "" if not gained or pinned else _UNPINNED if seen.start == 0 else _ONSET_UNSEEN
+    used = gained and pinned
+    simpler = GnssDelay(float(delays[best]) if used else 0.0, float(res[best]), none, used,
+                        fitted_delay_s=float(delays[best]), onset_residual_m=onset[1],
+                        onset_residual_none_m=onset[0], reason=reason)  # fmt: skip
     taus = np.arange(1.0, MAX_GNSS_SMOOTHING_S + 1e-9, 1.0)
     lp = np.array([residuals(_low_passed_path(counted, track, float(tau))) for tau in taus])  # (tau, delay)
     i, j = np.unravel_index(int(np.argmin(lp)), lp.shape)
     if not lp[i, j] < MIN_DELAY_GAIN * min(none, float(res[best])):
         return simpler
-    return GnssDelay(float(delays[j]), float(lp[i, j]), none, True, float(taus[i]), float(res[best]))
+    return replace(simpler, delay_s=float(delays[j]), residual_m=float(lp[i, j]), used=True,
+                   smoothing_s=float(taus[i]), residual_delay_m=float(res[best]), reason="")  # fmt: skip
+
+
+_UNPINNED = "the walking onset does not pin the delay (the fixes move while the delayed steps do not)"
+_ONSET_UNSEEN = "the fixes start after the walking onset: nothing pins a delay"
+
+
+def _onset_residuals(misfit: FloatArray, delay_s: float, onset_seen: bool) -> tuple[float, float]:
+    """(RMS misfit without a delay, with ``delay_s``), metres, over the first ``delay_s`` seconds of walking
+    (the grid samples 1..⌈d⌉ of the two rows of ``misfit``): where a receiver's lag holds its fixes still
+    while the steps already count. NaN when the fixes do not see the onset or there is no delay."""
+    k = math.ceil(delay_s)
+    if not onset_seen or k < 1 or misfit.shape[1] <= k:
+        return math.nan, math.nan
+    rms = np.sqrt(np.mean(misfit[:, 1 : k + 1] ** 2, axis=1))
+    return float(rms[0]), float(rms[1])
 
 
 def delayed(gnss: Positions, delay_s: float) -> Positions:
     """``gnss`` with its times moved ``delay_s`` seconds earlier (undoing a lag of that much)."""
     return Positions(gnss.t_s - delay_s, gnss.lat_deg, gnss.lon_deg, gnss.acc_m, gnss.name)
+
+
+def _span_of_fixes(gnss: Positions, window_s: tuple[float, float]) -> tuple[float, float]:
+    """``window_s`` (seconds) narrowed to the times of the first and last fix of ``gnss`` within 2 s of it."""
+    t0, t1 = window_s
+    g = gnss.window(t0 - 2.0, t1 + 2.0)
+    if len(g) < 2:
+        return t0, t1
+    return max(t0, float(g.t_s[0])), min(t1, float(g.t_s[-1]))
 
 
 def fit_step_length(
@@ -319,8 +382,11 @@ def fit_step_length(
     models: tuple[str, ...] = MODELS,
     segment_s: float = SEGMENT_S,
 ) -> StepLengthModel:
-    """Fit every model in ``models`` on the steps inside ``window_s`` against GNSS, keep the best by LOO-CV."""
-    t0, t1 = window_s
+    """Fit every model in ``models`` on the steps inside ``window_s`` against GNSS, keep the best by LOO-CV.
+
+    The window is first narrowed to the span of the fixes in it: before the first fix (a dropout over the start
+    of walking) there is no GNSS path to measure the steps by, only the first fix held still."""
+    t0, t1 = _span_of_fixes(gnss, window_s)
     nseg = max(1, round((t1 - t0) / segment_s))
     edges = np.linspace(t0, t1, nseg + 1)
     dist = gnss_segment_distances(gnss.window(t0 - 2.0, t1 + 2.0), edges, frame)
