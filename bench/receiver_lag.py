@@ -1,12 +1,14 @@
 """What the PDR learns of the GNSS receiver, walk by walk, against what the simulator drew.
 
-    python -m bench.receiver_lag --set bench/out/evalset-stress --walks 10 [--jobs 2] [--quiet]
+    python -m bench.receiver_lag --set bench/out/evalset-stress --walks 10 [--skip 10] [--jobs 2] [--quiet]
 
 Per walk of an evaluation set (a folder with ``manifest.json``, as ``bench.evalset`` writes it): the receiver
 model fusion's calibration determined (``gnss_delay``: delay d, low-pass τ, used), the simulated receiver (the
 stress draw's ``gnss_lag_s`` and ``gnss_smoothing_s``; 0 on the default set), and the PDR's step length
-against the truth, true / PDR distance (``bench.match_eval.true_scale_track``). The summary: how many walks got
-a plain delay or a low-pass, and the median and p90 of |true / PDR − 1| split by what was determined.
+against the truth, true / PDR distance (``bench.match_eval.true_scale_track``); a best plain delay that the onset
+test refused is shown as ``refused d``. The summary: how many walks got a plain delay or a low-pass, and the
+median and p90 of |true / PDR − 1| split by what was determined. ``--skip K --walks N``: walks K..K+N−1 per map
+(e.g. the held-out walks 10–19 of a 20-walk set).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--set", type=Path, required=True, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--walks", type=int, default=None, help="first N walks per map (default: all)")
+    ap.add_argument("--skip", type=int, default=0, help="skip the first K walks per map (default 0)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--quiet", action="store_true", help="the summary only")
     args = ap.parse_args()
@@ -58,7 +61,7 @@ def main() -> None:
     for w in manifest["walks"]:
         m = w["walk"].split("/")[0]
         per_map[m] = per_map.get(m, 0) + 1
-        if args.walks is None or per_map[m] <= args.walks:
+        if per_map[m] > args.skip and (args.walks is None or per_map[m] <= args.skip + args.walks):
             walks.append(w)
     jobs = [(str(args.set), w["walk"]) for w in walks]
     with ProcessPoolExecutor(max_workers=args.jobs) as ex:
@@ -73,6 +76,8 @@ def main() -> None:
         by_kind.setdefault(kind(lag), []).append(abs(r["true_scale"] - 1.0))
         if not args.quiet:
             found = f"d {lag.get('delay_s', 0):4.1f} s  tau {lag.get('smoothing_s', 0):4.1f} s"
+            if lag.get("reason"):
+                found += f"  (refused d {lag.get('fitted_delay_s', 0):4.1f} s)"
             sim = f"lag {st.get('gnss_lag_s', 0):4.2f} s, tau {st.get('gnss_smoothing_s', 0):4.1f} s"
             print(f"{r['walk']:<34} {kind(lag):<8} {found}  (drawn: {sim})  true/PDR {r['true_scale']:.3f}")
     allv = [v for vs in by_kind.values() for v in vs]
