@@ -207,3 +207,63 @@ def test_a_fit_on_one_segment_with_steps_is_not_determined() -> None:
                      np.append(gnss.lon_deg, gnss.lon_deg[-1]))  # fmt: skip
     with pytest.raises(CalibrationError, match="too few segments to cross-validate"):
         fit_step_length(feats, gnss, (0.0, 60.0), LocalFrame(LAT0, LON0))
+
+
+def _straight_walk_fixes(seed: int, lag_s: float, first_fix_s: float = 0.0) -> tuple[np.ndarray, Positions, LocalFrame]:
+    """(step times, fixes, frame): a walk north from rest at 5 s, a step of 0.7 m every 0.55 s, seen by the
+    simulator's GNSS (its second-order Gauss-Markov error, σ 3 m, 40 s; no dropouts) ``lag_s`` late, with no
+    fixes before ``first_fix_s``."""
+    from navpdr.sim.gnss import simulate_gnss
+
+    frame = LocalFrame(34.982, 135.964)
+    steps = np.arange(5.0, 70.0, 0.55)
+
+    def true_xy(t: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.zeros(np.size(t)), 0.7 * np.searchsorted(steps, t)])
+
+    g = simulate_gnss(true_xy, 70.0, np.random.default_rng(seed), sigma_m=3.0, tau_s=40.0, dropouts_per_min=0.0,
+                      until_s=None, lag_s=lag_s)  # fmt: skip
+    keep = g.t_s >= first_fix_s
+    lat, lon = frame.to_latlon(g.xy_m[keep, 0], g.xy_m[keep, 1])
+    return steps, Positions(g.t_s[keep], lat, lon, g.acc_m[keep], "gnss"), frame
+
+
+def test_a_wandering_gnss_error_without_lag_gets_no_delay() -> None:
+    # the GNSS error's slow wander can halve the residual with a delay of 1-4 s (the old rule's only test), but
+    # it does not hold the fixes still while the steps count, as a lag does at the walking onset: refused
+    from navpdr.pdr.step_models import MIN_DELAY_GAIN, gnss_delay_s
+
+    fits = [gnss_delay_s(*_straight_walk_fixes(seed, 0.0)[:2], (5.0, 60.0), LocalFrame(34.982, 135.964))
+            for seed in range(100, 250)]  # fmt: skip
+    by_ratio = [f for f in fits if f.fitted_delay_s > 0 and f.residual_m < MIN_DELAY_GAIN * f.residual_none_m]
+    assert len(by_ratio) >= 5  # the walks the residual ratio alone took (10 of 150)
+    assert not any(f.used for f in fits)
+    for f in by_ratio:
+        assert f.onset_residual_m >= MIN_DELAY_GAIN * f.onset_residual_none_m
+        assert f.to_json()["reason"].startswith("the walking onset does not pin the delay")
+        assert f.to_json()["fitted_delay_s"] == f.fitted_delay_s and f.to_json()["delay_s"] == 0.0
+
+
+def test_a_real_lag_under_the_same_wander_keeps_its_delay() -> None:
+    from navpdr.pdr.step_models import gnss_delay_s
+
+    fits = [gnss_delay_s(*_straight_walk_fixes(seed, 5.0)[:2], (5.0, 60.0), LocalFrame(34.982, 135.964))
+            for seed in range(100, 250)]  # fmt: skip
+    plain = [f.delay_s for f in fits if f.used and f.smoothing_s == 0]
+    assert sum(f.used for f in fits) >= 0.9 * len(fits)  # 137 of 150 (121 plain, 16 low-pass), 2 refused
+    assert sum(bool(f.reason) for f in fits) <= 0.05 * len(fits)
+    assert abs(float(np.median(plain)) - 5.0) <= 1.0
+
+
+def test_fixes_that_start_after_the_walking_onset_pin_no_delay_and_measure_no_held_path() -> None:
+    # a dropout over the onset: the first fix 8 s after walking started. Before it the GNSS path is the first fix
+    # held still, which looked like an 8-s delay and made the step short; only the fixes' span is used now
+    from navpdr.pdr.step_models import gnss_delay_s
+
+    steps, gnss, frame = _straight_walk_fixes(3, 0.0, first_fix_s=13.0)
+    d = gnss_delay_s(steps, gnss, (5.0, 60.0), frame)
+    assert not d.used and d.delay_s == 0.0
+    iv = np.full(steps.size, 0.55)
+    feats = StepFeatures(steps, iv, 1 / iv, np.zeros(steps.size), np.zeros(steps.size))
+    m = fit_step_length(feats, gnss, (5.0, 60.0), frame, ("constant",))
+    assert m.params[0] == pytest.approx(0.7, rel=0.05)
