@@ -191,7 +191,9 @@ class Walk:
     """One recording: sensor streams on their own time bases, optional GNSS and ground truth, and metadata.
 
     ``acc`` (m/s², including gravity), ``gyro`` (rad/s) and ``mag`` (µT) are in Android device axes.
-    ``ref`` holds ground-truth positions, ``ref_steps_t_s`` ground-truth step times (seconds).
+    ``ref`` holds ground-truth positions, ``ref_steps_t_s`` ground-truth step times (seconds). ``part``: a part
+    of a walk (a :meth:`window`, a live session's batch), which may hold no accelerometer sample (a second of
+    GNSS fixes only, a gap in the accelerometer stream); a whole walk must hold some.
     """
 
     acc: Stream
@@ -201,9 +203,10 @@ class Walk:
     ref: Positions | None = None
     ref_steps_t_s: FloatArray | None = None
     meta: Mapping[str, str] = field(default_factory=dict)
+    part: bool = False
 
     def __post_init__(self) -> None:
-        if len(self.acc) == 0:
+        if len(self.acc) == 0 and not self.part:
             raise WalkFormatError("walk has no accelerometer samples")
         if self.ref_steps_t_s is not None:
             steps = _as_float(self.ref_steps_t_s)
@@ -253,7 +256,8 @@ class Walk:
         return replace(self, meta={**self.meta, **items})
 
     def window(self, t0_s: float, t1_s: float) -> Walk:
-        """The part of the walk with t0_s <= t < t1_s (all streams)."""
+        """The part of the walk with t0_s <= t < t1_s (all streams; ``part``: it may hold no accelerometer
+        sample)."""
 
         def cut(s: Stream | None) -> Stream | None:
             return None if s is None else s.window(t0_s, t1_s)
@@ -272,6 +276,7 @@ class Walk:
             gnss=cutp(self.gnss),
             ref=cutp(self.ref),
             ref_steps_t_s=steps,
+            part=True,
         )
 
 
@@ -285,7 +290,7 @@ def check_units(walk: Walk) -> None:
     removed. Magnetometer: median |m| 5–1000 µT (~0.5 means gauss, ~50 000 means nT). Gyroscope: a median
     |ω| above 20 rad/s means degrees per second.
     """
-    g = float(np.median(walk.acc.norm))
+    g = float(np.median(walk.acc.norm)) if len(walk.acc) else 9.8  # a part without accelerometer rows: no test
     if not 7.0 <= g <= 13.0:
         if 0.7 <= g <= 1.3:
             hint = "it looks like units of g: multiply by 9.80665"
@@ -453,10 +458,11 @@ def _bad_cell(path: Path, skip: int, df: pd.DataFrame, col: str) -> WalkFormatEr
     return WalkFormatError(f"{path}: {kind} {value!r} in column {col!r} at line {line}")
 
 
-def read_walk(path: str | os.PathLike[str]) -> Walk:
+def read_walk(path: str | os.PathLike[str], *, part: bool = False) -> Walk:
     """Read a walk CSV (see the module docstring), validating columns, values, timestamps and units; GNSS fixes
     that cannot be real are dropped (:func:`screen_gnss`), and latitude and longitude that look swapped against
-    the walk's magnetic field are warned about (:func:`navpdr.pdr.fieldcheck.screen_swapped_latlon`)."""
+    the walk's magnetic field are warned about (:func:`navpdr.pdr.fieldcheck.screen_swapped_latlon`). ``part``:
+    the file is a part of a walk (a live batch), whose rows may all be GNSS fixes (:attr:`Walk.part`)."""
     p = require_file(path, "walk file")
     meta, skip = _read_header(p)
     try:
@@ -477,7 +483,7 @@ def read_walk(path: str | os.PathLike[str]) -> Walk:
         if not pd.api.types.is_numeric_dtype(df[c]):
             raise _bad_cell(p, skip, df, c)
     data = {c: df[c].to_numpy(dtype=np.float64) for c in cols}
-    return _walk_from_data(p, skip, data, meta)
+    return _walk_from_data(p, skip, data, meta, part)
 
 
 def _check_columns(p: Path | str, cols: list[str], empty: bool) -> None:
@@ -491,7 +497,9 @@ def _check_columns(p: Path | str, cols: list[str], empty: bool) -> None:
         raise WalkFormatError(f"{p}: header but no data rows")
 
 
-def _walk_from_data(p: Path | str, skip: int, data: dict[str, FloatArray], meta: dict[str, str]) -> Walk:
+def _walk_from_data(
+    p: Path | str, skip: int, data: dict[str, FloatArray], meta: dict[str, str], part: bool = False
+) -> Walk:
     """The checks of :func:`read_walk` after parsing (values, times, groups, units, GNSS screening) and the Walk;
     ``p`` names the source in the messages, ``skip`` the lines before the header row."""
     for c, v in data.items():
@@ -523,7 +531,7 @@ def _walk_from_data(p: Path | str, skip: int, data: dict[str, FloatArray], meta:
             "(not milliseconds), and a far-off time is a typo"
         )
     try:
-        walk = _walk_from_columns(p, skip, data, meta)
+        walk = _walk_from_columns(p, skip, data, meta, part)
     except WalkFormatError as exc:
         msg = str(exc)
         raise WalkFormatError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
@@ -538,7 +546,7 @@ def _walk_from_data(p: Path | str, skip: int, data: dict[str, FloatArray], meta:
     return walk
 
 
-def walk_from_text(text: str, name: str = "batch") -> Walk | None:
+def walk_from_text(text: str, name: str = "batch", *, part: bool = False) -> Walk | None:
     """A walk-format CSV held in memory (a server's batch) as a Walk, with :func:`read_walk`'s checks and
     messages (``name`` in place of a path), parsed without pandas; None when the text is anything but plain
     comma-separated numbers and empty cells under one header row (quotes, ragged or non-numeric rows, a
@@ -575,7 +583,7 @@ def walk_from_text(text: str, name: str = "batch") -> Walk | None:
     if not np.all(np.isfinite(table) | empty):
         return None  # a NaN or inf written out: read_walk's message names it
     _check_columns(name, cols, False)
-    return _walk_from_data(name, skip, {c: np.ascontiguousarray(table[:, k]) for k, c in enumerate(cols)}, meta)
+    return _walk_from_data(name, skip, {c: np.ascontiguousarray(table[:, k]) for k, c in enumerate(cols)}, meta, part)
 
 
 def _group_rows(p: Path | str, skip: int, data: dict[str, FloatArray], group: str) -> npt.NDArray[np.bool_] | None:
@@ -593,7 +601,9 @@ def _group_rows(p: Path | str, skip: int, data: dict[str, FloatArray], group: st
     return np.asarray(filled.all(axis=0))
 
 
-def _walk_from_columns(p: Path | str, skip: int, data: dict[str, FloatArray], meta: dict[str, str]) -> Walk:
+def _walk_from_columns(
+    p: Path | str, skip: int, data: dict[str, FloatArray], meta: dict[str, str], part: bool = False
+) -> Walk:
     t = data["t"]
     rows = {g: _group_rows(p, skip, data, g) for g in GROUPS}
 
@@ -604,6 +614,8 @@ def _walk_from_columns(p: Path | str, skip: int, data: dict[str, FloatArray], me
         return Stream(t[r], np.stack([data[c][r] for c in GROUPS[group]], axis=1), group)
 
     acc = stream("acc")
+    if acc is None and part:
+        acc = Stream(np.empty(0), np.empty((0, 3)), "acc")
     if acc is None:
         raise WalkFormatError(f"{p}: no accelerometer samples (columns ax, ay, az are all empty)")
     gnss = ref = None
@@ -622,7 +634,8 @@ def _walk_from_columns(p: Path | str, skip: int, data: dict[str, FloatArray], me
             i = int(np.argmax(bad))
             raise WalkFormatError(f"{p}: ref_step must be 0, 1 or empty; got {float(s[i])!r} at line {skip + 2 + i}")
         steps = t[s == 1]
-    return Walk(acc=acc, gyro=stream("gyro"), mag=stream("mag"), gnss=gnss, ref=ref, ref_steps_t_s=steps, meta=meta)
+    return Walk(acc=acc, gyro=stream("gyro"), mag=stream("mag"), gnss=gnss, ref=ref, ref_steps_t_s=steps, meta=meta,
+                part=part)  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------- write

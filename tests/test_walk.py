@@ -152,3 +152,25 @@ def test_failed_write_leaves_no_file(tmp_path: Path, monkeypatch: pytest.MonkeyP
     with pytest.raises(RuntimeError):
         write_walk(make_walk(50), tmp_path / "out.csv")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_part_of_a_walk_may_hold_fixes_only_and_a_whole_walk_may_not(tmp_path: Path) -> None:
+    from navpdr.walk import walk_from_text
+
+    text = "t,ax,ay,az,lat,lon,acc_m\n1.0,,,,35.0,135.9,5\n2.0,,,,35.00001,135.9,5\n"
+    f = tmp_path / "fixes.csv"
+    f.write_text(text)
+    for read in (lambda **k: read_walk(f, **k), lambda **k: walk_from_text(text, str(f), **k)):
+        with pytest.raises(WalkFormatError, match="no accelerometer samples"):
+            read()
+        part = read(part=True)
+        assert part is not None and part.part and len(part.acc) == 0 and len(part.gnss) == 2
+        assert (part.t_start_s, part.t_end_s) == (1.0, 2.0)
+    acc = Stream(np.array([0.0, 0.5, 3.0]), np.tile([0.0, 0.0, 9.8], (3, 1)), "acc")
+    gnss = Positions(np.array([1.0, 2.0]), np.array([35.0, 35.0]), np.array([135.9, 135.9]), np.array([5.0, 5.0]))
+    w = Walk(acc=acc, gnss=gnss)
+    assert not w.part
+    gap = w.window(1.0, 2.5)  # the accelerometer's gap: the window is a part with fixes only
+    assert gap.part and len(gap.acc) == 0 and list(gap.gnss.t_s) == [1.0, 2.0]
+    with pytest.raises(WalkFormatError, match="no accelerometer samples"):
+        Walk(acc=gap.acc, gnss=gnss)

@@ -463,6 +463,8 @@ class StreamPdr:
 
     def _grid(self, batch: Walk) -> list[StreamStep]:
         acc = batch.acc
+        if not len(acc):  # a part with fixes only (a gap in the accelerometer stream): no grid sample to add
+            return []
         ta, xa = acc.t_s, acc.xyz
         if self._last_acc is not None:
             ta = np.r_[self._last_acc[0], ta]
@@ -910,6 +912,6 @@ def stream_walk(walk: Walk, batch_s: float = 1.0, config: StreamPdrConfig | None
     while t <= walk.t_end_s:
         part = walk.window(t, t + batch_s)
         t += batch_s
-        if part.acc is not None and len(part.acc):
+        if len(part.acc) or (part.gnss is not None and len(part.gnss)):  # a gap in the accelerometer: its fixes
             out.extend(pdr.feed(part))
     return out

@@ -56,11 +56,12 @@ MAX_REMATCH_STEPS = 600
 _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
 
 
-def parse_batch(body: bytes) -> Walk:
+def parse_batch(body: bytes, *, part: bool = True) -> Walk:
     """One batch of walk-format CSV (header row first, optional ``#`` metadata lines) as a Walk; WalkFormatError
     with what is wrong (the messages name the batch, not a file). Plain numeric batches are read in memory
     (:func:`navpdr.walk.walk_from_text`), anything else by :func:`navpdr.walk.read_walk`: the same rows and
-    the same messages either way."""
+    the same messages either way. ``part`` (a session's batch): its rows may all be GNSS fixes, with no
+    accelerometer sample (:attr:`navpdr.walk.Walk.part`); False for a whole walk."""
     if not body.strip():
         raise WalkFormatError("empty batch: send walk-format CSV rows with the header row")
     try:
@@ -69,22 +70,22 @@ def parse_batch(body: bytes) -> Walk:
         text = None
     if text is not None:
         try:
-            walk = walk_from_text(text, "batch")  # plain numbers: in memory, about half read_walk's CPU
+            walk = walk_from_text(text, "batch", part=part)  # plain numbers: in memory, half read_walk's CPU
         except NavpdrError as exc:
             raise WalkFormatError(str(exc)) from None
         if walk is not None:
             return walk
-    return _read_batch_file(body)
+    return _read_batch_file(body, part)
 
 
-def _read_batch_file(body: bytes) -> Walk:
+def _read_batch_file(body: bytes, part: bool = True) -> Walk:
     """:func:`parse_batch` through a temporary file and :func:`navpdr.walk.read_walk` (any CSV pandas reads)."""
     fd, name = tempfile.mkstemp(suffix=".csv", dir=_TMP)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(body)
         try:
-            return read_walk(name)
+            return read_walk(name, part=part)
         except NavpdrError as exc:
             raise WalkFormatError(str(exc).replace(name, "batch")) from None
         except (ValueError, UnicodeError) as exc:
@@ -112,7 +113,8 @@ def merge_walks(parts: list[Walk]) -> Walk:
 
     steps = [w.ref_steps_t_s for w in parts if w.ref_steps_t_s is not None]
     acc = streams("acc")
-    assert acc is not None
+    if acc is None:
+        raise WalkFormatError("the session's batches hold no accelerometer samples: nothing to match")
     return Walk(
         acc=acc, gyro=streams("gyro"), mag=streams("mag"), gnss=positions("gnss"), ref=positions("ref"),
         ref_steps_t_s=np.concatenate(steps) if steps else None, meta=dict(parts[0].meta),
@@ -191,6 +193,7 @@ class LiveSession:
         if self.pdr is None:
             pdr_cfg = StreamPdrConfig(undo_receiver=self.cfg.gnss.gnss_undo_receiver)  # the fixes the matcher gets
             self.pdr = StreamPdr(pdr_cfg, start_time=batch.start_time)
+        if self.ends.group.get("acc") is None and len(batch.acc):  # the first batch with sensor rows says it
             self.has_mag = batch.mag is not None and len(batch.mag) > 0
         self.ends.t = max(self.ends.t, batch.t_end_s)
         for name in ("acc", "gyro", "mag", "gnss", "ref"):

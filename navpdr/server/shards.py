@@ -152,7 +152,7 @@ class ShardState:
         else:
             if walk_body is None:
                 raise InputError("no walk to match: send walk-format CSV")
-            walk = parse_batch(walk_body)
+            walk = parse_batch(walk_body, part=False)
         res, _ = match_walk(walk, self.maps[map_name], MatchConfig(seed=0), matching_pdr_config("fusion", None, None))
         out: dict[str, Any] = json_ready(res.to_json())
         return out

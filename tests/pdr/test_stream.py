@@ -265,3 +265,18 @@ def test_the_receiver_model_is_reported_frozen_and_undone_on_the_fixes() -> None
     assert raw_m > 10.0 and undone_m < 0.5 * raw_m
     recorded = set(zip(w.gnss.lat_deg.tolist(), w.gnss.lon_deg.tolist(), strict=True))  # type: ignore[union-attr]
     assert set(raw_fixes) <= recorded and fixes[0] in recorded  # the first ones: no model yet
+
+
+def test_a_gap_in_the_accelerometer_passes_its_fixes_on(walk: Walk) -> None:
+    # a real log (Shanghai 2017_4_28_1) has a 2-s accelerometer gap: the 1-s windows over it hold fixes only
+    from dataclasses import replace
+
+    from navpdr.walk import Stream
+
+    a = walk.acc
+    keep = (a.t_s < 30.0) | (a.t_s >= 32.5)
+    gapped = replace(walk, acc=Stream(a.t_s[keep], a.xyz[keep], a.name))
+    assert len(gapped.window(31.0, 32.0).acc) == 0 and len(gapped.window(31.0, 32.0).gnss) > 0
+    full, steps = stream_walk(walk, 1.0), stream_walk(gapped, 1.0)
+    assert len(full) - 6 <= len(steps) <= len(full)  # about the 2.5 s of steps the gap hides, no more
+    assert [s.t_s for s in steps if s.t_s < 29.0] == [s.t_s for s in full if s.t_s < 29.0]

@@ -73,6 +73,40 @@ def test_bad_inputs_leave_the_session_unchanged(server: Served, batches: list[by
         assert _post(c, sid, 4, batches[4]).json()["seq"] == 4
 
 
+def _fixes_only(batch: bytes) -> bytes:
+    """``batch`` with its accelerometer rows taken out: its header and its GNSS rows only."""
+    lines = batch.decode().split("\n")
+    k = next(i for i, line in enumerate(lines) if line.startswith("t,"))
+    rows = [r for r in lines[k + 1 :] if r and r.split(",")[1] == "" and r.split(",")[10] != ""]
+    assert rows, "the batch has no GNSS row"
+    return "\n".join([*lines[: k + 1], *rows, ""]).encode()
+
+
+def test_a_batch_of_gnss_fixes_only_is_taken(server: Served, batches: list[bytes]) -> None:
+    # a second in which the phone sent only a fix (its accelerometer paused): a well-formed batch, not a 422
+    sid, auth = new_session(server.url)
+    with httpx.Client(base_url=server.url, headers=auth, timeout=60) as c:
+        for seq in range(3):
+            assert _post(c, sid, seq, batches[seq]).status_code == 200
+        r = _post(c, sid, 3, _fixes_only(batches[3]))
+        assert r.status_code == 200, r.text
+        assert r.json()["seq"] == 3 and r.json()["t_s"] >= 3.0
+        for seq in range(4, 40):
+            assert _post(c, sid, seq, batches[seq]).status_code == 200
+        assert c.get(f"/v1/sessions/{sid}").json()["seq"] == 39
+        done = c.delete(f"/v1/sessions/{sid}")
+        assert done.status_code == 200 and "decisions" in done.json(), done.text
+    # a session of fixes only has nothing to match: 422 with the reason, not a 500
+    sid, auth = new_session(server.url)
+    with httpx.Client(base_url=server.url, headers=auth, timeout=60) as c:
+        assert _post(c, sid, 0, _fixes_only(batches[3])).status_code == 200
+        r = c.delete(f"/v1/sessions/{sid}")
+        assert r.status_code == 422 and "no accelerometer samples" in r.json()["error"], r.text
+    # a whole walk must hold accelerometer rows
+    r = httpx.post(server.url + "/v1/match", params={"map": "kusatsu"}, content=_fixes_only(batches[3]), timeout=60)
+    assert r.status_code == 422 and "no accelerometer samples" in r.json()["error"], r.text
+
+
 def test_tokens_and_isolation(server: Served, batches: list[bytes]) -> None:
     a, auth_a = new_session(server.url)
     b, auth_b = new_session(server.url)
