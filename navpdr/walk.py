@@ -129,6 +129,12 @@ class Stream:
         t = _as_float(t_s)
         return np.stack([np.interp(t, self.t_s, self.xyz[:, k]) for k in range(3)], axis=-1)
 
+    def gaps(self, longer_than_s: float) -> list[tuple[float, float]]:
+        """The pauses between consecutive samples longer than ``longer_than_s`` seconds: (last sample before,
+        first after), seconds."""
+        i = np.flatnonzero(np.diff(self.t_s) > longer_than_s)
+        return [(float(self.t_s[k]), float(self.t_s[k + 1])) for k in i]
+
     def resample(self, rate_hz: float) -> Stream:
         """A copy on a uniform time base at ``rate_hz`` over the stream's span (linear interpolation)."""
         if rate_hz <= 0:

@@ -14,6 +14,8 @@ Four signals, each from what the match and the PDR already carry:
 * the PDR headings are left unexplained by the matched path on many steps (``info.unexplained_steps``);
 * a long stretch has no pin: after GNSS is lost only turns place the walker along a street, and more than
   :data:`MAX_UNPINNED_M` metres walked without a turn leave the along-street position to the step length alone;
+* the phone's sensors paused for more than :data:`MAX_SENSOR_PAUSE_S` seconds (the PDR's ``sensor_gaps_s``): no
+  step was counted over the pause, so the position after it is short by the metres walked meanwhile;
 * a decision the particles do not hold: under :data:`LOW_DECISION_CONFIDENCE` of the weight is on the branch the
   matched path takes a few steps after it (:attr:`~navpdr.matching.result.TurnDecision.confidence`), so the
   decoded path and the filter disagree there and the path may be wrong from that node on.
@@ -40,6 +42,9 @@ MAX_LOW_SUPPORT_SHARE = 0.2
 MAX_UNEXPLAINED_SHARE = 0.05
 #: Decision confidence (share of particle weight on the branch taken) below which a decision is not held.
 LOW_DECISION_CONFIDENCE = 0.1
+#: A pause of the phone's sensors (seconds, ``sensor_gaps_s`` of the PDR) above which the walk is flagged: no
+#: step is counted over it (a 10-s pause after GNSS loss took a third of a map's walks off the right street).
+MAX_SENSOR_PAUSE_S = 2.0
 #: Metres walked without GNSS and without a turn above which the walk is flagged.
 MAX_UNPINNED_M = 300.0
 #: Heading prior spread (degrees) used when the PDR heading check failed, at least this × the default.
@@ -109,6 +114,18 @@ def _posture_warnings(pdr_collection: dict[str, Any]) -> list[str]:
     return out
 
 
+def _sensor_pauses(pdr_collection: dict[str, Any]) -> list[str]:
+    """One warning naming the first pause of the sensors longer than :data:`MAX_SENSOR_PAUSE_S`, and how many
+    there are; none without such a pause."""
+    long = [(a, b) for a, b in pdr_collection.get("sensor_gaps_s") or [] if b - a > MAX_SENSOR_PAUSE_S]
+    if not long:
+        return []
+    a, b = long[0]
+    more = f" ({len(long)} such pauses)" if len(long) > 1 else ""
+    return [f"the phone's sensors paused for {b - a:.0f} s at {a:.0f} s{more}: no steps were counted over it, "
+            "the position after it may be off"]  # fmt: skip
+
+
 def _unheld_decisions(result: MatchResult) -> list[str]:
     """One warning naming the first decision held by under :data:`LOW_DECISION_CONFIDENCE` of the particle
     weight, and how many there are; none when every decision is held."""
@@ -139,6 +156,7 @@ def assess(
             "the heading prior was widened"
         )
     warnings.extend(_posture_warnings(pdr_collection or {}))
+    warnings.extend(_sensor_pauses(pdr_collection or {}))
     n = len(result)
     support = result.support if n else np.zeros(0)
     low = float((support < LOW_SUPPORT).mean()) if n else 0.0

@@ -142,6 +142,9 @@ PLAUSIBLE_STEP_M = (0.40, 1.10)
 #: A span handled (:mod:`navpdr.pdr.activity`) for less than this share of its magnetometer samples is fitted as
 #: carried, not waved: its gravity is reliable, so a fit that drops the dip is not tried on it.
 STEADY_MAX_HANDLED = 0.5
+#: A pause of the accelerometer or the gyro longer than this (seconds: a phone that stopped its sensors, an app
+#: sent to the background) is reported in ``sensor_gaps_s``: no step is counted over it.
+SENSOR_GAP_S = 1.0
 GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -400,6 +403,13 @@ def _magnetometer(st: _Setting) -> _Magnetometer:
     if fit is None and not has_gyro and config.mag_calibration != "none":
         notes.append("no calibration determined and no gyroscope: magnetometer used as recorded")
     return _Magnetometer(fit, notes, rotation_calibrated, calibrated, use)
+
+
+def sensor_gaps_s(walk: Walk) -> list[tuple[float, float]]:
+    """The pauses (seconds: last sample before, first after) of the accelerometer or the gyro longer than
+    :data:`SENSOR_GAP_S`, in time order; no steps are counted and no rotation is seen over them."""
+    streams = [s for s in (walk.acc, walk.gyro) if s is not None]
+    return sorted({g for s in streams for g in s.gaps(SENSOR_GAP_S)})
 
 
 def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
@@ -685,6 +695,7 @@ def _collection(
         "activity": activity.to_json(),
         # after the calibration window starts, a posture change can invalidate the walking offset learned in it
         "posture_changes_s": [[round(a, 2), round(b, 2)] for a, b in activity.posture_changes_s if b > t_c0],
+        "sensor_gaps_s": [[round(a, 2), round(b, 2)] for a, b in sensor_gaps_s(walk)],
         "heading_check": None if hd.check is None else hd.check.to_json(),
         "heading_check_first": None if hd.first_check is None else hd.first_check.to_json(),
         "heading_fallback": hd.fallback,

@@ -99,3 +99,14 @@ def test_a_decision_the_particles_do_not_hold_is_warned(l_walk) -> None:  # type
     )
     just = [replace(d, confidence=LOW_DECISION_CONFIDENCE) for d in l_walk.decisions]  # at the bound: held
     assert assess(replace(l_walk, decisions=just), PASSED).warnings == ()
+
+
+def test_a_pause_of_the_sensors_is_warned(l_walk) -> None:  # type: ignore[no-untyped-def]
+    from navpdr.matching.confidence import MAX_SENSOR_PAUSE_S
+
+    pauses = {**PASSED, "sensor_gaps_s": [[40.0, 40.0 + MAX_SENSOR_PAUSE_S], [200.2, 210.4], [300.0, 303.0]]}
+    assert assess(l_walk, pauses).warnings == (
+        "the phone's sensors paused for 10 s at 200 s (2 such pauses): no steps were counted over it, the position "
+        "after it may be off",
+    )  # the pause of exactly the bound is not counted
+    assert assess(l_walk, {**PASSED, "sensor_gaps_s": []}).warnings == ()
