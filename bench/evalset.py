@@ -124,6 +124,19 @@ def turn_options(seed: int) -> dict[str, Any]:
     return {"turn_round_steps": (pace, pace), "turn_round_step_m": (step, step), "turn_back_prob": TURN_BACK_PROB}
 
 
+def first_walks_per_map(manifest: dict[str, Any], walks: int | None = None, skip: int = 0) -> list[dict[str, Any]]:
+    """The rows of ``manifest["walks"]`` (as :func:`main` writes them), in their order, that are walks
+    ``skip`` .. ``skip + walks − 1`` of their map (all from ``skip`` when ``walks`` is None)."""
+    seen: dict[str, int] = {}
+    out = []
+    for row in manifest["walks"]:
+        m = row["walk"].split("/")[0]
+        k = seen[m] = seen.get(m, 0) + 1
+        if k > skip and (walks is None or k <= skip + walks):
+            out.append(row)
+    return out
+
+
 def _sha256(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 

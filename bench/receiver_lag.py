@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from bench.evalset import first_walks_per_map
+
 
 def one(job: tuple[str, str]) -> dict[str, Any]:
     """One walk (set folder, walk path in it): the PDR's receiver model and its step length vs the truth."""
@@ -56,13 +58,7 @@ def main() -> None:
     ap.add_argument("--quiet", action="store_true", help="the summary only")
     args = ap.parse_args()
     manifest = json.loads((args.set / "manifest.json").read_text(encoding="utf-8"))
-    per_map: dict[str, int] = {}
-    walks = []
-    for w in manifest["walks"]:
-        m = w["walk"].split("/")[0]
-        per_map[m] = per_map.get(m, 0) + 1
-        if per_map[m] > args.skip and (args.walks is None or per_map[m] <= args.skip + args.walks):
-            walks.append(w)
+    walks = first_walks_per_map(manifest, args.walks, args.skip)
     jobs = [(str(args.set), w["walk"]) for w in walks]
     with ProcessPoolExecutor(max_workers=args.jobs) as ex:
         rows = list(ex.map(one, jobs))

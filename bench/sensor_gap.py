@@ -18,6 +18,7 @@ import shutil
 from dataclasses import replace
 from pathlib import Path
 
+from bench.evalset import first_walks_per_map
 from navpdr.walk import Stream, Walk, read_walk, write_walk
 
 
@@ -45,14 +46,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--gap", type=float, default=10.0, help="gap length, seconds (default 10; 0: the control)")
     a = ap.parse_args(argv)
     manifest = json.loads((a.set / "manifest.json").read_text(encoding="utf-8"))
-    per_map: dict[str, int] = {}
     kept = []
-    for w in manifest["walks"]:
-        m = w["walk"].split("/")[0]
-        per_map[m] = per_map.get(m, 0) + 1
-        if per_map[m] > a.walks:
-            continue
-        (a.out / m).mkdir(parents=True, exist_ok=True)
+    for w in first_walks_per_map(manifest, a.walks):
+        (a.out / w["walk"].split("/")[0]).mkdir(parents=True, exist_ok=True)
         write_walk(without_sensors(read_walk(a.set / w["walk"]), a.at, a.gap), a.out / w["walk"])
         shutil.copyfile(a.set / w["truth"], a.out / w["truth"])
         kept.append({k: v for k, v in w.items() if k != "walk_sha256"})

@@ -223,12 +223,12 @@ class Walk:
     @property
     def t_start_s(self) -> float:
         """Earliest timestamp of any stream, seconds."""
-        return min(float(s.t_s[0]) for s in self._timed() if len(s.t_s))
+        return min(float(s.t_s[0]) for s in self._timed())
 
     @property
     def t_end_s(self) -> float:
         """Latest timestamp of any stream, seconds."""
-        return max(float(s.t_s[-1]) for s in self._timed() if len(s.t_s))
+        return max(float(s.t_s[-1]) for s in self._timed())
 
     @property
     def duration_s(self) -> float:
@@ -253,8 +253,10 @@ class Walk:
         return None
 
     def _timed(self) -> list[Stream | Positions]:
-        out: list[Stream | Positions] = [self.acc]
-        out += [s for s in (self.gyro, self.mag, self.gnss, self.ref) if s is not None and len(s)]
+        """The streams that hold samples; WalkFormatError for a part of a walk that holds none."""
+        out = [s for s in (self.acc, self.gyro, self.mag, self.gnss, self.ref) if s is not None and len(s)]
+        if not out:
+            raise WalkFormatError("this part of the walk holds no samples: it has no time span")
         return out
 
     def with_meta(self, **items: str) -> Walk:
@@ -296,8 +298,8 @@ def check_units(walk: Walk) -> None:
     removed. Magnetometer: median |m| 5–1000 µT (~0.5 means gauss, ~50 000 means nT). Gyroscope: a median
     |ω| above 20 rad/s means degrees per second.
     """
-    g = float(np.median(walk.acc.norm)) if len(walk.acc) else 9.8  # a part without accelerometer rows: no test
-    if not 7.0 <= g <= 13.0:
+    g = float(np.median(walk.acc.norm)) if len(walk.acc) else math.nan  # a part of a walk may hold none
+    if not (math.isnan(g) or 7.0 <= g <= 13.0):
         if 0.7 <= g <= 1.3:
             hint = "it looks like units of g: multiply by 9.80665"
         elif g < 3.0:

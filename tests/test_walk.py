@@ -174,3 +174,5 @@ def test_a_part_of_a_walk_may_hold_fixes_only_and_a_whole_walk_may_not(tmp_path:
     assert gap.part and len(gap.acc) == 0 and list(gap.gnss.t_s) == [1.0, 2.0]
     with pytest.raises(WalkFormatError, match="no accelerometer samples"):
         Walk(acc=gap.acc, gnss=gnss)
+    with pytest.raises(WalkFormatError, match="holds no samples"):
+        w.window(1.2, 1.8).t_start_s  # noqa: B018 (the property raises)
