@@ -49,11 +49,21 @@ def test_kill_and_restart_loses_no_accepted_batch(
 
 
 def _workers(pid: int) -> list[int]:
-    """The server's worker processes (its children but multiprocessing's resource tracker)."""
+    """The server's live worker processes: its children but multiprocessing's resource tracker, and but a
+    killed worker not yet reaped (a zombie until its shard's next request replaces it)."""
     from pathlib import Path
 
     kids = [int(c) for task in Path(f"/proc/{pid}/task").glob("*/children") for c in task.read_text().split()]
-    return [k for k in kids if b"resource_tracker" not in Path(f"/proc/{k}/cmdline").read_bytes()]
+    alive = []
+    for k in kids:
+        try:
+            state = Path(f"/proc/{k}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            cmdline = Path(f"/proc/{k}/cmdline").read_bytes()
+        except FileNotFoundError:  # reaped meanwhile
+            continue
+        if state != "Z" and b"resource_tracker" not in cmdline:
+            alive.append(k)
+    return alive
 
 
 def test_a_killed_worker_process_is_replaced_and_the_session_carries_on(
