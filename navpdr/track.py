@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,7 +29,9 @@ class Track:
     * ``frame`` the local frame whose origin (0, 0) is the start position (the start fix, see
       ``PdrConfig.track_start``), reached at ``t0_s``;
     * ``start_acc_m`` horizontal accuracy of that start position (metres; nan when unknown);
-    * ``info`` free-form numbers and labels about how the track was made (calibration, method).
+    * ``info`` free-form numbers and labels about how the track was made (calibration, method);
+    * ``sensor_gaps_s`` the pauses of the phone's sensors (seconds: last sample before, first after, see
+      :meth:`navpdr.walk.Walk.sensor_gaps`) over which no step was counted: the walker may have walked on.
     """
 
     t_s: FloatArray
@@ -41,6 +43,7 @@ class Track:
     t0_s: float = 0.0
     start_acc_m: float = float("nan")
     info: Mapping[str, Any] = field(default_factory=dict)
+    sensor_gaps_s: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("t_s", "step_length_m", "heading_deg", "e_m", "n_m"):
@@ -51,6 +54,7 @@ class Track:
         if k > 1 and np.any(np.diff(self.t_s) <= 0):
             raise InputError("track step times must be strictly increasing")
         object.__setattr__(self, "info", dict(self.info))
+        object.__setattr__(self, "sensor_gaps_s", tuple((float(a), float(b)) for a, b in self.sensor_gaps_s))
 
     def __len__(self) -> int:
         return int(self.t_s.size)
@@ -65,6 +69,7 @@ class Track:
         t0_s: float = 0.0,
         start_acc_m: float = float("nan"),
         info: Mapping[str, Any] | None = None,
+        sensor_gaps_s: Sequence[tuple[float, float]] = (),
     ) -> Track:
         """Build a track with the study's ENU step model: e(k) = e(k−1) + W(k)·sin ψ(k), n likewise with cos."""
         w = np.asarray(step_length_m, dtype=np.float64)
@@ -72,7 +77,16 @@ class Track:
         e = np.cumsum(w * np.sin(psi))
         n = np.cumsum(w * np.cos(psi))
         return cls(
-            np.asarray(t_s, dtype=np.float64), w, np.degrees(psi) % 360.0, e, n, frame, t0_s, start_acc_m, info or {}
+            np.asarray(t_s, dtype=np.float64),
+            w,
+            np.degrees(psi) % 360.0,
+            e,
+            n,
+            frame,
+            t0_s,
+            start_acc_m,
+            info or {},
+            tuple(sensor_gaps_s),
         )
 
     @property

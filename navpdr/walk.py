@@ -88,6 +88,15 @@ def _check_times(t_s: FloatArray, what: str) -> None:
             raise WalkFormatError(f"{what}: duplicate timestamp {float(t_s[i])!r} s at sample {i + 1}")
 
 
+#: A pause of a sensor stream longer than this (seconds: a phone that stopped its sensors, an app sent to the
+#: background) is a pause, not a slow sample rate: nothing is bridged over it (no step counted, no rotation
+#: integrated, no field read) and the matcher lets the walker walk on unseen through it.
+SENSOR_GAP_S = 1.0
+#: A stream sampled slowly (a magnetometer at 1 Hz) pauses only over more than this many of its median
+#: sample intervals.
+PAUSE_INTERVALS = 5.0
+
+
 @dataclass(frozen=True, eq=False)
 class Stream:
     """Samples of a 3-axis sensor on its own time base: ``t_s`` (n,) seconds, ``xyz`` (n, 3) device axes."""
@@ -129,11 +138,29 @@ class Stream:
         t = _as_float(t_s)
         return np.stack([np.interp(t, self.t_s, self.xyz[:, k]) for k in range(3)], axis=-1)
 
+    def _pause_s(self, longer_than_s: float) -> float:
+        """The interval (seconds) over which consecutive samples make a pause: ``longer_than_s``, or
+        :data:`PAUSE_INTERVALS` of the stream's median interval for a stream sampled that slowly."""
+        dt = np.diff(self.t_s)
+        return max(float(longer_than_s), PAUSE_INTERVALS * float(np.median(dt))) if dt.size else math.inf
+
     def gaps(self, longer_than_s: float) -> list[tuple[float, float]]:
-        """The pauses between consecutive samples longer than ``longer_than_s`` seconds: (last sample before,
-        first after), seconds."""
-        i = np.flatnonzero(np.diff(self.t_s) > longer_than_s)
+        """The pauses between consecutive samples longer than ``longer_than_s`` seconds (and than
+        :data:`PAUSE_INTERVALS` median intervals): (last sample before, first after), seconds."""
+        i = np.flatnonzero(np.diff(self.t_s) > self._pause_s(longer_than_s))
         return [(float(self.t_s[k]), float(self.t_s[k + 1])) for k in i]
+
+    def inside_gaps(self, t_s: npt.ArrayLike, longer_than_s: float) -> npt.NDArray[np.bool_]:
+        """(n,) per time of ``t_s`` (seconds): it falls strictly inside one of the pauses of :meth:`gaps`
+        (where :meth:`interp` only joins the samples either side)."""
+        t = np.asarray(t_s, dtype=np.float64)
+        n = self.t_s.size
+        if n < 2:
+            return np.zeros(t.shape, dtype=bool)
+        i = np.clip(np.searchsorted(self.t_s, t, side="right"), 1, n - 1)  # the first sample after t
+        before, after = self.t_s[i - 1], self.t_s[i]
+        out: npt.NDArray[np.bool_] = (after - before > self._pause_s(longer_than_s)) & (t > before) & (t < after)
+        return out
 
     def resample(self, rate_hz: float) -> Stream:
         """A copy on a uniform time base at ``rate_hz`` over the stream's span (linear interpolation)."""
@@ -262,6 +289,12 @@ class Walk:
     def with_meta(self, **items: str) -> Walk:
         """A copy with metadata items added or replaced."""
         return replace(self, meta={**self.meta, **items})
+
+    def sensor_gaps(self) -> list[tuple[float, float]]:
+        """The pauses (seconds: last sample before, first after) of the accelerometer or the gyro longer than
+        :data:`SENSOR_GAP_S`, in time order; no steps are counted and no rotation is seen over them."""
+        streams = [s for s in (self.acc, self.gyro) if s is not None]
+        return sorted({g for s in streams for g in s.gaps(SENSOR_GAP_S)})
 
     def window(self, t0_s: float, t1_s: float) -> Walk:
         """The part of the walk with t0_s <= t < t1_s (all streams; ``part``: it may hold no accelerometer

@@ -176,3 +176,25 @@ def test_a_part_of_a_walk_may_hold_fixes_only_and_a_whole_walk_may_not(tmp_path:
         Walk(acc=gap.acc, gnss=gnss)
     with pytest.raises(WalkFormatError, match="holds no samples"):
         w.window(1.2, 1.8).t_start_s  # noqa: B018 (the property raises)
+
+
+def test_sensor_pauses_are_found_on_the_accelerometer_and_the_gyro() -> None:
+    from navpdr.walk import SENSOR_GAP_S
+
+    t = np.arange(0.0, 30.0, 0.02)
+    ta = t[(t < 10.0) | (t >= 14.0)]  # the accelerometer pauses 4 s
+    tg = t[(t < 20.0) | (t >= 19.9 + SENSOR_GAP_S)]  # the gyro: samples 0.92 s apart, not a pause
+    tg = tg[(tg < 25.0) | (tg >= 27.5)]  # and 2.5 s
+    w = Walk(acc=Stream(ta, np.tile([0.0, 0.0, 9.8], (ta.size, 1)), "acc"), gyro=Stream(tg, np.zeros((tg.size, 3))))
+    assert [(round(a, 2), round(b, 2)) for a, b in w.sensor_gaps()] == [(9.98, 14.0), (24.98, 27.5)]
+    inside = w.acc.inside_gaps([9.98, 10.0, 13.99, 14.0, 20.0], SENSOR_GAP_S)
+    assert inside.tolist() == [False, True, True, False, False]  # strictly between the samples either side
+
+
+def test_a_slowly_sampled_stream_pauses_only_over_several_of_its_intervals() -> None:
+    t = np.arange(0.0, 60.0, 1.5)  # a magnetometer at 0.67 Hz: 1.5 s between samples is its rate, no pause
+    assert Stream(t, np.zeros((t.size, 3)), "mag").gaps(1.0) == []
+    cut = t[(t < 30.0) | (t >= 40.0)]  # 12 s without a sample: more than 5 of its intervals
+    s = Stream(cut, np.zeros((cut.size, 3)), "mag")
+    assert s.gaps(1.0) == [(28.5, 40.5)]
+    assert s.inside_gaps([10.0, 29.0, 40.0], 1.0).tolist() == [False, True, True]

@@ -131,6 +131,7 @@ def start_track(
         t_walk,
         start_acc_m,
         info,
+        walk.sensor_gaps(),
     )
 
 

@@ -26,7 +26,7 @@ import numpy.typing as npt
 from scipy import signal
 
 from navpdr.errors import CalibrationError, ConfigError
-from navpdr.walk import Stream
+from navpdr.walk import SENSOR_GAP_S, Stream
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -117,11 +117,16 @@ def _skew(v: FloatArray) -> FloatArray:
 
 
 def still_spells(
-    t_s: FloatArray, gyro_rad_s: FloatArray, acc_ms2: FloatArray, still_std_ms2: float = 0.15
+    t_s: FloatArray,
+    gyro_rad_s: FloatArray,
+    acc_ms2: FloatArray,
+    still_std_ms2: float = 0.15,
+    seen: BoolArray | None = None,
 ) -> list[tuple[int, int]]:
     """Index ranges [i0, i1) of still spells on a uniform grid: 1-s σ of |a| below ``still_std_ms2`` (m/s²) and
     |ω| < 0.1 rad/s, each at least :data:`MIN_STILL_SPELL_S` long after trimming ``STILL_TRIM_S`` at both ends
-    (the 1-s window smears the walking into a spell's edges)."""
+    (the 1-s window smears the walking into a spell's edges); only where ``seen`` (default everywhere): a
+    pause of the sensors, which the grid only bridges by interpolation, is no still phone."""
     rate = (t_s.size - 1) / (t_s[-1] - t_s[0]) if t_s.size > 1 else 1.0
     w = max(1, round(rate))
     a = np.linalg.norm(acc_ms2, axis=1)
@@ -129,6 +134,8 @@ def still_spells(
     mean = np.convolve(a, kern, mode="same")
     var = np.convolve(a**2, kern, mode="same") - mean**2
     still = (np.sqrt(np.clip(var, 0, None)) < still_std_ms2) & (np.linalg.norm(gyro_rad_s, axis=1) < 0.1)
+    if seen is not None:
+        still &= np.asarray(seen, dtype=bool)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
     trim = round(STILL_TRIM_S * rate)
     spans = [(int(i0) + trim, int(i1) - trim) for i0, i1 in zip(edges[::2], edges[1::2], strict=True)]
@@ -159,6 +166,7 @@ def gyro_bias_rad_s(
     acc_ms2: FloatArray,
     still_std_ms2: float = 0.15,
     mag_ut: FloatArray | None = None,
+    seen: BoolArray | None = None,
 ) -> FloatArray:
     """Gyro bias (3,) rad/s from still spells (:func:`still_spells`, uniform grid ``t_s``, ``acc_ms2`` the raw
     accelerometer on it); zeros when the phone is never still (most phones deliver a calibrated gyro anyway).
@@ -169,8 +177,9 @@ def gyro_bias_rad_s(
     from its mean gyro rate; the spells are combined weighted by their length. Gravity for that rotation is the
     accelerometer's own direction: a still phone reads gravity alone, while a low-passed gravity still lags a
     phone that has just been put down or waved (read as a rotation of 1-2°/s on the spell after a
-    figure-eight). Without ``mag_ut``: the median rate over the spells (the phone assumed not to turn)."""
-    spells = still_spells(t_s, gyro_rad_s, acc_ms2, still_std_ms2)
+    figure-eight). Without ``mag_ut``: the median rate over the spells (the phone assumed not to turn).
+    ``seen``: where the sensors were read (see :func:`still_spells`)."""
+    spells = still_spells(t_s, gyro_rad_s, acc_ms2, still_std_ms2, seen)
     if not spells:
         return np.zeros(3)
     if mag_ut is None:
@@ -495,12 +504,16 @@ def attitude_track(
         m = mag_cal_ut.interp(t)
         z = azimuth_of_axis_deg(up, m, ax)
         trusted = np.ones(t.size, dtype=bool) if trusted_fn is None else np.asarray(trusted_fn(t, up, m), dtype=bool)
+        trusted &= ~mag_cal_ut.inside_gaps(t, SENSOR_GAP_S)  # an interpolated field is no reading
     if gyro is None or len(gyro) < 2:
         return AttitudeTrack(t, z, z, up, trusted, ax, False)
     w = gyro.interp(t)
-    still_bias = gyro_bias_rad_s(t, w, acc.interp(t), mag_ut=m)
+    gyro_pause = gyro.inside_gaps(t, SENSOR_GAP_S)
+    seen = ~(gyro_pause | acc.inside_gaps(t, SENSOR_GAP_S))
+    still_bias = gyro_bias_rad_s(t, w, acc.interp(t), mag_ut=m, seen=seen)
     w = w - still_bias
     rate = yaw_rate_rad_s(w, up)
+    rate[gyro_pause] = 0.0  # nothing was read: no rotation is integrated over a pause of the gyro...
     yaw_bias = _yaw_bias(t, rate, z, (up, m, trusted), bias_reference, bias_window_s, bias_trusted_fn, bias_parts)
     rate = rate - (0.0 if yaw_bias is None else yaw_bias.bias_rad_s)
     psi = z.copy()
@@ -514,7 +527,8 @@ def attitude_track(
             time_constant_s,
             track_bias=track_bias,
             bias_time_constant_s=bias_time_constant_s,
-            restart=_marks(t[i0:], restart_s),
+            # ...and the walker may have turned over it: the filter starts again from the field after it
+            restart=_marks(t[i0:], (*restart_s, *(b for _, b in gyro.gaps(SENSOR_GAP_S)))),
         )
     return AttitudeTrack(t, psi, z, up, trusted, ax, True, yaw_bias, still_bias)
 

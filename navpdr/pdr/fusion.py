@@ -78,7 +78,14 @@ from navpdr.pdr.activity import (
     detect_activity,
     posture_sides,
 )
-from navpdr.pdr.attitude import BIAS_PARTS, AttitudeTrack, attitude_track, forward_axis, gravity_up, uniform_grid
+from navpdr.pdr.attitude import (
+    BIAS_PARTS,
+    AttitudeTrack,
+    attitude_track,
+    forward_axis,
+    gravity_up,
+    uniform_grid,
+)
 from navpdr.pdr.checks import MAX_P95_DEG, HeadingCheck, heading_check
 from navpdr.pdr.declination import UNDATED_EPOCH, Declination, wmm_field
 from navpdr.pdr.gating import MagGate, magnetic_gate
@@ -142,9 +149,6 @@ PLAUSIBLE_STEP_M = (0.40, 1.10)
 #: A span handled (:mod:`navpdr.pdr.activity`) for less than this share of its magnetometer samples is fitted as
 #: carried, not waved: its gravity is reliable, so a fit that drops the dip is not tried on it.
 STEADY_MAX_HANDLED = 0.5
-#: A pause of the accelerometer or the gyro longer than this (seconds: a phone that stopped its sensors, an app
-#: sent to the background) is reported in ``sensor_gaps_s``: no step is counted over it.
-SENSOR_GAP_S = 1.0
 GYRO_BIAS_MODES = ("none", "gnss", "window", "walk", "track")
 MAG_FIT_MODES = ("auto_gnss", "auto", "gnss", "window", "before", "walk", "none")
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -405,13 +409,6 @@ def _magnetometer(st: _Setting) -> _Magnetometer:
     return _Magnetometer(fit, notes, rotation_calibrated, calibrated, use)
 
 
-def sensor_gaps_s(walk: Walk) -> list[tuple[float, float]]:
-    """The pauses (seconds: last sample before, first after) of the accelerometer or the gyro longer than
-    :data:`SENSOR_GAP_S`, in time order; no steps are counted and no rotation is seen over them."""
-    streams = [s for s in (walk.acc, walk.gyro) if s is not None]
-    return sorted({g for s in streams for g in s.gaps(SENSOR_GAP_S)})
-
-
 def _heading(st: _Setting, mag: _Magnetometer) -> _Heading:
     """Fuse gyro and magnetometer into the device heading, then check it (:func:`navpdr.pdr.checks.heading_check`):
     when the fused heading left an undisturbed magnetometer for minutes, fuse again with the magnetometer leading
@@ -628,6 +625,7 @@ def run_fusion(walk: Walk, config: PdrConfig) -> PdrResult:
     track = Track.from_steps(
         steps.t_s[after], lengths[after], (device + deltas) % 360.0, st.frame, t0,
         float(st.gnss.acc_m[st.i0]), info={"method": METHOD, "declination_west_deg": st.decl.west_deg},
+        sensor_gaps_s=walk.sensor_gaps(),
     )  # fmt: skip
     error, reference, ref_path = track_error(walk, track, t_c1)
     cal_sel = (steps.t_s >= t_c0) & (steps.t_s < t_c1)
@@ -695,7 +693,7 @@ def _collection(
         "activity": activity.to_json(),
         # after the calibration window starts, a posture change can invalidate the walking offset learned in it
         "posture_changes_s": [[round(a, 2), round(b, 2)] for a, b in activity.posture_changes_s if b > t_c0],
-        "sensor_gaps_s": [[round(a, 2), round(b, 2)] for a, b in sensor_gaps_s(walk)],
+        "sensor_gaps_s": [[round(a, 2), round(b, 2)] for a, b in walk.sensor_gaps()],
         "heading_check": None if hd.check is None else hd.check.to_json(),
         "heading_check_first": None if hd.first_check is None else hd.first_check.to_json(),
         "heading_fallback": hd.fallback,

@@ -472,7 +472,7 @@ def run_paper(walk: Walk, config: PdrConfig) -> PdrResult:
     heading, _ = step_headings(walk.mag, fit, decl.west_deg, pdr.t_s)
     track = Track.from_steps(
         pdr.t_s, np.full(len(pdr), wlen.step_length_m), heading, frame, t0, float(walk.gnss.acc_m[i0]),
-        info={"method": config.method, "declination_west_deg": decl.west_deg},
+        info={"method": config.method, "declination_west_deg": decl.west_deg}, sensor_gaps_s=walk.sensor_gaps(),
     )  # fmt: skip
 
     error, reference, ref_path = track_error(walk, track, t_c1)

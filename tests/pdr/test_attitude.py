@@ -232,3 +232,39 @@ def test_yaw_bias_parts_must_agree() -> None:
     split = yaw_bias_from_reference(t, no_bias, t_ref, bent, parts=3)
     assert split.bias_rad_s == 0.0 and not split.used and "disagree" in split.reason
     assert len(split.part_slopes_deg_s) == 3
+
+
+def _swaying_phone(turn_in_pause_deg: float = 0.0) -> tuple[Stream, Stream, Stream, np.ndarray]:
+    """A flat phone swaying ±5° at 0.9 Hz about 20° for 60 s, every sensor paused over (30, 40) s — its
+    gyro at its fastest (28°/s) either side — and turned by ``turn_in_pause_deg`` during the pause."""
+    t = np.arange(0.0, 60.0, 0.02)
+    w = 2 * np.pi * 0.9
+    psi = 20.0 + 5.0 * np.sin(w * t) + np.where(t >= 35.0, turn_in_pause_deg, 0.0)
+    keep = (t <= 30.0) | (t >= 40.0)
+    t, psi = t[keep], psi[keep]
+    acc, mag = np.zeros((t.size, 3)), np.zeros((t.size, 3))
+    for i, h in enumerate(psi):
+        acc[i], mag[i] = readings(attitude(float(h)))
+    rate = np.radians(5.0) * w * np.cos(w * t)  # dψ/dt, clockwise: body rate −dψ/dt about z
+    gyro = np.column_stack([np.zeros(t.size), np.zeros(t.size), -rate])
+    return Stream(t, acc, "acc"), Stream(t, mag, "mag"), Stream(t, gyro, "gyro"), psi
+
+
+def test_no_rotation_is_integrated_over_a_pause_of_the_gyro() -> None:
+    # the magnetometer distrusted from 25 s: after the pause the heading is the gyro's alone; joining the
+    # rates either side of the pause would have integrated 28°/s for 10 s
+    acc, mag, gyro, psi = _swaying_phone()
+    att = attitude_track(acc, mag, gyro, trusted_fn=lambda t, up, m: t < 25.0)
+    after = acc.t_s >= 40.0
+    err = (att.at(acc.t_s[after]) - psi[after] + 180) % 360 - 180
+    assert np.abs(err).max() < 1.0
+
+
+def test_the_heading_starts_again_from_the_field_after_a_pause_of_the_gyro() -> None:
+    # the walker turned 90° while the sensors paused: the field says so at once, a 60-s fusion would not
+    acc, mag, gyro, psi = _swaying_phone(turn_in_pause_deg=90.0)
+    att = attitude_track(acc, mag, gyro)
+    later = acc.t_s >= 42.0
+    err = (att.at(acc.t_s[later]) - psi[later] + 180) % 360 - 180
+    assert np.abs(err).max() < 1.0
+    assert Stream(mag.t_s, mag.xyz, "mag").inside_gaps([35.0], 1.0).tolist() == [True]

@@ -255,16 +255,3 @@ def test_a_phone_pocketed_mid_walk_keeps_the_walking_direction() -> None:
     off = run(sim.walk, PdrConfig(method="fusion", options={"walking_offset": False}))  # one offset: none here
     assert off.collection["posture_offsets"] == []
     assert np.median(np.abs((off.track.heading_deg - h_true[k] + 180.0) % 360.0 - 180.0)[pocket]) > 150.0
-
-
-def test_sensor_pauses_are_found_on_the_accelerometer_and_the_gyro() -> None:
-    from navpdr.pdr.fusion import SENSOR_GAP_S, sensor_gaps_s
-    from navpdr.walk import Stream, Walk
-
-    t = np.arange(0.0, 30.0, 0.02)
-    ta = t[(t < 10.0) | (t >= 14.0)]  # the accelerometer pauses 4 s
-    tg = t[(t < 20.0) | (t >= 19.9 + SENSOR_GAP_S)]  # the gyro: samples 0.92 s apart, not a pause
-    tg = tg[(tg < 25.0) | (tg >= 27.5)]  # and 2.5 s
-    w = Walk(acc=Stream(ta, np.tile([0.0, 0.0, 9.8], (ta.size, 1)), "acc"), gyro=Stream(tg, np.zeros((tg.size, 3))))
-    got = sensor_gaps_s(w)
-    assert [(round(a, 2), round(b, 2)) for a, b in got] == [(9.98, 14.0), (24.98, 27.5)]
