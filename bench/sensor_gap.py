@@ -1,11 +1,11 @@
 """A sensor-gap variant of an evaluation set: every walk with its sensors paused for a while after GNSS is lost.
 
-    python -m bench.sensor_gap --set bench/out/evalset-flat100 --walks 10 --at 200 --gap 10 --out DIR
+    python -m bench.sensor_gap --set bench/out/evalset-flat100 --walks 10 [--skip 10] --at 200 --gap 10 --out DIR
     python -m bench.match_eval --set DIR --jobs 2 --scan
 
 A phone that stops its sensors (an app sent to the background, a power saver) sends no accelerometer,
 gyroscope or magnetometer row for seconds; the walker walks on. Each of the first ``--walks`` walks per map of
-``--set`` (a folder with ``manifest.json``, as ``bench.evalset`` writes it) is written to ``--out`` with every
+``--set`` (after the first ``--skip``; a folder with ``manifest.json``, as ``bench.evalset`` writes it) is written to ``--out`` with every
 acc, gyro and mag sample in [``--at``, ``--at`` + ``--gap``) seconds removed (GNSS rows and the truth kept), with
 its truth file and a manifest of the walks written. ``--gap 0`` writes the same walks unchanged, the control.
 """
@@ -42,12 +42,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--set", type=Path, required=True, help="evaluation set folder (with manifest.json)")
     ap.add_argument("--out", type=Path, required=True, help="folder to write the gapped set to")
     ap.add_argument("--walks", type=int, default=10, help="first N walks per map (default 10)")
+    ap.add_argument("--skip", type=int, default=0, help="skip the first K walks per map (default 0)")
     ap.add_argument("--at", type=float, default=200.0, help="gap start, seconds (default 200: after GNSS loss)")
     ap.add_argument("--gap", type=float, default=10.0, help="gap length, seconds (default 10; 0: the control)")
     a = ap.parse_args(argv)
     manifest = json.loads((a.set / "manifest.json").read_text(encoding="utf-8"))
     kept = []
-    for w in first_walks_per_map(manifest, a.walks):
+    for w in first_walks_per_map(manifest, a.walks, a.skip):
         (a.out / w["walk"].split("/")[0]).mkdir(parents=True, exist_ok=True)
         write_walk(without_sensors(read_walk(a.set / w["walk"]), a.at, a.gap), a.out / w["walk"])
         shutil.copyfile(a.set / w["truth"], a.out / w["truth"])

@@ -73,6 +73,7 @@ class KernelParams(NamedTuple):
     ``turn_floor`` least share of any exit; ``relock_lik``, ``relock_steps``, ``relock_share`` the re-lock
     (see :class:`~navpdr.matching.config.Heading`); ``off_floor``, ``gnss_floor`` likelihood floors;
     ``pause_sigma`` and ``pause_before`` (metres), ``pause_floor`` of the pause likelihood (nan: cue off);
+    ``unseen_sd`` the relative spread of the distance walked unseen over a pause of the phone's sensors;
     ``corner_r`` (metres) the radius walkers round bends on (0: corners as drawn); ``adapt_min`` the adaptive
     particle count's least count (0: every step steps all particles) and ``adapt_near`` (metres) how near the
     node ahead a particle brings the full count back (see :func:`target_count`); the turn in progress
@@ -116,6 +117,7 @@ class KernelParams(NamedTuple):
     pause_sigma: float
     pause_before: float
     pause_floor: float
+    unseen_sd: float
     corner_r: float
     adapt_min: float
     adapt_near: float
@@ -971,10 +973,14 @@ def _move(
     cadence_dev_hz: float,
     trav: Any,
     vm: Any,
+    unseen_m: float = 0.0,
 ) -> float:
     """2–3. Drift bias and scale, move every particle along the graph (crossing nodes by the exit rule) and
     store its travel bearing in ``trav`` and its heading agreement in ``vm``; returns the weighted mean
-    agreement (how well the particles explain the PDR heading)."""
+    agreement (how well the particles explain the PDR heading). ``unseen_m`` > 0 (metres, PDR scale): the
+    walker may have walked that far unseen before this step (a pause of the phone's sensors), which each
+    particle adds to its step as ``unseen_m`` × its scale × (1 + ``par.unseen_sd`` · z), at least 0, z drawn
+    after the step's other draws (none are drawn without it, so other steps draw as before)."""
     v_ = _views(gf, gi, dims)
     length, base, cum, travel, fv1, ls1 = v_.length, v_.base, v_.cum, v_.travel, v_.fv1, v_.ls1
     n, d = fs.shape[1], dims[3]
@@ -994,6 +1000,8 @@ def _move(
     turn = fs[TURN]
     uni = np.empty(2 * n if mid_on else n)
     fill_uniform(rs, uni)
+    unseen = np.empty(n if unseen_m > 0.0 else 0)
+    fill_normal(rs, unseen)
     scratch = np.empty(d)
     tr = np.zeros(TURN_ROWS)
     poor = 0.0
@@ -1017,6 +1025,8 @@ def _move(
             w[i] *= f
         if dd < 0.0:
             dd = 0.0
+        if unseen_m > 0.0:
+            dd += max(unseen_m * sc * (1.0 + par.unseen_sd * unseen[i]), 0.0)
         v = -1
         hh = heading_deg - b
         still = False
@@ -1172,6 +1182,7 @@ def step(
     fix_aniso: Any,
     cadence_dev_hz: float,
     pause: bool,
+    unseen_m: float = 0.0,
 ) -> float:
     """One filter update in place (see :mod:`navpdr.matching.filter`); returns the step's log mean
     likelihood. ``cadence_dev_hz`` is the step's cadence minus the reference cadence (Hz): each particle's
@@ -1182,7 +1193,8 @@ def step(
     the innovation ν = fix − position − b weighs it by floor + exp(−|ν|²/2·``fix_var_m2``) (the per-axis
     innovation variance) and b ← b + ``fix_gain``·ν (the Kalman gain, the same for every particle); a non-empty
     ``fix_aniso`` replaces both by a 2 × 2 innovation covariance and gain (:func:`_fix_lik`). ``pause``:
-    the walker stood still after this step, which weighs each particle by :func:`_pause_lik`. Weights are
+    the walker stood still after this step, which weighs each particle by :func:`_pause_lik`; ``unseen_m``
+    metres the walker may have walked unseen before it (see :func:`_move`). Weights are
     updated multiplicatively (w ← w·lik / Σ w·lik, = exp(log w + log lik) normalised). The random draws are
     taken in the order of the phases
     (resample, move, re-lock), so a seed gives one sequence of states."""
@@ -1195,10 +1207,14 @@ def step(
     trav = np.empty(n)
     vm = np.empty(n)
     if n == n_all:
-        poor = _move(fs, st, gf, gi, dims, par, rs, length_m, heading_deg, ahead_deg, cadence_dev_hz, trav, vm)
+        poor = _move(
+            fs, st, gf, gi, dims, par, rs, length_m, heading_deg, ahead_deg, cadence_dev_hz, trav, vm, unseen_m
+        )
     else:  # the active columns only (views)
         fa, sa = fs[:, :n], st[:, :n]
-        poor = _move(fa, sa, gf, gi, dims, par, rs, length_m, heading_deg, ahead_deg, cadence_dev_hz, trav, vm)
+        poor = _move(
+            fa, sa, gf, gi, dims, par, rs, length_m, heading_deg, ahead_deg, cadence_dev_hz, trav, vm, unseen_m
+        )
     ctr[0] = ctr[0] + 1 if poor < par.relock_lik else 0
     if ctr[0] >= par.relock_steps and par.relock_share > 0.0:
         if n == n_all:

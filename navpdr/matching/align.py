@@ -164,7 +164,7 @@ class AlignParams:
     the leash to the filter's placement (0: none); ``refit`` and ``gait_prior`` (mean, sd per Hz) the
     step-scale refit; ``pause`` (metres before the node, σ m, share of pauses at intersections; share 0:
     off); ``corner_radius_m`` (0: corners as drawn); ``pin_sigma_m`` the posterior spread (m) under which a
-    row counts as pinned for the refit."""
+    row counts as pinned for the refit; ``unseen_sd`` the relative spread of a distance walked unseen."""
 
     grid_m: float
     step_noise: float
@@ -179,6 +179,7 @@ class AlignParams:
     pause: tuple[float, float, float]
     corner_radius_m: float
     pin_sigma_m: float
+    unseen_sd: float = 0.5
 
     @classmethod
     def from_config(cls, cfg: MatchConfig) -> AlignParams:
@@ -198,6 +199,7 @@ class AlignParams:
             pause=(cfg.pauses.pause_before_m, cfg.pauses.pause_sigma_m, cfg.pauses.pause_node_share),
             corner_radius_m=cfg.corners.corner_radius_m,
             pin_sigma_m=cfg.alignment.align_pin_sigma_m,
+            unseen_sd=cfg.pauses.unseen_walk_sd,
         )
 
 
@@ -218,6 +220,7 @@ def align(
     guide_arc_m: FloatArray | None = None,
     cadence_dev_hz: FloatArray | None = None,
     pause_row: npt.ArrayLike | None = None,
+    unseen_m: npt.ArrayLike | None = None,
 ) -> FloatArray:
     """Posterior mean arc position (metres along ``path``) of rows 0..K: the start and every step, under the
     model ``params`` (:class:`AlignParams`).
@@ -233,7 +236,9 @@ def align(
     scale there. Fewer than two pins: the first pass stands.
 
     ``pause_row`` (K,) bool: the walker stood still after that step, weighed by ``params.pause`` through
-    :func:`navpdr.matching.pauses.pause_likelihood`.
+    :func:`navpdr.matching.pauses.pause_likelihood`. ``unseen_m`` (K,) metres (PDR scale) the walker may have
+    walked unseen before each step, over a pause of the phone's sensors: added to that step's move with a
+    relative spread ``params.unseen_sd``.
 
     ``params.corner_radius_m`` > 0: the walker rounds the path's bends (:func:`walked_arc_knots`), so the steps
     move along the distance walked w and each row is placed at the path's arc s(w); ``start_arc_m`` and
@@ -242,6 +247,7 @@ def align(
     grid_m, step_noise, step_sigma_m, heading_sigma_deg = p.grid_m, p.step_noise, p.step_sigma_m, p.heading_sigma_deg
     floor, gnss_floor, slip, guide_sigma_m = p.floor, p.gnss_floor, p.slip, p.guide_sigma_m
     cue = _PauseCue(np.asarray(pause_row, dtype=np.bool_), *p.pause) if pause_row is not None else None
+    unseen = None if unseen_m is None else (np.asarray(unseen_m, dtype=np.float64), p.unseen_sd)
     knots = walked_arc_knots(g, path, p.corner_radius_m)
     if knots is not None:
         start_arc_m = float(np.interp(start_arc_m, *knots))
@@ -250,7 +256,7 @@ def align(
     mean, std, _ = _posterior(
         g, path, length_m, heading_deg, bias_deg, scale, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide_arc_m,
-        guide_sigma_m, cue, knots,
+        guide_sigma_m, cue, knots, unseen,
     )  # fmt: skip
     if not p.refit:
         return _to_arc(mean, knots)
@@ -268,7 +274,7 @@ def align(
     mean2, _, _ = _posterior(
         g, path, length, heading_deg, bias_deg, new, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide,
-        guide_sigma_m, cue, knots,
+        guide_sigma_m, cue, knots, unseen,
     )  # fmt: skip
     return _to_arc(mean2, knots)
 
@@ -377,12 +383,14 @@ def _posterior(
     guide_sigma_m: float,
     cue: _PauseCue | None = None,
     knots: tuple[FloatArray, FloatArray] | None = None,
+    unseen: tuple[FloatArray, float] | None = None,
 ) -> tuple[FloatArray, FloatArray, float]:
     """Forward–backward over the grid of distance walked w (the path's arc s, or with ``knots`` (s, w) of
     :func:`walked_arc_knots` the walker's distance round its bends): posterior mean and standard deviation
     (metres of w) of rows 0..K and the evidence (log-likelihood of all emissions), by the compiled banded
     kernel (:mod:`navpdr.matching._align_kernel`). ``start_arc_m`` and ``guide_arc_m`` are in w. The grid
-    is coarsened to keep the full grid within :data:`MAX_CELLS`."""
+    is coarsened to keep the full grid within :data:`MAX_CELLS`. ``unseen`` (metres per step, relative
+    spread): a distance walked unseen before a step, added to its move (see :func:`align`)."""
     k_steps = int(np.asarray(length_m).size)
     total = path.total_m if knots is None else float(knots[1][-1])
     grid_m = max(grid_m, total / max(MAX_CELLS // (k_steps + 1) - 1, 1))
@@ -398,6 +406,9 @@ def _posterior(
     want = np.radians(np.asarray(heading_deg, dtype=np.float64) - np.asarray(bias_deg, dtype=np.float64))
     mu_m = np.maximum(np.asarray(scale, dtype=np.float64) * np.asarray(length_m, dtype=np.float64), 0.0)
     sig_m = np.hypot(step_noise * mu_m, step_sigma_m)
+    if unseen is not None and unseen[0].any():
+        extra = np.maximum(np.asarray(scale, dtype=np.float64) * unseen[0], 0.0)
+        mu_m, sig_m = mu_m + extra, np.hypot(sig_m, unseen[1] * extra)
     kern = _align_kernel.move_kernels(mu_m, sig_m, grid_m, slip, _GH_Z, _GH_W)
     sig0 = max(float(start_sigma_m), grid_m)
     alpha0 = np.exp(-0.5 * ((w_grid - float(start_arc_m)) / sig0) ** 2) + 1e-300

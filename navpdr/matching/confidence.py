@@ -122,8 +122,8 @@ def _sensor_pauses(pdr_collection: dict[str, Any]) -> list[str]:
         return []
     a, b = long[0]
     more = f" ({len(long)} such pauses)" if len(long) > 1 else ""
-    return [f"the phone's sensors paused for {b - a:.0f} s at {a:.0f} s{more}: no steps were counted over it, "
-            "the position after it may be off"]  # fmt: skip
+    return [f"the phone's sensors paused for {b - a:.0f} s at {a:.0f} s{more}: no steps were counted over it "
+            "(the walker was taken to walk on unseen at their pace), the position after it may be off"]  # fmt: skip
 
 
 def _unheld_decisions(result: MatchResult) -> list[str]:

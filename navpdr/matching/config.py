@@ -372,17 +372,21 @@ class Pauses(Part):
     (metres) from the point ``pause_before_m`` before the nearest intersection (a node of degree ≥ 3),
     σ = ``pause_sigma_m``; ``pause_node_share`` is the prior share of pauses made at an intersection (the
     rest spread evenly over the street), which sets the floor (:func:`navpdr.matching.pauses.pause_floor`);
-    0 turns the cue off."""
+    0 turns the cue off. A pause of the phone's sensors (``Track.sensor_gaps_s``) is no standing pause: the
+    walker may have walked on through it at their cadence, unseen, which the step after it adds with a
+    relative spread ``unseen_walk_sd`` (:func:`navpdr.matching.pauses.unseen_walk_m`)."""
 
     NAME: ClassVar[str] = "pauses"
     pause_min_s: float = 2.0
     pause_node_share: float = 0.5
     pause_sigma_m: float = 3.0
     pause_before_m: float = 1.0
+    unseen_walk_sd: float = 0.5
 
     def check(self) -> None:
         need = functools.partial(_need, part=self.NAME)
         need(self.pause_min_s > 0, msg="pause_min_s must be positive seconds")
+        need(self.unseen_walk_sd >= 0, msg="unseen_walk_sd must be 0 or more")
         need(0.0 <= self.pause_node_share < 1.0, msg="pause_node_share must be in [0, 1)")
         ok = self.pause_sigma_m > 0 and self.pause_before_m >= 0
         need(ok, msg="need pause_sigma_m > 0 and pause_before_m >= 0")
@@ -394,6 +398,7 @@ class Pauses(Part):
             "pause_sigma": self.pause_sigma_m,
             "pause_before": self.pause_before_m,
             "pause_floor": pause_floor(self.pause_node_share, self.pause_sigma_m),  # nan: cue off
+            "unseen_sd": self.unseen_walk_sd,
         }
 
 

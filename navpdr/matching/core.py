@@ -26,6 +26,7 @@ from navpdr.matching.config import MatchConfig
 from navpdr.matching.filter import History, ParticleFilter, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.network import MatchNetwork
+from navpdr.matching.pauses import unseen_walk_m
 from navpdr.matching.result import MatchResult, PathSegment, TurnDecision
 from navpdr.matching.text import cardinal
 from navpdr.navigation.turns import classify_turn
@@ -43,8 +44,9 @@ LOST_FLOOR_FACTOR = 3.0
 class StepInput:
     """What the filter update of one step needs: time (s), PDR length (m) and heading (degrees), the
     look-ahead heading (circular mean of this and the next headings, degrees) that chooses exits at nodes,
-    an optional GNSS fix (network frame metres, standard deviation m; ``fix_xy`` None: none) and whether
-    the walker stood still after the step."""
+    an optional GNSS fix (network frame metres, standard deviation m; ``fix_xy`` None: none), whether
+    the walker stood still after the step, and the metres (PDR scale) they may have walked unseen before it
+    (a pause of the phone's sensors, :func:`navpdr.matching.pauses.unseen_walk_m`)."""
 
     t_s: float
     length_m: float
@@ -53,6 +55,14 @@ class StepInput:
     fix_xy: FloatArray | None
     fix_sigma_m: float
     pause: bool
+    unseen_m: float = 0.0
+
+    def step(self, pf: ParticleFilter) -> tuple[IntArray, float]:
+        """Advance ``pf`` by this step: (parent indices, log mean likelihood), as :meth:`ParticleFilter.step`."""
+        return pf.step(
+            self.length_m, self.heading_deg, self.ahead_deg, self.fix_xy, self.fix_sigma_m, t_s=self.t_s,
+            pause=self.pause, unseen_m=self.unseen_m,
+        )  # fmt: skip
 
 
 class StepFeed:
@@ -60,7 +70,8 @@ class StepFeed:
 
     ``n_ahead`` headings (this step's and the next ones) make a step's look-ahead; at the end of the walk
     (``final``) the last steps use the fewer that exist. A pause after step k shows as step k + 1 arriving
-    more than ``pause_min_s`` later, so it is known when the next step is (or, for the last step, never).
+    more than ``pause_min_s`` later (not counting a pause of the sensors before it, ``unseen_s``), so it is
+    known when the next step is (or, for the last step, never).
     """
 
     def __init__(self, n_ahead: int, pause_min_s: float) -> None:
@@ -70,6 +81,8 @@ class StepFeed:
         self.length_m: list[float] = []
         self.heading_deg: list[float] = []
         self.fix: list[tuple[FloatArray, float] | None] = []
+        self.unseen_s: list[float] = []
+        self.unseen_m: list[float] = []
         self._sin: list[float] = [0.0]  # running sums of sin/cos of the headings (row k: steps before k)
         self._cos: list[float] = [0.0]
         self.handed = 0  # steps handed out so far
@@ -77,9 +90,19 @@ class StepFeed:
     def __len__(self) -> int:
         return len(self.t_s)
 
-    def push(self, t_s: float, length_m: float, heading_deg: float, fix: tuple[FloatArray, float] | None) -> None:
-        """Add one step (heading wrapped to 0..360); ``fix`` (xy metres, sigma m) or None."""
+    def push(
+        self,
+        t_s: float,
+        length_m: float,
+        heading_deg: float,
+        fix: tuple[FloatArray, float] | None,
+        unseen_s: float = 0.0,
+    ) -> None:
+        """Add one step (heading wrapped to 0..360); ``fix`` (xy metres, sigma m) or None; ``unseen_s`` the
+        seconds the phone's sensors paused since the step before (:func:`navpdr.matching.pauses.unseen_s`)."""
         h = float(heading_deg) % 360.0
+        self.unseen_s.append(max(float(unseen_s), 0.0))
+        self.unseen_m.append(unseen_walk_m(self.unseen_s[-1], self.t_s, self.length_m))
         self.t_s.append(float(t_s))
         self.length_m.append(float(length_m))
         self.heading_deg.append(h)
@@ -100,7 +123,7 @@ class StepFeed:
         ahead = float(
             circular_mean_deg(np.array([self._sin[j] - self._sin[k]]), np.array([self._cos[j] - self._cos[k]]))[0]
         )
-        pause = k + 1 < len(self.t_s) and self.t_s[k + 1] - self.t_s[k] > self.pause_min_s
+        pause = k + 1 < len(self.t_s) and self.t_s[k + 1] - self.t_s[k] - self.unseen_s[k + 1] > self.pause_min_s
         fix = self.fix[k]
         self.handed += 1
         return StepInput(
@@ -111,6 +134,7 @@ class StepFeed:
             None if fix is None else fix[0],
             math.nan if fix is None else fix[1],
             bool(pause),
+            self.unseen_m[k],
         )
 
 
@@ -141,9 +165,7 @@ class FilterRun:
 
     def step(self, s: StepInput) -> None:
         """Advance the filter by one step and record its row."""
-        parent, ll = self.pf.step(
-            s.length_m, s.heading_deg, s.ahead_deg, s.fix_xy, s.fix_sigma_m, t_s=s.t_s, pause=s.pause
-        )
+        parent, ll = s.step(self.pf)
         self.pf.record(self.hist, self.rows % self.n_rows, parent, ll)
         self.rows += 1
         self.loglik_sum += ll

@@ -432,6 +432,7 @@ class ParticleFilter:
         fix_sigma_m: float = float("nan"),
         t_s: float | None = None,
         pause: bool = False,
+        unseen_m: float = 0.0,
     ) -> tuple[IntArray, float]:
         """Advance every particle by one PDR step; return (parent indices, log mean likelihood).
 
@@ -441,7 +442,9 @@ class ParticleFilter:
         cadence for its gait-slope step-length model (without it the model is off for this step) and the
         decay of the slow GNSS error between fixes (without it a fix counts as independent); ``pause`` the
         walker stood still after this step (the next one came more than ``pause_min_s`` later), which
-        favours particles just before an intersection (``MatchConfig.pause_*``). The parent array is the
+        favours particles just before an intersection (``MatchConfig.pause_*``); ``unseen_m`` the metres (PDR
+        scale) the walker may have walked unseen before this step, over a pause of the phone's sensors, which
+        each particle adds with its own draw of spread ``unseen_walk_sd``. The parent array is the
         filter's own (valid until the next step).
         """
         fx = fy = var = math.nan
@@ -475,6 +478,7 @@ class ParticleFilter:
             aniso,
             self._cadence.push(t_s),
             bool(pause),
+            float(unseen_m),
         )
         row: IntArray = self._st[_k.PARENT]
         return row, float(loglik)

@@ -564,9 +564,7 @@ class PrunedRun:
     def run(self) -> PrunedRun:
         """Make every step of the inputs, then :meth:`PrunedHistory.finish`."""
         for s in self.inputs:
-            parent, ll = self.pf.step(
-                s.length_m, s.heading_deg, s.ahead_deg, s.fix_xy, s.fix_sigma_m, t_s=s.t_s, pause=s.pause
-            )
+            parent, ll = s.step(self.pf)
             self._record(parent, ll)
             self.loglik_sum += ll
         self.hist.finish()
@@ -611,9 +609,7 @@ class PrunedRun:
         pf, at, rows = cur
         while at < hi:
             s = self.inputs[at]  # row at + 1 is after step at + 1 (inputs[at])
-            parent, _ll = pf.step(
-                s.length_m, s.heading_deg, s.ahead_deg, s.fix_xy, s.fix_sigma_m, t_s=s.t_s, pause=s.pause
-            )
+            parent, _ll = s.step(pf)
             st, fs = pf._st, pf._fs
             rows.append((st[_k.VIA].astype(np.int32), st[_k.EDGE].astype(np.int32), parent.astype(np.int32),
                          fs[_k.W].astype(np.float32)))  # fmt: skip

@@ -40,7 +40,7 @@ from navpdr.matching.filter import History, cadence_deviation_hz
 from navpdr.matching.graph import MatchGraph
 from navpdr.matching.history import PrunedHistory, PrunedRun
 from navpdr.matching.network import MatchNetwork, graph_of
-from navpdr.matching.pauses import pause_rows
+from navpdr.matching.pauses import pause_rows, unseen_s, unseen_walk_per_step
 from navpdr.matching.result import MatchResult
 from navpdr.network.polyline import after_many
 from navpdr.track import Track
@@ -109,10 +109,11 @@ def offline_inputs(track: Track, network: MatchNetwork, gnss: Positions | None, 
     fixes = fixes_per_step(track, gnss, network, cfg)
     feed = StepFeed(cfg.motion.lookahead_steps, cfg.pauses.pause_min_s)
     steps = zip(
-        track.t_s.tolist(), track.step_length_m.tolist(), track.heading_deg.tolist(), fixes.step.tolist(), strict=True
-    )
-    for t, length, heading, f in steps:
-        feed.push(t, length, heading, (fixes.xy[f], float(fixes.sigma_m[f])) if f >= 0 else None)
+        track.t_s.tolist(), track.step_length_m.tolist(), track.heading_deg.tolist(), fixes.step.tolist(),
+        unseen_s(track.t_s, track.sensor_gaps_s).tolist(), strict=True,
+    )  # fmt: skip
+    for t, length, heading, f, pause_s in steps:
+        feed.push(t, length, heading, (fixes.xy[f], float(fixes.sigma_m[f])) if f >= 0 else None, pause_s)
     return [feed.next_input() for _ in range(len(feed))]
 
 
@@ -374,6 +375,7 @@ def _aligned(
     """Each row's arc position along ``pline`` (metres) by the path-constrained alignment, with the filter's
     smoothed bias and scale per row and its placement ``guide_arc`` as the leash (:func:`align`)."""
     fixes = fixes_per_step(track, gnss, network, cfg) if gnss is not None else None
+    pause_s = unseen_s(track.t_s, track.sensor_gaps_s)
     return align(
         g,
         pline,
@@ -391,7 +393,8 @@ def _aligned(
         cadence_dev_hz=cadence_deviation_hz(track.t_s, cfg.motion.cadence_ref_hz, cfg.motion.cadence_window_steps)
         if cfg.alignment.align_refit
         else None,
-        pause_row=pause_rows(track.t_s, cfg.pauses.pause_min_s),
+        pause_row=pause_rows(track.t_s, cfg.pauses.pause_min_s, pause_s),
+        unseen_m=unseen_walk_per_step(track.t_s, track.step_length_m, pause_s),
     )
 
 

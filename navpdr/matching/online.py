@@ -41,6 +41,7 @@ import numpy.typing as npt
 from navpdr.errors import ConfigError, InputError
 from navpdr.geo import LocalFrame
 from navpdr.matching import _kernels as _k
+from navpdr.matching import pauses
 from navpdr.matching._path import Crossing, edge_head, exit_share, fixes_per_step, step_scale_centre
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.core import (
@@ -244,10 +245,12 @@ class MatchSession:
         fix_lat_deg: float | None = None,
         fix_lon_deg: float | None = None,
         fix_acc_m: float | None = None,
+        unseen_s: float = 0.0,
     ) -> list[OnlineStep]:
         """Add one PDR step (time s, length m, heading degrees from north) and, optionally, the latest GNSS
-        fix received since the previous step (degrees, accuracy m; used while the accuracy is good);
-        return the steps that became ``lag_steps`` old (usually one)."""
+        fix received since the previous step (degrees, accuracy m; used while the accuracy is good) and the
+        seconds the phone's sensors paused since the previous step (the walker may have walked on unseen,
+        :func:`navpdr.matching.pauses.unseen_s`); return the steps that became ``lag_steps`` old (usually one)."""
         if self._finished:
             raise InputError("this match session is finished; start a new MatchSession for a new walk")
         t, length, heading = float(t_s), float(step_length_m), float(heading_deg)
@@ -256,7 +259,7 @@ class MatchSession:
             raise InputError(f"step {len(times) + 1}: time, length and heading must be finite, length >= 0")
         if times and t <= times[-1]:
             raise InputError(f"step {len(times) + 1}: time {t!r} s is not after the previous step's {times[-1]!r} s")
-        self._feed.push(t, length, heading, self._accept_fix(t, fix_lat_deg, fix_lon_deg, fix_acc_m))
+        self._feed.push(t, length, heading, self._accept_fix(t, fix_lat_deg, fix_lon_deg, fix_acc_m), unseen_s)
         self._walked.append(self._walked[-1] + length)
         return self._advance(final=False)
 
@@ -542,14 +545,16 @@ def match_track_online(
     k_steps = len(track)
     latency, cpu = np.zeros(k_steps), np.zeros(k_steps)
     t_s, length, head = track.t_s.tolist(), track.step_length_m.tolist(), track.heading_deg.tolist()
+    paused = pauses.unseen_s(track.t_s, track.sensor_gaps_s).tolist()
     clock, cpu_clock = time.perf_counter, time.thread_time
     for k in range(k_steps):
         f = int(fixes.step[k])
         t0, c0 = clock(), cpu_clock()
         if f >= 0:
-            session.push(t_s[k], length[k], head[k], float(lat_fix[f]), float(lon_fix[f]), float(acc_fix[f]))
+            session.push(t_s[k], length[k], head[k], float(lat_fix[f]), float(lon_fix[f]), float(acc_fix[f]),
+                         unseen_s=paused[k])  # fmt: skip
         else:
-            session.push(t_s[k], length[k], head[k])
+            session.push(t_s[k], length[k], head[k], unseen_s=paused[k])
         cpu[k], latency[k] = cpu_clock() - c0, clock() - t0
     session.finish()
     res = session.result(track)

@@ -106,7 +106,7 @@ def test_a_pause_of_the_sensors_is_warned(l_walk) -> None:  # type: ignore[no-un
 
     pauses = {**PASSED, "sensor_gaps_s": [[40.0, 40.0 + MAX_SENSOR_PAUSE_S], [200.2, 210.4], [300.0, 303.0]]}
     assert assess(l_walk, pauses).warnings == (
-        "the phone's sensors paused for 10 s at 200 s (2 such pauses): no steps were counted over it, the position "
-        "after it may be off",
+        "the phone's sensors paused for 10 s at 200 s (2 such pauses): no steps were counted over it (the walker "
+        "was taken to walk on unseen at their pace), the position after it may be off",
     )  # the pause of exactly the bound is not counted
     assert assess(l_walk, {**PASSED, "sensor_gaps_s": []}).warnings == ()

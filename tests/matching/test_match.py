@@ -401,3 +401,32 @@ def test_config_is_in_parts_that_validate_and_print_themselves() -> None:
         MatchConfig().updated(gnss_floor=0.0)
     with pytest.raises(ConfigError, match=r"\(heading\): need 0 < relock_lik"):
         MatchConfig().updated(relock_lik=1.5)
+
+
+@pytest.mark.parametrize("online", [False, True])
+def test_the_walker_walks_on_over_a_pause_of_the_sensors(online: bool) -> None:
+    # 80 m north, a right turn, 320 m east; 100 m past the turn the phone's sensors pause for 10 s and the
+    # 18 steps (12.6 m) walked meanwhile are never counted. Known as a pause (Track.sensor_gaps_s) the
+    # walker walks on over it; not known, the match stays those 12.6 m behind to the end
+    from tests.matching.nets import Truth
+
+    net = grid_network(nx_=7)
+    tr = walk_path(net, [node(1, 0), node(1, 1), node(5, 1)], start_acc_m=3.0)
+    k0 = int(180.0 / 0.7)
+    keep = np.ones(len(tr.track), dtype=bool)
+    keep[k0 : k0 + 18] = False
+    t = tr.track.t_s
+    pause = (float(t[k0 - 1]) + 0.02, float(t[k0 + 18]) - 0.02)
+    seen = Track.from_steps(t[keep], tr.track.step_length_m[keep], tr.track.heading_deg[keep], tr.track.frame,
+                            0.0, 3.0, sensor_gaps_s=[pause])  # fmt: skip
+    truth = Truth(xy=tr.xy[keep], track=seen, nodes=tr.nodes)
+
+    def error_after(track: Track) -> float:
+        res = match_track_online(track, net).result if online else match_track(track, net)
+        return float(np.median(position_error_m(net, res.lat_deg, res.lon_deg, truth)[k0:]))
+
+    # past the turn only the step scale places the walker (2-3.5 m off before the pause); the pause adds the
+    # spread of its unseen distance (unseen_walk_sd 50 %): median 6.6 m offline, 2.6 m online, against 17.4
+    # and 15.8 m not known
+    err, err_blind = error_after(seen), error_after(replace(seen, sensor_gaps_s=()))
+    assert err < 8.0 and err_blind > err + 8.0

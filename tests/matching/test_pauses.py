@@ -31,3 +31,28 @@ def test_pause_floor_is_the_odds_of_a_stop_elsewhere() -> None:
     assert pause_floor(0.5, 3.0) == pytest.approx(3.0 * math.sqrt(2 * math.pi) / 100.0, rel=1e-12)
     assert pause_floor(0.9, 3.0) == pytest.approx(pause_floor(0.5, 3.0) / 9.0, rel=1e-12)
     assert pause_floor(1.0, 3.0) == 0.0 and pause_floor(0.0, 3.0) == math.inf
+
+
+def test_a_pause_of_the_sensors_is_counted_before_the_step_after_it() -> None:
+    from navpdr.matching.pauses import unseen_s
+
+    t = np.array([1.0, 1.5, 2.0, 12.5, 13.0])
+    got = unseen_s(t, [(0.2, 0.9), (2.02, 12.3), (13.5, 14.0)])  # before the walk, between steps 3-4, after it
+    np.testing.assert_allclose(got, [0.0, 0.0, 0.0, 10.28, 0.0])
+    # the step before it is no standing pause: the 10.5 s to the next step were the sensors' pause
+    np.testing.assert_array_equal(pause_rows(t, 2.0, got), [False] * 5)
+    np.testing.assert_array_equal(pause_rows(t, 2.0), [False, False, True, False, False])
+
+
+def test_the_walker_walks_on_unseen_at_their_cadence_and_step_length() -> None:
+    from navpdr.matching.pauses import UNSEEN_CADENCE_HZ, unseen_walk_m, unseen_walk_per_step
+
+    t = np.arange(20) * 0.5  # 2 Hz
+    length = np.full(20, 0.7)
+    length[:5] = 0.1  # older than the last 10 steps: not counted
+    assert unseen_walk_m(10.0, t, length) == pytest.approx(10.0 * 2.0 * 0.7)
+    assert unseen_walk_m(0.0, t, length) == 0.0 and unseen_walk_m(10.0, [], []) == 0.0
+    # no interval that looks like walking (a first step, a stand): the usual cadence
+    assert unseen_walk_m(10.0, [3.0], [0.6]) == pytest.approx(10.0 * UNSEEN_CADENCE_HZ * 0.6)
+    per = unseen_walk_per_step(np.append(t, 20.0), np.append(length, 0.7), np.append(np.zeros(20), 10.0))
+    assert per[:20].tolist() == [0.0] * 20 and per[20] == pytest.approx(14.0)
