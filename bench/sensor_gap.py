@@ -4,10 +4,12 @@
     python -m bench.match_eval --set DIR --jobs 2 --scan
 
 A phone that stops its sensors (an app sent to the background, a power saver) sends no accelerometer,
-gyroscope or magnetometer row for seconds; the walker walks on. Each of the first ``--walks`` walks per map of
-``--set`` (after the first ``--skip``; a folder with ``manifest.json``, as ``bench.evalset`` writes it) is written to ``--out`` with every
-acc, gyro and mag sample in [``--at``, ``--at`` + ``--gap``) seconds removed (GNSS rows and the truth kept), with
-its truth file and a manifest of the walks written. ``--gap 0`` writes the same walks unchanged, the control.
+gyroscope or magnetometer row for seconds; the walker walks on. Each of the first ``--walks`` walks per map
+(after the first ``--skip``) of ``--set`` (a folder with ``manifest.json``, as ``bench.evalset`` writes it) is
+written to ``--out`` with every acc, gyro and mag sample in [``--at``, ``--at`` + ``--gap``) seconds removed
+(GNSS rows and the truth kept), with its truth file and a manifest of the walks written. ``--gap 0`` writes
+the same walks unchanged, the control. ``python -m bench.live_set --set DIR`` replays them through the live
+session instead.
 """
 
 from __future__ import annotations

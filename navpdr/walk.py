@@ -97,6 +97,17 @@ SENSOR_GAP_S = 1.0
 PAUSE_INTERVALS = 5.0
 
 
+def join_spans(spans: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The union of time spans (start, end seconds) as disjoint spans in time order (overlapping ones joined)."""
+    out: list[tuple[float, float]] = []
+    for a, b in sorted(spans):
+        if out and a <= out[-1][1]:
+            out[-1] = (out[-1][0], max(out[-1][1], b))
+        else:
+            out.append((a, b))
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class Stream:
     """Samples of a 3-axis sensor on its own time base: ``t_s`` (n,) seconds, ``xyz`` (n, 3) device axes."""
@@ -291,10 +302,11 @@ class Walk:
         return replace(self, meta={**self.meta, **items})
 
     def sensor_gaps(self) -> list[tuple[float, float]]:
-        """The pauses (seconds: last sample before, first after) of the accelerometer or the gyro longer than
-        :data:`SENSOR_GAP_S`, in time order; no steps are counted and no rotation is seen over them."""
+        """The pauses (seconds: from the first stream's last sample before to the last one's first after) of the
+        accelerometer or the gyro longer than :data:`SENSOR_GAP_S`, overlapping ones joined (a phone that stops
+        its sensors stops both), in time order; no steps are counted and no rotation is seen over them."""
         streams = [s for s in (self.acc, self.gyro) if s is not None]
-        return sorted({g for s in streams for g in s.gaps(SENSOR_GAP_S)})
+        return join_spans([g for s in streams for g in s.gaps(SENSOR_GAP_S)])
 
     def window(self, t0_s: float, t1_s: float) -> Walk:
         """The part of the walk with t0_s <= t < t1_s (all streams; ``part``: it may hold no accelerometer

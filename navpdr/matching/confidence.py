@@ -25,6 +25,7 @@ Four signals, each from what the match and the PDR already carry:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -114,10 +115,11 @@ def _posture_warnings(pdr_collection: dict[str, Any]) -> list[str]:
     return out
 
 
-def _sensor_pauses(pdr_collection: dict[str, Any]) -> list[str]:
-    """One warning naming the first pause of the sensors longer than :data:`MAX_SENSOR_PAUSE_S`, and how many
-    there are; none without such a pause."""
-    long = [(a, b) for a, b in pdr_collection.get("sensor_gaps_s") or [] if b - a > MAX_SENSOR_PAUSE_S]
+def sensor_pause_warnings(gaps_s: Sequence[Sequence[float]]) -> list[str]:
+    """One warning naming the first of the sensor pauses ``gaps_s`` ((start, end) seconds, the PDR's
+    ``sensor_gaps_s``) longer than :data:`MAX_SENSOR_PAUSE_S`, and how many there are; none without such a
+    pause (offline and in the live session)."""
+    long = [(a, b) for a, b in gaps_s if b - a > MAX_SENSOR_PAUSE_S]
     if not long:
         return []
     a, b = long[0]
@@ -156,7 +158,7 @@ def assess(
             "the heading prior was widened"
         )
     warnings.extend(_posture_warnings(pdr_collection or {}))
-    warnings.extend(_sensor_pauses(pdr_collection or {}))
+    warnings.extend(sensor_pause_warnings((pdr_collection or {}).get("sensor_gaps_s") or []))
     n = len(result)
     support = result.support if n else np.zeros(0)
     low = float((support < LOW_SUPPORT).mean()) if n else 0.0

@@ -75,6 +75,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from datetime import datetime
@@ -117,7 +118,7 @@ from navpdr.pdr.walking_direction import (
     learn_heading_offset,
     walking_axis,
 )
-from navpdr.walk import Positions, Stream, Walk
+from navpdr.walk import SENSOR_GAP_S, Positions, Stream, Walk, join_spans
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -200,8 +201,10 @@ class StreamPdrConfig:
 @dataclass(frozen=True)
 class StreamStep:
     """One step: ``t_s`` (the peak, seconds), ``length_m``, ``heading_deg`` (walking direction, true north),
-    ``decided_s`` the sample time at which it was decided, ``frozen`` whether the calibration was frozen, and
-    ``fix`` the latest good GNSS fix (lat, lon, acc_m) received since the previous step, if any."""
+    ``decided_s`` the sample time at which it was decided, ``frozen`` whether the calibration was frozen,
+    ``fix`` the latest good GNSS fix (lat, lon, acc_m) received since the previous step, if any, and
+    ``unseen_s`` the seconds the phone's sensors paused since the previous step (the walker may have walked
+    on unseen, see :func:`navpdr.matching.pauses.unseen_s`)."""
 
     t_s: float
     length_m: float
@@ -209,6 +212,7 @@ class StreamStep:
     decided_s: float
     frozen: bool
     fix: tuple[float, float, float] | None = None
+    unseen_s: float = 0.0
 
 
 @dataclass
@@ -334,6 +338,10 @@ class StreamPdr:
         self.steps_out = 0
         self.dropped_handling = 0  # peaks dropped as phone handling
         self.t_s = -math.inf  # the latest sample time fed
+        #: the pauses of the accelerometer or the gyro over SENSOR_GAP_S so far (seconds: last sample before,
+        #: first after; overlapping ones joined), as :meth:`navpdr.walk.Walk.sensor_gaps`
+        self.sensor_gaps: list[tuple[float, float]] = []
+        self._step_prev_s = -math.inf  # the previous step given out (for its unseen seconds)
 
     # ------------------------------------------------------------------------------------------ feeding
     def feed(self, batch: Walk) -> list[StreamStep]:
@@ -411,9 +419,12 @@ class StreamPdr:
         rows = self._buf.rows(self._bias_upto)
         if rows.shape[0] < 2 * self.cfg.rate_hz or not np.isfinite(rows[:, 7:13]).all():
             return
+        seen = np.ones(rows.shape[0], dtype=bool)  # a pause of the sensors, only bridged on the grid, is no still phone
+        for a, b in self.sensor_gaps:
+            seen &= (rows[:, 0] <= a) | (rows[:, 0] >= b)
         spells = [
             (i0, i1)
-            for i0, i1 in still_spells(rows[:, 0], rows[:, 7:10], rows[:, 1:4])
+            for i0, i1 in still_spells(rows[:, 0], rows[:, 7:10], rows[:, 1:4], seen=seen)
             if i0 > 0 and rows[i1 - 1, 0] < rows[-1, 0] - 1.0
         ]  # fmt: skip  (whole spells only)
         if not spells:
@@ -469,6 +480,8 @@ class StreamPdr:
         if self._last_acc is not None:
             ta = np.r_[self._last_acc[0], ta]
             xa = np.vstack([self._last_acc[1], xa])
+        gyro_pauses = _pauses(self._last_gyro, batch.gyro)
+        self.sensor_gaps = join_spans([*self.sensor_gaps, *_pauses(self._last_acc, acc), *gyro_pauses])
         self._last_acc = (float(ta[-1]), xa[-1].copy())
         if math.isnan(self._t0):
             self._t0 = float(ta[0])
@@ -504,7 +517,13 @@ class StreamPdr:
             self._mag_last = (mag[-1].copy(), up[-1].copy())
             psi = az
             if gyro is not None and self.cfg.gyro_time_constant_s > 0:
-                psi = self._fuse(tg, az, yaw_rate_rad_s(gyro - self.gyro_bias, up), closed, restart_s)
+                rate = yaw_rate_rad_s(gyro - self.gyro_bias, up)
+                assert self._last_gyro is not None
+                paused = tg > self._last_gyro[0] + SENSOR_GAP_S  # the gyro pauses now
+                for a0, b0 in gyro_pauses:  # or paused before this batch's samples
+                    paused |= (tg > a0) & (tg < b0)
+                rate[paused] = 0.0  # nothing was read: no rotation is integrated over a pause of the gyro
+                psi = self._fuse(tg, az, rate, closed, restart_s, [b0 for _, b0 in gyro_pauses])
             self._collect(tg, mag, up)
             self._collect_check(tg, psi, az, m_cal, up)
             hs, hc = np.sin(np.radians(psi)), np.cos(np.radians(psi))
@@ -514,11 +533,12 @@ class StreamPdr:
         self._thr, self._hs, self._hc = np.r_[self._thr, thr], np.r_[self._hs, hs], np.r_[self._hc, hc]
         return self._peaks()
 
-    def _fuse(self, tg: FloatArray, az: FloatArray, yaw_rate: FloatArray,
-              closed: list[tuple[float, float, float]], restart_s: float | None = None) -> FloatArray:  # fmt: skip
+    def _fuse(self, tg: FloatArray, az: FloatArray, yaw_rate: FloatArray, closed: list[tuple[float, float, float]],
+              restart_s: float | None = None, pause_ends_s: Sequence[float] = ()) -> FloatArray:  # fmt: skip
         """The fused device heading (degrees) at the grid samples ``tg``: fusion's filter fed causally,
-        restarted at the first sample after each sustained handling span closed in this batch, and at
-        ``restart_s`` (seconds: a posture change, known then)."""
+        restarted at the first sample after each sustained handling span closed in this batch, at
+        ``restart_s`` (seconds: a posture change, known then) and at the first sample from each of
+        ``pause_ends_s`` (the end of a gyro pause: the walker may have turned over it), as ``fusion``."""
         if self._fuser is None:
             self._fuser = HeadingFuser(self.cfg.gyro_time_constant_s, self._dt, self.cfg.track_bias)
         restart = np.zeros(tg.size, dtype=bool)
@@ -529,6 +549,10 @@ class StreamPdr:
             k = min(int(np.searchsorted(tg, restart_s - 1e-9)), tg.size - 1)
             restart[k] = True
             self._posture_restart_s = float(tg[k])
+        for b in pause_ends_s:
+            k = int(np.searchsorted(tg, b))
+            if k < tg.size:
+                restart[k] = True
         return self._fuser.feed(az, yaw_rate, restart)
 
     def _recalibrated(self, old: MagFit | None) -> None:
@@ -583,7 +607,9 @@ class StreamPdr:
         length = self.cal.step_length_m if fitted else self.cfg.default_step_length_m
         fix, self._pending_fix = self._pending_fix, None
         self.steps_out += 1
-        return StreamStep(t, length, heading, decided, self.frozen, fix)
+        unseen = sum(b - a for a, b in self.sensor_gaps if self._step_prev_s < b <= t)
+        self._step_prev_s = t
+        return StreamStep(t, length, heading, decided, self.frozen, fix, float(unseen))
 
     # -------------------------------------------------------------------------------------- heading check
     def _collect_check(self, tg: FloatArray, psi: FloatArray, az: FloatArray, m: FloatArray, up: FloatArray) -> None:
@@ -703,6 +729,7 @@ class StreamPdr:
             "dropped_handling": self.dropped_handling,
             "heading_check": self.check,
             "posture_offsets": [p.to_json() for p in self.posture.records],
+            "sensor_gaps_s": [[round(a, 2), round(b, 2)] for a, b in self.sensor_gaps],
             "notes": list(c.notes),
         }
 
@@ -727,6 +754,16 @@ class _Snapshot:
 
 #: Refits run here, beside the feeding (two at a time for all the PDRs of a process).
 _POOL = ThreadPoolExecutor(max_workers=2, thread_name_prefix="navpdr-stream-fit")
+
+
+def _pauses(last: tuple[float, FloatArray] | None, stream: Stream | None) -> list[tuple[float, float]]:
+    """The pauses over :data:`~navpdr.walk.SENSOR_GAP_S` (last sample before, first after, seconds) from the
+    ``last`` sample of the batches before through the samples of ``stream`` in this batch."""
+    if stream is None or not len(stream):
+        return []
+    t = stream.t_s if last is None else np.r_[last[0], stream.t_s]
+    i = np.flatnonzero(np.diff(t) > SENSOR_GAP_S)
+    return [(float(t[k]), float(t[k + 1])) for k in i]
 
 
 def _carried(

@@ -35,6 +35,7 @@ import shapely
 from navpdr.errors import InputError, NavpdrError, WalkFormatError
 from navpdr.geo import LocalFrame
 from navpdr.matching import MatchConfig
+from navpdr.matching.confidence import sensor_pause_warnings
 from navpdr.matching.online import MatchSession, OnlineStep
 from navpdr.navigation.guidance import Guidance, Guide, GuideConfig, PdrHeading, Posterior
 from navpdr.navigation.route import RoutePoint, plan_route, snap
@@ -168,7 +169,7 @@ class LiveSession:
         #: (t_s, heading_deg, length_m) of the last HEADING_STEPS steps given to the matcher (the stream PDR's)
         self._recent: deque[tuple[float, float, float]] = deque(maxlen=HEADING_STEPS)
         #: (t_s, length_m, heading_deg) of every step given to the matcher, while a re-match may replay them
-        self._history: list[tuple[float, float, float]] | None = []
+        self._history: list[tuple[float, float, float, float]] | None = []
         self._receiver: tuple[float, float] | None = None  # the (delay, τ) the matcher's past was matched with
         #: re-matches of the past made for a new receiver model (:meth:`_rematch`) and the steps they replayed
         self.rematches: list[dict[str, Any]] = []
@@ -240,14 +241,12 @@ class LiveSession:
         self._pushed = [*self._pushed[-(LEAD_STEPS - 1) :], (step.t_s, step.length_m)]
         self._recent.append((step.t_s, step.heading_deg, step.length_m))
         if self._history is not None:
-            self._history.append((step.t_s, step.length_m, step.heading_deg))
+            self._history.append((step.t_s, step.length_m, step.heading_deg, step.unseen_s))
             if len(self._history) > MAX_REMATCH_STEPS:
                 self._history = None
         try:
-            if step.fix is not None:
-                answers = self.match.push(step.t_s, step.length_m, step.heading_deg, *step.fix)
-            else:
-                answers = self.match.push(step.t_s, step.length_m, step.heading_deg)
+            f_lat, f_lon, f_acc = step.fix or (None, None, None)
+            answers = self.match.push(step.t_s, step.length_m, step.heading_deg, f_lat, f_lon, f_acc, step.unseen_s)
         except InputError:
             return
         post = None
@@ -283,10 +282,10 @@ class LiveSession:
         per_step = {int(j): (float(la), float(lo), float(a)) for j, la, lo, a in
                     zip(k, undone.lat_deg, undone.lon_deg, undone.acc_m, strict=True) if j < ts.size}  # fmt: skip
         done = self.last.t_s if self.last is not None else -math.inf
-        for j, (t, length, heading) in enumerate(self._history):
-            fix = per_step.get(j)
+        for j, (t, length, heading, unseen) in enumerate(self._history):
+            f_lat, f_lon, f_acc = per_step.get(j) or (None, None, None)
             try:
-                answers = new.push(t, length, heading, *fix) if fix else new.push(t, length, heading)
+                answers = new.push(t, length, heading, f_lat, f_lon, f_acc, unseen)
             except InputError:
                 continue
             answers = [a for a in answers if a.t_s > done + 1e-9]
@@ -358,6 +357,7 @@ class LiveSession:
             warnings.append("GNSS lost: the PDR calibration is frozen")
         if self.pdr is not None:
             warnings.extend(self.pdr.warnings)  # a posture change whose walking offset was not determined
+            warnings.extend(sensor_pause_warnings(self.pdr.sensor_gaps))
         if self.dest is not None and self.guide is None and a is not None:
             warnings.append("no walkable route from here to the destination")
         return {

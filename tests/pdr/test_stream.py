@@ -280,3 +280,24 @@ def test_a_gap_in_the_accelerometer_passes_its_fixes_on(walk: Walk) -> None:
     full, steps = stream_walk(walk, 1.0), stream_walk(gapped, 1.0)
     assert len(full) - 6 <= len(steps) <= len(full)  # about the 2.5 s of steps the gap hides, no more
     assert [s.t_s for s in steps if s.t_s < 29.0] == [s.t_s for s in full if s.t_s < 29.0]
+
+
+def test_a_pause_of_the_sensors_is_not_bridged(figure_eight: tuple[Walk, np.ndarray, np.ndarray]) -> None:  # type: ignore[type-arg]
+    # every sensor row gone for 10 s after GNSS loss (an app sent to the background): no rotation is
+    # integrated over it (joining the gyro's rates either side did), the heading starts again from the field
+    # after it, the first step after it carries the pause and the PDR reports it
+    from bench.sensor_gap import without_sensors
+
+    walk, t_true, h_true = figure_eight
+    gapped = without_sensors(walk, 150.0, 10.0)
+    pdr = StreamPdr(start_time=walk.start_time)
+    parts = [gapped.window(t, t + 1.0) for t in np.arange(walk.t_start_s, walk.t_end_s + 1.0)]
+    steps = [s for part in parts if len(part.acc) or len(part.gnss or ()) for s in pdr.feed(part)]  # as a phone
+    ts, hs = np.array([s.t_s for s in steps]), np.array([s.heading_deg for s in steps])
+    unseen = [(s.t_s, s.unseen_s) for s in steps if s.unseen_s > 0]
+    assert len(unseen) == 1 and 160.0 < unseen[0][0] < 161.0 and unseen[0][1] == pytest.approx(10.0, abs=0.05)
+    assert [[round(a), round(b)] for a, b in pdr.to_json()["sensor_gaps_s"]] == [[150, 160]]
+    after = (ts > 163.0) & (ts < 200.0)
+    k = np.abs(ts[after][:, None] - t_true[None, :]).argmin(axis=1)
+    d = np.abs((hs[after] - h_true[k] + 180) % 360 - 180)
+    assert np.median(d) < 10.0

@@ -152,3 +152,46 @@ def test_a_smoothing_receiver_is_undone_live_and_the_past_rematched() -> None:
     off, _ = replay(MatchConfig().updated(gnss_undo_receiver=False))
     assert off.pdr is not None and not off.rematches
     assert off.pdr.to_json()["gnss_receiver"]["reason"] == "undo_receiver is off"
+
+
+def test_a_pause_of_the_phones_sensors_is_walked_on_and_warned() -> None:
+    """Every sensor row gone for 8 s after GNSS loss (an app sent to the background): the session warns of it
+    and, 5 and 15 s after it, is on the street and within 3 m of the same walk without the pause (before the
+    stream PDR and the matcher knew of pauses: on another street, 19-23 m off)."""
+    import math
+    import tempfile
+    from pathlib import Path
+
+    from bench.sensor_gap import without_sensors
+    from navpdr.geo import LocalFrame
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.server.live import LiveSession, parse_batch
+    from navpdr.server.replay import split_batches
+    from navpdr.walk import read_walk, write_walk
+
+    from .conftest import WALK
+
+    net = WalkNetwork.load(MAP)
+    walk = read_walk(WALK)
+
+    def states(w: Walk) -> dict[int, dict[str, object]]:
+        with tempfile.NamedTemporaryFile(suffix=".csv") as f:
+            write_walk(w, f.name)
+            text = Path(f.name).read_text(encoding="utf-8")
+        live = LiveSession("s", net, None)
+        out = {}
+        for seq, body in enumerate(split_batches(text, 1.0)):
+            st = live.feed(seq, parse_batch(body))
+            out[round(st["t_s"])] = st
+            if st["t_s"] > 176.0:
+                break
+        return out
+
+    plain, paused = states(walk), states(without_sensors(walk, 150.0, 8.0))
+    assert any(w.startswith("the phone's sensors paused for 8 s at 150 s") for w in paused[175]["warnings"])
+    assert not any("sensors paused" in w for w in plain[175]["warnings"])
+    for t in (165, 175):
+        a, b = plain[t]["position"], paused[t]["position"]
+        assert isinstance(a, dict) and isinstance(b, dict)
+        e, n = LocalFrame(a["lat"], a["lon"]).to_enu(b["lat"], b["lon"])
+        assert paused[t]["street"] == plain[t]["street"] and math.hypot(e, n) < 3.0

@@ -1,0 +1,106 @@
+"""The live session (stream PDR, online matcher) on an evaluation set: right edge and position error after GNSS loss.
+
+    python -m bench.live_set --set bench/out/sensor-gap-10-held [--walks N] [--jobs 2]
+
+Each walk of ``--set`` (a folder with ``manifest.json`` and truth files, as ``bench.evalset`` or
+``bench.sensor_gap`` write them) is replayed as a phone would send it to ``navpdr serve``: in 1 s batches of
+the walk format through a :class:`navpdr.server.live.LiveSession` (no destination). Every answer after the
+truth's ``gnss_until_s`` is scored against the truth at the answered step's time: on the true edge (either
+direction) or not, and the distance (metres) from the true position. Per map: answers, right edge %, p50 /
+p95 m, and the walks under 80 % with how many of them the session warned of a sensor pause or anything else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.evalset import first_walks_per_map
+from navpdr.geo import LocalFrame
+from navpdr.network.walknetwork import WalkNetwork
+from navpdr.server.live import LiveSession, parse_batch
+from navpdr.server.replay import split_batches
+from navpdr.walk import read_walk, write_walk
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class _Recorder(LiveSession):
+    """A live session that keeps every answer's (step time s, edge, lat, lon)."""
+
+    def __init__(self, *a: Any, **k: Any) -> None:
+        super().__init__(*a, **k)
+        self.kept: list[tuple[float, int, float, float]] = []
+
+    def _answer(self, a: Any, post: Any = None) -> None:
+        super()._answer(a, post)
+        self.kept.append((float(a.t_s), int(a.edge), float(a.lat_deg), float(a.lon_deg)))
+
+
+def replay_walk(job: tuple[str, str]) -> dict[str, Any]:
+    """Replay walk ``job[1]`` of set folder ``job[0]``: its score (see the module docstring)."""
+    folder, rel = Path(job[0]), job[1]
+    walk = read_walk(folder / rel)
+    truth = json.loads((folder / rel.replace(".csv", ".truth.json")).read_text(encoding="utf-8"))
+    name = truth["map"]  # a path from the checkout (bench.evalset) or a shipped map's name (navpdr simulate)
+    net = WalkNetwork.load(ROOT / name if name.endswith(".graphml") else ROOT / "maps" / f"{name}.graphml")
+    live = _Recorder(rel, net)
+    with tempfile.NamedTemporaryFile(suffix=".csv") as f:
+        write_walk(walk, f.name)
+        text = Path(f.name).read_text(encoding="utf-8")
+    state: dict[str, Any] = {}
+    for seq, body in enumerate(split_batches(text)):
+        state = live.feed(seq, parse_batch(body))
+    steps = truth["steps"]
+    t_true = np.array([s["t"] for s in steps])
+    after = [k for k in live.kept if k[0] >= truth["gnss_until_s"]]
+    if not after:
+        return {"walk": rel, "answers": 0, "edge": float("nan"), "err": [], "warnings": state.get("warnings", [])}
+    t, edge, lat, lon = (np.array(c) for c in zip(*after, strict=True))
+    i = np.clip(np.searchsorted(t_true, t + 1e-9) - 1, 0, len(steps) - 1)  # the true step at or before
+    true_edge = np.array([steps[j]["edge"] for j in i])
+    e, n = LocalFrame(*truth["frame_origin"]).to_enu(lat, lon)
+    err = np.hypot(e - np.array([steps[j]["e"] for j in i]), n - np.array([steps[j]["n"] for j in i]))
+    return {"walk": rel, "answers": int(t.size), "edge": float(np.mean(edge == true_edge)), "err": err.tolist(),
+            "warnings": list(state.get("warnings", []))}  # fmt: skip
+
+
+def report(rows: list[dict[str, Any]]) -> None:
+    """Per map: walks, answers after loss, right edge %, p50 / p95 m, walks under 80 % (warned)."""
+    print("map            walks answers  edge%  p50 m  p95 m  under 80 % (warned of a sensor pause / any)")
+    for m in sorted({r["walk"].split("/")[0] for r in rows}):
+        rs = [r for r in rows if r["walk"].startswith(m + "/") and r["answers"]]
+        n = sum(r["answers"] for r in rs)
+        edge = sum(r["edge"] * r["answers"] for r in rs) / max(n, 1)
+        err = np.concatenate([r["err"] for r in rs]) if rs else np.zeros(1)
+        low = [r for r in rs if r["edge"] < 0.8]
+        paused = sum(any("sensors paused" in w for w in r["warnings"]) for r in low)
+        warned = sum(bool(r["warnings"]) for r in low)
+        print(f"{m:14s} {len(rs):5d} {n:7d} {100 * edge:6.2f} {np.percentile(err, 50):6.2f} "
+              f"{np.percentile(err, 95):6.1f}  {len(low)} ({paused} / {warned})")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--set", type=Path, required=True, help="evaluation set folder (with manifest.json)")
+    ap.add_argument("--walks", type=int, help="first N walks per map (default: all)")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--json", type=Path, help="write every walk's score here")
+    a = ap.parse_args(argv)
+    manifest = json.loads((a.set / "manifest.json").read_text(encoding="utf-8"))
+    jobs = [(str(a.set), w["walk"]) for w in first_walks_per_map(manifest, a.walks)]
+    with ProcessPoolExecutor(a.jobs) as ex:
+        rows = list(ex.map(replay_walk, jobs))
+    report(rows)
+    if a.json:
+        a.json.write_text(json.dumps(rows), encoding="utf-8")
+
+
+if __name__ == "__main__":
+    main()

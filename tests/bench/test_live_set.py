@@ -1,0 +1,31 @@
+"""bench.live_set: a walk replayed through the live session is scored against its truth after GNSS loss."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from bench.live_set import replay_walk, report
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_a_simulated_walk_is_replayed_and_scored(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.sim import SimConfig, simulate
+    from navpdr.walk import write_walk
+
+    if not (ROOT / "maps" / "kusatsu.graphml").is_file():
+        pytest.skip("maps/kusatsu.graphml is not in the checkout")
+    net = WalkNetwork.load(ROOT / "maps" / "kusatsu.graphml")
+    sim = simulate(net, SimConfig(seed=5, length_m=250.0, gnss_until_s=60.0), map_name="kusatsu")
+    (tmp_path / "kusatsu").mkdir()
+    write_walk(sim.walk, tmp_path / "kusatsu" / "kusatsu-000.csv")
+    sim.truth.write(tmp_path / "kusatsu" / "kusatsu-000.truth.json")
+    row = replay_walk((str(tmp_path), "kusatsu/kusatsu-000.csv"))
+    assert row["answers"] > 50 and len(row["err"]) == row["answers"]
+    assert row["edge"] > 0.9 and sorted(row["err"])[len(row["err"]) // 2] < 5.0  # a plain walk, on its street
+    report([row])
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].split()[:3] == ["kusatsu", "1", str(row["answers"])]
