@@ -1,6 +1,6 @@
 """The live session (stream PDR, online matcher) on an evaluation set: right edge and position error after GNSS loss.
 
-    python -m bench.live_set --set bench/out/sensor-gap-10-held [--walks N] [--jobs 2]
+    python -m bench.live_set --set bench/out/sensor-gap-10-held [--walks N] [--jobs 2] [--config key=value,...]
 
 Each walk of ``--set`` (a folder with ``manifest.json`` and truth files, as ``bench.evalset`` or
 ``bench.sensor_gap`` write them) is replayed as a phone would send it to ``navpdr serve``: in 1 s batches of
@@ -43,14 +43,19 @@ class _Recorder(LiveSession):
         self.kept.append((float(a.t_s), int(a.edge), float(a.lat_deg), float(a.lon_deg)))
 
 
-def replay_walk(job: tuple[str, str]) -> dict[str, Any]:
-    """Replay walk ``job[1]`` of set folder ``job[0]``: its score (see the module docstring)."""
+def replay_walk(job: tuple[str, str] | tuple[str, str, str]) -> dict[str, Any]:
+    """Replay walk ``job[1]`` of set folder ``job[0]`` (the live matcher with ``job[2]``'s MatchConfig overrides,
+    key=value,...): its score (see the module docstring)."""
+    from bench._config import parse_config
+    from navpdr.matching import MatchConfig
+
     folder, rel = Path(job[0]), job[1]
+    cfg = MatchConfig().updated(**parse_config(job[2])) if len(job) > 2 and job[2] else None
     walk = read_walk(folder / rel)
     truth = json.loads((folder / rel.replace(".csv", ".truth.json")).read_text(encoding="utf-8"))
     name = truth["map"]  # a path from the checkout (bench.evalset) or a shipped map's name (navpdr simulate)
     net = WalkNetwork.load(ROOT / name if name.endswith(".graphml") else ROOT / "maps" / f"{name}.graphml")
-    live = _Recorder(rel, net)
+    live = _Recorder(rel, net, config=cfg)
     with tempfile.NamedTemporaryFile(suffix=".csv") as f:
         write_walk(walk, f.name)
         text = Path(f.name).read_text(encoding="utf-8")
@@ -92,9 +97,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--walks", type=int, help="first N walks per map (default: all)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--json", type=Path, help="write every walk's score here")
+    ap.add_argument("--config", default="", help="MatchConfig overrides of the live matcher: key=value,key=value")
     a = ap.parse_args(argv)
     manifest = json.loads((a.set / "manifest.json").read_text(encoding="utf-8"))
-    jobs = [(str(a.set), w["walk"]) for w in first_walks_per_map(manifest, a.walks)]
+    jobs = [(str(a.set), w["walk"], a.config) for w in first_walks_per_map(manifest, a.walks)]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(replay_walk, jobs))
     report(rows)

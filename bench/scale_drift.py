@@ -107,6 +107,8 @@ def _traced_step(self: FilterRun, s: Any, _orig: Any = FilterRun.step) -> None:
         gait=_wmean(w1, fs[_k.GAIT].astype(np.float64)),
         gnss_err_m=err,
     )
+    if self.rows == 2:  # this run's first step: a new session (a re-match replays the walk from its start)
+        TRACES.runs[int(self.config.seed)] = []
     TRACES.runs.setdefault(int(self.config.seed), []).append(trace)
 
 

@@ -52,6 +52,10 @@ HEADING_STEPS = 96
 #: Most steps a re-match replays (about 1.5 ms of CPU each): beyond, the past is no longer re-matched when the
 #: receiver model changes (a latency bound, not an accuracy choice; the GNSS minute of a walk is ~120 steps).
 MAX_REMATCH_STEPS = 600
+#: The live matcher's past is re-matched when the stream PDR's step length moves the step-scale prior's centre by
+#: more than this share of it (half the prior's spread, ``scale_init_sigma`` 0.1): a closer centre the GNSS fixes
+#: correct anyway, and each re-match replays the walk so far (reasoning, not tuned).
+CENTRE_CHANGE = 0.05
 
 #: Where batches are parsed (a RAM disk when there is one).
 _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
@@ -168,10 +172,13 @@ class LiveSession:
         self._pushed: list[tuple[float, float]] = []  # (t_s, length_m) of the last steps given to the matcher
         #: (t_s, heading_deg, length_m) of the last HEADING_STEPS steps given to the matcher (the stream PDR's)
         self._recent: deque[tuple[float, float, float]] = deque(maxlen=HEADING_STEPS)
-        #: (t_s, length_m, heading_deg) of every step given to the matcher, while a re-match may replay them
-        self._history: list[tuple[float, float, float, float]] | None = []
+        #: (t_s, length_m, heading_deg, unseen_s, fix) of every step given to the matcher, while a re-match may
+        #: replay them
+        self._history: list[tuple[float, float, float, float, tuple[float, float, float] | None]] | None = []
         self._receiver: tuple[float, float] | None = None  # the (delay, τ) the matcher's past was matched with
-        #: re-matches of the past made for a new receiver model (:meth:`_rematch`) and the steps they replayed
+        self._centre: float | None = None  # the step-scale prior's centre the matcher was started with (None: 1)
+        #: re-matches of the past made for a new receiver model or step length (:meth:`_maybe_rematch`), the
+        #: steps they replayed
         self.rematches: list[dict[str, Any]] = []
 
     # ---------------------------------------------------------------------------------------- input
@@ -230,7 +237,8 @@ class LiveSession:
                 self.dropped_steps += 1
                 return
             t0, lat0, lon0, acc0 = first
-            self.match = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg)
+            self.match = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg,
+                                      step_scale_centre=self._centre)  # fmt: skip
             self._frame = self.pdr.frame
         self._maybe_rematch()
         h = math.radians(step.heading_deg)
@@ -241,7 +249,7 @@ class LiveSession:
         self._pushed = [*self._pushed[-(LEAD_STEPS - 1) :], (step.t_s, step.length_m)]
         self._recent.append((step.t_s, step.heading_deg, step.length_m))
         if self._history is not None:
-            self._history.append((step.t_s, step.length_m, step.heading_deg, step.unseen_s))
+            self._history.append((step.t_s, step.length_m, step.heading_deg, step.unseen_s, step.fix))
             if len(self._history) > MAX_REMATCH_STEPS:
                 self._history = None
         try:
@@ -256,34 +264,46 @@ class LiveSession:
         for a in answers:
             self._answer(a, post)
 
-    def _maybe_rematch(self) -> None:
-        """When the stream PDR's receiver judgement has a new undone model (delay, τ), match the past again:
-        a fresh :class:`MatchSession` fed the steps so far with the good fixes so far undone by the offline
-        rule (:func:`navpdr.matching.receiver.judge_receiver`, the delay too: the past's steps can take a fix
-        for the time it describes). Answers for steps already answered are not given again; the new session
-        answers from then on. Off with ``gnss_undo_receiver=false`` and beyond :data:`MAX_REMATCH_STEPS`."""
-        from navpdr.matching.receiver import judge_receiver
+    def _scale_centre(self) -> float | None:
+        """The step-scale prior's centre that the stream PDR's step length says (its fit over the given length,
+        the steps' own), None before a fit determined one or when the steps carry the fit themselves."""
+        assert self.pdr is not None
+        fitted = self.pdr.cal.step_length_m
+        if self.pdr.cfg.fit_step_length or not math.isfinite(fitted):
+            return None
+        return float(fitted / self.pdr.cfg.default_step_length_m)
 
+    def _maybe_rematch(self) -> None:
+        """Match the past again, a fresh :class:`MatchSession` fed the steps so far, when the matcher's model of
+        it changed: the stream PDR's receiver judgement has a new undone model (delay, τ), whose fixes the
+        past then takes undone by the offline rule (:func:`navpdr.matching.receiver.judge_receiver`, the delay
+        too: the past's steps can take a fix for the time it describes), or its step-length fit moves the
+        step-scale prior's centre (:meth:`_scale_centre`) by more than :data:`CENTRE_CHANGE` from the one the
+        matcher started with (a walker of 0.86-m steps is 1.23 times the steps' 0.7 m, 2.3 prior spreads
+        off 1: live sessions lost such walks). Answers for steps already answered are not given again; the new
+        session answers from then on. Beyond :data:`MAX_REMATCH_STEPS` steps, never; the receiver's with
+        ``gnss_undo_receiver=false``, never."""
         assert self.pdr is not None and self.match is not None and self._frame is not None
+        if self._history is None or not self._history:
+            return
         rec = self.pdr.cal.receiver
         key = (float(rec["delay_s"]), float(rec["smoothing_s"])) if rec and rec["undone"] else None
-        if key is None or key == self._receiver or self._history is None or not self._history:
+        centre = self._scale_centre()
+        new_receiver = key is not None and key != self._receiver
+        new_centre = centre is not None and abs(centre / (self._centre or 1.0) - 1.0) > CENTRE_CHANGE
+        if not (new_receiver or new_centre):
             return
-        self._receiver = key
-        lag = self.pdr.cal.gnss_delay
-        undone, _ = judge_receiver(None if lag is None else lag.to_json(), self.pdr.good_fixes(), self._frame)
-        if undone is None:
+        per_step = self._undone_fixes() if key is not None else {}
+        if per_step is None:  # no undone fixes after all: the past stays as it was matched
             return
+        self._receiver = key if key is not None else self._receiver
+        self._centre = centre if new_centre else self._centre
         t0, lat0, lon0, acc0 = self.pdr.first_fix or (math.nan, math.nan, math.nan, math.nan)
-        new = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg)
-        ts = np.array([h[0] for h in self._history])
-        k = np.searchsorted(ts, undone.t_s, side="left")  # step k takes the fixes with t_{k-1} < t_fix <= t_k
-        assert undone.acc_m is not None
-        per_step = {int(j): (float(la), float(lo), float(a)) for j, la, lo, a in
-                    zip(k, undone.lat_deg, undone.lon_deg, undone.acc_m, strict=True) if j < ts.size}  # fmt: skip
+        new = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg,
+                           step_scale_centre=self._centre)  # fmt: skip
         done = self.last.t_s if self.last is not None else -math.inf
-        for j, (t, length, heading, unseen) in enumerate(self._history):
-            f_lat, f_lon, f_acc = per_step.get(j) or (None, None, None)
+        for j, (t, length, heading, unseen, fix) in enumerate(self._history):
+            f_lat, f_lon, f_acc = (per_step.get(j) if key is not None else fix) or (None, None, None)
             try:
                 answers = new.push(t, length, heading, f_lat, f_lon, f_acc, unseen)
             except InputError:
@@ -296,8 +316,27 @@ class LiveSession:
             for a in answers:
                 self._answer(a, post)
         self.match = new
-        self.rematches.append({"t_s": round(float(ts[-1]), 3), "delay_s": key[0], "smoothing_s": key[1],
+        self.rematches.append({"t_s": round(float(self._history[-1][0]), 3), "delay_s": None if key is None else key[0],
+                               "smoothing_s": None if key is None else key[1],
+                               "scale_centre": None if self._centre is None else round(self._centre, 4),
                                "steps": len(self._history)})  # fmt: skip
+
+    def _undone_fixes(self) -> dict[int, tuple[float, float, float]] | None:
+        """The good fixes so far with the receiver's model undone (:func:`~navpdr.matching.receiver.judge_receiver`),
+        by the step of the history that takes each (step k takes those with t_{k-1} < t_fix <= t_k, the last
+        wins); None when the rule undoes nothing."""
+        from navpdr.matching.receiver import judge_receiver
+
+        assert self.pdr is not None and self._frame is not None and self._history is not None
+        lag = self.pdr.cal.gnss_delay
+        undone, _ = judge_receiver(None if lag is None else lag.to_json(), self.pdr.good_fixes(), self._frame)
+        if undone is None:
+            return None
+        ts = np.array([h[0] for h in self._history])
+        k = np.searchsorted(ts, undone.t_s, side="left")
+        assert undone.acc_m is not None
+        return {int(j): (float(la), float(lo), float(a)) for j, la, lo, a in
+                zip(k, undone.lat_deg, undone.lon_deg, undone.acc_m, strict=True) if j < ts.size}  # fmt: skip
 
     def _answer(self, a: OnlineStep, post: Posterior | None = None) -> None:
         self.last = a

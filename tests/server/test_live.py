@@ -150,7 +150,7 @@ def test_a_smoothing_receiver_is_undone_live_and_the_past_rematched() -> None:
     again, states_again = replay()
     assert states_again == states and again.rematches == live.rematches
     off, _ = replay(MatchConfig().updated(gnss_undo_receiver=False))
-    assert off.pdr is not None and not off.rematches
+    assert off.pdr is not None and all(r["delay_s"] is None for r in off.rematches)  # for a step length only
     assert off.pdr.to_json()["gnss_receiver"]["reason"] == "undo_receiver is off"
 
 
@@ -195,3 +195,45 @@ def test_a_pause_of_the_phones_sensors_is_walked_on_and_warned() -> None:
         assert isinstance(a, dict) and isinstance(b, dict)
         e, n = LocalFrame(a["lat"], a["lon"]).to_enu(b["lat"], b["lon"])
         assert paused[t]["street"] == plain[t]["street"] and math.hypot(e, n) < 3.0
+
+
+def test_the_step_scale_prior_is_centred_on_the_stream_pdrs_step_length() -> None:
+    """A walker of 1.0-m steps, 1.4 times the stream PDR's given 0.7 m: once the PDR's step-length fit moves the
+    matcher's step-scale prior by more than CENTRE_CHANGE the past is re-matched from that centre (the prior
+    N(1, 0.1) left such walkers 4 spreads off: live sessions lost them); a walker of about 0.7-m steps is not
+    re-matched."""
+    import numpy as np
+    import pytest
+
+    from navpdr.server.live import CENTRE_CHANGE, LiveSession
+    from navpdr.sim import SimConfig, simulate
+    from tests.matching.nets import grid_network
+
+    net = grid_network()
+
+    def replay(step_l0_m: float) -> tuple[LiveSession, float, float]:
+        sim = simulate(net, SimConfig(seed=4, length_m=500, gnss_until_s=60.0, pause_prob=0.0, step_l0_m=step_l0_m))
+        w = sim.walk
+        live = LiveSession("s", net)
+        for seq, t in enumerate(range(int(w.t_start_s), int(w.t_end_s) + 1)):
+            part = w.window(t, t + 1.0)
+            if len(part.acc):
+                live.feed(seq, part)
+        t_true = np.array([s.t for s in sim.truth.steps])
+        edge_true = np.array([s.edge for s in sim.truth.steps])
+        assert live.last is not None
+        right = edge_true[min(int(np.searchsorted(t_true, live.last.t_s)), t_true.size - 1)] == live.last.edge
+        return live, float(np.mean([s.length_m for s in sim.truth.steps])), float(right)
+
+    long_steps, true_m, right = replay(0.45)
+    assert true_m > 0.95
+    assert long_steps.pdr is not None
+    centre = long_steps.pdr.cal.step_length_m / long_steps.pdr.cfg.default_step_length_m
+    last = long_steps.rematches[-1]
+    # the last re-match's centre is the fit's of then, within CENTRE_CHANGE of the last fit's
+    assert last["delay_s"] is None and last["scale_centre"] == pytest.approx(centre, rel=CENTRE_CHANGE)
+    assert abs(last["scale_centre"] - 1.0) > CENTRE_CHANGE and right == 1.0  # on the true edge at the end
+    usual, true_m, _ = replay(0.2)
+    assert usual.pdr is not None
+    fitted = usual.pdr.cal.step_length_m / usual.pdr.cfg.default_step_length_m
+    assert (abs(fitted - 1.0) > CENTRE_CHANGE) == bool(usual.rematches)
