@@ -176,6 +176,7 @@ class LiveSession:
         #: replay them
         self._history: list[tuple[float, float, float, float, tuple[float, float, float] | None]] | None = []
         self._receiver: tuple[float, float] | None = None  # the (delay, τ) the matcher's past was matched with
+        self._low_pass_seen = False  # the receiver was judged to low-pass its fixes at some time (undone or not)
         self._centre: float | None = None  # the step-scale prior's centre the matcher was started with (None: 1)
         #: re-matches of the past made for a new receiver model or step length (:meth:`_maybe_rematch`), the
         #: steps they replayed
@@ -266,10 +267,15 @@ class LiveSession:
 
     def _scale_centre(self) -> float | None:
         """The step-scale prior's centre that the stream PDR's step length says (its fit over the given length,
-        the steps' own), None before a fit determined one or when the steps carry the fit themselves."""
+        the steps' own); None (the prior's own centre) before a fit determined one, when the steps carry the fit
+        themselves, and from the time the receiver is first judged to low-pass its fixes on (for the rest of the
+        session: the judgement can lapse later, the smoothing does not): the fit is made on the fixes as
+        recorded, and a smoothed track's 10-s segments gave fits 20-45 % off on the stress walks."""
         assert self.pdr is not None
         fitted = self.pdr.cal.step_length_m
-        if self.pdr.cfg.fit_step_length or not math.isfinite(fitted):
+        rec = self.pdr.cal.receiver
+        self._low_pass_seen |= rec is not None and float(rec.get("smoothing_s") or 0.0) > 0.0  # undone or not
+        if self.pdr.cfg.fit_step_length or not math.isfinite(fitted) or self._low_pass_seen:
             return None
         return float(fitted / self.pdr.cfg.default_step_length_m)
 
@@ -290,7 +296,7 @@ class LiveSession:
         key = (float(rec["delay_s"]), float(rec["smoothing_s"])) if rec and rec["undone"] else None
         centre = self._scale_centre()
         new_receiver = key is not None and key != self._receiver
-        new_centre = centre is not None and abs(centre / (self._centre or 1.0) - 1.0) > CENTRE_CHANGE
+        new_centre = abs((centre or 1.0) / (self._centre or 1.0) - 1.0) > CENTRE_CHANGE
         if not (new_receiver or new_centre):
             return
         per_step = self._undone_fixes() if key is not None else {}

@@ -237,3 +237,30 @@ def test_the_step_scale_prior_is_centred_on_the_stream_pdrs_step_length() -> Non
     assert usual.pdr is not None
     fitted = usual.pdr.cal.step_length_m / usual.pdr.cfg.default_step_length_m
     assert (abs(fitted - 1.0) > CENTRE_CHANGE) == bool(usual.rematches)
+
+
+def test_the_step_length_centre_is_not_used_once_the_receiver_is_judged_to_low_pass() -> None:
+    """Long steps (1.0 m) and a receiver that low-passes (τ = 15 s): the step-length fit is made on the fixes
+    as recorded, which a low-pass makes 20-45 % off, so from the first judgement of a low-pass on no re-match
+    takes a centre, and the centre stays off when the judgement lapses later (it did on stress walks)."""
+    import math
+
+    from navpdr.server.live import LiveSession
+    from navpdr.sim import SimConfig, simulate
+    from tests.matching.nets import grid_network
+
+    net = grid_network()
+    sim = simulate(net, SimConfig(seed=3, length_m=700, gnss_until_s=60.0, pause_prob=0.0, gnss_smoothing_s=15.0,
+                                  gnss_lag_s=1.0, step_l0_m=0.45))  # fmt: skip
+    w = sim.walk
+    live = LiveSession("s", net)
+    for seq, t in enumerate(range(int(w.t_start_s), 100)):
+        part = w.window(t, t + 1.0)
+        if len(part.acc):
+            live.feed(seq, part)
+    assert live.pdr is not None and live._low_pass_seen
+    first = next(i for i, r in enumerate(live.rematches) if r["smoothing_s"])
+    assert all(r["scale_centre"] is None for r in live.rematches[first:])
+    assert math.isfinite(live.pdr.cal.step_length_m) and live._scale_centre() is None
+    live.pdr.cal.receiver = {"delay_s": 0.0, "smoothing_s": 0.0, "undone": False, "reason": "no receiver lag"}
+    assert live._scale_centre() is None  # the lapse does not bring the centre back
