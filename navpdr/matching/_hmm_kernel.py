@@ -8,7 +8,9 @@ best states by Viterbi score (and none more than ``prune_nats`` below the best) 
 
 The move of a step: the PDR length × the state's scale (plus, with ``slip_p`` > 0, the same ± ``slip_m``
 metres with probability ``slip_p`` each; with ``mid_p`` > 0, a turn back on the spot with that probability)
-along the edge; past its end node into every exit of the node, a
+along the edge; a step after a pause of the phone's sensors has its walk unseen in its length, and its
+spread σ (m) > 0 takes the place of the slips: 0, ±√3 σ with probabilities 2/3, 1/6, 1/6 (the three-point
+Gauss–Hermite rule of N(0, σ²)); past its end node into every exit of the node, a
 turn back with prior ``uturn_p`` and the other exits evenly (a dead end: the turn back for certain), through
 as many nodes as the step reaches (at most :data:`MAX_HOPS`). The emission: the von Mises heading
 likelihood floor + (1 − floor) exp(κ (cos(ψ − b − β) − 1)) of the PDR heading ψ against the travel bearing β
@@ -20,7 +22,8 @@ are the caller's per step; K = φ = 0 and S = σ² give independent fixes (g sta
 the heading residual with gain ``bias_gain`` (within ±``bias_max``).
 
 Graph arrays are the :class:`~navpdr.matching.graph.MatchGraph`'s (metres, network frame; bearings degrees
-from north). Per-step inputs (0-based, K steps): PDR length (m), heading (degrees), fix east/north (m), the fix's
+from north). Per-step inputs (0-based, K steps): PDR length (m), the spread of the walk unseen before it (m; 0: none),
+heading (degrees), fix east/north (m), the fix's
 innovation variance S (m²; NaN: no fix), Kalman gain K and decay φ of the slow GNSS error.
 """
 
@@ -251,10 +254,21 @@ def _branches(slip_m: float, slip_p: float, mid_p: float) -> Any:
 
 
 @nb.njit(cache=True)
+def _unseen_branches(sigma_m: float, mid_p: float) -> Any:
+    """The branches of a move after a pause of the phone's sensors whose unseen walk has spread ``sigma_m``
+    (m): extra distance 0, −√3 σ, +√3 σ with log prior log 2/3, log 1/6, log 1/6 (then the turn back, as
+    :func:`_branches`)."""
+    d = math.sqrt(3.0) * sigma_m
+    br_add, br_sign, br_lp = _branches(d, 1.0 / 6.0, mid_p)
+    return br_add, br_sign, br_lp
+
+
+@nb.njit(cache=True)
 def viterbi(
     gr: Any, lengths: Any, eu: Any, ev: Any, adj_e: Any, adj_d: Any, deg: Any,
     init_e: Any, init_d: Any, init_off: Any, init_sc: Any, init_bi: Any, init_lp: Any,
-    scales: Any, biases: Any, step_m: Any, heading: Any, fixes: Any, par: Any, ipar: Any, table: Any,
+    scales: Any, biases: Any, step_m: Any, spread_m: Any, heading: Any, fixes: Any, par: Any, ipar: Any,
+    table: Any,
 ) -> Any:  # fmt: skip
     """The beam Viterbi over all K steps from the initial states ``init_*`` (row 0, log prior ``init_lp``).
 
@@ -262,7 +276,8 @@ def viterbi(
     node, slip (metres), slip probability, cell (metres), prune (nats), turn-back probability per step
     mid-edge (0: none); ``ipar``: beam, cells per edge (the longest edge's); ``table`` the heading
     likelihood (:func:`heading_table`); ``fixes`` (K, 5) each step's fix east, north (m), S (m²; NaN: no
-    fix), K and φ (see the module docstring); every state's slow GNSS error estimate starts at 0. Returns
+    fix), K and φ (see the module docstring); ``spread_m`` (K,) the spread of each step's unseen walk (m, 0:
+    none; see the module docstring); every state's slow GNSS error estimate starts at 0. Returns
     per row 1..K the kept states, padded to the beam (edge, dir, offset, scale index, tracked bias, parent
     index in the previous row, node crossed, normalised log forward weight; row 0 is unused: the initial
     states are the caller's), the number kept per row, the log mean likelihood of every step (K,) and the
@@ -283,10 +298,9 @@ def viterbi(
     c_gx, c_gy = np.zeros(n), np.zeros(n)
     c_s = init_lp.astype(np.float64)
     c_fw = c_s - _logsumexp(c_s, n)
-    br_add, br_sign, br_lp = _branches(slip_m, slip_p, par[10])
-    n_br = br_add.size
-    br_p = np.exp(br_lp)
-    cap = max(width, n) * n_br * 8
+    plain_add, plain_sign, plain_lp = _branches(slip_m, slip_p, par[10])
+    plain_p = np.exp(plain_lp)
+    cap = max(width, n) * max(plain_add.size, 3 + (1 if par[10] > 0 else 0)) * 8
     o_e, o_d, o_via = np.empty(64, np.int64), np.empty(64, np.int64), np.empty(64, np.int64)
     o_off, o_lp = np.empty(64, np.float64), np.empty(64, np.float64)
     stack_i, stack_f = np.empty((3, _STACK), np.int64), np.empty((2, _STACK), np.float64)
@@ -295,6 +309,11 @@ def viterbi(
     k_off, k_b, k_s, k_fw, k_gx, k_gy = floats[0], floats[1], floats[2], floats[3], floats[4], floats[5]
     tbl = np.full(1 << math.ceil(math.log2(2 * cap + 2)), -1, np.int64)
     for k in range(k_steps):
+        br_add, br_sign, br_lp, br_p = plain_add, plain_sign, plain_lp, plain_p
+        if spread_m[k] > 0.0:
+            br_add, br_sign, br_lp = _unseen_branches(spread_m[k], par[10])
+            br_p = np.exp(br_lp)
+        n_br = br_add.size
         n_c = 0
         mass = 0.0  # sum over candidates of parent weight x move prior x emission
         for i in range(n):

@@ -51,7 +51,8 @@ IntArray = npt.NDArray[np.int64]
 @dataclass(frozen=True)
 class StepArrays:
     """The steps as arrays (K,): PDR length (m), heading (degrees from north), fix east/north (m, network
-    frame), σ (m; NaN: no fix) and the step's time (s)."""
+    frame), σ (m; NaN: no fix), the step's time (s) and the metres (PDR scale) the walker may have walked
+    unseen before it (a pause of the phone's sensors, :func:`navpdr.matching.pauses.unseen_walk_m`; 0: none)."""
 
     length_m: FloatArray
     heading_deg: FloatArray
@@ -59,6 +60,12 @@ class StepArrays:
     fix_y: FloatArray
     fix_sigma_m: FloatArray
     t_s: FloatArray
+    unseen_m: FloatArray
+
+    @property
+    def move_m(self) -> FloatArray:
+        """Each step's walk (m, PDR scale): its length and the walk unseen before it."""
+        return self.length_m + self.unseen_m
 
     @classmethod
     def of(cls, inputs: list[StepInput]) -> StepArrays:
@@ -69,7 +76,8 @@ class StepArrays:
         length = np.array([s.length_m for s in inputs], dtype=np.float64)
         heading = np.array([s.heading_deg for s in inputs], dtype=np.float64)
         t_s = np.array([s.t_s for s in inputs], dtype=np.float64)
-        return cls(length, heading, fx, fy, sig, t_s)
+        unseen = np.array([s.unseen_m for s in inputs], dtype=np.float64)
+        return cls(length, heading, fx, fy, sig, t_s, unseen)
 
 
 def fix_model(steps: StepArrays, cfg: MatchConfig) -> FloatArray:
@@ -213,7 +221,8 @@ def viterbi_args(g: MatchGraph, start: FilterStart, steps: StepArrays, cfg: Matc
     args = (
         gr, g.edge_length_m, g.edge_u, g.edge_v, g.adj_edge, g.adj_dir, g.degree,
         init.edge, init.dir, init.off_m, init.scale_i, init.bias_i, init.log_prior,
-        scales, biases, steps.length_m, steps.heading_deg, fix_model(steps, cfg), par, ipar,
+        scales, biases, steps.move_m, cfg.pauses.unseen_walk_sd * steps.unseen_m, steps.heading_deg,
+        fix_model(steps, cfg), par, ipar,
         _hmm_kernel.heading_table(par[0], par[1]),
     )  # fmt: skip
     return KernelInput(args, scales, biases, init)
@@ -254,7 +263,7 @@ def refit_scale(dec: Decoded, g: MatchGraph, steps: StepArrays, arc_m: FloatArra
     if turn_rows.size < 2 or turn_rows[-1] - turn_rows[0] < 10:
         return float(np.median(dec.scale))
     a, b = int(turn_rows[0]), int(turn_rows[-1])
-    pdr = float(np.sum(steps.length_m[a:b] * dec.scale[a + 1 : b + 1]))
+    pdr = float(np.sum(steps.move_m[a:b] * dec.scale[a + 1 : b + 1]))
     arc = float(arc_m[b] - arc_m[a])
     return float(np.median(dec.scale)) * arc / pdr if pdr > 0 else float(np.median(dec.scale))
 

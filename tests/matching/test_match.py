@@ -430,3 +430,28 @@ def test_the_walker_walks_on_over_a_pause_of_the_sensors(online: bool) -> None:
     # and 15.8 m not known
     err, err_blind = error_after(seen), error_after(replace(seen, sensor_gaps_s=()))
     assert err < 8.0 and err_blind > err + 8.0
+
+
+def test_the_hmm_walks_on_over_a_pause_of_the_sensors() -> None:
+    # as the particle filter above: the opt-in HMM adds the unseen walk to the step after the pause, with its
+    # spread as three branches: median 3.0 m after it, against 12.8 m not known (it stays behind)
+    from tests.matching.nets import Truth
+
+    net = grid_network(nx_=7)
+    tr = walk_path(net, [node(1, 0), node(1, 1), node(5, 1)], start_acc_m=3.0)
+    k0 = int(180.0 / 0.7)
+    keep = np.ones(len(tr.track), dtype=bool)
+    keep[k0 : k0 + 18] = False
+    t = tr.track.t_s
+    pause = (float(t[k0 - 1]) + 0.02, float(t[k0 + 18]) - 0.02)
+    seen = Track.from_steps(t[keep], tr.track.step_length_m[keep], tr.track.heading_deg[keep], tr.track.frame,
+                            0.0, 3.0, sensor_gaps_s=[pause])  # fmt: skip
+    truth = Truth(xy=tr.xy[keep], track=seen, nodes=tr.nodes)
+    hmm = MatchConfig().updated(method="hmm")
+
+    def error_after(track: Track) -> float:
+        res = match_track(track, net, config=hmm)
+        return float(np.median(position_error_m(net, res.lat_deg, res.lon_deg, truth)[k0:]))
+
+    err, err_blind = error_after(seen), error_after(replace(seen, sensor_gaps_s=()))
+    assert err < 4.0 and err_blind > err + 8.0
