@@ -265,12 +265,14 @@ def align(
     x = np.zeros_like(length) if cadence_dev_hz is None else np.asarray(cadence_dev_hz, dtype=np.float64)
     total_w = path.total_m if knots is None else float(knots[1][-1])
     pins = _pins(mean, std, p.pin_sigma_m, total_w, grid_m)
-    new = _refitted(mean, std, length, old, x, p.gait_prior, pins, step_noise)
+    walked = length if unseen is None else length + unseen[0]  # the unseen walk is walked at the same scale
+    spread = None if unseen is None else unseen[1] * unseen[0]
+    new = _refitted(mean, std, walked, old, x, p.gait_prior, pins, step_noise, spread)
     if new is None:
         return _to_arc(mean, knots)
     guide = None
     if guide_arc_m is not None:
-        guide = np.asarray(guide_arc_m, dtype=np.float64) + _extra_distance(new, old, length, pins)
+        guide = np.asarray(guide_arc_m, dtype=np.float64) + _extra_distance(new, old, walked, pins)
     mean2, _, _ = _posterior(
         g, path, length, heading_deg, bias_deg, new, start_arc_m, start_sigma_m, grid_m, step_noise,
         step_sigma_m, heading_sigma_deg, floor, fix_step, fix_xy, fix_sigma_m, gnss_floor, slip, guide,
@@ -318,6 +320,7 @@ def _refitted(
     gait_prior: tuple[float, float],
     pins: IntArray,
     step_noise: float,
+    spread_m: FloatArray | None = None,
 ) -> FloatArray | None:
     """Per-step scale (K,) for the second pass of :func:`align`, or None (fewer than two ``pins``, rows of
     :func:`_pins`, or a fit outside 0.5–2).
@@ -326,8 +329,9 @@ def _refitted(
     steps). Before the first and after the last — where nothing but the scale places them — it is
     a + b·x_k, x_k the step's cadence deviation (Hz), fitted by weighted least squares to the aligned
     distances between consecutive pins, d = a·ΣL + b·Σx·L (each with variance: the pins' own, plus
-    :data:`_PIN_VAR_M2` each, plus the steps' ``step_noise``), with the prior b/a ~ N(``gait_prior``) (a
-    single walk hardly tells the gait slope: its cadence varies too little)."""
+    :data:`_PIN_VAR_M2` each, plus the steps' ``step_noise``, plus ``spread_m`` (K,) squared: the spread of
+    a walk unseen over a sensor pause, metres, whose distance ``length_m`` includes), with the prior b/a ~
+    N(``gait_prior``) (a single walk hardly tells the gait slope: its cadence varies too little)."""
     if pins.size < 2:
         return None
     cum_l = np.concatenate([[0.0], np.cumsum(length_m)])
@@ -335,6 +339,9 @@ def _refitted(
     cum_l2 = np.concatenate([[0.0], np.cumsum(length_m**2)])
     i, j = pins[:-1], pins[1:]
     var = std[i] ** 2 + std[j] ** 2 + 2.0 * _PIN_VAR_M2 + step_noise**2 * (cum_l2[j] - cum_l2[i])
+    if spread_m is not None and spread_m.any():
+        cum_s2 = np.concatenate([[0.0], np.cumsum(spread_m**2)])
+        var = var + cum_s2[j] - cum_s2[i]
     w = 1.0 / np.sqrt(var)
     g_mean, g_sd = gait_prior
     design = np.vstack([np.c_[cum_l[j] - cum_l[i], cum_xl[j] - cum_xl[i]] * w[:, None], [-g_mean / g_sd, 1.0 / g_sd]])

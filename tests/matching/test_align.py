@@ -439,3 +439,23 @@ def test_a_rounded_corner_is_placed_where_the_walker_is() -> None:
     # of that behind (the heading turn pins the node); rounded, where the walker is
     assert err[0.0] > 0.4
     assert err[3.0] < 0.15
+
+
+def test_the_refit_counts_the_walk_unseen_over_a_sensor_pause() -> None:
+    """Pins 40 and 60 rows apart with 7 m walked unseen between them (a sensor pause before step 50): the
+    refit's scale is 1 when the unseen walk is counted (with its spread), 1.09 when it is not."""
+    from navpdr.matching.align import _refitted
+
+    k = 100
+    length = np.full(k, 0.7)
+    unseen = np.zeros(k)
+    unseen[49] = 7.0
+    mean = np.concatenate([[0.0], np.cumsum(length + unseen)])  # rows 0..K: the true walked distance
+    std = np.full(k + 1, 0.5)
+    pins = np.array([10, 40, 60, 90])
+    args = (np.ones(k), np.zeros(k), (0.0, 0.01), pins, 0.0)
+    counted = _refitted(mean, std, length + unseen, *args, 0.5 * unseen)
+    blind = _refitted(mean, std, length, *args)
+    assert counted is not None and blind is not None
+    assert counted[0] == pytest.approx(1.0, abs=1e-6) and counted[-1] == pytest.approx(1.0, abs=1e-6)
+    assert blind[0] > 1.05
