@@ -516,7 +516,7 @@ def posture_walk(path: Path) -> dict[str, Any]:
     track = run(read_walk(path), matching_pdr_config()).track
     ts = np.array([s.t_s for s in live.pdr_steps])
     hs = np.array([s.heading_deg for s in live.pdr_steps])
-    score = score_detail({"steps": live.rows, "decisions": live.decisions}, truth, path.stem, t_gnss).score
+    score = score_detail({"steps": live.rows, "decisions": live.decisions()}, truth, path.stem, t_gnss).score
     return {"name": path.stem, "map": name, "mid": mid, "truth": len(st), "batch": len(track),
             "stream": len(live.pdr_steps), "warnings": getattr(live.pdr, "warnings", []),
             "posture_offsets": live.pdr.to_json().get("posture_offsets", []),

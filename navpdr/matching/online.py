@@ -473,6 +473,12 @@ class MatchSession:
         )
 
     # ---------------------------------------------------------------------------------------- result
+    def decisions(self) -> list[TurnDecision]:
+        """The turn decisions of the steps reported so far, as :meth:`result` has them: one the matcher has
+        revised away since an answer carried it (a premature crossing undone, an exit revised, a spur cut) is
+        not among them, and a revised exit is there as revised. Answers' ``decisions`` are what was new then."""
+        return [x for x in self._dec if x is not None]
+
     def result(self, raw: Track | None = None) -> MatchResult:
         """Everything reported so far as a :class:`MatchResult` (call after :meth:`finish` for the whole
         walk); ``raw`` the PDR track for the raw positions (default: the pushed steps dead-reckoned from

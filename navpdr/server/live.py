@@ -160,7 +160,6 @@ class LiveSession:
         self.steps = 0
         self.dropped_steps = 0  # steps before the first good fix: nowhere to place them
         self.last: OnlineStep | None = None
-        self.decisions: list[dict[str, Any]] = []
         self.last_fix: tuple[float, float, float, float] | None = None  # t, lat, lon, acc
         self.raw: list[tuple[float, float]] = []  # dead-reckoned positions (lat, lon) per matched step
         self.matched: list[tuple[float, float]] = []
@@ -347,7 +346,6 @@ class LiveSession:
     def _answer(self, a: OnlineStep, post: Posterior | None = None) -> None:
         self.last = a
         self.matched.append((a.lat_deg, a.lon_deg))
-        self.decisions.extend(d.to_json() for d in a.decisions)
         if self.dest is None:
             return
         if self.guide is None:
@@ -414,10 +412,15 @@ class LiveSession:
             "street": None if a is None else a.street,
             "heading_deg": None if a is None else round(a.heading_deg, 1),
             "confidence": None if a is None else round(a.support, 3),
-            "decisions": list(self.decisions),
+            "decisions": self.decisions(),
             "guidance": None if self.guidance is None else self.guidance.to_json(),
             "warnings": warnings,
         }
+
+    def decisions(self) -> list[dict[str, Any]]:
+        """The turn decisions so far as the matcher now has them (:meth:`MatchSession.decisions`: revised where
+        it changed its mind, and the whole past's after a re-match), JSON as ``navpdr match --json``'s."""
+        return [] if self.match is None else [d.to_json() for d in self.match.decisions()]
 
     def view(self) -> dict[str, Any]:
         """What the /view page draws: the graph around the walker, the route, the raw and matched tracks."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .conftest import MAP
@@ -264,3 +265,47 @@ def test_the_step_length_centre_is_not_used_once_the_receiver_is_judged_to_low_p
     assert math.isfinite(live.pdr.cal.step_length_m) and live._scale_centre() is None
     live.pdr.cal.receiver = {"delay_s": 0.0, "smoothing_s": 0.0, "undone": False, "reason": "no receiver lag"}
     assert live._scale_centre() is None  # the lapse does not bring the centre back
+
+
+def test_the_state_gives_the_decisions_as_the_matcher_now_has_them(shared_data: Path) -> None:
+    """An independent walk (kyoto-station-104) on which the live matcher changes its mind: at a crossroads its
+    answers first took the walker right, then back (a u-turn) and left. Each answer's decisions are what was
+    new then; the state's are the matcher's current ones (``MatchSession.result``'s): at the crossroads one
+    decision, the true left. When the state appended every answer's it read right, u-turn, left there (live
+    precision 80.1 against 91.0 % now over the 12 independent walks, ``python -m bench.live_independent``)."""
+    import json
+    import tempfile
+    from dataclasses import replace
+    from typing import Any
+
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.server.live import LiveSession, parse_batch
+    from navpdr.server.replay import split_batches
+    from navpdr.walk import read_walk, write_walk
+
+    class Announcing(LiveSession):
+        def __init__(self, *a: Any, **k: Any) -> None:
+            super().__init__(*a, **k)
+            self.announced: list[dict[str, Any]] = []
+
+        def _answer(self, a: Any, post: Any = None) -> None:
+            super()._answer(a, post)
+            self.announced.extend(d.to_json() for d in a.decisions)
+
+    folder = shared_data / "sim-independent"
+    walk = replace(read_walk(folder / "kyoto-station-104.csv"), ref=None, ref_steps_t_s=None)
+    truth = json.loads((folder / "kyoto-station-104.truth.json").read_text(encoding="utf-8"))
+    live = Announcing("s", WalkNetwork.load(MAP.parent / "kyoto-station.graphml"))
+    with tempfile.NamedTemporaryFile(suffix=".csv") as f:
+        write_walk(walk, f.name)
+        text = Path(f.name).read_text(encoding="utf-8")
+    state: dict[str, Any] = {}
+    for seq, body in enumerate(split_batches(text)):
+        state = live.feed(seq, parse_batch(body))
+    assert live.match is not None
+    final = state["decisions"]
+    assert final == [d.to_json() for d in live.match.result().decisions]
+    crossroads = 1133817890
+    assert [d["turn"] for d in live.announced if d["node"] == crossroads] == ["right", "right", "u_turn", "left"]
+    true_turn = next(d["turn"] for d in truth["decisions"] if d["node"] == crossroads)
+    assert [d["turn"] for d in final if d["node"] == crossroads] == [true_turn] == ["left"]
