@@ -22,9 +22,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from navpdr.matching.online import OnlineStep
 from navpdr.matching.score import score_detail
 from navpdr.network.walknetwork import WalkNetwork
-from navpdr.server.live import LiveSession, OnlineStep, parse_batch
+from navpdr.server.live import LiveSession, parse_batch
 from navpdr.server.replay import split_batches
 from navpdr.walk import read_walk, write_walk
 
