@@ -16,18 +16,16 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import tempfile
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from bench.live_set import feed_walk, run_all
 from navpdr.matching.online import OnlineStep
 from navpdr.matching.score import score_detail
 from navpdr.network.walknetwork import WalkNetwork
-from navpdr.server.live import LiveSession, parse_batch
-from navpdr.server.replay import split_batches
-from navpdr.walk import read_walk, write_walk
+from navpdr.server.live import LiveSession
+from navpdr.walk import read_walk
 
 ROOT = Path(__file__).resolve().parents[1]
 #: GNSS is good until then in every independent walk (their README), seconds.
@@ -36,15 +34,18 @@ GNSS_UNTIL_S = 60.0
 WARN_BELOW = 0.8
 
 
-class _Recorder(LiveSession):
-    """A live session that keeps every answer as a scored per-step row (t, lat, lon, edge's OSM nodes)."""
+class Recorder(LiveSession):
+    """A live session that keeps every answer as a scored per-step row (t, lat, lon, edge's OSM nodes) and
+    every answer's new decisions (``announced``, JSON)."""
 
     def __init__(self, *a: Any, **k: Any) -> None:
         super().__init__(*a, **k)
         self.rows: list[dict[str, Any]] = []
+        self.announced: list[dict[str, Any]] = []
 
     def _answer(self, a: OnlineStep, post: Any = None) -> None:
         super()._answer(a, post)
+        self.announced.extend(d.to_json() for d in a.decisions)
         net = self.network
         u, v = (int(net.node_ids[net.edge_u[a.edge]]), int(net.node_ids[net.edge_v[a.edge]])) if a.edge >= 0 else (0, 0)
         row: dict[str, Any] = {"t": float(a.t_s), "lat": float(a.lat_deg), "lon": float(a.lon_deg)}
@@ -56,13 +57,8 @@ def replay(job: tuple[str, str, str]) -> dict[str, Any]:
     walk_path, truth_path, map_path = job
     walk = replace(read_walk(walk_path), ref=None, ref_steps_t_s=None)
     net = WalkNetwork.load(map_path)
-    live = _Recorder(Path(walk_path).stem, net)
-    with tempfile.NamedTemporaryFile(suffix=".csv") as f:
-        write_walk(walk, f.name)
-        text = Path(f.name).read_text(encoding="utf-8")
-    state: dict[str, Any] = {}
-    for seq, body in enumerate(split_batches(text)):
-        state = live.feed(seq, parse_batch(body))
+    live = Recorder(Path(walk_path).stem, net)
+    state = feed_walk(live, walk)
     truth = json.loads(Path(truth_path).read_text(encoding="utf-8"))
     match = {"steps": live.rows, "decisions": live.decisions()}
     name = Path(walk_path).stem
@@ -112,11 +108,7 @@ def main(argv: list[str] | None = None) -> None:
     todo = jobs(a.data)
     if not todo:
         raise SystemExit(f"no independent walks in {a.data / 'sim-independent'}: give --data the shared data folder")
-    with ProcessPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(replay, todo))
-    report(rows)
-    if a.json:
-        a.json.write_text(json.dumps(rows), encoding="utf-8")
+    run_all(replay, todo, a.jobs, a.json, report)
 
 
 if __name__ == "__main__":

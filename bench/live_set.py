@@ -17,7 +17,7 @@ import json
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,11 @@ from navpdr.network.walknetwork import WalkNetwork
 from navpdr.server.live import LiveSession, parse_batch
 from navpdr.server.replay import split_batches
 from navpdr.walk import read_walk, write_walk
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from navpdr.walk import Walk
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,6 +48,27 @@ class _Recorder(LiveSession):
         self.kept.append((float(a.t_s), int(a.edge), float(a.lat_deg), float(a.lon_deg)))
 
 
+def feed_walk(live: LiveSession, walk: Walk) -> dict[str, Any]:
+    """Feed ``walk`` to ``live`` as a phone would send it, in the 1-s batches of its CSV; the last state."""
+    with tempfile.NamedTemporaryFile(suffix=".csv") as f:
+        write_walk(walk, f.name)
+        text = Path(f.name).read_text(encoding="utf-8")
+    state: dict[str, Any] = {}
+    for seq, body in enumerate(split_batches(text)):
+        state = live.feed(seq, parse_batch(body))
+    return state
+
+
+def run_all(replay: Callable[[Any], dict[str, Any]], jobs: list[Any], workers: int, out: Path | None,
+            report: Callable[[list[dict[str, Any]]], None]) -> None:  # fmt: skip
+    """``replay`` every job on ``workers`` processes, ``report`` the rows and write them to ``out`` (JSON)."""
+    with ProcessPoolExecutor(workers) as ex:
+        rows = list(ex.map(replay, jobs))
+    report(rows)
+    if out:
+        out.write_text(json.dumps(rows), encoding="utf-8")
+
+
 def replay_walk(job: tuple[str, str] | tuple[str, str, str]) -> dict[str, Any]:
     """Replay walk ``job[1]`` of set folder ``job[0]`` (the live matcher with ``job[2]``'s MatchConfig overrides,
     key=value,...): its score (see the module docstring)."""
@@ -56,12 +82,7 @@ def replay_walk(job: tuple[str, str] | tuple[str, str, str]) -> dict[str, Any]:
     name = truth["map"]  # a path from the checkout (bench.evalset) or a shipped map's name (navpdr simulate)
     net = WalkNetwork.load(ROOT / name if name.endswith(".graphml") else ROOT / "maps" / f"{name}.graphml")
     live = _Recorder(rel, net, config=cfg)
-    with tempfile.NamedTemporaryFile(suffix=".csv") as f:
-        write_walk(walk, f.name)
-        text = Path(f.name).read_text(encoding="utf-8")
-    state: dict[str, Any] = {}
-    for seq, body in enumerate(split_batches(text)):
-        state = live.feed(seq, parse_batch(body))
+    state = feed_walk(live, walk)
     steps = truth["steps"]
     t_true = np.array([s["t"] for s in steps])
     after = [k for k in live.kept if k[0] >= truth["gnss_until_s"]]
@@ -101,11 +122,7 @@ def main(argv: list[str] | None = None) -> None:
     a = ap.parse_args(argv)
     manifest = json.loads((a.set / "manifest.json").read_text(encoding="utf-8"))
     jobs = [(str(a.set), w["walk"], a.config) for w in first_walks_per_map(manifest, a.walks)]
-    with ProcessPoolExecutor(a.jobs) as ex:
-        rows = list(ex.map(replay_walk, jobs))
-    report(rows)
-    if a.json:
-        a.json.write_text(json.dumps(rows), encoding="utf-8")
+    run_all(replay_walk, jobs, a.jobs, a.json, report)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -403,11 +404,10 @@ def test_config_is_in_parts_that_validate_and_print_themselves() -> None:
         MatchConfig().updated(relock_lik=1.5)
 
 
-@pytest.mark.parametrize("online", [False, True])
-def test_the_walker_walks_on_over_a_pause_of_the_sensors(online: bool) -> None:
-    # 80 m north, a right turn, 320 m east; 100 m past the turn the phone's sensors pause for 10 s and the
-    # 18 steps (12.6 m) walked meanwhile are never counted. Known as a pause (Track.sensor_gaps_s) the
-    # walker walks on over it; not known, the match stays those 12.6 m behind to the end
+def _paused_walk() -> tuple[Any, Track, Any, int]:
+    """80 m north, a right turn, 320 m east; 100 m past the turn the phone's sensors pause for 10 s and the 18
+    steps (12.6 m) walked meanwhile are never counted: (network, the track the PDR saw, with the pause in its
+    sensor_gaps_s, its truth, the first step after the pause)."""
     from tests.matching.nets import Truth
 
     net = grid_network(nx_=7)
@@ -419,7 +419,14 @@ def test_the_walker_walks_on_over_a_pause_of_the_sensors(online: bool) -> None:
     pause = (float(t[k0 - 1]) + 0.02, float(t[k0 + 18]) - 0.02)
     seen = Track.from_steps(t[keep], tr.track.step_length_m[keep], tr.track.heading_deg[keep], tr.track.frame,
                             0.0, 3.0, sensor_gaps_s=[pause])  # fmt: skip
-    truth = Truth(xy=tr.xy[keep], track=seen, nodes=tr.nodes)
+    return net, seen, Truth(xy=tr.xy[keep], track=seen, nodes=tr.nodes), k0
+
+
+@pytest.mark.parametrize("online", [False, True])
+def test_the_walker_walks_on_over_a_pause_of_the_sensors(online: bool) -> None:
+    # the walk of _paused_walk: known as a pause (Track.sensor_gaps_s) the walker walks on over it; not
+    # known, the match stays those 12.6 m behind to the end
+    net, seen, truth, k0 = _paused_walk()
 
     def error_after(track: Track) -> float:
         res = match_track_online(track, net).result if online else match_track(track, net)
@@ -433,20 +440,9 @@ def test_the_walker_walks_on_over_a_pause_of_the_sensors(online: bool) -> None:
 
 
 def test_the_hmm_walks_on_over_a_pause_of_the_sensors() -> None:
-    # as the particle filter above: the opt-in HMM adds the unseen walk to the step after the pause, with its
-    # spread as three branches: median 3.0 m after it, against 12.8 m not known (it stays behind)
-    from tests.matching.nets import Truth
-
-    net = grid_network(nx_=7)
-    tr = walk_path(net, [node(1, 0), node(1, 1), node(5, 1)], start_acc_m=3.0)
-    k0 = int(180.0 / 0.7)
-    keep = np.ones(len(tr.track), dtype=bool)
-    keep[k0 : k0 + 18] = False
-    t = tr.track.t_s
-    pause = (float(t[k0 - 1]) + 0.02, float(t[k0 + 18]) - 0.02)
-    seen = Track.from_steps(t[keep], tr.track.step_length_m[keep], tr.track.heading_deg[keep], tr.track.frame,
-                            0.0, 3.0, sensor_gaps_s=[pause])  # fmt: skip
-    truth = Truth(xy=tr.xy[keep], track=seen, nodes=tr.nodes)
+    # the walk of _paused_walk, as the particle filter above: the opt-in HMM adds the unseen walk to the step
+    # after the pause, with its spread as three branches: median 3.0 m after it, against 12.8 m not known
+    net, seen, truth, k0 = _paused_walk()
     hmm = MatchConfig().updated(method="hmm")
 
     def error_after(track: Track) -> float:

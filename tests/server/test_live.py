@@ -274,34 +274,18 @@ def test_the_state_gives_the_decisions_as_the_matcher_now_has_them(shared_data: 
     decision, the true left. When the state appended every answer's it read right, u-turn, left there (live
     precision 80.1 against 91.0 % now over the 12 independent walks, ``python -m bench.live_independent``)."""
     import json
-    import tempfile
     from dataclasses import replace
-    from typing import Any
 
+    from bench.live_independent import Recorder
+    from bench.live_set import feed_walk
     from navpdr.network.walknetwork import WalkNetwork
-    from navpdr.server.live import LiveSession, parse_batch
-    from navpdr.server.replay import split_batches
-    from navpdr.walk import read_walk, write_walk
-
-    class Announcing(LiveSession):
-        def __init__(self, *a: Any, **k: Any) -> None:
-            super().__init__(*a, **k)
-            self.announced: list[dict[str, Any]] = []
-
-        def _answer(self, a: Any, post: Any = None) -> None:
-            super()._answer(a, post)
-            self.announced.extend(d.to_json() for d in a.decisions)
+    from navpdr.walk import read_walk
 
     folder = shared_data / "sim-independent"
     walk = replace(read_walk(folder / "kyoto-station-104.csv"), ref=None, ref_steps_t_s=None)
     truth = json.loads((folder / "kyoto-station-104.truth.json").read_text(encoding="utf-8"))
-    live = Announcing("s", WalkNetwork.load(MAP.parent / "kyoto-station.graphml"))
-    with tempfile.NamedTemporaryFile(suffix=".csv") as f:
-        write_walk(walk, f.name)
-        text = Path(f.name).read_text(encoding="utf-8")
-    state: dict[str, Any] = {}
-    for seq, body in enumerate(split_batches(text)):
-        state = live.feed(seq, parse_batch(body))
+    live = Recorder("s", WalkNetwork.load(MAP.parent / "kyoto-station.graphml"))
+    state = feed_walk(live, walk)
     assert live.match is not None
     final = state["decisions"]
     assert final == [d.to_json() for d in live.match.result().decisions]
