@@ -93,6 +93,7 @@ from navpdr.pdr.activity import (
     MIN_ROTATION_SPREAD_DEG,
     SUSTAINED_HANDLING_S,
     HandlingMonitor,
+    detect_activity,
 )
 from navpdr.pdr.attitude import (
     FUSION_TIME_CONSTANT_S,
@@ -893,6 +894,29 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
     return cal, fwd
 
 
+def _rotation_fit(rows: FloatArray, field_ut: float, incl_deg: float) -> MagFit:
+    """The magnetometer fit of a closed rotation span's 50 Hz ``rows`` (time, acc, ..., mag µT in 10:13), with
+    gravity from the zero-phase low-pass over them, as fusion's fit on a window (the causal low-pass lags a
+    waved phone by tens of degrees); :class:`CalibrationError` when not determined."""
+    k = np.isfinite(rows[:, 10])
+    if k.sum() < 20:
+        raise CalibrationError("too few magnetometer samples in it")
+    tk = rows[k, 0]
+    up = gravity_up(Stream(tk, rows[k, 1:4], "acc"), tk)
+    return fit_magnetometer(tk, rows[k, 10:13], up, field_ut, incl_deg, source="stream PDR, rotation")
+
+
+def _batch_rotation(rows: FloatArray) -> tuple[float, float] | None:
+    """The rotation the batch rule (:func:`~navpdr.pdr.activity.detect_activity`, zero-phase) finds in a closed
+    span's ``rows``, when it is a shorter part of them (s): the causal rule joins a phone taken out of a pocket
+    and the figure-eight waved right after into one span, whose fit the handling can refuse; else None."""
+    t = rows[:, 0]
+    rot = detect_activity(Stream(t, rows[:, 1:4], "acc")).rotation_s
+    if rot is None or rot[1] - rot[0] >= (t[-1] - t[0]) - 2.0 * HOP_S:
+        return None
+    return rot
+
+
 def _fit_magnetometer(snap: _Snapshot, cal: _Calibration, fwd: FloatArray) -> None:
     """The magnetometer fit, fusion's chain on the material so far: a rotation (kept once fitted), else the
     hard iron referenced to the GNSS course, else the WMM/ellipsoid fit; refusals go to ``cal.notes``."""
@@ -900,19 +924,23 @@ def _fit_magnetometer(snap: _Snapshot, cal: _Calibration, fwd: FloatArray) -> No
     rows = snap.rows
     if snap.rotation is not None and snap.rotation[0] != cal.rotation:
         (a, b), rows = snap.rotation
-        k = np.isfinite(rows[:, 10])
         try:
-            if k.sum() < 20:
-                raise CalibrationError("too few magnetometer samples in it")
-            # the span is over: gravity from the zero-phase low-pass over it, as fusion's fit on a window (the
-            # causal low-pass lags a waved phone by tens of degrees)
-            tk = rows[k, 0]
-            up = gravity_up(Stream(tk, rows[k, 1:4], "acc"), tk)
-            cal.fit = fit_magnetometer(tk, rows[k, 10:13], up, field_ut, incl, source="stream PDR, rotation")
+            cal.fit = _rotation_fit(rows, field_ut, incl)
             cal.rotation = snap.rotation[0]
             return
         except CalibrationError as exc:
-            cal.notes.append(f"rotation {a:.0f}-{b:.0f} s refused: {exc}")
+            note = f"rotation {a:.0f}-{b:.0f} s refused: {exc}"
+        sub = _batch_rotation(rows)
+        if sub is not None:
+            try:
+                part = rows[(rows[:, 0] >= sub[0]) & (rows[:, 0] <= sub[1])]
+                cal.fit = _rotation_fit(part, field_ut, incl)
+                cal.rotation = snap.rotation[0]
+                cal.notes.append(f"{note}; its part {sub[0]:.1f}-{sub[1]:.1f} s (the batch rule's rotation) used")
+                return
+            except CalibrationError as exc:
+                note += f"; its part {sub[0]:.1f}-{sub[1]:.1f} s too: {exc}"
+        cal.notes.append(note)
     if cal.rotation is not None:
         return
     t, m, up, fixes, frame = snap.t, snap.mag, snap.up, snap.fixes, snap.frame

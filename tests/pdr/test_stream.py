@@ -301,3 +301,33 @@ def test_a_pause_of_the_sensors_is_not_bridged(figure_eight: tuple[Walk, np.ndar
     k = np.abs(ts[after][:, None] - t_true[None, :]).argmin(axis=1)
     d = np.abs((hs[after] - h_true[k] + 180) % 360 - 180)
     assert np.median(d) < 10.0
+
+
+def test_a_refused_rotation_span_is_fitted_on_its_batch_rule_part() -> None:
+    """Stress walk kusatsu-001's start (the stress set's draws, bench.evalset): a phone taken out of a pocket
+    (4.5 s) and waved in an undeclared figure-eight right after (4.49-12.28 s), a gyro bias and magnetic
+    disturbances x 3. The causal handling rule keeps one span over both, 1-13 s, whose fit the handling leaves
+    undetermined; the batch rule finds the figure-eight alone in it, 5.3-12.1 s, and that part is fitted. Before,
+    the refusal left the hard iron to the WMM fit: the stream PDR's heading was 89° off for the whole walk and
+    the live session 2.7 % on the right edge (now 6.8°, 98.3 %)."""
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.sim import SimConfig, simulate
+    from navpdr.sim.magnetic import DisturbanceField
+
+    path = ROUTE.parents[1] / "maps" / "kusatsu.graphml"
+    if not path.is_file():
+        pytest.skip("maps/kusatsu.graphml is not in the checkout")
+    net = WalkNetwork.load(path)
+    cfg = SimConfig(seed=10001, length_m=1000.0, attitude="tilted", gnss_until_s=60.0,
+                    gyro_bias_dps=(0.305, 0.485, 0.047), calibration_declared=False, calibration_s=7.79,
+                    handling_start_s=4.49, handling_end_s=4.26, step_l0_m=1.0986, step_l1_m_per_hz=-0.167,
+                    gnss_lag_s=1.57, gnss_smoothing_s=8.17, mag_disturbance_scale=3.0,
+                    gyro_scale_error=(0.0277, 0.0218, -0.0327))  # fmt: skip
+    walk = simulate(net, cfg, field=DisturbanceField.for_network(net), map_name="kusatsu").walk
+    pdr = StreamPdr(start_time=walk.start_time)
+    for t in np.arange(walk.t_start_s, 30.0):
+        pdr.feed(walk.window(float(t), float(t) + 1.0))
+    assert pdr.cal.rotation == (0.96, 12.52) and pdr.cal.fit is not None
+    note = next(n for n in pdr.cal.notes if n.startswith("rotation 1-13 s refused"))
+    assert note.endswith("; its part 5.3-12.1 s (the batch rule's rotation) used")
+    assert pdr.to_json()["magnetometer"] != "wmm_hard_iron"
