@@ -272,8 +272,6 @@ class LiveSession:
         recorded, and a smoothed track's 10-s segments gave fits 20-45 % off on the stress walks."""
         assert self.pdr is not None
         fitted = self.pdr.cal.step_length_m
-        rec = self.pdr.cal.receiver
-        self._low_pass_seen |= rec is not None and float(rec.get("smoothing_s") or 0.0) > 0.0  # undone or not
         if self.pdr.cfg.fit_step_length or not math.isfinite(fitted) or self._low_pass_seen:
             return None
         return float(fitted / self.pdr.cfg.default_step_length_m)
@@ -293,6 +291,7 @@ class LiveSession:
             return
         rec = self.pdr.cal.receiver
         key = (float(rec["delay_s"]), float(rec["smoothing_s"])) if rec and rec["undone"] else None
+        self._low_pass_seen |= rec is not None and float(rec.get("smoothing_s") or 0.0) > 0.0  # undone or not
         centre = self._scale_centre()
         new_receiver = key is not None and key != self._receiver
         new_centre = abs((centre or 1.0) / (self._centre or 1.0) - 1.0) > CENTRE_CHANGE
