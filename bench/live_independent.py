@@ -5,7 +5,8 @@ Each walk, its ``ref_*`` columns removed, is replayed through :class:`~navpdr.se
 answers (one per step the matcher answered, the street and position then) and decisions are scored against
 the truth by :func:`navpdr.matching.score.score_detail`, as ``bench.independent`` scores ``navpdr match``:
 right edge %, decisions P / R, position p50 / p95 (metres), over the whole walk and after GNSS loss (the
-README: GNSS until 60 s). A walk under 80 % on the right edge should carry a warning. These walks tune
+README: GNSS until 60 s). A walk under 80 % on the right edge should end with an informative doubt
+(:meth:`~navpdr.server.live.LiveSession.doubts`, any but the long stretch without a turn). These walks tune
 nothing: they are for finding failure classes.
 
     python -m bench.live_independent [--data ../shared/data] [--jobs 2] [--json OUT]
@@ -20,7 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from bench.live_set import feed_walk, run_all
+from bench.live_set import feed_walk, informative, run_all
 from navpdr.matching.online import OnlineStep
 from navpdr.matching.score import score_detail
 from navpdr.network.walknetwork import WalkNetwork
@@ -68,7 +69,8 @@ def replay(job: tuple[str, str, str]) -> dict[str, Any]:
             "recall": whole.recall, "decisions": [whole.decisions_correct, whole.decisions_matched,
                                                   whole.decisions_true],
             "p50_m": whole.error_p50_m, "p95_m": whole.error_p95_m, "edge_after": after.edge_correct,
-            "p95_after_m": after.error_p95_m, "warnings": list(state.get("warnings", []))}  # fmt: skip
+            "p95_after_m": after.error_p95_m, "warnings": list(state.get("warnings", [])),
+            "doubts": live.doubts()}  # fmt: skip
 
 
 def jobs(data: Path) -> list[tuple[str, str, str]]:
@@ -85,18 +87,21 @@ def jobs(data: Path) -> list[tuple[str, str, str]]:
 def report(rows: list[dict[str, Any]]) -> None:
     """Walk by walk, then pooled: mean right edge, decisions P / R pooled, median p95, warned low walks."""
     print(f"{'walk':<20} {'answers':>7} {'edge %':>7} {'P %':>6} {'R %':>6} {'p50 m':>7} {'p95 m':>7} "
-          f"{'edge % after':>12} {'p95 after':>9}  warnings")  # fmt: skip
+          f"{'edge % after':>12} {'p95 after':>9}  doubts")  # fmt: skip
     for r in rows:
         print(f"{r['walk']:<20} {r['answers']:7d} {100 * r['edge']:7.1f} {100 * r['precision']:6.1f} "
               f"{100 * r['recall']:6.1f} {r['p50_m']:7.2f} {r['p95_m']:7.1f} {100 * r['edge_after']:12.1f} "
-              f"{r['p95_after_m']:9.1f}  {len(r['warnings'])}")  # fmt: skip
+              f"{r['p95_after_m']:9.1f}  {'; '.join(r['doubts'])}")  # fmt: skip
     correct, matched, true = (sum(r["decisions"][k] for r in rows) for k in range(3))
     low = [r for r in rows if r["edge"] < WARN_BELOW]
+    high = [r for r in rows if r["edge"] >= WARN_BELOW]
     print(f"{len(rows)} walks, live session: edge {100 * statistics.fmean(r['edge'] for r in rows):.1f} % "
           f"(after GNSS loss {100 * statistics.fmean(r['edge_after'] for r in rows):.1f} %), "
           f"P {100 * correct / max(matched, 1):.1f} / R {100 * correct / max(true, 1):.1f} %, "
           f"median p95 {statistics.median(r['p95_m'] for r in rows):.2f} m; "
-          f"under {100 * WARN_BELOW:.0f} %: {len(low)}, warned {sum(bool(r['warnings']) for r in low)}")  # fmt: skip
+          f"under {100 * WARN_BELOW:.0f} %: {len(low)}, with an informative doubt "
+          f"{sum(informative(r['doubts']) for r in low)}; over: {len(high)}, with one "
+          f"{sum(informative(r['doubts']) for r in high)}")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from navpdr.matching.config import MatchConfig
-from navpdr.matching.result import MatchResult
+from navpdr.matching.result import MatchResult, TurnDecision
 from navpdr.navigation.turns import TURN_CLASSES
 
 #: Support below which a step counts as split between hypotheses.
@@ -41,6 +41,12 @@ LOW_SUPPORT = 0.5
 MAX_LOW_SUPPORT_SHARE = 0.2
 #: Share of unexplained steps above which the walk is flagged.
 MAX_UNEXPLAINED_SHARE = 0.05
+#: Fewest unexplained steps flagged, whatever their share: over the first steps of a live session a few make
+#: 5 % (at 10, the share is over at least 200 steps, past the GNSS minute's ~120). Chosen live on the first 10
+#: walks per map of the own and the stress sets (bench.live_set): well-matched walks (>= 80 % on the right edge)
+#: with an informative doubt up at some time after GNSS loss, 15 of 53 without it, 4 with it. Offline walks
+#: warned have far more steps.
+MIN_UNEXPLAINED_STEPS = 10
 #: Decision confidence (share of particle weight on the branch taken) below which a decision is not held.
 LOW_DECISION_CONFIDENCE = 0.1
 #: A pause of the phone's sensors (seconds, ``sensor_gaps_s`` of the PDR) above which the walk is flagged: no
@@ -51,7 +57,7 @@ MAX_UNPINNED_M = 300.0
 #: Heading prior spread (degrees) used when the PDR heading check failed, at least this × the default.
 WIDEN_FACTOR = 1.5
 #: Turn classes that pin the walker along the path: every class but straight on.
-_PINS = tuple(c for c in TURN_CLASSES if c != "straight")
+PINS = tuple(c for c in TURN_CLASSES if c != "straight")
 
 
 @dataclass(frozen=True)
@@ -94,7 +100,7 @@ def longest_unpinned_m(result: MatchResult, gnss_until_s: float | None) -> float
     d = result.distance_m
     k0 = int(np.argmax(after))
     pins = [d[k0 - 1] if k0 > 0 else 0.0]
-    pins += [float(d[min(dec.step, len(d)) - 1]) for dec in result.decisions if dec.turn in _PINS and dec.step > k0]
+    pins += [float(d[min(dec.step, len(d)) - 1]) for dec in result.decisions if dec.turn in PINS and dec.step > k0]
     pins.append(float(d[-1]))
     return float(np.max(np.diff(np.asarray(pins)))) if len(pins) > 1 else 0.0
 
@@ -128,16 +134,39 @@ def sensor_pause_warnings(gaps_s: Sequence[Sequence[float]]) -> list[str]:
             "(the walker was taken to walk on unseen at their pace), the position after it may be off"]  # fmt: skip
 
 
-def _unheld_decisions(result: MatchResult) -> list[str]:
-    """One warning naming the first decision held by under :data:`LOW_DECISION_CONFIDENCE` of the particle
-    weight, and how many there are; none when every decision is held."""
-    unheld = [d for d in result.decisions if d.confidence < LOW_DECISION_CONFIDENCE]
+def unheld_decision_warnings(decisions: Sequence[TurnDecision]) -> list[str]:
+    """One warning naming the first of ``decisions`` held by under :data:`LOW_DECISION_CONFIDENCE` of the particle
+    weight, and how many there are; none when every decision is held (offline and in the live session)."""
+    unheld = [d for d in decisions if d.confidence < LOW_DECISION_CONFIDENCE]
     if not unheld:
         return []
     d = unheld[0]
     more = f" ({len(unheld)} such decisions)" if len(unheld) > 1 else ""
     return [f"the {d.turn.replace('_', '-')} at {d.t:.0f} s is held by {100 * d.confidence:.0f} % of the particle "
             f"weight{more}: the path may be wrong from there"]  # fmt: skip
+
+
+def evidence_warnings(low_support_share: float, unexplained: int, steps: int) -> list[str]:
+    """The match's own doubts over ``steps`` matched steps: the evidence flat between hypotheses (a share
+    ``low_support_share`` of steps with support under :data:`LOW_SUPPORT`, above :data:`MAX_LOW_SUPPORT_SHARE`)
+    and PDR headings the matched path leaves unexplained (``unexplained`` steps, a share above
+    :data:`MAX_UNEXPLAINED_SHARE` and at least :data:`MIN_UNEXPLAINED_STEPS`); offline over the walk and in the
+    live session over the steps so far."""
+    out = []
+    if low_support_share > MAX_LOW_SUPPORT_SHARE:
+        out.append(f"the evidence is flat between hypotheses on {100 * low_support_share:.0f} % of steps")
+    share = unexplained / steps if steps else 0.0
+    if share > MAX_UNEXPLAINED_SHARE and unexplained >= MIN_UNEXPLAINED_STEPS:
+        out.append(f"{100 * share:.0f} % of steps are not explained by the matched path")
+    return out
+
+
+def unpinned_warnings(unpinned_m: float) -> list[str]:
+    """A warning when ``unpinned_m`` metres were walked without GNSS and without a turn (over
+    :data:`MAX_UNPINNED_M`): the longest such stretch offline, the one being walked in the live session."""
+    if unpinned_m <= MAX_UNPINNED_M:
+        return []
+    return [f"{unpinned_m:.0f} m walked without GNSS and without a turn to pin the position along it"]
 
 
 def assess(
@@ -162,15 +191,15 @@ def assess(
     n = len(result)
     support = result.support if n else np.zeros(0)
     low = float((support < LOW_SUPPORT).mean()) if n else 0.0
-    if low > MAX_LOW_SUPPORT_SHARE:
-        warnings.append(f"the evidence is flat between hypotheses on {100 * low:.0f} % of steps")
     unexplained = int(result.info.get("unexplained_steps", 0) or 0)
-    share = unexplained / n if n else 0.0
-    if share > MAX_UNEXPLAINED_SHARE:
-        warnings.append(f"{100 * share:.0f} % of steps are not explained by the matched path")
-    unpinned = longest_unpinned_m(result, gnss_until_s)
-    if unpinned > MAX_UNPINNED_M:
-        warnings.append(f"{unpinned:.0f} m walked without GNSS and without a turn to pin the position along it")
-    warnings.extend(_unheld_decisions(result))
-    confidence = float(np.mean(support)) * (1.0 - share) if n else 0.0
-    return Assessment(round(confidence, 3), tuple(warnings))
+    warnings.extend(evidence_warnings(low, unexplained, n))
+    warnings.extend(unpinned_warnings(longest_unpinned_m(result, gnss_until_s)))
+    warnings.extend(unheld_decision_warnings(result.decisions))
+    return Assessment(confidence_of(float(np.mean(support)) if n else 0.0, unexplained, n), tuple(warnings))
+
+
+def confidence_of(mean_support: float, unexplained: int, steps: int) -> float:
+    """The match's confidence: ``mean_support`` (the mean over its ``steps`` matched steps of the share of
+    particle weight on the matched edge and direction, 0..1) times the share of explained steps (``unexplained``
+    of them not), rounded to 3 decimals; 0 without steps."""
+    return round(mean_support * (1.0 - unexplained / steps), 3) if steps else 0.0

@@ -209,9 +209,15 @@ def _wide_margin(run: int, best: int, cfg: MatchConfig) -> float:
     return cfg.runs.rerun_wide_margin if run % 2 == 1 and best % 2 == 0 else 0.0
 
 
+def lost_floor(cfg: MatchConfig) -> float:
+    """The log mean likelihood below which a step is unexplained: log(:data:`LOST_FLOOR_FACTOR` ×
+    ``offgraph_floor``)."""
+    return math.log(cfg.heading.offgraph_floor * LOST_FLOOR_FACTOR)
+
+
 def lost_steps(loglik: FloatArray, cfg: MatchConfig) -> int:
-    """Steps whose log mean likelihood says no hypothesis explained them (below log 3 × ``offgraph_floor``)."""
-    return int(np.sum(np.asarray(loglik) < math.log(cfg.heading.offgraph_floor * LOST_FLOOR_FACTOR)))
+    """Steps whose log mean likelihood says no hypothesis explained them (below :func:`lost_floor`)."""
+    return int(np.sum(np.asarray(loglik) < lost_floor(cfg)))
 
 
 # ------------------------------------------------------------------------------------------ decisions

@@ -43,6 +43,15 @@ from navpdr.geo import LocalFrame
 from navpdr.matching import _kernels as _k
 from navpdr.matching import pauses
 from navpdr.matching._path import Crossing, edge_head, exit_share, fixes_per_step, step_scale_centre
+from navpdr.matching.confidence import (
+    LOW_SUPPORT,
+    PINS,
+    Assessment,
+    confidence_of,
+    evidence_warnings,
+    unheld_decision_warnings,
+    unpinned_warnings,
+)
 from navpdr.matching.config import MatchConfig
 from navpdr.matching.core import (
     DecodedWalk,
@@ -52,6 +61,7 @@ from navpdr.matching.core import (
     assemble_result,
     choose_run,
     is_decision,
+    lost_floor,
     turn_decision,
 )
 from navpdr.matching.crossings import CrossingBuilder, Stay
@@ -226,6 +236,13 @@ class MatchSession:
         self._dec: list[TurnDecision | None] = []  # per crossing of the builder: its decision, or None
         self._dec_of: list[Crossing] = []  # the crossings those are of
         self._finished = False
+        self._lost_floor = lost_floor(self.cfg)
+        #: reported rows (after row 0) with support under LOW_SUPPORT, and with a log mean likelihood that no
+        #: hypothesis explains (as offline's ``unexplained_steps``), for :meth:`assessment`
+        self._low_support = 0
+        self._unexplained = 0
+        self._support_sum = 0.0
+        self._last_fix_step = 0  # the last step pushed with an accepted GNSS fix (0: none)
 
     # ------------------------------------------------------------------------------------- feeding
     def __len__(self) -> int:
@@ -259,8 +276,11 @@ class MatchSession:
             raise InputError(f"step {len(times) + 1}: time, length and heading must be finite, length >= 0")
         if times and t <= times[-1]:
             raise InputError(f"step {len(times) + 1}: time {t!r} s is not after the previous step's {times[-1]!r} s")
-        self._feed.push(t, length, heading, self._accept_fix(t, fix_lat_deg, fix_lon_deg, fix_acc_m), unseen_s)
+        fix = self._accept_fix(t, fix_lat_deg, fix_lon_deg, fix_acc_m)
+        self._feed.push(t, length, heading, fix, unseen_s)
         self._walked.append(self._walked[-1] + length)
+        if fix is not None:
+            self._last_fix_step = len(self._feed)
         return self._advance(final=False)
 
     def push_batch(
@@ -378,6 +398,9 @@ class MatchSession:
         out.run.append(self._run)
         if j == 0:
             return []
+        self._low_support += support < LOW_SUPPORT
+        self._unexplained += out.loglik[-1] < self._lost_floor
+        self._support_sum += support
         travel = float(g.seg_bearing_deg[seg]) + (180.0 if d < 0 else 0.0)  # g.bearing at (e, off)
         u, v = int(g.edge_u[e]), int(g.edge_v[e])
         return [
@@ -471,6 +494,30 @@ class MatchSession:
         return SessionPosterior(
             self._rows - 1, h.edge[r].astype(np.int64), h.off_m[r].astype(np.float64), h.weight[r].astype(np.float64)
         )
+
+    def assessment(self) -> Assessment:
+        """The match's own doubts over the steps reported so far, as :func:`~navpdr.matching.confidence.assess`
+        gives them offline: ``confidence`` (mean support times the explained share), and warnings of evidence
+        flat between hypotheses, steps the reported path leaves unexplained, the stretch now being walked
+        without a GNSS fix and without a turn (offline: the longest one), and decisions the particles do not
+        hold. Kept up as rows are reported: the cost grows with the decisions, not the steps."""
+        n = self.reported
+        warnings = evidence_warnings(self._low_support / n if n else 0.0, self._unexplained, n)
+        warnings += unpinned_warnings(self._unpinned_m())
+        warnings += unheld_decision_warnings(self.decisions())
+        mean = self._support_sum / n if n else 0.0
+        return Assessment(confidence_of(mean, self._unexplained, n), tuple(warnings))
+
+    def _unpinned_m(self) -> float:
+        """Metres (PDR step lengths times the newest step scale) walked from the later of the last step with a
+        GNSS fix and the last turn decision that pins the walker along the path (any class but straight on) to
+        the newest reported step (from the start without any fix); 0 while the walk is still on GNSS."""
+        n = self.reported
+        pin = next((d.step for d in reversed(self._dec) if d is not None and d.turn in PINS), 0)
+        since = max(self._last_fix_step, min(pin, n))
+        if since >= n:
+            return 0.0
+        return (self._walked[n] - self._walked[since]) * self._out.scale[-1]
 
     # ---------------------------------------------------------------------------------------- result
     def decisions(self) -> list[TurnDecision]:

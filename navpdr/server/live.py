@@ -397,9 +397,7 @@ class LiveSession:
             warnings.append("no magnetometer rows: the heading is unknown")
         if self.pdr is not None and self.pdr.frozen:
             warnings.append("GNSS lost: the PDR calibration is frozen")
-        if self.pdr is not None:
-            warnings.extend(self.pdr.warnings)  # a posture change whose walking offset was not determined
-            warnings.extend(sensor_pause_warnings(self.pdr.sensor_gaps))
+        warnings.extend(self.doubts())
         if self.dest is not None and self.guide is None and a is not None:
             warnings.append("no walkable route from here to the destination")
         return {
@@ -415,6 +413,20 @@ class LiveSession:
             "guidance": None if self.guidance is None else self.guidance.to_json(),
             "warnings": warnings,
         }
+
+    def doubts(self) -> list[str]:
+        """The warnings that say the answer may be wrong, each once: the stream PDR's (a posture change whose
+        walking offset was not determined, a pause of the phone's sensors over 2 s) and the matcher's own over
+        the steps so far (:meth:`MatchSession.assessment`: evidence flat between hypotheses, steps the path
+        leaves unexplained, a long stretch without GNSS or a turn, a decision the particles do not hold), as
+        ``navpdr match`` gives them offline. The rest of the state's warnings are the session's status."""
+        out: list[str] = []
+        if self.pdr is not None:
+            out.extend(self.pdr.warnings)
+            out.extend(sensor_pause_warnings(self.pdr.sensor_gaps))
+        if self.match is not None:
+            out.extend(self.match.assessment().warnings)
+        return out
 
     def decisions(self) -> list[dict[str, Any]]:
         """The turn decisions so far as the matcher now has them (:meth:`MatchSession.decisions`: revised where

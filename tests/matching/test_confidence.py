@@ -11,9 +11,12 @@ from navpdr.matching import MatchConfig, match_track
 from navpdr.matching.confidence import (
     LOW_DECISION_CONFIDENCE,
     LOW_SUPPORT,
+    MAX_UNEXPLAINED_SHARE,
     MAX_UNPINNED_M,
+    MIN_UNEXPLAINED_STEPS,
     WIDEN_FACTOR,
     assess,
+    evidence_warnings,
     longest_unpinned_m,
     widen_for_pdr,
 )
@@ -110,3 +113,15 @@ def test_a_pause_of_the_sensors_is_warned(l_walk) -> None:  # type: ignore[no-un
         "was taken to walk on unseen at their pace), the position after it may be off",
     )  # the pause of exactly the bound is not counted
     assert assess(l_walk, {**PASSED, "sensor_gaps_s": []}).warnings == ()
+
+
+def test_unexplained_steps_are_warned_over_a_share_and_a_count(l_walk) -> None:  # type: ignore[no-untyped-def]
+    n = len(l_walk)
+    many = int(MAX_UNEXPLAINED_SHARE * n) + 1
+    lost = replace(l_walk, info={**l_walk.info, "unexplained_steps": many})
+    assert assess(lost, PASSED).warnings == (f"{100 * many / n:.0f} % of steps are not explained by the matched path",)
+    # a share over 5 % of a few steps (the start of a live session) is not yet a reason
+    assert evidence_warnings(0.0, MIN_UNEXPLAINED_STEPS - 1, 2 * MIN_UNEXPLAINED_STEPS) == []
+    assert evidence_warnings(0.0, MIN_UNEXPLAINED_STEPS, 2 * MIN_UNEXPLAINED_STEPS) == [
+        "50 % of steps are not explained by the matched path"
+    ]

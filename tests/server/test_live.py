@@ -293,3 +293,27 @@ def test_the_state_gives_the_decisions_as_the_matcher_now_has_them(shared_data: 
     assert [d["turn"] for d in live.announced if d["node"] == crossroads] == ["right", "right", "u_turn", "left"]
     true_turn = next(d["turn"] for d in truth["decisions"] if d["node"] == crossroads)
     assert [d["turn"] for d in final if d["node"] == crossroads] == [true_turn] == ["left"]
+
+
+def test_the_state_says_when_the_matcher_does_not_know(shared_data: Path) -> None:
+    """The independent walk the live matcher loses (kyoto-station-102: 69 % of answers on the right edge) ends
+    with the matcher's own doubt in the state's warnings, as ``navpdr match`` gives it offline: the share of
+    steps its path leaves unexplained (over 12 independent walks live, the one under 80 % has it and none of
+    the 11 others has an informative doubt, ``python -m bench.live_independent``)."""
+    from dataclasses import replace
+
+    from bench.live_set import feed_walk, informative
+    from navpdr.network.walknetwork import WalkNetwork
+    from navpdr.server.live import LiveSession
+    from navpdr.walk import read_walk
+
+    walk = replace(read_walk(shared_data / "sim-independent" / "kyoto-station-102.csv"), ref=None, ref_steps_t_s=None)
+    live = LiveSession("s", WalkNetwork.load(MAP.parent / "kyoto-station.graphml"))
+    state = feed_walk(live, walk)
+    assert live.match is not None
+    doubts = live.doubts()
+    assert informative(doubts) and set(doubts) <= set(state["warnings"])
+    assert any(w.endswith("% of steps are not explained by the matched path") for w in doubts)
+    assert state["warnings"][0] == "GNSS lost: the PDR calibration is frozen"  # the status first, then the doubts
+    matcher = list(live.match.assessment().warnings)
+    assert matcher and doubts[-len(matcher) :] == matcher  # the stream PDR's doubts (none here), then the matcher's
