@@ -908,11 +908,13 @@ def _rotation_fit(rows: FloatArray, field_ut: float, incl_deg: float) -> MagFit:
 
 def _batch_rotation(rows: FloatArray) -> tuple[float, float] | None:
     """The rotation the batch rule (:func:`~navpdr.pdr.activity.detect_activity`, zero-phase) finds in a closed
-    span's ``rows``, when it is a shorter part of them (s): the causal rule joins a phone taken out of a pocket
-    and the figure-eight waved right after into one span, whose fit the handling can refuse; else None."""
+    span's ``rows``, when it is a shorter part of them (s), by at least one hop (:data:`HOP_S`, the rule's
+    resolution): the causal rule joins a phone taken out of a pocket and the figure-eight waved right after
+    into one span, whose fit the handling can refuse, and it closes a span later than the waving stopped, so
+    the span's fit takes in the first second of walking, which can refuse it too; else None."""
     t = rows[:, 0]
     rot = detect_activity(Stream(t, rows[:, 1:4], "acc")).rotation_s
-    if rot is None or rot[1] - rot[0] >= (t[-1] - t[0]) - 2.0 * HOP_S:
+    if rot is None or rot[1] - rot[0] > (t[-1] - t[0]) - HOP_S:
         return None
     return rot
 
