@@ -216,6 +216,10 @@ class StreamStep:
     unseen_s: float = 0.0
 
 
+#: Samples of up (at ``cal_rate_hz``) while walking from which the phone's forward axis is learned (4 s at 5 Hz).
+MIN_WALKING_UP = 20
+
+
 @dataclass
 class _Calibration:
     """What the refits learned: the magnetometer fit (and the rotation span it came from), the walking offset
@@ -232,6 +236,9 @@ class _Calibration:
     offset_learned_deg: float | None = None
     gnss_delay: GnssDelay | None = None
     receiver: dict[str, Any] | None = None
+    #: the forward axis came from walking (at least :data:`MIN_WALKING_UP` samples of up after the rotation, if
+    #: any), not from the device's y axis or the up of a phone not yet walked with
+    forward_learned: bool = False
 
 
 class _Buffer:
@@ -334,6 +341,9 @@ class StreamPdr:
         #: the local frame at the first good fix, and that fix (t_s, lat, lon, acc_m); None before it
         self.frame: LocalFrame | None = None
         self.first_fix: tuple[float, float, float, float] | None = None
+        #: degrees between the forward axis the steps used before it was first learned from walking and the
+        #: learned one (device axes; None until learned): a phone in a pocket can have its axis reversed until then
+        self.axis_turn_deg: float | None = None
         self._decl_east = 0.0
         self._field: tuple[float, float] | None = None  # WMM intensity µT, inclination deg
         self.steps_out = 0
@@ -678,6 +688,9 @@ class StreamPdr:
                 self.cal.notes = [*self.cal.notes[-4:], note]
             else:
                 old, self._fwd_old = self.cal.fit, self._fwd
+                if cal.forward_learned and not self.cal.forward_learned:
+                    norms = float(np.linalg.norm(self._fwd) * np.linalg.norm(fwd))
+                    self.axis_turn_deg = math.degrees(math.acos(float(np.clip(np.dot(self._fwd, fwd) / norms, -1, 1))))
                 self.cal, self._fwd = cal, fwd
                 self._recalibrated(old)
                 self.posture.reset()  # a calibration learned against GNSS supersedes the posture offsets
@@ -712,7 +725,7 @@ class StreamPdr:
         """The calibration state: ``frozen``, ``fits`` made, the magnetometer fit, walking offset, step length, the
         receiver's lag and smoothing (``gnss_delay``, as the batch PDR's collection table) and whether the fixes
         given out with the steps have it undone (``gnss_receiver``: ``delay_s``, ``smoothing_s``, ``undone``,
-        ``reason`` when not)."""
+        ``reason`` when not); ``forward_axis_learned``: the phone's forward axis came from walking."""
         c = self.cal
         return {
             "frozen": self.frozen,
@@ -722,6 +735,7 @@ class StreamPdr:
             "walking_offset_learned_deg": None if c.offset_learned_deg is None else round(c.offset_learned_deg, 2),
             "walking_offset_posture_deg": None if (po := self.posture.offset_deg) is None else round(po, 2),
             "rotation_s": None if c.rotation is None else [round(v, 2) for v in c.rotation],
+            "forward_axis_learned": c.forward_learned,
             "gyro_bias_deg_s": [round(math.degrees(float(v)), 4) for v in self.gyro_bias],
             "step_length_m": None if not math.isfinite(c.step_length_m) else round(c.step_length_m, 3),
             "gnss_delay": None if c.gnss_delay is None else c.gnss_delay.to_json(),
@@ -831,7 +845,7 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
     """A new calibration (magnetometer, still-spell gyro bias, walking offset, step length) and forward axis from
     ``snap``, chained as ``fusion`` chains them; what cannot be fitted keeps its value in ``prev``."""
     cal = _Calibration(prev.fit, prev.offset_deg, prev.step_length_m, prev.fits + 1, list(prev.notes), prev.rotation,
-                       prev.offset_learned_deg, prev.gnss_delay, prev.receiver)  # fmt: skip
+                       prev.offset_learned_deg, prev.gnss_delay, prev.receiver, prev.forward_learned)  # fmt: skip
     fwd = snap.fwd
     fixes, frame = snap.fixes, snap.frame
     t0, t1 = float(fixes.t_s[0]), float(fixes.t_s[-1])
@@ -857,7 +871,8 @@ def _fit(snap: _Snapshot, prev: _Calibration) -> tuple[_Calibration, FloatArray]
     after = snap.rotation[0][1] if snap.rotation is not None else -math.inf
     first = next((x for x in snap.step_t if x >= after), math.inf)
     walking = t >= first
-    fwd = forward_axis(up[walking] if walking.sum() >= 20 else up)
+    cal.forward_learned = int(walking.sum()) >= MIN_WALKING_UP
+    fwd = forward_axis(up[walking] if cal.forward_learned else up)
     _fit_magnetometer(snap, cal, fwd)
     if cal.fit is not None:
         # rounded (0.01 µT, 1e-4 of soft iron, below, 0.01° and 1 mm): the fits' linear algebra and least

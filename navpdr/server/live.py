@@ -10,7 +10,9 @@ the matcher's config gives them as recorded). The fixes before that judgement we
 recorded and taught it a step scale from a trailing track, so when the judgement brings a new undone model
 the session **re-matches its past**: a fresh matcher is fed the steps so far with the good fixes so far undone
 offline-style (delay included), then takes over; answers already given are not given again
-(:meth:`LiveSession._maybe_rematch`, ``rematches``; up to :data:`MAX_REMATCH_STEPS` steps).
+(:meth:`LiveSession._maybe_rematch`, ``rematches``; up to :data:`MAX_REMATCH_STEPS` steps). When the stream PDR
+first learns the phone's forward axis from walking and it is far from the axis the steps used until then (a
+phone in a pocket: reversed headings), the matcher **starts again** at the latest good fix (``restarts``).
 Everything it does is deterministic, so replaying the same batches gives the same state: that is how a
 restarted server resumes a session.
 
@@ -56,6 +58,11 @@ MAX_REMATCH_STEPS = 600
 #: more than this share of it (half the prior's spread, ``scale_init_sigma`` 0.1): a closer centre the GNSS fixes
 #: correct anyway, and each re-match replays the walk so far (reasoning, not tuned).
 CENTRE_CHANGE = 0.05
+
+#: The live matcher starts again when the stream PDR's first forward axis learned from walking turns the heading
+#: by more than this many heading-bias prior spreads (``bias_init_sigma_deg``, 20°: 60°) from the axis the steps
+#: used until then (reasoning: 3 sigmas, beyond what the matcher's bias takes up; a reversed pocket phone is 180°).
+AXIS_RESTART_SIGMAS = 3.0
 
 #: Where batches are parsed (a RAM disk when there is one).
 _TMP = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
@@ -159,6 +166,11 @@ class LiveSession:
         self.ends = _Ends()
         self.steps = 0
         self.dropped_steps = 0  # steps before the first good fix: nowhere to place them
+        #: the matcher started again when the stream PDR first learned the phone's forward axis from walking
+        #: (:meth:`_match_step`): the steps before carried another axis's headings
+        self.restarts: list[dict[str, Any]] = []
+        self._axis_learned = False
+        self._start: tuple[float, float, float, float] | None = None  # the fix the matcher started at
         self.last: OnlineStep | None = None
         self.last_fix: tuple[float, float, float, float] | None = None  # t, lat, lon, acc
         self.raw: list[tuple[float, float]] = []  # dead-reckoned positions (lat, lon) per matched step
@@ -236,10 +248,15 @@ class LiveSession:
             if first is None or step.t_s <= first[0]:
                 self.dropped_steps += 1
                 return
-            t0, lat0, lon0, acc0 = first
-            self.match = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg,
-                                      step_scale_centre=self._centre)  # fmt: skip
-            self._frame = self.pdr.frame
+            self._start_matcher(first)
+        elif self._axis_turned() and self._history is not None:
+            # the steps so far carried the headings of an axis not learned from walking and far from the learned
+            # one (reversed for a phone in a pocket): the matcher starts again at the latest good fix
+            self.restarts.append({"t_s": round(step.t_s, 3), "steps_before": len(self._history),
+                                  "axis_turn_deg": round(float(self.pdr.axis_turn_deg or 0.0), 1)})  # fmt: skip
+            self._start_matcher(self._latest_fix(step.t_s))
+        self._axis_learned |= self.pdr.cal.forward_learned
+        assert self.match is not None
         self._maybe_rematch()
         h = math.radians(step.heading_deg)
         self._raw_en = (self._raw_en[0] + step.length_m * math.sin(h), self._raw_en[1] + step.length_m * math.cos(h))
@@ -263,6 +280,40 @@ class LiveSession:
             post = Posterior(now.edge, now.offset_m, now.weight)
         for a in answers:
             self._answer(a, post)
+
+    def _axis_turned(self) -> bool:
+        """The stream PDR has just learned the phone's forward axis from walking for the first time, and it is
+        more than :data:`AXIS_RESTART_SIGMAS` times the matcher's heading-bias prior spread
+        (``bias_init_sigma_deg``) from the axis the steps so far used: a heading offset no bias the matcher
+        learns will take up."""
+        assert self.pdr is not None
+        if self._axis_learned or not self.pdr.cal.forward_learned or self.pdr.axis_turn_deg is None:
+            return False
+        return self.pdr.axis_turn_deg > AXIS_RESTART_SIGMAS * self.cfg.heading.bias_init_sigma_deg
+
+    def _start_matcher(self, start: tuple[float, float, float, float]) -> None:
+        """A fresh :class:`MatchSession` started at the fix ``start`` (t_s, lat, lon degrees, accuracy m), its
+        past (``_history``) empty, the dead-reckoned track from there."""
+        assert self.pdr is not None
+        self._start = start
+        t0, lat0, lon0, acc0 = start
+        self.match = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg,
+                                  step_scale_centre=self._centre)  # fmt: skip
+        self._history = []
+        self._frame = self.pdr.frame
+        assert self._frame is not None
+        e0, n0 = self._frame.to_enu(lat0, lon0)
+        self._raw_en = (float(e0), float(n0))
+
+    def _latest_fix(self, t_s: float) -> tuple[float, float, float, float]:
+        """The latest good fix before ``t_s`` seconds (t_s, lat, lon degrees, accuracy m); the first fix when
+        none is kept."""
+        assert self.pdr is not None and self.pdr.first_fix is not None
+        g = self.pdr.good_fixes()
+        k = int(np.searchsorted(g.t_s, t_s, side="left")) - 1
+        if k < 0 or g.acc_m is None:
+            return self.pdr.first_fix
+        return float(g.t_s[k]), float(g.lat_deg[k]), float(g.lon_deg[k]), float(g.acc_m[k])
 
     def _scale_centre(self) -> float | None:
         """The step-scale prior's centre that the stream PDR's step length says (its fit over the given length,
@@ -302,7 +353,7 @@ class LiveSession:
             return
         self._receiver = key if key is not None else self._receiver
         self._centre = centre if new_centre else self._centre
-        t0, lat0, lon0, acc0 = self.pdr.first_fix or (math.nan, math.nan, math.nan, math.nan)
+        t0, lat0, lon0, acc0 = self._start or (math.nan, math.nan, math.nan, math.nan)
         new = MatchSession(self.network, lat0, lon0, t0_s=t0, start_acc_m=acc0, config=self.cfg,
                            step_scale_centre=self._centre)  # fmt: skip
         done = self.last.t_s if self.last is not None else -math.inf
@@ -393,6 +444,7 @@ class LiveSession:
             warnings.append("waiting for a good GNSS fix (accuracy <= 20 m) to place the walk and calibrate")
         if self.dropped_steps:
             warnings.append(f"{self.dropped_steps} steps before the first good GNSS fix were not matched")
+
         if not self.has_mag:
             warnings.append("no magnetometer rows: the heading is unknown")
         if self.pdr is not None and self.pdr.frozen:
