@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from bench.live_set import feed_walk, informative, run_all
+from bench.stress_report import LOW
 from navpdr.matching.online import OnlineStep
 from navpdr.matching.score import score_detail
 from navpdr.network.walknetwork import WalkNetwork
@@ -31,8 +32,8 @@ from navpdr.walk import read_walk
 ROOT = Path(__file__).resolve().parents[1]
 #: GNSS is good until then in every independent walk (their README), seconds.
 GNSS_UNTIL_S = 60.0
-#: A walk under this share of steps on the right edge should carry a warning.
-WARN_BELOW = 0.8
+#: A walk under this share of steps on the right edge should carry a warning (``bench.stress_report``'s).
+WARN_BELOW = LOW
 
 
 class Recorder(LiveSession):

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from bench.evalset import first_walks_per_map
-from bench.stress_report import WARNING_KINDS
+from bench.stress_report import LOW, WARNING_KINDS
 from navpdr.geo import LocalFrame
 from navpdr.network.walknetwork import WalkNetwork
 from navpdr.server.live import LiveSession, parse_batch
@@ -129,8 +129,8 @@ def report(rows: list[dict[str, Any]]) -> None:
         n = sum(r["answers"] for r in rs)
         edge = sum(r["edge"] * r["answers"] for r in rs) / max(n, 1)
         err = np.concatenate([r["err"] for r in rs]) if rs else np.zeros(1)
-        low = [r for r in rs if r["edge"] < 0.8]
-        high = [r for r in rs if r["edge"] >= 0.8]
+        low = [r for r in rs if r["edge"] < LOW]
+        high = [r for r in rs if r["edge"] >= LOW]
         paused = sum(any("sensors paused" in w for w in r["doubts"]) for r in low)
         right = np.concatenate([r["right"] for r in rs]).astype(bool) if rs else np.zeros(0, bool)
         doubted = np.concatenate([r["doubted"] for r in rs]).astype(bool) if rs else np.zeros(0, bool)

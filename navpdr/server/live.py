@@ -444,7 +444,6 @@ class LiveSession:
             warnings.append("waiting for a good GNSS fix (accuracy <= 20 m) to place the walk and calibrate")
         if self.dropped_steps:
             warnings.append(f"{self.dropped_steps} steps before the first good GNSS fix were not matched")
-
         if not self.has_mag:
             warnings.append("no magnetometer rows: the heading is unknown")
         if self.pdr is not None and self.pdr.frozen:
@@ -482,7 +481,8 @@ class LiveSession:
 
     def decisions(self) -> list[dict[str, Any]]:
         """The turn decisions so far as the matcher now has them (:meth:`MatchSession.decisions`: revised where
-        it changed its mind, and the whole past's after a re-match), JSON as ``navpdr match --json``'s."""
+        it changed its mind, and the whole past's after a re-match; none from before a restart, ``restarts``),
+        JSON as ``navpdr match --json``'s."""
         return [] if self.match is None else [d.to_json() for d in self.match.decisions()]
 
     def view(self) -> dict[str, Any]:
